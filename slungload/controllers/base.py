@@ -1,0 +1,47 @@
+"""The controller interface every controller (PD, LSPI, LQR, MPC) implements."""
+
+from __future__ import annotations
+
+import abc
+from typing import Any
+
+import numpy as np
+
+from slungload.estimation.base import Estimate
+from slungload.reference import Reference
+
+
+class Controller(abc.ABC):
+    """Maps ``(t, Estimate, Reference)`` to a commanded world-frame acceleration.
+
+    The command is a ``(3,)`` array in m/s^2, each entry within
+    ``[-command_limit_mps2, command_limit_mps2]``; the plant's flight controller turns it
+    into thrust and moments. A non-finite estimate is refused with `ValueError`.
+    """
+
+    name: str = "controller"
+    command_limit_mps2: float = 15.0
+
+    @abc.abstractmethod
+    def reset(self, rng: np.random.Generator) -> None:
+        """Start a new episode; every random draw of the episode comes from `rng`."""
+
+    @abc.abstractmethod
+    def act(self, t: float, estimate: Estimate, reference: Reference) -> np.ndarray:
+        """The command at time `t` (s); `reference` is the load trajectory (sampled ahead
+        by controllers with preview)."""
+
+    def stats(self) -> dict[str, Any]:
+        """Extra per-episode metrics (e.g. ``solver_failures``); empty by default."""
+        return {}
+
+
+_ESTIMATE_FIELDS = ("quad_position_m", "quad_velocity_mps", "load_position_m",
+                    "load_velocity_mps", "swing_rad", "swing_rate_radps")
+
+
+def check_estimate(estimate: Estimate) -> None:
+    """Raise `ValueError` naming the first non-finite field of `estimate`."""
+    for name in _ESTIMATE_FIELDS:
+        if not np.all(np.isfinite(getattr(estimate, name))):
+            raise ValueError(f"estimate.{name} is not finite: {np.asarray(getattr(estimate, name)).tolist()}")

@@ -1,0 +1,7 @@
+"""Exceptions slungload raises for bad input."""
+
+from __future__ import annotations
+
+
+class ConfigError(ValueError):
+    """A scenario, study or controller option is wrong; the message names the table and key."""

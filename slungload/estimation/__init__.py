@@ -1,0 +1,10 @@
+"""State estimators between the sensors and the controllers."""
+
+from slungload.estimation.base import Estimate, Estimator
+from slungload.estimation.passthrough import PassThroughEstimator
+from slungload.estimation.registry import EstimatorContext, estimator_kinds, make_estimator, register_estimator
+
+__all__ = [
+    "Estimate", "Estimator", "EstimatorContext", "PassThroughEstimator", "estimator_kinds",
+    "make_estimator", "register_estimator",
+]

@@ -1,0 +1,43 @@
+"""Estimator kinds by name (scenario ``[estimator] kind``)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Callable, Mapping
+
+from slungload.errors import ConfigError
+from slungload.estimation.base import Estimator
+from slungload.plant.params import HUMMINGBIRD, PlantParams
+from slungload.plant.sensors import SensorNoise
+
+
+@dataclass(frozen=True)
+class EstimatorContext:
+    """What an estimator is told: the nominal model, the control period (s) and the
+    sensor noise settings it may tune itself from."""
+
+    model: PlantParams = HUMMINGBIRD
+    control_dt_s: float = 0.02
+    noise: SensorNoise = field(default_factory=SensorNoise)
+
+
+EstimatorFactory = Callable[[Mapping[str, Any], EstimatorContext], Estimator]
+_FACTORIES: dict[str, EstimatorFactory] = {}
+
+
+def register_estimator(kind: str, factory: EstimatorFactory) -> None:
+    """Make `kind` buildable by `make_estimator`; `factory(options, context)` builds one."""
+    _FACTORIES[kind] = factory
+
+
+def estimator_kinds() -> tuple[str, ...]:
+    """Registered estimator kinds, sorted."""
+    return tuple(sorted(_FACTORIES))
+
+
+def make_estimator(kind: str, options: Mapping[str, Any] | None = None,
+                   context: EstimatorContext | None = None) -> Estimator:
+    """Build an estimator by kind; unknown kinds and options raise `ConfigError`."""
+    if kind not in _FACTORIES:
+        raise ConfigError(f"[estimator] unknown kind {kind!r} (known: {', '.join(estimator_kinds())})")
+    return _FACTORIES[kind](dict(options or {}), context or EstimatorContext())

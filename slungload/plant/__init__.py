@@ -1,0 +1,30 @@
+"""Nonlinear quadrotor with a cable-suspended load: parameters, dynamics, flight controller,
+sensors, disturbances, the simulator and the per-axis linear model."""
+
+from slungload.plant.disturbances import PlantEvent, WindModel, WindParams, apply_event
+from slungload.plant.dynamics import (
+    STATE_SIZE,
+    cable_from_swing,
+    cable_tension,
+    hover_state,
+    mechanical_energy_J,
+    quad_position,
+    quad_velocity,
+    state_derivative,
+    swing_angles,
+)
+from slungload.plant.flight_controller import flight_controller
+from slungload.plant.integrator import ControlStepper, rk4_step
+from slungload.plant.linear_model import LinearModel, horizontal_axis_model, vertical_axis_model, zero_order_hold
+from slungload.plant.params import HUMMINGBIRD, PRESETS, PlantParams
+from slungload.plant.sensors import Observation, SensorNoise, Sensors
+from slungload.plant.simulator import DivergenceLimits, Plant, inner_steps_per_control_step
+
+__all__ = [
+    "HUMMINGBIRD", "PRESETS", "STATE_SIZE", "ControlStepper", "DivergenceLimits", "LinearModel",
+    "Observation", "Plant", "PlantEvent", "PlantParams", "SensorNoise", "Sensors", "WindModel",
+    "WindParams", "apply_event", "cable_from_swing", "cable_tension", "flight_controller",
+    "horizontal_axis_model", "hover_state", "inner_steps_per_control_step", "mechanical_energy_J",
+    "quad_position", "quad_velocity", "rk4_step", "state_derivative", "swing_angles",
+    "vertical_axis_model", "zero_order_hold",
+]

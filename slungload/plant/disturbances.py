@@ -1,0 +1,115 @@
+"""Disturbances: wind (mean plus gusts) and mid-flight changes of the cable or the load."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from slungload.plant.dynamics import CABLE_RATE, quad_velocity
+from slungload.plant.params import PlantParams
+
+
+def _finite(owner: str, name: str, value: object) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise ValueError(f"{owner}.{name} must be a finite number, got {value!r}")
+    return float(value)
+
+
+@dataclass(frozen=True)
+class WindParams:
+    """Wind in the world frame (scenario table ``[wind]``).
+
+    The air velocity is ``mean_mps + g(t)``, with each gust component ``g`` a
+    first-order Gauss-Markov (Ornstein-Uhlenbeck) process of stationary std
+    ``gust_std_mps`` and correlation time ``gust_time_constant_s``, sampled at the control
+    rate and held over a control step. It acts through the drag coefficients of
+    `PlantParams` on vehicle and load.
+    """
+
+    mean_mps: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    gust_std_mps: float = 0.0
+    gust_time_constant_s: float = 2.0
+
+    def __post_init__(self) -> None:
+        mean = tuple(self.mean_mps)
+        if len(mean) != 3:
+            raise ValueError(f"WindParams.mean_mps must have 3 entries, got {len(mean)}")
+        object.__setattr__(self, "mean_mps", tuple(_finite("WindParams", "mean_mps", v) for v in mean))
+        if _finite("WindParams", "gust_std_mps", self.gust_std_mps) < 0:
+            raise ValueError(f"WindParams.gust_std_mps must be >= 0, got {self.gust_std_mps!r}")
+        if _finite("WindParams", "gust_time_constant_s", self.gust_time_constant_s) <= 0:
+            raise ValueError(f"WindParams.gust_time_constant_s must be positive, got {self.gust_time_constant_s!r}")
+        object.__setattr__(self, "gust_std_mps", float(self.gust_std_mps))
+        object.__setattr__(self, "gust_time_constant_s", float(self.gust_time_constant_s))
+
+
+class WindModel:
+    """The wind's time history: exact discretisation of the gust process at ``dt_s``."""
+
+    def __init__(self, params: WindParams, dt_s: float) -> None:
+        self.params = params
+        self._mean = np.asarray(params.mean_mps, dtype=float)
+        self._phi = math.exp(-dt_s / params.gust_time_constant_s)
+        self._drive = params.gust_std_mps * math.sqrt(1.0 - self._phi**2)
+        self._gust = np.zeros(3)
+        self._rng = np.random.default_rng(0)
+
+    def reset(self, rng: np.random.Generator) -> np.ndarray:
+        """Draw the initial gust from the stationary law; returns the air velocity (m/s)."""
+        self._rng = rng
+        self._gust = self.params.gust_std_mps * rng.standard_normal(3) if self.params.gust_std_mps > 0 else np.zeros(3)
+        return self._mean + self._gust
+
+    def advance(self) -> np.ndarray:
+        """The air velocity (m/s) for the next control step."""
+        if self.params.gust_std_mps > 0:
+            self._gust = self._phi * self._gust + self._drive * self._rng.standard_normal(3)
+        return self._mean + self._gust
+
+
+@dataclass(frozen=True)
+class PlantEvent:
+    """A change of the true plant at ``t_s`` (scenario ``[[events]]``); ``None`` keeps a value."""
+
+    t_s: float
+    cable_length_m: float | None = None
+    load_mass_kg: float | None = None
+
+    def __post_init__(self) -> None:
+        if _finite("PlantEvent", "t_s", self.t_s) < 0:
+            raise ValueError(f"PlantEvent.t_s must be >= 0, got {self.t_s!r}")
+        for name in ("cable_length_m", "load_mass_kg"):
+            value = getattr(self, name)
+            if value is not None and _finite("PlantEvent", name, value) <= 0:
+                raise ValueError(f"PlantEvent.{name} must be positive, got {value!r}")
+        if self.cable_length_m is None and self.load_mass_kg is None:
+            raise ValueError("PlantEvent needs cable_length_m or load_mass_kg")
+
+
+def apply_event(x: np.ndarray, params: PlantParams, event: PlantEvent) -> tuple[np.ndarray, PlantParams]:
+    """State and parameters just after `event`.
+
+    Cable length: the load keeps its position and velocity, the cable its direction
+    ``q`` (so the swing angles are continuous) and the vehicle its velocity (finite
+    rotor forces cannot change it in an instant). Then ``L q_dot = v_L - v_Q`` gives
+    ``q_dot_new = q_dot L_old / L_new``; the vehicle's position ``x_L - L q`` moves by
+    ``-(L_new - L_old) q``, which is what a winch that reels the cable in or out between
+    two control steps does to the vehicle-load distance.
+
+    Load mass: positions and velocities stay (a part of the load leaves, or is added,
+    at the load's own velocity, so no impulse acts on what remains). The flight
+    controller keeps the take-off mass it was configured with.
+    """
+    x = np.array(x, dtype=float)
+    changes: dict[str, float] = {}
+    if params.takeoff_mass_kg is None:
+        changes["takeoff_mass_kg"] = params.vehicle_mass_kg
+    if event.cable_length_m is not None:
+        v_quad = quad_velocity(x, params.cable_length_m)
+        x[CABLE_RATE] = (x[3:6] - v_quad) / event.cable_length_m
+        changes["cable_length_m"] = event.cable_length_m
+    if event.load_mass_kg is not None:
+        changes["load_mass_kg"] = event.load_mass_kg
+    return x, params.replace(**changes)

@@ -1,0 +1,142 @@
+"""Fixed-step RK4 of the plant with its flight controller, in Python and compiled with CasADi.
+
+One inner step (``inner_dt_s``): the flight controller samples the state and holds
+thrust and moments for the step (a 500 Hz autopilot by default); RK4 advances the
+state; then ``q`` and the quaternion are renormalised and the component of ``q_dot``
+along ``q`` is removed (DESIGN.md section 3). The tension is evaluated at the start of
+every inner step.
+
+`ControlStepper` runs all inner steps of one control step in one call of a CasADi SX
+Function with preallocated buffers (about 50x faster than the same arithmetic on
+Python floats); `rk4_step` is the readable reference it is tested against.
+"""
+
+from __future__ import annotations
+
+import functools
+from typing import Any, Sequence
+
+import casadi as ca
+import numpy as np
+
+from slungload.plant.dynamics import (
+    FLOAT_OPS,
+    LAG_SIZE,
+    STATE_SIZE,
+    Ops,
+    ParamVector,
+    full_derivative,
+    param_vector,
+)
+from slungload.plant.flight_controller import flight_control_terms
+from slungload.plant.params import PlantParams
+
+CASADI_OPS = Ops(ca.sqrt, ca.fmin, ca.fmax)
+
+
+def _renormalise(x: list[Any], ops: Ops) -> list[Any]:
+    q = x[6:9]
+    q_norm = ops.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2])
+    q = [c / q_norm for c in q]
+    qd = x[9:12]
+    along = q[0] * qd[0] + q[1] * qd[1] + q[2] * qd[2]
+    qd = [qd[i] - along * q[i] for i in range(3)]
+    quat = x[12:16]
+    quat_norm = ops.sqrt(sum(c * c for c in quat))
+    quat = [c / quat_norm for c in quat]
+    return x[0:6] + q + qd + quat + x[16:]
+
+
+def inner_step_terms(
+    x: list[Any], accel_cmd: Sequence[Any], wind: Sequence[Any], p: ParamVector, dt: Any,
+    ops: Ops, with_lag: bool,
+) -> tuple[list[Any], Any, Any, list[Any]]:
+    """One inner step over scalars: ``(x_next, tension_at_start, thrust, moment)``."""
+    thrust, moment = flight_control_terms(x[12:16], x[16:19], accel_cmd, p, ops)
+
+    def f(state: list[Any]) -> tuple[list[Any], Any]:
+        return full_derivative(state, thrust, moment, p, wind, ops, with_lag)
+
+    k1, tension = f(x)
+    k2, _ = f([x[i] + 0.5 * dt * k1[i] for i in range(len(x))])
+    k3, _ = f([x[i] + 0.5 * dt * k2[i] for i in range(len(x))])
+    k4, _ = f([x[i] + dt * k3[i] for i in range(len(x))])
+    x_next = [x[i] + dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]) for i in range(len(x))]
+    return _renormalise(x_next, ops), tension, thrust, moment
+
+
+def rk4_step(
+    x: np.ndarray, accel_cmd_mps2: Sequence[float], params: PlantParams, dt_s: float,
+    wind_mps: Sequence[float] = (0.0, 0.0, 0.0),
+) -> tuple[np.ndarray, float]:
+    """One inner step on Python floats: the next state and the tension (N) at the start."""
+    x_next, tension, _, _ = inner_step_terms(
+        np.asarray(x, dtype=float).tolist(), [float(a) for a in accel_cmd_mps2],
+        [float(w) for w in wind_mps], param_vector(params), float(dt_s), FLOAT_OPS,
+        params.rotor_lag_s > 0.0,
+    )
+    return np.array(x_next), float(tension)
+
+
+@functools.lru_cache(maxsize=8)
+def _control_step_function(n_inner: int, with_lag: bool) -> ca.Function:
+    n_x = STATE_SIZE + (LAG_SIZE if with_lag else 0)
+    xs = ca.SX.sym("x", n_x)
+    accel = ca.SX.sym("accel_cmd", 3)
+    wind = ca.SX.sym("wind", 3)
+    pv = ca.SX.sym("p", len(ParamVector._fields))
+    dt = ca.SX.sym("dt")
+    p = ParamVector(*[pv[i] for i in range(pv.shape[0])])
+    step_x, tension, _, _ = inner_step_terms(
+        [xs[i] for i in range(n_x)], [accel[i] for i in range(3)], [wind[i] for i in range(3)],
+        p, dt, CASADI_OPS, with_lag,
+    )
+    inner = ca.Function("inner_step", [xs, accel, wind, pv, dt], [ca.vertcat(*step_x), tension])
+    # mapaccum threads x through n_inner steps and stacks the tensions; the other
+    # inputs are repeated, so one call covers a whole control step.
+    chain = inner.mapaccum("control_step", n_inner, [0], [0])
+    x0 = ca.SX.sym("x0", n_x)
+    x_end, tensions = chain(x0, ca.repmat(accel, 1, n_inner), ca.repmat(wind, 1, n_inner),
+                            ca.repmat(pv, 1, n_inner), ca.repmat(dt, 1, n_inner))
+    return ca.Function("control_step", [x0, accel, wind, pv, dt],
+                       [x_end[:, -1], tensions.T], ["x", "accel_cmd", "wind", "p", "dt"],
+                       ["x_next", "tension"])
+
+
+class ControlStepper:
+    """Advances the plant by one control step (``n_inner`` inner RK4 steps) in compiled code.
+
+    Holds its input and output arrays and the CasADi buffer that points at them, so a
+    call allocates nothing. Not thread-safe: one stepper per simulator.
+    """
+
+    def __init__(self, n_inner: int, with_lag: bool) -> None:
+        self.n_inner = n_inner
+        self.state_size = STATE_SIZE + (LAG_SIZE if with_lag else 0)
+        self._function = _control_step_function(n_inner, with_lag)
+        self._x = np.zeros(self.state_size)
+        self._accel = np.zeros(3)
+        self._wind = np.zeros(3)
+        self._p = np.zeros(len(ParamVector._fields))
+        self._dt = np.zeros(1)
+        self._x_next = np.zeros(self.state_size)
+        self.tension_N = np.zeros(n_inner)
+        # The buffer object must stay alive as long as the arrays are used with it.
+        self._buffer, self._evaluate = self._function.buffer()
+        for i, arr in enumerate((self._x, self._accel, self._wind, self._p, self._dt)):
+            self._buffer.set_arg(i, memoryview(arr))
+        self._buffer.set_res(0, memoryview(self._x_next))
+        self._buffer.set_res(1, memoryview(self.tension_N))
+
+    def set_params(self, params: PlantParams, inner_dt_s: float) -> None:
+        """Use these true parameters and inner step from the next call on."""
+        self._p[:] = param_vector(params)
+        self._dt[0] = inner_dt_s
+
+    def step(self, x: np.ndarray, accel_cmd_mps2: np.ndarray, wind_mps: np.ndarray) -> np.ndarray:
+        """The state after one control step (a new array); tensions land in `tension_N`."""
+        self._x[:] = x
+        self._accel[:] = accel_cmd_mps2
+        self._wind[:] = wind_mps
+        self._evaluate()
+        return self._x_next.copy()

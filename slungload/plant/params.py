@@ -1,0 +1,175 @@
+"""Physical parameters of the quadrotor, its cable-suspended load and its flight controller.
+
+All quantities are SI. `PlantParams` is frozen and validated on construction, so a
+parameter set that exists is one the simulator can use.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+
+_POSITIVE = (
+    "quad_mass_kg",
+    "load_mass_kg",
+    "cable_length_m",
+    "arm_length_m",
+    "gravity_mps2",
+    "rotor_thrust_max_N",
+    "yaw_moment_coeff_m",
+    "attitude_bandwidth_radps",
+    "attitude_damping",
+    "yaw_bandwidth_radps",
+)
+_NON_NEGATIVE = ("rotor_lag_s", "quad_drag_coeff_kgpm", "load_drag_coeff_kgpm", "thrust_min_N")
+
+
+@dataclass(frozen=True)
+class PlantParams:
+    """Quadrotor + cable-suspended point-mass load, with its onboard flight controller.
+
+    Attributes
+    ----------
+    quad_mass_kg, load_mass_kg : masses of the vehicle and the load.
+    cable_length_m : rigid, massless cable length ``L``.
+    inertia_kgm2 : diagonal of the vehicle's body-frame inertia ``J`` (3 entries).
+    arm_length_m : rotor arm, centre to rotor axis.
+    gravity_mps2 : ``g``; gravity is ``-g e3`` (z up).
+    takeoff_mass_kg : the mass ``m_v`` the flight controller is configured with
+        (``F = m_v (a_cmd + g e3)``). ``None`` means ``quad_mass_kg + load_mass_kg``,
+        i.e. the vehicle was calibrated with its load on; see `vehicle_mass_kg`.
+    max_tilt_deg : tilt limit of the commanded thrust vector, from vertical.
+    thrust_min_N : lower bound of the collective thrust.
+    rotor_thrust_max_N : thrust one rotor can give; collective limit is 4x this and
+        the roll/pitch moment limit is ``arm_length_m`` x this (see `moment_max_Nm`).
+    yaw_moment_coeff_m : rotor drag-torque to thrust ratio (k_m / k_f).
+    attitude_bandwidth_radps, attitude_damping : natural frequency and damping ratio
+        of the roll/pitch loop of the SO(3) controller; gains are ``J w^2`` and
+        ``2 zeta w J`` per axis. ``yaw_bandwidth_radps`` likewise for yaw.
+    rotor_lag_s : first-order lag of thrust and moments; 0 disables the lag states.
+    quad_drag_coeff_kgpm, load_drag_coeff_kgpm : quadratic drag ``c |v_rel| v_rel``
+        with ``c = rho Cd A / 2`` (kg/m), ``v_rel`` the air velocity relative to the body.
+
+    Sources: mass, inertia and arm of the AscTec Hummingbird as in RotorPy's
+    ``hummingbird_params`` (which cite a UNM thesis); load 0.045 kg and cable 0.62 m as
+    in the LSPI slung-load experiment (Faust, Palunko, Cruz, Fierro, Tapia, ICRA 2013).
+    Assumptions (no source): rotor thrust limit 3.5 N (thrust-to-weight about 2.6 with
+    the load), tilt limit 35 deg, attitude bandwidth 30 rad/s, drag ``0.5 rho Cd A``
+    with Cd A = 0.03 m^2 for the vehicle and a 2 cm sphere (Cd = 0.47) for the load.
+    """
+
+    quad_mass_kg: float = 0.5
+    load_mass_kg: float = 0.045
+    cable_length_m: float = 0.62
+    inertia_kgm2: tuple[float, float, float] = (3.65e-3, 3.68e-3, 7.03e-3)
+    arm_length_m: float = 0.17
+    gravity_mps2: float = 9.81
+    takeoff_mass_kg: float | None = None
+    max_tilt_deg: float = 35.0
+    thrust_min_N: float = 0.5
+    rotor_thrust_max_N: float = 3.5
+    yaw_moment_coeff_m: float = 0.0244
+    attitude_bandwidth_radps: float = 30.0
+    attitude_damping: float = 0.9
+    yaw_bandwidth_radps: float = 10.0
+    rotor_lag_s: float = 0.0
+    quad_drag_coeff_kgpm: float = 0.0184
+    load_drag_coeff_kgpm: float = 3.6e-4
+
+    def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):
+            value = getattr(self, f.name)
+            if f.name == "inertia_kgm2":
+                object.__setattr__(self, f.name, _inertia_tuple(value))
+                continue
+            if f.name == "takeoff_mass_kg" and value is None:
+                continue
+            number = _real(f.name, value)
+            object.__setattr__(self, f.name, number)
+        for name in _POSITIVE + ("takeoff_mass_kg",):
+            value = getattr(self, name)
+            if value is not None and value <= 0.0:
+                raise ValueError(f"PlantParams.{name} must be positive, got {value!r}")
+        for name in _NON_NEGATIVE:
+            if getattr(self, name) < 0.0:
+                raise ValueError(f"PlantParams.{name} must be >= 0, got {getattr(self, name)!r}")
+        if not 0.0 < self.max_tilt_deg < 90.0:
+            raise ValueError(f"PlantParams.max_tilt_deg must lie in (0, 90), got {self.max_tilt_deg!r}")
+        if self.thrust_min_N >= self.thrust_max_N:
+            raise ValueError(
+                f"PlantParams.thrust_min_N ({self.thrust_min_N}) must be below the thrust limit "
+                f"4 * rotor_thrust_max_N = {self.thrust_max_N}"
+            )
+
+    @property
+    def vehicle_mass_kg(self) -> float:
+        """Take-off mass ``m_v`` used by the flight controller (kg)."""
+        if self.takeoff_mass_kg is not None:
+            return self.takeoff_mass_kg
+        return self.quad_mass_kg + self.load_mass_kg
+
+    @property
+    def total_mass_kg(self) -> float:
+        """True mass of vehicle plus load (kg)."""
+        return self.quad_mass_kg + self.load_mass_kg
+
+    @property
+    def thrust_max_N(self) -> float:
+        """Collective thrust limit, four rotors at full thrust (N)."""
+        return 4.0 * self.rotor_thrust_max_N
+
+    @property
+    def moment_max_Nm(self) -> tuple[float, float, float]:
+        """Body moment limits (roll, pitch, yaw) in N m, one rotor pair at full differential."""
+        roll_pitch = self.arm_length_m * self.rotor_thrust_max_N
+        yaw = 2.0 * self.yaw_moment_coeff_m * self.rotor_thrust_max_N
+        return (roll_pitch, roll_pitch, yaw)
+
+    @property
+    def attitude_gains(self) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
+        """``(k_R, k_Omega)`` per body axis of the SO(3) controller (N m/rad, N m s/rad)."""
+        bw = (self.attitude_bandwidth_radps, self.attitude_bandwidth_radps, self.yaw_bandwidth_radps)
+        k_r = tuple(j * w * w for j, w in zip(self.inertia_kgm2, bw))
+        k_w = tuple(2.0 * self.attitude_damping * j * w for j, w in zip(self.inertia_kgm2, bw))
+        return k_r, k_w  # type: ignore[return-value]
+
+    def replace(self, **changes: object) -> "PlantParams":
+        """A copy with some fields changed (validated again); unknown names raise ValueError."""
+        unknown = sorted(set(changes) - set(field_names()))
+        if unknown:
+            raise ValueError(f"PlantParams has no field {unknown[0]!r}")
+        return dataclasses.replace(self, **changes)
+
+
+def field_names() -> tuple[str, ...]:
+    """Names a user may set on `PlantParams` (scenario ``[plant]`` and ``[model]`` keys)."""
+    return tuple(f.name for f in dataclasses.fields(PlantParams))
+
+
+def _real(name: str, value: object) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ValueError(f"PlantParams.{name} must be a number, got {value!r}")
+    number = float(value)
+    if not math.isfinite(number):
+        raise ValueError(f"PlantParams.{name} must be finite, got {value!r}")
+    return number
+
+
+def _inertia_tuple(value: object) -> tuple[float, float, float]:
+    try:
+        items = list(value)  # type: ignore[call-overload]
+    except TypeError:
+        raise ValueError(f"PlantParams.inertia_kgm2 must be 3 numbers, got {value!r}") from None
+    if len(items) != 3:
+        raise ValueError(f"PlantParams.inertia_kgm2 must have 3 entries, got {len(items)}")
+    numbers = tuple(_real("inertia_kgm2", v) for v in items)
+    if min(numbers) <= 0.0:
+        raise ValueError(f"PlantParams.inertia_kgm2 entries must be positive, got {numbers!r}")
+    return numbers  # type: ignore[return-value]
+
+
+HUMMINGBIRD = PlantParams()
+"""AscTec Hummingbird class vehicle with the 45 g load on a 62 cm cable (see `PlantParams`)."""
+
+PRESETS: dict[str, PlantParams] = {"hummingbird": HUMMINGBIRD}

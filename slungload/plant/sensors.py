@@ -1,0 +1,92 @@
+"""Sensors sampled at the control rate: motion capture of vehicle and load, and a downward camera.
+
+Each channel (quad position, quad velocity, load position, swing angles) gets additive
+zero-mean Gaussian noise of its configured std, may report a reading that is
+``latency_steps`` control steps old, and may drop out with probability ``dropout_prob``
+(the whole channel reads NaN for that step). Every draw comes from the Generator the
+plant seeds in `Plant.reset`.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class SensorNoise:
+    """Noise of each sensor channel (scenario table ``[noise]``)."""
+
+    quad_position_std_m: float = 0.0
+    quad_velocity_std_mps: float = 0.0
+    load_position_std_m: float = 0.0
+    swing_angle_std_rad: float = 0.0
+    latency_steps: int = 0
+    dropout_prob: float = 0.0
+
+    def __post_init__(self) -> None:
+        for name in ("quad_position_std_m", "quad_velocity_std_mps", "load_position_std_m",
+                     "swing_angle_std_rad", "dropout_prob"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
+                raise ValueError(f"SensorNoise.{name} must be a finite number >= 0, got {value!r}")
+            object.__setattr__(self, name, float(value))
+        if self.dropout_prob >= 1.0:
+            raise ValueError(f"SensorNoise.dropout_prob must be below 1, got {self.dropout_prob!r}")
+        if isinstance(self.latency_steps, bool) or not isinstance(self.latency_steps, int) or self.latency_steps < 0:
+            raise ValueError(f"SensorNoise.latency_steps must be an integer >= 0, got {self.latency_steps!r}")
+
+
+@dataclass(frozen=True)
+class Observation:
+    """What the sensors report at time `t_s`; a dropped channel is all NaN.
+
+    Attributes: ``quad_position_m`` (3,), ``quad_velocity_mps`` (3,), ``load_position_m``
+    (3,), world frame; ``swing_rad`` (2,), the swing angles of DESIGN.md section 2.
+    """
+
+    t_s: float
+    quad_position_m: np.ndarray
+    quad_velocity_mps: np.ndarray
+    load_position_m: np.ndarray
+    swing_rad: np.ndarray
+
+
+class Sensors:
+    """Turns true readings into noisy, delayed, possibly missing observations."""
+
+    def __init__(self, noise: SensorNoise) -> None:
+        self.noise = noise
+        self._std = (noise.quad_position_std_m, noise.quad_velocity_std_mps,
+                     noise.load_position_std_m, noise.swing_angle_std_rad)
+        self._rng = np.random.default_rng(0)
+        self._history: deque[tuple[np.ndarray, ...]] = deque(maxlen=noise.latency_steps + 1)
+
+    def reset(self, rng: np.random.Generator, truth: tuple[np.ndarray, ...]) -> Observation:
+        """Start over with `rng` and return the observation at t = 0.
+
+        It is noisy but never dropped (the vehicle takes off with a valid fix); until
+        the latency has passed, this first reading repeats.
+        """
+        self._rng = rng
+        self._history.clear()
+        for _ in range(self.noise.latency_steps + 1):
+            self._history.append(truth)
+        return self._observe(0.0, truth, allow_dropout=False)
+
+    def measure(self, t_s: float, truth: tuple[np.ndarray, ...]) -> Observation:
+        """An observation at `t_s` of the true readings (quad position, quad velocity, load position, swing)."""
+        self._history.append(truth)
+        return self._observe(t_s, self._history[0], allow_dropout=True)
+
+    def _observe(self, t_s: float, truth: tuple[np.ndarray, ...], allow_dropout: bool) -> Observation:
+        values = []
+        for true_value, std in zip(truth, self._std):
+            value = true_value + std * self._rng.standard_normal(true_value.shape) if std > 0 else true_value.copy()
+            if allow_dropout and self.noise.dropout_prob > 0 and self._rng.random() < self.noise.dropout_prob:
+                value = np.full(true_value.shape, np.nan)
+            values.append(value)
+        return Observation(t_s, *values)

@@ -1,0 +1,204 @@
+"""The plant a controller talks to: true state, flight controller, sensors, wind and events.
+
+A small, strict contract in the style of Gymnasium's ``Env``::
+
+    plant = Plant(HUMMINGBIRD, control_dt_s=0.02)
+    obs = plant.reset(seed=1)
+    obs = plant.step(np.array([0.0, 0.0, 0.0]))   # commanded acceleration, m/s^2
+
+All state that changes during an episode lives here.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+
+from slungload.plant.disturbances import PlantEvent, WindModel, WindParams, apply_event
+from slungload.plant.dynamics import hover_state, quad_position, quad_velocity, swing_angles
+from slungload.plant.integrator import ControlStepper
+from slungload.plant.params import HUMMINGBIRD, PlantParams
+from slungload.plant.sensors import Observation, SensorNoise, Sensors
+
+
+@dataclass(frozen=True)
+class DivergenceLimits:
+    """An episode has diverged when the state is not finite, a swing angle exceeds
+    ``max_swing_deg``, or the load leaves the box ``|x_L,i| <= box_half_width_m``."""
+
+    max_swing_deg: float = 80.0
+    box_half_width_m: float = 100.0
+
+    def __post_init__(self) -> None:
+        if not 0 < self.max_swing_deg < 90:
+            raise ValueError(f"DivergenceLimits.max_swing_deg must lie in (0, 90), got {self.max_swing_deg!r}")
+        if not self.box_half_width_m > 0:
+            raise ValueError(f"DivergenceLimits.box_half_width_m must be positive, got {self.box_half_width_m!r}")
+
+
+def inner_steps_per_control_step(control_dt_s: float, inner_dt_s: float) -> int:
+    """``control_dt_s / inner_dt_s`` as a whole number; ValueError when it is not one."""
+    for name, value in (("control_dt_s", control_dt_s), ("inner_dt_s", inner_dt_s)):
+        if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+            raise ValueError(f"{name} must be a positive number, got {value!r}")
+    ratio = control_dt_s / inner_dt_s
+    n = round(ratio)
+    if n < 1 or abs(ratio - n) > 1e-9 * max(1.0, ratio):
+        raise ValueError(f"control_dt_s ({control_dt_s}) must be a whole multiple of inner_dt_s ({inner_dt_s})")
+    return n
+
+
+class Plant:
+    """Nonlinear quadrotor with a cable-suspended load, as seen through its sensors.
+
+    Parameters
+    ----------
+    params : true physical parameters.
+    control_dt_s, inner_dt_s : control period and RK4 step (s); the first must be a
+        whole multiple of the second.
+    noise : sensor noise, latency and dropouts.
+    wind : wind acting through drag.
+    events : changes of cable length or load mass at given times.
+    initial_load_position_m : load position at t = 0 (m, world frame).
+    initial_swing_deg : swing angles at t = 0 (deg); the vehicle starts at rest, level.
+    limits : divergence criteria.
+    """
+
+    def __init__(
+        self,
+        params: PlantParams = HUMMINGBIRD,
+        *,
+        control_dt_s: float = 0.02,
+        inner_dt_s: float = 0.002,
+        noise: SensorNoise = SensorNoise(),
+        wind: WindParams = WindParams(),
+        events: Sequence[PlantEvent] = (),
+        initial_load_position_m: Sequence[float] = (0.0, 0.0, 0.0),
+        initial_swing_deg: Sequence[float] = (0.0, 0.0),
+        limits: DivergenceLimits = DivergenceLimits(),
+    ) -> None:
+        self.initial_params = params
+        self.control_dt_s = float(control_dt_s)
+        self.inner_dt_s = float(inner_dt_s)
+        n_inner = inner_steps_per_control_step(control_dt_s, inner_dt_s)
+        self.noise = noise
+        self.wind = wind
+        self.events = tuple(sorted(events, key=lambda e: e.t_s))
+        self.initial_load_position_m = np.asarray(initial_load_position_m, dtype=float).reshape(3)
+        self.initial_swing_rad = np.radians(np.asarray(initial_swing_deg, dtype=float).reshape(2))
+        if np.max(np.abs(self.initial_swing_rad)) >= math.radians(limits.max_swing_deg):
+            raise ValueError(f"initial_swing_deg {list(initial_swing_deg)} exceeds the divergence limit")
+        self.limits = limits
+        self._stepper = ControlStepper(n_inner, params.rotor_lag_s > 0.0)
+        self._sensors = Sensors(noise)
+        self._wind_model = WindModel(wind, self.control_dt_s)
+        self._state: np.ndarray | None = None
+
+    # -- episode -----------------------------------------------------------------
+    def reset(self, seed: int | np.random.Generator = 0) -> Observation:
+        """Start an episode at t = 0; all noise and gusts are drawn from `seed`.
+
+        The first observation is noisy but never dropped (see `Sensors.reset`).
+        """
+        rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
+        sensor_rng, wind_rng = rng.spawn(2)
+        self.params = self.initial_params
+        self._state = hover_state(self.initial_load_position_m, self.params, self.initial_swing_rad)
+        self._step_index = 0
+        self._pending_events = list(self.events)
+        self.wind_mps = self._wind_model.reset(wind_rng)
+        self._stepper.set_params(self.params, self.inner_dt_s)
+        self.tension_N = np.full(self._stepper.n_inner, np.nan)
+        self.slack_steps = 0
+        self.inner_steps = 0
+        self.diverged = False
+        self.divergence_reason = ""
+        return self._sensors.reset(sensor_rng, self._truth())
+
+    def step(self, command: np.ndarray) -> Observation:
+        """Hold the commanded world-frame acceleration (3,) m/s^2 for one control step.
+
+        Raises `ValueError` for a non-finite or mis-shaped command and `RuntimeError`
+        before `reset` or after divergence.
+        """
+        if self._state is None:
+            raise RuntimeError("Plant.step called before Plant.reset")
+        if self.diverged:
+            raise RuntimeError(f"Plant.step called after divergence ({self.divergence_reason})")
+        cmd = np.asarray(command, dtype=float)
+        if cmd.shape != (3,):
+            raise ValueError(f"command must have shape (3,), got {cmd.shape}")
+        if not np.all(np.isfinite(cmd)):
+            raise ValueError(f"command must be finite, got {cmd.tolist()}")
+        self._apply_due_events()
+        self._state = self._stepper.step(self._state, cmd, self.wind_mps)
+        self.tension_N = self._stepper.tension_N.copy()
+        self.slack_steps += int(np.count_nonzero(self.tension_N < 0.0))
+        self.inner_steps += self._stepper.n_inner
+        self._step_index += 1
+        self.wind_mps = self._wind_model.advance()
+        self._check_divergence()
+        return self._sensors.measure(self.t, self._truth())
+
+    # -- read-only views ---------------------------------------------------------
+    @property
+    def t(self) -> float:
+        """Simulated time (s)."""
+        return self._step_index * self.control_dt_s
+
+    @property
+    def true_state(self) -> np.ndarray:
+        """A copy of the true state (19 entries, 23 with rotor lag; DESIGN.md section 3)."""
+        if self._state is None:
+            raise RuntimeError("Plant.true_state read before Plant.reset")
+        return self._state.copy()
+
+    @property
+    def load_position_m(self) -> np.ndarray:
+        return self.true_state[0:3]
+
+    @property
+    def quad_position_m(self) -> np.ndarray:
+        return quad_position(self.true_state, self.params.cable_length_m)
+
+    @property
+    def swing_rad(self) -> np.ndarray:
+        return swing_angles(self.true_state[6:9])
+
+    @property
+    def slack_fraction(self) -> float:
+        """Fraction of inner steps so far whose start had a negative cable tension."""
+        return self.slack_steps / self.inner_steps if self.inner_steps else 0.0
+
+    # -- internals ---------------------------------------------------------------
+    def _truth(self) -> tuple[np.ndarray, ...]:
+        x = self._state
+        assert x is not None
+        length = self.params.cable_length_m
+        return (quad_position(x, length), quad_velocity(x, length), x[0:3].copy(), swing_angles(x[6:9]))
+
+    def _apply_due_events(self) -> None:
+        # An event at t_s acts from the first control step that starts at or after t_s.
+        while self._pending_events and self._pending_events[0].t_s <= self.t + 1e-9:
+            event = self._pending_events.pop(0)
+            assert self._state is not None
+            self._state, self.params = apply_event(self._state, self.params, event)
+            self._stepper.set_params(self.params, self.inner_dt_s)
+
+    def _check_divergence(self) -> None:
+        x = self._state
+        assert x is not None
+        if not np.all(np.isfinite(x)):
+            self.diverged, self.divergence_reason = True, f"non-finite state at t = {self.t:.3f} s"
+            return
+        swing_deg = np.degrees(np.abs(swing_angles(x[6:9])))
+        if np.max(swing_deg) > self.limits.max_swing_deg or x[8] >= 0.0:
+            self.diverged = True
+            self.divergence_reason = f"swing {np.max(swing_deg):.1f} deg beyond {self.limits.max_swing_deg} deg at t = {self.t:.3f} s"
+            return
+        if np.max(np.abs(x[0:3])) > self.limits.box_half_width_m:
+            self.diverged = True
+            self.divergence_reason = f"load left the {self.limits.box_half_width_m} m box at t = {self.t:.3f} s"

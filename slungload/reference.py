@@ -1,0 +1,25 @@
+"""The reference a controller tracks: the load's desired position, velocity and acceleration."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class ReferenceSample:
+    """Load reference at one time, world frame: position (m), velocity (m/s), acceleration (m/s^2)."""
+
+    pos: np.ndarray
+    vel: np.ndarray
+    acc: np.ndarray
+
+
+class Reference(Protocol):
+    """A load trajectory known for all t >= 0 (controllers with preview sample it ahead)."""
+
+    def sample(self, t: float) -> ReferenceSample:
+        """The reference at time `t` (s)."""
+        ...

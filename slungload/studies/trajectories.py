@@ -1,0 +1,181 @@
+"""Load reference trajectories with analytic position, velocity and acceleration.
+
+Positions in m, world frame, z up; every trajectory is defined for all t >= 0.
+Scenario ``[trajectory]`` tables name one by ``kind`` with the keys of its constructor.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+
+from slungload.config import from_mapping
+from slungload.errors import ConfigError
+from slungload.reference import Reference, ReferenceSample
+
+__all__ = [
+    "Circle", "Figure8", "Hover", "Line", "Lissajous", "Reference", "ReferenceSample", "Step",
+    "TRAJECTORY_KINDS", "make_trajectory",
+]
+
+
+def _vec3(name: str, value: Sequence[float]) -> np.ndarray:
+    arr = np.asarray(value, dtype=float)
+    if arr.shape != (3,) or not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} must be 3 finite numbers, got {list(value)!r}")
+    return arr
+
+
+def _positive(name: str, value: float) -> None:
+    if not (math.isfinite(value) and value > 0):
+        raise ValueError(f"{name} must be positive, got {value!r}")
+
+
+@dataclass(frozen=True)
+class Line:
+    """Back and forth between `start` and `end`: ``p = start + s(t) (end - start)`` with
+    ``s = (1 - cos(2 pi t / period_s)) / 2``, at `end` at half period, back at a period.
+    Velocity and acceleration are continuous (and zero at both ends)."""
+
+    start: tuple[float, float, float] = (0.0, 0.0, 1.0)
+    end: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    period_s: float = 40.0
+
+    def __post_init__(self) -> None:
+        _vec3("start", self.start)
+        _vec3("end", self.end)
+        _positive("period_s", self.period_s)
+
+    def sample(self, t: float) -> ReferenceSample:
+        w = 2.0 * math.pi / self.period_s
+        d = np.subtract(self.end, self.start)
+        return ReferenceSample(
+            pos=np.asarray(self.start) + 0.5 * (1.0 - math.cos(w * t)) * d,
+            vel=0.5 * w * math.sin(w * t) * d,
+            acc=0.5 * w * w * math.cos(w * t) * d,
+        )
+
+
+@dataclass(frozen=True)
+class Circle:
+    """Horizontal circle of `radius_m` about `center`, one lap per `period_s`, counter-clockwise."""
+
+    center: tuple[float, float, float] = (0.0, 0.0, 1.0)
+    radius_m: float = 0.5
+    period_s: float = 10.0
+
+    def __post_init__(self) -> None:
+        _vec3("center", self.center)
+        _positive("radius_m", self.radius_m)
+        _positive("period_s", self.period_s)
+
+    def sample(self, t: float) -> ReferenceSample:
+        w = 2.0 * math.pi / self.period_s
+        c, s, r = math.cos(w * t), math.sin(w * t), self.radius_m
+        return ReferenceSample(
+            pos=np.asarray(self.center) + np.array([r * c, r * s, 0.0]),
+            vel=np.array([-r * w * s, r * w * c, 0.0]),
+            acc=np.array([-r * w * w * c, -r * w * w * s, 0.0]),
+        )
+
+
+@dataclass(frozen=True)
+class Lissajous:
+    """``p_i = center_i + amplitude_m_i sin(2 pi frequency_hz_i t + phase_rad_i)`` per axis."""
+
+    center: tuple[float, float, float] = (0.0, 0.0, 1.0)
+    amplitude_m: tuple[float, float, float] = (1.0, 0.5, 0.0)
+    frequency_hz: tuple[float, float, float] = (0.025, 0.05, 0.0)
+    phase_rad: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+    def __post_init__(self) -> None:
+        _vec3("center", self.center)
+        amp = _vec3("amplitude_m", self.amplitude_m)
+        freq = _vec3("frequency_hz", self.frequency_hz)
+        _vec3("phase_rad", self.phase_rad)
+        if np.any(amp < 0) or np.any(freq < 0):
+            raise ValueError("amplitude_m and frequency_hz must be >= 0")
+
+    def sample(self, t: float) -> ReferenceSample:
+        w = 2.0 * math.pi * np.asarray(self.frequency_hz)
+        a = np.asarray(self.amplitude_m)
+        arg = w * t + np.asarray(self.phase_rad)
+        return ReferenceSample(
+            pos=np.asarray(self.center) + a * np.sin(arg),
+            vel=a * w * np.cos(arg),
+            acc=-a * w * w * np.sin(arg),
+        )
+
+
+@dataclass(frozen=True)
+class Figure8:
+    """Horizontal figure eight (Gerono lemniscate): ``x = A sin(w t)``, ``y = A sin(2 w t) / 2``,
+    ``w = 2 pi / period_s``, about `center`."""
+
+    center: tuple[float, float, float] = (0.0, 0.0, 1.0)
+    amplitude_m: float = 1.0
+    period_s: float = 20.0
+
+    def __post_init__(self) -> None:
+        _vec3("center", self.center)
+        _positive("amplitude_m", self.amplitude_m)
+        _positive("period_s", self.period_s)
+
+    def sample(self, t: float) -> ReferenceSample:
+        w, a = 2.0 * math.pi / self.period_s, self.amplitude_m
+        return ReferenceSample(
+            pos=np.asarray(self.center) + np.array([a * math.sin(w * t), 0.5 * a * math.sin(2 * w * t), 0.0]),
+            vel=np.array([a * w * math.cos(w * t), a * w * math.cos(2 * w * t), 0.0]),
+            acc=np.array([-a * w * w * math.sin(w * t), -2.0 * a * w * w * math.sin(2 * w * t), 0.0]),
+        )
+
+
+@dataclass(frozen=True)
+class Hover:
+    """Stay at `position`."""
+
+    position: tuple[float, float, float] = (0.0, 0.0, 1.0)
+
+    def __post_init__(self) -> None:
+        _vec3("position", self.position)
+
+    def sample(self, t: float) -> ReferenceSample:
+        return ReferenceSample(np.asarray(self.position, dtype=float), np.zeros(3), np.zeros(3))
+
+
+@dataclass(frozen=True)
+class Step:
+    """At `start` until `t_step_s`, then at `end` (a discontinuous reference; zero velocity)."""
+
+    start: tuple[float, float, float] = (0.0, 0.0, 1.0)
+    end: tuple[float, float, float] = (0.5, 0.0, 1.0)
+    t_step_s: float = 1.0
+
+    def __post_init__(self) -> None:
+        _vec3("start", self.start)
+        _vec3("end", self.end)
+        if not (math.isfinite(self.t_step_s) and self.t_step_s >= 0):
+            raise ValueError(f"t_step_s must be >= 0, got {self.t_step_s!r}")
+
+    def sample(self, t: float) -> ReferenceSample:
+        pos = self.end if t >= self.t_step_s else self.start
+        return ReferenceSample(np.asarray(pos, dtype=float), np.zeros(3), np.zeros(3))
+
+
+TRAJECTORY_KINDS: dict[str, type] = {
+    "line": Line, "circle": Circle, "figure8": Figure8, "lissajous": Lissajous, "hover": Hover, "step": Step,
+}
+
+
+def make_trajectory(table: Mapping[str, Any]) -> Reference:
+    """A trajectory from a scenario ``[trajectory]`` table (``kind`` plus its keys)."""
+    options = dict(table)
+    kind = options.pop("kind", None)
+    if kind is None:
+        raise ConfigError("[trajectory] missing key 'kind'")
+    if kind not in TRAJECTORY_KINDS:
+        raise ConfigError(f"[trajectory] unknown kind {kind!r} (known: {', '.join(sorted(TRAJECTORY_KINDS))})")
+    return from_mapping(TRAJECTORY_KINDS[kind], options, "trajectory")
