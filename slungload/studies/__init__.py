@@ -1,0 +1,23 @@
+"""Trajectories, scenarios, the episode runner, metrics and output files."""
+
+from slungload.studies.episode_files import read_trace, write_episode, write_metrics, write_trace
+from slungload.studies.metrics import METRIC_KEYS, episode_metrics
+from slungload.studies.runner import TRACE_COLUMNS, EpisodeResult, episode_seeds, run_episode
+from slungload.studies.scenario import Scenario, load_scenario, scenario_from_dict, scenario_path, shipped_scenarios
+from slungload.studies.trajectories import (
+    TRAJECTORY_KINDS,
+    Circle,
+    Figure8,
+    Hover,
+    Line,
+    Lissajous,
+    Step,
+    make_trajectory,
+)
+
+__all__ = [
+    "METRIC_KEYS", "TRACE_COLUMNS", "TRAJECTORY_KINDS", "Circle", "EpisodeResult", "Figure8", "Hover",
+    "Line", "Lissajous", "Scenario", "Step", "episode_metrics", "episode_seeds", "load_scenario",
+    "make_trajectory", "read_trace", "run_episode", "scenario_from_dict", "scenario_path",
+    "shipped_scenarios", "write_episode", "write_metrics", "write_trace",
+]

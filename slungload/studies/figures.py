@@ -1,0 +1,49 @@
+"""Figures of one episode: the xy path of the load against the reference, error and swing."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Mapping
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+
+def plot_path(trace: Mapping[str, np.ndarray], path: Path, title: str = "") -> None:
+    """xy path (m) of the reference, the load and the vehicle."""
+    fig, ax = plt.subplots(figsize=(5.5, 5))
+    ax.plot(trace["ref_x"], trace["ref_y"], "k--", lw=1.2, label="load reference")
+    ax.plot(trace["load_x"], trace["load_y"], lw=1.2, label="load")
+    ax.plot(trace["quad_x"], trace["quad_y"], lw=0.8, alpha=0.7, label="vehicle")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.grid(alpha=0.3)
+    ax.legend(loc="best")
+    ax.set_title(title or "xy path")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def plot_error_swing(trace: Mapping[str, np.ndarray], path: Path, title: str = "") -> None:
+    """Tracking error (m) and swing angles, true and estimated (deg), over time (s)."""
+    fig, (ax_e, ax_s) = plt.subplots(2, 1, figsize=(7, 5.5), sharex=True)
+    ax_e.plot(trace["t"], trace["err"], lw=1.0)
+    ax_e.set_ylabel("|p_ref - p_L| (m)")
+    ax_e.grid(alpha=0.3)
+    ax_e.set_title(title or "tracking error and swing")
+    for axis, colour in (("x", "C0"), ("y", "C1")):
+        ax_s.plot(trace["t"], np.degrees(trace[f"swing_{axis}"]), colour, lw=1.0, label=f"swing_{axis}")
+        ax_s.plot(trace["t"], np.degrees(trace[f"est_swing_{axis}"]), colour, lw=0.6, ls=":",
+                  label=f"estimated swing_{axis}")
+    ax_s.set_xlabel("t (s)")
+    ax_s.set_ylabel("swing (deg)")
+    ax_s.grid(alpha=0.3)
+    ax_s.legend(loc="best", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

@@ -1,0 +1,55 @@
+"""Episode metrics (``metrics.json``, DESIGN.md section 6): SI units, angles in degrees."""
+
+from __future__ import annotations
+
+from typing import Any, Mapping
+
+import numpy as np
+
+METRIC_KEYS = (
+    "rms_error_m", "max_error_m", "max_error_after_settle_m", "rms_error_after_settle_m",
+    "rms_swing_deg", "max_swing_deg", "control_effort", "slack_fraction", "diverged",
+    "controller", "seed", "steps", "controller_step_us_median",
+)
+
+
+def _rms(x: np.ndarray) -> float | None:
+    return float(np.sqrt(np.mean(x * x))) if x.size else None
+
+
+def _max(x: np.ndarray) -> float | None:
+    return float(np.max(x)) if x.size else None
+
+
+def episode_metrics(
+    trace: Mapping[str, np.ndarray], *, settle_s: float, step_us: np.ndarray, slack_fraction: float,
+    diverged: bool, controller: str, seed: int,
+) -> dict[str, Any]:
+    """Metrics of one episode's trace.
+
+    Errors are the load's distance to its reference, ``|p_ref - p_L|`` (m). Swing is
+    the magnitude ``sqrt(swing_x^2 + swing_y^2)`` (deg). ``control_effort`` is the mean
+    of ``|cmd|^2`` (m^2/s^4). Timings are of ``Controller.act`` alone (us); a value
+    that has no samples (e.g. nothing after ``settle_s`` before a divergence) is None.
+    """
+    err = np.asarray(trace["err"])
+    after = err[np.asarray(trace["t"]) >= settle_s - 1e-9]
+    swing_deg = np.degrees(np.hypot(trace["swing_x"], trace["swing_y"]))
+    cmd = np.stack([trace["cmd_x"], trace["cmd_y"], trace["cmd_z"]], axis=1)
+    return {
+        "rms_error_m": _rms(err),
+        "max_error_m": _max(err),
+        "max_error_after_settle_m": _max(after),
+        "rms_error_after_settle_m": _rms(after),
+        "rms_swing_deg": _rms(swing_deg),
+        "max_swing_deg": _max(swing_deg),
+        "control_effort": float(np.mean(np.sum(cmd * cmd, axis=1))) if cmd.size else None,
+        "slack_fraction": float(slack_fraction),
+        "diverged": bool(diverged),
+        "controller": controller,
+        "seed": int(seed),
+        "steps": int(err.size),
+        "controller_step_us_median": float(np.median(step_us)) if step_us.size else None,
+        "controller_step_us_p95": float(np.percentile(step_us, 95)) if step_us.size else None,
+        "controller_step_us_max": float(np.max(step_us)) if step_us.size else None,
+    }

@@ -1,0 +1,308 @@
+"""Scenario files (TOML, DESIGN.md section 6): parse, validate, resolve and write back.
+
+Every error is a `ConfigError` with one line naming the table and the key.
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import math
+import tomllib
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any, Mapping
+
+import tomli_w
+
+from slungload.config import from_mapping
+from slungload.controllers import Controller, ControllerContext, make_controller
+from slungload.errors import ConfigError
+from slungload.estimation import Estimator, EstimatorContext, make_estimator
+from slungload.plant import PRESETS, Plant, PlantEvent, PlantParams, SensorNoise, WindParams
+from slungload.plant.params import field_names
+from slungload.plant.simulator import inner_steps_per_control_step
+from slungload.reference import Reference
+from slungload.studies.trajectories import make_trajectory
+
+_TOP_LEVEL = {"name", "duration_s", "control_dt_s", "inner_dt_s", "seed", "settle_s"}
+_TABLES = {"trajectory", "plant", "model", "noise", "wind", "events", "controller", "estimator"}
+_PLANT_EXTRA = {"preset", "initial_swing_deg", "initial_offset_m"}
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A fully resolved scenario: every default filled in, every value checked.
+
+    Build one with `load_scenario` (a file or a shipped name) or `scenario_from_dict`.
+    `model` is what model-based controllers are told; it never follows `plant`.
+    """
+
+    name: str
+    duration_s: float
+    control_dt_s: float
+    inner_dt_s: float
+    seed: int
+    settle_s: float
+    trajectory: Mapping[str, Any]
+    plant: PlantParams
+    plant_preset: str
+    initial_swing_deg: tuple[float, float]
+    initial_offset_m: tuple[float, float, float]
+    model: PlantParams
+    model_preset: str
+    noise: SensorNoise
+    wind: WindParams
+    events: tuple[PlantEvent, ...]
+    controller_kind: str
+    controller_options: Mapping[str, Any]
+    estimator_kind: str
+    estimator_options: Mapping[str, Any] = field(default_factory=dict)
+
+    @property
+    def steps(self) -> int:
+        """Number of control steps in the episode."""
+        return int(round(self.duration_s / self.control_dt_s))
+
+    def reference(self) -> Reference:
+        """The load reference trajectory."""
+        return make_trajectory(self.trajectory)
+
+    def build_plant(self) -> Plant:
+        """The true plant, its load starting at the reference's start plus ``initial_offset_m``."""
+        start = self.reference().sample(0.0).pos + self.initial_offset_m
+        return Plant(
+            self.plant, control_dt_s=self.control_dt_s, inner_dt_s=self.inner_dt_s, noise=self.noise,
+            wind=self.wind, events=self.events, initial_load_position_m=start,
+            initial_swing_deg=self.initial_swing_deg,
+        )
+
+    def build_controller(self) -> Controller:
+        """The controller, told the nominal `model` (never the true plant)."""
+        return make_controller(self.controller_kind, self.controller_options,
+                               ControllerContext(model=self.model, control_dt_s=self.control_dt_s))
+
+    def build_estimator(self) -> Estimator:
+        """The estimator, told the nominal `model` and the sensor noise settings."""
+        return make_estimator(self.estimator_kind, self.estimator_options,
+                              EstimatorContext(model=self.model, control_dt_s=self.control_dt_s, noise=self.noise))
+
+    def replace(self, **changes: Any) -> "Scenario":
+        """A copy with some fields changed."""
+        return dataclasses.replace(self, **changes)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The resolved scenario as TOML-ready tables; `scenario_from_dict` reads it back."""
+        out: dict[str, Any] = {
+            "name": self.name, "duration_s": self.duration_s, "control_dt_s": self.control_dt_s,
+            "inner_dt_s": self.inner_dt_s, "seed": self.seed, "settle_s": self.settle_s,
+            "trajectory": _plain(dict(self.trajectory)),
+            "plant": {"preset": self.plant_preset, **_params_table(self.plant),
+                      "initial_swing_deg": list(self.initial_swing_deg),
+                      "initial_offset_m": list(self.initial_offset_m)},
+            "model": {"preset": self.model_preset, **_params_table(self.model)},
+            "noise": dataclasses.asdict(self.noise),
+            "wind": _plain(dataclasses.asdict(self.wind)),
+            "controller": {"kind": self.controller_kind, **_plain(dict(self.controller_options))},
+            "estimator": {"kind": self.estimator_kind, **_plain(dict(self.estimator_options))},
+        }
+        if self.events:
+            out["events"] = [{k: v for k, v in dataclasses.asdict(e).items() if v is not None} for e in self.events]
+        return out
+
+    def write(self, path: str | Path) -> None:
+        """Write the resolved scenario as TOML."""
+        Path(path).write_text(tomli_w.dumps(self.to_dict()))
+
+
+def _plain(value: Any) -> Any:
+    if isinstance(value, dict):
+        return {k: _plain(v) for k, v in value.items() if v is not None}
+    if isinstance(value, (tuple, list)):
+        return [_plain(v) for v in value]
+    if hasattr(value, "tolist"):
+        return value.tolist()
+    return value
+
+
+def _params_table(params: PlantParams) -> dict[str, Any]:
+    return _plain(dataclasses.asdict(params))
+
+
+def shipped_scenarios() -> tuple[str, ...]:
+    """Names of the scenario files that ship with slungload."""
+    folder = resources.files("slungload.studies") / "scenarios"
+    return tuple(sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".toml")))
+
+
+def scenario_path(name_or_path: str | Path) -> Path:
+    """A scenario file's path: an existing path, or the name of a shipped scenario."""
+    path = Path(name_or_path)
+    if path.exists():
+        return path
+    shipped = resources.files("slungload.studies") / "scenarios" / f"{name_or_path}.toml"
+    if shipped.is_file():
+        return Path(str(shipped))
+    raise ConfigError(f"no scenario file {str(name_or_path)!r} (shipped: {', '.join(shipped_scenarios())})")
+
+
+def load_scenario(name_or_path: str | Path, overrides: Mapping[str, Any] | None = None) -> Scenario:
+    """Read and validate a scenario file (or a shipped scenario by name)."""
+    path = scenario_path(name_or_path)
+    try:
+        data = tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{path}: not valid TOML: {exc}") from None
+    return scenario_from_dict(data, overrides)
+
+
+def set_dotted(data: dict[str, Any], dotted_key: str, value: Any) -> None:
+    """Set ``data['a']['b'] = value`` for ``dotted_key = 'a.b'``, creating tables on the way."""
+    *tables, last = dotted_key.split(".")
+    node = data
+    for name in tables:
+        child = node.setdefault(name, {})
+        if not isinstance(child, dict):
+            raise ConfigError(f"{dotted_key!r}: {name!r} is not a table")
+        node = child
+    node[last] = value
+
+
+def _number(table: str, key: str, value: Any, *, positive: bool = False, non_negative: bool = False) -> float:
+    where = f"[{table}] {key}" if table else key
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise ConfigError(f"{where} must be a finite number, got {value!r}")
+    if positive and value <= 0:
+        raise ConfigError(f"{where} must be positive, got {value!r}")
+    if non_negative and value < 0:
+        raise ConfigError(f"{where} must be >= 0, got {value!r}")
+    return float(value)
+
+
+def _table(data: Mapping[str, Any], name: str) -> dict[str, Any]:
+    value = data.get(name, {})
+    if not isinstance(value, dict):
+        raise ConfigError(f"[{name}] must be a table, got {value!r}")
+    return dict(value)
+
+
+def _params(table_name: str, table: dict[str, Any]) -> tuple[PlantParams, str]:
+    preset = table.pop("preset", "hummingbird")
+    if preset not in PRESETS:
+        raise ConfigError(f"[{table_name}] preset: unknown preset {preset!r} (known: {', '.join(sorted(PRESETS))})")
+    known = set(field_names())
+    for key in table:
+        if key not in known:
+            extra = sorted(known | (_PLANT_EXTRA if table_name == "plant" else {"preset"}))
+            raise ConfigError(f"[{table_name}] unknown key {key!r} (known: {', '.join(extra)})")
+    changes: dict[str, Any] = {}
+    for key, value in table.items():
+        if key == "inertia_kgm2":
+            if not isinstance(value, list) or len(value) != 3:
+                raise ConfigError(f"[{table_name}] inertia_kgm2 must be a list of 3 numbers, got {value!r}")
+            changes[key] = tuple(_number(table_name, key, v, positive=True) for v in value)
+        else:
+            changes[key] = _number(table_name, key, value)
+    try:
+        return PRESETS[preset].replace(**changes), preset
+    except ValueError as exc:
+        raise ConfigError(f"[{table_name}] {str(exc).replace('PlantParams.', '')}") from None
+
+
+def _vector(table: str, key: str, value: Any, n: int) -> tuple[float, ...]:
+    if not isinstance(value, list) or len(value) != n:
+        raise ConfigError(f"[{table}] {key} must be a list of {n} numbers, got {value!r}")
+    return tuple(_number(table, key, v) for v in value)
+
+
+def _kind_and_options(data: Mapping[str, Any], table: str, default_kind: str) -> tuple[str, dict[str, Any]]:
+    options = _table(data, table)
+    kind = options.pop("kind", default_kind)
+    if not isinstance(kind, str):
+        raise ConfigError(f"[{table}] kind must be a string, got {kind!r}")
+    nested = options.pop(kind, None)
+    if nested is not None:
+        if not isinstance(nested, dict):
+            raise ConfigError(f"[{table}.{kind}] must be a table, got {nested!r}")
+        options.update(nested)
+    return kind, options
+
+
+def scenario_from_dict(data: Mapping[str, Any], overrides: Mapping[str, Any] | None = None) -> Scenario:
+    """Validate scenario tables (as `tomllib` returns them) into a `Scenario`.
+
+    `overrides` maps dotted keys (``"plant.cable_length_m"``, ``"seed"``) to values set
+    before validation, as a study's sweep does.
+    """
+    data = copy.deepcopy(dict(data))
+    for key, value in (overrides or {}).items():
+        set_dotted(data, key, value)
+    for key in data:
+        if key not in _TOP_LEVEL | _TABLES:
+            raise ConfigError(f"unknown top-level key {key!r} (known: {', '.join(sorted(_TOP_LEVEL | _TABLES))})")
+    name = data.get("name", "scenario")
+    if not isinstance(name, str):
+        raise ConfigError(f"name must be a string, got {name!r}")
+    if "duration_s" not in data:
+        raise ConfigError("missing top-level key 'duration_s'")
+    duration_s = _number("", "duration_s", data["duration_s"], positive=True)
+    control_dt_s = _number("", "control_dt_s", data.get("control_dt_s", 0.02), positive=True)
+    inner_dt_s = _number("", "inner_dt_s", data.get("inner_dt_s", 0.002), positive=True)
+    try:
+        inner_steps_per_control_step(control_dt_s, inner_dt_s)
+    except ValueError as exc:
+        raise ConfigError(str(exc)) from None
+    if duration_s < control_dt_s:
+        raise ConfigError(f"duration_s ({duration_s}) must be at least control_dt_s ({control_dt_s})")
+    seed = data.get("seed", 0)
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise ConfigError(f"seed must be an integer >= 0, got {seed!r}")
+    settle_s = _number("", "settle_s", data.get("settle_s", 0.0), non_negative=True)
+    if settle_s >= duration_s:
+        raise ConfigError(f"settle_s ({settle_s}) must be below duration_s ({duration_s})")
+
+    trajectory = _table(data, "trajectory")
+    if "kind" not in trajectory:
+        raise ConfigError("[trajectory] missing key 'kind'")
+    resolved_trajectory = {"kind": trajectory["kind"], **_plain(dataclasses.asdict(make_trajectory(trajectory)))}
+
+    plant_table = _table(data, "plant")
+    initial_swing = _vector("plant", "initial_swing_deg", plant_table.pop("initial_swing_deg", [0.0, 0.0]), 2)
+    if max(abs(s) for s in initial_swing) >= 80.0:
+        raise ConfigError(f"[plant] initial_swing_deg must be within +-80 deg, got {list(initial_swing)}")
+    initial_offset = _vector("plant", "initial_offset_m", plant_table.pop("initial_offset_m", [0.0, 0.0, 0.0]), 3)
+    plant, plant_preset = _params("plant", plant_table)
+    model, model_preset = _params("model", _table(data, "model"))
+
+    noise = from_mapping(SensorNoise, _table(data, "noise"), "noise")
+    wind_table = _table(data, "wind")
+    if "mean_mps" in wind_table:
+        wind_table["mean_mps"] = _vector("wind", "mean_mps", wind_table["mean_mps"], 3)
+    wind = from_mapping(WindParams, wind_table, "wind")
+
+    raw_events = data.get("events", [])
+    if not isinstance(raw_events, list):
+        raise ConfigError("events must be an array of tables ([[events]])")
+    events = []
+    for i, event in enumerate(raw_events):
+        if not isinstance(event, dict):
+            raise ConfigError(f"[[events]] #{i + 1} must be a table")
+        if "t_s" not in event:
+            raise ConfigError(f"[[events]] #{i + 1} missing key 't_s'")
+        events.append(from_mapping(PlantEvent, event, f"events #{i + 1}"))
+    for e in events:
+        if e.t_s > duration_s:
+            raise ConfigError(f"[[events]] t_s = {e.t_s} is after the end of the episode ({duration_s} s)")
+
+    controller_kind, controller_options = _kind_and_options(data, "controller", "pd")
+    estimator_kind, estimator_options = _kind_and_options(data, "estimator", "none")
+
+    return Scenario(
+        name=name, duration_s=duration_s, control_dt_s=control_dt_s, inner_dt_s=inner_dt_s, seed=seed,
+        settle_s=settle_s, trajectory=resolved_trajectory, plant=plant, plant_preset=plant_preset,
+        initial_swing_deg=initial_swing, initial_offset_m=initial_offset,  # type: ignore[arg-type]
+        model=model, model_preset=model_preset, noise=noise, wind=wind, events=tuple(events),
+        controller_kind=controller_kind, controller_options=controller_options,
+        estimator_kind=estimator_kind, estimator_options=estimator_options,
+    )
