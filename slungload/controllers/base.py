@@ -42,6 +42,9 @@ _ESTIMATE_FIELDS = ("quad_position_m", "quad_velocity_mps", "load_position_m",
 
 def check_estimate(estimate: Estimate) -> None:
     """Raise `ValueError` naming the first non-finite field of `estimate`."""
+    values = np.concatenate([getattr(estimate, name) for name in _ESTIMATE_FIELDS])
+    if np.isfinite(values).all():
+        return
     for name in _ESTIMATE_FIELDS:
         if not np.all(np.isfinite(getattr(estimate, name))):
             raise ValueError(f"estimate.{name} is not finite: {np.asarray(getattr(estimate, name)).tolist()}")

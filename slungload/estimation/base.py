@@ -56,7 +56,8 @@ def check_inputs(observation: Observation, command: np.ndarray) -> np.ndarray:
         raise ValueError(f"command must have shape (3,), got {cmd.shape}")
     if not np.all(np.isfinite(cmd)):
         raise ValueError(f"command must be finite, got {cmd.tolist()}")
-    for name in ("quad_position_m", "quad_velocity_mps", "load_position_m", "swing_rad"):
-        if np.any(np.isinf(getattr(observation, name))):
-            raise ValueError(f"observation.{name} is infinite")
+    channels = ("quad_position_m", "quad_velocity_mps", "load_position_m", "swing_rad")
+    if np.isinf(np.concatenate([getattr(observation, name) for name in channels])).any():
+        bad = next(name for name in channels if np.any(np.isinf(getattr(observation, name))))
+        raise ValueError(f"observation.{bad} is infinite")
     return cmd

@@ -238,6 +238,10 @@ def cable_tension(
 def swing_angles(q: np.ndarray) -> np.ndarray:
     """Swing angles ``(atan2(q_x, -q_z), atan2(q_y, -q_z))`` in rad of cable vector(s) ``q``."""
     q = np.asarray(q, dtype=float)
+    if q.ndim == 1:
+        # One vector is the simulator's hot path: scalar atan2 avoids array overhead.
+        qx, qy, qz = q.tolist()
+        return np.array([math.atan2(qx, -qz), math.atan2(qy, -qz)])
     return np.stack([np.arctan2(q[..., 0], -q[..., 2]), np.arctan2(q[..., 1], -q[..., 2])], axis=-1)
 
 

@@ -7,13 +7,23 @@ along ``q`` is removed (DESIGN.md section 3). The tension is evaluated at the st
 every inner step.
 
 `ControlStepper` runs all inner steps of one control step in one call of a CasADi SX
-Function with preallocated buffers (about 50x faster than the same arithmetic on
-Python floats); `rk4_step` is the readable reference it is tested against.
+Function with preallocated buffers; `rk4_step` is the readable reference it is tested
+against. Where a C compiler is present, the Function is generated to C and compiled
+once per machine (about 3 s, cached under ``$SLUNGLOAD_CACHE_DIR`` or
+``~/.cache/slungload``): one control step then costs about 5 us instead of 67 us in
+CasADi's virtual machine. ``SLUNGLOAD_COMPILE=0`` turns compilation off.
 """
 
 from __future__ import annotations
 
 import functools
+import hashlib
+import os
+import shutil
+import subprocess
+import tempfile
+import warnings
+from pathlib import Path
 from typing import Any, Sequence
 
 import casadi as ca
@@ -103,6 +113,40 @@ def _control_step_function(n_inner: int, with_lag: bool) -> ca.Function:
                        ["x_next", "tension"])
 
 
+def cache_dir() -> Path:
+    """Folder holding compiled simulator code (``$SLUNGLOAD_CACHE_DIR`` or ``~/.cache/slungload``)."""
+    return Path(os.environ.get("SLUNGLOAD_CACHE_DIR") or Path.home() / ".cache" / "slungload")
+
+
+@functools.lru_cache(maxsize=8)
+def _compiled_control_step_function(n_inner: int, with_lag: bool) -> ca.Function | None:
+    """The control-step Function compiled to a shared library, or None without a compiler."""
+    compiler = shutil.which(os.environ.get("CC", "gcc")) or shutil.which("cc")
+    if compiler is None or os.environ.get("SLUNGLOAD_COMPILE", "1") == "0":
+        return None
+    function = _control_step_function(n_inner, with_lag)
+    generator = ca.CodeGenerator("control_step.c")
+    generator.add(function)
+    source = generator.dump()
+    key = hashlib.sha256((source + ca.__version__).encode()).hexdigest()[:20]
+    library = cache_dir() / f"control_step_{key}.so"
+    if not library.exists():
+        library.parent.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryDirectory(dir=library.parent) as build:
+            c_file = Path(build) / "control_step.c"
+            c_file.write_text(source)
+            built = Path(build) / library.name
+            result = subprocess.run([compiler, "-O2", "-fPIC", "-shared", str(c_file), "-o", str(built)],
+                                    capture_output=True, text=True)
+            if result.returncode != 0:
+                warnings.warn(f"compiling the simulator failed, using CasADi's interpreter: {result.stderr[:200]}",
+                              RuntimeWarning, stacklevel=3)
+                return None
+            # Several processes may build at once; the rename makes the last one win atomically.
+            os.replace(built, library)
+    return ca.external("control_step", str(library))
+
+
 class ControlStepper:
     """Advances the plant by one control step (``n_inner`` inner RK4 steps) in compiled code.
 
@@ -110,10 +154,12 @@ class ControlStepper:
     call allocates nothing. Not thread-safe: one stepper per simulator.
     """
 
-    def __init__(self, n_inner: int, with_lag: bool) -> None:
+    def __init__(self, n_inner: int, with_lag: bool, compiled: bool = True) -> None:
         self.n_inner = n_inner
         self.state_size = STATE_SIZE + (LAG_SIZE if with_lag else 0)
-        self._function = _control_step_function(n_inner, with_lag)
+        native = _compiled_control_step_function(n_inner, with_lag) if compiled else None
+        self.compiled = native is not None
+        self._function = native if native is not None else _control_step_function(n_inner, with_lag)
         self._x = np.zeros(self.state_size)
         self._accel = np.zeros(3)
         self._wind = np.zeros(3)
