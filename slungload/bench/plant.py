@@ -1,4 +1,5 @@
-"""Real-time factor of a PD closed-loop episode (inner loop 500 Hz, control 50 Hz)."""
+"""Real-time factor of a PD closed-loop episode (inner loop 500 Hz, control 50 Hz), and
+where its time goes."""
 
 from __future__ import annotations
 
@@ -7,14 +8,18 @@ import pstats
 import time
 from typing import Any
 
+from slungload.plant.integrator import ControlStepper
 from slungload.studies import load_scenario, run_episode
+
+_PARTS = {"plant": ("simulator.py", "step"), "controller": ("pd.py", "act"),
+          "estimator": ("passthrough.py", "update"), "compiled RK4": ("integrator.py", "step")}
 
 
 def run() -> dict[str, Any]:
     scenario = load_scenario("line")
     run_episode(scenario.replace(duration_s=1.0))
     best = float("inf")
-    for _ in range(3):
+    for _ in range(5):
         started = time.perf_counter()
         run_episode(scenario)
         best = min(best, time.perf_counter() - started)
@@ -22,15 +27,19 @@ def run() -> dict[str, Any]:
     profile.enable()
     run_episode(scenario)
     profile.disable()
-    stats = pstats.Stats(profile)
-    total = sum(v[3] for v in stats.stats.values() if v[4] == {})  # type: ignore[attr-defined]
-    shares = {}
-    for (path, _, func), (_, _, tottime, cumtime, _) in stats.stats.items():  # type: ignore[attr-defined]
-        for label, name in (("plant", "step"), ("controller", "act"), ("estimator", "update")):
-            if func == name and ("simulator" in path or "controllers" in path or "estimation" in path):
-                shares[label] = shares.get(label, 0.0) + cumtime
+    cumulative: dict[str, float] = {}
+    total = 0.0
+    for (path, _, func), (_, _, _, cumtime, _) in pstats.Stats(profile).stats.items():  # type: ignore[attr-defined]
+        if func == "run_episode":
+            total = cumtime
+        for label, (file_name, name) in _PARTS.items():
+            if func == name and path.endswith(file_name):
+                cumulative[label] = cumulative.get(label, 0.0) + cumtime
+    shares = ", ".join(f"{k} {v / total:.0%}" for k, v in cumulative.items())
     return {
         "sim_realtime_factor_pd": scenario.duration_s / best,
         "sim_episode_s_pd": best,
-        "sim_time_share": ", ".join(f"{k} {v / max(total, 1e-12):.0%}" for k, v in sorted(shares.items())),
+        "sim_control_steps_per_s_pd": scenario.steps / best,
+        "sim_compiled": str(ControlStepper(10, False).compiled),
+        "sim_time_share_cprofile": shares + " (rest: runner, reference, trace)",
     }
