@@ -1,0 +1,184 @@
+"""`kind = "lqr"`: discrete LQR per axis on the linear model of DESIGN.md section 4.
+
+Each horizontal axis uses the 4-state cart-pendulum ``[x_Q, x_Q_dot, swing, swing_dot]``
+(`slungload.plant.linear_model.horizontal_axis_model`, zero-order hold at the control
+step); z is a double integrator ``[z_Q, z_Q_dot]``. Gains come from `control.dlqr` with
+
+    Q_xy = C_load^T q_load C_load + diag(0, 0, q_swing, q_swing_rate),   R_xy = r_accel
+    Q_z  = diag(q_z, q_z_rate),                                         R_z  = r_z
+
+i.e. the horizontal cost weighs the *load* position error ``C_load (x - x_ref)`` (what
+the tracking task is judged on), the swing angle and its rate (what makes the load
+swing-free), and the commanded acceleration. Default weights follow Bryson's rule
+(1 / acceptable^2): load error 0.1 m (q_load = 100), swing 0.1 rad = 5.7 deg (q_swing =
+100), swing rate 0.5 rad/s (q_swing_rate = 4), acceleration 2 m/s^2 (r_accel = 0.25);
+z error 0.1 m and 0.5 m/s, acceleration 2 m/s^2. With these the slowest closed-loop pole
+of the horizontal axis sits near 2 rad/s and the fastest below 10 rad/s, well inside the
+30 rad/s attitude loop the linear model ignores.
+
+Reference tracking: the load reference ``(p, v, a)`` and the jerk ``j`` (forward
+difference of the reference acceleration over one control step) define the reference
+state by the small-angle steady swing the reference acceleration implies (in the linear
+model the load obeys ``x_L_ddot = -g swing`` exactly)::
+
+    swing_ref = -a / g,  swing_dot_ref = -j / g,  x_Q,ref = p - L swing_ref,  v_Q,ref = v - L swing_dot_ref
+
+and ``u = a - K (x - x_ref)`` feeds the reference acceleration forward. The swing rate
+comes from ``estimate.swing_rate_radps``: the pass-through estimator finite-differences
+it, a Kalman filter estimates it (``[estimator] kind`` swaps one for the other).
+
+Everything is built from the nominal ``[model]`` parameters (`ControllerContext.model`),
+never from the true plant.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Mapping
+
+import control
+import numpy as np
+
+from slungload.config import from_mapping
+from slungload.controllers.base import Controller, check_estimate
+from slungload.controllers.registry import ControllerContext, register_controller
+from slungload.estimation.base import Estimate
+from slungload.plant.linear_model import LinearModel, horizontal_axis_model, vertical_axis_model
+from slungload.plant.params import PlantParams
+from slungload.reference import Reference
+
+
+@dataclass(frozen=True)
+class LQRWeights:
+    """LQR weights (see the module docstring for the reasoning) and the command bound.
+
+    ``q_load`` 1/m^2 on the load position error, ``q_swing`` 1/rad^2, ``q_swing_rate``
+    s^2/rad^2, ``r_accel`` s^4/m^2 on each horizontal command; ``q_z`` 1/m^2, ``q_z_rate``
+    s^2/m^2 and ``r_z`` s^4/m^2 for the vertical axis; ``max_accel_mps2`` clips each
+    command entry (m/s^2).
+    """
+
+    q_load: float = 100.0
+    q_swing: float = 100.0
+    q_swing_rate: float = 4.0
+    r_accel: float = 0.25
+    q_z: float = 100.0
+    q_z_rate: float = 4.0
+    r_z: float = 0.25
+    max_accel_mps2: float = 15.0
+
+    def __post_init__(self) -> None:
+        for name in ("q_load", "r_accel", "q_z", "r_z", "max_accel_mps2"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"{name} must be positive, got {getattr(self, name)!r}")
+        for name in ("q_swing", "q_swing_rate", "q_z_rate"):
+            if not getattr(self, name) >= 0:
+                raise ValueError(f"{name} must be >= 0, got {getattr(self, name)!r}")
+
+
+@dataclass(frozen=True)
+class AxisLQR:
+    """One axis: its discrete model, cost matrices ``Q, R``, gain ``K`` (u = -K x) and
+    the DARE solution ``P`` (the infinite-horizon cost-to-go, MPC's terminal cost)."""
+
+    model: LinearModel
+    Q: np.ndarray
+    R: np.ndarray
+    K: np.ndarray
+    P: np.ndarray
+
+
+def horizontal_cost(model: LinearModel, weights: LQRWeights) -> tuple[np.ndarray, np.ndarray]:
+    """``(Q, R)`` of a horizontal axis: load error via ``C_load``, swing, swing rate, input."""
+    Q = model.C_load.T @ model.C_load * weights.q_load + np.diag([0.0, 0.0, weights.q_swing, weights.q_swing_rate])
+    return Q, np.array([[weights.r_accel]])
+
+
+def vertical_cost(weights: LQRWeights) -> tuple[np.ndarray, np.ndarray]:
+    """``(Q, R)`` of the vertical double integrator."""
+    return np.diag([weights.q_z, weights.q_z_rate]), np.array([[weights.r_z]])
+
+
+def design_axes(params: PlantParams, dt_s: float, weights: LQRWeights) -> tuple[AxisLQR, AxisLQR]:
+    """The horizontal (shared by x and y) and vertical `AxisLQR` for nominal `params`."""
+    horizontal = horizontal_axis_model(params, dt_s)
+    vertical = vertical_axis_model(params, dt_s)
+    axes = []
+    for model, (Q, R) in ((horizontal, horizontal_cost(horizontal, weights)), (vertical, vertical_cost(weights))):
+        K, P, _ = control.dlqr(model.Ad, model.Bd, Q, R)
+        axes.append(AxisLQR(model, Q, R, np.asarray(K), np.asarray(P)))
+    return axes[0], axes[1]
+
+
+def reference_states(pos: np.ndarray, vel: np.ndarray, acc: np.ndarray, jerk: np.ndarray,
+                     cable_length_m: float, gravity_mps2: float) -> tuple[np.ndarray, np.ndarray]:
+    """Reference states implied by load reference samples (module docstring).
+
+    Inputs are ``(..., 3)`` world-frame arrays (m, m/s, m/s^2, m/s^3). Returns the
+    horizontal reference states ``(..., 2, 4)`` (axes x, y; ``[x_Q, x_Q_dot, swing,
+    swing_dot]``) and the vertical ``(..., 2)`` (``[z_Q, z_Q_dot]``, the vehicle ``L``
+    above the load).
+    """
+    swing = -acc[..., :2] / gravity_mps2
+    swing_rate = -jerk[..., :2] / gravity_mps2
+    xy = np.stack([pos[..., :2] - cable_length_m * swing, vel[..., :2] - cable_length_m * swing_rate,
+                   swing, swing_rate], axis=-1)
+    z = np.stack([pos[..., 2] + cable_length_m, vel[..., 2]], axis=-1)
+    return xy, z
+
+
+def estimate_states(estimate: Estimate) -> tuple[np.ndarray, np.ndarray]:
+    """The estimate as per-axis linear-model states: horizontal (2, 4), vertical (2,)."""
+    xy = np.stack([estimate.quad_position_m[:2], estimate.quad_velocity_mps[:2],
+                   estimate.swing_rad, estimate.swing_rate_radps], axis=-1)
+    return xy, np.array([estimate.quad_position_m[2], estimate.quad_velocity_mps[2]])
+
+
+class LQRController(Controller):
+    """Per-axis discrete LQR with reference feedforward (see module docstring).
+
+    Parameters: `params` the nominal model (never the true plant), `control_dt_s` the
+    control period (s), `weights` an `LQRWeights`. Attributes `horizontal` and
+    `vertical` (`AxisLQR`) hold the models, weights, gains and DARE solutions.
+    """
+
+    name = "lqr"
+
+    def __init__(self, params: PlantParams, control_dt_s: float, weights: LQRWeights = LQRWeights()) -> None:
+        if not control_dt_s > 0:
+            raise ValueError(f"control_dt_s must be positive, got {control_dt_s!r}")
+        self.params = params
+        self.control_dt_s = float(control_dt_s)
+        self.weights = weights
+        self.command_limit_mps2 = weights.max_accel_mps2
+        self.horizontal, self.vertical = design_axes(params, self.control_dt_s, weights)
+        self._k_xy = self.horizontal.K[0]
+        self._k_z = self.vertical.K[0]
+
+    def reset(self, rng: np.random.Generator) -> None:
+        """LQR has no state and draws nothing."""
+
+    def unclipped_action(self, t: float, estimate: Estimate, reference: Reference) -> np.ndarray:
+        """``a_ref - K (x - x_ref)`` per axis (3,) m/s^2, before the command bound."""
+        now = reference.sample(t)
+        ahead = reference.sample(t + self.control_dt_s)
+        jerk = (ahead.acc - now.acc) / self.control_dt_s
+        ref_xy, ref_z = reference_states(now.pos, now.vel, now.acc, jerk, self.params.cable_length_m,
+                                         self.params.gravity_mps2)
+        x_xy, x_z = estimate_states(estimate)
+        cmd = np.array(now.acc, dtype=float)
+        cmd[:2] -= (x_xy - ref_xy) @ self._k_xy
+        cmd[2] -= (x_z - ref_z) @ self._k_z
+        return cmd
+
+    def act(self, t: float, estimate: Estimate, reference: Reference) -> np.ndarray:
+        """Commanded acceleration (3,) m/s^2, clipped to ``max_accel_mps2`` per axis."""
+        check_estimate(estimate)
+        return np.clip(self.unclipped_action(t, estimate, reference), -self.command_limit_mps2, self.command_limit_mps2)
+
+
+def _make_lqr(options: Mapping[str, Any], context: ControllerContext) -> LQRController:
+    return LQRController(context.model, context.control_dt_s, from_mapping(LQRWeights, options, "controller"))
+
+
+register_controller("lqr", _make_lqr)
