@@ -1,0 +1,304 @@
+"""Run a study's runs serially, in local processes, or on a Dask cluster, into its folder.
+
+`execute_run` is the unit of work: a pure function of a `RunSpec` that never raises
+(an exception becomes ``status = failed`` and its message) and returns the run's
+``runs.csv`` row and files as text, so that a remote Dask worker needs no access to
+the study folder. `run_study` feeds runs lazily through a bounded window of in-flight
+futures (memory stays flat however many runs a study has), records each finished run
+durably through `ResultsStore` and skips runs already recorded.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import json
+import signal
+import sys
+import time
+import traceback
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Iterator
+
+import numpy as np
+
+from slungload.errors import ConfigError
+from slungload.studies.results_store import (
+    EXTRA_COLUMN,
+    RUN_METRICS,
+    SIM_TO_REAL_METRICS,
+    ResultsStore,
+    run_columns,
+    write_manifest,
+)
+from slungload.studies.runner import TRACE_COLUMNS, EpisodeResult, run_episode
+from slungload.studies.scenario import scenario_from_dict
+from slungload.studies.study import RunSpec, Study, format_value
+
+_TRACE_ROW = ",".join(["%.7g"] * len(TRACE_COLUMNS)) + "\n"
+
+
+@dataclass
+class RunOutcome:
+    """What one run produced: its ``runs.csv`` row and its files (name -> text)."""
+
+    key: str
+    folder: str
+    row: dict[str, Any]
+    files: dict[str, str] = field(default_factory=dict)
+
+
+@dataclass
+class StudyProgress:
+    """Counts of a `run_study` call: runs in the study, skipped (recorded before), run now."""
+
+    total: int
+    skipped: int = 0
+    ran: int = 0
+    failed: int = 0
+    diverged: int = 0
+    interrupted: bool = False
+    wall_s: float = 0.0
+
+
+def trace_csv(trace: dict[str, np.ndarray]) -> str:
+    """A trace as ``trace.csv`` text (header `TRACE_COLUMNS`, 7 significant digits)."""
+    data = np.column_stack([trace[c] for c in TRACE_COLUMNS]) if len(trace["t"]) else np.empty((0, 0))
+    return ",".join(TRACE_COLUMNS) + "\n" + "".join(_TRACE_ROW % tuple(row) for row in data.tolist())
+
+
+def freeze(controller: Any) -> None:
+    """Stop a learning controller from learning (``learning = False``), for a replay.
+
+    Controllers without a ``learning`` attribute (PD, LQR, MPC) do not learn and are
+    replayed as they are.
+    """
+    if hasattr(controller, "set_learning"):
+        controller.set_learning(False)
+    elif hasattr(controller, "learning"):
+        controller.learning = False
+
+
+def _base_row(spec: RunSpec) -> dict[str, Any]:
+    row: dict[str, Any] = {"run_key": spec.key, "controller": spec.controller, "seed_value": spec.seed_value,
+                           "seed": spec.seed, "nominal": spec.nominal}
+    row.update({key: format_value(value) for key, value in spec.condition})
+    return row
+
+
+def _metrics_row(result: EpisodeResult) -> dict[str, Any]:
+    m = result.metrics
+    row = {key: m.get(key) for key in RUN_METRICS}
+    row["estimator"] = m.get("estimator")
+    extra = {k: v for k, v in result.controller.stats().items()
+             if isinstance(v, (int, float, str, bool)) and not k.endswith("_us")}
+    row[EXTRA_COLUMN] = extra
+    if m["diverged"]:
+        row["status"], row["message"] = "diverged", m.get("divergence_reason", "")
+    else:
+        row["status"], row["message"] = "ok", ""
+    return row
+
+
+def _path_difference(a: dict[str, np.ndarray], b: dict[str, np.ndarray]) -> tuple[float | None, float | None]:
+    n = min(len(a["t"]), len(b["t"]))
+    if n == 0:
+        return None, None
+    diff = np.linalg.norm(np.stack([a[f"quad_{c}"][:n] - b[f"quad_{c}"][:n] for c in "xyz"], axis=1), axis=1)
+    return float(np.max(diff)), float(np.sqrt(np.mean(diff * diff)))
+
+
+def _episode_files(result: EpisodeResult, wall_s: float, prefix: str = "") -> dict[str, str]:
+    metrics = {k: v for k, v in result.metrics.items()}
+    metrics["wall_s"] = wall_s
+    return {f"{prefix}trace.csv": trace_csv(result.trace),
+            f"{prefix}metrics.json": json.dumps(metrics, indent=2, sort_keys=True, default=str) + "\n"}
+
+
+def execute_run(spec: RunSpec) -> RunOutcome:
+    """Run one study run; never raises for the run's own failures (recorded as ``failed``)."""
+    row = _base_row(spec)
+    started = time.perf_counter()
+    try:
+        scenario = scenario_from_dict(spec.scenario)
+        if spec.protocol == "sim-to-real":
+            files, metrics_row = _sim_to_real(spec, scenario, started)
+        else:
+            result = run_episode(scenario, seed=spec.seed)
+            files = _episode_files(result, time.perf_counter() - started)
+            metrics_row = _metrics_row(result)
+        row.update(metrics_row)
+        return RunOutcome(spec.key, spec.folder, row, files)
+    except Exception as exc:  # noqa: BLE001 -- fault isolation: any failure of one run is recorded, never fatal
+        message = " ".join(f"{type(exc).__name__}: {exc}".split())
+        row.update(status="failed", message=message[:500])
+        return RunOutcome(spec.key, spec.folder, row, {"error.txt": traceback.format_exc()})
+
+
+def _sim_to_real(spec: RunSpec, scenario: Any, started: float) -> tuple[dict[str, str], dict[str, Any]]:
+    """Learn on the simulation, freeze, replay on it (the prediction) and on the real plant."""
+    assert spec.replay is not None
+    controller = scenario.build_controller()
+    learn = run_episode(scenario, controller=controller, seed=spec.seed)
+    freeze(controller)
+    sim = run_episode(scenario, controller=controller, seed=spec.seed)
+    real = run_episode(scenario_from_dict(spec.replay), controller=controller, seed=spec.seed)
+    wall_s = time.perf_counter() - started
+    row = _metrics_row(real)
+    path_max, path_rms = _path_difference(real.trace, sim.trace)
+    row.update(dict(zip(SIM_TO_REAL_METRICS, (learn.metrics["rms_error_after_settle_m"],
+                                              sim.metrics["rms_error_after_settle_m"], path_max, path_rms))))
+    if learn.metrics["diverged"] or sim.metrics["diverged"]:
+        phase = "learning" if learn.metrics["diverged"] else "simulated replay"
+        reason = (learn if learn.metrics["diverged"] else sim).metrics.get("divergence_reason", "")
+        row["status"], row["message"] = "diverged", f"{phase}: {reason}"
+    files = _episode_files(real, wall_s)
+    files.update(_episode_files(learn, wall_s, "learn_"))
+    files.update(_episode_files(sim, wall_s, "sim_"))
+    return files, row
+
+
+def _ignore_sigint() -> None:
+    # Ctrl-C is the main process's to handle; workers finish their run and exit with the pool.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+class _Backend:
+    """submit(spec) -> future, and wait for the first of some futures to finish."""
+
+    def __init__(self, workers: int, scheduler: str | None, dask_local: int | None, run: Callable[[RunSpec], Any]):
+        self.run = run
+        self._pool: cf.ProcessPoolExecutor | None = None
+        self._client: Any = None
+        self._cluster: Any = None
+        if scheduler or dask_local:
+            try:
+                import distributed
+            except ImportError:
+                raise ConfigError("--scheduler/--dask-local need dask: pip install -e '.[dask]'") from None
+            self._distributed = distributed
+            if scheduler:
+                self._client = distributed.Client(scheduler, timeout="20s")
+            else:
+                self._cluster = distributed.LocalCluster(n_workers=dask_local, threads_per_worker=1, processes=True,
+                                                         dashboard_address=None, silence_logs=40)
+                self._client = distributed.Client(self._cluster)
+            threads = sum(self._client.nthreads().values()) or 1
+            self.window = 2 * threads
+        elif workers > 1:
+            self._pool = cf.ProcessPoolExecutor(max_workers=workers, initializer=_ignore_sigint)
+            self.window = 2 * workers
+        else:
+            self.window = 1
+
+    def submit(self, spec: RunSpec) -> Any:
+        if self._client is not None:
+            return self._client.submit(self.run, spec, key=f"run-{spec.folder}", pure=False)
+        if self._pool is not None:
+            return self._pool.submit(self.run, spec)
+        future: cf.Future = cf.Future()
+        future.set_result(self.run(spec))
+        return future
+
+    def wait_first(self, pending: set[Any]) -> tuple[set[Any], set[Any]]:
+        if self._client is not None:
+            done, rest = self._distributed.wait(list(pending), return_when="FIRST_COMPLETED")
+            return set(done), set(rest)
+        done, rest = cf.wait(pending, return_when=cf.FIRST_COMPLETED)
+        return set(done), set(rest)
+
+    def close(self, cancel: bool = False) -> None:
+        if self._pool is not None:
+            self._pool.shutdown(wait=not cancel, cancel_futures=cancel)
+        if self._client is not None:
+            self._client.close()
+        if self._cluster is not None:
+            self._cluster.close()
+
+
+def _outcome(future: Any, spec: RunSpec) -> RunOutcome:
+    try:
+        return future.result()
+    except Exception as exc:  # noqa: BLE001 -- a worker that died (crash, lost node) fails its run only
+        row = _base_row(spec)
+        row.update(status="failed", message=" ".join(f"worker lost: {type(exc).__name__}: {exc}".split())[:500])
+        return RunOutcome(spec.key, spec.folder, row, {})
+
+
+def _progress_bar(total: int, initial: int, failed: int, enabled: bool) -> Any:
+    from tqdm import tqdm
+
+    bar = tqdm(total=total, initial=initial, unit="run", file=sys.stderr, disable=not enabled, dynamic_ncols=True,
+               smoothing=0.1)
+    bar.set_postfix(failed=failed, refresh=False)
+    return bar
+
+
+def run_study(
+    study: Study,
+    out_dir: str | Path,
+    *,
+    workers: int = 1,
+    scheduler: str | None = None,
+    dask_local: int | None = None,
+    progress: bool | None = None,
+    run: Callable[[RunSpec], RunOutcome] = execute_run,
+) -> StudyProgress:
+    """Run every run of `study` not yet recorded in `out_dir`, recording each as it finishes.
+
+    ``workers = 1`` runs in this process, ``workers > 1`` in that many local processes;
+    `scheduler` (``tcp://host:8786``) or `dask_local` (a local cluster of that many
+    workers) use `dask.distributed` instead. `progress` shows a tqdm bar on stderr
+    (default: only when stderr is a terminal). Ctrl-C stops cleanly: what is recorded
+    stays, and running the same call again resumes.
+    """
+    if workers < 1:
+        raise ValueError(f"--workers must be >= 1, got {workers}")
+    if scheduler and dask_local:
+        raise ValueError("give --scheduler or --dask-local, not both")
+    if dask_local is not None and dask_local < 1:
+        raise ValueError(f"--dask-local must be >= 1, got {dask_local}")
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    write_manifest(study, out)
+    store = ResultsStore(out, run_columns(study.sweep_keys, study.protocol))
+    done = store.done
+    status = StudyProgress(total=study.n_runs, skipped=len(done))
+    if progress is None:
+        progress = sys.stderr.isatty()
+    todo: Iterator[RunSpec] = (spec for spec in study.runs() if spec.key not in done)
+    started = time.perf_counter()
+    bar = _progress_bar(status.total, status.skipped, store.n_failed, progress)
+    backend = _Backend(workers, scheduler, dask_local, run)
+    pending: dict[Any, RunSpec] = {}
+    try:
+        exhausted = False
+        while True:
+            while not exhausted and len(pending) < backend.window:
+                spec = next(todo, None)
+                if spec is None:
+                    exhausted = True
+                else:
+                    pending[backend.submit(spec)] = spec
+            if not pending:
+                break
+            finished, _ = backend.wait_first(set(pending))
+            for future in finished:
+                outcome = _outcome(future, pending.pop(future))
+                store.write_files(outcome.folder, outcome.files)
+                store.record(outcome.row)
+                status.ran += 1
+                status.failed += outcome.row["status"] == "failed"
+                status.diverged += outcome.row["status"] == "diverged"
+                bar.update(1)
+                bar.set_postfix(failed=store.n_failed, diverged=status.diverged, refresh=False)
+    except KeyboardInterrupt:
+        status.interrupted = True
+        backend.close(cancel=True)
+        backend = None  # type: ignore[assignment]
+    finally:
+        bar.close()
+        if backend is not None:
+            backend.close()
+        status.wall_s = time.perf_counter() - started
+    return status

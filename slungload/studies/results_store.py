@@ -1,0 +1,235 @@
+"""The study folder on disk: ``runs.csv`` (one durable row per finished run) and ``runs/<run>/``.
+
+Durability: a run's files are written first (each by write, fsync, atomic rename), then
+its row is appended to ``runs.csv`` with one ``write`` followed by ``fsync``. The row is
+the commit point: a run counts as done only once its row is on disk, so a study killed
+at any instant (SIGKILL included) loses at most the runs that were in flight, and a
+restart with the same folder skips exactly the recorded run keys. A row cut short by a
+kill (no trailing newline) is dropped on reopening.
+"""
+
+from __future__ import annotations
+
+import csv
+import hashlib
+import io
+import json
+import os
+import platform
+from pathlib import Path
+from typing import Any, Iterator, Mapping, Sequence
+
+from slungload.errors import ConfigError
+
+RUN_COLUMNS = ("run_key", "controller", "seed_value", "seed", "nominal", "status", "message")
+"""Columns every row starts with; the condition's sweep keys follow, then the metrics."""
+
+RUN_METRICS = (
+    "rms_error_m", "max_error_m", "max_error_after_settle_m", "rms_error_after_settle_m", "rms_swing_deg",
+    "max_swing_deg", "control_effort", "slack_fraction", "steps",
+)
+"""Deterministic episode metrics recorded in ``runs.csv`` (timings go to the run's
+``metrics.json`` only, so that rows are identical whatever the worker count)."""
+
+SIM_TO_REAL_METRICS = ("learn_rms_error_after_settle_m", "sim_rms_error_after_settle_m",
+                       "sim_real_quad_path_diff_max_m", "sim_real_quad_path_diff_rms_m")
+"""Extra columns of the ``sim-to-real`` protocol (see `slungload.studies.executor`)."""
+
+EXTRA_COLUMN = "extra"
+"""A JSON object of whatever else a controller reports (`Controller.stats()`)."""
+
+
+def run_columns(sweep_keys: Sequence[str], protocol: str) -> tuple[str, ...]:
+    """The header of ``runs.csv`` for a study with these sweep keys and protocol."""
+    extra = SIM_TO_REAL_METRICS if protocol == "sim-to-real" else ()
+    return (*RUN_COLUMNS, *sweep_keys, *RUN_METRICS, *extra, "estimator", EXTRA_COLUMN)
+
+
+def _fsync_dir(path: Path) -> None:
+    fd = os.open(path, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def atomic_write(path: Path, data: str | bytes) -> None:
+    """Write `path` via a temporary file, fsync and rename: readers see old or new, never half."""
+    tmp = path.with_name(f".{path.name}.tmp")
+    with open(tmp, "wb") as handle:
+        handle.write(data.encode() if isinstance(data, str) else data)
+        handle.flush()
+        os.fsync(handle.fileno())
+    os.replace(tmp, path)
+
+
+def format_cell(value: Any) -> str:
+    """A value as a ``runs.csv`` cell: floats by `repr` (exact round trip), None as empty."""
+    if value is None:
+        return ""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, float):
+        return repr(value)
+    if isinstance(value, (dict, list, tuple)):
+        return json.dumps(value, sort_keys=True, separators=(",", ":"))
+    return str(value)
+
+
+def read_rows(path: str | Path) -> list[dict[str, str]]:
+    """The complete rows of a ``runs.csv`` as dicts of text (a row cut short is left out)."""
+    text = Path(path).read_text()
+    if not text.endswith("\n"):
+        text = text[: text.rfind("\n") + 1]
+    return list(csv.DictReader(io.StringIO(text)))
+
+
+class ResultsStore:
+    """Append-only store of a study's runs in `out_dir`.
+
+    Opening an existing folder checks that its header matches `columns` (the same study)
+    and repairs a last row cut short by a kill.
+    """
+
+    def __init__(self, out_dir: str | Path, columns: Sequence[str]):
+        self.out_dir = Path(out_dir)
+        self.columns = tuple(columns)
+        self.runs_dir = self.out_dir / "runs"
+        self.runs_dir.mkdir(parents=True, exist_ok=True)
+        self.path = self.out_dir / "runs.csv"
+        self._done: set[str] = set()
+        self._failures = 0
+        if self.path.exists() and self.path.stat().st_size:
+            self._reopen()
+        else:
+            atomic_write(self.path, self._line(self.columns))
+            _fsync_dir(self.out_dir)
+
+    def _line(self, cells: Sequence[str]) -> str:
+        buffer = io.StringIO()
+        csv.writer(buffer, lineterminator="\n").writerow(cells)
+        return buffer.getvalue()
+
+    def _reopen(self) -> None:
+        with open(self.path, "rb+") as handle:
+            data = handle.read()
+            complete = data[: data.rfind(b"\n") + 1]
+            if len(complete) != len(data):
+                handle.truncate(len(complete))
+                handle.flush()
+                os.fsync(handle.fileno())
+        header = next(csv.reader(io.StringIO(complete.decode()))) if complete else []
+        if tuple(header) != self.columns:
+            raise ConfigError(f"{self.path} holds a different study (its columns differ); choose another --out")
+        for row in read_rows(self.path):
+            self._done.add(row["run_key"])
+            self._failures += row["status"] == "failed"
+
+    @property
+    def done(self) -> frozenset[str]:
+        """Run keys already recorded."""
+        return frozenset(self._done)
+
+    @property
+    def n_done(self) -> int:
+        """How many runs are recorded."""
+        return len(self._done)
+
+    @property
+    def n_failed(self) -> int:
+        """How many recorded runs failed."""
+        return self._failures
+
+    def write_files(self, folder: str, files: Mapping[str, str]) -> None:
+        """Write a run's files (e.g. ``trace.csv``) into ``runs/<folder>/``, each atomically."""
+        target = self.runs_dir / folder
+        target.mkdir(exist_ok=True)
+        for name, text in files.items():
+            atomic_write(target / name, text)
+
+    def record(self, row: Mapping[str, Any]) -> None:
+        """Append one run's row and fsync it; the run then counts as done.
+
+        Raises `ValueError` on a run key that is already recorded (a run is never repeated).
+        """
+        key = str(row["run_key"])
+        if key in self._done:
+            raise ValueError(f"run {key!r} is already recorded in {self.path}")
+        unknown = set(row) - set(self.columns)
+        if unknown:
+            raise ValueError(f"row has columns runs.csv does not: {sorted(unknown)}")
+        line = self._line([format_cell(row.get(c)) for c in self.columns]).encode()
+        fd = os.open(self.path, os.O_WRONLY | os.O_APPEND)
+        try:
+            written = os.write(fd, line)
+            while written < len(line):
+                written += os.write(fd, line[written:])
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+        self._done.add(key)
+        self._failures += row.get("status") == "failed"
+
+    def rows(self) -> Iterator[dict[str, str]]:
+        """The recorded rows, as text."""
+        yield from read_rows(self.path)
+
+
+MANIFEST_PACKAGES = ("slungload", "numpy", "scipy", "casadi", "control", "filterpy", "matplotlib", "tqdm", "dask",
+                     "distributed")
+
+
+def package_versions() -> dict[str, str]:
+    """Installed versions of slungload and the packages its numbers depend on."""
+    from importlib import metadata
+
+    versions = {"python": platform.python_version()}
+    for name in MANIFEST_PACKAGES:
+        try:
+            versions[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            versions[name] = "not installed"
+    return versions
+
+
+def write_manifest(study: Any, out_dir: str | Path) -> dict[str, Any]:
+    """Write ``manifest.json`` (package versions, seeds, the study file) into `out_dir`.
+
+    A folder that already holds a different study (another study file's text) is refused,
+    so a resumed study never mixes runs of two studies.
+    """
+    out = Path(out_dir)
+    digest = hashlib.sha256(study.source_text.encode()).hexdigest()
+    path = out / "manifest.json"
+    if path.exists():
+        try:
+            previous = json.loads(path.read_text())
+        except json.JSONDecodeError:
+            previous = {}
+        if previous.get("study_sha256") not in (None, digest):
+            raise ConfigError(f"{out} holds a different study ({previous.get('study', '?')!r}); choose another --out")
+    manifest = {
+        "study": study.name,
+        "description": study.description,
+        "study_file": study.source,
+        "study_sha256": digest,
+        "study_text": study.source_text,
+        "study_seed": study.seed,
+        "seeds": list(study.seeds),
+        "controllers": [{"label": c.label, "kind": c.kind, "options": dict(c.options)} for c in study.controllers],
+        "sweeps": [{"key": a.key, "values": list(a.values)} for a in study.sweeps],
+        "nominal": dict(study.nominal),
+        "protocol": study.protocol,
+        "runs": study.n_runs,
+        "seed_derivation": "numpy.random.SeedSequence([study_seed, *sha256(condition|seed=value) as uint32 words])",
+        "packages": package_versions(),
+        "platform": platform.platform(),
+    }
+    atomic_write(path, json.dumps(manifest, indent=2, default=str) + "\n")
+    return manifest
+
+
+def read_manifest(out_dir: str | Path) -> dict[str, Any]:
+    """The study folder's ``manifest.json``, or an empty dict when there is none."""
+    path = Path(out_dir) / "manifest.json"
+    return json.loads(path.read_text()) if path.exists() else {}

@@ -1,0 +1,425 @@
+"""Study files (TOML, DESIGN.md section 6): parse, validate and expand into run specs.
+
+A study names a base scenario, the controllers to compare, the seeds, and ``[[sweep]]``
+axes that combine as a grid. `Study.runs()` yields one `RunSpec` per controller x
+condition x seed, lazily, each with a stable `RunSpec.key` and a seed derived from the
+study seed and the run's condition and seed value (`numpy.random.SeedSequence`), so the
+numbers depend neither on worker count nor on the order in which runs execute.
+
+Every error is a `ConfigError` with one line naming the study file and the key.
+"""
+
+from __future__ import annotations
+
+import copy
+import hashlib
+import itertools
+import math
+import re
+import tomllib
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any, Iterator, Mapping
+
+import numpy as np
+
+from slungload.controllers import controller_kinds
+from slungload.errors import ConfigError
+from slungload.studies.scenario import Scenario, scenario_from_dict, scenario_path, set_dotted
+
+PROTOCOLS = ("episode", "sim-to-real")
+"""``episode``: one episode per run. ``sim-to-real``: the controller learns one episode
+on the base scenario (the simulation), is frozen, and is replayed on the base scenario
+(what simulation predicts) and on the base plus ``[replay]`` plus the run's condition
+(the "real", higher-fidelity plant); the run's metrics are those of the real replay."""
+
+_TOP_LEVEL = {"name", "description", "seed", "base", "controllers", "seeds", "sweep", "protocol", "replay", "nominal"}
+_SWEEP_KEYS = {"key", "values"}
+_SCENARIO_ROOTS = {"duration_s", "control_dt_s", "inner_dt_s", "settle_s", "trajectory", "plant", "model", "noise",
+                   "wind", "events", "estimator"}
+
+
+@dataclass(frozen=True)
+class ControllerSpec:
+    """One compared controller: its registered `kind`, its `options` (the ``[controller]``
+    table of each run's scenario) and a unique `label` used in ``runs.csv`` and figures."""
+
+    label: str
+    kind: str
+    options: Mapping[str, Any] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class SweepAxis:
+    """One ``[[sweep]]`` axis: a dotted scenario key and the values it takes."""
+
+    key: str
+    values: tuple[Any, ...]
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """Everything a worker needs to run one controller x condition x seed.
+
+    `scenario` holds the run's scenario tables (base, condition and controller applied),
+    `replay` the real plant's tables for the ``sim-to-real`` protocol (else None);
+    `seed` is the derived episode seed, `seed_value` the study's seed entry it came from.
+    """
+
+    key: str
+    controller: str
+    condition: tuple[tuple[str, Any], ...]
+    seed_value: int
+    seed: int
+    nominal: bool
+    protocol: str
+    scenario: Mapping[str, Any]
+    replay: Mapping[str, Any] | None = None
+
+    @property
+    def folder(self) -> str:
+        """The run's folder name under ``runs/``: the key made file-safe, plus a short hash."""
+        safe = re.sub(r"[^A-Za-z0-9._=-]+", "_", self.key.replace("|", "__"))
+        return f"{safe}-{hashlib.sha256(self.key.encode()).hexdigest()[:8]}"
+
+
+@dataclass(frozen=True)
+class Study:
+    """A validated study. Build one with `load_study` or `study_from_dict`."""
+
+    name: str
+    seed: int
+    base: Mapping[str, Any]
+    controllers: tuple[ControllerSpec, ...]
+    seeds: tuple[int, ...]
+    sweeps: tuple[SweepAxis, ...]
+    nominal: Mapping[str, Any]
+    protocol: str = "episode"
+    replay: Mapping[str, Any] | None = None
+    description: str = ""
+    source: str = ""
+    source_text: str = ""
+
+    @property
+    def sweep_keys(self) -> tuple[str, ...]:
+        """The dotted keys of the sweep axes, in file order."""
+        return tuple(axis.key for axis in self.sweeps)
+
+    def conditions(self) -> Iterator[tuple[tuple[str, Any], ...]]:
+        """Every combination of sweep values (the grid), as ``((key, value), ...)``."""
+        for values in itertools.product(*(axis.values for axis in self.sweeps)):
+            yield tuple(zip(self.sweep_keys, values))
+
+    @property
+    def n_runs(self) -> int:
+        """Number of runs: controllers x conditions x seeds."""
+        return len(self.controllers) * math.prod(len(a.values) for a in self.sweeps) * len(self.seeds)
+
+    def runs(self) -> Iterator[RunSpec]:
+        """The runs, lazily, controller-major (so early results cover every controller per condition)."""
+        for condition in self.conditions():
+            nominal = all(_same(value, self.nominal[key]) for key, value in condition)
+            for seed_value in self.seeds:
+                seed = derive_seed(self.seed, condition_key(condition, seed_value))
+                for controller in self.controllers:
+                    yield self._run(controller, condition, seed_value, seed, nominal)
+
+    def _run(self, controller: ControllerSpec, condition: tuple[tuple[str, Any], ...], seed_value: int, seed: int,
+             nominal: bool) -> RunSpec:
+        with_controller = _with_controller(self.base, controller)
+        replay = None
+        if self.protocol == "sim-to-real":
+            scenario = with_controller
+            replay = _apply(_apply(with_controller, self.replay or {}), dict(condition))
+        else:
+            scenario = _apply(with_controller, dict(condition))
+        key = "|".join([controller.label, *(f"{k}={format_value(v)}" for k, v in condition), f"seed={seed_value}"])
+        return RunSpec(key=key, controller=controller.label, condition=condition, seed_value=seed_value, seed=seed,
+                       nominal=nominal, protocol=self.protocol, scenario=scenario, replay=replay)
+
+
+def format_value(value: Any) -> str:
+    """A sweep value as text for run keys and ``runs.csv``: numbers by `repr`, lists in brackets."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, (list, tuple)):
+        return "[" + ",".join(format_value(v) for v in value) + "]"
+    return repr(value) if isinstance(value, float) else str(value)
+
+
+def condition_key(condition: tuple[tuple[str, Any], ...], seed_value: int) -> str:
+    """The part of a run key that fixes its randomness: the condition and the seed value.
+
+    The controller is left out on purpose: every controller in a cell then meets the same
+    sensor noise and gusts, which makes the comparison paired (common random numbers).
+    """
+    return "|".join([*(f"{k}={format_value(v)}" for k, v in condition), f"seed={seed_value}"])
+
+
+def derive_seed(study_seed: int, key: str) -> int:
+    """An episode seed from the study seed and a run's key, via `numpy.random.SeedSequence`.
+
+    The key's SHA-256 digest enters the entropy, so the seed is a pure function of
+    ``(study_seed, key)``: no order, worker or process dependence.
+    """
+    words = np.frombuffer(hashlib.sha256(key.encode()).digest(), dtype=np.uint32)
+    sequence = np.random.SeedSequence([study_seed, *words.tolist()])
+    return int(sequence.generate_state(1, dtype=np.uint64)[0] >> np.uint64(1))
+
+
+def _same(a: Any, b: Any) -> bool:
+    if isinstance(a, (int, float)) and isinstance(b, (int, float)) and not isinstance(a, bool):
+        return math.isclose(float(a), float(b), rel_tol=1e-12, abs_tol=1e-12)
+    if isinstance(a, (list, tuple)) and isinstance(b, (list, tuple)):
+        return len(a) == len(b) and all(_same(x, y) for x, y in zip(a, b))
+    return a == b
+
+
+def _apply(tables: Mapping[str, Any], overrides: Mapping[str, Any]) -> dict[str, Any]:
+    data = copy.deepcopy(dict(tables))
+    for key, value in overrides.items():
+        set_dotted(data, key, copy.deepcopy(value))
+    return data
+
+
+def _with_controller(base: Mapping[str, Any], controller: ControllerSpec) -> dict[str, Any]:
+    data = copy.deepcopy(dict(base))
+    data["controller"] = {"kind": controller.kind, **copy.deepcopy(dict(controller.options))}
+    return data
+
+
+def _flatten(table: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+    """Nested tables as dotted keys (lists, including arrays of tables, stay whole)."""
+    out: dict[str, Any] = {}
+    for key, value in table.items():
+        dotted = f"{prefix}{key}"
+        if isinstance(value, dict):
+            out.update(_flatten(value, dotted + "."))
+        else:
+            out[dotted] = value
+    return out
+
+
+def _lookup(resolved: Mapping[str, Any], dotted: str) -> Any:
+    node: Any = resolved
+    for part in dotted.split("."):
+        if not isinstance(node, Mapping) or part not in node:
+            return None
+        node = node[part]
+    return node
+
+
+def shipped_studies() -> tuple[str, ...]:
+    """Names of the studies in the catalog (`slungload/studies/catalog/`)."""
+    folder = resources.files("slungload.studies") / "catalog"
+    if not folder.is_dir():
+        return ()
+    return tuple(sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".toml")))
+
+
+def study_path(name_or_path: str | Path) -> Path:
+    """A study file's path: an existing path, or the name of a catalog study."""
+    path = Path(name_or_path)
+    if path.is_file():
+        return path
+    shipped = resources.files("slungload.studies") / "catalog" / f"{name_or_path}.toml"
+    if shipped.is_file():
+        return Path(str(shipped))
+    raise ConfigError(f"no study file {str(name_or_path)!r} (catalog: {', '.join(shipped_studies())})")
+
+
+def load_study(name_or_path: str | Path) -> Study:
+    """Read and validate a study file, or a catalog study by name."""
+    path = study_path(name_or_path)
+    text = path.read_text()
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{path.name}: not valid TOML: {exc}") from None
+    return study_from_dict(data, base_dir=path.parent, source=str(path), source_text=text)
+
+
+def study_from_dict(data: Mapping[str, Any], *, base_dir: str | Path = ".", source: str = "<study>",
+                    source_text: str = "") -> Study:
+    """Validate study tables (as `tomllib` returns them) into a `Study`.
+
+    `base_dir` resolves a ``base = "path.toml"`` given relative to the study file.
+    Every condition x controller combination is validated as a scenario here, so a bad
+    sweep value fails before any run starts.
+    """
+    where = Path(source).name
+    try:
+        return _parse(data, Path(base_dir), source, source_text)
+    except ConfigError as exc:
+        raise ConfigError(f"{where}: {exc}") from None
+
+
+def _parse(data: Mapping[str, Any], base_dir: Path, source: str, source_text: str) -> Study:
+    for key in data:
+        if key not in _TOP_LEVEL:
+            raise ConfigError(f"unknown top-level key {key!r} (known: {', '.join(sorted(_TOP_LEVEL))})")
+    name = data.get("name", Path(source).stem)
+    if not isinstance(name, str) or not name:
+        raise ConfigError(f"name must be a non-empty string, got {name!r}")
+    description = data.get("description", "")
+    if not isinstance(description, str):
+        raise ConfigError(f"description must be a string, got {description!r}")
+    seed = data.get("seed", 0)
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise ConfigError(f"seed must be an integer >= 0, got {seed!r}")
+    protocol = data.get("protocol", "episode")
+    if protocol not in PROTOCOLS:
+        raise ConfigError(f"protocol must be one of {', '.join(PROTOCOLS)}, got {protocol!r}")
+
+    base = _parse_base(data, base_dir)
+    controllers = _parse_controllers(data.get("controllers"))
+    seeds = _parse_seeds(data.get("seeds"))
+    sweeps = _parse_sweeps(data.get("sweep", []))
+
+    replay: dict[str, Any] | None = None
+    if protocol == "sim-to-real":
+        raw = data.get("replay")
+        if not isinstance(raw, dict) or not raw:
+            raise ConfigError("protocol 'sim-to-real' needs a [replay] table: what the real plant changes")
+        replay = _flatten(raw)
+        for key in replay:
+            _check_scenario_key("[replay]", key)
+    elif "replay" in data:
+        raise ConfigError("[replay] is only used with protocol = 'sim-to-real'")
+
+    resolved = _scenario(base, {}, "base").to_dict()
+    nominal_raw = data.get("nominal", {})
+    if not isinstance(nominal_raw, dict):
+        raise ConfigError(f"nominal must be a table of sweep key = value, got {nominal_raw!r}")
+    nominal_given = _flatten(nominal_raw)
+    for key in nominal_given:
+        if key not in {a.key for a in sweeps}:
+            raise ConfigError(f"[nominal] {key!r} is not a sweep key (sweep keys: {', '.join(a.key for a in sweeps)})")
+    replay_resolved = (_scenario(_apply(base, replay or {}), {}, "[replay]").to_dict() if replay else resolved)
+    nominal: dict[str, Any] = {}
+    for axis in sweeps:
+        if axis.key in nominal_given:
+            value = nominal_given[axis.key]
+            if not any(_same(value, v) for v in axis.values):
+                raise ConfigError(f"[nominal] {axis.key} = {value!r} is not among the sweep's values")
+        else:
+            # The nominal condition is the one the base scenario describes; else the first value.
+            base_value = _lookup(replay_resolved, axis.key)
+            value = next((v for v in axis.values if base_value is not None and _same(v, base_value)), axis.values[0])
+        nominal[axis.key] = value
+
+    study = Study(name=name, seed=seed, base=base, controllers=controllers, seeds=seeds, sweeps=sweeps,
+                  nominal=nominal, protocol=protocol, replay=replay, description=description, source=source,
+                  source_text=source_text)
+    for condition in study.conditions():
+        label = ", ".join(f"{k} = {format_value(v)}" for k, v in condition) or "base"
+        for controller in controllers:
+            run = study._run(controller, condition, seeds[0], 0, False)
+            _scenario(run.scenario, {}, f"sweep {label}")
+            if run.replay is not None:
+                _scenario(run.replay, {}, f"replay with {label}")
+    for controller in controllers:
+        # Build each controller once so that a bad option fails here, not in every run.
+        try:
+            _scenario(_with_controller(base, controller), {}, "base").build_controller()
+        except (ConfigError, ValueError) as exc:
+            raise ConfigError(f"controller {controller.label!r}: {exc}") from None
+    return study
+
+
+def _scenario(tables: Mapping[str, Any], overrides: Mapping[str, Any], where: str) -> Scenario:
+    try:
+        return scenario_from_dict(tables, overrides)
+    except ConfigError as exc:
+        raise ConfigError(f"{where}: {exc}") from None
+
+
+def _parse_base(data: Mapping[str, Any], base_dir: Path) -> dict[str, Any]:
+    if "base" not in data:
+        raise ConfigError("missing key 'base' (a scenario file path, a shipped scenario name, or a [base] table)")
+    raw = data["base"]
+    if isinstance(raw, str):
+        candidate = base_dir / raw
+        path = candidate if candidate.is_file() else scenario_path(raw)
+        try:
+            return tomllib.loads(path.read_text())
+        except tomllib.TOMLDecodeError as exc:
+            raise ConfigError(f"base {raw!r}: not valid TOML: {exc}") from None
+    if isinstance(raw, dict):
+        return copy.deepcopy(raw)
+    raise ConfigError(f"base must be a scenario path or a [base] table, got {raw!r}")
+
+
+def _parse_controllers(raw: Any) -> tuple[ControllerSpec, ...]:
+    if not isinstance(raw, list) or not raw:
+        raise ConfigError(f"controllers must be a non-empty list of kinds or tables, got {raw!r}")
+    known = controller_kinds()
+    specs = []
+    for i, entry in enumerate(raw):
+        if isinstance(entry, str):
+            kind, label, options = entry, entry, {}
+        elif isinstance(entry, dict):
+            options = dict(entry)
+            kind = options.pop("kind", None)
+            if not isinstance(kind, str):
+                raise ConfigError(f"controllers #{i + 1} needs kind = \"...\", got {entry!r}")
+            label = options.pop("label", kind)
+            if not isinstance(label, str) or not re.fullmatch(r"[A-Za-z0-9_.+-]+", label):
+                raise ConfigError(f"controllers #{i + 1} label must be letters, digits and _.+-, got {label!r}")
+        else:
+            raise ConfigError(f"controllers #{i + 1} must be a kind or a table, got {entry!r}")
+        if kind not in known:
+            raise ConfigError(f"controllers #{i + 1}: unknown controller kind {kind!r} (known: {', '.join(known)})")
+        if label in {s.label for s in specs}:
+            raise ConfigError(f"controllers #{i + 1}: label {label!r} is used twice (give a table a distinct label)")
+        specs.append(ControllerSpec(label=label, kind=kind, options=options))
+    return tuple(specs)
+
+
+def _parse_seeds(raw: Any) -> tuple[int, ...]:
+    if isinstance(raw, bool) or raw is None:
+        raise ConfigError(f"seeds must be a count >= 1 or a list of integers >= 0, got {raw!r}")
+    if isinstance(raw, int):
+        if raw < 1:
+            raise ConfigError(f"seeds must be a count >= 1 or a list of integers >= 0, got {raw!r}")
+        return tuple(range(raw))
+    if isinstance(raw, list) and raw and all(isinstance(s, int) and not isinstance(s, bool) and s >= 0 for s in raw):
+        if len(set(raw)) != len(raw):
+            raise ConfigError(f"seeds lists a seed twice: {raw!r}")
+        return tuple(raw)
+    raise ConfigError(f"seeds must be a count >= 1 or a list of integers >= 0, got {raw!r}")
+
+
+def _check_scenario_key(where: str, key: str) -> None:
+    root = key.split(".", 1)[0]
+    if root == "controller":
+        raise ConfigError(f"{where} {key!r}: controllers are set by 'controllers', not swept")
+    if root not in _SCENARIO_ROOTS:
+        raise ConfigError(f"{where} key {key!r}: {root!r} is not a scenario table or key "
+                          f"(known: {', '.join(sorted(_SCENARIO_ROOTS))})")
+
+
+def _parse_sweeps(raw: Any) -> tuple[SweepAxis, ...]:
+    if not isinstance(raw, list):
+        raise ConfigError("sweep must be an array of tables ([[sweep]] with key and values)")
+    axes: list[SweepAxis] = []
+    for i, entry in enumerate(raw):
+        if not isinstance(entry, dict):
+            raise ConfigError(f"[[sweep]] #{i + 1} must be a table")
+        for key in entry:
+            if key not in _SWEEP_KEYS:
+                raise ConfigError(f"[[sweep]] #{i + 1} unknown key {key!r} (known: key, values)")
+        key, values = entry.get("key"), entry.get("values")
+        if not isinstance(key, str) or not key:
+            raise ConfigError(f"[[sweep]] #{i + 1} needs key = \"table.name\", got {key!r}")
+        _check_scenario_key(f"[[sweep]] #{i + 1}", key)
+        if not isinstance(values, list) or not values:
+            raise ConfigError(f"[[sweep]] {key} values must be a non-empty list, got {values!r}")
+        texts = [format_value(v) for v in values]
+        if len(set(texts)) != len(texts):
+            raise ConfigError(f"[[sweep]] {key} lists a value twice: {values!r}")
+        if key in {a.key for a in axes}:
+            raise ConfigError(f"[[sweep]] {key} is swept twice")
+        axes.append(SweepAxis(key=key, values=tuple(values)))
+    return tuple(axes)

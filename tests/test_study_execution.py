@@ -1,0 +1,175 @@
+"""Study execution: identical rows whatever the backend, fault isolation, divergence, resume."""
+
+from __future__ import annotations
+
+import tomllib
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from slungload.controllers import Controller, register_controller
+from slungload.studies.executor import execute_run, run_study
+from slungload.studies.results_store import ResultsStore, read_rows, run_columns
+from slungload.studies.study import study_from_dict
+
+TINY = """
+name = "tiny"
+seed = 11
+controllers = ["pd", {kind = "pd", label = "pd-stiff", kp_xy = 6.0}]
+seeds = 2
+
+[base]
+duration_s = 1.0
+settle_s = 0.4
+[base.trajectory]
+kind = "line"
+start = [-1.0, -1.0, 1.0]
+end = [1.0, 1.0, 1.0]
+period_s = 20.0
+[base.noise]
+quad_position_std_m = 0.01
+
+[[sweep]]
+key = "plant.cable_length_m"
+values = [0.5, 0.62]
+"""
+
+
+class _Raises(Controller):
+    """Fails mid-episode when told a long cable: a controller bug in one condition."""
+
+    name = "test-raise"
+
+    def __init__(self, cable_length_m: float):
+        self.cable_length_m = cable_length_m
+
+    def reset(self, rng):
+        pass
+
+    def act(self, t, estimate, reference):
+        if self.cable_length_m > 0.7 and t > 0.1:
+            raise RuntimeError("solver exploded\nsecond line")
+        return np.zeros(3)
+
+
+class _Pushes(Controller):
+    """Accelerates the vehicle along +x without end, so the load leaves the 100 m box."""
+
+    name = "test-push"
+
+    def reset(self, rng):
+        pass
+
+    def act(self, t, estimate, reference):
+        return np.array([15.0, 0.0, 0.0])
+
+
+register_controller("test-raise", lambda options, context: _Raises(context.model.cable_length_m))
+register_controller("test-push", lambda options, context: _Pushes())
+
+
+def tiny(**changes):
+    data = tomllib.loads(TINY)
+    data.update(changes)
+    return study_from_dict(data, source="tiny.toml", source_text=repr(sorted(data.items())))
+
+
+def sorted_rows(out: Path) -> list[dict[str, str]]:
+    return sorted(read_rows(out / "runs.csv"), key=lambda r: r["run_key"])
+
+
+def test_serial_run_records_every_run_once_with_its_trace(tmp_path):
+    study = tiny()
+    status = run_study(study, tmp_path, progress=False)
+    rows = sorted_rows(tmp_path)
+    assert status.ran == study.n_runs == len(rows) == 8
+    assert {r["status"] for r in rows} == {"ok"}
+    for spec in study.runs():
+        assert (tmp_path / "runs" / spec.folder / "trace.csv").is_file()
+    assert (tmp_path / "manifest.json").is_file()
+
+
+def test_seeds_change_the_noise_and_the_metrics(tmp_path):
+    run_study(tiny(), tmp_path, progress=False)
+    pd_nominal = [r for r in sorted_rows(tmp_path) if r["controller"] == "pd" and r["nominal"] == "true"]
+    assert len(pd_nominal) == 2 and pd_nominal[0]["rms_error_m"] != pd_nominal[1]["rms_error_m"]
+
+
+def test_one_and_two_workers_give_identical_rows(tmp_path):
+    study = tiny()
+    run_study(study, tmp_path / "w1", workers=1, progress=False)
+    run_study(study, tmp_path / "w2", workers=2, progress=False)
+    assert sorted_rows(tmp_path / "w1") == sorted_rows(tmp_path / "w2")
+
+
+@pytest.mark.slow
+def test_dask_local_cluster_gives_the_same_rows_as_serial(tmp_path):
+    study = tiny(seeds=1)
+    run_study(study, tmp_path / "serial", progress=False)
+    run_study(study, tmp_path / "dask", dask_local=1, progress=False)
+    assert sorted_rows(tmp_path / "serial") == sorted_rows(tmp_path / "dask")
+
+
+def test_a_run_that_raises_is_recorded_failed_and_the_study_goes_on(tmp_path):
+    study = tiny(controllers=["pd", "test-raise"], sweep=[{"key": "model.cable_length_m", "values": [0.5, 0.9]}])
+    status = run_study(study, tmp_path, progress=False)
+    rows = sorted_rows(tmp_path)
+    failed = [r for r in rows if r["status"] == "failed"]
+    assert status.failed == len(failed) == 2
+    assert all(r["controller"] == "test-raise" and r["model.cable_length_m"] == "0.9" for r in failed)
+    assert failed[0]["message"] == "RuntimeError: solver exploded second line"
+    assert len([r for r in rows if r["status"] == "ok"]) == 6
+
+
+def test_a_diverged_run_is_recorded_diverged_with_its_reason(tmp_path):
+    study = tiny(controllers=["test-push"], sweep=[], seeds=1, base={
+        "duration_s": 4.0, "trajectory": {"kind": "hover", "position": [99.0, 0.0, 1.0]}})
+    run_study(study, tmp_path, progress=False)
+    (row,) = sorted_rows(tmp_path)
+    assert row["status"] == "diverged" and "box" in row["message"]
+    assert int(row["steps"]) < 200
+
+
+def test_resume_skips_recorded_runs_and_repeats_none(tmp_path):
+    study = tiny()
+    specs = list(study.runs())
+    store = ResultsStore(tmp_path, run_columns(study.sweep_keys, study.protocol))
+    for spec in specs[:3]:
+        store.record(execute_run(spec).row)
+    status = run_study(study, tmp_path, progress=False)
+    assert (status.skipped, status.ran) == (3, 5)
+    keys = [r["run_key"] for r in read_rows(tmp_path / "runs.csv")]
+    assert sorted(keys) == sorted(s.key for s in specs)
+
+
+def test_a_row_cut_short_by_a_kill_is_dropped_and_rerun(tmp_path):
+    study = tiny()
+    run_study(study, tmp_path, progress=False)
+    path = tmp_path / "runs.csv"
+    text = path.read_text()
+    path.write_text(text[: len(text) - 20])
+    status = run_study(study, tmp_path, progress=False)
+    assert status.ran == 1
+    assert sorted_rows(tmp_path) == sorted(read_rows_from_text(text), key=lambda r: r["run_key"])
+
+
+def read_rows_from_text(text: str) -> list[dict[str, str]]:
+    import csv
+    import io
+    return list(csv.DictReader(io.StringIO(text)))
+
+
+def test_a_folder_of_another_study_is_refused(tmp_path):
+    run_study(tiny(seeds=1), tmp_path, progress=False)
+    with pytest.raises(ValueError, match="holds a different study"):
+        run_study(tiny(seeds=2), tmp_path, progress=False)
+
+
+def test_recording_a_run_twice_is_refused(tmp_path):
+    study = tiny()
+    store = ResultsStore(tmp_path, run_columns(study.sweep_keys, study.protocol))
+    row = execute_run(next(study.runs())).row
+    store.record(row)
+    with pytest.raises(ValueError, match="already recorded"):
+        store.record(row)
