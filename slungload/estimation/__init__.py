@@ -1,10 +1,11 @@
 """State estimators between the sensors and the controllers."""
 
 from slungload.estimation.base import Estimate, Estimator
+from slungload.estimation.kalman import KalmanEstimator, KalmanOptions
 from slungload.estimation.passthrough import PassThroughEstimator
 from slungload.estimation.registry import EstimatorContext, estimator_kinds, make_estimator, register_estimator
 
 __all__ = [
-    "Estimate", "Estimator", "EstimatorContext", "PassThroughEstimator", "estimator_kinds",
-    "make_estimator", "register_estimator",
+    "Estimate", "Estimator", "EstimatorContext", "KalmanEstimator", "KalmanOptions", "PassThroughEstimator",
+    "estimator_kinds", "make_estimator", "register_estimator",
 ]

@@ -1,0 +1,51 @@
+"""Cable geometry in swing-angle coordinates (DESIGN.md section 2), on plain floats.
+
+The swing angles ``s_x = atan2(q_x, -q_z)``, ``s_y = atan2(q_y, -q_z)`` fix the unit
+cable vector ``q = v / |v|`` with ``v = (tan s_x, tan s_y, -1)``; the load hangs at
+``x_L = x_Q + L q``. These functions run once per control step (and per sigma point in
+the UKF), so they use `math` on floats instead of small NumPy arrays.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+
+def cable_and_rate(sx: float, sy: float, wx: float, wy: float) -> tuple[float, float, float, float, float, float]:
+    """Cable vector ``q`` and its rate ``q_dot`` (1/s) from swing angles (rad) and rates (rad/s).
+
+    ``q = v / n`` with ``v = (tan s_x, tan s_y, -1)``, ``n = |v|``, so
+    ``q_dot = v_dot / n - v (v . v_dot) / n^3`` with ``v_dot = (w_x sec^2 s_x, w_y sec^2 s_y, 0)``.
+    Returns ``(q_x, q_y, q_z, qd_x, qd_y, qd_z)``.
+    """
+    tx, ty = math.tan(sx), math.tan(sy)
+    dvx, dvy = wx * (1.0 + tx * tx), wy * (1.0 + ty * ty)
+    n2 = 1.0 + tx * tx + ty * ty
+    n = math.sqrt(n2)
+    proj = (tx * dvx + ty * dvy) / (n2 * n)
+    return tx / n, ty / n, -1.0 / n, dvx / n - tx * proj, dvy / n - ty * proj, proj
+
+
+def swing_rates_from_cable(q: np.ndarray, q_dot: np.ndarray) -> np.ndarray:
+    """Swing-angle rates (rad/s) of cable vector(s) ``q`` moving at ``q_dot`` (..., 3).
+
+    ``d/dt atan2(q_x, -q_z) = (q_x qd_z - q_z qd_x) / (q_x^2 + q_z^2)``, likewise for y.
+    The truth a filter's swing-rate estimate is scored against.
+    """
+    q, q_dot = np.asarray(q, dtype=float), np.asarray(q_dot, dtype=float)
+    qz, qdz = q[..., 2], q_dot[..., 2]
+    rate_x = (q[..., 0] * qdz - qz * q_dot[..., 0]) / (q[..., 0] ** 2 + qz ** 2)
+    rate_y = (q[..., 1] * qdz - qz * q_dot[..., 1]) / (q[..., 1] ** 2 + qz ** 2)
+    return np.stack([rate_x, rate_y], axis=-1)
+
+
+def load_from_quad(quad_position_m: np.ndarray, quad_velocity_mps: np.ndarray, swing_rad: np.ndarray,
+                   swing_rate_radps: np.ndarray, cable_length_m: float) -> tuple[np.ndarray, np.ndarray]:
+    """Load position (m) and velocity (m/s), world frame: ``x_L = x_Q + L q``, ``v_L = v_Q + L q_dot``."""
+    qx, qy, qz, dqx, dqy, dqz = cable_and_rate(float(swing_rad[0]), float(swing_rad[1]),
+                                               float(swing_rate_radps[0]), float(swing_rate_radps[1]))
+    position = quad_position_m + cable_length_m * np.array([qx, qy, qz])
+    velocity = quad_velocity_mps + cable_length_m * np.array([dqx, dqy, dqz])
+    return position, velocity

@@ -1,0 +1,222 @@
+"""`kind = "kalman"`: linear Kalman filters (filterpy) on the per-axis model of DESIGN.md section 4.
+
+Three independent `filterpy.kalman.KalmanFilter` s run at the control rate:
+
+- x and y: state ``[x_Q, x_Q_dot, swing, swing_dot]`` (m, m/s, rad, rad/s), the exact
+  zero-order-hold model of `slungload.plant.linear_model.horizontal_axis_model` with the
+  commanded acceleration (m/s^2) as the input; they measure the vehicle position and the
+  swing angle of their axis;
+- z: ``[z_Q, z_Q_dot]``, a double integrator driven by the vertical command, measuring z_Q.
+
+Measurement noise ``R`` is the scenario's ``quad_position_std_m`` and
+``swing_angle_std_rad`` squared (floored at ``min_measurement_std``, so a noise-free
+sensor still gives an invertible innovation covariance). Process noise ``Q`` is a
+white-noise acceleration model discretised exactly (see
+`slungload.estimation.process_noise` for what it stands for and why). The measured
+vehicle velocity and load position are not used: the filter's velocity comes from
+positions and the model, the load from the vehicle and the swing.
+
+A dropped channel (NaN) removes its rows from the update; with none left the filter
+only predicts. Observations are taken as the sensors stamp them (``t_s``): a sensor
+latency is not compensated. The first observation initialises the state at the measured
+position and swing with zero rates.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, Mapping
+
+import numpy as np
+from filterpy.kalman import KalmanFilter
+
+from slungload.config import from_mapping
+from slungload.estimation.base import Estimate, Estimator, check_inputs
+from slungload.estimation.geometry import load_from_quad
+from slungload.estimation.process_noise import horizontal_process_noise, vertical_process_noise
+from slungload.estimation.registry import EstimatorContext, register_estimator
+from slungload.plant.linear_model import horizontal_axis_model, vertical_axis_model
+from slungload.plant.params import HUMMINGBIRD, PlantParams
+from slungload.plant.sensors import Observation, SensorNoise
+
+
+@dataclass(frozen=True)
+class KalmanOptions:
+    """Tuning of `KalmanEstimator` and `UKFEstimator` (scenario table ``[estimator]``).
+
+    accel_psd_m2ps3 : PSD ``q_a`` of the white-noise error of the vehicle's acceleration
+        (m^2/s^3); ``sqrt(q_a / dt)`` is the std of that error averaged over one step.
+    swing_psd_rad2ps3 : PSD ``q_s`` of a white-noise swing angular acceleration acting on
+        the load alone (rad^2/s^3).
+    initial_velocity_std_mps, initial_swing_rate_std_radps : std of the zero rates the
+        filter starts from.
+    min_measurement_std : floor (m or rad) on the measurement stds that make ``R``.
+    """
+
+    accel_psd_m2ps3: float = 0.01
+    swing_psd_rad2ps3: float = 0.001
+    initial_velocity_std_mps: float = 0.5
+    initial_swing_rate_std_radps: float = 0.5
+    min_measurement_std: float = 1e-4
+
+    def __post_init__(self) -> None:
+        for name in ("accel_psd_m2ps3", "swing_psd_rad2ps3", "initial_velocity_std_mps",
+                     "initial_swing_rate_std_radps", "min_measurement_std"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not (math.isfinite(value) and value > 0):
+                raise ValueError(f"{name} must be a positive finite number, got {value!r}")
+
+
+_POS_ROW = np.array([[1.0, 0.0, 0.0, 0.0]])
+_SWING_ROW = np.array([[0.0, 0.0, 1.0, 0.0]])
+
+
+def measurement_models(noise: SensorNoise, floor: float) -> dict[tuple[bool, bool], tuple[np.ndarray, np.ndarray]]:
+    """``(H, R)`` of one horizontal axis for each ``(has_position, has_swing)`` with something to use."""
+    pos_var = max(noise.quad_position_std_m, floor) ** 2
+    swing_var = max(noise.swing_angle_std_rad, floor) ** 2
+    return {
+        (True, True): (np.vstack([_POS_ROW, _SWING_ROW]), np.diag([pos_var, swing_var])),
+        (True, False): (_POS_ROW, np.array([[pos_var]])),
+        (False, True): (_SWING_ROW, np.array([[swing_var]])),
+    }
+
+
+def channel_present(reading: np.ndarray) -> bool:
+    """False when a channel is dropped (any NaN)."""
+    return not np.isnan(reading).any()
+
+
+class VerticalFilter:
+    """Position-velocity Kalman filter of the vertical axis, measuring ``z_Q`` (shared with the UKF)."""
+
+    def __init__(self, model: PlantParams, control_dt_s: float, noise: SensorNoise, options: KalmanOptions) -> None:
+        self._model, self._options = model, options
+        self._matrices: dict[float, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+        self.dt_s = float(control_dt_s)
+        self.kf = KalmanFilter(dim_x=2, dim_z=1, dim_u=1)
+        self.kf.F, self.kf.B, self.kf.Q = self.matrices(self.dt_s)
+        self.kf.H = np.array([[1.0, 0.0]])
+        self.kf.R = np.array([[max(noise.quad_position_std_m, options.min_measurement_std) ** 2]])
+
+    def matrices(self, dt_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(F, B, Q)`` over ``dt_s`` (cached: the control period almost always)."""
+        key = round(dt_s, 12)
+        if key not in self._matrices:
+            lin = vertical_axis_model(self._model, dt_s)
+            self._matrices[key] = (lin.Ad, lin.Bd, vertical_process_noise(lin, self._options.accel_psd_m2ps3))
+        return self._matrices[key]
+
+    def start(self, z_m: float) -> None:
+        self.kf.x = np.array([[z_m], [0.0]])
+        self.kf.P = np.diag([self.kf.R[0, 0], self._options.initial_velocity_std_mps ** 2])
+
+    def step(self, dt_s: float, accel_mps2: float, z_m: float | None) -> None:
+        """Predict over ``dt_s`` with the vertical command, then update with ``z_m`` unless None."""
+        F, B, Q = self.matrices(dt_s)
+        self.kf.predict(u=accel_mps2, B=B, F=F, Q=Q)
+        if z_m is not None:
+            self.kf.update(z_m)
+
+
+class KalmanEstimator(Estimator):
+    """Per-axis linear Kalman filters (see the module docstring).
+
+    Parameters: `model` the nominal parameters (cable length and gravity are used);
+    `control_dt_s` the expected period between observations (s); `noise` the sensor
+    noise the filter is tuned for; `options` a `KalmanOptions`.
+    Attribute `filters`: the filterpy filters of x, y and z, for inspection (``K``, ``P``).
+    """
+
+    name = "kalman"
+
+    def __init__(self, model: PlantParams = HUMMINGBIRD, control_dt_s: float = 0.02,
+                 noise: SensorNoise = SensorNoise(), options: KalmanOptions = KalmanOptions()) -> None:
+        if not control_dt_s > 0:
+            raise ValueError(f"control_dt_s must be positive, got {control_dt_s!r}")
+        self.model, self.noise, self.options = model, noise, options
+        self.dt_s = float(control_dt_s)
+        self.cable_length_m = model.cable_length_m
+        self._matrices: dict[float, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+        self._measurements = measurement_models(noise, options.min_measurement_std)
+        self._vertical = VerticalFilter(model, control_dt_s, noise, options)
+        F, B, Q = self.matrices(self.dt_s)
+        self._axes = []
+        for _ in range(2):
+            kf = KalmanFilter(dim_x=4, dim_z=2, dim_u=1)
+            kf.F, kf.B, kf.Q = F, B, Q
+            kf.H, kf.R = self._measurements[(True, True)]
+            self._axes.append(kf)
+        self.filters: tuple[KalmanFilter, KalmanFilter, KalmanFilter] = (self._axes[0], self._axes[1], self._vertical.kf)
+        self.reset()
+
+    def matrices(self, dt_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(F, B, Q)`` of a horizontal axis over ``dt_s`` (cached)."""
+        key = round(dt_s, 12)
+        if key not in self._matrices:
+            lin = horizontal_axis_model(self.model, dt_s)
+            Q = horizontal_process_noise(lin, self.options.accel_psd_m2ps3, self.options.swing_psd_rad2ps3)
+            self._matrices[key] = (lin.Ad, lin.Bd, Q)
+        return self._matrices[key]
+
+    def reset(self) -> None:
+        self._t_s: float | None = None
+
+    def update(self, observation: Observation, command: np.ndarray) -> Estimate:
+        cmd = check_inputs(observation, command)
+        pos, swing = observation.quad_position_m, observation.swing_rad
+        has_pos, has_swing = channel_present(pos), channel_present(swing)
+        if self._t_s is None:
+            self._start(observation, has_pos, has_swing)
+        else:
+            dt = observation.t_s - self._t_s
+            if not dt > 0:
+                raise ValueError(f"observation t_s must increase, got {observation.t_s} after {self._t_s}")
+            F, B, Q = self.matrices(dt)
+            measurement = self._measurements.get((has_pos, has_swing))
+            for axis, kf in enumerate(self._axes):
+                kf.predict(u=cmd[axis], B=B, F=F, Q=Q)
+                if measurement is not None:
+                    H, R = measurement
+                    z = [pos[axis], swing[axis]] if has_pos and has_swing else [pos[axis] if has_pos else swing[axis]]
+                    kf.update(np.array(z).reshape(-1, 1), R=R, H=H)
+            self._vertical.step(dt, cmd[2], pos[2] if has_pos else None)
+            self._t_s = observation.t_s
+        return self._estimate(observation.t_s)
+
+    def _start(self, observation: Observation, has_pos: bool, has_swing: bool) -> None:
+        if not (has_pos and has_swing):
+            missing = "quad_position_m" if not has_pos else "swing_rad"
+            raise ValueError(f"observation.{missing} is missing and no earlier reading exists")
+        R = self._measurements[(True, True)][1]
+        P0 = np.diag([R[0, 0], self.options.initial_velocity_std_mps ** 2, R[1, 1],
+                      self.options.initial_swing_rate_std_radps ** 2])
+        for axis, kf in enumerate(self._axes):
+            kf.x = np.array([[observation.quad_position_m[axis]], [0.0], [observation.swing_rad[axis]], [0.0]])
+            kf.P = P0.copy()
+        self._vertical.start(float(observation.quad_position_m[2]))
+        self._t_s = observation.t_s
+
+    def _estimate(self, t_s: float) -> Estimate:
+        fx, fy, fz = self._axes[0], self._axes[1], self._vertical.kf
+        quad_position = np.array([fx.x[0, 0], fy.x[0, 0], fz.x[0, 0]])
+        quad_velocity = np.array([fx.x[1, 0], fy.x[1, 0], fz.x[1, 0]])
+        swing = np.array([fx.x[2, 0], fy.x[2, 0]])
+        swing_rate = np.array([fx.x[3, 0], fy.x[3, 0]])
+        load_position, load_velocity = load_from_quad(quad_position, quad_velocity, swing, swing_rate, self.cable_length_m)
+        return Estimate(
+            t_s=t_s, quad_position_m=quad_position, quad_velocity_mps=quad_velocity,
+            load_position_m=load_position, load_velocity_mps=load_velocity, swing_rad=swing,
+            swing_rate_radps=swing_rate,
+            # x and y are separate filters: their swing errors are uncorrelated by construction.
+            swing_cov=np.array([[fx.P[2, 2], 0.0], [0.0, fy.P[2, 2]]]),
+        )
+
+
+def _make_kalman(options: Mapping[str, Any], context: EstimatorContext) -> KalmanEstimator:
+    return KalmanEstimator(context.model, context.control_dt_s, context.noise,
+                           from_mapping(KalmanOptions, options, "estimator"))
+
+
+register_estimator("kalman", _make_kalman)
