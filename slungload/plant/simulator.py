@@ -81,6 +81,7 @@ class Plant:
         limits: DivergenceLimits = DivergenceLimits(),
     ) -> None:
         self.initial_params = params
+        self.params = params  # the true parameters now; events change them during an episode
         self.control_dt_s = float(control_dt_s)
         self.inner_dt_s = float(inner_dt_s)
         n_inner = inner_steps_per_control_step(control_dt_s, inner_dt_s)

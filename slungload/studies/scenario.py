@@ -17,9 +17,9 @@ from typing import Any, Mapping
 import tomli_w
 
 from slungload.config import from_mapping
-from slungload.controllers import Controller, ControllerContext, make_controller
+from slungload.controllers import Controller, ControllerContext, controller_kinds, make_controller
 from slungload.errors import ConfigError
-from slungload.estimation import Estimator, EstimatorContext, make_estimator
+from slungload.estimation import Estimator, EstimatorContext, estimator_kinds, make_estimator
 from slungload.plant import PRESETS, Plant, PlantEvent, PlantParams, SensorNoise, WindParams
 from slungload.plant.params import field_names
 from slungload.plant.simulator import inner_steps_per_control_step
@@ -287,16 +287,22 @@ def scenario_from_dict(data: Mapping[str, Any], overrides: Mapping[str, Any] | N
     events = []
     for i, event in enumerate(raw_events):
         if not isinstance(event, dict):
-            raise ConfigError(f"[[events]] #{i + 1} must be a table")
+            raise ConfigError(f"[events #{i + 1}] must be a table, got {event!r}")
         if "t_s" not in event:
-            raise ConfigError(f"[[events]] #{i + 1} missing key 't_s'")
+            raise ConfigError(f"[events #{i + 1}] missing key 't_s'")
         events.append(from_mapping(PlantEvent, event, f"events #{i + 1}"))
-    for e in events:
+    for i, e in enumerate(events):
         if e.t_s > duration_s:
-            raise ConfigError(f"[[events]] t_s = {e.t_s} is after the end of the episode ({duration_s} s)")
+            raise ConfigError(f"[events #{i + 1}] t_s = {e.t_s} is after the end of the episode ({duration_s} s)")
 
     controller_kind, controller_options = _kind_and_options(data, "controller", "pd")
     estimator_kind, estimator_options = _kind_and_options(data, "estimator", "none")
+    # Kinds are checked here so a study fails on loading, not in its first run; options are
+    # checked by each kind's factory when the part is built.
+    for table, kind, known in (("controller", controller_kind, controller_kinds()),
+                               ("estimator", estimator_kind, estimator_kinds())):
+        if kind not in known:
+            raise ConfigError(f"[{table}] unknown kind {kind!r} (known: {', '.join(known)})")
 
     return Scenario(
         name=name, duration_s=duration_s, control_dt_s=control_dt_s, inner_dt_s=inner_dt_s, seed=seed,

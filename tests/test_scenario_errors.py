@@ -1,0 +1,134 @@
+"""Malformed scenarios: each gets one line naming its table and key (a `ConfigError`)."""
+
+from __future__ import annotations
+
+import copy
+import re
+
+import pytest
+
+from slungload.errors import ConfigError
+from slungload.studies import load_scenario, scenario_from_dict
+
+VALID = {
+    "name": "valid", "duration_s": 2.0,
+    "trajectory": {"kind": "line", "start": [0.0, 0.0, 1.0], "end": [1.0, 1.0, 1.0], "period_s": 20.0},
+}
+
+NAN = float("nan")
+
+# (what is wrong, the tables to change (None deletes a top-level key), the message's start)
+MALFORMED = [
+    ("unknown top-level key", {"durration_s": 2.0}, "unknown top-level key 'durration_s' (known: control_dt_s,"),
+    ("missing duration", {"duration_s": None}, "missing top-level key 'duration_s'"),
+    ("negative duration", {"duration_s": -1.0}, "duration_s must be positive, got -1.0"),
+    ("dt not a multiple", {"inner_dt_s": 0.003}, "control_dt_s (0.02) must be a whole multiple of inner_dt_s (0.003)"),
+    ("settle after the end", {"settle_s": 5.0}, "settle_s (5.0) must be below duration_s (2.0)"),
+    ("negative seed", {"seed": -1}, "seed must be an integer >= 0, got -1"),
+    ("non-integer seed", {"seed": 1.5}, "seed must be an integer >= 0, got 1.5"),
+    ("name not a string", {"name": 3}, "name must be a string, got 3"),
+    ("table not a table", {"plant": 3}, "[plant] must be a table, got 3"),
+    ("unknown plant key", {"plant": {"cable_lenght_m": 0.5}}, "[plant] unknown key 'cable_lenght_m' (known: arm_length_m,"),
+    ("initial swing in model", {"model": {"initial_swing_deg": [1.0, 0.0]}}, "[model] unknown key 'initial_swing_deg'"),
+    ("wrong type", {"plant": {"cable_length_m": "long"}}, "[plant] cable_length_m must be a finite number, got 'long'"),
+    ("boolean for a number", {"plant": {"cable_length_m": True}}, "[plant] cable_length_m must be a finite number, got True"),
+    ("negative mass", {"plant": {"load_mass_kg": -0.1}}, "[plant] load_mass_kg must be positive, got -0.1"),
+    ("zero cable in model", {"model": {"cable_length_m": 0.0}}, "[model] cable_length_m must be positive, got 0.0"),
+    ("NaN", {"plant": {"quad_mass_kg": NAN}}, "[plant] quad_mass_kg must be a finite number, got nan"),
+    ("tilt out of range", {"plant": {"max_tilt_deg": 95.0}}, "[plant] max_tilt_deg must lie in (0, 90), got 95.0"),
+    ("short inertia", {"plant": {"inertia_kgm2": [1e-3, 1e-3]}}, "[plant] inertia_kgm2 must be a list of 3 numbers"),
+    ("initial swing too large", {"plant": {"initial_swing_deg": [85.0, 0.0]}},
+     "[plant] initial_swing_deg must be within +-80 deg, got [85.0, 0.0]"),
+    ("short initial offset", {"plant": {"initial_offset_m": [0.0, 0.0]}}, "[plant] initial_offset_m must be a list of 3 numbers"),
+    ("bad preset", {"plant": {"preset": "crazyflie"}}, "[plant] preset: unknown preset 'crazyflie' (known: hummingbird)"),
+    ("unknown controller kind", {"controller": {"kind": "pid"}}, "[controller] unknown kind 'pid' (known: "),
+    ("controller kind not a string", {"controller": {"kind": 3}}, "[controller] kind must be a string, got 3"),
+    ("controller subtable not a table", {"controller": {"kind": "pd", "pd": 3}}, "[controller.pd] must be a table, got 3"),
+    ("unknown estimator kind", {"estimator": {"kind": "particle"}}, "[estimator] unknown kind 'particle' (known: "),
+    ("bad trajectory kind", {"trajectory": {"kind": "spiral"}}, "[trajectory] unknown kind 'spiral' (known: circle,"),
+    ("trajectory without kind", {"trajectory": {"start": [0.0, 0.0, 1.0]}}, "[trajectory] missing key 'kind'"),
+    ("unknown trajectory key", {"trajectory": {"kind": "circle", "radius": 1.0}},
+     "[trajectory] unknown key 'radius' (known: center, period_s, radius_m)"),
+    ("negative radius", {"trajectory": {"kind": "circle", "radius_m": -1.0}}, "[trajectory] radius_m must be positive, got -1.0"),
+    ("short trajectory point", {"trajectory": {"kind": "line", "start": [0.0, 0.0]}}, "[trajectory] start must have 3 entries, got 2"),
+    ("events not an array", {"events": {"t_s": 1.0}}, "events must be an array of tables ([[events]])"),
+    ("event without time", {"events": [{"cable_length_m": 0.5}]}, "[events #1] missing key 't_s'"),
+    ("event changing nothing", {"events": [{"t_s": 1.0}]}, "[events #1] PlantEvent needs cable_length_m or load_mass_kg"),
+    ("negative event cable", {"events": [{"t_s": 1.0, "load_mass_kg": 0.05}, {"t_s": 1.5, "cable_length_m": -0.5}]},
+     "[events #2] PlantEvent.cable_length_m must be positive, got -0.5"),
+    ("unknown event key", {"events": [{"t_s": 1.0, "rope_m": 0.5}]}, "[events #1] unknown key 'rope_m'"),
+    ("event after the end", {"events": [{"t_s": 5.0, "cable_length_m": 0.5}]},
+     "[events #1] t_s = 5.0 is after the end of the episode (2.0 s)"),
+    ("unknown noise key", {"noise": {"gps_std": 0.1}}, "[noise] unknown key 'gps_std' (known: dropout_prob,"),
+    ("negative noise", {"noise": {"swing_angle_std_rad": -0.01}},
+     "[noise] SensorNoise.swing_angle_std_rad must be a finite number >= 0, got -0.01"),
+    ("certain dropout", {"noise": {"dropout_prob": 1.0}}, "[noise] SensorNoise.dropout_prob must be below 1, got 1.0"),
+    ("fractional latency", {"noise": {"latency_steps": 1.5}}, "[noise] latency_steps must be an integer, got 1.5"),
+    ("noise as a word", {"noise": {"quad_position_std_m": "small"}}, "[noise] quad_position_std_m must be a number, got 'small'"),
+    ("infinite noise", {"noise": {"quad_position_std_m": float("inf")}}, "[noise] quad_position_std_m must be finite, got inf"),
+    ("unknown wind key", {"wind": {"speed": 1.0}}, "[wind] unknown key 'speed' (known: gust_std_mps,"),
+    ("short wind vector", {"wind": {"mean_mps": [1.0, 2.0]}}, "[wind] mean_mps must be a list of 3 numbers, got [1.0, 2.0]"),
+]
+
+
+def malformed(changes: dict) -> dict:
+    data = copy.deepcopy(VALID)
+    for key, value in changes.items():
+        if value is None:
+            del data[key]
+        else:
+            data[key] = value
+    return data
+
+
+def test_the_valid_base_loads():
+    assert scenario_from_dict(VALID).name == "valid"
+
+
+@pytest.mark.parametrize("changes, message", [(c, m) for _, c, m in MALFORMED], ids=[w for w, _, _ in MALFORMED])
+def test_malformed_scenario_names_its_problem_in_one_line(changes, message):
+    with pytest.raises(ConfigError) as info:
+        scenario_from_dict(malformed(changes))
+    text = str(info.value)
+    assert "\n" not in text
+    assert text.startswith(message), text
+
+
+def test_malformed_override_is_reported_like_the_file_value():
+    with pytest.raises(ConfigError, match=re.escape("[plant] load_mass_kg must be positive, got -0.1")):
+        scenario_from_dict(VALID, {"plant.load_mass_kg": -0.1})
+
+
+def test_override_through_a_value_that_is_not_a_table():
+    with pytest.raises(ConfigError, match=re.escape("'name.first': 'name' is not a table")):
+        scenario_from_dict(VALID, {"name.first": "x"})
+
+
+@pytest.mark.parametrize("options, message", [
+    ({"kind": "pd", "kp": 3.0}, "[controller] unknown key 'kp' (known: feedforward,"),
+    ({"kind": "pd", "kp_xy": -3.0}, "[controller] PDGains.kp_xy must be positive, got -3.0"),
+    ({"kind": "pd", "feedforward": 1}, "[controller] feedforward must be true or false, got 1"),
+])
+def test_bad_controller_options_are_named_when_the_controller_is_built(options, message):
+    scenario = scenario_from_dict({**VALID, "controller": options})
+    with pytest.raises(ConfigError) as info:
+        scenario.build_controller()
+    assert str(info.value).startswith(message), str(info.value)
+
+
+def test_pass_through_estimator_refuses_options():
+    scenario = scenario_from_dict({**VALID, "estimator": {"kind": "none", "q": 3.0}})
+    with pytest.raises(ConfigError, match=re.escape("[estimator] kind 'none' takes no options, got 'q'")):
+        scenario.build_estimator()
+
+
+def test_invalid_toml_names_the_file(tmp_path):
+    path = tmp_path / "broken.toml"
+    path.write_text("duration_s = = 2\n")
+    with pytest.raises(ConfigError, match="broken.toml: not valid TOML"):
+        load_scenario(path)
+
+
+def test_unknown_scenario_name_lists_the_shipped_ones():
+    with pytest.raises(ConfigError, match=r"no scenario file 'nowhere' \(shipped: .*line"):
+        load_scenario("nowhere")
