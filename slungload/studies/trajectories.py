@@ -38,7 +38,10 @@ def _positive(name: str, value: float) -> None:
 class Line:
     """Back and forth between `start` and `end`: ``p = start + s(t) (end - start)`` with
     ``s = (1 - cos(2 pi t / period_s)) / 2``, at `end` at half period, back at a period.
-    Velocity and acceleration are continuous (and zero at both ends)."""
+    Position, velocity and acceleration are smooth for all t >= 0; the velocity is zero at
+    both ends, the acceleration is ``w^2 (end - start) / 2`` at `start` and its negative at
+    `end` (``w = 2 pi / period_s``, the turn-around), so from rest at t = 0 the reference
+    acceleration steps from 0 to that value."""
 
     start: tuple[float, float, float] = (0.0, 0.0, 1.0)
     end: tuple[float, float, float] = (1.0, 1.0, 1.0)
