@@ -44,14 +44,17 @@ def _cmd_bench(args: argparse.Namespace) -> int:
 
 
 def _cmd_demo(args: argparse.Namespace) -> int:
-    args.scenario, args.controller, args.seed = "line", None, None
-    args.out = args.out / "line-pd"
-    return _cmd_run(args)
+    import os
+
+    args.study, args.out = "headline", args.out / "headline"
+    args.workers, args.scheduler, args.dask_local = os.cpu_count() or 1, None, None
+    return _cmd_study(args)
 
 
 def _add_demo(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("demo", help="the main job on its defaults (what `make demo` runs)")
-    p.add_argument("--out", type=Path, default=Path("results"), help="output folder")
+    p = sub.add_parser("demo", help="the headline study on all cores (what `make demo` runs)")
+    p.add_argument("--out", type=Path, default=Path("results"), help="output folder (the study goes in OUT/headline)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=_cmd_demo)
 
 
@@ -71,7 +74,53 @@ def _add_bench(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=_cmd_bench)
 
 
-PARSER_BUILDERS: list[Callable[[argparse._SubParsersAction], None]] = [_add_run, _add_demo, _add_bench]
+def _cmd_study(args: argparse.Namespace) -> int:
+    from slungload.studies.executor import run_study
+    from slungload.studies.report import build_report
+    from slungload.studies.study import load_study
+
+    study = load_study(args.study)
+    status = run_study(study, args.out, workers=args.workers, scheduler=args.scheduler, dask_local=args.dask_local,
+                       progress=None if not args.no_progress else False)
+    recorded = status.skipped + status.ran
+    if status.interrupted:
+        print(f"slungload: interrupted: {recorded} of {status.total} runs recorded in {args.out}; "
+              "run the same command again to resume", file=sys.stderr)
+        return 130
+    report = build_report(args.out)
+    print(f"{study.name}: {status.ran} runs in {status.wall_s:.1f} s ({status.skipped} already recorded), "
+          f"{status.failed} failed, {status.diverged} diverged")
+    print(f"report: {report}")
+    return 0
+
+
+def _add_study(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("study", help="run a comparison/robustness study and write its report")
+    p.add_argument("study", help="study TOML file, or the name of a catalog study (headline, load-mass, ...)")
+    p.add_argument("--out", required=True, type=Path, help="study folder (a rerun with the same folder resumes)")
+    p.add_argument("--workers", type=int, default=1, help="local worker processes (default 1: in this process)")
+    dask = p.add_mutually_exclusive_group()
+    dask.add_argument("--scheduler", help="run on a Dask cluster at this address, e.g. tcp://host:8786")
+    dask.add_argument("--dask-local", type=int, metavar="N", help="run on a local Dask cluster of N workers")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar (it is off anyway without a TTY)")
+    p.set_defaults(func=_cmd_study)
+
+
+def _cmd_report(args: argparse.Namespace) -> int:
+    from slungload.studies.report import build_report
+
+    print(f"report: {build_report(args.dir)}")
+    return 0
+
+
+def _add_report(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("report", help="rebuild a study folder's report from its runs.csv and traces")
+    p.add_argument("dir", type=Path, help="study folder")
+    p.set_defaults(func=_cmd_report)
+
+
+PARSER_BUILDERS: list[Callable[[argparse._SubParsersAction], None]] = [_add_run, _add_demo, _add_bench, _add_study,
+                                                                       _add_report]
 
 
 def build_parser() -> argparse.ArgumentParser:

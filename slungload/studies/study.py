@@ -79,9 +79,14 @@ class RunSpec:
 
     @property
     def folder(self) -> str:
-        """The run's folder name under ``runs/``: the key made file-safe, plus a short hash."""
-        safe = re.sub(r"[^A-Za-z0-9._=-]+", "_", self.key.replace("|", "__"))
-        return f"{safe}-{hashlib.sha256(self.key.encode()).hexdigest()[:8]}"
+        """The run's folder name under ``runs/`` (`run_folder` of its key)."""
+        return run_folder(self.key)
+
+
+def run_folder(key: str) -> str:
+    """A run's folder name under ``runs/``: its key made file-safe, plus a short hash of it."""
+    safe = re.sub(r"[^A-Za-z0-9._=-]+", "_", key.replace("|", "__"))
+    return f"{safe}-{hashlib.sha256(key.encode()).hexdigest()[:8]}"
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,222 @@
+"""Figures of a study report (PNG, Agg): metrics against each sweep axis with 95% CI
+bands, box plots per condition, the nominal condition's time histories, and the LSPI
+learning curve across seeds. Each reads only ``runs.csv`` (via `StudyResults`) and the
+runs' traces."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+from matplotlib.figure import Figure
+from scipy import stats
+
+from slungload.studies.episode_files import read_trace
+from slungload.studies.report import HEADLINE_METRIC, Condition, StudyResults, condition_label, row_value
+
+_DPI = 100
+_LEARNING_WINDOW_S = 1.0
+
+
+def _save(fig: Figure, path: Path) -> None:
+    fig.savefig(path, dpi=_DPI)
+
+
+def _numeric(values: Sequence[str]) -> list[float] | None:
+    try:
+        return [float(v) for v in values]
+    except ValueError:
+        return None
+
+
+def _axis_slice(results: StudyResults, axis: int) -> list[Condition]:
+    """Conditions along sweep axis `axis`, the other axes held at their nominal values."""
+    anchor = results.nominal or results.conditions[0]
+    return [c for c in results.conditions if all(c[j] == anchor[j] for j in range(len(c)) if j != axis)]
+
+
+def plot_metric_vs_axis(results: StudyResults, axis: int, path: Path) -> None:
+    """Every metric against sweep axis `axis`: one line and 95% CI band per controller."""
+    conditions = _axis_slice(results, axis)
+    labels = [c[axis][1] for c in conditions]
+    x = _numeric(labels)
+    positions = x if x is not None else list(range(len(labels)))
+    metrics = results.metrics
+    cols = 3
+    rows = math.ceil(len(metrics) / cols)
+    fig = Figure(figsize=(4.2 * cols, 3.0 * rows))
+    key = results.sweep_keys[axis]
+    for i, metric in enumerate(metrics):
+        ax = fig.add_subplot(rows, cols, i + 1)
+        for n, controller in enumerate(results.controllers):
+            cells = [results.interval(controller, c, metric) for c in conditions]
+            mean = np.array([c.mean for c in cells])
+            lo = np.array([c.lo if c.known else c.mean for c in cells])
+            hi = np.array([c.hi if c.known else c.mean for c in cells])
+            ax.plot(positions, mean, marker="o", ms=3, lw=1.2, color=f"C{n}", label=controller)
+            ax.fill_between(positions, lo, hi, color=f"C{n}", alpha=0.2, lw=0)
+        ax.set_title(metric, fontsize=9)
+        ax.grid(alpha=0.3)
+        if x is None:
+            ax.set_xticks(positions, labels, fontsize=7)
+        ax.tick_params(labelsize=7)
+        if i >= len(metrics) - cols:
+            ax.set_xlabel(key, fontsize=8)
+    fig.axes[0].legend(fontsize=7)
+    fig.suptitle(f"{results.name}: metrics vs {key} (mean, 95% CI over seeds; other axes nominal)", fontsize=10)
+    fig.tight_layout()
+    _save(fig, path)
+
+
+def plot_boxes(results: StudyResults, metric: str, path: Path) -> None:
+    """Box plots of `metric` over seeds: one group per condition, one box per controller."""
+    n_ctrl = len(results.controllers)
+    width = 0.8 / n_ctrl
+    fig = Figure(figsize=(max(6.0, 0.35 * n_ctrl * len(results.conditions) + 2), 4.0))
+    ax = fig.add_subplot(1, 1, 1)
+    for n, controller in enumerate(results.controllers):
+        data, pos = [], []
+        for g, condition in enumerate(results.conditions):
+            values = [v for v in (row_value(r, metric) for r in results.cell(controller, condition)) if v is not None]
+            if values:
+                data.append(values)
+                pos.append(g - 0.4 + width * (n + 0.5))
+        if data:
+            parts = ax.boxplot(data, positions=pos, widths=width * 0.9, patch_artist=True, manage_ticks=False)
+            for box in parts["boxes"]:
+                box.set_facecolor(f"C{n}")
+                box.set_alpha(0.6)
+            ax.plot([], [], color=f"C{n}", lw=6, alpha=0.6, label=controller)
+    ax.set_xticks(range(len(results.conditions)), [condition_label(c) for c in results.conditions], fontsize=7,
+                  rotation=30, ha="right")
+    ax.set_ylabel(metric)
+    ax.grid(alpha=0.3, axis="y")
+    ax.legend(fontsize=8)
+    ax.set_title(f"{results.name}: {metric} per condition (box over seeds, status ok)", fontsize=10)
+    fig.tight_layout()
+    _save(fig, path)
+
+
+def _first_ok(results: StudyResults, controller: str, condition: Condition):
+    rows = sorted(results.cell(controller, condition), key=lambda r: int(r["seed_value"]))
+    for row in rows:
+        trace = results.run_dir(row) / "trace.csv"
+        if trace.is_file():
+            return row, trace
+    return None, None
+
+
+def plot_nominal_histories(results: StudyResults, path: Path) -> bool:
+    """Load x against its reference, tracking error and swing over time, every controller,
+    at the nominal condition (first ok seed). False when no trace is there."""
+    condition = results.nominal or results.conditions[0]
+    fig = Figure(figsize=(9, 8))
+    axes = [fig.add_subplot(4, 1, i + 1) for i in range(4)]
+    drawn = False
+    for n, controller in enumerate(results.controllers):
+        row, trace_path = _first_ok(results, controller, condition)
+        if trace_path is None:
+            continue
+        tr = read_trace(trace_path)
+        if not drawn:
+            axes[0].plot(tr["t"], tr["ref_x"], "k--", lw=1.0, label="reference")
+            axes[1].plot(tr["t"], tr["ref_y"], "k--", lw=1.0)
+        axes[0].plot(tr["t"], tr["load_x"], color=f"C{n}", lw=1.0, label=f"{controller} (seed {row['seed_value']})")
+        axes[1].plot(tr["t"], tr["load_y"], color=f"C{n}", lw=1.0)
+        axes[2].plot(tr["t"], tr["err"], color=f"C{n}", lw=1.0)
+        axes[3].plot(tr["t"], np.degrees(np.hypot(tr["swing_x"], tr["swing_y"])), color=f"C{n}", lw=1.0)
+        drawn = True
+    if not drawn:
+        return False
+    for ax, label in zip(axes, ("load x (m)", "load y (m)", "|p_ref - p_L| (m)", "swing (deg)")):
+        ax.set_ylabel(label, fontsize=8)
+        ax.grid(alpha=0.3)
+        ax.tick_params(labelsize=7)
+    axes[0].legend(fontsize=7, ncol=3)
+    axes[-1].set_xlabel("t (s)")
+    axes[0].set_title(f"{results.name}: time histories at the nominal condition ({condition_label(condition)})",
+                      fontsize=10)
+    fig.tight_layout()
+    _save(fig, path)
+    return True
+
+
+def rolling_rms(t: np.ndarray, err: np.ndarray, window_s: float) -> np.ndarray:
+    """Trailing RMS of `err` over the last `window_s` seconds at each sample."""
+    dt = float(t[1] - t[0]) if len(t) > 1 else 1.0
+    k = max(1, int(round(window_s / dt)))
+    c = np.concatenate([[0.0], np.cumsum(err * err)])
+    idx = np.arange(1, len(err) + 1)
+    lo = np.maximum(0, idx - k)
+    return np.sqrt((c[idx] - c[lo]) / (idx - lo))
+
+
+def plot_learning_curve(results: StudyResults, path: Path) -> bool:
+    """LSPI's tracking error over time across seeds (trailing 1 s RMS; mean and 95% CI),
+    at the nominal condition, from the learning episode. False when the study has no LSPI."""
+    condition = results.nominal or results.conditions[0]
+    learners = [c for c in results.controllers if results.kind(c) == "lspi" or c.startswith("lspi")]
+    fig = Figure(figsize=(8, 4))
+    ax = fig.add_subplot(1, 1, 1)
+    drawn = False
+    for n, controller in enumerate(learners):
+        curves = []
+        t_ref = None
+        for row in results.cell(controller, condition):
+            folder = results.run_dir(row)
+            trace_path = folder / "learn_trace.csv" if (folder / "learn_trace.csv").is_file() else folder / "trace.csv"
+            if not trace_path.is_file():
+                continue
+            tr = read_trace(trace_path)
+            curve = rolling_rms(tr["t"], tr["err"], _LEARNING_WINDOW_S)
+            curves.append(curve)
+            if t_ref is None or len(tr["t"]) > len(t_ref):
+                t_ref = tr["t"]
+        if not curves or t_ref is None:
+            continue
+        length = min(len(c) for c in curves)
+        data = np.stack([c[:length] for c in curves])
+        t = t_ref[:length]
+        colour = f"C{results.controllers.index(controller)}"
+        for curve in data:
+            ax.plot(t, curve, color=colour, lw=0.4, alpha=0.35)
+        mean = data.mean(axis=0)
+        ax.plot(t, mean, color=colour, lw=1.6, label=f"{controller}: mean of {len(data)} seeds")
+        if len(data) >= 2:
+            half = stats.t.ppf(0.975, len(data) - 1) * data.std(axis=0, ddof=1) / math.sqrt(len(data))
+            ax.fill_between(t, mean - half, mean + half, color=colour, alpha=0.25, lw=0, label="95% CI")
+        drawn = True
+    if not drawn:
+        return False
+    ax.set_xlabel("t (s)")
+    ax.set_ylabel(f"trailing {_LEARNING_WINDOW_S:g} s RMS error (m)")
+    ax.set_yscale("log")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=8)
+    ax.set_title(f"{results.name}: LSPI learning curve at {condition_label(condition)}", fontsize=10)
+    fig.tight_layout()
+    _save(fig, path)
+    return True
+
+
+def write_figures(results: StudyResults) -> list[str]:
+    """Write every figure into ``figures/``; returns their paths relative to the study folder."""
+    folder = results.out_dir / "figures"
+    folder.mkdir(exist_ok=True)
+    written = []
+    for axis, key in enumerate(results.sweep_keys):
+        name = f"metrics_vs_{key.replace('.', '_')}.png"
+        plot_metric_vs_axis(results, axis, folder / name)
+        written.append(name)
+    for metric in (HEADLINE_METRIC, "rms_swing_deg"):
+        if metric in results.metrics:
+            name = f"box_{metric}.png"
+            plot_boxes(results, metric, folder / name)
+            written.append(name)
+    if plot_nominal_histories(results, folder / "nominal_time_histories.png"):
+        written.append("nominal_time_histories.png")
+    if plot_learning_curve(results, folder / "lspi_learning_curve.png"):
+        written.append("lspi_learning_curve.png")
+    return [f"figures/{name}" for name in written]
