@@ -1,0 +1,220 @@
+"""The episode runner, its metrics and trace (DESIGN.md section 6)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from slungload.controllers import Controller
+from slungload.plant import HUMMINGBIRD, Plant
+from slungload.studies import (
+    METRIC_KEYS,
+    TRACE_COLUMNS,
+    episode_metrics,
+    episode_seeds,
+    read_trace,
+    run_episode,
+    scenario_from_dict,
+    write_trace,
+)
+
+DESIGN_METRICS = (
+    "rms_error_m", "max_error_m", "max_error_after_settle_m", "rms_error_after_settle_m", "rms_swing_deg",
+    "max_swing_deg", "control_effort", "slack_fraction", "diverged", "controller", "seed", "steps",
+    "controller_step_us_median",
+)
+DESIGN_TRACE = (
+    "t", "ref_x", "ref_y", "ref_z", "load_x", "load_y", "load_z", "quad_x", "quad_y", "quad_z", "swing_x",
+    "swing_y", "est_swing_x", "est_swing_y", "cmd_x", "cmd_y", "cmd_z", "err",
+)
+
+SCENARIO = scenario_from_dict({
+    "name": "short", "duration_s": 2.0, "settle_s": 1.0, "seed": 4,
+    "trajectory": {"kind": "circle", "center": [0.0, 0.0, 1.0], "radius_m": 0.3, "period_s": 6.0},
+    "plant": {"initial_swing_deg": [4.0, -2.0]},
+    "noise": {"quad_position_std_m": 0.003, "swing_angle_std_rad": 0.01, "dropout_prob": 0.1},
+})
+
+
+@pytest.fixture(scope="module")
+def episode():
+    return run_episode(SCENARIO)
+
+
+def test_metric_keys_are_those_of_design_section_6():
+    assert set(DESIGN_METRICS) <= set(METRIC_KEYS)
+
+
+def test_trace_columns_are_those_of_design_section_6():
+    assert TRACE_COLUMNS == DESIGN_TRACE
+
+
+def test_episode_metrics_hold_every_key(episode):
+    assert set(METRIC_KEYS) <= set(episode.metrics)
+    assert episode.metrics["estimator"] == "none" and episode.metrics["controller"] == "pd"
+    assert episode.metrics["seed"] == 4 and episode.metrics["steps"] == 100
+
+
+def test_trace_has_one_row_per_control_step(episode):
+    assert set(episode.trace) == set(TRACE_COLUMNS)
+    for name in TRACE_COLUMNS:
+        assert episode.trace[name].shape == (100,), name
+    np.testing.assert_allclose(episode.trace["t"], 0.02 * np.arange(100), atol=1e-12)
+    assert episode.swing_cov.shape == (100, 2, 2)
+
+
+def test_trace_error_is_the_distance_of_load_to_reference(episode):
+    tr = episode.trace
+    ref = np.stack([tr["ref_x"], tr["ref_y"], tr["ref_z"]], axis=1)
+    load = np.stack([tr["load_x"], tr["load_y"], tr["load_z"]], axis=1)
+    np.testing.assert_allclose(tr["err"], np.linalg.norm(ref - load, axis=1), atol=1e-12)
+    np.testing.assert_allclose(ref[10], SCENARIO.reference().sample(0.2).pos, atol=1e-12)
+
+
+def test_trace_vehicle_is_one_cable_length_from_the_load(episode):
+    tr = episode.trace
+    gap = np.stack([tr["quad_x"] - tr["load_x"], tr["quad_y"] - tr["load_y"], tr["quad_z"] - tr["load_z"]], axis=1)
+    np.testing.assert_allclose(np.linalg.norm(gap, axis=1), HUMMINGBIRD.cable_length_m, rtol=1e-9)
+
+
+def test_trace_starts_at_the_initial_swing_and_records_the_estimate(episode):
+    tr = episode.trace
+    np.testing.assert_allclose(np.degrees([tr["swing_x"][0], tr["swing_y"][0]]), [4.0, -2.0], atol=1e-9)
+    # The estimate is the noisy camera reading (pass-through), about 0.01 rad from the truth.
+    residual = np.concatenate([tr["est_swing_x"] - tr["swing_x"], tr["est_swing_y"] - tr["swing_y"]])
+    assert 0.005 < np.std(residual) < 0.02
+
+
+def test_episode_is_deterministic_per_seed(episode):
+    again = run_episode(SCENARIO)
+    for name in TRACE_COLUMNS:
+        np.testing.assert_array_equal(again.trace[name], episode.trace[name], err_msg=name)
+
+
+def test_seed_argument_overrides_the_scenario_seed(episode):
+    other = run_episode(SCENARIO, seed=5)
+    assert other.metrics["seed"] == 5
+    assert not np.array_equal(other.trace["est_swing_x"], episode.trace["est_swing_x"])
+
+
+def test_episode_seeds_are_independent_streams():
+    plant_rng, controller_rng = episode_seeds(3)
+    assert plant_rng.random() != controller_rng.random()
+    again, _ = episode_seeds(3)
+    assert again.random() == episode_seeds(3)[0].random()
+
+
+def test_given_controller_is_the_one_used():
+    class Zero(Controller):
+        name = "zero"
+
+        def reset(self, rng):
+            pass
+
+        def act(self, t, estimate, reference):
+            return np.zeros(3)
+
+    controller = Zero()
+    result = run_episode(SCENARIO, controller=controller)
+    assert result.controller is controller and result.metrics["controller"] == "zero"
+    assert np.all(result.trace["cmd_x"] == 0.0)
+
+
+def test_trace_csv_reads_back(episode, tmp_path):
+    write_trace(episode.trace, tmp_path / "trace.csv")
+    back = read_trace(tmp_path / "trace.csv")
+    assert tuple(back) == TRACE_COLUMNS
+    for name in TRACE_COLUMNS:
+        np.testing.assert_allclose(back[name], episode.trace[name], rtol=1e-8, atol=1e-12, err_msg=name)
+
+
+# -- metrics of a hand-made trace -------------------------------------------------------------
+def synthetic_trace() -> dict[str, np.ndarray]:
+    t = 0.5 * np.arange(8)  # 0.0 ... 3.5 s
+    zeros = np.zeros(8)
+    err = np.array([4.0, 3.0, 2.0, 1.0, 0.3, 0.4, 0.0, 0.0])
+    return {"t": t, "err": err, "swing_x": np.radians([3.0] * 8), "swing_y": np.radians([4.0] * 8),
+            "cmd_x": np.full(8, 1.0), "cmd_y": np.full(8, 2.0), "cmd_z": zeros}
+
+
+def metrics_of(trace, settle_s=2.0, **overrides):
+    kwargs = dict(settle_s=settle_s, step_us=np.array([10.0, 20.0, 30.0, 40.0, 50.0, 60.0, 70.0, 80.0]),
+                  slack_fraction=0.25, diverged=False, controller="pd", seed=1)
+    kwargs.update(overrides)
+    return episode_metrics(trace, **kwargs)
+
+
+def test_errors_over_the_whole_episode():
+    m = metrics_of(synthetic_trace())
+    assert m["max_error_m"] == 4.0
+    assert m["rms_error_m"] == pytest.approx(np.sqrt((16 + 9 + 4 + 1 + 0.09 + 0.16) / 8))
+
+
+def test_after_settle_metrics_use_only_t_at_or_after_settle_s():
+    m = metrics_of(synthetic_trace(), settle_s=2.0)  # samples at t = 2.0, 2.5, 3.0, 3.5
+    assert m["max_error_after_settle_m"] == 0.4
+    assert m["rms_error_after_settle_m"] == pytest.approx(np.sqrt((0.09 + 0.16) / 4))
+
+
+def test_after_settle_metrics_are_none_without_samples():
+    m = metrics_of(synthetic_trace(), settle_s=10.0)
+    assert m["max_error_after_settle_m"] is None and m["rms_error_after_settle_m"] is None
+
+
+def test_swing_metric_is_the_magnitude_in_degrees():
+    m = metrics_of(synthetic_trace())
+    assert m["max_swing_deg"] == pytest.approx(5.0) and m["rms_swing_deg"] == pytest.approx(5.0)
+
+
+def test_control_effort_is_the_mean_squared_command():
+    assert metrics_of(synthetic_trace())["control_effort"] == pytest.approx(5.0)
+
+
+def test_bookkeeping_metrics_are_passed_through():
+    m = metrics_of(synthetic_trace(), diverged=True)
+    assert (m["slack_fraction"], m["diverged"], m["controller"], m["seed"], m["steps"]) == (0.25, True, "pd", 1, 8)
+    assert m["controller_step_us_median"] == 45.0 and m["controller_step_us_max"] == 80.0
+    assert m["controller_step_us_p95"] == pytest.approx(np.percentile(np.arange(10.0, 81.0, 10.0), 95))
+
+
+# -- slack cable --------------------------------------------------------------------------------
+class Push(Controller):
+    """A constant command (m/s^2)."""
+
+    name = "push"
+
+    def __init__(self, command):
+        self.command = np.asarray(command, dtype=float)
+
+    def reset(self, rng):
+        pass
+
+    def act(self, t, estimate, reference):
+        return self.command.copy()
+
+
+def test_plant_counts_inner_steps_with_negative_tension():
+    # A 70 deg swing with the vehicle tilting 60 deg towards the load: the thrust has a component
+    # along the cable, more than the load's weight can hold taut, so the cable goes slack.
+    plant = Plant(HUMMINGBIRD.replace(max_tilt_deg=60.0), initial_load_position_m=(0, 0, 1), initial_swing_deg=(70, 0))
+    plant.reset(0)
+    negative = inner = 0
+    while not plant.diverged and plant.t < 1.0:
+        plant.step(np.array([15.0, 0.0, 0.0]))
+        negative += int(np.sum(plant.tension_N < 0))
+        inner += plant.tension_N.size
+    assert negative > 0
+    assert plant.slack_fraction == negative / inner
+
+
+def test_slack_fraction_reaches_the_metrics():
+    scenario = scenario_from_dict({"duration_s": 1.0, "trajectory": {"kind": "hover", "position": [0.0, 0.0, 1.0]},
+                                   "plant": {"max_tilt_deg": 60.0, "initial_swing_deg": [70.0, 0.0]}})
+    plant = scenario.build_plant()
+    result = run_episode(scenario, controller=Push([15.0, 0.0, 0.0]), plant=plant)
+    assert result.metrics["slack_fraction"] > 0.0
+    assert result.metrics["slack_fraction"] == plant.slack_fraction
+
+
+def test_taut_cable_has_no_slack(episode):
+    assert episode.metrics["slack_fraction"] == 0.0
