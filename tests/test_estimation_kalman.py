@@ -91,7 +91,7 @@ def _nees_band(runs: int, dof: int) -> tuple[float, float]:
 
 def test_time_averaged_nees_over_50_linear_plant_runs_lies_in_the_95_percent_chi_square_band():
     # Bar-Shalom, Li, Kirubarajan (2001), section 5.4: with N runs, N times the run-averaged
-    # NEES is chi-square with N n dof. Measured: 8.03 in [6.98, 9.08] (n = 8, N = 50).
+    # NEES is chi-square with N n dof. Measured: 8.12 in [6.93, 9.15] (n = 8, N = 50).
     nees = _simulate_linear_runs(runs=50, steps=150, filter_options=KalmanOptions())
     lo, hi = _nees_band(50, 8)
     assert lo <= nees.mean(axis=0).mean() <= hi

@@ -1,0 +1,173 @@
+"""`kind = "ukf"`: unscented Kalman filter (filterpy) on the nonlinear spherical-pendulum model.
+
+For large swings, where the per-axis linear model (small angles, uncoupled axes) is
+wrong. One `filterpy.kalman.UnscentedKalmanFilter` carries both horizontal axes and both
+swing angles together, state ``[x_Q, x_Q_dot, s_x, s_x_dot, y_Q, y_Q_dot, s_y, s_y_dot]``;
+its process model is `slungload.estimation.pendulum_model.pendulum_step` (RK4 over the
+control period): the vehicle driven by the thrust the flight controller makes of the
+commanded acceleration (the vertical part sets the pendulum's effective gravity), the
+load pulling back on it, with the nominal masses and cable length. It measures the vehicle's x, y and both swing
+angles. z has the same position-velocity Kalman filter as kind "kalman".
+
+``R`` and ``Q`` are built exactly as for kind "kalman" (sensor stds; white-noise
+acceleration, `slungload.estimation.process_noise`), ``Q`` block-diagonal over the two
+axes. Sigma points: Van der Merwe's scaled set (``alpha``, ``beta``, ``kappa``). Dropped
+channels, latency and the first observation are handled as in kind "kalman".
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, Mapping
+
+import numpy as np
+import scipy.linalg
+from filterpy.kalman import MerweScaledSigmaPoints, UnscentedKalmanFilter
+
+from slungload.config import from_mapping
+from slungload.estimation.base import Estimate, Estimator, check_inputs
+from slungload.estimation.geometry import load_from_quad
+from slungload.estimation.kalman import KalmanOptions, VerticalFilter, channel_present
+from slungload.estimation.pendulum_model import PendulumParams, pendulum_step
+from slungload.estimation.process_noise import horizontal_process_noise
+from slungload.estimation.registry import EstimatorContext, register_estimator
+from slungload.plant.linear_model import horizontal_axis_model
+from slungload.plant.params import HUMMINGBIRD, PlantParams
+from slungload.plant.sensors import Observation, SensorNoise
+
+_POSITION, _SWING, _RATE, _VELOCITY = [0, 4], [2, 6], [3, 7], [1, 5]
+
+
+@dataclass(frozen=True)
+class UKFOptions(KalmanOptions):
+    """`KalmanOptions` plus the scaled sigma points' ``alpha`` (spread, in (0, 1]),
+    ``beta`` (2 is optimal for Gaussians) and ``kappa`` (secondary scaling, >= 0)."""
+
+    alpha: float = 0.5
+    beta: float = 2.0
+    kappa: float = 0.0
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if not (isinstance(self.alpha, (int, float)) and 0.0 < self.alpha <= 1.0):
+            raise ValueError(f"alpha must lie in (0, 1], got {self.alpha!r}")
+        for name in ("beta", "kappa"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not (math.isfinite(value) and value >= 0):
+                raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
+
+
+class _BatchedUKF(UnscentedKalmanFilter):
+    """filterpy's UKF with the process model applied to all sigma points in one array call
+    (filterpy loops over them in Python; the batch is about 5x faster here)."""
+
+    def compute_process_sigmas(self, dt, fx=None, **fx_args):  # type: ignore[no-untyped-def]
+        sigmas = self.points_fn.sigma_points(self.x, self.P)
+        self.sigmas_f = (fx or self.fx)(sigmas, dt, **fx_args)
+
+
+class UKFEstimator(Estimator):
+    """Unscented Kalman filter on the spherical pendulum (see the module docstring).
+
+    Parameters as `KalmanEstimator`, with `options` a `UKFOptions`. Attribute `ukf`: the
+    filterpy filter of the horizontal state; `vertical`: the z filter's `KalmanFilter`.
+    """
+
+    name = "ukf"
+
+    def __init__(self, model: PlantParams = HUMMINGBIRD, control_dt_s: float = 0.02,
+                 noise: SensorNoise = SensorNoise(), options: UKFOptions = UKFOptions()) -> None:
+        if not control_dt_s > 0:
+            raise ValueError(f"control_dt_s must be positive, got {control_dt_s!r}")
+        self.model, self.noise, self.options = model, noise, options
+        self.dt_s = float(control_dt_s)
+        self.cable_length_m = model.cable_length_m
+        self._pendulum = PendulumParams.from_plant(model)
+        self._Q: dict[float, np.ndarray] = {}
+        pos_var = max(noise.quad_position_std_m, options.min_measurement_std) ** 2
+        swing_var = max(noise.swing_angle_std_rad, options.min_measurement_std) ** 2
+        self._measurements = {
+            (True, True): (_POSITION + _SWING, np.diag([pos_var, pos_var, swing_var, swing_var])),
+            (True, False): (_POSITION, np.diag([pos_var, pos_var])),
+            (False, True): (_SWING, np.diag([swing_var, swing_var])),
+        }
+        self._hx = {key: (lambda x, idx=np.array(idx): x[idx]) for key, (idx, _) in self._measurements.items()}
+        points = MerweScaledSigmaPoints(8, alpha=options.alpha, beta=options.beta, kappa=options.kappa)
+        self.ukf = _BatchedUKF(dim_x=8, dim_z=4, dt=self.dt_s, hx=self._hx[(True, True)],
+                                         fx=self._fx, points=points)
+        self.ukf.Q = self.process_noise(self.dt_s)
+        self.ukf.R = self._measurements[(True, True)][1]
+        self._vertical = VerticalFilter(model, control_dt_s, noise, options)
+        self.vertical = self._vertical.kf
+        self.reset()
+
+    def process_noise(self, dt_s: float) -> np.ndarray:
+        """Q (8, 8) over ``dt_s``: the linear model's per-axis Q on both axis blocks (cached)."""
+        key = round(dt_s, 12)
+        if key not in self._Q:
+            axis = horizontal_process_noise(horizontal_axis_model(self.model, dt_s), self.options.accel_psd_m2ps3,
+                                            self.options.swing_psd_rad2ps3)
+            self._Q[key] = scipy.linalg.block_diag(axis, axis)
+        return self._Q[key]
+
+    def _fx(self, x: np.ndarray, dt: float, u: np.ndarray) -> np.ndarray:
+        return pendulum_step(x, u, dt, self._pendulum)
+
+    def reset(self) -> None:
+        self._t_s: float | None = None
+
+    def update(self, observation: Observation, command: np.ndarray) -> Estimate:
+        cmd = check_inputs(observation, command)
+        pos, swing = observation.quad_position_m, observation.swing_rad
+        has_pos, has_swing = channel_present(pos), channel_present(swing)
+        if self._t_s is None:
+            self._start(observation, has_pos, has_swing)
+        else:
+            dt = observation.t_s - self._t_s
+            if not dt > 0:
+                raise ValueError(f"observation t_s must increase, got {observation.t_s} after {self._t_s}")
+            ukf = self.ukf
+            ukf.Q = self.process_noise(dt)
+            ukf.predict(dt=dt, u=cmd)
+            key = (has_pos, has_swing)
+            if key in self._measurements:
+                z = np.array([pos[0], pos[1], swing[0], swing[1]]) if key == (True, True) else (
+                    pos[:2].copy() if has_pos else swing.copy())
+                ukf.update(z, R=self._measurements[key][1], hx=self._hx[key])
+                # P - K S K^T loses symmetry to rounding; the next sigma points need a Cholesky factor.
+                ukf.P = 0.5 * (ukf.P + ukf.P.T)
+            self._vertical.step(dt, cmd[2], pos[2] if has_pos else None)
+            self._t_s = observation.t_s
+        return self._estimate(observation.t_s)
+
+    def _start(self, observation: Observation, has_pos: bool, has_swing: bool) -> None:
+        if not (has_pos and has_swing):
+            missing = "quad_position_m" if not has_pos else "swing_rad"
+            raise ValueError(f"observation.{missing} is missing and no earlier reading exists")
+        R = self._measurements[(True, True)][1]
+        axis_var = [R[0, 0], self.options.initial_velocity_std_mps ** 2, R[2, 2], self.options.initial_swing_rate_std_radps ** 2]
+        pos, swing = observation.quad_position_m, observation.swing_rad
+        self.ukf.x = np.array([pos[0], 0.0, swing[0], 0.0, pos[1], 0.0, swing[1], 0.0])
+        self.ukf.P = np.diag(axis_var + axis_var)
+        self._vertical.start(float(pos[2]))
+        self._t_s = observation.t_s
+
+    def _estimate(self, t_s: float) -> Estimate:
+        x, P, z = self.ukf.x, self.ukf.P, self.vertical.x
+        quad_position = np.array([x[0], x[4], z[0, 0]])
+        quad_velocity = np.array([x[1], x[5], z[1, 0]])
+        swing, swing_rate = x[_SWING], x[_RATE]
+        load_position, load_velocity = load_from_quad(quad_position, quad_velocity, swing, swing_rate, self.cable_length_m)
+        return Estimate(
+            t_s=t_s, quad_position_m=quad_position, quad_velocity_mps=quad_velocity,
+            load_position_m=load_position, load_velocity_mps=load_velocity, swing_rad=swing,
+            swing_rate_radps=swing_rate, swing_cov=P[np.ix_(_SWING, _SWING)],
+        )
+
+
+def _make_ukf(options: Mapping[str, Any], context: EstimatorContext) -> UKFEstimator:
+    return UKFEstimator(context.model, context.control_dt_s, context.noise, from_mapping(UKFOptions, options, "estimator"))
+
+
+register_estimator("ukf", _make_ukf)
