@@ -1,0 +1,323 @@
+"""Online least-squares policy iteration with epsilon-greedy exploration.
+
+Algorithm 1 of Faust, Palunko, Cruz, Fierro, Tapia (ICRA 2013), which is the online
+LSPI of Busoniu, Ernst, De Schutter, Babuska (ADPRL 2010) with Chebyshev features.
+The agent knows nothing about quadrotors: it sees a state vector, a reward and picks a
+scalar action in ``[u_lo, u_hi]``. The initial policy ``h_0`` (before the first solve)
+is the middle of ``[u_lo, u_hi]``, a zero correction for a symmetric action range. B independent agents are batched as stacked arrays
+(the tracker runs three, one per axis); a single agent is B = 1.
+
+Statistics (the paper's ``Gamma``, ``Lambda``, ``z``): ``Gamma_0 = beta_Gamma I``,
+``Lambda_0 = 0``, ``z_0 = 0``; each transition ``(x_k, u_k, r_{k+1}, x_{k+1})`` adds
+``phi_k phi_k^T`` to Gamma, ``phi_k phi(x_{k+1}, h(x_{k+1}))^T`` to Lambda and
+``phi_k r_{k+1}`` to z. Only ``G = Gamma - gamma Lambda`` and z enter the solve
+``(Gamma - gamma Lambda) theta = z`` (the paper's line 15 with the ``1/(k+1)`` factors
+cancelled), so the agent keeps ``G`` itself, updated by the single rank-1 term
+``phi_k (phi_k - gamma phi_next)^T``: the same numbers with half the work.
+
+Because Lambda is accumulated with the policy of the moment and never recomputed,
+the statistics mix the evaluations of every policy so far. Measured on a double
+integrator with an exactly representable quadratic Q (tests/test_lspi_agent.py): with
+K_theta = 7 and no forgetting the greedy gain wanders tens of percent around the LQR
+gain and does not settle, while letting old samples fade (``forgetting < 1``) with
+longer evaluation phases (larger K_theta) converges to it. The default keeps the
+paper's algorithm.
+
+Guarded solve (every K_theta transitions, per agent): LU factorisation with partial
+pivoting (LAPACK getrf) and its reciprocal condition number (gecon). If the matrix is
+singular or ``rcond < rcond_min``, theta comes from the Tikhonov-regularised normal
+equations ``(G^T G + mu I) theta = G^T z`` with ``mu = (tikhonov * ||G||_1)^2``, which
+exist for any G. If the result is still not finite the previous theta is kept. Both
+events are counted (`LSPIAgent.stats`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from scipy.linalg import lapack
+
+from slungload.controllers.lspi.basis import ChebyshevBasis
+from slungload.controllers.lspi.greedy import exact_maximum, grid_maximum
+
+FILE_FORMAT = "slungload-lspi-agent"
+FILE_VERSION = 1
+
+
+@dataclass(frozen=True)
+class LSPIConfig:
+    """Learning parameters of `LSPIAgent` (dimensionless unless stated).
+
+    gamma : discount factor in (0, 1).
+    beta_gamma : ``Gamma_0 = beta_gamma I``; a small positive value keeps the first
+        solves well posed and fades as samples accumulate (sums, not averages).
+    eps0, eps_decay : exploration probability ``eps_k = eps0 exp(-eps_decay k)``,
+        k the number of transitions learned from so far.
+    solve_every : K_theta, transitions between policy improvements.
+    greedy : "exact" (derivative roots plus endpoints) or "grid" (`grid_points` evenly
+        spaced actions; only for comparison).
+    rcond_min, tikhonov : the guarded solve (module docstring).
+    forgetting : rho in (0, 1]; before each transition is added the statistics are
+        scaled by rho (and ``(1 - rho) beta_gamma I`` added, so G never falls below
+        ``beta_gamma I``). 1.0 is the paper's algorithm. Online LSPI's statistics mix
+        samples gathered under every policy so far (Lambda is never recomputed); rho < 1
+        lets samples of old policies fade (an extension; see the module docstring).
+    """
+
+    gamma: float = 0.9
+    beta_gamma: float = 1e-3
+    eps0: float = 0.1
+    eps_decay: float = 0.005
+    solve_every: int = 7
+    greedy: str = "exact"
+    grid_points: int = 1001
+    rcond_min: float = 1e-12
+    tikhonov: float = 1e-6
+    forgetting: float = 1.0
+
+    def __post_init__(self) -> None:
+        if not 0.0 < self.gamma < 1.0:
+            raise ValueError(f"gamma must lie in (0, 1), got {self.gamma!r}")
+        if not self.beta_gamma > 0.0:
+            raise ValueError(f"beta_gamma must be positive, got {self.beta_gamma!r}")
+        if not 0.0 <= self.eps0 <= 1.0:
+            raise ValueError(f"eps0 must lie in [0, 1], got {self.eps0!r}")
+        if not self.eps_decay >= 0.0:
+            raise ValueError(f"eps_decay must be >= 0, got {self.eps_decay!r}")
+        if isinstance(self.solve_every, bool) or not isinstance(self.solve_every, int) or self.solve_every < 1:
+            raise ValueError(f"solve_every must be an integer >= 1, got {self.solve_every!r}")
+        if self.greedy not in ("exact", "grid"):
+            raise ValueError(f"greedy must be 'exact' or 'grid', got {self.greedy!r}")
+        if isinstance(self.grid_points, bool) or not isinstance(self.grid_points, int) or self.grid_points < 2:
+            raise ValueError(f"grid_points must be an integer >= 2, got {self.grid_points!r}")
+        if not 0.0 < self.forgetting <= 1.0:
+            raise ValueError(f"forgetting must lie in (0, 1], got {self.forgetting!r}")
+        if not self.rcond_min >= 0.0 or not self.tikhonov > 0.0:
+            raise ValueError("rcond_min must be >= 0 and tikhonov positive")
+
+
+class LSPIAgent:
+    """B batched online-LSPI agents sharing one basis layout (module docstring).
+
+    Use: `reset(rng)` at the start of each episode, then ``u = step(x, r)`` each control
+    step with the new state `x` (B, d) and the reward `r` (B,) earned by the previous
+    action (ignored on the first step after `reset`). ``learning=False`` freezes the
+    statistics and theta and acts greedily, to replay a learned policy.
+    """
+
+    def __init__(self, basis: ChebyshevBasis, config: LSPIConfig = LSPIConfig(), *, learning: bool = True) -> None:
+        self.basis = basis
+        self.config = config
+        self.learning = bool(learning)
+        b, n = basis.agents, basis.n
+        self._rows = np.arange(b)
+        self._a_lo = basis.action_lo
+        self._a_hi = basis.action_hi
+        self._eye = np.eye(n)
+        self._outer = np.empty((b, n, n))
+        self._rng = np.random.default_rng(0)
+        self.forget()
+        self.reset(np.random.default_rng(0))
+
+    # -- lifecycle ------------------------------------------------------------------
+    def forget(self) -> None:
+        """Drop everything learned: statistics back to ``Gamma_0``, theta to zero."""
+        b, n = self.basis.agents, self.basis.n
+        self.G = np.broadcast_to(self.config.beta_gamma * self._eye, (b, n, n)).copy()
+        self._diag = np.einsum("bii->bi", self.G)  # a writable view of G's diagonals
+        self.z = np.zeros((b, n))
+        self.theta = np.zeros((b, n))
+        self.transitions = 0
+        self.solves = 0
+        self.regularised_solves = 0
+        self.kept_theta = 0
+        self._since_solve = 0
+
+    def reset(self, rng: np.random.Generator) -> None:
+        """Start an episode: forget the pending transition, draw from `rng` from now on.
+
+        What was learned (statistics, theta, the exploration schedule) is kept.
+        """
+        self._rng = rng
+        self._prev_phi: np.ndarray | None = None
+
+    @property
+    def epsilon(self) -> float:
+        """Current exploration probability (0 when not learning)."""
+        if not self.learning:
+            return 0.0
+        return self.config.eps0 * math.exp(-self.config.eps_decay * self.transitions)
+
+    # -- the policy ------------------------------------------------------------------
+    def _greedy_from_psi(self, psi: np.ndarray) -> np.ndarray:
+        if self.solves == 0:  # h_0, before any policy improvement: the middle of U
+            return 0.5 * (self._a_lo + self._a_hi)
+        n_u = self.basis.action_order + 1
+        coeffs = np.matmul(self.theta.reshape(self.basis.agents, n_u, -1), psi[:, :, None])[:, :, 0]
+        if self.config.greedy == "exact":
+            u_bar = exact_maximum(coeffs)
+        else:
+            u_bar = grid_maximum(coeffs, self.config.grid_points)
+        return self._a_lo + 0.5 * (u_bar + 1.0) * (self._a_hi - self._a_lo)
+
+    def greedy(self, x: np.ndarray) -> np.ndarray:
+        """The greedy actions ``argmax_u phi(x, u)^T theta`` (B,) in ``[u_lo, u_hi]``."""
+        return self._greedy_from_psi(self.basis.state_features(np.asarray(x, dtype=float)))
+
+    def q_values(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """``phi(x, u)^T theta`` (B,)."""
+        return np.einsum("bn,bn->b", self.basis.features(x, u), self.theta)
+
+    def _phi(self, psi: np.ndarray, u: np.ndarray) -> np.ndarray:
+        big_psi = self.basis.action_features(u)
+        return (big_psi[:, :, None] * psi[:, None, :]).reshape(self.basis.agents, -1)
+
+    # -- one control step ------------------------------------------------------------
+    def step(self, x: np.ndarray, reward: np.ndarray | None) -> np.ndarray:
+        """Learn from the transition into `x` (when learning), then return the actions (B,).
+
+        `x` (B, d) is the state reached; `reward` (B,) the reward of the previous action.
+        """
+        psi = self.basis.state_features(np.asarray(x, dtype=float))
+        u = self._greedy_from_psi(psi)
+        if not self.learning:
+            return u
+        phi_next = self._phi(psi, u)
+        if self._prev_phi is not None:
+            self.update(self._prev_phi, phi_next, np.asarray(reward, dtype=float))
+            if self._since_solve == 0:  # the policy just improved: act on the new theta
+                u = self._greedy_from_psi(psi)
+                phi_next = self._phi(psi, u)
+        explore = self._rng.random(self.basis.agents) < self.epsilon
+        if explore.any():
+            random_u = self._rng.uniform(self._a_lo, self._a_hi)
+            u = np.where(explore, random_u, u)
+            phi_next = self._phi(psi, u)
+        self._prev_phi = phi_next
+        return u
+
+    def update(self, phi: np.ndarray, phi_next: np.ndarray, reward: np.ndarray) -> None:
+        """Add one transition per agent to the statistics; solve every K_theta transitions.
+
+        `phi` (B, n) are the features of the state and action taken, `phi_next` (B, n)
+        those of the next state and the current policy's action there, `reward` (B,).
+        """
+        rho = self.config.forgetting
+        if rho < 1.0:
+            self.G *= rho
+            self._diag += (1.0 - rho) * self.config.beta_gamma
+            self.z *= rho
+        np.multiply(phi[:, :, None], (phi - self.config.gamma * phi_next)[:, None, :], out=self._outer)
+        self.G += self._outer
+        self.z += phi * reward[:, None]
+        self.transitions += 1
+        self._since_solve += 1
+        if self._since_solve >= self.config.solve_every:
+            self.solve()
+
+    def solve(self) -> None:
+        """Policy improvement: ``theta = (Gamma - gamma Lambda)^{-1} z``, guarded per agent."""
+        self._since_solve = 0
+        self.solves += 1
+        for i in range(self.basis.agents):
+            theta, regularised = guarded_solve(self.G[i], self.z[i], self.config.rcond_min, self.config.tikhonov)
+            self.regularised_solves += int(regularised)
+            if np.all(np.isfinite(theta)):
+                self.theta[i] = theta
+            else:
+                self.kept_theta += 1
+
+    def stats(self) -> dict[str, Any]:
+        """Counters: transitions learned from, solves, regularised solves, thetas kept."""
+        return {"lspi_transitions": self.transitions, "lspi_solves": self.solves,
+                "lspi_regularised_solves": self.regularised_solves, "lspi_kept_theta": self.kept_theta}
+
+    # -- files ---------------------------------------------------------------------
+    def save(self, path: str | Path) -> Path:
+        """Write theta, the statistics and the full configuration to an ``.npz`` file."""
+        path = Path(path)
+        header = {"format": FILE_FORMAT, "version": FILE_VERSION, "basis": self.basis.to_dict(),
+                  "config": dataclasses.asdict(self.config), "transitions": self.transitions,
+                  "solves": self.solves}
+        with path.open("wb") as f:
+            np.savez(f, header=np.array(json.dumps(header)), theta=self.theta, G=self.G, z=self.z)
+        return path
+
+    def load(self, path: str | Path) -> None:
+        """Read a file written by `save` into this agent; refuse another format, version or basis."""
+        header, arrays = read_agent_file(path)
+        basis = basis_from_dict(header["basis"])
+        if not basis.same_as(self.basis):
+            raise ValueError(f"{path}: saved basis {header['basis']} does not match this agent's {self.basis.to_dict()}")
+        self.config = LSPIConfig(**header["config"])
+        self.theta = arrays["theta"].copy()
+        self.G = arrays["G"].copy()
+        self._diag = np.einsum("bii->bi", self.G)
+        self.z = arrays["z"].copy()
+        self.transitions = int(header["transitions"])
+        self.solves = int(header["solves"])
+        self._since_solve = 0
+
+    @classmethod
+    def from_file(cls, path: str | Path, *, learning: bool = False) -> "LSPIAgent":
+        """A new agent with the basis, configuration and theta saved in `path`."""
+        header, _ = read_agent_file(path)
+        agent = cls(basis_from_dict(header["basis"]), LSPIConfig(**header["config"]), learning=learning)
+        agent.load(path)
+        return agent
+
+
+def basis_from_dict(data: dict[str, Any]) -> ChebyshevBasis:
+    """The `ChebyshevBasis` of `ChebyshevBasis.to_dict` output."""
+    return ChebyshevBasis(np.array(data["state_lo"]), np.array(data["state_hi"]), np.array(data["action_lo"]),
+                          np.array(data["action_hi"]), int(data["state_order"]), int(data["action_order"]))
+
+
+def read_agent_file(path: str | Path) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+    """Header and arrays of a saved agent; `ValueError` for another format or version."""
+    try:
+        with np.load(Path(path), allow_pickle=False) as data:
+            header = json.loads(str(data["header"]))
+            arrays = {k: data[k] for k in ("theta", "G", "z")}
+    except (OSError, KeyError, ValueError, json.JSONDecodeError) as exc:
+        if isinstance(exc, FileNotFoundError):
+            raise
+        raise ValueError(f"{path}: not a saved LSPI agent ({exc})") from None
+    if header.get("format") != FILE_FORMAT:
+        raise ValueError(f"{path}: format {header.get('format')!r} is not {FILE_FORMAT!r}")
+    if header.get("version") != FILE_VERSION:
+        raise ValueError(f"{path}: LSPI agent file version {header.get('version')!r}, this slungload reads {FILE_VERSION}")
+    return header, arrays
+
+
+def guarded_solve(matrix: np.ndarray, rhs: np.ndarray, rcond_min: float, tikhonov: float) -> tuple[np.ndarray, bool]:
+    """Solve ``matrix theta = rhs`` (n, n), (n,); returns ``(theta, regularised)``.
+
+    LU with a condition estimate; when singular or ``rcond < rcond_min`` the
+    Tikhonov-regularised normal equations (module docstring) are solved instead.
+    """
+    if not np.all(np.isfinite(matrix)) or not np.all(np.isfinite(rhs)):
+        return np.full(matrix.shape[0], np.nan), True
+    lu, piv, info = lapack.dgetrf(matrix)
+    if info == 0:
+        anorm = float(np.abs(matrix).sum(axis=0).max())
+        rcond, cinfo = lapack.dgecon(lu, anorm, norm="1")
+        if cinfo == 0 and rcond >= rcond_min:
+            theta, sinfo = lapack.dgetrs(lu, piv, rhs)
+            if sinfo == 0:
+                return theta, False
+    anorm = float(np.abs(matrix).sum(axis=0).max())
+    mu = (tikhonov * anorm) ** 2
+    normal = matrix.T @ matrix + mu * np.eye(matrix.shape[0])
+    with np.errstate(all="ignore"):
+        try:
+            theta = np.linalg.lstsq(normal, matrix.T @ rhs, rcond=None)[0]
+        except np.linalg.LinAlgError:  # e.g. NaN entries: the caller keeps its theta
+            theta = np.full(matrix.shape[0], np.nan)
+    return theta, True

@@ -1,0 +1,140 @@
+"""Chebyshev basis functions of online LSPI (Faust et al., ICRA 2013, eq. (3)).
+
+Every variable ``xi`` is scaled to ``[-1, 1]`` by ``xi_bar = -1 + 2 (xi - xi_L) / (xi_H - xi_L)``
+and clipped there. The Chebyshev polynomials of the first kind, ``T_0 = 1``,
+``T_1 = xi``, ``T_{j+1} = 2 xi T_j - T_{j-1}``, give per variable the values up to order
+N (state) or M (action). The state part ``psi(x)`` is the tensor product over the
+state variables (``(N + 1)^d`` entries, the last variable varying fastest, as in
+``numpy.kron``); the action part ``Psi(u)`` has ``M + 1`` entries, and
+``phi(x, u) = kron(Psi(u), psi(x))`` has ``n = (M + 1) (N + 1)^d``.
+
+Everything is batched over a leading axis of agents (``B``): agent ``b`` has its own
+scaling bounds but all share the orders.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+def scale_clip(values: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """``-1 + 2 (values - lo) / (hi - lo)`` clipped to ``[-1, 1]`` (broadcasting)."""
+    return np.clip(-1.0 + 2.0 * (values - lo) / (hi - lo), -1.0, 1.0)
+
+
+def chebyshev_values(xi: np.ndarray, order: int) -> np.ndarray:
+    """``T_0(xi) .. T_order(xi)`` along a new last axis, by the three-term recurrence."""
+    xi = np.asarray(xi, dtype=float)
+    out = np.empty(xi.shape + (order + 1,))
+    out[..., 0] = 1.0
+    if order >= 1:
+        out[..., 1] = xi
+    for j in range(1, order):
+        out[..., j + 1] = 2.0 * xi * out[..., j] - out[..., j - 1]
+    return out
+
+
+def tensor_product(values: np.ndarray) -> np.ndarray:
+    """Row-wise Kronecker product of ``values`` (B, d, K) -> (B, K^d), last variable fastest."""
+    b, d, k = values.shape
+    out = values[:, 0, :]
+    for i in range(1, d):
+        out = (out[:, :, None] * values[:, i, None, :]).reshape(b, -1)
+    return out
+
+
+@dataclass(frozen=True)
+class ChebyshevBasis:
+    """Scaling bounds and orders of ``phi(x, u) = kron(Psi(u), psi(x))`` for B agents.
+
+    Attributes: `state_lo`, `state_hi` (B, d) the scaling bounds ``xi_L, xi_H`` of each
+    agent's state variables (their units); `action_lo`, `action_hi` (B,) the action
+    bounds ``[u_lo, u_hi]`` (the action is scaled with them too); `state_order` N;
+    `action_order` M.
+    """
+
+    state_lo: np.ndarray
+    state_hi: np.ndarray
+    action_lo: np.ndarray
+    action_hi: np.ndarray
+    state_order: int
+    action_order: int
+
+    def __post_init__(self) -> None:
+        for name in ("state_lo", "state_hi", "action_lo", "action_hi"):
+            value = np.array(getattr(self, name), dtype=float)
+            if not np.all(np.isfinite(value)):
+                raise ValueError(f"ChebyshevBasis.{name} must be finite, got {value.tolist()}")
+            value.setflags(write=False)
+            object.__setattr__(self, name, value)
+        if self.state_lo.ndim != 2 or self.state_lo.shape != self.state_hi.shape:
+            raise ValueError(f"state_lo and state_hi must both have shape (agents, variables), got "
+                             f"{self.state_lo.shape} and {self.state_hi.shape}")
+        if self.action_lo.shape != (self.agents,) or self.action_hi.shape != (self.agents,):
+            raise ValueError(f"action_lo and action_hi must have shape ({self.agents},)")
+        if np.any(self.state_hi <= self.state_lo) or np.any(self.action_hi <= self.action_lo):
+            raise ValueError("every upper scaling bound must exceed its lower bound")
+        for name in ("state_order", "action_order"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+                raise ValueError(f"ChebyshevBasis.{name} must be an integer >= 0, got {value!r}")
+        if self.action_order < 1:
+            raise ValueError("ChebyshevBasis.action_order must be >= 1 (a Q-function constant in u has no greedy action)")
+
+    @property
+    def agents(self) -> int:
+        """Number of agents B."""
+        return self.state_lo.shape[0]
+
+    @property
+    def state_dim(self) -> int:
+        """Number of state variables d per agent."""
+        return self.state_lo.shape[1]
+
+    @property
+    def n_state(self) -> int:
+        """Entries of ``psi(x)``: ``(N + 1)^d``."""
+        return (self.state_order + 1) ** self.state_dim
+
+    @property
+    def n(self) -> int:
+        """Entries of ``phi(x, u)``: ``(M + 1) (N + 1)^d``."""
+        return (self.action_order + 1) * self.n_state
+
+    def state_features(self, x: np.ndarray) -> np.ndarray:
+        """``psi(x)`` (B, n_state) of states `x` (B, d)."""
+        xi = scale_clip(np.asarray(x, dtype=float), self.state_lo, self.state_hi)
+        return tensor_product(chebyshev_values(xi, self.state_order))
+
+    def scale_action(self, u: np.ndarray) -> np.ndarray:
+        """Actions `u` (B,) scaled to ``[-1, 1]`` and clipped."""
+        return scale_clip(np.asarray(u, dtype=float), self.action_lo, self.action_hi)
+
+    def unscale_action(self, u_bar: np.ndarray) -> np.ndarray:
+        """Inverse of `scale_action` on ``[-1, 1]``."""
+        return self.action_lo + 0.5 * (np.asarray(u_bar, dtype=float) + 1.0) * (self.action_hi - self.action_lo)
+
+    def action_features(self, u: np.ndarray) -> np.ndarray:
+        """``Psi(u)`` (B, M + 1) of actions `u` (B,)."""
+        return chebyshev_values(self.scale_action(u), self.action_order)
+
+    def features(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """``phi(x, u) = kron(Psi(u), psi(x))`` (B, n)."""
+        psi = self.state_features(x)
+        big_psi = self.action_features(u)
+        return (big_psi[:, :, None] * psi[:, None, :]).reshape(self.agents, -1)
+
+    def to_dict(self) -> dict:
+        """Plain lists and ints, for a saved agent file."""
+        return {"state_lo": self.state_lo.tolist(), "state_hi": self.state_hi.tolist(),
+                "action_lo": self.action_lo.tolist(), "action_hi": self.action_hi.tolist(),
+                "state_order": self.state_order, "action_order": self.action_order}
+
+    def same_as(self, other: "ChebyshevBasis") -> bool:
+        """True when both bases give the same features for every input."""
+        return (self.state_order == other.state_order and self.action_order == other.action_order
+                and self.state_lo.shape == other.state_lo.shape
+                and all(np.array_equal(getattr(self, k), getattr(other, k))
+                        for k in ("state_lo", "state_hi", "action_lo", "action_hi")))
