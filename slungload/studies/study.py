@@ -145,11 +145,14 @@ class Study:
 
 
 def format_value(value: Any) -> str:
-    """A sweep value as text for run keys and ``runs.csv``: numbers by `repr`, lists in brackets."""
+    """A sweep value as text for run keys and ``runs.csv``: numbers by `repr`, lists in
+    brackets, tables (e.g. an ``[[events]]`` entry) as ``{key=value,...}``."""
     if isinstance(value, bool):
         return "true" if value else "false"
     if isinstance(value, (list, tuple)):
         return "[" + ",".join(format_value(v) for v in value) + "]"
+    if isinstance(value, dict):
+        return "{" + ",".join(f"{k}={format_value(v)}" for k, v in sorted(value.items())) + "}"
     return repr(value) if isinstance(value, float) else str(value)
 
 
