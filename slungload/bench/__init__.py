@@ -14,7 +14,7 @@ import platform
 from pathlib import Path
 from typing import Any, Iterable
 
-GROUPS: tuple[str, ...] = ("plant",)
+GROUPS: tuple[str, ...] = ("plant", "estimation")
 
 
 def machine() -> dict[str, Any]:
