@@ -9,7 +9,7 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
-from typing import Callable, Sequence
+from typing import Callable, NoReturn, Sequence
 
 from slungload.errors import ConfigError
 
@@ -123,8 +123,15 @@ PARSER_BUILDERS: list[Callable[[argparse._SubParsersAction], None]] = [_add_run,
                                                                        _add_report]
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse's usage errors in the one-line form every other error has (exit code 2)."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"slungload: error: {self.prog}: {message} (see {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="slungload", description=__doc__.split("\n")[0])
+    parser = _Parser(prog="slungload", description=__doc__.split("\n")[0])
     sub = parser.add_subparsers(dest="command", required=True)
     for add in PARSER_BUILDERS:
         add(sub)
