@@ -119,12 +119,18 @@ def reference_states(pos: np.ndarray, vel: np.ndarray, acc: np.ndarray, jerk: np
     swing_dot]``) and the vertical ``(..., 2)`` (``[z_Q, z_Q_dot]``, the vehicle ``L``
     above the load).
     """
-    swing = -acc[..., :2] / gravity_mps2
-    swing_rate = -jerk[..., :2] / gravity_mps2
-    xy = np.stack([pos[..., :2] - cable_length_m * swing, vel[..., :2] - cable_length_m * swing_rate,
-                   swing, swing_rate], axis=-1)
+    xy = np.stack(horizontal_reference(pos[..., :2], vel[..., :2], acc[..., :2], jerk[..., :2],
+                                       cable_length_m, gravity_mps2), axis=-1)
     z = np.stack([pos[..., 2] + cable_length_m, vel[..., 2]], axis=-1)
     return xy, z
+
+
+def horizontal_reference(pos: Any, vel: Any, acc: Any, jerk: Any, cable_length_m: Any, gravity_mps2: Any) -> tuple:
+    """``(x_Q, x_Q_dot, swing, swing_dot)`` of the horizontal reference state (module
+    docstring) by plain arithmetic, so NumPy arrays and CasADi expressions both work."""
+    swing = -acc / gravity_mps2
+    swing_rate = -jerk / gravity_mps2
+    return pos - cable_length_m * swing, vel - cable_length_m * swing_rate, swing, swing_rate
 
 
 def estimate_states(estimate: Estimate) -> tuple[np.ndarray, np.ndarray]:

@@ -1,0 +1,63 @@
+"""Condensed (state-eliminated) QP of one axis of the linear MPC.
+
+With ``x_{k+1} = Ad x_k + Bd u_k`` the predicted states ``X = [x_1; ...; x_N]`` are
+``X = Phi x_0 + Gamma u`` (``u = [u_0 ... u_{N-1}]``). The cost
+
+    sum_{k=0}^{N-1} (x_k - r_k)' Q (x_k - r_k) + R (u_k - ur_k)^2  +  (x_N - r_N)' P (x_N - r_N)
+
+is, up to a constant, ``1/2 u' H u + g' u`` with
+
+    H = 2 (Gamma' Qbar Gamma + R I),   g = G_x x_0 - G_r [r_1; ...; r_N] - 2 R ur,
+    G_x = 2 Gamma' Qbar Phi,   G_r = 2 Gamma' Qbar,   Qbar = blkdiag(Q, ..., Q, P).
+
+With ``P`` the DARE solution and no active constraint, the minimiser's first entry is
+the LQR action (Bellman's principle), which the tests check.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg
+
+
+@dataclass(frozen=True)
+class CondensedAxis:
+    """Matrices of one axis' condensed QP for horizon ``N`` (see module docstring).
+
+    ``Phi`` (N n, n), ``Gamma`` (N n, N), ``H`` (N, N), ``G_x`` (N, n), ``G_r`` (N, N n),
+    ``r_input`` the input weight ``R`` (scalar).
+    """
+
+    Phi: np.ndarray
+    Gamma: np.ndarray
+    H: np.ndarray
+    G_x: np.ndarray
+    G_r: np.ndarray
+    r_input: float
+
+
+def condense(Ad: np.ndarray, Bd: np.ndarray, Q: np.ndarray, R: np.ndarray, P: np.ndarray, horizon: int) -> CondensedAxis:
+    """The condensed QP of ``x+ = Ad x + Bd u`` (single input) over `horizon` steps."""
+    n = Ad.shape[0]
+    powers = [np.eye(n)]
+    for _ in range(horizon):
+        powers.append(Ad @ powers[-1])
+    Phi = np.vstack(powers[1:])
+    Gamma = np.zeros((horizon * n, horizon))
+    for k in range(1, horizon + 1):
+        for j in range(k):
+            Gamma[(k - 1) * n:k * n, j] = (powers[k - 1 - j] @ Bd)[:, 0]
+    Qbar = scipy.linalg.block_diag(*([Q] * (horizon - 1) + [P]))
+    r_input = float(R[0, 0])
+    H = 2.0 * (Gamma.T @ Qbar @ Gamma + r_input * np.eye(horizon))
+    H = 0.5 * (H + H.T)
+    G_r = 2.0 * Gamma.T @ Qbar
+    return CondensedAxis(Phi, Gamma, H, G_r @ Phi, G_r, r_input)
+
+
+def difference_matrix(horizon: int) -> np.ndarray:
+    """``D`` with ``(D u)_k = u_k - u_{k-1}`` for k >= 1 and ``(D u)_0 = u_0`` (the
+    previous command enters the bounds of row 0)."""
+    return np.eye(horizon) - np.eye(horizon, k=-1)

@@ -1,0 +1,73 @@
+"""Options of `MPCController` (scenario ``[controller]`` with ``kind = "mpc"``)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from slungload.controllers.lqr import LQRWeights
+
+MODELS = ("linear", "nonlinear")
+QP_SOLVERS = ("daqp", "osqp", "proxqp", "qrqp")
+NLP_SOLVERS = ("ipopt", "sqpmethod")
+
+
+@dataclass(frozen=True)
+class MPCConfig:
+    """MPC options.
+
+    ``horizon`` steps of ``control_dt_s`` (reference preview over the same horizon);
+    ``model`` ``"linear"`` (per-axis QP) or ``"nonlinear"`` (3D point mass + spherical
+    pendulum NLP). Constraints: ``max_accel_mps2`` bounds every command entry (m/s^2;
+    the default 6 stays inside the 35 deg tilt limit, g tan 35 deg = 6.9 m/s^2),
+    ``max_swing_deg`` each swing angle over the predicted horizon, ``max_jerk_mps3``
+    (optional, None = off) the change of each command entry per second.
+    All bounds are hard; a state that leaves no feasible plan is a solver failure.
+    Weights: as
+    `LQRWeights` (the terminal cost is the DARE solution of the same weights).
+    ``qp_solver`` is the CasADi conic plugin of the linear MPC, ``nlp_solver`` the
+    nlpsol plugin of the nonlinear one with at most ``nlp_max_iter`` iterations a step.
+    """
+
+    horizon: int = 20
+    model: str = "linear"
+    max_accel_mps2: float = 6.0
+    max_swing_deg: float = 15.0
+    max_jerk_mps3: float | None = None
+    q_load: float = LQRWeights.q_load
+    q_swing: float = LQRWeights.q_swing
+    q_swing_rate: float = LQRWeights.q_swing_rate
+    r_accel: float = LQRWeights.r_accel
+    q_z: float = LQRWeights.q_z
+    q_z_rate: float = LQRWeights.q_z_rate
+    r_z: float = LQRWeights.r_z
+    qp_solver: str = "daqp"
+    nlp_solver: str = "ipopt"
+    nlp_max_iter: int = 30
+
+    def __post_init__(self) -> None:
+        if not 1 <= self.horizon <= 200:
+            raise ValueError(f"horizon must be an integer in [1, 200], got {self.horizon!r}")
+        if self.model not in MODELS:
+            raise ValueError(f"model must be one of {', '.join(MODELS)}, got {self.model!r}")
+        if self.qp_solver not in QP_SOLVERS:
+            raise ValueError(f"qp_solver must be one of {', '.join(QP_SOLVERS)}, got {self.qp_solver!r}")
+        if self.nlp_solver not in NLP_SOLVERS:
+            raise ValueError(f"nlp_solver must be one of {', '.join(NLP_SOLVERS)}, got {self.nlp_solver!r}")
+        if not self.max_accel_mps2 > 0:
+            raise ValueError(f"max_accel_mps2 must be positive, got {self.max_accel_mps2!r}")
+        if not 0 < self.max_swing_deg < 80:
+            raise ValueError(f"max_swing_deg must lie in (0, 80), got {self.max_swing_deg!r}")
+        if self.max_jerk_mps3 is not None and not (
+                isinstance(self.max_jerk_mps3, (int, float)) and math.isfinite(self.max_jerk_mps3)
+                and self.max_jerk_mps3 > 0):
+            raise ValueError(f"max_jerk_mps3 must be a positive number, got {self.max_jerk_mps3!r}")
+        if not self.nlp_max_iter >= 1:
+            raise ValueError(f"nlp_max_iter must be >= 1, got {self.nlp_max_iter!r}")
+        self.weights()  # validates the weights with LQRWeights' messages
+
+    def weights(self) -> LQRWeights:
+        """The LQR weights (and command bound) of the terminal cost and the fallback action."""
+        return LQRWeights(q_load=self.q_load, q_swing=self.q_swing, q_swing_rate=self.q_swing_rate,
+                          r_accel=self.r_accel, q_z=self.q_z, q_z_rate=self.q_z_rate, r_z=self.r_z,
+                          max_accel_mps2=self.max_accel_mps2)

@@ -1,0 +1,149 @@
+"""Linear MPC: one condensed QP per axis (x, y: cart-pendulum; z: double integrator).
+
+Each QP (`condensed.condense`) has the N accelerations of its axis as variables, box
+bounds ``|u_k| <= max_accel``, for x and y the swing rows ``|swing_k| <= max_swing``
+(k = 1..N; the swing at k = 0 is measured, not decided), and with a rate bound the rows
+``|u_k - u_{k-1}| <= max_jerk dt`` (u_{-1} = the previous command).
+
+One CasADi Function does a whole control step: it forms the three QPs' gradients and
+row bounds from the state and the previewed reference, calls the three ``conic``
+solvers (default plugin daqp, a dense active-set solver, measured fastest here: see
+`slungload.bench.mpc`), and returns the plans and their largest constraint violation.
+It is called through `casadi.Function.buffer` with arrays bound once, so a step costs
+one call into C instead of dozens of NumPy calls; CasADi crashes the process if a
+buffer outlives its Function or an array it points to, so this object keeps all three.
+
+A step counts as failed when the result is not finite or violates a bound or row by
+more than `FEASIBILITY_TOL`: residuals are checked rather than the solver's flag
+(qrqp once reported success at an infeasible point; reading a flag through ``stats()``
+also costs about 11 us a QP).
+"""
+
+from __future__ import annotations
+
+import time
+
+import casadi as ca
+import numpy as np
+
+from slungload.controllers.lqr import AxisLQR, horizontal_reference
+from slungload.controllers.mpc.condensed import CondensedAxis, condense, difference_matrix
+
+FEASIBILITY_TOL = 1e-6
+"""Largest accepted constraint violation of a QP solution (m/s^2 or rad)."""
+
+PLUGIN_OPTIONS = {
+    "daqp": {},
+    "osqp": {"osqp": {"verbose": False, "eps_abs": 1e-8, "eps_rel": 1e-8, "polish": True}},
+    "proxqp": {"proxqp": {"eps_abs": 1e-9}},
+    "qrqp": {"print_iter": False, "print_header": False, "print_info": False},
+}
+
+
+def _conic(plugin: str, n: int, rows: int) -> ca.Function:
+    options = {"error_on_fail": False, **PLUGIN_OPTIONS[plugin]}
+    if plugin != "proxqp":
+        options["print_time"] = False
+    return ca.conic(f"mpc_qp_{n}x{rows}", plugin, {"h": ca.Sparsity.dense(n, n), "a": ca.Sparsity.dense(rows, n)},
+                    options)
+
+
+class LinearMPC:
+    """Per-axis condensed QPs over `horizon` steps (see module docstring).
+
+    `horizontal`, `vertical`: the `AxisLQR` of the nominal model (models, weights and
+    the DARE terminal cost ``P``); `cable_length_m`, `gravity_mps2` of the same model
+    (for the reference states); `dt_s` the prediction step (s); bounds in m/s^2, rad and
+    m/s^2 per step (``None``: no rate bound); `qp_solver` a CasADi conic plugin name.
+    `plan` (3, N) holds the last solution (m/s^2, rows x, y, z).
+    """
+
+    def __init__(self, horizontal: AxisLQR, vertical: AxisLQR, cable_length_m: float, gravity_mps2: float,
+                 dt_s: float, horizon: int, max_accel_mps2: float, max_swing_rad: float,
+                 max_step_change_mps2: float | None, qp_solver: str) -> None:
+        self.horizon = N = horizon
+        self.xy: CondensedAxis = condense(horizontal.model.Ad, horizontal.model.Bd, horizontal.Q, horizontal.R,
+                                          horizontal.P, N)
+        self.z: CondensedAxis = condense(vertical.model.Ad, vertical.model.Bd, vertical.Q, vertical.R,
+                                         vertical.P, N)
+        self.function = self._step_function(cable_length_m, gravity_mps2, dt_s, max_accel_mps2, max_swing_rad,
+                                            max_step_change_mps2, qp_solver)
+        self._state = np.zeros(10)
+        self._preview = np.zeros((N + 2, 9))
+        self._u_prev = np.zeros(3)
+        self.plan = np.zeros((3, N), order="F")
+        self._violation = np.zeros(1)
+        self._buffer, self._trigger = self.function.buffer()
+        for i, array in enumerate((self._state, self._preview, self._u_prev)):
+            self._buffer.set_arg(i, memoryview(array.reshape(-1)))
+        self._buffer.set_res(0, memoryview(self.plan.reshape(-1, order="F")))
+        self._buffer.set_res(1, memoryview(self._violation))
+        self.reset()
+
+    def _step_function(self, length: float, gravity: float, dt: float, max_accel: float, max_swing: float,
+                       step_change: float | None, plugin: str) -> ca.Function:
+        N = self.horizon
+        state = ca.MX.sym("state", 10)             # [x-axis 4, y-axis 4, z-axis 2]
+        preview = ca.MX.sym("preview", 9, N + 2)   # column k: reference pos, vel, acc at t + k dt
+        u_prev = ca.MX.sym("u_prev", 3)
+        pos, vel, acc = preview[0:3, :N + 1], preview[3:6, :N + 1], preview[6:9, :N + 1]
+        jerk = (preview[6:9, 1:] - preview[6:9, :N + 1]) / dt
+        plans, violations = [], []
+        for axis in range(3):
+            if axis < 2:
+                cond, x0 = self.xy, state[4 * axis:4 * axis + 4]
+                refs = ca.vertcat(*horizontal_reference(pos[axis, :], vel[axis, :], acc[axis, :], jerk[axis, :],
+                                                        length, gravity))
+            else:
+                cond, x0 = self.z, state[8:10]
+                refs = ca.vertcat(pos[2, :] + length, vel[2, :])
+            g = (ca.mtimes(cond.G_x, x0) - ca.mtimes(cond.G_r, ca.vec(refs[:, 1:]))
+                 - 2.0 * cond.r_input * acc[axis, :N].T)
+            rows, lower, upper = [], [], []
+            if axis < 2:
+                free = ca.mtimes(self.xy.Phi[2::4], x0)   # swing_k with u = 0
+                rows.append(self.xy.Gamma[2::4])
+                lower.append(-max_swing - free)
+                upper.append(max_swing - free)
+            if step_change is not None:
+                first = ca.vertcat(u_prev[axis], ca.DM.zeros(N - 1, 1))
+                rows.append(difference_matrix(N))
+                lower.append(first - step_change)
+                upper.append(first + step_change)
+            A = np.vstack(rows) if rows else np.zeros((0, N))
+            lba = ca.vertcat(*lower) if lower else ca.DM(0, 1)
+            uba = ca.vertcat(*upper) if upper else ca.DM(0, 1)
+            bound = max_accel * ca.DM.ones(N, 1)
+            u = _conic(plugin, N, A.shape[0])(h=ca.DM(cond.H), g=g, a=ca.DM(A), lba=lba, uba=uba,
+                                                lbx=-bound, ubx=bound)["x"]
+            plans.append(u.T)
+            violations.append(ca.mmax(ca.fabs(u)) - max_accel)
+            if A.shape[0]:
+                Au = ca.mtimes(ca.DM(A), u)
+                violations.append(ca.mmax(ca.fmax(Au - uba, lba - Au)))
+        # fmax ignores NaN; a non-finite plan is caught in `solve`.
+        return ca.Function("linear_mpc_step", [state, preview, u_prev],
+                           [ca.vertcat(*plans), ca.mmax(ca.vertcat(*violations))],
+                           ["state", "preview", "u_prev"], ["plan", "violation"])
+
+    def reset(self) -> None:
+        """Forget the solve times of the previous episode."""
+        self.solve_ns: list[int] = []
+
+    def solve(self, state: np.ndarray, preview: np.ndarray, u_prev: np.ndarray) -> tuple[np.ndarray, bool]:
+        """First action (3,) m/s^2 and whether the plan is finite and feasible.
+
+        `state` (10,): the linear-model states of x ``[x_Q, x_Q_dot, swing, swing_dot]``,
+        y (same) and z ``[z_Q, z_Q_dot]``; `preview` (N+2, 9): the reference position,
+        velocity, acceleration at ``t + k dt`` (`PreviewWindow.data`); `u_prev` (3,) the
+        previous command (m/s^2).
+        """
+        started = time.perf_counter_ns()
+        self._state[:] = state
+        self._preview[:] = preview
+        self._u_prev[:] = u_prev
+        self._trigger()
+        ok = bool(self._violation[0] <= FEASIBILITY_TOL) and bool(np.isfinite(self.plan).all())
+        first = self.plan[:, 0].copy()
+        self.solve_ns.append(time.perf_counter_ns() - started)
+        return first, ok
