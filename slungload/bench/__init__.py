@@ -14,7 +14,7 @@ import platform
 from pathlib import Path
 from typing import Any, Iterable
 
-GROUPS: tuple[str, ...] = ("plant", "estimation")
+GROUPS: tuple[str, ...] = ("plant", "estimation", "studies")
 
 
 def machine() -> dict[str, Any]:
