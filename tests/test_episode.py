@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import re
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -12,6 +15,7 @@ from slungload.studies import (
     TRACE_COLUMNS,
     episode_metrics,
     episode_seeds,
+    load_scenario,
     read_trace,
     run_episode,
     scenario_from_dict,
@@ -218,3 +222,32 @@ def test_slack_fraction_reaches_the_metrics():
 
 def test_taut_cable_has_no_slack(episode):
     assert episode.metrics["slack_fraction"] == 0.0
+
+
+# -- README examples ------------------------------------------------------------------------------
+README = Path(__file__).resolve().parent.parent / "README.md"
+
+
+def readme_blocks(section: str, language: str) -> list[str]:
+    """The fenced `language` code blocks of the README section titled `section`."""
+    text = README.read_text()
+    body = text.split(f"\n## {section}\n", 1)[1].split("\n## ", 1)[0]
+    return re.findall(rf"^```{language}\n(.*?)^```", body, flags=re.S | re.M)
+
+
+def test_readme_scenario_example_is_a_valid_scenario(tmp_path):
+    (block,) = readme_blocks("Run one scenario", "toml")
+    path = tmp_path / "readme.toml"
+    path.write_text(block)
+    scenario = load_scenario(path)
+    assert scenario.plant.cable_length_m == 0.5 and scenario.model.cable_length_m == 0.62
+
+
+def test_readme_python_examples_run(capsys):
+    blocks = readme_blocks("Use it from Python", "python")
+    assert len(blocks) >= 2
+    for block in blocks:
+        exec(compile(block, str(README), "exec"), {"__name__": "readme_example"})
+    printed = [float(line) for line in capsys.readouterr().out.split()]
+    # Both examples print a tracking error of the load (m): PD keeps it to centimetres.
+    assert len(printed) == len(blocks) and all(0.0 <= e < 0.05 for e in printed)
