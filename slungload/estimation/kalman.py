@@ -52,6 +52,12 @@ class KalmanOptions:
     initial_velocity_std_mps, initial_swing_rate_std_radps : std of the zero rates the
         filter starts from.
     min_measurement_std : floor (m or rad) on the measurement stds that make ``R``.
+
+    Why the default PSDs: on the nonlinear plant (scenario ``noise``, PD, 3 seeds) they
+    leave the per-axis filter slightly conservative, mean NEES 2.5 for 4 states (swing
+    and rate alone: 1.2 for 2), so it is neither overconfident nor slow; ten times smaller
+    gave NEES 6.4 (overconfident), ten times larger a 76% larger swing-rate error
+    (0.074 against 0.042 rad/s) and a 24% larger swing error.
     """
 
     accel_psd_m2ps3: float = 0.01
