@@ -6,6 +6,8 @@ import dataclasses
 import math
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from slungload.controllers import PDController
 from slungload.plant import HUMMINGBIRD, PlantEvent, SensorNoise, WindParams
@@ -122,3 +124,24 @@ def test_shipped_line_scenario_is_the_papers_line():
     assert s.trajectory["start"] == [-1.0, -1.0, 1.0] and s.trajectory["end"] == [1.0, 1.0, 1.0]
     assert (s.duration_s, s.control_dt_s, s.inner_dt_s) == (40.0, 0.02, 0.002)
     assert s.plant == HUMMINGBIRD
+
+
+positive = st.floats(min_value=1e-3, max_value=1e3, allow_nan=False, allow_infinity=False)
+small = st.floats(min_value=0.0, max_value=0.5, allow_nan=False)
+
+
+@settings(max_examples=40, deadline=None)
+@given(cable=positive, mass=positive, std=small, dropout=st.floats(min_value=0.0, max_value=0.99), latency=st.integers(0, 5),
+       wind=st.lists(st.floats(min_value=-20, max_value=20), min_size=3, max_size=3), event_t=st.floats(0.0, 6.0),
+       seed=st.integers(0, 2**32))
+def test_any_valid_scenario_survives_the_toml_round_trip(tmp_path_factory, cable, mass, std, dropout, latency, wind,
+                                                         event_t, seed):
+    s = scenario_from_dict({
+        **RICH, "seed": seed,
+        "plant": {"cable_length_m": cable, "load_mass_kg": mass},
+        "noise": {"load_position_std_m": std, "dropout_prob": dropout, "latency_steps": latency},
+        "wind": {"mean_mps": wind}, "events": [{"t_s": event_t, "cable_length_m": cable * 1.5}],
+    })
+    path = tmp_path_factory.mktemp("roundtrip") / "scenario.toml"
+    s.write(path)
+    assert load_scenario(path) == s
