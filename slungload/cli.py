@@ -76,6 +76,12 @@ def _add_bench(sub: argparse._SubParsersAction) -> None:
 
 
 def _cmd_study(args: argparse.Namespace) -> int:
+    import os
+
+    # Runs go parallel across processes; within one, BLAS on these small matrices is
+    # faster single-threaded (LSPI episode 1.7 s vs 2.8 s measured here). Must be set
+    # before numpy loads; a value the user set is kept.
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
     from slungload.studies.executor import run_study
     from slungload.studies.report import build_report
     from slungload.studies.study import load_study
@@ -96,7 +102,9 @@ def _cmd_study(args: argparse.Namespace) -> int:
 
 
 def _add_study(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("study", help="run a comparison/robustness study and write its report")
+    p = sub.add_parser("study", help="run a comparison/robustness study and write its report",
+                       description="Run a study and write its report. Each process runs BLAS single-threaded "
+                                   "(OPENBLAS_NUM_THREADS=1) unless that variable is set.")
     p.add_argument("study", help="study TOML file, or the name of a catalog study (headline, load-mass, ...)")
     p.add_argument("--out", required=True, type=Path, help="study folder (a rerun with the same folder resumes)")
     p.add_argument("--workers", type=int, default=1, help="local worker processes (default 1: in this process)")

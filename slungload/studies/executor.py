@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import concurrent.futures as cf
 import json
+import re
 import signal
 import sys
 import time
@@ -90,8 +91,10 @@ def _metrics_row(result: EpisodeResult) -> dict[str, Any]:
     m = result.metrics
     row = {key: m.get(key) for key in RUN_METRICS}
     row["estimator"] = m.get("estimator")
+    # Timings (keys with a "_us" part, e.g. solver_us_median) vary from run to run: they
+    # stay in the run's metrics.json so that runs.csv rows are reproducible.
     extra = {k: v for k, v in result.controller.stats().items()
-             if isinstance(v, (int, float, str, bool)) and not k.endswith("_us")}
+             if isinstance(v, (int, float, str, bool)) and not re.search(r"_us(_|$)", k)}
     row[EXTRA_COLUMN] = extra
     if m["diverged"]:
         row["status"], row["message"] = "diverged", m.get("divergence_reason", "")

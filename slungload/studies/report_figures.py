@@ -177,8 +177,9 @@ def plot_learning_curve(results: StudyResults, path: Path) -> bool:
         if not curves or t_ref is None:
             continue
         length = min(len(c) for c in curves)
-        data = np.stack([c[:length] for c in curves])
-        t = t_ref[:length]
+        start = int(np.searchsorted(t_ref, _LEARNING_WINDOW_S))  # the first window is not full yet
+        data = np.stack([c[start:length] for c in curves])
+        t = t_ref[start:length]
         colour = f"C{results.controllers.index(controller)}"
         for curve in data:
             ax.plot(t, curve, color=colour, lw=0.4, alpha=0.35)
@@ -192,8 +193,8 @@ def plot_learning_curve(results: StudyResults, path: Path) -> bool:
         return False
     ax.set_xlabel("t (s)")
     ax.set_ylabel(f"trailing {_LEARNING_WINDOW_S:g} s RMS error (m)")
-    ax.set_yscale("log")
-    ax.grid(alpha=0.3, which="both")
+    ax.set_ylim(bottom=0.0)
+    ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     ax.set_title(f"{results.name}: LSPI learning curve at {condition_label(condition)}", fontsize=10)
     fig.tight_layout()
