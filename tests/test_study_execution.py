@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from slungload.controllers import Controller, register_controller
-from slungload.studies.executor import execute_run, run_study
+from slungload.studies.executor import execute_run, freeze, run_study
 from slungload.studies.results_store import ResultsStore, read_rows, run_columns
 from slungload.studies.study import study_from_dict
 
@@ -173,3 +173,27 @@ def test_recording_a_run_twice_is_refused(tmp_path):
     store.record(row)
     with pytest.raises(ValueError, match="already recorded"):
         store.record(row)
+
+
+def test_sim_to_real_learns_replays_on_the_simulation_and_on_the_real_plant(tmp_path):
+    study = tiny(controllers=["pd"], seeds=1, protocol="sim-to-real", sweep=[],
+                 replay={"plant": {"load_mass_kg": 0.06}, "noise": {"latency_steps": 1}})
+    run_study(study, tmp_path, progress=False)
+    (row,) = sorted_rows(tmp_path)
+    assert row["status"] == "ok"
+    # PD does not learn: its frozen replay on the simulation repeats the learning episode exactly,
+    # while the real plant (heavier load, latency) flies differently.
+    assert row["sim_rms_error_after_settle_m"] == row["learn_rms_error_after_settle_m"]
+    assert row["rms_error_after_settle_m"] != row["sim_rms_error_after_settle_m"]
+    assert float(row["sim_real_quad_path_diff_max_m"]) > 0
+    folder = tmp_path / "runs" / next(study.runs()).folder
+    assert {p.name for p in folder.iterdir()} >= {"trace.csv", "learn_trace.csv", "sim_trace.csv"}
+
+
+def test_freeze_turns_learning_off():
+    class Learner:
+        learning = True
+
+    learner = Learner()
+    freeze(learner)
+    assert learner.learning is False

@@ -202,6 +202,38 @@ def plot_learning_curve(results: StudyResults, path: Path) -> bool:
     return True
 
 
+def plot_sim_to_real_paths(results: StudyResults, path: Path) -> bool:
+    """sim-to-real protocol: the vehicle's xy path on the real plant against the path the
+    simulation predicted (frozen replay on the simulation), per controller, nominal
+    condition, first ok seed. False when the runs have no ``sim_trace.csv``."""
+    condition = results.nominal or results.conditions[0]
+    pairs = []
+    for controller in results.controllers:
+        row, trace_path = _first_ok(results, controller, condition)
+        if trace_path is not None and (trace_path.parent / "sim_trace.csv").is_file():
+            pairs.append((controller, read_trace(trace_path), read_trace(trace_path.parent / "sim_trace.csv")))
+    if not pairs:
+        return False
+    fig = Figure(figsize=(4.0 * len(pairs), 4.2))
+    for i, (controller, real, sim) in enumerate(pairs):
+        ax = fig.add_subplot(1, len(pairs), i + 1)
+        ax.plot(sim["quad_x"], sim["quad_y"], "k--", lw=1.0, label="simulation (predicted)")
+        ax.plot(real["quad_x"], real["quad_y"], color=f"C{results.controllers.index(controller)}", lw=1.0,
+                label="real plant")
+        n = min(len(real["t"]), len(sim["t"]))
+        gap = np.linalg.norm(np.stack([real[f"quad_{c}"][:n] - sim[f"quad_{c}"][:n] for c in "xyz"]), axis=0)
+        ax.set_title(f"{controller}: max gap {gap.max() * 100:.1f} cm", fontsize=9)
+        ax.set_xlabel("quad x (m)")
+        ax.set_ylabel("quad y (m)")
+        ax.set_aspect("equal", adjustable="datalim")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+    fig.suptitle(f"{results.name}: vehicle path, real plant vs simulation ({condition_label(condition)})", fontsize=10)
+    fig.tight_layout()
+    _save(fig, path)
+    return True
+
+
 def write_figures(results: StudyResults) -> list[str]:
     """Write every figure into ``figures/``; returns their paths relative to the study folder."""
     folder = results.out_dir / "figures"
@@ -220,4 +252,6 @@ def write_figures(results: StudyResults) -> list[str]:
         written.append("nominal_time_histories.png")
     if plot_learning_curve(results, folder / "lspi_learning_curve.png"):
         written.append("lspi_learning_curve.png")
+    if plot_sim_to_real_paths(results, folder / "sim_to_real_paths.png"):
+        written.append("sim_to_real_paths.png")
     return [f"figures/{name}" for name in written]
