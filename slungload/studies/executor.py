@@ -181,7 +181,10 @@ class _Backend:
                 raise ConfigError("--scheduler/--dask-local need dask: pip install -e '.[dask]'") from None
             self._distributed = distributed
             if scheduler:
-                self._client = distributed.Client(scheduler, timeout="20s")
+                try:
+                    self._client = distributed.Client(scheduler, timeout="20s")
+                except (OSError, TimeoutError) as exc:
+                    raise ConfigError(f"cannot reach the Dask scheduler at {scheduler}: {exc}") from None
             else:
                 self._cluster = distributed.LocalCluster(n_workers=dask_local, threads_per_worker=1, processes=True,
                                                          dashboard_address=None, silence_logs=40)

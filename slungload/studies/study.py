@@ -14,6 +14,7 @@ from __future__ import annotations
 import copy
 import hashlib
 import itertools
+import json
 import math
 import re
 import tomllib
@@ -257,6 +258,9 @@ def study_from_dict(data: Mapping[str, Any], *, base_dir: str | Path = ".", sour
     sweep value fails before any run starts.
     """
     where = Path(source).name
+    if not source_text:
+        # No file text: the tables themselves identify the study (for the manifest's digest).
+        source_text = json.dumps(data, sort_keys=True, default=str)
     try:
         return _parse(data, Path(base_dir), source, source_text)
     except ConfigError as exc:
