@@ -128,8 +128,24 @@ def _add_report(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=_cmd_report)
 
 
+def _cmd_reproduce(args: argparse.Namespace) -> int:
+    from slungload.studies.reproduce import reproduce
+
+    rep = reproduce(args.out)
+    for claim in rep.claims:
+        print(f"{'holds' if claim.holds else 'DOES NOT HOLD'}: {claim.claim}: {claim.measured}")
+    print(f"-> {args.out / 'claims.md'}")
+    return 0
+
+
+def _add_reproduce(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("reproduce", help="rerun the LSPI paper's simulation results; figures and claims.md")
+    p.add_argument("--out", required=True, type=Path, help="output folder")
+    p.set_defaults(func=_cmd_reproduce)
+
+
 PARSER_BUILDERS: list[Callable[[argparse._SubParsersAction], None]] = [_add_run, _add_demo, _add_bench, _add_study,
-                                                                       _add_report]
+                                                                       _add_report, _add_reproduce]
 
 
 class _Parser(argparse.ArgumentParser):

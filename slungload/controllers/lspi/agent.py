@@ -276,7 +276,8 @@ class LSPIAgent:
 def basis_from_dict(data: dict[str, Any]) -> ChebyshevBasis:
     """The `ChebyshevBasis` of `ChebyshevBasis.to_dict` output."""
     return ChebyshevBasis(np.array(data["state_lo"]), np.array(data["state_hi"]), np.array(data["action_lo"]),
-                          np.array(data["action_hi"]), int(data["state_order"]), int(data["action_order"]))
+                          np.array(data["action_hi"]), tuple(int(k) for k in data["state_order"]),
+                          int(data["action_order"]), np.array(data["active"], dtype=bool))
 
 
 def read_agent_file(path: str | Path) -> tuple[dict[str, Any], dict[str, np.ndarray]]:

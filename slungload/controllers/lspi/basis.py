@@ -3,13 +3,17 @@
 Every variable ``xi`` is scaled to ``[-1, 1]`` by ``xi_bar = -1 + 2 (xi - xi_L) / (xi_H - xi_L)``
 and clipped there. The Chebyshev polynomials of the first kind, ``T_0 = 1``,
 ``T_1 = xi``, ``T_{j+1} = 2 xi T_j - T_{j-1}``, give per variable the values up to order
-N (state) or M (action). The state part ``psi(x)`` is the tensor product over the
-state variables (``(N + 1)^d`` entries, the last variable varying fastest, as in
+N (state; one N for all variables, or one per variable) or M (action). The state
+part ``psi(x)`` is the tensor product over the state variables (``prod_i (N_i + 1)``
+entries, ``(N + 1)^d`` for one N, the last variable varying fastest, as in
 ``numpy.kron``); the action part ``Psi(u)`` has ``M + 1`` entries, and
-``phi(x, u) = kron(Psi(u), psi(x))`` has ``n = (M + 1) (N + 1)^d``.
+``phi(x, u) = kron(Psi(u), psi(x))`` has ``n = (M + 1) prod_i (N_i + 1)``.
 
 Everything is batched over a leading axis of agents (``B``): agent ``b`` has its own
-scaling bounds but all share the orders.
+scaling bounds but all share the orders. An agent with fewer state variables than the
+others is stacked with them by marking the missing variables inactive (`active`): an
+inactive variable contributes ``(1, 0, ..., 0)``, so the features that involve it are
+exactly zero and that agent's features are the tensor product over its own variables.
 """
 
 from __future__ import annotations
@@ -36,12 +40,14 @@ def chebyshev_values(xi: np.ndarray, order: int) -> np.ndarray:
     return out
 
 
-def tensor_product(values: np.ndarray) -> np.ndarray:
-    """Row-wise Kronecker product of ``values`` (B, d, K) -> (B, K^d), last variable fastest."""
+def tensor_product(values: np.ndarray, orders: tuple[int, ...] | None = None) -> np.ndarray:
+    """Row-wise Kronecker product over the variables of ``values`` (B, d, K), last variable
+    fastest; variable i contributes its first ``orders[i] + 1`` entries (all K if None)."""
     b, d, k = values.shape
-    out = values[:, 0, :]
+    orders = orders or (k - 1,) * d
+    out = values[:, 0, : orders[0] + 1]
     for i in range(1, d):
-        out = (out[:, :, None] * values[:, i, None, :]).reshape(b, -1)
+        out = (out[:, :, None] * values[:, i, None, : orders[i] + 1]).reshape(b, -1)
     return out
 
 
@@ -51,16 +57,18 @@ class ChebyshevBasis:
 
     Attributes: `state_lo`, `state_hi` (B, d) the scaling bounds ``xi_L, xi_H`` of each
     agent's state variables (their units); `action_lo`, `action_hi` (B,) the action
-    bounds ``[u_lo, u_hi]`` (the action is scaled with them too); `state_order` N;
-    `action_order` M.
+    bounds ``[u_lo, u_hi]`` (the action is scaled with them too); `state_order` N (an
+    int for every variable, or a tuple of d ints); `action_order` M; `active` (B, d)
+    bools, the variables each agent uses (all by default; module docstring).
     """
 
     state_lo: np.ndarray
     state_hi: np.ndarray
     action_lo: np.ndarray
     action_hi: np.ndarray
-    state_order: int
+    state_order: int | tuple[int, ...]
     action_order: int
+    active: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         for name in ("state_lo", "state_hi", "action_lo", "action_hi"):
@@ -76,10 +84,25 @@ class ChebyshevBasis:
             raise ValueError(f"action_lo and action_hi must have shape ({self.agents},)")
         if np.any(self.state_hi <= self.state_lo) or np.any(self.action_hi <= self.action_lo):
             raise ValueError("every upper scaling bound must exceed its lower bound")
-        for name in ("state_order", "action_order"):
-            value = getattr(self, name)
+        orders = self.state_order
+        if isinstance(orders, (list, tuple)):
+            if len(orders) != self.state_dim:
+                raise ValueError(f"ChebyshevBasis.state_order needs {self.state_dim} entries, got {len(orders)}")
+            orders = tuple(orders)
+            if len(set(orders)) == 1:
+                orders = orders[0]
+        object.__setattr__(self, "state_order", orders)
+        for value in (self.state_orders + (self.action_order,)):
             if isinstance(value, bool) or not isinstance(value, int) or value < 0:
-                raise ValueError(f"ChebyshevBasis.{name} must be an integer >= 0, got {value!r}")
+                raise ValueError(f"ChebyshevBasis orders must be integers >= 0, got {value!r}")
+        active = np.ones(self.state_lo.shape, dtype=bool) if self.active is None else np.array(self.active, dtype=bool)
+        if active.shape != self.state_lo.shape:
+            raise ValueError(f"ChebyshevBasis.active must have shape {self.state_lo.shape}, got {active.shape}")
+        active.setflags(write=False)
+        object.__setattr__(self, "active", active)
+        mask = np.ones(self.state_lo.shape + (max(self.state_orders) + 1,))
+        mask[~active, 1:] = 0.0
+        object.__setattr__(self, "_mask", None if active.all() else mask)
         if self.action_order < 1:
             raise ValueError("ChebyshevBasis.action_order must be >= 1 (a Q-function constant in u has no greedy action)")
 
@@ -94,9 +117,16 @@ class ChebyshevBasis:
         return self.state_lo.shape[1]
 
     @property
+    def state_orders(self) -> tuple[int, ...]:
+        """The order N_i of each state variable."""
+        if isinstance(self.state_order, tuple):
+            return self.state_order
+        return (self.state_order,) * self.state_dim
+
+    @property
     def n_state(self) -> int:
-        """Entries of ``psi(x)``: ``(N + 1)^d``."""
-        return (self.state_order + 1) ** self.state_dim
+        """Entries of ``psi(x)``: ``prod_i (N_i + 1)``."""
+        return int(np.prod([k + 1 for k in self.state_orders]))
 
     @property
     def n(self) -> int:
@@ -106,7 +136,11 @@ class ChebyshevBasis:
     def state_features(self, x: np.ndarray) -> np.ndarray:
         """``psi(x)`` (B, n_state) of states `x` (B, d)."""
         xi = scale_clip(np.asarray(x, dtype=float), self.state_lo, self.state_hi)
-        return tensor_product(chebyshev_values(xi, self.state_order))
+        orders = self.state_orders
+        values = chebyshev_values(xi, max(orders))
+        if self._mask is not None:
+            values *= self._mask
+        return tensor_product(values, None if isinstance(self.state_order, int) else orders)
 
     def scale_action(self, u: np.ndarray) -> np.ndarray:
         """Actions `u` (B,) scaled to ``[-1, 1]`` and clipped."""
@@ -130,11 +164,12 @@ class ChebyshevBasis:
         """Plain lists and ints, for a saved agent file."""
         return {"state_lo": self.state_lo.tolist(), "state_hi": self.state_hi.tolist(),
                 "action_lo": self.action_lo.tolist(), "action_hi": self.action_hi.tolist(),
-                "state_order": self.state_order, "action_order": self.action_order}
+                "state_order": list(self.state_orders), "action_order": self.action_order,
+                "active": self.active.tolist()}
 
     def same_as(self, other: "ChebyshevBasis") -> bool:
         """True when both bases give the same features for every input."""
         return (self.state_order == other.state_order and self.action_order == other.action_order
                 and self.state_lo.shape == other.state_lo.shape
                 and all(np.array_equal(getattr(self, k), getattr(other, k))
-                        for k in ("state_lo", "state_hi", "action_lo", "action_hi")))
+                        for k in ("state_lo", "state_hi", "action_lo", "action_hi", "active")))

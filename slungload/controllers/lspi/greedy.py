@@ -72,12 +72,27 @@ def _critical_points(power: np.ndarray) -> np.ndarray:
     return out
 
 
+def _quadratic_maximum(c: np.ndarray) -> np.ndarray:
+    """`exact_maximum` for M = 2 in closed form: ``q(u) = c0 - c2 + c1 u + 2 c2 u^2``.
+
+    The vertex ``-c1 / (4 c2)`` is the maximum when ``c2 < 0`` (clipped to the interval);
+    otherwise the better endpoint, ``sign(c1)`` (ties to -1).
+    """
+    c1, c2 = c[:, 1], c[:, 2]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        vertex = np.clip(-c1 / (4.0 * c2), -1.0, 1.0)
+    endpoint = np.where(c1 > 0.0, 1.0, -1.0)
+    return np.where(c2 < 0.0, vertex, endpoint)
+
+
 def exact_maximum(cheb_coeffs: np.ndarray) -> np.ndarray:
     """Scaled actions (B,) in ``[-1, 1]`` maximising ``sum_a c_a T_a(u)``; `cheb_coeffs` (B, M + 1).
 
     Candidates are both endpoints and the derivative's real roots in the interval; ties
     go to the first candidate (the lower endpoint).
     """
+    if cheb_coeffs.shape[1] == 3:
+        return _quadratic_maximum(cheb_coeffs)
     # Scaling each polynomial by a positive number moves none of its maxima.
     scale = np.abs(cheb_coeffs).max(axis=1, keepdims=True)
     scaled = cheb_coeffs / np.where(scale > 0.0, scale, 1.0)

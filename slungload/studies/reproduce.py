@@ -1,0 +1,284 @@
+"""`slungload reproduce --out DIR`: the simulation results of Faust et al. (ICRA 2013) with
+the online-LSPI tracker, as figures and a table of claims (``DIR/claims.md``).
+
+All scenarios run at 0.05 s (20 Hz) control: the paper does not state its time step;
+800 steps, its "after 15 seconds" and an event at t = 20 s point to 20 Hz. Items:
+
+1. Fig. 4: the load flies the paper's line (``paper_line``), seed 0.
+2. Fig. 5: three trials (seeds 0, 1, 2); max error for t >= 15 s of each.
+3. Fig. 6: noisy swing and load-position measurements and a cable-length change at
+   t = 20 s (``paper_noise_cable``).
+4. Fig. 7: learn on the Lissajous curve in simulation (``paper_lissajous``), then replay
+   the frozen policy on a "real" plant (``paper_lissajous_real``: rotor lag, more drag,
+   one step of latency, a 10 % heavier load) and compare the vehicle paths.
+5. Timing: 10,000 tracker steps, time per step, against the paper's 56 us.
+
+Also: LSPI against its own PD base (learning off) on the same scenario and seeds.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Sequence
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from slungload.controllers.lspi import LSPITracker  # noqa: E402
+from slungload.estimation.base import Estimate  # noqa: E402
+from slungload.studies.runner import EpisodeResult, run_episode  # noqa: E402
+from slungload.studies.scenario import Scenario, load_scenario  # noqa: E402
+
+PAPER_SEEDS = (0, 1, 2)
+SETTLE_S = 15.0
+PAPER_STEP_US = 56.0
+
+
+@dataclass
+class Claim:
+    """One row of ``claims.md``."""
+
+    claim: str
+    paper: str
+    measured: str
+    holds: bool
+
+
+@dataclass
+class Reproduction:
+    """What `reproduce` measured: the claims and the numbers behind them."""
+
+    claims: list[Claim] = field(default_factory=list)
+    numbers: dict[str, Any] = field(default_factory=dict)
+
+
+def with_controller(scenario: Scenario, kind: str, options: dict[str, Any] | None = None) -> Scenario:
+    """`scenario` with its controller replaced (options empty unless given)."""
+    return scenario.replace(controller_kind=kind, controller_options=dict(options or {}))
+
+
+def line_trials(seeds: Sequence[int] = PAPER_SEEDS, kind: str = "lspi",
+                scenario: str | Scenario = "paper_line") -> list[EpisodeResult]:
+    """One episode per seed of the paper's line with a fresh controller of `kind`."""
+    base = load_scenario(scenario) if isinstance(scenario, str) else scenario
+    return [run_episode(with_controller(base, kind, base.controller_options if kind == base.controller_kind else None),
+                        seed=seed) for seed in seeds]
+
+
+def learning_comparison(seeds: Sequence[int] = PAPER_SEEDS, scenario: str | Scenario = "paper_line") -> dict[str, Any]:
+    """LSPI (learning online from scratch) against its identical PD base (learning off).
+
+    Returns per-seed and mean ``rms_error_after_settle_m`` and ``rms_swing_deg`` of both,
+    and the relative improvement of each mean (positive: LSPI better).
+    """
+    lspi = line_trials(seeds, "lspi", scenario)
+    pd = line_trials(seeds, "pd", scenario)
+    out: dict[str, Any] = {}
+    for key in ("rms_error_after_settle_m", "rms_swing_deg", "max_error_after_settle_m"):
+        a = [r.metrics[key] for r in lspi]
+        b = [r.metrics[key] for r in pd]
+        out[key] = {"lspi": a, "pd": b, "lspi_mean": float(np.mean(a)), "pd_mean": float(np.mean(b)),
+                    "improvement": float(1.0 - np.mean(a) / np.mean(b))}
+    out["diverged"] = any(r.metrics["diverged"] for r in lspi)
+    return out
+
+
+def _trace_xy_error(trace: dict[str, np.ndarray]) -> np.ndarray:
+    return np.hypot(trace["ref_x"] - trace["load_x"], trace["ref_y"] - trace["load_y"])
+
+
+def _fig_line(result: EpisodeResult, path: Path) -> None:
+    tr = result.trace
+    fig, (ax_p, ax_e) = plt.subplots(1, 2, figsize=(11, 4.5))
+    ax_p.plot(tr["ref_x"], tr["ref_y"], "k--", lw=1.2, label="load reference")
+    ax_p.plot(tr["load_x"], tr["load_y"], lw=1.0, label="load")
+    ax_p.plot(tr["quad_x"], tr["quad_y"], lw=0.8, alpha=0.7, label="quadrotor")
+    ax_p.set_xlabel("x (m)"), ax_p.set_ylabel("y (m)"), ax_p.set_aspect("equal", adjustable="datalim")
+    ax_p.legend(loc="best"), ax_p.grid(alpha=0.3), ax_p.set_title("Fig. 4: paths in the xy plane")
+    ax_e.plot(tr["t"], tr["err"], lw=1.0)
+    ax_e.axvline(SETTLE_S, color="grey", ls=":", lw=1)
+    ax_e.set_xlabel("t (s)"), ax_e.set_ylabel("|p_ref - p_L| (m)"), ax_e.grid(alpha=0.3)
+    ax_e.set_title("load tracking error (LSPI, seed %d)" % result.metrics["seed"])
+    fig.tight_layout(), fig.savefig(path, dpi=110), plt.close(fig)
+
+
+def _fig_trials(results: list[EpisodeResult], path: Path) -> None:
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for r in results:
+        ax.plot(r.trace["t"], r.trace["err"], lw=1.0,
+                label=f"seed {r.metrics['seed']}: max after 15 s {r.metrics['max_error_after_settle_m'] * 100:.1f} cm")
+    ax.axvline(SETTLE_S, color="grey", ls=":", lw=1)
+    ax.set_xlabel("t (s)"), ax.set_ylabel("|p_ref - p_L| (m)"), ax.grid(alpha=0.3), ax.legend(loc="best")
+    ax.set_title("Fig. 5: three trials on the line (LSPI, online from scratch)")
+    fig.tight_layout(), fig.savefig(path, dpi=110), plt.close(fig)
+
+
+def _fig_noise_cable(result: EpisodeResult, event_t: float, path: Path) -> None:
+    tr = result.trace
+    fig, (ax_e, ax_s) = plt.subplots(2, 1, figsize=(7, 5.5), sharex=True)
+    ax_e.plot(tr["t"], tr["err"], lw=1.0, label="|e| (3D)")
+    ax_e.plot(tr["t"], _trace_xy_error(tr), lw=1.0, label="|e| in xy")
+    ax_e.axvline(event_t, color="r", ls=":", lw=1, label="cable length change")
+    ax_e.set_ylabel("error (m)"), ax_e.grid(alpha=0.3), ax_e.legend(loc="best", fontsize=8)
+    ax_e.set_title("Fig. 6: noisy swing and position, cable change at t = %.0f s" % event_t)
+    ax_s.plot(tr["t"], np.degrees(tr["est_swing_x"]), lw=0.6, alpha=0.6, label="measured swing_x")
+    ax_s.plot(tr["t"], np.degrees(tr["swing_x"]), lw=1.0, label="true swing_x")
+    ax_s.set_xlabel("t (s)"), ax_s.set_ylabel("swing (deg)"), ax_s.grid(alpha=0.3), ax_s.legend(loc="best", fontsize=8)
+    fig.tight_layout(), fig.savefig(path, dpi=110), plt.close(fig)
+
+
+def _fig_sim_to_real(sim: EpisodeResult, real: EpisodeResult, path: Path) -> None:
+    a, b = sim.trace, real.trace
+    n = min(len(a["t"]), len(b["t"]))
+    gap = np.sqrt(sum((a[f"quad_{k}"][:n] - b[f"quad_{k}"][:n]) ** 2 for k in "xyz"))
+    fig, (ax_p, ax_d) = plt.subplots(1, 2, figsize=(11, 4.5))
+    ax_p.plot(a["ref_x"], a["ref_y"], "k--", lw=1.0, label="load reference")
+    ax_p.plot(a["quad_x"], a["quad_y"], lw=1.0, label="quadrotor, simulation (predicted)")
+    ax_p.plot(b["quad_x"], b["quad_y"], lw=1.0, label="quadrotor, 'real' plant")
+    ax_p.set_xlabel("x (m)"), ax_p.set_ylabel("y (m)"), ax_p.set_aspect("equal", adjustable="datalim")
+    ax_p.grid(alpha=0.3), ax_p.legend(loc="best", fontsize=8), ax_p.set_title("Fig. 7: learned policy replayed")
+    ax_d.plot(a["t"][:n], gap, lw=1.0)
+    ax_d.set_xlabel("t (s)"), ax_d.set_ylabel("|p_Q,real - p_Q,sim| (m)"), ax_d.grid(alpha=0.3)
+    ax_d.set_title("difference of the vehicle paths")
+    fig.tight_layout(), fig.savefig(path, dpi=110), plt.close(fig)
+
+
+def sim_to_real(learn_episodes: int = 2, seed: int = 0) -> tuple[EpisodeResult, EpisodeResult, float]:
+    """Learn on ``paper_lissajous`` (`learn_episodes` episodes, seeds 100, 101, ...), then
+    replay the frozen policy on the simulated and on the "real" plant with `seed`.
+
+    Returns both replays and the largest distance between the two vehicle paths (m).
+    """
+    sim_scenario = load_scenario("paper_lissajous")
+    real_scenario = load_scenario("paper_lissajous_real")
+    tracker = sim_scenario.build_controller()
+    assert isinstance(tracker, LSPITracker)
+    for k in range(learn_episodes):
+        run_episode(sim_scenario, controller=tracker, seed=100 + k)
+    tracker.learning = False
+    sim = run_episode(sim_scenario, controller=tracker, seed=seed)
+    real = run_episode(real_scenario, controller=tracker, seed=seed)
+    n = min(len(sim.trace["t"]), len(real.trace["t"]))
+    gap = np.sqrt(sum((sim.trace[f"quad_{k}"][:n] - real.trace[f"quad_{k}"][:n]) ** 2 for k in "xyz"))
+    return sim, real, float(gap.max())
+
+
+def step_timing(steps: int = 10_000) -> dict[str, float]:
+    """Time `steps` calls of a learning `LSPITracker.act` on the estimates of a PD episode.
+
+    The estimates are replayed in a loop, so each call does everything a real step does
+    (basis, statistics update, the solve every K_theta steps, the exact argmax, PD).
+    """
+    scenario = load_scenario("paper_line")
+    pd = run_episode(with_controller(scenario, "pd"))
+    tr = pd.trace
+    reference = scenario.reference()
+    estimates = []
+    for k in range(len(tr["t"])):
+        quad = np.array([tr["quad_x"][k], tr["quad_y"][k], tr["quad_z"][k]])
+        load = np.array([tr["load_x"][k], tr["load_y"][k], tr["load_z"][k]])
+        swing = np.array([tr["swing_x"][k], tr["swing_y"][k]])
+        estimates.append(Estimate(tr["t"][k], quad, np.zeros(3), load, np.zeros(3), swing, np.zeros(2),
+                                  np.full((2, 2), np.nan)))
+    tracker = scenario.build_controller()
+    tracker.reset(np.random.default_rng(0))
+    times = np.empty(steps)
+    for k in range(steps):
+        est = estimates[k % len(estimates)]
+        started = time.perf_counter_ns()
+        tracker.act(est.t_s, est, reference)
+        times[k] = time.perf_counter_ns() - started
+    us = times / 1e3
+    return {"median_us": float(np.median(us)), "mean_us": float(np.mean(us)), "p99_us": float(np.percentile(us, 99)),
+            "total_s": float(np.sum(us) / 1e6)}
+
+
+def reproduce(out: str | Path) -> Reproduction:
+    """Run the five items (module docstring), write figures and ``claims.md`` into `out`."""
+    out = Path(out)
+    (out / "figures").mkdir(parents=True, exist_ok=True)
+    rep = Reproduction()
+
+    trials = line_trials(PAPER_SEEDS, "lspi")
+    _fig_line(trials[0], out / "figures" / "fig4_line.png")
+    _fig_trials(trials, out / "figures" / "fig5_trials.png")
+    max_after = [r.metrics["max_error_after_settle_m"] for r in trials]
+    rep.numbers["fig5_max_error_after_15s_m"] = max_after
+    rep.claims.append(Claim(
+        "Fig. 5: on the line, the max load error for t >= 15 s stays within a few cm (<= 0.05 m) in 3 trials",
+        "within a few centimetres", ", ".join(f"seed {s}: {m * 100:.1f} cm" for s, m in zip(PAPER_SEEDS, max_after)),
+        all(m is not None and m <= 0.05 for m in max_after) and not any(r.metrics["diverged"] for r in trials)))
+
+    comparison = learning_comparison(PAPER_SEEDS)
+    rep.numbers["lspi_vs_pd"] = comparison
+    e, s = comparison["rms_error_after_settle_m"], comparison["rms_swing_deg"]
+    rep.claims.append(Claim(
+        "Learning earns its place: LSPI improves rms error after 15 s or rms swing by >= 20 % over its PD base "
+        "(learning off), same scenario and seeds",
+        "(issue's requirement)",
+        f"rms error {e['lspi_mean'] * 1000:.2f} mm vs PD {e['pd_mean'] * 1000:.2f} mm ({e['improvement']:+.0%}); "
+        f"rms swing {s['lspi_mean']:.3f} deg vs PD {s['pd_mean']:.3f} deg ({s['improvement']:+.0%})",
+        max(e["improvement"], s["improvement"]) >= 0.20))
+
+    noisy = load_scenario("paper_noise_cable")
+    event = noisy.events[0]
+    noise_result = run_episode(noisy, seed=0)
+    _fig_noise_cable(noise_result, event.t_s, out / "figures" / "fig6_noise_cable.png")
+    tr = noise_result.trace
+    t = tr["t"]
+    xy = _trace_xy_error(tr)
+    delta_l = abs(noisy.plant.cable_length_m - float(event.cable_length_m or noisy.plant.cable_length_m))
+    after_event = tr["err"][t >= event.t_s]
+    bound = delta_l + 0.05
+    before = float(np.sqrt(np.mean(xy[(t >= SETTLE_S) & (t < event.t_s)] ** 2)))
+    late = float(np.sqrt(np.mean(xy[t >= duration_tail(noisy)] ** 2)))
+    rep.numbers["fig6"] = {"max_error_after_event_m": float(after_event.max()), "bound_m": bound,
+                           "xy_rms_before_event_m": before, "xy_rms_last_10s_m": late,
+                           "diverged": noise_result.metrics["diverged"]}
+    rep.claims.append(Claim(
+        "Fig. 6: with noisy swing/error measurements and a cable change at t = 20 s the error stays bounded",
+        "bounded",
+        f"max error after the change {after_event.max() * 100:.1f} cm (bound |dL| + 5 cm = {bound * 100:.1f} cm; "
+        f"the PD base lifts the vehicle by the nominal 0.62 m, so |dL| = {delta_l * 100:.0f} cm stays as vertical error)",
+        bool(after_event.max() <= bound) and not noise_result.metrics["diverged"]))
+    rep.claims.append(Claim(
+        "Fig. 6: tracking resumes after the change (xy rms error over the last 10 s <= 1.5x its value in [15, 20) s)",
+        "tracking resumes", f"xy rms {late * 1000:.1f} mm after vs {before * 1000:.1f} mm before", late <= 1.5 * before))
+
+    sim, real, gap = sim_to_real()
+    _fig_sim_to_real(sim, real, out / "figures" / "fig7_sim_to_real.png")
+    rep.numbers["fig7_max_path_difference_m"] = gap
+    rep.claims.append(Claim(
+        "Fig. 7: the policy learned in simulation, replayed on the 'real' plant, flies the path simulation predicted",
+        "differences under 15 cm", f"max vehicle path difference {gap * 100:.1f} cm", gap < 0.15))
+
+    timing = step_timing(10_000)
+    rep.numbers["timing"] = timing
+    rep.claims.append(Claim(
+        "Timing: one three-agent control step (10,000 steps) within the paper's 56 us",
+        "56 us per step (Matlab)", f"median {timing['median_us']:.1f} us, mean {timing['mean_us']:.1f} us "
+        f"({timing['total_s']:.2f} s for 10,000)", timing["median_us"] <= PAPER_STEP_US))
+
+    write_claims(rep, out / "claims.md")
+    return rep
+
+
+def duration_tail(scenario: Scenario, tail_s: float = 10.0) -> float:
+    """Start (s) of the last `tail_s` seconds of `scenario`."""
+    return scenario.duration_s - tail_s
+
+
+def write_claims(rep: Reproduction, path: Path) -> None:
+    """``claims.md``: one row per claim with the paper's value, the measured one, holds or not."""
+    lines = ["# Faust et al. (ICRA 2013), simulation results reproduced", "",
+             "Control at 0.05 s (20 Hz; the paper does not state its step, 800 steps and t = 15 s / 20 s imply it). "
+             "Every number below comes from running `slungload reproduce` on this machine.", "",
+             "| claim | paper | measured | holds |", "|---|---|---|---|"]
+    for c in rep.claims:
+        lines.append(f"| {c.claim} | {c.paper} | {c.measured} | {'holds' if c.holds else 'does not hold'} |")
+    path.write_text("\n".join(lines) + "\n")
