@@ -255,7 +255,7 @@ def _timings(results: StudyResults) -> dict[str, Interval]:
             value = json.loads(path.read_text()).get("controller_step_us_median")
             if isinstance(value, (int, float)):
                 per.setdefault(row["controller"], []).append(float(value))
-    return {c: ci95(v) for c, v in per.items()}
+    return {c: ci95(per[c]) for c in results.controllers if c in per}
 
 
 def render_markdown(results: StudyResults, figures: Sequence[str]) -> str:
