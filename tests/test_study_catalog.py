@@ -32,3 +32,28 @@ def test_sim_to_real_learns_then_replays_on_a_different_plant():
     run = next(study.runs())
     assert study.protocol == "sim-to-real"
     assert run.replay["noise"]["latency_steps"] == 1 and "latency_steps" not in run.scenario.get("noise", {})
+
+
+def _shortened(tables):
+    if tables is None:
+        return None
+    tables = {**tables, "duration_s": 2.0, "settle_s": 1.0}
+    if "events" in tables:
+        tables["events"] = [{**event, "t_s": 1.0} for event in tables["events"]]
+    return tables
+
+
+@pytest.mark.parametrize("name", CATALOG)
+def test_catalog_study_runs_every_controller_in_its_last_condition(name):
+    import dataclasses
+
+    from slungload.studies.executor import execute_run
+
+    study = load_study(name)
+    last = list(study.conditions())[-1]
+    for spec in study.runs():
+        if spec.condition != last or spec.seed_value != study.seeds[0]:
+            continue
+        short = dataclasses.replace(spec, scenario=_shortened(spec.scenario), replay=_shortened(spec.replay))
+        outcome = execute_run(short)
+        assert outcome.row["status"] == "ok", (spec.key, outcome.row["message"])
