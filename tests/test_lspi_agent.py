@@ -139,3 +139,21 @@ def test_loading_a_file_with_another_basis_is_refused(tmp_path):
     (tmp_path / "junk.npz").write_bytes(b"not an agent")
     with pytest.raises(ValueError, match="not a saved LSPI agent"):
         other.load(tmp_path / "junk.npz")
+
+
+def test_sx_kernel_and_numpy_paths_take_the_same_actions_and_learn_the_same_theta():
+    # Three stacked agents, the third with an inactive variable (as the tracker's z agent).
+    basis = ChebyshevBasis(-np.ones((3, 2)), np.ones((3, 2)), -np.ones(3), np.ones(3), 2, 2,
+                           active=[[True, True], [True, True], [True, False]])
+    agents = [LSPIAgent(basis, LSPIConfig(eps0=0.5, eps_decay=0.01, fast_path=fast)) for fast in (True, False)]
+    assert agents[0]._kernel is not None and agents[1]._kernel is None
+    states = np.random.default_rng(4).normal(scale=0.5, size=(200, 3, 2))
+    for agent in agents:
+        agent.reset(np.random.default_rng(9))
+    reward = None
+    for x in states:
+        u_fast, u_numpy = (agent.step(x, reward) for agent in agents)
+        np.testing.assert_allclose(u_fast, u_numpy, rtol=1e-9, atol=1e-12)
+        reward = -(x[:, 0] ** 2 + 0.1 * u_fast ** 2)
+    np.testing.assert_allclose(agents[0].theta, agents[1].theta, rtol=1e-6, atol=1e-9)
+    assert agents[0].solves == agents[1].solves > 20

@@ -14,7 +14,7 @@ import platform
 from pathlib import Path
 from typing import Any, Iterable
 
-GROUPS: tuple[str, ...] = ("plant", "estimation", "studies")
+GROUPS: tuple[str, ...] = ("plant", "estimation", "studies", "lspi")
 
 
 def machine() -> dict[str, Any]:

@@ -43,8 +43,9 @@ from typing import Any
 import numpy as np
 from scipy.linalg import lapack
 
-from slungload.controllers.lspi.basis import ChebyshevBasis
+from slungload.controllers.lspi.basis import ChebyshevBasis, chebyshev_values
 from slungload.controllers.lspi.greedy import exact_maximum, grid_maximum
+from slungload.controllers.lspi.kernel import StepKernel
 
 FILE_FORMAT = "slungload-lspi-agent"
 FILE_VERSION = 1
@@ -68,6 +69,9 @@ class LSPIConfig:
         ``beta_gamma I``). 1.0 is the paper's algorithm. Online LSPI's statistics mix
         samples gathered under every policy so far (Lambda is never recomputed); rho < 1
         lets samples of old policies fade (an extension; see the module docstring).
+    fast_path : run each step's arithmetic as one CasADi SX Function (`kernel`) when
+        the action order is 2 and the greedy action exact; the NumPy path computes the
+        same numbers (to rounding) with about 45 NumPy calls a step.
     """
 
     gamma: float = 0.9
@@ -80,6 +84,7 @@ class LSPIConfig:
     rcond_min: float = 1e-12
     tikhonov: float = 1e-6
     forgetting: float = 1.0
+    fast_path: bool = True
 
     def __post_init__(self) -> None:
         if not 0.0 < self.gamma < 1.0:
@@ -119,9 +124,16 @@ class LSPIAgent:
         self._rows = np.arange(b)
         self._a_lo = basis.action_lo
         self._a_hi = basis.action_hi
+        self._a_mid = 0.5 * (basis.action_lo + basis.action_hi)
+        self._a_half = 0.5 * (basis.action_hi - basis.action_lo)
+        self._diff = np.empty((b, n))
+        self._u_gain = 2.0 / (basis.action_hi - basis.action_lo)
+        self._u_offset = -1.0 - self._u_gain * basis.action_lo
         self._eye = np.eye(n)
         self._outer = np.empty((b, n, n))
         self._rng = np.random.default_rng(0)
+        self._kernel = (StepKernel(basis, config.gamma)
+                        if config.fast_path and config.greedy == "exact" and basis.action_order == 2 else None)
         self.forget()
         self.reset(np.random.default_rng(0))
 
@@ -146,6 +158,7 @@ class LSPIAgent:
         """
         self._rng = rng
         self._prev_phi: np.ndarray | None = None
+        self._has_prev = False
 
     @property
     def epsilon(self) -> float:
@@ -157,14 +170,26 @@ class LSPIAgent:
     # -- the policy ------------------------------------------------------------------
     def _greedy_from_psi(self, psi: np.ndarray) -> np.ndarray:
         if self.solves == 0:  # h_0, before any policy improvement: the middle of U
-            return 0.5 * (self._a_lo + self._a_hi)
-        n_u = self.basis.action_order + 1
-        coeffs = np.matmul(self.theta.reshape(self.basis.agents, n_u, -1), psi[:, :, None])[:, :, 0]
+            return self._a_mid.copy()
+        coeffs = np.matmul(self._theta3, psi[:, :, None])[:, :, 0]
         if self.config.greedy == "exact":
             u_bar = exact_maximum(coeffs)
         else:
             u_bar = grid_maximum(coeffs, self.config.grid_points)
-        return self._a_lo + 0.5 * (u_bar + 1.0) * (self._a_hi - self._a_lo)
+        u_bar += 1.0
+        u_bar *= self._a_half
+        u_bar += self._a_lo
+        return np.minimum(u_bar, self._a_hi, out=u_bar)  # rounding must not leave U
+
+    @property
+    def theta(self) -> np.ndarray:
+        """The Q-function weights (B, n)."""
+        return self._theta
+
+    @theta.setter
+    def theta(self, value: np.ndarray) -> None:
+        self._theta = np.array(value, dtype=float).reshape(self.basis.agents, self.basis.n)
+        self._theta3 = self._theta.reshape(self.basis.agents, self.basis.action_order + 1, -1)
 
     def greedy(self, x: np.ndarray) -> np.ndarray:
         """The greedy actions ``argmax_u phi(x, u)^T theta`` (B,) in ``[u_lo, u_hi]``."""
@@ -175,7 +200,10 @@ class LSPIAgent:
         return np.einsum("bn,bn->b", self.basis.features(x, u), self.theta)
 
     def _phi(self, psi: np.ndarray, u: np.ndarray) -> np.ndarray:
-        big_psi = self.basis.action_features(u)
+        """``kron(Psi(u), psi)`` for actions already in U (so no clipping is needed)."""
+        u_bar = u * self._u_gain
+        u_bar += self._u_offset
+        big_psi = chebyshev_values(u_bar, self.basis.action_order)
         return (big_psi[:, :, None] * psi[:, None, :]).reshape(self.basis.agents, -1)
 
     # -- one control step ------------------------------------------------------------
@@ -183,7 +211,11 @@ class LSPIAgent:
         """Learn from the transition into `x` (when learning), then return the actions (B,).
 
         `x` (B, d) is the state reached; `reward` (B,) the reward of the previous action.
+        Random draws per step: ``random(B)`` for the exploration decision, then
+        ``uniform(u_lo, u_hi)`` only when some agent explores.
         """
+        if self._kernel is not None:
+            return self._step_kernel(x, reward)
         psi = self.basis.state_features(np.asarray(x, dtype=float))
         u = self._greedy_from_psi(psi)
         if not self.learning:
@@ -196,10 +228,39 @@ class LSPIAgent:
                 phi_next = self._phi(psi, u)
         explore = self._rng.random(self.basis.agents) < self.epsilon
         if explore.any():
-            random_u = self._rng.uniform(self._a_lo, self._a_hi)
-            u = np.where(explore, random_u, u)
+            u = np.where(explore, self._rng.uniform(self._a_lo, self._a_hi), u)
             phi_next = self._phi(psi, u)
         self._prev_phi = phi_next
+        return u
+
+    def _step_kernel(self, x: np.ndarray, reward: np.ndarray | None) -> np.ndarray:
+        """`step` with the arithmetic in the SX kernel (same draws, same numbers)."""
+        k = self._kernel
+        assert k is not None
+        k.x[...] = x
+        k.theta[...] = self._theta
+        k.improved[0] = 1.0 if self.solves else 0.0
+        learn = self.learning and self._has_prev
+        if self.learning:
+            # The exploration probability after this step's transition is counted, as in the NumPy path.
+            eps = self.config.eps0 * math.exp(-self.config.eps_decay * (self.transitions + int(learn)))
+            explore = self._rng.random(self.basis.agents) < eps
+            k.explore[...] = explore
+            if explore.any():
+                k.u_explore[...] = self._rng.uniform(self._a_lo, self._a_hi)
+        else:
+            k.explore[...] = 0.0
+        k.evaluate()
+        if learn:
+            self._accumulate(k.phi_prev, k.diff, np.asarray(reward, dtype=float))
+            if self._since_solve == 0:  # the policy just improved: act on the new theta
+                k.theta[...] = self._theta
+                k.improved[0] = 1.0
+                k.evaluate()
+        u = k.u.copy()
+        if self.learning:
+            k.phi_prev[...] = k.phi_taken
+            self._has_prev = True
         return u
 
     def update(self, phi: np.ndarray, phi_next: np.ndarray, reward: np.ndarray) -> None:
@@ -208,12 +269,19 @@ class LSPIAgent:
         `phi` (B, n) are the features of the state and action taken, `phi_next` (B, n)
         those of the next state and the current policy's action there, `reward` (B,).
         """
+        diff = self._diff
+        np.multiply(phi_next, -self.config.gamma, out=diff)
+        diff += phi
+        self._accumulate(phi, diff, reward)
+
+    def _accumulate(self, phi: np.ndarray, diff: np.ndarray, reward: np.ndarray) -> None:
+        """``G += phi diff^T``, ``z += phi r`` (after forgetting), count, solve when due."""
         rho = self.config.forgetting
         if rho < 1.0:
             self.G *= rho
             self._diag += (1.0 - rho) * self.config.beta_gamma
             self.z *= rho
-        np.multiply(phi[:, :, None], (phi - self.config.gamma * phi_next)[:, None, :], out=self._outer)
+        np.multiply(phi[:, :, None], diff[:, None, :], out=self._outer)
         self.G += self._outer
         self.z += phi * reward[:, None]
         self.transitions += 1
@@ -228,8 +296,8 @@ class LSPIAgent:
         for i in range(self.basis.agents):
             theta, regularised = guarded_solve(self.G[i], self.z[i], self.config.rcond_min, self.config.tikhonov)
             self.regularised_solves += int(regularised)
-            if np.all(np.isfinite(theta)):
-                self.theta[i] = theta
+            if np.isfinite(theta).all():
+                self._theta[i] = theta
             else:
                 self.kept_theta += 1
 
@@ -256,7 +324,7 @@ class LSPIAgent:
         if not basis.same_as(self.basis):
             raise ValueError(f"{path}: saved basis {header['basis']} does not match this agent's {self.basis.to_dict()}")
         self.config = LSPIConfig(**header["config"])
-        self.theta = arrays["theta"].copy()
+        self.theta = arrays["theta"]
         self.G = arrays["G"].copy()
         self._diag = np.einsum("bii->bi", self.G)
         self.z = arrays["z"].copy()
@@ -303,17 +371,16 @@ def guarded_solve(matrix: np.ndarray, rhs: np.ndarray, rcond_min: float, tikhono
     LU with a condition estimate; when singular or ``rcond < rcond_min`` the
     Tikhonov-regularised normal equations (module docstring) are solved instead.
     """
-    if not np.all(np.isfinite(matrix)) or not np.all(np.isfinite(rhs)):
-        return np.full(matrix.shape[0], np.nan), True
+    # Non-finite entries need no check of their own: they give a NaN norm, hence a
+    # failed condition test, and the fallback below then returns NaN.
+    anorm = float(lapack.dlange("1", matrix))
     lu, piv, info = lapack.dgetrf(matrix)
     if info == 0:
-        anorm = float(np.abs(matrix).sum(axis=0).max())
         rcond, cinfo = lapack.dgecon(lu, anorm, norm="1")
         if cinfo == 0 and rcond >= rcond_min:
             theta, sinfo = lapack.dgetrs(lu, piv, rhs)
             if sinfo == 0:
                 return theta, False
-    anorm = float(np.abs(matrix).sum(axis=0).max())
     mu = (tikhonov * anorm) ** 2
     normal = matrix.T @ matrix + mu * np.eye(matrix.shape[0])
     with np.errstate(all="ignore"):

@@ -28,6 +28,16 @@ def scale_clip(values: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray
     return np.clip(-1.0 + 2.0 * (values - lo) / (hi - lo), -1.0, 1.0)
 
 
+def _affine_clip(values: np.ndarray, gain: np.ndarray, offset: np.ndarray) -> np.ndarray:
+    """`scale_clip` with ``gain = 2 / (hi - lo)`` and ``offset = -1 - gain lo`` precomputed
+    (np.minimum/np.maximum in place: np.clip's dispatch costs several us a call)."""
+    out = values * gain
+    out += offset
+    np.minimum(out, 1.0, out=out)
+    np.maximum(out, -1.0, out=out)
+    return out
+
+
 def chebyshev_values(xi: np.ndarray, order: int) -> np.ndarray:
     """``T_0(xi) .. T_order(xi)`` along a new last axis, by the three-term recurrence."""
     xi = np.asarray(xi, dtype=float)
@@ -35,8 +45,11 @@ def chebyshev_values(xi: np.ndarray, order: int) -> np.ndarray:
     out[..., 0] = 1.0
     if order >= 1:
         out[..., 1] = xi
-    for j in range(1, order):
-        out[..., j + 1] = 2.0 * xi * out[..., j] - out[..., j - 1]
+    if order >= 2:
+        two_xi = xi + xi
+        for j in range(1, order):
+            np.multiply(two_xi, out[..., j], out=out[..., j + 1])
+            out[..., j + 1] -= out[..., j - 1]
     return out
 
 
@@ -103,6 +116,11 @@ class ChebyshevBasis:
         mask = np.ones(self.state_lo.shape + (max(self.state_orders) + 1,))
         mask[~active, 1:] = 0.0
         object.__setattr__(self, "_mask", None if active.all() else mask)
+        for prefix, lo, hi in (("_state", self.state_lo, self.state_hi), ("_action", self.action_lo, self.action_hi)):
+            gain = 2.0 / (hi - lo)
+            object.__setattr__(self, prefix + "_gain", gain)
+            object.__setattr__(self, prefix + "_offset", -1.0 - gain * lo)
+        object.__setattr__(self, "_uniform_orders", isinstance(self.state_order, int))
         if self.action_order < 1:
             raise ValueError("ChebyshevBasis.action_order must be >= 1 (a Q-function constant in u has no greedy action)")
 
@@ -135,16 +153,16 @@ class ChebyshevBasis:
 
     def state_features(self, x: np.ndarray) -> np.ndarray:
         """``psi(x)`` (B, n_state) of states `x` (B, d)."""
-        xi = scale_clip(np.asarray(x, dtype=float), self.state_lo, self.state_hi)
+        xi = _affine_clip(x, self._state_gain, self._state_offset)
         orders = self.state_orders
         values = chebyshev_values(xi, max(orders))
         if self._mask is not None:
             values *= self._mask
-        return tensor_product(values, None if isinstance(self.state_order, int) else orders)
+        return tensor_product(values, None if self._uniform_orders else orders)
 
     def scale_action(self, u: np.ndarray) -> np.ndarray:
         """Actions `u` (B,) scaled to ``[-1, 1]`` and clipped."""
-        return scale_clip(np.asarray(u, dtype=float), self.action_lo, self.action_hi)
+        return _affine_clip(u, self._action_gain, self._action_offset)
 
     def unscale_action(self, u_bar: np.ndarray) -> np.ndarray:
         """Inverse of `scale_action` on ``[-1, 1]``."""

@@ -160,8 +160,7 @@ class LSPITracker(Controller):
         basis = ChebyshevBasis(-hi, hi, -u_hi, u_hi, tuple(orders), c.action_order, active=mask)
         self.agent = LSPIAgent(basis, c.agent_config(), learning=c.learning)
         self._x = np.zeros((3, len(scale)))
-        self._w_e = c.error_weight
-        self._w_a = np.array([c.swing_weight, c.swing_weight, 0.0])
+        self._w_neg = -np.array([c.error_weight, c.swing_weight])
         self._u = np.zeros(3)
         self._first = True
 
@@ -202,10 +201,14 @@ class LSPITracker(Controller):
             reward = None
             self._first = False
         else:
-            reward = -(self._w_e * x[:, 0] ** 2 + self._w_a * x[:, 1] ** 2 + self.config.action_weight * self._u ** 2)
+            # z's swing input is always 0, so one weight vector serves all three axes.
+            sq = x[:, :2] * x[:, :2]
+            reward = sq @ self._w_neg
+            reward -= self.config.action_weight * (self._u * self._u)
         self._u = self.agent.step(x, reward)
         cmd += self._u
-        return np.clip(cmd, -self.command_limit_mps2, self.command_limit_mps2)
+        np.minimum(cmd, self.command_limit_mps2, out=cmd)
+        return np.maximum(cmd, -self.command_limit_mps2, out=cmd)
 
     @property
     def correction_mps2(self) -> np.ndarray:

@@ -1,0 +1,95 @@
+"""Speed of the online-LSPI tracker: one three-agent control step with everything in it.
+
+``lspi_step_us`` is the median over 10,000 calls of a learning `LSPITracker.act` (the
+PD base and the reference sample, the basis, the statistics update, the guarded solve
+amortised over K_theta = 7 steps, the exact argmax, exploration), on the estimates of
+a recorded episode; the paper reports 56 us per step in Matlab. Also: the agent step
+alone for n = 27, 45 and 125 basis functions per agent, and where the time goes.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+import numpy as np
+
+from slungload.controllers.lspi import ChebyshevBasis, LSPIAgent, LSPIConfig
+from slungload.studies.reproduce import step_timing
+
+# label -> (state orders of the two variables, action order): n = (M + 1) (N_1 + 1) (N_2 + 1).
+# M = 2 runs the SX kernel; "45_M4" is the general-M NumPy path (derivative roots).
+_SIZES = {"27": ((2, 2), 2), "45": ((4, 2), 2), "126": ((6, 5), 2), "45_M4": ((2, 2), 4)}
+
+
+def _agent(state_order: tuple[int, int], action_order: int) -> LSPIAgent:
+    hi = np.array([[0.02, 0.03]] * 3)
+    basis = ChebyshevBasis(-hi, hi, -np.full(3, 0.05), np.full(3, 0.05), state_order, action_order)
+    agent = LSPIAgent(basis, LSPIConfig(eps0=1.0, eps_decay=0.001))
+    agent.reset(np.random.default_rng(0))
+    return agent
+
+
+def _median_us(fn, calls: int) -> float:
+    times = np.empty(calls)
+    for k in range(calls):
+        started = time.perf_counter_ns()
+        fn(k)
+        times[k] = time.perf_counter_ns() - started
+    return float(np.median(times) / 1e3)
+
+
+def _agent_step_us(state_order: tuple[int, int], action_order: int, steps: int = 3000) -> dict[str, Any]:
+    agent = _agent(state_order, action_order)
+    rng = np.random.default_rng(1)
+    states = rng.normal(scale=0.01, size=(steps, 3, 2))
+    rewards = -rng.random((steps, 3)) * 1e-4
+    times = np.empty(steps)
+    for k in range(steps):
+        started = time.perf_counter_ns()
+        agent.step(states[k], rewards[k])
+        times[k] = time.perf_counter_ns() - started
+    us = times / 1e3
+    x, r = states[0], rewards[0]
+    kernel = agent._kernel
+    if kernel is not None:
+        def update(_: int) -> None:
+            agent._since_solve = 0
+            agent._accumulate(kernel.phi_prev, kernel.diff, r)
+
+        parts = {"SX kernel (features, argmax, phi)": _median_us(lambda _: kernel.evaluate(), 1000),
+                 "statistics update": _median_us(update, 1000)}
+    else:
+        psi = agent.basis.state_features(x)
+        u = agent._greedy_from_psi(psi)
+        phi = agent._phi(psi, u)
+
+        def update(_: int) -> None:
+            agent._since_solve = 0
+            agent.update(phi, phi, r)
+
+        parts = {"features": _median_us(lambda _: agent.basis.state_features(x), 1000),
+                 "argmax (roots)": _median_us(lambda _: agent._greedy_from_psi(psi), 1000),
+                 "phi": _median_us(lambda _: agent._phi(psi, u), 1000),
+                 "statistics update": _median_us(update, 1000)}
+    parts["solve / K_theta"] = _median_us(lambda _: agent.solve(), 200) / agent.config.solve_every
+    parts["exploration draw"] = _median_us(lambda _: agent._rng.random(3), 1000)
+    return {"median": float(np.median(us)), "mean": float(np.mean(us)), "parts": parts}
+
+
+def run() -> dict[str, Any]:
+    timing = step_timing(10_000)
+    out: dict[str, Any] = {
+        "lspi_step_us": timing["median_us"],
+        "lspi_step_us_mean": timing["mean_us"],
+        "lspi_step_us_p99": timing["p99_us"],
+    }
+    for n, (state_order, action_order) in _SIZES.items():
+        figures = _agent_step_us(state_order, action_order)
+        out[f"lspi_agent_step_us_n{n}"] = figures["median"]
+        out[f"lspi_agent_step_us_mean_n{n}"] = figures["mean"]
+        out[f"lspi_time_share_n{n}"] = ", ".join(f"{k} {v:.1f} us" for k, v in figures["parts"].items())
+    out["lspi_time_share_note"] = ("medians of each part of one step of three batched agents; n = 27 and 125 "
+                                   "use the SX kernel (M = 2); n45_M4 is the NumPy path with derivative roots (M = 4); "
+                                   "lspi_step_us adds the PD base, the reference sample and the tracker's bookkeeping")
+    return out
