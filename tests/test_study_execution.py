@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from slungload.controllers import Controller, register_controller
-from slungload.studies.executor import execute_run, freeze, run_study
+from slungload.studies.executor import axis_errors, execute_run, freeze, run_study
 from slungload.studies.results_store import ResultsStore, read_rows, run_columns
 from slungload.studies.study import study_from_dict
 
@@ -197,3 +197,12 @@ def test_freeze_turns_learning_off():
     learner = Learner()
     freeze(learner)
     assert learner.learning is False
+
+
+def test_axis_errors_split_the_error_after_settle_into_horizontal_and_vertical():
+    n = 4
+    trace = {"t": np.arange(n) * 1.0, "ref_x": np.full(n, 1.0), "ref_y": np.zeros(n), "ref_z": np.ones(n),
+             "load_x": np.array([9.0, 9.0, 0.0, 0.0]), "load_y": np.zeros(n), "load_z": np.array([0.0, 0.0, 0.5, 1.5])}
+    xy, z = axis_errors(trace, settle_s=2.0)
+    assert xy == pytest.approx(1.0) and z == pytest.approx(0.5)
+    assert axis_errors(trace, settle_s=10.0) == (None, None)

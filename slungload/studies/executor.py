@@ -87,8 +87,21 @@ def _base_row(spec: RunSpec) -> dict[str, Any]:
     return row
 
 
+def axis_errors(trace: dict[str, np.ndarray], settle_s: float) -> tuple[float | None, float | None]:
+    """RMS over ``t >= settle_s`` of the horizontal error ``|(p_ref - p_L)_xy|`` and of the
+    vertical error ``(p_ref - p_L)_z`` (m); None when nothing is after `settle_s`."""
+    after = np.asarray(trace["t"]) >= settle_s - 1e-9
+    if not after.any():
+        return None, None
+    xy = np.hypot(trace["ref_x"][after] - trace["load_x"][after], trace["ref_y"][after] - trace["load_y"][after])
+    z = trace["ref_z"][after] - trace["load_z"][after]
+    return float(np.sqrt(np.mean(xy * xy))), float(np.sqrt(np.mean(z * z)))
+
+
 def _metrics_row(result: EpisodeResult) -> dict[str, Any]:
-    m = result.metrics
+    m = dict(result.metrics)
+    m["rms_xy_error_after_settle_m"], m["rms_z_error_after_settle_m"] = axis_errors(result.trace,
+                                                                                    result.scenario.settle_s)
     row = {key: m.get(key) for key in RUN_METRICS}
     row["estimator"] = m.get("estimator")
     # Timings (keys with a "_us" part, e.g. solver_us_median) vary from run to run: they

@@ -34,6 +34,10 @@ from slungload.studies.study import run_folder
 HEADLINE_METRIC = "rms_error_after_settle_m"
 """The metric of the advantage table and the claims."""
 
+HORIZONTAL_METRIC = "rms_xy_error_after_settle_m"
+"""A second advantage table and claims on the horizontal error alone (a height offset
+from a wrong cable length in the model can hide horizontal differences)."""
+
 REFERENCE_CONTROLLER = "lspi"
 """The advantage table compares every controller with this one (if the study has it)."""
 
@@ -278,16 +282,21 @@ def render_markdown(results: StudyResults, figures: Sequence[str]) -> str:
         "",
     ]
     reference = _reference(results)
-    table = advantage_table(results)
-    if table:
-        lines += [f"## Advantage: {HEADLINE_METRIC} relative to {reference}", "",
-                  f"Ratio = {HEADLINE_METRIC}(controller) / {HEADLINE_METRIC}({reference}), paired by seed; "
-                  "below 1 the controller's error is lower.", ""]
-        lines += _md_table(["condition", "controller", f"ratio to {reference}", "verdict"],
-                           ([condition_label(a.condition), a.controller, a.ratio.text(), a.verdict] for a in table))
-        lines.append("")
+    metrics = [m for m in (HEADLINE_METRIC, HORIZONTAL_METRIC) if m in results.metrics]
+    for metric in metrics:
+        table = advantage_table(results, metric)
+        if table:
+            lines += [f"## Advantage: {metric} relative to {reference}", "",
+                      f"Ratio = {metric}(controller) / {metric}({reference}), paired by seed; "
+                      "below 1 the controller's error is lower. The verdict compares the two controllers' "
+                      "own 95% intervals.", ""]
+            lines += _md_table(["condition", "controller", f"ratio to {reference}", "verdict"],
+                               ([condition_label(a.condition), a.controller, a.ratio.text(), a.verdict]
+                                for a in table))
+            lines.append("")
     lines += ["## Claims", ""]
-    lines += [f"- {claim}" for claim in claims(results)] or ["- (no pair of controllers to compare)"]
+    claimed = [f"- {claim}" for metric in metrics for claim in claims(results, metric)]
+    lines += claimed or ["- (no pair of controllers to compare)"]
     lines.append("")
     for metric in results.metrics:
         lines += [f"## {metric}", ""]

@@ -14,7 +14,14 @@ from matplotlib.figure import Figure
 from scipy import stats
 
 from slungload.studies.episode_files import read_trace
-from slungload.studies.report import HEADLINE_METRIC, Condition, StudyResults, condition_label, row_value
+from slungload.studies.report import (
+    HEADLINE_METRIC,
+    HORIZONTAL_METRIC,
+    Condition,
+    StudyResults,
+    condition_label,
+    row_value,
+)
 
 _DPI = 100
 _LEARNING_WINDOW_S = 1.0
@@ -243,7 +250,7 @@ def write_figures(results: StudyResults) -> list[str]:
         name = f"metrics_vs_{key.replace('.', '_')}.png"
         plot_metric_vs_axis(results, axis, folder / name)
         written.append(name)
-    for metric in (HEADLINE_METRIC, "rms_swing_deg"):
+    for metric in (HEADLINE_METRIC, HORIZONTAL_METRIC, "rms_swing_deg"):
         if metric in results.metrics:
             name = f"box_{metric}.png"
             plot_boxes(results, metric, folder / name)

@@ -25,11 +25,14 @@ RUN_COLUMNS = ("run_key", "controller", "seed_value", "seed", "nominal", "status
 """Columns every row starts with; the condition's sweep keys follow, then the metrics."""
 
 RUN_METRICS = (
-    "rms_error_m", "max_error_m", "max_error_after_settle_m", "rms_error_after_settle_m", "rms_swing_deg",
+    "rms_error_m", "max_error_m", "max_error_after_settle_m", "rms_error_after_settle_m",
+    "rms_xy_error_after_settle_m", "rms_z_error_after_settle_m", "rms_swing_deg",
     "max_swing_deg", "control_effort", "slack_fraction", "steps",
 )
 """Deterministic episode metrics recorded in ``runs.csv`` (timings go to the run's
-``metrics.json`` only, so that rows are identical whatever the worker count)."""
+``metrics.json`` only, so that rows are identical whatever the worker count). The
+``xy``/``z`` split of the error after settle separates horizontal tracking from a height
+offset (a wrong cable length in the model puts the load that far too high or low)."""
 
 SIM_TO_REAL_METRICS = ("learn_rms_error_after_settle_m", "sim_rms_error_after_settle_m",
                        "sim_real_quad_path_diff_max_m", "sim_real_quad_path_diff_rms_m")
