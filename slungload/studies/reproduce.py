@@ -29,7 +29,9 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from slungload.controllers import Controller, PDController  # noqa: E402
 from slungload.controllers.lspi import LSPITracker  # noqa: E402
+from slungload.reference import Reference  # noqa: E402
 from slungload.estimation.base import Estimate  # noqa: E402
 from slungload.studies.runner import EpisodeResult, run_episode  # noqa: E402
 from slungload.studies.scenario import Scenario, load_scenario  # noqa: E402
@@ -63,21 +65,25 @@ def with_controller(scenario: Scenario, kind: str, options: dict[str, Any] | Non
 
 
 def line_trials(seeds: Sequence[int] = PAPER_SEEDS, kind: str = "lspi",
-                scenario: str | Scenario = "paper_line") -> list[EpisodeResult]:
-    """One episode per seed of the paper's line with a fresh controller of `kind`."""
+                scenario: str | Scenario = "paper_line", options: dict[str, Any] | None = None) -> list[EpisodeResult]:
+    """One episode per seed of the paper's line with a fresh controller of `kind`
+    (the scenario's own options when `kind` is its controller and `options` is None)."""
     base = load_scenario(scenario) if isinstance(scenario, str) else scenario
-    return [run_episode(with_controller(base, kind, base.controller_options if kind == base.controller_kind else None),
-                        seed=seed) for seed in seeds]
+    if options is None and kind == base.controller_kind:
+        options = dict(base.controller_options)
+    return [run_episode(with_controller(base, kind, options), seed=seed) for seed in seeds]
 
 
-def learning_comparison(seeds: Sequence[int] = PAPER_SEEDS, scenario: str | Scenario = "paper_line") -> dict[str, Any]:
-    """LSPI (learning online from scratch) against its identical PD base (learning off).
+def learning_comparison(seeds: Sequence[int] = PAPER_SEEDS, scenario: str | Scenario = "paper_line",
+                        options: dict[str, Any] | None = None) -> dict[str, Any]:
+    """LSPI (learning online from scratch, tracker `options`) against its identical PD
+    base (learning off: the PD controller with the same default gains).
 
     Returns per-seed and mean ``rms_error_after_settle_m`` and ``rms_swing_deg`` of both,
     and the relative improvement of each mean (positive: LSPI better).
     """
-    lspi = line_trials(seeds, "lspi", scenario)
-    pd = line_trials(seeds, "pd", scenario)
+    lspi = line_trials(seeds, "lspi", scenario, options)
+    pd = line_trials(seeds, "pd", scenario, {})
     out: dict[str, Any] = {}
     for key in ("rms_error_after_settle_m", "rms_swing_deg", "max_error_after_settle_m"):
         a = [r.metrics[key] for r in lspi]
@@ -86,6 +92,34 @@ def learning_comparison(seeds: Sequence[int] = PAPER_SEEDS, scenario: str | Scen
                     "improvement": float(1.0 - np.mean(a) / np.mean(b))}
     out["diverged"] = any(r.metrics["diverged"] for r in lspi)
     return out
+
+
+class FixedLinearCorrection(Controller):
+    """PD plus a fixed, hand-tuned linear correction per horizontal axis (a reference
+    point for what a learned correction could reach; not learned):
+    ``u_i = clip(k_e e_i + k_a swing_i + k_w swing_rate_i, +-bound)``."""
+
+    name = "pd+fixed_correction"
+
+    def __init__(self, k_e: float, k_a: float, k_w: float, bound_mps2: float = 0.05) -> None:
+        self.pd = PDController(0.62)
+        self.gains = (k_e, k_a, k_w)
+        self.bound = bound_mps2
+
+    def reset(self, rng: np.random.Generator) -> None:
+        self.pd.reset(rng)
+
+    def act(self, t: float, estimate: Estimate, reference: Reference) -> np.ndarray:
+        cmd = self.pd.act(t, estimate, reference)
+        err = reference.sample(t).pos - estimate.load_position_m
+        k_e, k_a, k_w = self.gains
+        u = k_e * err[:2] + k_a * estimate.swing_rad + k_w * estimate.swing_rate_radps
+        cmd[:2] += np.clip(u, -self.bound, self.bound)
+        return cmd
+
+
+# Found by a coarse grid search over (k_e, k_a, k_w) on paper_line (the issue-3 report).
+FIXED_CORRECTIONS = {"error and swing only": (1.0, 0.0, 0.0), "with swing rate": (0.5, -1.0, 0.3)}
 
 
 def _trace_xy_error(trace: dict[str, np.ndarray]) -> np.ndarray:
@@ -224,6 +258,25 @@ def reproduce(out: str | Path) -> Reproduction:
         f"rms error {e['lspi_mean'] * 1000:.2f} mm vs PD {e['pd_mean'] * 1000:.2f} mm ({e['improvement']:+.0%}); "
         f"rms swing {s['lspi_mean']:.3f} deg vs PD {s['pd_mean']:.3f} deg ({s['improvement']:+.0%})",
         max(e["improvement"], s["improvement"]) >= 0.20))
+    rates = learning_comparison(PAPER_SEEDS, options={"use_rates": True})
+    rep.numbers["lspi_with_rates_vs_pd"] = rates
+    e, s = rates["rms_error_after_settle_m"], rates["rms_swing_deg"]
+    rep.claims.append(Claim(
+        "The same, with the agents also seeing the error rate and swing rate (use_rates)",
+        "(issue's requirement)",
+        f"rms error {e['lspi_mean'] * 1000:.2f} mm vs PD {e['pd_mean'] * 1000:.2f} mm ({e['improvement']:+.0%}); "
+        f"rms swing {s['lspi_mean']:.3f} deg vs PD {s['pd_mean']:.3f} deg ({s['improvement']:+.0%})",
+        max(e["improvement"], s["improvement"]) >= 0.20))
+
+    line = load_scenario("paper_line")
+    pd_rms = comparison["rms_error_after_settle_m"]["pd_mean"]
+    fixed = {label: run_episode(line, controller=FixedLinearCorrection(*gains)).metrics["rms_error_after_settle_m"]
+             for label, gains in FIXED_CORRECTIONS.items()}
+    rep.numbers["fixed_linear_corrections_rms_error_m"] = fixed
+    rep.claims.append(Claim(
+        "Reference (not learned): the best hand-tuned fixed linear correction of the same size (|u| <= 0.05 m/s^2)",
+        "-", "; ".join(f"{label} {v * 1000:.2f} mm ({1 - v / pd_rms:+.0%} vs PD)" for label, (v) in fixed.items()),
+        max(1 - v / pd_rms for v in fixed.values()) >= 0.20))
 
     noisy = load_scenario("paper_noise_cable")
     event = noisy.events[0]
@@ -281,4 +334,15 @@ def write_claims(rep: Reproduction, path: Path) -> None:
              "| claim | paper | measured | holds |", "|---|---|---|---|"]
     for c in rep.claims:
         lines.append(f"| {c.claim} | {c.paper} | {c.measured} | {'holds' if c.holds else 'does not hold'} |")
+    lines += ["", "## Per seed (paper_line, LSPI learning online from scratch vs its PD base)", "",
+              "| inputs | seed | LSPI rms error after 15 s (mm) | PD (mm) | LSPI rms swing (deg) | PD (deg) | "
+              "LSPI max error after 15 s (mm) |", "|---|---|---|---|---|---|---|"]
+    for label, key in (("error, swing", "lspi_vs_pd"), ("+ rates", "lspi_with_rates_vs_pd")):
+        comp = rep.numbers.get(key)
+        if not comp:
+            continue
+        e, s, m = comp["rms_error_after_settle_m"], comp["rms_swing_deg"], comp["max_error_after_settle_m"]
+        for i, seed in enumerate(PAPER_SEEDS):
+            lines.append(f"| {label} | {seed} | {e['lspi'][i] * 1000:.2f} | {e['pd'][i] * 1000:.2f} | "
+                         f"{s['lspi'][i]:.3f} | {s['pd'][i]:.3f} | {m['lspi'][i] * 1000:.1f} |")
     path.write_text("\n".join(lines) + "\n")

@@ -3,8 +3,8 @@
 For a fixed state, ``Q(x, u) = phi(x, u)^T theta = sum_a c_a(x) T_a(u_bar)`` with
 ``c_a(x) = psi(x)^T theta_a`` is a polynomial of degree M in the scaled action. Its
 maximum over ``[-1, 1]`` lies at an endpoint or at a real root of its derivative, so
-the exact greedy action compares those candidates (closed forms for M <= 3, the roots of
-the derivative by `numpy.roots` above). A dense grid is available only as an explicit
+the exact greedy action compares those candidates (closed forms for M <= 3, above that
+the eigenvalues of the derivative's companion matrices). A dense grid is available only as an explicit
 option (`grid_maximum`), for comparison.
 """
 
@@ -62,13 +62,27 @@ def _critical_points(power: np.ndarray) -> np.ndarray:
         real = disc >= 0.0
         roots = np.stack([np.where(real, r1, -1.0), np.where(real, r2, -1.0)], axis=1)
         return np.clip(np.nan_to_num(roots, nan=-1.0, posinf=1.0, neginf=-1.0), -1.0, 1.0)
+    # Degree >= 3: eigenvalues of the companion matrices, all agents in one call. A
+    # negligible leading coefficient (which would overflow the companion) goes to
+    # numpy.roots, which drops leading zeros.
+    lead = deriv[:, -1]
+    ok = np.abs(lead) > 1e-12 * np.abs(deriv).max(axis=1)
     out = np.full((b, order - 1), -1.0)
-    for i in range(b):
+    if ok.any():
+        monic = deriv[ok, :-1] / lead[ok, None]
+        k = order - 1
+        companion = np.zeros((monic.shape[0], k, k))
+        companion[:, 1:, :-1] = np.eye(k - 1)
+        companion[:, :, -1] = -monic
+        roots = np.linalg.eigvals(companion)
+        real = np.abs(roots.imag) <= 1e-9 * (1.0 + np.abs(roots.real))
+        out[ok] = np.where(real, np.clip(roots.real, -1.0, 1.0), -1.0)
+    for i in np.flatnonzero(~ok):
         d = deriv[i].copy()
-        d[np.abs(d) < 1e-13 * np.abs(d).max(initial=0.0)] = 0.0  # a negligible leading term would overflow
+        d[np.abs(d) < 1e-13 * np.abs(d).max(initial=0.0)] = 0.0
         roots = np.roots(d[::-1]) if np.any(d != 0.0) else np.empty(0)
-        real = roots[np.abs(roots.imag) <= 1e-9 * (1.0 + np.abs(roots.real))].real
-        out[i, : real.size] = np.clip(real, -1.0, 1.0)
+        real_roots = roots[np.abs(roots.imag) <= 1e-9 * (1.0 + np.abs(roots.real))].real
+        out[i, : real_roots.size] = np.clip(real_roots, -1.0, 1.0)
     return out
 
 
