@@ -90,12 +90,12 @@ def _quadratic_maximum(c: np.ndarray) -> np.ndarray:
     """`exact_maximum` for M = 2 in closed form: ``q(u) = c0 - c2 + c1 u + 2 c2 u^2``.
 
     The vertex ``-c1 / (4 c2)`` is the maximum when ``c2 < 0`` (clipped to the interval);
-    otherwise the better endpoint, ``sign(c1)`` (ties to -1). Written with few NumPy
-    calls: this runs every control step.
+    otherwise the better endpoint, ``sign(c1)`` (ties to -1).
     """
     c1, c2 = c[:, 1], c[:, 2]
     concave = c2 < 0.0
-    vertex = c1 / np.where(concave, -4.0 * c2, 1.0)
+    with np.errstate(over="ignore"):  # a vanishing c2 < 0 gives +-inf, clipped next
+        vertex = c1 / np.where(concave, -4.0 * c2, 1.0)
     np.minimum(vertex, 1.0, out=vertex)
     np.maximum(vertex, -1.0, out=vertex)
     return np.where(concave, vertex, np.where(c1 > 0.0, 1.0, -1.0))

@@ -25,6 +25,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping
 
+import casadi as ca
 import numpy as np
 
 from slungload.config import from_mapping
@@ -159,8 +160,7 @@ class LSPITracker(Controller):
         u_hi = np.array([c.max_correction_mps2, c.max_correction_mps2, c.max_correction_z_mps2])
         basis = ChebyshevBasis(-hi, hi, -u_hi, u_hi, tuple(orders), c.action_order, active=mask)
         self.agent = LSPIAgent(basis, c.agent_config(), learning=c.learning)
-        self._x = np.zeros((3, len(scale)))
-        self._w_neg = -np.array([c.error_weight, c.swing_weight])
+        self._io = _TrackerIO(self, len(scale))
         self._u = np.zeros(3)
         self._first = True
 
@@ -185,28 +185,22 @@ class LSPITracker(Controller):
 
     def act(self, t: float, estimate: Estimate, reference: Reference) -> np.ndarray:
         """PD command plus the agents' corrections (3,) m/s^2, clipped to ``max_accel_mps2``."""
-        check_estimate(estimate)
         ref = reference.sample(t)
-        cmd = self._kp * (ref.pos + self._lift - estimate.quad_position_m) + self._kd * (ref.vel - estimate.quad_velocity_mps)
-        if self.config.feedforward:
-            cmd += ref.acc
-        err = ref.pos - estimate.load_position_m
-        x = self._x
-        x[:, 0] = err
-        x[:2, 1] = estimate.swing_rad
-        if self.config.use_rates:
-            x[:, 2] = ref.vel - estimate.load_velocity_mps
-            x[:2, 3] = estimate.swing_rate_radps
+        k = self._io
+        k.v[:] = np.concatenate((ref.pos, ref.vel, ref.acc, estimate.quad_position_m, estimate.quad_velocity_mps,
+                                 estimate.load_position_m, estimate.load_velocity_mps, estimate.swing_rad,
+                                 estimate.swing_rate_radps, self._u))
+        if not np.isfinite(k.v).all():
+            check_estimate(estimate)  # names the non-finite field
+            raise ValueError(f"reference at t = {t} is not finite")
+        k.evaluate()
         if self._first:
             reward = None
             self._first = False
         else:
-            # z's swing input is always 0, so one weight vector serves all three axes.
-            sq = x[:, :2] * x[:, :2]
-            reward = sq @ self._w_neg
-            reward -= self.config.action_weight * (self._u * self._u)
-        self._u = self.agent.step(x, reward)
-        cmd += self._u
+            reward = k.reward
+        self._u = self.agent.step(k.x, reward)
+        cmd = k.cmd + self._u
         np.minimum(cmd, self.command_limit_mps2, out=cmd)
         return np.maximum(cmd, -self.command_limit_mps2, out=cmd)
 
@@ -226,6 +220,45 @@ class LSPITracker(Controller):
     def load(self, path: str | Path) -> None:
         """Read agents written by `save`; a file with another basis is refused (`ValueError`)."""
         self.agent.load(path)
+
+
+class _TrackerIO:
+    """The tracker's own per-step arithmetic as one CasADi SX Function on buffers: the PD
+    command, the agents' inputs and the rewards, from one vector holding the reference
+    sample, the estimate's fields and the previous corrections (NumPy would need about
+    20 small calls for it)."""
+
+    SIZE = 28  # ref pos, vel, acc; quad pos, vel; load pos, vel (3 each); swing, swing rate (2 each); u (3)
+
+    def __init__(self, tracker: "LSPITracker", dim: int) -> None:
+        c = tracker.config
+        v = ca.SX.sym("v", self.SIZE)
+        pos, vel, acc, qp, qv, lp, lv = (v[3 * i: 3 * i + 3] for i in range(7))
+        swing, swing_rate, u = v[21:23], v[23:25], v[25:28]
+        lift = ca.DM([0.0, 0.0, tracker.cable_length_m])
+        cmd = ca.DM(tracker._kp) * (pos + lift - qp) + ca.DM(tracker._kd) * (vel - qv)
+        if c.feedforward:
+            cmd += acc
+        err = pos - lp
+        err_rate = vel - lv
+        rows = []
+        for i in range(3):
+            row = [err[i], swing[i] if i < 2 else ca.SX(0.0)]
+            if c.use_rates:
+                row += [err_rate[i], swing_rate[i] if i < 2 else ca.SX(0.0)]
+            rows += row
+        reward = [-(c.error_weight * err[i] ** 2 + (c.swing_weight * swing[i] ** 2 if i < 2 else 0.0)
+                    + c.action_weight * u[i] ** 2) for i in range(3)]
+        self.function = ca.Function("lspi_tracker_io", [v], [cmd, ca.vertcat(*rows), ca.vertcat(*reward)])
+        self.v = np.zeros(self.SIZE)
+        self.cmd = np.zeros(3)
+        self.x = np.zeros((3, dim))
+        self.reward = np.zeros(3)
+        # The buffer object must outlive its use: it lives as long as this object.
+        self._buffer, self.evaluate = self.function.buffer()
+        self._buffer.set_arg(0, memoryview(self.v))
+        for i, arr in enumerate((self.cmd, self.x.reshape(-1), self.reward)):
+            self._buffer.set_res(i, memoryview(arr))
 
 
 def _make_lspi(options: Mapping[str, Any], context: ControllerContext) -> LSPITracker:
