@@ -81,3 +81,12 @@ def test_lspi_kind_is_registered_and_bad_options_are_one_line_config_errors():
         make_controller("lspi", {"gamma": 1.5})
     with pytest.raises(ConfigError, match="max_correction_mps2 must be positive"):
         make_controller("lspi", {"max_correction_mps2": 0.0})
+
+
+def test_before_its_first_solve_and_without_exploration_the_tracker_commands_exactly_pd():
+    # h_0 is the middle of U (zero correction) until the first policy improvement (step 8).
+    scenario = load_scenario("paper_line").replace(duration_s=0.35)
+    lspi = run_episode(scenario, controller=LSPITracker(NOMINAL_CABLE_M, LSPITrackerConfig(eps0=0.0))).trace
+    pd = run_episode(scenario.replace(controller_kind="pd", controller_options={})).trace
+    for key in ("cmd_x", "cmd_y", "cmd_z"):
+        np.testing.assert_allclose(lspi[key], pd[key], rtol=1e-12, atol=1e-12)
