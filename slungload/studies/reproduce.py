@@ -235,6 +235,8 @@ def step_timing(steps: int = 10_000) -> dict[str, float]:
 def reproduce(out: str | Path) -> Reproduction:
     """Run the five items (module docstring), write figures and ``claims.md`` into `out`."""
     out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"--out {out} exists and is not a folder")
     (out / "figures").mkdir(parents=True, exist_ok=True)
     rep = Reproduction()
 
