@@ -5,25 +5,20 @@ process holds every in-flight result)."""
 
 from __future__ import annotations
 
-import cProfile
 import os
-import pstats
 import subprocess
 import sys
 import tempfile
 import time
 import tomllib
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 from slungload.controllers import controller_kinds
 from slungload.studies.executor import execute_run, run_study
 from slungload.studies.report import build_report
 from slungload.studies.results_store import ResultsStore, run_columns
 from slungload.studies.study import Study, study_from_dict, study_path
-
-_PARTS = {"plant": ("simulator.py", "step"), "controller": (None, "act"), "estimator": (None, "update"),
-          "trace formatting": ("executor.py", "trace_csv")}
 
 _RSS_SCRIPT = """
 import resource, sys, tempfile
@@ -58,18 +53,59 @@ def _wall(study: Study, workers: int) -> float:
         return time.perf_counter() - started
 
 
+class _Stopwatch:
+    """Accumulates the wall time of wrapped calls, per label."""
+
+    def __init__(self, *labels: str) -> None:
+        self.seconds: dict[str, float] = dict.fromkeys(labels, 0.0)
+
+    def wrap(self, label: str, func: Callable[..., Any]) -> Callable[..., Any]:
+        self.seconds.setdefault(label, 0.0)
+
+        def timed(*args: Any, **kwargs: Any) -> Any:
+            started = time.perf_counter()
+            try:
+                return func(*args, **kwargs)
+            finally:
+                self.seconds[label] += time.perf_counter() - started
+
+        return timed
+
+
 def _time_split(study: Study) -> str:
-    """Shares of one run per controller at the nominal condition: compute split by cProfile,
-    I/O (the run's files and its fsync'd row) timed directly, both against unprofiled wall time."""
+    """Where one run per controller (nominal condition, first seed) spends its wall time:
+    the plant's step, the controller's act, the estimator's update (each wrapped with a
+    timer on the instance or class, so nested calls such as LSPI's inner PD are not
+    counted twice), the trace's CSV formatting, and I/O (the run's files and its fsync'd
+    row, timed directly)."""
+    from slungload.plant import Plant
+    from slungload.studies import executor
+    from slungload.studies.scenario import Scenario
+
     specs = [s for s in study.runs() if s.nominal and s.seed_value == study.seeds[0]]
-    started = time.perf_counter()
-    outcomes = [execute_run(spec) for spec in specs]
-    compute_s = time.perf_counter() - started
-    profile = cProfile.Profile()
-    profile.enable()
-    for spec in specs:
-        execute_run(spec)
-    profile.disable()
+    watch = _Stopwatch("plant", "controller", "estimator", "trace formatting")
+    saved = (Plant.step, Scenario.build_controller, Scenario.build_estimator, executor.trace_csv)
+
+    def build_controller(scenario: Scenario) -> Any:
+        controller = saved[1](scenario)
+        controller.act = watch.wrap("controller", controller.act)  # type: ignore[method-assign]
+        return controller
+
+    def build_estimator(scenario: Scenario) -> Any:
+        estimator = saved[2](scenario)
+        estimator.update = watch.wrap("estimator", estimator.update)  # type: ignore[method-assign]
+        return estimator
+
+    Plant.step = watch.wrap("plant", saved[0])  # type: ignore[method-assign]
+    Scenario.build_controller = build_controller  # type: ignore[method-assign]
+    Scenario.build_estimator = build_estimator  # type: ignore[method-assign]
+    executor.trace_csv = watch.wrap("trace formatting", saved[3])
+    try:
+        started = time.perf_counter()
+        outcomes = [execute_run(spec) for spec in specs]
+        compute_s = time.perf_counter() - started
+    finally:
+        Plant.step, Scenario.build_controller, Scenario.build_estimator, executor.trace_csv = saved  # type: ignore[method-assign]
     with tempfile.TemporaryDirectory() as out:
         store = ResultsStore(out, run_columns(study.sweep_keys, study.protocol))
         started = time.perf_counter()
@@ -77,28 +113,11 @@ def _time_split(study: Study) -> str:
             store.write_files(outcome.folder, outcome.files)
             store.record(outcome.row)
         io_s = time.perf_counter() - started
-    total = 0.0
-    parts = dict.fromkeys(_PARTS, 0.0)
-
-    def own(path: str, label: str, file_name: str | None) -> bool:
-        if label == "controller":
-            return "/controllers/" in path
-        if label == "estimator":
-            return "/estimation/" in path
-        return file_name is not None and path.endswith(file_name)
-
-    for (path, _, func), (_, _, _, cumtime, callers) in pstats.Stats(profile).stats.items():  # type: ignore[attr-defined]
-        if func == "execute_run":
-            total = cumtime
-        for label, (file_name, name) in _PARTS.items():
-            if func == name and own(path, label, file_name):
-                # A controller wrapping another (LSPI adds to PD): count the outermost act only.
-                nested = sum(c[3] for (cpath, _, cfunc), c in callers.items() if cfunc == name and own(cpath, label, None))
-                parts[label] += cumtime - (nested if label in ("controller", "estimator") else 0.0)
-    scale = compute_s / (compute_s + io_s)
-    shares = {k: v / total * scale for k, v in parts.items()}
-    shares["I/O (files + fsync'd row)"] = io_s / (compute_s + io_s)
-    return ", ".join(f"{k} {v:.1%}" for k, v in shares.items()) + " (rest: runner loop, reference, metrics)"
+    total = compute_s + io_s
+    shares = {label: seconds / total for label, seconds in watch.seconds.items()}
+    shares["I/O (files + fsync'd row)"] = io_s / total
+    rest = 1.0 - sum(shares.values())
+    return ", ".join(f"{k} {v:.1%}" for k, v in shares.items()) + f", rest {rest:.1%} (runner loop, reference, metrics)"
 
 
 def _peak_rss_mb(n_runs: int) -> float:
