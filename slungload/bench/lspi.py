@@ -4,7 +4,7 @@
 PD base and the reference sample, the basis, the statistics update, the guarded solve
 amortised over K_theta = 7 steps, the exact argmax, exploration), on the estimates of
 a recorded episode; the paper reports 56 us per step in Matlab. Also: the agent step
-alone for n = 27, 45 and 125 basis functions per agent, and where the time goes.
+alone for n = 27, 45 and 126 basis functions per agent, and where the time goes.
 """
 
 from __future__ import annotations
@@ -89,7 +89,7 @@ def run() -> dict[str, Any]:
         out[f"lspi_agent_step_us_n{n}"] = figures["median"]
         out[f"lspi_agent_step_us_mean_n{n}"] = figures["mean"]
         out[f"lspi_time_share_n{n}"] = ", ".join(f"{k} {v:.1f} us" for k, v in figures["parts"].items())
-    out["lspi_time_share_note"] = ("medians of each part of one step of three batched agents; n = 27 and 125 "
+    out["lspi_time_share_note"] = ("medians of each part of one step of three batched agents; n = 27, 45 and 126 "
                                    "use the SX kernel (M = 2); n45_M4 is the NumPy path with derivative roots (M = 4); "
                                    "lspi_step_us adds the PD base, the reference sample and the tracker's bookkeeping")
     return out
