@@ -60,8 +60,9 @@ class LSPITrackerConfig:
     lean ``a_ref / g`` needed to accelerate the load, the error the matching lag
     ``L a_ref / g``), so the scaling bounds (2 cm, 0.03 rad, 5 cm/s, 0.1 rad/s) give
     those signals most of ``[-1, 1]``; larger errors saturate the features (clip).
-    Hand-tuned linear corrections that cut the error by 15-40 % never exceed
-    0.03 m/s^2, so ``max_correction`` is 0.05 m/s^2: a bad policy can shift the vehicle
+    Hand-tuned fixed linear corrections that cut the error by 16-41 % (the reference
+    row of ``slungload reproduce``) give the same error clipped at 0.05 or 0.1 m/s^2,
+    so ``max_correction`` is 0.05 m/s^2: a bad policy can shift the vehicle
     by at most ``0.05 / kp`` (about 1 cm) and an exploration kick (uniform in U, one
     control step) moves it by under a millimetre. Weights: c_e = 1 and c_u = 0.005
     price a full correction (1.25e-5) like 3.5 mm of error, the size of what it can
