@@ -9,7 +9,8 @@ from slungload.controllers.lqr import LQRWeights
 
 MODELS = ("linear", "nonlinear")
 QP_SOLVERS = ("daqp", "osqp", "proxqp", "qrqp")
-NLP_SOLVERS = ("ipopt", "sqpmethod")
+NLP_SOLVERS = ("sqpmethod", "ipopt")
+NLP_QP_SOLVERS = ("qrqp", "hpipm")
 
 
 @dataclass(frozen=True)
@@ -26,7 +27,9 @@ class MPCConfig:
     Weights: as
     `LQRWeights` (the terminal cost is the DARE solution of the same weights).
     ``qp_solver`` is the CasADi conic plugin of the linear MPC, ``nlp_solver`` the
-    nlpsol plugin of the nonlinear one with at most ``nlp_max_iter`` iterations a step.
+    nlpsol plugin of the nonlinear one with at most ``nlp_max_iter`` iterations a step,
+    ``nlp_qp_solver`` the QP plugin inside sqpmethod (qrqp default; hpipm is faster but
+    crashed the process on a degenerate QP here, see `slungload.bench.mpc`).
     """
 
     horizon: int = 20
@@ -42,8 +45,9 @@ class MPCConfig:
     q_z_rate: float = LQRWeights.q_z_rate
     r_z: float = LQRWeights.r_z
     qp_solver: str = "daqp"
-    nlp_solver: str = "ipopt"
-    nlp_max_iter: int = 30
+    nlp_solver: str = "sqpmethod"
+    nlp_qp_solver: str = "qrqp"
+    nlp_max_iter: int = 10
 
     def __post_init__(self) -> None:
         if not 1 <= self.horizon <= 200:
@@ -54,6 +58,10 @@ class MPCConfig:
             raise ValueError(f"qp_solver must be one of {', '.join(QP_SOLVERS)}, got {self.qp_solver!r}")
         if self.nlp_solver not in NLP_SOLVERS:
             raise ValueError(f"nlp_solver must be one of {', '.join(NLP_SOLVERS)}, got {self.nlp_solver!r}")
+        if self.nlp_qp_solver not in NLP_QP_SOLVERS:
+            raise ValueError(f"nlp_qp_solver must be one of {', '.join(NLP_QP_SOLVERS)}, got {self.nlp_qp_solver!r}")
+        if self.model == "nonlinear" and self.max_jerk_mps3 is not None:
+            raise ValueError("max_jerk_mps3 is supported by model 'linear' only")
         if not self.max_accel_mps2 > 0:
             raise ValueError(f"max_accel_mps2 must be positive, got {self.max_accel_mps2!r}")
         if not 0 < self.max_swing_deg < 80:

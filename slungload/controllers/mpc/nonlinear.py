@@ -1,0 +1,222 @@
+"""Nonlinear MPC: 3D point-mass vehicle carrying the load as a spherical pendulum (an NLP).
+
+Model (state 12: vehicle position ``p`` and velocity ``v``, cable direction ``q`` from
+vehicle to load, ``q_dot``; input the vehicle acceleration ``a``, m/s^2)::
+
+    p_dot = v,   v_dot = a,   L q_ddot = -(I - q q') (a + g e3) - L |q_dot|^2 q
+
+the pendulum with a moving pivot (the cable-direction equation of Sreenath, Lee, Kumar,
+CDC 2013, with the vehicle's acceleration as the input instead of its thrust, which
+neglects the load's pull on the vehicle as the linear model does). It is integrated by
+one RK4 step per control step; the NLP is a multiple-shooting transcription over N
+steps.
+
+Cost: the linear MPC's, on the same error coordinates: per horizontal axis
+``[x_Q, x_Q_dot, q_x, q_x_dot]`` (``q_x`` is the sine of the swing, equal to first
+order) minus the reference state, weighted by the LQR's ``Q`` and, at the end, the DARE
+solution ``P``; z ``[z_Q, z_Q_dot]`` likewise; input ``R (a - a_ref)^2``. Near hover it
+is the linear MPC. Constraints: ``|a_i| <= max_accel``, ``|swing| <= max_swing`` on both
+axes as ``|q_x| <= tan(max_swing) (-q_z)`` (the swing angle's definition, DESIGN.md
+section 2). The rate bound is the linear MPC's only (`MPCConfig` refuses it here).
+
+Solved by sqpmethod (default; exact Hessian, its QPs by qrqp or hpipm) or ipopt,
+warm-started from the previous solution shifted by one step. Variables and constraints
+are ordered stage by stage (x_0, u_0, x_1, ...), the structure hpipm needs, which also
+makes qrqp's sparse factorisation several times faster than a states-then-inputs order.
+A solve fails when the solver reports failure or its solution violates a constraint by
+more than `FEASIBILITY_TOL` (checked here); the warm start is then dropped.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import casadi as ca
+import numpy as np
+
+from slungload.controllers.lqr import AxisLQR, horizontal_reference
+from slungload.controllers.mpc.config import MPCConfig
+from slungload.plant.params import PlantParams
+
+FEASIBILITY_TOL = 1e-5
+"""Largest accepted constraint violation of an NLP solution (m, m/s or dimensionless)."""
+
+NX, NU = 12, 3
+
+
+def pendulum_dynamics(x: ca.SX, a: ca.SX, cable_length_m: float, gravity_mps2: float) -> ca.SX:
+    """``x_dot`` of the 12-state model (module docstring) for input `a` (m/s^2)."""
+    v, q, q_dot = x[3:6], x[6:9], x[9:12]
+    drive = a + ca.vertcat(0.0, 0.0, gravity_mps2)
+    q_ddot = -(drive - q * ca.dot(q, drive)) / cable_length_m - ca.dot(q_dot, q_dot) * q
+    return ca.vertcat(v, a, q_dot, q_ddot)
+
+
+def rk4_step(x: ca.SX, a: ca.SX, dt_s: float, cable_length_m: float, gravity_mps2: float) -> ca.SX:
+    """One RK4 step of `pendulum_dynamics` with `a` held over `dt_s`."""
+    k1 = pendulum_dynamics(x, a, cable_length_m, gravity_mps2)
+    k2 = pendulum_dynamics(x + 0.5 * dt_s * k1, a, cable_length_m, gravity_mps2)
+    k3 = pendulum_dynamics(x + 0.5 * dt_s * k2, a, cable_length_m, gravity_mps2)
+    k4 = pendulum_dynamics(x + dt_s * k3, a, cable_length_m, gravity_mps2)
+    return x + dt_s / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+
+
+def cable_state(swing_rad: np.ndarray, swing_rate_radps: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``q`` and ``q_dot`` from the swing angles ``atan2(q_x, -q_z)``, ``atan2(q_y, -q_z)`` and
+    their rates: ``q = (tan sx, tan sy, -1) / n``, ``n = |(tan sx, tan sy, -1)|``."""
+    s = np.tan(swing_rad)
+    s_dot = swing_rate_radps / np.cos(swing_rad) ** 2
+    w = np.array([s[0], s[1], -1.0])
+    w_dot = np.array([s_dot[0], s_dot[1], 0.0])
+    n = math.sqrt(w @ w)
+    return w / n, w_dot / n - w * (w @ w_dot) / n**3
+
+
+class NonlinearMPC:
+    """The NLP of the module docstring, built once; `solve` warm-starts it every step.
+
+    `params` the nominal model; `horizontal`, `vertical` the `AxisLQR` (weights and DARE
+    terminal cost); `config` the `MPCConfig`; `dt_s` the prediction step (s).
+    """
+
+    def __init__(self, params: PlantParams, horizontal: AxisLQR, vertical: AxisLQR, config: MPCConfig,
+                 dt_s: float) -> None:
+        self.horizon = N = config.horizon
+        self.dt_s = dt_s
+        self.length = L = params.cable_length_m
+        self.gravity = g = params.gravity_mps2
+        self.max_accel = config.max_accel_mps2
+        self.max_swing_rad = math.radians(config.max_swing_deg)
+        tan_max = math.tan(self.max_swing_rad)
+
+        X = ca.SX.sym("X", NX, N + 1)
+        U = ca.SX.sym("U", NU, N)
+        preview = ca.SX.sym("preview", 9, N + 2)   # column k: reference pos, vel, acc at t + k dt
+        pos, vel, acc = preview[0:3, :N + 1], preview[3:6, :N + 1], preview[6:9, :N + 1]
+        jerk = (preview[6:9, 1:] - preview[6:9, :N + 1]) / dt_s
+
+        x_sym, a_sym = ca.SX.sym("x", NX), ca.SX.sym("a", NU)
+        step = ca.Function("rk4", [x_sym, a_sym], [rk4_step(x_sym, a_sym, dt_s, L, g)])
+
+        def axis_errors(k: int, xk: ca.SX) -> list[ca.SX]:
+            errors = []
+            for i in range(2):
+                ref = horizontal_reference(pos[i, k], vel[i, k], acc[i, k], jerk[i, k], L, g)
+                errors.append(ca.vertcat(xk[i], xk[3 + i], xk[6 + i], xk[9 + i]) - ca.vertcat(*ref))
+            errors.append(ca.vertcat(xk[2] - (pos[2, k] + L), xk[5] - vel[2, k]))
+            return errors
+
+        r_input = ca.DM([horizontal.R[0, 0], horizontal.R[0, 0], vertical.R[0, 0]])
+        cost = 0
+        constraints: list = []
+        lbg: list[float] = []
+        ubg: list[float] = []
+        # Stage-wise order (variables x_0, u_0, x_1, ..., x_N; rows: the shooting gap of
+        # stage k, then the swing rows of x_k) is the OCP structure hpipm detects.
+        for k in range(N + 1):
+            xk = X[:, k]
+            weights = [axis.P if k == N else axis.Q for axis in (horizontal, horizontal, vertical)]
+            for e, weight in zip(axis_errors(k, xk), weights):
+                cost += ca.bilin(ca.DM(weight), e, e)
+            if k < N:
+                du = U[:, k] - acc[:, k]
+                cost += ca.dot(r_input * du, du)
+                constraints.append(X[:, k + 1] - step(xk, U[:, k]))
+                lbg += [0.0] * NX
+                ubg += [0.0] * NX
+            if k > 0:
+                depth = -xk[8] * tan_max   # |q_x| <= tan(max_swing) (-q_z), same for q_y
+                constraints += [xk[6] - depth, -xk[6] - depth, xk[7] - depth, -xk[7] - depth]
+                lbg += [-ca.inf] * 4
+                ubg += [0.0] * 4
+
+        w = ca.vertcat(*[ca.vertcat(X[:, k], U[:, k]) for k in range(N)], X[:, N])
+        self._u_index = np.array([[NX * (k + 1) + NU * k + i for i in range(NU)] for k in range(N)])
+        self._x_index = np.array([[(NX + NU) * k + i for i in range(NX)] for k in range(N + 1)])
+        p = ca.vec(preview)
+        options: dict = {"expand": True, "print_time": False, "error_on_fail": False}
+        if config.nlp_solver == "ipopt":
+            options["ipopt"] = {"print_level": 0, "max_iter": config.nlp_max_iter, "tol": 1e-6,
+                                "acceptable_tol": 1e-4, "warm_start_init_point": "yes", "mu_init": 1e-3,
+                                "sb": "yes", "linear_solver": "mumps", "max_wall_time": 0.2}
+        else:
+            # qrqp's default of 1000 active-set iterations lets an infeasible QP take seconds.
+            qp_options = ({"print_iter": False, "print_header": False, "print_info": False, "max_iter": 100}
+                          if config.nlp_qp_solver == "qrqp" else {})
+            options.update({"qpsol": config.nlp_qp_solver, "max_iter": config.nlp_max_iter, "print_header": False,
+                            "print_iteration": False, "print_status": False,
+                            "qpsol_options": {**qp_options, "error_on_fail": False}})
+        self.solver = ca.nlpsol("nonlinear_mpc", config.nlp_solver, {"x": w, "p": p, "f": cost,
+                                                                    "g": ca.vertcat(*constraints)}, options)
+        self._lbg = np.array(lbg)
+        self._ubg = np.array(ubg)
+        self._n_w = (NX + NU) * N + NX
+        self._lbx = np.full(self._n_w, -np.inf)
+        self._ubx = np.full(self._n_w, np.inf)
+        self._lbx[self._u_index] = -self.max_accel
+        self._ubx[self._u_index] = self.max_accel
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the warm start and the solve times."""
+        self._w: np.ndarray | None = None
+        self._lam_g: np.ndarray | None = None
+        self._lam_x: np.ndarray | None = None
+        self.solve_ns: list[int] = []
+        self.iterations: list[int] = []
+
+    def _warm_start(self, x0: np.ndarray) -> np.ndarray:
+        w = np.empty(self._n_w)
+        if self._w is None:
+            w[self._x_index] = x0
+            w[self._u_index] = 0.0
+            return w
+        X, U = self._w[self._x_index], self._w[self._u_index]
+        w[self._x_index[:-1]] = X[1:]
+        w[self._x_index[-1]] = X[-1]
+        w[self._u_index[:-1]] = U[1:]
+        w[self._u_index[-1]] = U[-1]
+        w[self._x_index[0]] = x0
+        return w
+
+    def solve(self, state: np.ndarray, preview: np.ndarray, u_prev: np.ndarray) -> tuple[np.ndarray, bool]:
+        """First action (3,) m/s^2 and whether the NLP was solved to a feasible point.
+
+        Arguments as `LinearMPC.solve`: `state` (10,) per-axis states (vehicle position,
+        velocity, swing angle and rate; z position and velocity), `preview` (N+2, 9),
+        `u_prev` (3,) (unused: no rate bound here).
+        """
+        started = time.perf_counter_ns()
+        if np.abs(state[[2, 6]]).max() > self.max_swing_rad:
+            # Beyond the bound now means (nearly) beyond it at k = 1: infeasible, skip the solver.
+            self._w = self._lam_g = self._lam_x = None
+            self.iterations.append(0)
+            self.solve_ns.append(time.perf_counter_ns() - started)
+            return np.zeros(NU), False
+        q, q_dot = cable_state(state[[2, 6]], state[[3, 7]])
+        x0 = np.concatenate([state[[0, 4, 8]], state[[1, 5, 9]], q, q_dot])
+        self._lbx[self._x_index[0]] = x0
+        self._ubx[self._x_index[0]] = x0
+        args = {"x0": self._warm_start(x0), "p": preview.ravel(),
+                "lbg": self._lbg, "ubg": self._ubg, "lbx": self._lbx, "ubx": self._ubx}
+        if self._lam_g is not None:
+            args["lam_g0"] = self._lam_g
+            args["lam_x0"] = self._lam_x
+        result = self.solver(**args)
+        stats = self.solver.stats()
+        w = np.asarray(result["x"]).ravel()
+        g = np.asarray(result["g"]).ravel()
+        violation = max(np.max(g - self._ubg), np.max(self._lbg - g),
+                        np.max(np.abs(w[self._u_index])) - self.max_accel,
+                        np.max(np.abs(w[self._x_index[0]] - x0)))
+        ok = bool(stats["success"]) and np.isfinite(w).all() and violation <= FEASIBILITY_TOL
+        if ok:
+            self._w = w
+            self._lam_g = np.asarray(result["lam_g"]).ravel()
+            self._lam_x = np.asarray(result["lam_x"]).ravel()
+        else:
+            self._w = self._lam_g = self._lam_x = None
+        self.iterations.append(int(stats.get("iter_count", -1)))
+        self.solve_ns.append(time.perf_counter_ns() - started)
+        return w[self._u_index[0]].copy(), ok
