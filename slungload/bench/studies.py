@@ -134,9 +134,12 @@ def run() -> dict[str, Any]:
         runs_s = time.perf_counter() - started
         build_report(out)
         total_s = time.perf_counter() - started
-    small = headline(seeds=2)
-    one = _wall(small, 1)
-    two = _wall(small, 2)
+    # Interleaved repeats, best of each: other load on the machine only ever slows a repeat down.
+    small = headline(seeds=1)
+    one, two = float("inf"), float("inf")
+    for _ in range(3):
+        one = min(one, _wall(small, 1))
+        two = min(two, _wall(small, 2))
     return {
         "study_headline_controllers": ",".join(c.label for c in full.controllers),
         "study_headline_runs": float(full.n_runs),
