@@ -14,7 +14,7 @@ import platform
 from pathlib import Path
 from typing import Any, Iterable
 
-GROUPS: tuple[str, ...] = ("plant", "estimation", "studies", "lspi")
+GROUPS: tuple[str, ...] = ("plant", "estimation", "studies", "lspi", "mpc")
 
 
 def machine() -> dict[str, Any]:

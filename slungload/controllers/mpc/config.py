@@ -28,8 +28,9 @@ class MPCConfig:
     `LQRWeights` (the terminal cost is the DARE solution of the same weights).
     ``qp_solver`` is the CasADi conic plugin of the linear MPC, ``nlp_solver`` the
     nlpsol plugin of the nonlinear one with at most ``nlp_max_iter`` iterations a step,
-    ``nlp_qp_solver`` the QP plugin inside sqpmethod (qrqp default; hpipm is faster but
-    crashed the process on a degenerate QP here, see `slungload.bench.mpc`).
+    ``nlp_qp_solver`` the QP plugin inside sqpmethod (qrqp default; hpipm is about twice
+    as fast but segfaulted here on a plain two-variable box QP, so it is opt-in; see
+    `slungload.bench.mpc`).
     """
 
     horizon: int = 20

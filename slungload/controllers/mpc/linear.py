@@ -34,7 +34,7 @@ FEASIBILITY_TOL = 1e-6
 
 PLUGIN_OPTIONS = {
     "daqp": {},
-    "osqp": {"osqp": {"verbose": False, "eps_abs": 1e-8, "eps_rel": 1e-8, "polish": True}},
+    "osqp": {"osqp": {"verbose": False, "eps_abs": 1e-8, "eps_rel": 1e-8, "polish": False}},
     "proxqp": {"proxqp": {"eps_abs": 1e-9}},
     "qrqp": {"print_iter": False, "print_header": False, "print_info": False},
 }
