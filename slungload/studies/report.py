@@ -233,8 +233,13 @@ def _reference(results: StudyResults) -> str:
 
 
 def condition_label(condition: Condition) -> str:
-    """``key = value, ...`` with the keys shortened to their last part; ``base`` when empty."""
-    return ", ".join(f"{k.rsplit('.', 1)[-1]} = {v}" for k, v in condition) or "base"
+    """``key = value, ...`` with the keys shortened to their last part (``estimator.kind``
+    stays whole: "kind" alone says nothing); ``base`` when empty."""
+    def short(key: str) -> str:
+        last = key.rsplit(".", 1)[-1]
+        return key if last == "kind" else last
+
+    return ", ".join(f"{short(k)} = {v}" for k, v in condition) or "base"
 
 
 def _md_table(header: Sequence[str], rows: Iterable[Sequence[str]]) -> list[str]:

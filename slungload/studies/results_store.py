@@ -123,7 +123,8 @@ class ResultsStore:
                 os.fsync(handle.fileno())
         header = next(csv.reader(io.StringIO(complete.decode()))) if complete else []
         if tuple(header) != self.columns:
-            raise ConfigError(f"{self.path} holds a different study (its columns differ); choose another --out")
+            raise ConfigError(f"{self.path} holds runs of a different study (or of another slungload version): "
+                              "its columns differ; choose another --out")
         for row in read_rows(self.path):
             self._done.add(row["run_key"])
             self._failures += row["status"] == "failed"
