@@ -127,6 +127,7 @@ def _peak_rss_mb(n_runs: int) -> float:
 
 
 def run() -> dict[str, Any]:
+    load_before = os.getloadavg()[0]
     full = headline()
     with tempfile.TemporaryDirectory() as out:
         started = time.perf_counter()
@@ -151,4 +152,6 @@ def run() -> dict[str, Any]:
         "study_time_share": _time_split(full),
         "study_peak_rss_mb_100_runs": _peak_rss_mb(100),
         "study_peak_rss_mb_1000_runs": _peak_rss_mb(1000),
+        # Other jobs on the machine inflate the times and shrink the speed-up: say how busy it was.
+        "study_loadavg_1min_before_after": f"{load_before:.2f} / {os.getloadavg()[0]:.2f}",
     }
