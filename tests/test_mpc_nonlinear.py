@@ -79,3 +79,12 @@ def test_an_infeasible_start_falls_back_and_is_counted():
 def test_rate_bound_is_refused_for_the_nonlinear_model():
     with pytest.raises(ConfigError, match=r"\[controller\] max_jerk_mps3 is supported by model 'linear' only"):
         make_controller("mpc", {"model": "nonlinear", "max_jerk_mps3": 10.0})
+
+
+def test_changing_only_the_plant_leaves_the_nonlinear_model_unchanged():
+    base = load_scenario("line", _nonlinear()).build_controller()
+    mismatched = load_scenario("line", _nonlinear(**{"plant.cable_length_m": 0.4})).build_controller()
+    retold = load_scenario("line", _nonlinear(**{"model.cable_length_m": 0.4})).build_controller()
+    assert base.backend.length == mismatched.backend.length == HUMMINGBIRD.cable_length_m
+    assert retold.backend.length == 0.4
+    np.testing.assert_array_equal(base.lqr.horizontal.P, mismatched.lqr.horizontal.P)

@@ -38,7 +38,8 @@ class CondensedAxis:
     r_input: float
 
 
-def condense(Ad: np.ndarray, Bd: np.ndarray, Q: np.ndarray, R: np.ndarray, P: np.ndarray, horizon: int) -> CondensedAxis:
+def condense(Ad: np.ndarray, Bd: np.ndarray, Q: np.ndarray, R: np.ndarray, P: np.ndarray,
+             horizon: int) -> CondensedAxis:
     """The condensed QP of ``x+ = Ad x + Bd u`` (single input) over `horizon` steps."""
     n = Ad.shape[0]
     powers = [np.eye(n)]
