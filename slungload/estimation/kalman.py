@@ -32,7 +32,8 @@ import numpy as np
 from filterpy.kalman import KalmanFilter
 
 from slungload.config import from_mapping
-from slungload.estimation.base import Estimate, Estimator, check_inputs
+from slungload.estimation.base import Estimate
+from slungload.estimation.filtering import RecursiveFilterEstimator
 from slungload.estimation.geometry import load_from_quad
 from slungload.estimation.process_noise import horizontal_process_noise, vertical_process_noise
 from slungload.estimation.registry import EstimatorContext, register_estimator
@@ -89,11 +90,6 @@ def measurement_models(noise: SensorNoise, floor: float) -> dict[tuple[bool, boo
     }
 
 
-def channel_present(reading: np.ndarray) -> bool:
-    """False when a channel is dropped (any NaN)."""
-    return not np.isnan(reading).any()
-
-
 class VerticalFilter:
     """Position-velocity Kalman filter of the vertical axis, measuring ``z_Q`` (shared with the UKF)."""
 
@@ -126,7 +122,7 @@ class VerticalFilter:
             self.kf.update(z_m)
 
 
-class KalmanEstimator(Estimator):
+class KalmanEstimator(RecursiveFilterEstimator):
     """Per-axis linear Kalman filters (see the module docstring).
 
     Parameters: `model` the nominal parameters (cable length and gravity are used);
@@ -166,35 +162,19 @@ class KalmanEstimator(Estimator):
             self._matrices[key] = (lin.Ad, lin.Bd, Q)
         return self._matrices[key]
 
-    def reset(self) -> None:
-        self._t_s: float | None = None
+    def _advance(self, dt_s: float, command: np.ndarray, position_m: np.ndarray | None,
+                 swing_rad: np.ndarray | None) -> None:
+        F, B, Q = self.matrices(dt_s)
+        measurement = self._measurements.get((position_m is not None, swing_rad is not None))
+        for axis, kf in enumerate(self._axes):
+            kf.predict(u=command[axis], B=B, F=F, Q=Q)
+            if measurement is not None:
+                H, R = measurement
+                z = [reading[axis] for reading in (position_m, swing_rad) if reading is not None]
+                kf.update(np.array(z).reshape(-1, 1), R=R, H=H)
+        self._vertical.step(dt_s, command[2], None if position_m is None else position_m[2])
 
-    def update(self, observation: Observation, command: np.ndarray) -> Estimate:
-        cmd = check_inputs(observation, command)
-        pos, swing = observation.quad_position_m, observation.swing_rad
-        has_pos, has_swing = channel_present(pos), channel_present(swing)
-        if self._t_s is None:
-            self._start(observation, has_pos, has_swing)
-        else:
-            dt = observation.t_s - self._t_s
-            if not dt > 0:
-                raise ValueError(f"observation t_s must increase, got {observation.t_s} after {self._t_s}")
-            F, B, Q = self.matrices(dt)
-            measurement = self._measurements.get((has_pos, has_swing))
-            for axis, kf in enumerate(self._axes):
-                kf.predict(u=cmd[axis], B=B, F=F, Q=Q)
-                if measurement is not None:
-                    H, R = measurement
-                    z = [pos[axis], swing[axis]] if has_pos and has_swing else [pos[axis] if has_pos else swing[axis]]
-                    kf.update(np.array(z).reshape(-1, 1), R=R, H=H)
-            self._vertical.step(dt, cmd[2], pos[2] if has_pos else None)
-            self._t_s = observation.t_s
-        return self._estimate(observation.t_s)
-
-    def _start(self, observation: Observation, has_pos: bool, has_swing: bool) -> None:
-        if not (has_pos and has_swing):
-            missing = "quad_position_m" if not has_pos else "swing_rad"
-            raise ValueError(f"observation.{missing} is missing and no earlier reading exists")
+    def _start(self, observation: Observation) -> None:
         R = self._measurements[(True, True)][1]
         P0 = np.diag([R[0, 0], self.options.initial_velocity_std_mps ** 2, R[1, 1],
                       self.options.initial_swing_rate_std_radps ** 2])
@@ -202,7 +182,6 @@ class KalmanEstimator(Estimator):
             kf.x = np.array([[observation.quad_position_m[axis]], [0.0], [observation.swing_rad[axis]], [0.0]])
             kf.P = P0.copy()
         self._vertical.start(float(observation.quad_position_m[2]))
-        self._t_s = observation.t_s
 
     def _estimate(self, t_s: float) -> Estimate:
         fx, fy, fz = self._axes[0], self._axes[1], self._vertical.kf

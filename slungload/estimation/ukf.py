@@ -26,9 +26,10 @@ import scipy.linalg
 from filterpy.kalman import MerweScaledSigmaPoints, UnscentedKalmanFilter
 
 from slungload.config import from_mapping
-from slungload.estimation.base import Estimate, Estimator, check_inputs
+from slungload.estimation.base import Estimate
+from slungload.estimation.filtering import RecursiveFilterEstimator
 from slungload.estimation.geometry import load_from_quad
-from slungload.estimation.kalman import KalmanOptions, VerticalFilter, channel_present
+from slungload.estimation.kalman import KalmanOptions, VerticalFilter
 from slungload.estimation.pendulum_model import PendulumParams, pendulum_step
 from slungload.estimation.process_noise import horizontal_process_noise
 from slungload.estimation.registry import EstimatorContext, register_estimator
@@ -67,7 +68,7 @@ class _BatchedUKF(UnscentedKalmanFilter):
         self.sigmas_f = (fx or self.fx)(sigmas, dt, **fx_args)
 
 
-class UKFEstimator(Estimator):
+class UKFEstimator(RecursiveFilterEstimator):
     """Unscented Kalman filter on the spherical pendulum (see the module docstring).
 
     Parameters as `KalmanEstimator`, with `options` a `UKFOptions`. Attribute `ukf`: the
@@ -114,44 +115,27 @@ class UKFEstimator(Estimator):
     def _fx(self, x: np.ndarray, dt: float, u: np.ndarray) -> np.ndarray:
         return pendulum_step(x, u, dt, self._pendulum)
 
-    def reset(self) -> None:
-        self._t_s: float | None = None
+    def _advance(self, dt_s: float, command: np.ndarray, position_m: np.ndarray | None,
+                 swing_rad: np.ndarray | None) -> None:
+        ukf = self.ukf
+        ukf.Q = self.process_noise(dt_s)
+        ukf.predict(dt=dt_s, u=command)
+        key = (position_m is not None, swing_rad is not None)
+        if key in self._measurements:
+            z = np.concatenate([reading for reading in (None if position_m is None else position_m[:2], swing_rad)
+                                if reading is not None])
+            ukf.update(z, R=self._measurements[key][1], hx=self._hx[key])
+            # P - K S K^T loses symmetry to rounding; the next sigma points need a Cholesky factor.
+            ukf.P = 0.5 * (ukf.P + ukf.P.T)
+        self._vertical.step(dt_s, command[2], None if position_m is None else position_m[2])
 
-    def update(self, observation: Observation, command: np.ndarray) -> Estimate:
-        cmd = check_inputs(observation, command)
-        pos, swing = observation.quad_position_m, observation.swing_rad
-        has_pos, has_swing = channel_present(pos), channel_present(swing)
-        if self._t_s is None:
-            self._start(observation, has_pos, has_swing)
-        else:
-            dt = observation.t_s - self._t_s
-            if not dt > 0:
-                raise ValueError(f"observation t_s must increase, got {observation.t_s} after {self._t_s}")
-            ukf = self.ukf
-            ukf.Q = self.process_noise(dt)
-            ukf.predict(dt=dt, u=cmd)
-            key = (has_pos, has_swing)
-            if key in self._measurements:
-                z = np.array([pos[0], pos[1], swing[0], swing[1]]) if key == (True, True) else (
-                    pos[:2].copy() if has_pos else swing.copy())
-                ukf.update(z, R=self._measurements[key][1], hx=self._hx[key])
-                # P - K S K^T loses symmetry to rounding; the next sigma points need a Cholesky factor.
-                ukf.P = 0.5 * (ukf.P + ukf.P.T)
-            self._vertical.step(dt, cmd[2], pos[2] if has_pos else None)
-            self._t_s = observation.t_s
-        return self._estimate(observation.t_s)
-
-    def _start(self, observation: Observation, has_pos: bool, has_swing: bool) -> None:
-        if not (has_pos and has_swing):
-            missing = "quad_position_m" if not has_pos else "swing_rad"
-            raise ValueError(f"observation.{missing} is missing and no earlier reading exists")
+    def _start(self, observation: Observation) -> None:
         R = self._measurements[(True, True)][1]
         axis_var = [R[0, 0], self.options.initial_velocity_std_mps ** 2, R[2, 2], self.options.initial_swing_rate_std_radps ** 2]
         pos, swing = observation.quad_position_m, observation.swing_rad
         self.ukf.x = np.array([pos[0], 0.0, swing[0], 0.0, pos[1], 0.0, swing[1], 0.0])
         self.ukf.P = np.diag(axis_var + axis_var)
         self._vertical.start(float(pos[2]))
-        self._t_s = observation.t_s
 
     def _estimate(self, t_s: float) -> Estimate:
         x, P, z = self.ukf.x, self.ukf.P, self.vertical.x

@@ -1,0 +1,64 @@
+"""The update cycle shared by the Kalman-type estimators (kinds "kalman" and "ukf").
+
+Each observation: validate it, start the filter on the first one (which must carry
+both the vehicle position and the swing angle), otherwise predict over the time since
+the previous observation and update with the channels present (a NaN channel is
+missing: predict only).
+"""
+
+from __future__ import annotations
+
+import abc
+
+import numpy as np
+
+from slungload.estimation.base import Estimate, Estimator, check_inputs
+from slungload.plant.sensors import Observation
+
+
+def channel_present(reading: np.ndarray) -> bool:
+    """False when a channel is dropped (any NaN)."""
+    return not np.isnan(reading).any()
+
+
+class RecursiveFilterEstimator(Estimator):
+    """An `Estimator` that predicts between observations and updates with what arrived.
+
+    Subclasses implement `_start` (initialise from the first observation), `_advance`
+    (predict over ``dt_s`` with the command, update with the present channels) and
+    `_estimate` (the `Estimate` of the current filter state).
+    """
+
+    def reset(self) -> None:
+        self._t_s: float | None = None
+
+    def update(self, observation: Observation, command: np.ndarray) -> Estimate:
+        cmd = check_inputs(observation, command)
+        pos, swing = observation.quad_position_m, observation.swing_rad
+        has_pos, has_swing = channel_present(pos), channel_present(swing)
+        if self._t_s is None:
+            if not (has_pos and has_swing):
+                missing = "quad_position_m" if not has_pos else "swing_rad"
+                raise ValueError(f"observation.{missing} is missing and no earlier reading exists")
+            self._start(observation)
+        else:
+            dt_s = observation.t_s - self._t_s
+            if not dt_s > 0:
+                raise ValueError(f"observation t_s must increase, got {observation.t_s} after {self._t_s}")
+            self._advance(dt_s, cmd, pos if has_pos else None, swing if has_swing else None)
+        self._t_s = observation.t_s
+        return self._estimate(observation.t_s)
+
+    @abc.abstractmethod
+    def _start(self, observation: Observation) -> None:
+        """Initialise the filter state from the first observation (all channels present)."""
+
+    @abc.abstractmethod
+    def _advance(self, dt_s: float, command: np.ndarray, position_m: np.ndarray | None,
+                 swing_rad: np.ndarray | None) -> None:
+        """Predict over `dt_s` (s) with `command` (3,) m/s^2, then update with the vehicle
+        position (3,) m and swing angles (2,) rad, each None when missing."""
+
+    @abc.abstractmethod
+    def _estimate(self, t_s: float) -> Estimate:
+        """The estimate of the current filter state, stamped `t_s`."""
