@@ -17,10 +17,8 @@ from scipy.spatial.transform import Rotation
 from slungload.plant import (
     HUMMINGBIRD,
     PlantParams,
-    cable_from_swing,
     cable_tension,
     hover_state,
-    quad_velocity,
     state_derivative,
     swing_angles,
 )
