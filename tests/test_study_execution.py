@@ -206,3 +206,30 @@ def test_axis_errors_split_the_error_after_settle_into_horizontal_and_vertical()
     xy, z = axis_errors(trace, settle_s=2.0)
     assert xy == pytest.approx(1.0) and z == pytest.approx(0.5)
     assert axis_errors(trace, settle_s=10.0) == (None, None)
+
+
+class _Exits(Controller):
+    """Kills its own process mid-episode, as a crash in native code would."""
+
+    name = "test-exit"
+
+    def reset(self, rng):
+        pass
+
+    def act(self, t, estimate, reference):
+        import os
+        os._exit(3)
+
+
+register_controller("test-exit", lambda options, context: _Exits())
+
+
+def test_a_worker_process_that_dies_fails_its_run_and_a_new_pool_goes_on(tmp_path):
+    study = tiny(controllers=["pd", "test-exit"])
+    status = run_study(study, tmp_path, workers=2, progress=False)
+    rows = sorted_rows(tmp_path)
+    assert sorted(r["run_key"] for r in rows) == sorted(s.key for s in study.runs())
+    exits = [r for r in rows if r["controller"] == "test-exit"]
+    assert all(r["status"] == "failed" and "worker lost" in r["message"] for r in exits)
+    assert status.failed >= len(exits) == 4
+    assert any(r["status"] == "ok" for r in rows if r["controller"] == "pd")

@@ -17,6 +17,7 @@ import signal
 import sys
 import time
 import traceback
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Iterator
@@ -205,16 +206,27 @@ class _Backend:
             threads = sum(self._client.nthreads().values()) or 1
             self.window = 2 * threads
         elif workers > 1:
-            self._pool = cf.ProcessPoolExecutor(max_workers=workers, initializer=_ignore_sigint)
+            self._workers = workers
+            self._pool = self._new_pool()
             self.window = 2 * workers
         else:
             self.window = 1
+
+    def _new_pool(self) -> cf.ProcessPoolExecutor:
+        return cf.ProcessPoolExecutor(max_workers=self._workers, initializer=_ignore_sigint)
 
     def submit(self, spec: RunSpec) -> Any:
         if self._client is not None:
             return self._client.submit(self.run, spec, key=f"run-{spec.folder}", pure=False)
         if self._pool is not None:
-            return self._pool.submit(self.run, spec)
+            try:
+                return self._pool.submit(self.run, spec)
+            except BrokenProcessPool:
+                # A worker died (a crash in native code, the OOM killer): the runs it had in
+                # flight are recorded failed; a fresh pool carries on with the rest.
+                self._pool.shutdown(wait=False, cancel_futures=True)
+                self._pool = self._new_pool()
+                return self._pool.submit(self.run, spec)
         future: cf.Future = cf.Future()
         future.set_result(self.run(spec))
         return future
