@@ -21,6 +21,6 @@ def test_reproduce_writes_four_figures_and_a_claims_table_with_a_verdict_per_row
     text = (tmp_path / "claims.md").read_text()
     table = [line for line in text.split("## Per seed")[0].splitlines() if line.startswith("| ") and "---" not in line]
     rows = table[1:]  # after the header
-    assert len(rows) == 8
+    assert len(rows) == 13
     assert all(row.rstrip().endswith(("| holds |", "| does not hold |")) for row in rows)
     assert "Timing" in text and "Fig. 7" in text

@@ -12,6 +12,12 @@ NOMINAL_CABLE_M = 0.62
 CONFIG = LSPITrackerConfig()
 
 
+def _line_with_default_tracker():
+    """The paper's line flown by the tracker with its default options (the shipped
+    paper_line sets its own; these tests specify the defaults)."""
+    return load_scenario("paper_line").replace(controller_options={})
+
+
 def _mismatch_bound_m(plant, kp_z=CONFIG.kp_z):
     """Bound on the max load error after settle on a mismatched plant (m).
 
@@ -29,7 +35,7 @@ def _mismatch_bound_m(plant, kp_z=CONFIG.kp_z):
                                      dict(load_mass_kg=0.09, takeoff_mass_kg=0.545)],
                          ids=["cable_0.4m", "cable_0.9m", "load_twice_as_heavy"])
 def test_lspi_stays_bounded_under_model_mismatch_with_noise(changes):
-    base = load_scenario("paper_line")
+    base = _line_with_default_tracker()
     plant = base.plant.replace(**changes)
     scenario = base.replace(plant=plant, noise=SensorNoise(swing_angle_std_rad=0.01, load_position_std_m=0.005,
                                                            quad_position_std_m=0.002))
@@ -39,7 +45,7 @@ def test_lspi_stays_bounded_under_model_mismatch_with_noise(changes):
 
 
 def test_corrections_never_leave_their_bounds_during_an_episode():
-    scenario = load_scenario("paper_line").replace(duration_s=10.0)
+    scenario = _line_with_default_tracker().replace(duration_s=10.0)
     tracker = scenario.build_controller()
     corrections = []
     act = tracker.act
@@ -52,7 +58,7 @@ def test_corrections_never_leave_their_bounds_during_an_episode():
 
 
 def test_saved_tracker_replays_identical_commands(tmp_path):
-    scenario = load_scenario("paper_line").replace(duration_s=8.0)
+    scenario = _line_with_default_tracker().replace(duration_s=8.0)
     learner = scenario.build_controller()
     run_episode(scenario, controller=learner, seed=5)
     path = learner.save(tmp_path / "tracker.npz")
@@ -85,7 +91,7 @@ def test_lspi_kind_is_registered_and_bad_options_are_one_line_config_errors():
 
 def test_before_its_first_solve_and_without_exploration_the_tracker_commands_exactly_pd():
     # h_0 is the middle of U (zero correction) until the first policy improvement (step 8).
-    scenario = load_scenario("paper_line").replace(duration_s=0.35)
+    scenario = _line_with_default_tracker().replace(duration_s=0.35)
     lspi = run_episode(scenario, controller=LSPITracker(NOMINAL_CABLE_M, LSPITrackerConfig(eps0=0.0))).trace
     pd = run_episode(scenario.replace(controller_kind="pd", controller_options={})).trace
     for key in ("cmd_x", "cmd_y", "cmd_z"):

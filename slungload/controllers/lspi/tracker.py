@@ -17,6 +17,22 @@ variables, so its features are those of its own inputs. Reward per axis, compute
 
 an assumption (the seed's formula did not survive) with the paper's stated intent:
 penalise tracking error, swing and action.
+
+Which base the correction has to improve decides whether learning pays (measured on
+``paper_line``, 20 Hz, seeds 0-2; `slungload.studies.reproduce`). The default base feeds
+the reference acceleration forward, as `PDController` does, and leaves about 6 mm of
+error; what is left to correct (about 0.01 m/s^2) is below the learned Q-function's
+approximation noise and online LSPI is worse than that base (about 11 mm). The shipped
+paper scenarios follow the paper's premise instead: only the load's reference is given
+and the vehicle's own flight controller is augmented, so their base does not feed
+forward (``feedforward = false``) and lags the load by ``a_ref (1 / kp + L / g)``, 43 mm;
+with ``use_rates`` (``rate_order = 1``), ``error_scale_m = 0.05`` and corrections of
+up to 0.1 m/s^2 (the line's reference acceleration per axis is 0.099 m/s^2), a policy
+learned over four episodes and then frozen cuts the rms error after 15 s by about a
+third against that base with learning off (without the rates: 6 %; 19 % with a slower
+exploration decay). Learning online in
+one episode from scratch does not reach it (2 %). The swing gets larger with the
+correction in every case.
 """
 
 from __future__ import annotations
