@@ -224,12 +224,12 @@ class _Exits(Controller):
 register_controller("test-exit", lambda options, context: _Exits())
 
 
-def test_a_worker_process_that_dies_fails_its_run_and_a_new_pool_goes_on(tmp_path):
+def test_a_worker_process_that_dies_fails_its_own_run_only_and_the_study_goes_on(tmp_path):
     study = tiny(controllers=["pd", "test-exit"])
     status = run_study(study, tmp_path, workers=2, progress=False)
     rows = sorted_rows(tmp_path)
     assert sorted(r["run_key"] for r in rows) == sorted(s.key for s in study.runs())
     exits = [r for r in rows if r["controller"] == "test-exit"]
     assert all(r["status"] == "failed" and "worker lost" in r["message"] for r in exits)
-    assert status.failed >= len(exits) == 4
-    assert any(r["status"] == "ok" for r in rows if r["controller"] == "pd")
+    assert status.failed == len(exits) == 4
+    assert all(r["status"] == "ok" for r in rows if r["controller"] == "pd")

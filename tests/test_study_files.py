@@ -166,3 +166,12 @@ def test_not_valid_toml_is_one_line(tmp_path):
 def test_unknown_study_name_lists_the_catalog():
     with pytest.raises(ConfigError, match="no study file 'nope'"):
         load_study("nope")
+
+
+def test_sim_to_real_seeds_do_not_depend_on_the_real_plant_condition():
+    study = study_from_dict(tiny(protocol="sim-to-real", replay={"noise": {"latency_steps": 1}}))
+    seeds = {(r.controller, r.seed_value): set() for r in study.runs()}
+    for r in study.runs():
+        seeds[(r.controller, r.seed_value)].add(r.seed)
+    assert all(len(s) == 1 for s in seeds.values())
+    assert len({next(iter(s)) for s in seeds.values()}) == len(study.seeds)

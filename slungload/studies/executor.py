@@ -222,8 +222,8 @@ class _Backend:
             try:
                 return self._pool.submit(self.run, spec)
             except BrokenProcessPool:
-                # A worker died (a crash in native code, the OOM killer): the runs it had in
-                # flight are recorded failed; a fresh pool carries on with the rest.
+                # A worker died (a crash in native code, the OOM killer): a fresh pool carries
+                # on; the runs that were in flight are rerun one by one (`_outcome`).
                 self._pool.shutdown(wait=False, cancel_futures=True)
                 self._pool = self._new_pool()
                 return self._pool.submit(self.run, spec)
@@ -247,13 +247,25 @@ class _Backend:
             self._cluster.close()
 
 
-def _outcome(future: Any, spec: RunSpec) -> RunOutcome:
+def _lost(spec: RunSpec, exc: BaseException) -> RunOutcome:
+    row = _base_row(spec)
+    row.update(status="failed", message=" ".join(f"worker lost: {type(exc).__name__}: {exc}".split())[:500])
+    return RunOutcome(spec.key, spec.folder, row, {})
+
+
+def _outcome(future: Any, spec: RunSpec, run: Callable[[RunSpec], RunOutcome]) -> RunOutcome:
     try:
         return future.result()
-    except Exception as exc:  # noqa: BLE001 -- a worker that died (crash, lost node) fails its run only
-        row = _base_row(spec)
-        row.update(status="failed", message=" ".join(f"worker lost: {type(exc).__name__}: {exc}".split())[:500])
-        return RunOutcome(spec.key, spec.folder, row, {})
+    except BrokenProcessPool:
+        # Every run in flight fails when one worker dies; rerun this one alone in a fresh
+        # process, so only the run that kills its process is recorded failed.
+        with cf.ProcessPoolExecutor(max_workers=1, initializer=_ignore_sigint) as solo:
+            try:
+                return solo.submit(run, spec).result()
+            except Exception as exc:  # noqa: BLE001 -- this run kills its process: record it failed
+                return _lost(spec, exc)
+    except Exception as exc:  # noqa: BLE001 -- a Dask worker that died or a lost node fails its run only
+        return _lost(spec, exc)
 
 
 def _progress_bar(total: int, initial: int, failed: int, enabled: bool) -> Any:
@@ -315,7 +327,7 @@ def run_study(
                 break
             finished, _ = backend.wait_first(set(pending))
             for future in finished:
-                outcome = _outcome(future, pending.pop(future))
+                outcome = _outcome(future, pending.pop(future), run)
                 store.write_files(outcome.folder, outcome.files)
                 store.record(outcome.row)
                 status.ran += 1

@@ -225,7 +225,8 @@ def write_manifest(study: Any, out_dir: str | Path) -> dict[str, Any]:
         "nominal": dict(study.nominal),
         "protocol": study.protocol,
         "runs": study.n_runs,
-        "seed_derivation": "numpy.random.SeedSequence([study_seed, *sha256(condition|seed=value) as uint32 words])",
+        "seed_derivation": ("numpy.random.SeedSequence([study_seed, *sha256(condition|seed=value) as uint32 words]); "
+                            "sim-to-real: sha256(seed=value), the condition being the real plant's only"),
         "packages": package_versions(),
         "platform": platform.platform(),
     }

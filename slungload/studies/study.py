@@ -127,7 +127,10 @@ class Study:
         for condition in self.conditions():
             nominal = all(_same(value, self.nominal[key]) for key, value in condition)
             for seed_value in self.seeds:
-                seed = derive_seed(self.seed, condition_key(condition, seed_value))
+                # sim-to-real: the condition is the real plant's only, so one seed learns the
+                # same policy under every condition and the replays compare like with like.
+                randomness = () if self.protocol == "sim-to-real" else condition
+                seed = derive_seed(self.seed, condition_key(randomness, seed_value))
                 for controller in self.controllers:
                     yield self._run(controller, condition, seed_value, seed, nominal)
 
