@@ -233,3 +233,13 @@ def test_a_worker_process_that_dies_fails_its_own_run_only_and_the_study_goes_on
     assert all(r["status"] == "failed" and "worker lost" in r["message"] for r in exits)
     assert status.failed == len(exits) == 4
     assert all(r["status"] == "ok" for r in rows if r["controller"] == "pd")
+
+
+def test_resuming_a_folder_whose_seeds_were_derived_differently_is_refused(tmp_path):
+    study = tiny(seeds=1)
+    run_study(study, tmp_path, progress=False)
+    path = tmp_path / "runs.csv"
+    spec = next(study.runs())
+    path.write_text(path.read_text().replace(f",{spec.seed},", ",12345,", 1))
+    with pytest.raises(ValueError, match="with seed 12345"):
+        run_study(study, tmp_path, progress=False)

@@ -306,6 +306,11 @@ def run_study(
     write_manifest(study, out)
     store = ResultsStore(out, run_columns(study.sweep_keys, study.protocol))
     done = store.done
+    for spec in study.runs():
+        recorded = store.recorded_seed(spec.key)
+        if recorded is not None and recorded != str(spec.seed):
+            raise ConfigError(f"{out} recorded run {spec.key!r} with seed {recorded}, but this slungload derives "
+                              f"{spec.seed}: the runs would not be comparable; choose another --out")
     status = StudyProgress(total=study.n_runs, skipped=len(done))
     if progress is None:
         progress = sys.stderr.isatty()

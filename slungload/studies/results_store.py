@@ -100,7 +100,7 @@ class ResultsStore:
         self.runs_dir = self.out_dir / "runs"
         self.runs_dir.mkdir(parents=True, exist_ok=True)
         self.path = self.out_dir / "runs.csv"
-        self._done: set[str] = set()
+        self._done: dict[str, str] = {}
         self._failures = 0
         if self.path.exists() and self.path.stat().st_size:
             self._reopen()
@@ -126,13 +126,17 @@ class ResultsStore:
             raise ConfigError(f"{self.path} holds runs of a different study (or of another slungload version): "
                               "its columns differ; choose another --out")
         for row in read_rows(self.path):
-            self._done.add(row["run_key"])
+            self._done[row["run_key"]] = row["seed"]
             self._failures += row["status"] == "failed"
 
     @property
     def done(self) -> frozenset[str]:
         """Run keys already recorded."""
         return frozenset(self._done)
+
+    def recorded_seed(self, key: str) -> str | None:
+        """The seed recorded for run `key` (as text), or None if it is not recorded."""
+        return self._done.get(key)
 
     @property
     def n_done(self) -> int:
@@ -171,7 +175,7 @@ class ResultsStore:
             os.fsync(fd)
         finally:
             os.close(fd)
-        self._done.add(key)
+        self._done[key] = format_cell(row.get("seed"))
         self._failures += row.get("status") == "failed"
 
     def rows(self) -> Iterator[dict[str, str]]:
