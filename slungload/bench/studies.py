@@ -11,7 +11,6 @@ import sys
 import tempfile
 import time
 import tomllib
-from pathlib import Path
 from typing import Any, Callable
 
 from slungload.controllers import controller_kinds
