@@ -20,7 +20,7 @@ test: $(STAMP)
 	OPENBLAS_NUM_THREADS=1 $(BIN)/python -m pytest -n auto -q
 
 bench: $(STAMP)
-	$(BIN)/slungload bench --json results/bench.json
+	OPENBLAS_NUM_THREADS=1 $(BIN)/slungload bench --json results/bench.json
 
 clean:
 	rm -rf $(VENV) results

@@ -49,7 +49,13 @@ def test_corrections_never_leave_their_bounds_during_an_episode():
     tracker = scenario.build_controller()
     corrections = []
     act = tracker.act
-    tracker.act = lambda t, e, r: (c := act(t, e, r), corrections.append(tracker.correction_mps2))[0]
+
+    def act_and_record(t, estimate, reference):
+        command = act(t, estimate, reference)
+        corrections.append(np.array(tracker.correction_mps2))
+        return command
+
+    tracker.act = act_and_record
     run_episode(scenario, controller=tracker)
     c = np.array(corrections)
     assert np.all(np.abs(c[:, :2]) <= CONFIG.max_correction_mps2)

@@ -1,4 +1,8 @@
-"""Controllers behind one interface: PD baseline (more kinds register themselves here)."""
+"""Controllers behind one interface: PD baseline, online LSPI tracker, LQR and MPC.
+
+Each kind registers itself on import, so `make_controller(kind)` and scenario files
+(``[controller] kind``) find it.
+"""
 
 from slungload.controllers.base import Controller
 from slungload.controllers.lqr import LQRController, LQRWeights

@@ -10,7 +10,6 @@ import dataclasses
 import math
 import tomllib
 from dataclasses import dataclass, field
-from importlib import resources
 from pathlib import Path
 from typing import Any, Mapping
 
@@ -24,6 +23,7 @@ from slungload.plant import PRESETS, Plant, PlantEvent, PlantParams, SensorNoise
 from slungload.plant.params import field_names
 from slungload.plant.simulator import inner_steps_per_control_step
 from slungload.reference import Reference
+from slungload.studies.shipped_files import resolve_toml, shipped_names
 from slungload.studies.trajectories import make_trajectory
 
 _TOP_LEVEL = {"name", "duration_s", "control_dt_s", "inner_dt_s", "seed", "settle_s"}
@@ -132,19 +132,12 @@ def _params_table(params: PlantParams) -> dict[str, Any]:
 
 def shipped_scenarios() -> tuple[str, ...]:
     """Names of the scenario files that ship with slungload."""
-    folder = resources.files("slungload.studies") / "scenarios"
-    return tuple(sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".toml")))
+    return shipped_names("scenarios")
 
 
 def scenario_path(name_or_path: str | Path) -> Path:
     """A scenario file's path: an existing path, or the name of a shipped scenario."""
-    path = Path(name_or_path)
-    if path.exists():
-        return path
-    shipped = resources.files("slungload.studies") / "scenarios" / f"{name_or_path}.toml"
-    if shipped.is_file():
-        return Path(str(shipped))
-    raise ConfigError(f"no scenario file {str(name_or_path)!r} (shipped: {', '.join(shipped_scenarios())})")
+    return resolve_toml(name_or_path, "scenarios", "scenario file", "shipped")
 
 
 def load_scenario(name_or_path: str | Path, overrides: Mapping[str, Any] | None = None) -> Scenario:

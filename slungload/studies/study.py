@@ -19,7 +19,6 @@ import math
 import re
 import tomllib
 from dataclasses import dataclass, field
-from importlib import resources
 from pathlib import Path
 from typing import Any, Iterator, Mapping
 
@@ -28,6 +27,7 @@ import numpy as np
 from slungload.controllers import controller_kinds
 from slungload.errors import ConfigError
 from slungload.studies.scenario import Scenario, scenario_from_dict, scenario_path, set_dotted
+from slungload.studies.shipped_files import resolve_toml, shipped_names
 
 PROTOCOLS = ("episode", "sim-to-real")
 """``episode``: one episode per run. ``sim-to-real``: the controller learns one episode
@@ -224,21 +224,12 @@ def _lookup(resolved: Mapping[str, Any], dotted: str) -> Any:
 
 def shipped_studies() -> tuple[str, ...]:
     """Names of the studies in the catalog (`slungload/studies/catalog/`)."""
-    folder = resources.files("slungload.studies") / "catalog"
-    if not folder.is_dir():
-        return ()
-    return tuple(sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".toml")))
+    return shipped_names("catalog")
 
 
 def study_path(name_or_path: str | Path) -> Path:
     """A study file's path: an existing path, or the name of a catalog study."""
-    path = Path(name_or_path)
-    if path.is_file():
-        return path
-    shipped = resources.files("slungload.studies") / "catalog" / f"{name_or_path}.toml"
-    if shipped.is_file():
-        return Path(str(shipped))
-    raise ConfigError(f"no study file {str(name_or_path)!r} (catalog: {', '.join(shipped_studies())})")
+    return resolve_toml(name_or_path, "catalog", "study file", "catalog")
 
 
 def load_study(name_or_path: str | Path) -> Study:
