@@ -16,7 +16,8 @@ def test_catalog_ships_every_study():
 @pytest.mark.parametrize("name", CATALOG)
 def test_catalog_study_loads_and_compares_all_four_controllers(name):
     study = load_study(name)
-    assert [c.kind for c in study.controllers] == ["pd", "lspi", "lqr", "mpc"]
+    # The four kinds under their own names; labelled variants (headline's "lspi-z") may follow.
+    assert [c.kind for c in study.controllers if c.label == c.kind] == ["pd", "lspi", "lqr", "mpc"]
 
 
 def test_headline_is_cable_mismatch_with_a_062_m_model_and_10_seeds():

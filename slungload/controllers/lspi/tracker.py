@@ -64,10 +64,11 @@ class LSPITrackerConfig:
     ``error_rate_scale_mps``, ``swing_rate_scale_radps``, each symmetric ``[-b, b]``.
     Action: ``max_correction_mps2`` (x, y) and ``max_correction_z_mps2``, U = ``[-b, b]``.
     Reward weights ``error_weight`` c_e (1/m^2), ``swing_weight`` c_a (1/rad^2),
-    ``action_weight`` c_u (s^4/m^2). Learning: ``gamma``, ``beta_gamma``, ``eps0``,
-    ``eps_decay`` (per control step), ``solve_every`` (K_theta), ``forgetting``,
-    ``greedy``, ``learning`` (false replays a frozen policy). The PD base has the
-    `PDGains` keys.
+    ``action_weight`` c_u (s^4/m^2). The z agent alone: ``error_scale_z_m``,
+    ``error_rate_scale_z_mps`` and ``action_weight_z`` (None: the shared value).
+    Learning: ``gamma``, ``beta_gamma``, ``eps0``, ``eps_decay`` (per control step),
+    ``solve_every`` (K_theta), ``forgetting``, ``greedy``, ``learning`` (false replays
+    a frozen policy). The PD base has the `PDGains` keys.
 
     Why these defaults (measured on ``paper_line``, 20 Hz, with PD's default gains):
     N = M = 2 is the lowest order that holds a quadratic Q(x, u), enough for a greedy
@@ -89,6 +90,18 @@ class LSPITrackerConfig:
     state to estimate the action terms, so ``eps0`` is 1 (all random at first) and
     ``eps_decay`` 0.015 per step leaves 1 % exploration at the 15 s settle time.
     ``solve_every`` 7 is the paper's K_theta.
+
+    The z options exist for a z agent that can remove the height offset a cable-length
+    error leaves (the PD base lifts the vehicle by the nominal cable, so the load sits
+    ``L_true - L_nominal`` off; removing 0.22 m against kp_z = 9 1/s^2 takes about
+    2 m/s^2). The headline study's "lspi-z" (``max_correction_z_mps2`` 2.5,
+    ``error_scale_z_m`` 0.4, ``action_weight_z`` 1e-4, ``eps_decay`` 0.005) cuts the z
+    error after settle online by about two thirds at 0.4 and 0.9 m (10 seeds; some seeds
+    do not learn it) and raises it from 0.3 to 6 mm at the nominal cable (numbers in
+    `slungload/studies/catalog/headline.toml`). Measured on seeds 0-2: with the shared
+    c_u = 0.005 the learned correction stays small (z error -15 % at 0.4 m, -2 % at
+    0.9 m), and with the default exploration decay the policy hardly changes once
+    exploration has died out (about 6 s), wherever it then is.
     """
 
     state_order: int = 2
@@ -96,6 +109,8 @@ class LSPITrackerConfig:
     use_rates: bool = False
     rate_order: int = 2
     error_scale_m: float = 0.02
+    error_scale_z_m: float | None = None
+    error_rate_scale_z_mps: float | None = None
     swing_scale_rad: float = 0.03
     error_rate_scale_mps: float = 0.05
     swing_rate_scale_radps: float = 0.1
@@ -104,6 +119,7 @@ class LSPITrackerConfig:
     error_weight: float = 1.0
     swing_weight: float = 0.1
     action_weight: float = 0.005
+    action_weight_z: float | None = None
     gamma: float = 0.9
     beta_gamma: float = 1e-3
     eps0: float = 1.0
@@ -120,12 +136,16 @@ class LSPITrackerConfig:
     max_accel_mps2: float = PDGains.max_accel_mps2
 
     def __post_init__(self) -> None:
+        for name in ("error_scale_z_m", "error_rate_scale_z_mps", "action_weight_z"):
+            value = getattr(self, name)
+            if value is not None and (isinstance(value, bool) or not isinstance(value, (int, float))):
+                raise ValueError(f"{name} must be a number, got {value!r}")
         for name in ("error_scale_m", "swing_scale_rad", "error_rate_scale_mps", "swing_rate_scale_radps",
-                     "max_correction_mps2", "max_correction_z_mps2"):
-            if not getattr(self, name) > 0:
+                     "max_correction_mps2", "max_correction_z_mps2", "error_scale_z_m", "error_rate_scale_z_mps"):
+            if getattr(self, name) is not None and not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be positive, got {getattr(self, name)!r}")
-        for name in ("error_weight", "swing_weight", "action_weight"):
-            if not getattr(self, name) >= 0:
+        for name in ("error_weight", "swing_weight", "action_weight", "action_weight_z"):
+            if getattr(self, name) is not None and not getattr(self, name) >= 0:
                 raise ValueError(f"{name} must be >= 0, got {getattr(self, name)!r}")
         self.agent_config()  # validates the learning parameters
         self.pd_gains()
@@ -172,7 +192,11 @@ class LSPITracker(Controller):
             scale += [c.error_rate_scale_mps, c.swing_rate_scale_radps]
             orders += [c.rate_order, c.rate_order]
             active += [True, True]
-        hi = np.array([scale] * 3)
+        scale_z = [c.error_scale_m if c.error_scale_z_m is None else c.error_scale_z_m, c.swing_scale_rad]
+        if c.use_rates:
+            scale_z += [c.error_rate_scale_mps if c.error_rate_scale_z_mps is None else c.error_rate_scale_z_mps,
+                        c.swing_rate_scale_radps]
+        hi = np.array([scale, scale, scale_z])
         mask = np.array([active, active, [a and i % 2 == 0 for i, a in enumerate(active)]])
         u_hi = np.array([c.max_correction_mps2, c.max_correction_mps2, c.max_correction_z_mps2])
         basis = ChebyshevBasis(-hi, hi, -u_hi, u_hi, tuple(orders), c.action_order, active=mask)
@@ -264,8 +288,10 @@ class _TrackerIO:
             if c.use_rates:
                 row += [err_rate[i], swing_rate[i] if i < 2 else ca.SX(0.0)]
             rows += row
+        action_weight = [c.action_weight, c.action_weight,
+                         c.action_weight if c.action_weight_z is None else c.action_weight_z]
         reward = [-(c.error_weight * err[i] ** 2 + (c.swing_weight * swing[i] ** 2 if i < 2 else 0.0)
-                    + c.action_weight * u[i] ** 2) for i in range(3)]
+                    + action_weight[i] * u[i] ** 2) for i in range(3)]
         self.function = ca.Function("lspi_tracker_io", [v], [cmd, ca.vertcat(*rows), ca.vertcat(*reward)])
         self.v = np.zeros(self.SIZE)
         self.cmd = np.zeros(3)
