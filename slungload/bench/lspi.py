@@ -1,9 +1,11 @@
 """Speed of the online-LSPI tracker: one three-agent control step with everything in it.
 
-``lspi_step_us`` is the median over 10,000 calls of a learning `LSPITracker.act` (the
-PD base and the reference sample, the basis, the statistics update, the guarded solve
-amortised over K_theta = 7 steps, the exact argmax, exploration), on the estimates of
-a recorded episode; the paper reports 56 us per step in Matlab. Also: the agent step
+``lspi_step_us`` is the median over 10,000 calls of a learning `LSPITracker.act` with
+the tracker's default options (kind "lspi", n = 27 per agent); the ``_paper_line``
+figures time the paper scenarios' tracker (with rates, n = 108). Each call holds
+everything: the PD base and the reference sample, the basis, the statistics update,
+the guarded solve amortised over K_theta = 7 steps, the exact argmax, exploration, on
+the estimates of a recorded episode; the paper reports 56 us per step in Matlab. Also: the agent step
 alone for n = 27, 45 and 126 basis functions per agent, and where the time goes.
 """
 
@@ -78,11 +80,16 @@ def _agent_step_us(state_order: tuple[int, int], action_order: int, steps: int =
 
 
 def run() -> dict[str, Any]:
-    timing = step_timing(10_000)
+    timing = step_timing(10_000, options={})
+    paper = step_timing(10_000)
     out: dict[str, Any] = {
         "lspi_step_us": timing["median_us"],
         "lspi_step_us_mean": timing["mean_us"],
         "lspi_step_us_p99": timing["p99_us"],
+        "lspi_step_basis_n": timing["n"],
+        "lspi_step_us_paper_line": paper["median_us"],
+        "lspi_step_us_p99_paper_line": paper["p99_us"],
+        "lspi_step_basis_n_paper_line": paper["n"],
     }
     for n, (state_order, action_order) in _SIZES.items():
         figures = _agent_step_us(state_order, action_order)
