@@ -76,6 +76,23 @@ def test_compiled_stepper_uses_new_parameters_after_set_params():
                                rtol=1e-12, atol=1e-12)
 
 
+def test_unwritable_cache_folder_falls_back_to_the_interpreter_with_a_warning(tmp_path, monkeypatch):
+    blocker = tmp_path / "a_file"
+    blocker.write_text("")
+    monkeypatch.setenv("SLUNGLOAD_CACHE_DIR", str(blocker / "cache"))
+    # 7 inner steps: a size no other test builds, so no earlier compile is reused.
+    with pytest.warns(RuntimeWarning, match="cannot write the compiled simulator"):
+        stepper = ControlStepper(7, False)
+    assert not stepper.compiled
+    stepper.set_params(HUMMINGBIRD, INNER_DT)
+    x0 = hover_state([0.0, 0.0, 1.0], HUMMINGBIRD, swing_rad=(0.1, 0.0))
+    x = stepper.step(x0, np.zeros(3), np.zeros(3))
+    expected = x0
+    for _ in range(7):
+        expected, _ = rk4_step(expected, np.zeros(3), HUMMINGBIRD, INNER_DT)
+    np.testing.assert_allclose(x, expected, rtol=1e-12, atol=1e-12)
+
+
 def aggressive_flight(n_control_steps: int, seed: int):
     """Yield states of a compiled-stepper flight: PD towards a fast circle (1 m radius,
     2.5 s lap, 6.3 m/s^2 centripetal, near the 35 deg tilt limit) plus seeded random

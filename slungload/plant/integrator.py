@@ -131,19 +131,24 @@ def _compiled_control_step_function(n_inner: int, with_lag: bool) -> ca.Function
     key = hashlib.sha256((source + ca.__version__).encode()).hexdigest()[:20]
     library = cache_dir() / f"control_step_{key}.so"
     if not library.exists():
-        library.parent.mkdir(parents=True, exist_ok=True)
-        with tempfile.TemporaryDirectory(dir=library.parent) as build:
-            c_file = Path(build) / "control_step.c"
-            c_file.write_text(source)
-            built = Path(build) / library.name
-            result = subprocess.run([compiler, "-O2", "-fPIC", "-shared", str(c_file), "-o", str(built)],
-                                    capture_output=True, text=True)
-            if result.returncode != 0:
-                warnings.warn(f"compiling the simulator failed, using CasADi's interpreter: {result.stderr[:200]}",
-                              RuntimeWarning, stacklevel=3)
-                return None
-            # Several processes may build at once; the rename makes the last one win atomically.
-            os.replace(built, library)
+        try:
+            library.parent.mkdir(parents=True, exist_ok=True)
+            with tempfile.TemporaryDirectory(dir=library.parent) as build:
+                c_file = Path(build) / "control_step.c"
+                c_file.write_text(source)
+                built = Path(build) / library.name
+                result = subprocess.run([compiler, "-O2", "-fPIC", "-shared", str(c_file), "-o", str(built)],
+                                        capture_output=True, text=True)
+                if result.returncode != 0:
+                    warnings.warn(f"compiling the simulator failed, using CasADi's interpreter: {result.stderr[:200]}",
+                                  RuntimeWarning, stacklevel=3)
+                    return None
+                # Several processes may build at once; the rename makes the last one win atomically.
+                os.replace(built, library)
+        except OSError as exc:
+            warnings.warn(f"cannot write the compiled simulator to {library.parent} ({exc}); using CasADi's "
+                          "interpreter (set SLUNGLOAD_CACHE_DIR to a writable folder)", RuntimeWarning, stacklevel=3)
+            return None
     return ca.external("control_step", str(library))
 
 
