@@ -7,6 +7,7 @@ exits with code 2, without a traceback.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from pathlib import Path
 from typing import Callable, NoReturn, Sequence
@@ -44,8 +45,6 @@ def _cmd_bench(args: argparse.Namespace) -> int:
 
 
 def _cmd_demo(args: argparse.Namespace) -> int:
-    import os
-
     args.study, args.out = "headline", args.out / "headline"
     args.workers, args.scheduler, args.dask_local = os.cpu_count() or 1, None, None
     return _cmd_study(args)
@@ -76,8 +75,6 @@ def _add_bench(sub: argparse._SubParsersAction) -> None:
 
 
 def _cmd_study(args: argparse.Namespace) -> int:
-    import os
-
     # Runs go parallel across processes; within one, BLAS on these small matrices is
     # faster single-threaded (LSPI episode 1.7 s vs 2.8 s measured here). Must be set
     # before numpy loads; a value the user set is kept.

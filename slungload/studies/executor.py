@@ -25,6 +25,8 @@ from typing import Any, Callable, Iterator
 import numpy as np
 
 from slungload.errors import ConfigError
+from slungload.studies.files import trace_text
+from slungload.studies.metrics import axis_errors, vehicle_path_gap_m
 from slungload.studies.results_store import (
     EXTRA_COLUMN,
     RUN_METRICS,
@@ -33,12 +35,9 @@ from slungload.studies.results_store import (
     run_columns,
     write_manifest,
 )
-from slungload.studies.runner import TRACE_COLUMNS, EpisodeResult, run_episode
+from slungload.studies.runner import EpisodeResult, run_episode
 from slungload.studies.scenario import scenario_from_dict
 from slungload.studies.study import RunSpec, Study, format_value
-
-_TRACE_ROW = ",".join(["%.7g"] * len(TRACE_COLUMNS)) + "\n"
-
 
 @dataclass
 class RunOutcome:
@@ -63,12 +62,6 @@ class StudyProgress:
     wall_s: float = 0.0
 
 
-def trace_csv(trace: dict[str, np.ndarray]) -> str:
-    """A trace as ``trace.csv`` text (header `TRACE_COLUMNS`, 7 significant digits)."""
-    data = np.column_stack([trace[c] for c in TRACE_COLUMNS]) if len(trace["t"]) else np.empty((0, 0))
-    return ",".join(TRACE_COLUMNS) + "\n" + "".join(_TRACE_ROW % tuple(row) for row in data.tolist())
-
-
 def freeze(controller: Any) -> None:
     """Stop a learning controller from learning (``learning = False``), for a replay.
 
@@ -86,17 +79,6 @@ def _base_row(spec: RunSpec) -> dict[str, Any]:
                            "seed": spec.seed, "nominal": spec.nominal}
     row.update({key: format_value(value) for key, value in spec.condition})
     return row
-
-
-def axis_errors(trace: dict[str, np.ndarray], settle_s: float) -> tuple[float | None, float | None]:
-    """RMS over ``t >= settle_s`` of the horizontal error ``|(p_ref - p_L)_xy|`` and of the
-    vertical error ``(p_ref - p_L)_z`` (m); None when nothing is after `settle_s`."""
-    after = np.asarray(trace["t"]) >= settle_s - 1e-9
-    if not after.any():
-        return None, None
-    xy = np.hypot(trace["ref_x"][after] - trace["load_x"][after], trace["ref_y"][after] - trace["load_y"][after])
-    z = trace["ref_z"][after] - trace["load_z"][after]
-    return float(np.sqrt(np.mean(xy * xy))), float(np.sqrt(np.mean(z * z)))
 
 
 def _metrics_row(result: EpisodeResult) -> dict[str, Any]:
@@ -118,17 +100,16 @@ def _metrics_row(result: EpisodeResult) -> dict[str, Any]:
 
 
 def _path_difference(a: dict[str, np.ndarray], b: dict[str, np.ndarray]) -> tuple[float | None, float | None]:
-    n = min(len(a["t"]), len(b["t"]))
-    if n == 0:
+    gap = vehicle_path_gap_m(a, b)
+    if gap.size == 0:
         return None, None
-    diff = np.linalg.norm(np.stack([a[f"quad_{c}"][:n] - b[f"quad_{c}"][:n] for c in "xyz"], axis=1), axis=1)
-    return float(np.max(diff)), float(np.sqrt(np.mean(diff * diff)))
+    return float(np.max(gap)), float(np.sqrt(np.mean(gap * gap)))
 
 
 def _episode_files(result: EpisodeResult, wall_s: float, prefix: str = "") -> dict[str, str]:
     metrics = {k: v for k, v in result.metrics.items()}
     metrics["wall_s"] = wall_s
-    return {f"{prefix}trace.csv": trace_csv(result.trace),
+    return {f"{prefix}trace.csv": trace_text(result.trace, significant_digits=7),
             f"{prefix}metrics.json": json.dumps(metrics, indent=2, sort_keys=True, default=str) + "\n"}
 
 

@@ -53,3 +53,20 @@ def episode_metrics(
         "controller_step_us_p95": float(np.percentile(step_us, 95)) if step_us.size else None,
         "controller_step_us_max": float(np.max(step_us)) if step_us.size else None,
     }
+
+
+def axis_errors(trace: Mapping[str, np.ndarray], settle_s: float) -> tuple[float | None, float | None]:
+    """RMS over ``t >= settle_s`` of the horizontal error ``|(p_ref - p_L)_xy|`` and of the
+    vertical error ``(p_ref - p_L)_z`` (m); None when nothing is after `settle_s`."""
+    after = np.asarray(trace["t"]) >= settle_s - 1e-9
+    if not after.any():
+        return None, None
+    xy = np.hypot(trace["ref_x"][after] - trace["load_x"][after], trace["ref_y"][after] - trace["load_y"][after])
+    z = trace["ref_z"][after] - trace["load_z"][after]
+    return float(np.sqrt(np.mean(xy * xy))), float(np.sqrt(np.mean(z * z)))
+
+
+def vehicle_path_gap_m(a: Mapping[str, np.ndarray], b: Mapping[str, np.ndarray]) -> np.ndarray:
+    """Distance (m) between the vehicle positions of two traces at each step they share."""
+    n = min(len(a["t"]), len(b["t"]))
+    return np.linalg.norm(np.stack([a[f"quad_{c}"][:n] - b[f"quad_{c}"][:n] for c in "xyz"], axis=1), axis=1)

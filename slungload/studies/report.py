@@ -25,10 +25,10 @@ from slungload.studies.results_store import (
     RUN_COLUMNS,
     RUN_METRICS,
     SIM_TO_REAL_METRICS,
-    atomic_write,
     read_manifest,
     read_rows,
 )
+from slungload.studies.files import atomic_write
 from slungload.studies.study import run_folder
 
 HEADLINE_METRIC = "rms_error_after_settle_m"

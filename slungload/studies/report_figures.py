@@ -13,7 +13,8 @@ import numpy as np
 from matplotlib.figure import Figure
 from scipy import stats
 
-from slungload.studies.episode_files import read_trace
+from slungload.studies.files import read_trace
+from slungload.studies.metrics import vehicle_path_gap_m
 from slungload.studies.report import (
     HEADLINE_METRIC,
     HORIZONTAL_METRIC,
@@ -227,8 +228,7 @@ def plot_sim_to_real_paths(results: StudyResults, path: Path) -> bool:
         ax.plot(sim["quad_x"], sim["quad_y"], "k--", lw=1.0, label="simulation (predicted)")
         ax.plot(real["quad_x"], real["quad_y"], color=f"C{results.controllers.index(controller)}", lw=1.0,
                 label="real plant")
-        n = min(len(real["t"]), len(sim["t"]))
-        gap = np.linalg.norm(np.stack([real[f"quad_{c}"][:n] - sim[f"quad_{c}"][:n] for c in "xyz"]), axis=0)
+        gap = vehicle_path_gap_m(real, sim)
         ax.set_title(f"{controller}: max gap {gap.max() * 100:.1f} cm", fontsize=9)
         ax.set_xlabel("quad x (m)")
         ax.set_ylabel("quad y (m)")

@@ -54,6 +54,7 @@ from slungload.controllers import Controller, PDController  # noqa: E402
 from slungload.controllers.lspi import LSPITracker  # noqa: E402
 from slungload.reference import Reference  # noqa: E402
 from slungload.estimation.base import Estimate  # noqa: E402
+from slungload.studies.metrics import vehicle_path_gap_m  # noqa: E402
 from slungload.studies.runner import EpisodeResult, run_episode  # noqa: E402
 from slungload.studies.scenario import Scenario, load_scenario  # noqa: E402
 
@@ -229,15 +230,14 @@ def _fig_noise_cable(result: EpisodeResult, event_t: float, path: Path) -> None:
 
 def _fig_sim_to_real(sim: EpisodeResult, real: EpisodeResult, path: Path) -> None:
     a, b = sim.trace, real.trace
-    n = min(len(a["t"]), len(b["t"]))
-    gap = np.sqrt(sum((a[f"quad_{k}"][:n] - b[f"quad_{k}"][:n]) ** 2 for k in "xyz"))
+    gap = vehicle_path_gap_m(a, b)
     fig, (ax_p, ax_d) = plt.subplots(1, 2, figsize=(11, 4.5))
     ax_p.plot(a["ref_x"], a["ref_y"], "k--", lw=1.0, label="load reference")
     ax_p.plot(a["quad_x"], a["quad_y"], lw=1.0, label="quadrotor, simulation (predicted)")
     ax_p.plot(b["quad_x"], b["quad_y"], lw=1.0, label="quadrotor, 'real' plant")
     ax_p.set_xlabel("x (m)"), ax_p.set_ylabel("y (m)"), ax_p.set_aspect("equal", adjustable="datalim")
     ax_p.grid(alpha=0.3), ax_p.legend(loc="best", fontsize=8), ax_p.set_title("Fig. 7: learned policy replayed")
-    ax_d.plot(a["t"][:n], gap, lw=1.0)
+    ax_d.plot(a["t"][:gap.size], gap, lw=1.0)
     ax_d.set_xlabel("t (s)"), ax_d.set_ylabel("|p_Q,real - p_Q,sim| (m)"), ax_d.grid(alpha=0.3)
     ax_d.set_title("difference of the vehicle paths")
     fig.tight_layout(), fig.savefig(path, dpi=110), plt.close(fig)
@@ -258,9 +258,7 @@ def sim_to_real(learn_episodes: int = 2, seed: int = 0) -> tuple[EpisodeResult, 
     tracker.learning = False
     sim = run_episode(sim_scenario, controller=tracker, seed=seed)
     real = run_episode(real_scenario, controller=tracker, seed=seed)
-    n = min(len(sim.trace["t"]), len(real.trace["t"]))
-    gap = np.sqrt(sum((sim.trace[f"quad_{k}"][:n] - real.trace[f"quad_{k}"][:n]) ** 2 for k in "xyz"))
-    return sim, real, float(gap.max())
+    return sim, real, float(vehicle_path_gap_m(sim.trace, real.trace).max())
 
 
 def step_timing(steps: int = 10_000, options: dict[str, Any] | None = None) -> dict[str, float]:

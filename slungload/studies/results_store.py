@@ -20,6 +20,7 @@ from pathlib import Path
 from typing import Any, Iterator, Mapping, Sequence
 
 from slungload.errors import ConfigError
+from slungload.studies.files import atomic_write
 
 RUN_COLUMNS = ("run_key", "controller", "seed_value", "seed", "nominal", "status", "message")
 """Columns every row starts with; the condition's sweep keys follow, then the metrics."""
@@ -54,16 +55,6 @@ def _fsync_dir(path: Path) -> None:
         os.fsync(fd)
     finally:
         os.close(fd)
-
-
-def atomic_write(path: Path, data: str | bytes) -> None:
-    """Write `path` via a temporary file, fsync and rename: readers see old or new, never half."""
-    tmp = path.with_name(f".{path.name}.tmp")
-    with open(tmp, "wb") as handle:
-        handle.write(data.encode() if isinstance(data, str) else data)
-        handle.flush()
-        os.fsync(handle.fileno())
-    os.replace(tmp, path)
 
 
 def format_cell(value: Any) -> str:

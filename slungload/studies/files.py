@@ -1,0 +1,40 @@
+"""Files every output folder uses: atomic text writes and ``trace.csv`` (DESIGN.md section 6)."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Mapping
+
+import numpy as np
+
+from slungload.studies.runner import TRACE_COLUMNS
+
+
+def atomic_write(path: Path, data: str | bytes) -> None:
+    """Write `path` via a temporary file, fsync and rename: readers see old or new, never half."""
+    tmp = path.with_name(f".{path.name}.tmp")
+    with open(tmp, "wb") as handle:
+        handle.write(data.encode() if isinstance(data, str) else data)
+        handle.flush()
+        os.fsync(handle.fileno())
+    os.replace(tmp, path)
+
+
+def trace_text(trace: Mapping[str, np.ndarray], significant_digits: int = 9) -> str:
+    """`trace` as ``trace.csv`` text: the `TRACE_COLUMNS` header, one row per control step."""
+    row = ",".join([f"%.{significant_digits}g"] * len(TRACE_COLUMNS)) + "\n"
+    data = np.column_stack([trace[c] for c in TRACE_COLUMNS]) if len(trace["t"]) else np.empty((0, len(TRACE_COLUMNS)))
+    return ",".join(TRACE_COLUMNS) + "\n" + "".join(row % tuple(values) for values in data.tolist())
+
+
+def write_trace(trace: Mapping[str, np.ndarray], path: Path) -> None:
+    """Write `trace` as CSV with the `TRACE_COLUMNS` header (9 significant digits)."""
+    atomic_write(path, trace_text(trace))
+
+
+def read_trace(path: str | Path) -> dict[str, np.ndarray]:
+    """Read a ``trace.csv`` back into column arrays."""
+    data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+    header = Path(path).read_text().split("\n", 1)[0].split(",")
+    return {name: data[:, i] for i, name in enumerate(header)}
