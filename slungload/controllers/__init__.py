@@ -9,11 +9,17 @@ from slungload.controllers.lqr import LQRController, LQRWeights
 from slungload.controllers.lspi import LSPIAgent, LSPIConfig, LSPITracker, LSPITrackerConfig
 from slungload.controllers.mpc import MPCConfig, MPCController
 from slungload.controllers.pd import PDController, PDGains
-from slungload.controllers.registry import ControllerContext, controller_kinds, make_controller, register_controller
+from slungload.controllers.registry import (
+    ControllerContext,
+    check_controller_kind,
+    controller_kinds,
+    make_controller,
+    register_controller,
+)
 
 __all__ = [
     "Controller", "ControllerContext", "LQRController", "LQRWeights", "LSPIAgent", "LSPIConfig",
     "LSPITracker", "LSPITrackerConfig", "MPCConfig", "MPCController",
-    "PDController", "PDGains", "controller_kinds",
+    "PDController", "PDGains", "check_controller_kind", "controller_kinds",
     "make_controller", "register_controller",
 ]

@@ -33,9 +33,14 @@ def controller_kinds() -> tuple[str, ...]:
     return tuple(sorted(_FACTORIES))
 
 
+def check_controller_kind(kind: str) -> None:
+    """Raise `ConfigError` naming ``[controller]`` unless `kind` is registered."""
+    if kind not in _FACTORIES:
+        raise ConfigError(f"[controller] unknown kind {kind!r} (known: {', '.join(controller_kinds())})")
+
+
 def make_controller(kind: str, options: Mapping[str, Any] | None = None,
                     context: ControllerContext | None = None) -> Controller:
     """Build a controller by kind; unknown kinds and options raise `ConfigError`."""
-    if kind not in _FACTORIES:
-        raise ConfigError(f"[controller] unknown kind {kind!r} (known: {', '.join(controller_kinds())})")
+    check_controller_kind(kind)
     return _FACTORIES[kind](dict(options or {}), context or ControllerContext())

@@ -4,9 +4,15 @@ from slungload.estimation.base import Estimate, Estimator
 from slungload.estimation.kalman import KalmanEstimator, KalmanOptions
 from slungload.estimation.ukf import UKFEstimator, UKFOptions
 from slungload.estimation.passthrough import PassThroughEstimator
-from slungload.estimation.registry import EstimatorContext, estimator_kinds, make_estimator, register_estimator
+from slungload.estimation.registry import (
+    EstimatorContext,
+    check_estimator_kind,
+    estimator_kinds,
+    make_estimator,
+    register_estimator,
+)
 
 __all__ = [
     "Estimate", "Estimator", "EstimatorContext", "KalmanEstimator", "KalmanOptions", "PassThroughEstimator",
-    "UKFEstimator", "UKFOptions", "estimator_kinds", "make_estimator", "register_estimator",
+    "UKFEstimator", "UKFOptions", "check_estimator_kind", "estimator_kinds", "make_estimator", "register_estimator",
 ]

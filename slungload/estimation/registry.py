@@ -35,9 +35,14 @@ def estimator_kinds() -> tuple[str, ...]:
     return tuple(sorted(_FACTORIES))
 
 
+def check_estimator_kind(kind: str) -> None:
+    """Raise `ConfigError` naming ``[estimator]`` unless `kind` is registered."""
+    if kind not in _FACTORIES:
+        raise ConfigError(f"[estimator] unknown kind {kind!r} (known: {', '.join(estimator_kinds())})")
+
+
 def make_estimator(kind: str, options: Mapping[str, Any] | None = None,
                    context: EstimatorContext | None = None) -> Estimator:
     """Build an estimator by kind; unknown kinds and options raise `ConfigError`."""
-    if kind not in _FACTORIES:
-        raise ConfigError(f"[estimator] unknown kind {kind!r} (known: {', '.join(estimator_kinds())})")
+    check_estimator_kind(kind)
     return _FACTORIES[kind](dict(options or {}), context or EstimatorContext())

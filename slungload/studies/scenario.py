@@ -16,9 +16,9 @@ from typing import Any, Mapping
 import tomli_w
 
 from slungload.config import from_mapping
-from slungload.controllers import Controller, ControllerContext, controller_kinds, make_controller
+from slungload.controllers import Controller, ControllerContext, check_controller_kind, make_controller
 from slungload.errors import ConfigError
-from slungload.estimation import Estimator, EstimatorContext, estimator_kinds, make_estimator
+from slungload.estimation import Estimator, EstimatorContext, check_estimator_kind, make_estimator
 from slungload.plant import PRESETS, Plant, PlantEvent, PlantParams, SensorNoise, WindParams
 from slungload.plant.params import field_names
 from slungload.plant.simulator import inner_steps_per_control_step
@@ -292,10 +292,8 @@ def scenario_from_dict(data: Mapping[str, Any], overrides: Mapping[str, Any] | N
     estimator_kind, estimator_options = _kind_and_options(data, "estimator", "none")
     # Kinds are checked here so a study fails on loading, not in its first run; options are
     # checked by each kind's factory when the part is built.
-    for table, kind, known in (("controller", controller_kind, controller_kinds()),
-                               ("estimator", estimator_kind, estimator_kinds())):
-        if kind not in known:
-            raise ConfigError(f"[{table}] unknown kind {kind!r} (known: {', '.join(known)})")
+    check_controller_kind(controller_kind)
+    check_estimator_kind(estimator_kind)
 
     return Scenario(
         name=name, duration_s=duration_s, control_dt_s=control_dt_s, inner_dt_s=inner_dt_s, seed=seed,
