@@ -68,9 +68,7 @@ def freeze(controller: Any) -> None:
     Controllers without a ``learning`` attribute (PD, LQR, MPC) do not learn and are
     replayed as they are.
     """
-    if hasattr(controller, "set_learning"):
-        controller.set_learning(False)
-    elif hasattr(controller, "learning"):
+    if hasattr(controller, "learning"):
         controller.learning = False
 
 
