@@ -164,18 +164,24 @@ class LQRController(Controller):
     def reset(self, rng: np.random.Generator) -> None:
         """LQR has no state and draws nothing."""
 
-    def unclipped_action(self, t: float, estimate: Estimate, reference: Reference) -> np.ndarray:
-        """``a_ref - K (x - x_ref)`` per axis (3,) m/s^2, before the command bound."""
-        now = reference.sample(t)
-        ahead = reference.sample(t + self.control_dt_s)
-        jerk = (ahead.acc - now.acc) / self.control_dt_s
-        ref_xy, ref_z = reference_states(now.pos, now.vel, now.acc, jerk, self.params.cable_length_m,
+    def feedback_action(self, ref_pos: np.ndarray, ref_vel: np.ndarray, ref_acc: np.ndarray, ref_jerk: np.ndarray,
+                        x_xy: np.ndarray, x_z: np.ndarray) -> np.ndarray:
+        """``a_ref - K (x - x_ref)`` per axis (3,) m/s^2, before the command bound, for the
+        load reference's position, velocity, acceleration and jerk (3,) each and the
+        per-axis states `x_xy` (2, 4) and `x_z` (2,) (`estimate_states`)."""
+        ref_xy, ref_z = reference_states(ref_pos, ref_vel, ref_acc, ref_jerk, self.params.cable_length_m,
                                          self.params.gravity_mps2)
-        x_xy, x_z = estimate_states(estimate)
-        cmd = np.array(now.acc, dtype=float)
+        cmd = np.array(ref_acc, dtype=float)
         cmd[:2] -= (x_xy - ref_xy) @ self._k_xy
         cmd[2] -= (x_z - ref_z) @ self._k_z
         return cmd
+
+    def unclipped_action(self, t: float, estimate: Estimate, reference: Reference) -> np.ndarray:
+        """`feedback_action` for the reference at `t` (jerk by forward difference over one step)."""
+        now = reference.sample(t)
+        ahead = reference.sample(t + self.control_dt_s)
+        jerk = (ahead.acc - now.acc) / self.control_dt_s
+        return self.feedback_action(now.pos, now.vel, now.acc, jerk, *estimate_states(estimate))
 
     def act(self, t: float, estimate: Estimate, reference: Reference) -> np.ndarray:
         """Commanded acceleration (3,) m/s^2, clipped to ``max_accel_mps2`` per axis."""

@@ -30,7 +30,7 @@ import numpy as np
 
 from slungload.config import from_mapping
 from slungload.controllers.base import Controller, check_estimate
-from slungload.controllers.lqr import LQRController, reference_states
+from slungload.controllers.lqr import LQRController
 from slungload.controllers.mpc.config import MPCConfig
 from slungload.controllers.mpc.linear import LinearMPC
 from slungload.controllers.mpc.preview import PreviewWindow
@@ -103,23 +103,17 @@ class MPCController(Controller):
         `LinearMPC.solve`."""
         now = self._preview
         jerk = (now.acc[1] - now.acc[0]) / self.control_dt_s
-        ref_xy, ref_z = reference_states(now.pos[0], now.vel[0], now.acc[0], jerk, self.params.cable_length_m,
-                                         self.params.gravity_mps2)
-        cmd = np.array(now.acc[0], dtype=float)
-        cmd[:2] -= (state[:8].reshape(2, 4) - ref_xy) @ self.lqr.horizontal.K[0]
-        cmd[2] -= (state[8:] - ref_z) @ self.lqr.vertical.K[0]
+        cmd = self.lqr.feedback_action(now.pos[0], now.vel[0], now.acc[0], jerk, state[:8].reshape(2, 4), state[8:])
         if self._step_change is not None:
             cmd = np.clip(cmd, self._u_prev - self._step_change, self._u_prev + self._step_change)
         return np.clip(cmd, -self.command_limit_mps2, self.command_limit_mps2)
 
     def stats(self) -> dict[str, Any]:
-        """``solver_failures`` (steps that fell back to the clipped LQR action),
-        the
+        """``solver_failures`` (steps that fell back to the clipped LQR action) and the
         solver's own time per step, ``solver_us_median`` and ``solver_us_p99`` (us)."""
         solve_us = np.asarray(self.backend.solve_ns, dtype=float) / 1e3
         return {
             "solver_failures": int(self.solver_failures),
-
             "solver_us_median": float(np.median(solve_us)) if solve_us.size else None,
             "solver_us_p99": float(np.percentile(solve_us, 99)) if solve_us.size else None,
         }
