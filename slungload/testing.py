@@ -103,10 +103,10 @@ def check_controller_commands(source: ControllerSource) -> None:
     """Its commands are finite float (3,) accelerations (m/s^2) within its command limit."""
     controller = _new(source, Controller)
     # One call outside the loop, because the closed loop turns every command into a float array.
-    raw = controller.act(0.0, _fly(_new(source, Controller), PassThroughEstimator(), steps=1).estimates[0], REFERENCE)
+    raw = controller.act(0.0, _fly(_new(source, Controller), PassThroughEstimator(HUMMINGBIRD, _DT_S, NOISE), steps=1).estimates[0], REFERENCE)
     assert isinstance(raw, np.ndarray) and raw.shape == (3,) and raw.dtype == float, \
         f"act must return a float (3,) numpy array, got {type(raw).__name__} {np.shape(raw)} of {np.asarray(raw).dtype}"
-    commands = _fly(controller, PassThroughEstimator()).commands
+    commands = _fly(controller, PassThroughEstimator(HUMMINGBIRD, _DT_S, NOISE)).commands
     assert np.all(np.isfinite(commands)), "act returned a non-finite command"
     worst = float(np.max(np.abs(commands)))
     assert worst <= controller.command_limit_mps2 * (1 + 1e-12), \
@@ -118,15 +118,15 @@ def check_controller_determinism(source: ControllerSource) -> None:
     (every random draw comes from the Generator given to `reset`)."""
     if isinstance(source, Controller):
         return
-    first = _fly(source(), PassThroughEstimator()).commands
-    second = _fly(source(), PassThroughEstimator()).commands
+    first = _fly(source(), PassThroughEstimator(HUMMINGBIRD, _DT_S, NOISE)).commands
+    second = _fly(source(), PassThroughEstimator(HUMMINGBIRD, _DT_S, NOISE)).commands
     assert np.array_equal(first, second), "two controllers built alike and seeded alike commanded different numbers"
 
 
 def check_controller_stats(source: ControllerSource) -> None:
     """`stats()` after a flight is a dict of JSON-serialisable metrics with string keys."""
     controller = _new(source, Controller)
-    _fly(controller, PassThroughEstimator())
+    _fly(controller, PassThroughEstimator(HUMMINGBIRD, _DT_S, NOISE))
     stats = controller.stats()
     assert isinstance(stats, dict) and all(isinstance(k, str) for k in stats), \
         f"stats() must be a dict with string keys, got {stats!r}"
@@ -152,7 +152,7 @@ def check_controller_command_excludes_gravity(source: ControllerSource) -> None:
 def check_controller_refuses_non_finite_estimates(source: ControllerSource) -> None:
     """A NaN or infinite entry in any estimate vector is refused with `ValueError`."""
     controller = _new(source, Controller)
-    estimates = _fly(_new(source, Controller), PassThroughEstimator(), steps=2).estimates
+    estimates = _fly(_new(source, Controller), PassThroughEstimator(HUMMINGBIRD, _DT_S, NOISE), steps=2).estimates
     for bad in (np.nan, np.inf):
         for name in _ESTIMATE_VECTORS:
             value = np.array(getattr(estimates[-1], name), dtype=float)
@@ -201,7 +201,7 @@ def _with_channel(observation: Observation, channel: str, value: float) -> Obser
 
 
 def _pd() -> Controller:
-    return PDController(HUMMINGBIRD.cable_length_m)
+    return PDController(HUMMINGBIRD, _DT_S)
 
 
 def check_estimator_name(source: EstimatorSource) -> None:

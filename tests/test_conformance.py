@@ -19,6 +19,7 @@ import slungload.controllers
 import slungload.estimation
 from slungload.controllers import CONTROLLERS, Controller, ControllerContext, PDController, make_controller
 from slungload.estimation import ESTIMATORS, EstimatorContext, PassThroughEstimator, make_estimator
+from slungload.plant import HUMMINGBIRD
 from slungload.registry import Registry
 from slungload.testing import CONTROLLER_CHECKS, ESTIMATOR_CHECKS, NOISE, check_controller, check_estimator
 
@@ -48,7 +49,7 @@ def test_every_estimator_kind_keeps_the_contract(kind, check):
 
 
 def test_the_checks_accept_an_instance_as_well_as_a_factory():
-    check_controller(PDController(0.62))
+    check_controller(PDController(HUMMINGBIRD, 0.02))
     check_estimator(PassThroughEstimator())
 
 
@@ -79,8 +80,8 @@ class _AcceptsNaN(Controller):
 
 
 @pytest.mark.parametrize("broken, rule", [
-    (lambda: _GravityIncluded(0.62), "gravity included"),
-    (lambda: _Unseeded(0.62), "different numbers"),
+    (lambda: _GravityIncluded(HUMMINGBIRD, 0.02), "gravity included"),
+    (lambda: _Unseeded(HUMMINGBIRD, 0.02), "different numbers"),
     (lambda: _AcceptsNaN(), "must raise ValueError"),
 ])
 def test_check_controller_names_the_rule_a_broken_controller_breaks(broken, rule):
@@ -112,4 +113,4 @@ class _ReturnsAList(PDController):
 
 def test_check_controller_refuses_a_command_that_is_not_a_float_array():
     with pytest.raises(AssertionError, match="float \\(3,\\) numpy array"):
-        check_controller(lambda: _ReturnsAList(0.62))
+        check_controller(lambda: _ReturnsAList(HUMMINGBIRD, 0.02))

@@ -96,7 +96,7 @@ def test_registry_builds_from_the_model():
     model = HUMMINGBIRD.replace(load_mass_kg=0.1, cable_length_m=0.8)
     controller = make_controller("geometric", {"kp_cable": 49.0}, ControllerContext(model=model, control_dt_s=0.01))
     assert isinstance(controller, GeometricController)
-    assert controller.params is model and controller.control_dt_s == 0.01 and controller.options.kp_cable == 49.0
+    assert controller.model is model and controller.control_dt_s == 0.01 and controller.options.kp_cable == 49.0
 
 
 @pytest.mark.parametrize("options, message", [

@@ -77,7 +77,7 @@ def nonlinear_step_response(step_m: float) -> tuple[np.ndarray, np.ndarray]:
     """Load x (m) and swing_x (rad) of the nonlinear plant under PD for a step of the load reference."""
     reference = Step(start=(0.0, 0.0, 1.0), end=(step_m, 0.0, 1.0), t_step_s=0.0)
     plant = Plant(HUMMINGBIRD, control_dt_s=DT, initial_load_position_m=(0.0, 0.0, 1.0))
-    estimator, controller = PassThroughEstimator(), PDController(HUMMINGBIRD.cable_length_m)
+    estimator, controller = PassThroughEstimator(), PDController(HUMMINGBIRD, 0.02)
     observation = plant.reset(0)
     estimator.reset()
     controller.reset(np.random.default_rng(0))
@@ -93,7 +93,7 @@ def nonlinear_step_response(step_m: float) -> tuple[np.ndarray, np.ndarray]:
 def linear_step_response(step_m: float, cable_length_m: float) -> tuple[np.ndarray, np.ndarray]:
     """The same PD loop closed around the discrete linear x-axis model."""
     model = horizontal_axis_model(HUMMINGBIRD.replace(cable_length_m=cable_length_m), DT)
-    gains = PDController(HUMMINGBIRD.cable_length_m).gains
+    gains = PDController(HUMMINGBIRD, 0.02).options
     s = np.zeros(4)
     load_x, swing_x = [], []
     for _ in range(N_STEPS):

@@ -11,8 +11,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from cable_mismatch import HEADLINE_NOISE, mean_errors_after_settle
-from slungload.controllers import ControllerContext, LQIController, LQIOptions, LQRController, LQRWeights, make_controller
+from slungload.controllers import ControllerContext, LQIController, LQIOptions, LQRController, LQROptions, make_controller
 from slungload.controllers.lqi import augmented_model
+from slungload.config import table_keys
 from slungload.errors import ConfigError
 from slungload.estimation import Estimate
 from slungload.plant import HUMMINGBIRD
@@ -23,14 +24,25 @@ DT = 0.02
 HOVER = Hover(position=(0.0, 0.0, 1.0))
 
 
+def table_defaults(cls) -> dict:
+    """Each key a scenario table of the options `cls` takes, with its default."""
+    defaults = {}
+    for key, path in table_keys(cls).items():
+        value = cls()
+        for name in path:
+            value = getattr(value, name)
+        defaults[key] = value
+    return defaults
+
+
 def hover_estimate(load_position_m, quad_position_m) -> Estimate:
     return Estimate(0.0, np.asarray(quad_position_m, dtype=float), np.zeros(3), np.asarray(load_position_m, dtype=float),
                     np.zeros(3), np.zeros(2), np.zeros(2), np.full((2, 2), np.nan))
 
 
 def test_lqi_has_the_lqr_keys_and_defaults():
-    lqr_fields = {f.name: f.default for f in dataclasses.fields(LQRWeights)}
-    lqi_fields = {f.name: f.default for f in dataclasses.fields(LQIOptions)}
+    lqr_fields = table_defaults(LQROptions)
+    lqi_fields = table_defaults(LQIOptions)
     assert lqr_fields.items() <= lqi_fields.items()
 
 
@@ -101,7 +113,7 @@ def test_integral_acts_on_the_measured_load_error():
 @given(offset_m=st.floats(-50.0, 50.0).filter(lambda v: abs(v) > 1.5), steps=st.integers(10, 400),
        bound=st.floats(0.1, 8.0))
 def test_anti_windup_bounds_the_integral_and_stops_it_while_saturated(offset_m, steps, bound):
-    lqi = LQIController(HUMMINGBIRD, DT, LQIOptions(max_accel_mps2=4.0, max_integral_mps2=bound))
+    lqi = LQIController(HUMMINGBIRD, DT, LQIOptions(LQROptions(max_accel_mps2=4.0), max_integral_mps2=bound))
     lqi.reset(np.random.default_rng(0))
     load = np.array([-offset_m, offset_m, 1.0 - offset_m])
     estimate = hover_estimate(load, load + [0.0, 0.0, L])

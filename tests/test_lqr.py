@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from slungload.controllers import LQRController, LQRWeights, make_controller
+from slungload.controllers import LQRController, LQROptions, make_controller
 from slungload.errors import ConfigError
 from slungload.estimate import Estimate
 from slungload.plant import HUMMINGBIRD
@@ -25,7 +25,7 @@ def test_gain_equals_the_one_from_scipy_dare(axis):
 
 
 def test_horizontal_cost_weighs_load_position_through_c_load():
-    weights = LQRWeights(q_load=50.0, q_swing=0.0, q_swing_rate=0.0)
+    weights = LQROptions(q_load=50.0, q_swing=0.0, q_swing_rate=0.0)
     lqr = LQRController(HUMMINGBIRD, 0.02, weights).horizontal
     L = HUMMINGBIRD.cable_length_m
     x = np.array([0.3, 0.0, -0.3 / L, 0.0])   # vehicle offset cancelled by swing: load on target
@@ -67,7 +67,7 @@ def test_changing_only_the_plant_leaves_the_gains_unchanged():
 
 
 def test_holds_the_command_within_its_bound():
-    controller = LQRController(HUMMINGBIRD, 0.02, LQRWeights(max_accel_mps2=1.0))
+    controller = LQRController(HUMMINGBIRD, 0.02, LQROptions(max_accel_mps2=1.0))
     far = Estimate(0.0, np.array([5.0, -5.0, 3.0]), np.zeros(3), np.array([5.0, -5.0, 2.38]), np.zeros(3),
                    np.zeros(2), np.zeros(2), np.full((2, 2), np.nan))
     cmd = controller.act(0.0, far, Hover(position=(0.0, 0.0, 1.0)))

@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from slungload.controllers.lspi import (ChebyshevBasis, LSPIAgent, LSPIConfig, QuadraticBasis, discount_from_horizon,
+from slungload.controllers.lspi import (ChebyshevBasis, LSPIAgent, LSPIAgentOptions, QuadraticBasis, discount_from_horizon,
                                        guarded_solve)
 from slungload.controllers.lspi.greedy import exact_maximum
 
@@ -36,7 +36,7 @@ def _one_step_episode(agent, rng):
 
 def test_lstdq_statistics_on_a_fixed_batch_equal_the_direct_least_squares_fixed_point():
     rng = np.random.default_rng(0)
-    config = LSPIConfig(gamma=0.9, beta_gamma=1e-9, solve_every=10_000)
+    config = LSPIAgentOptions(gamma=0.9, beta_gamma=1e-9, solve_every=10_000)
     agent = _double_integrator_agent(config)
     agent.solves = 1  # a fixed, non-trivial policy to evaluate
     agent.theta = rng.normal(size=agent.theta.shape)
@@ -63,7 +63,7 @@ def test_learned_greedy_policy_converges_to_the_discounted_dlqr_gain_within_5_pe
     # Discounted LQR equals dlqr on (sqrt(gamma) A, sqrt(gamma) B). Old-policy samples fade
     # (forgetting 0.99) and each policy is evaluated on 50 transitions before improvement.
     gain, _, _ = control.dlqr(np.sqrt(GAMMA) * A, np.sqrt(GAMMA) * B[:, None], Q, np.array([[R]]))
-    agent = _double_integrator_agent(LSPIConfig(gamma=GAMMA, eps0=1.0, eps_decay=0.0, beta_gamma=1e-6,
+    agent = _double_integrator_agent(LSPIAgentOptions(gamma=GAMMA, eps0=1.0, eps_decay=0.0, beta_gamma=1e-6,
                                                 solve_every=50, forgetting=0.99))
     rng = np.random.default_rng(0)
     while agent.transitions < 2500:
@@ -84,7 +84,7 @@ def test_guarded_solve_falls_back_to_tikhonov_on_a_singular_matrix_and_stays_fin
 
 
 def test_agent_keeps_its_previous_theta_when_a_solve_is_not_finite():
-    agent = _double_integrator_agent(LSPIConfig())
+    agent = _double_integrator_agent(LSPIAgentOptions())
     agent.theta[:] = 1.0
     agent.G[:] = np.nan
     agent.solve()
@@ -96,7 +96,7 @@ def test_agent_keeps_its_previous_theta_when_a_solve_is_not_finite():
 def test_actions_always_lie_within_the_action_bounds(seed, lo, width, order):
     rng = np.random.default_rng(seed)
     basis = ChebyshevBasis([[-1.0, -2.0]] * 3, [[1.0, 2.0]] * 3, [lo] * 3, [lo + width] * 3, 2, order)
-    agent = LSPIAgent(basis, LSPIConfig(eps0=0.5, solve_every=3))
+    agent = LSPIAgent(basis, LSPIAgentOptions(eps0=0.5, solve_every=3))
     agent.reset(rng)
     agent.theta = rng.normal(scale=10.0, size=agent.theta.shape)
     reward = None
@@ -107,7 +107,7 @@ def test_actions_always_lie_within_the_action_bounds(seed, lo, width, order):
 
 
 def test_frozen_agent_changes_nothing_and_never_explores():
-    agent = _double_integrator_agent(LSPIConfig(eps0=1.0))
+    agent = _double_integrator_agent(LSPIAgentOptions(eps0=1.0))
     rng = np.random.default_rng(1)
     for _ in range(30):
         _one_step_episode(agent, rng)
@@ -121,7 +121,7 @@ def test_frozen_agent_changes_nothing_and_never_explores():
 
 
 def test_saved_and_loaded_agent_replays_identical_actions(tmp_path):
-    agent = _double_integrator_agent(LSPIConfig(eps0=1.0, solve_every=5))
+    agent = _double_integrator_agent(LSPIAgentOptions(eps0=1.0, solve_every=5))
     rng = np.random.default_rng(2)
     for _ in range(60):
         _one_step_episode(agent, rng)
@@ -130,11 +130,11 @@ def test_saved_and_loaded_agent_replays_identical_actions(tmp_path):
     agent.learning = False
     states = np.random.default_rng(3).uniform(-2, 2, (50, 2))
     assert all(agent.step(s[None], None)[0] == replay.step(s[None], None)[0] for s in states)
-    assert replay.config == agent.config
+    assert replay.options == agent.options
 
 
 def test_loading_a_file_with_another_basis_is_refused(tmp_path):
-    path = _double_integrator_agent(LSPIConfig()).save(tmp_path / "agent.npz")
+    path = _double_integrator_agent(LSPIAgentOptions()).save(tmp_path / "agent.npz")
     other = LSPIAgent(ChebyshevBasis([[-3.0, -3.0]], [[3.0, 3.0]], [-5.0], [5.0], 3, 2))
     with pytest.raises(ValueError, match="does not match"):
         other.load(path)
@@ -147,7 +147,7 @@ def test_sx_kernel_and_numpy_paths_take_the_same_actions_and_learn_the_same_thet
     # Three stacked agents, the third with an inactive variable (as the tracker's z agent).
     basis = ChebyshevBasis(-np.ones((3, 2)), np.ones((3, 2)), -np.ones(3), np.ones(3), 2, 2,
                            active=[[True, True], [True, True], [True, False]])
-    agents = [LSPIAgent(basis, LSPIConfig(eps0=0.5, eps_decay=0.01, fast_path=fast)) for fast in (True, False)]
+    agents = [LSPIAgent(basis, LSPIAgentOptions(eps0=0.5, eps_decay=0.01, fast_path=fast)) for fast in (True, False)]
     assert agents[0]._kernel is not None and agents[1]._kernel is None
     states = np.random.default_rng(4).normal(scale=0.5, size=(200, 3, 2))
     for agent in agents:
@@ -173,7 +173,7 @@ def test_learned_greedy_policy_converges_to_the_dlqr_gain_with_time_based_option
     # re-evaluated with the current policy at every improvement.
     gain, _, _ = control.dlqr(np.sqrt(GAMMA) * A, np.sqrt(GAMMA) * B[:, None], Q, np.array([[R]]))
     horizon_s = -DT / np.log(GAMMA)
-    config = LSPIConfig(gamma=discount_from_horizon(horizon_s, DT), eps0=1.0, eps_decay=0.0, beta_gamma=1e-6,
+    config = LSPIAgentOptions(gamma=discount_from_horizon(horizon_s, DT), eps0=1.0, eps_decay=0.0, beta_gamma=1e-6,
                         window=200)
     assert config.solve_every == 7 and config.forgetting == 1.0
     agent = _double_integrator_agent(config)
@@ -189,7 +189,7 @@ def test_quadratic_q_basis_converges_to_the_dlqr_gain_when_the_action_bound_is_i
     gain, _, _ = control.dlqr(np.sqrt(GAMMA) * A, np.sqrt(GAMMA) * B[:, None], Q, np.array([[R]]))
     basis = QuadraticBasis([[-3.0, -3.0]], [[3.0, 3.0]], [-20.0], [20.0])
     assert basis.n == 10
-    agent = LSPIAgent(basis, LSPIConfig(gamma=GAMMA, eps0=1.0, eps_decay=0.0, beta_gamma=1e-6, window=300))
+    agent = LSPIAgent(basis, LSPIAgentOptions(gamma=GAMMA, eps0=1.0, eps_decay=0.0, beta_gamma=1e-6, window=300))
     rng = np.random.default_rng(0)
     while agent.transitions < 600:
         _one_step_episode(agent, rng)
@@ -199,7 +199,7 @@ def test_quadratic_q_basis_converges_to_the_dlqr_gain_when_the_action_bound_is_i
 def test_window_statistics_are_lstdq_of_the_last_w_transitions_with_the_current_policy_at_the_next_states():
     rng = np.random.default_rng(5)
     window = 40
-    agent = _double_integrator_agent(LSPIConfig(gamma=0.9, beta_gamma=1e-9, solve_every=10_000, window=window,
+    agent = _double_integrator_agent(LSPIAgentOptions(gamma=0.9, beta_gamma=1e-9, solve_every=10_000, window=window,
                                                 eps0=1.0, eps_decay=0.0))
     agent.solves = 1  # a fixed, non-trivial policy to evaluate
     agent.theta = rng.normal(size=agent.theta.shape)
@@ -225,25 +225,25 @@ def test_window_statistics_are_lstdq_of_the_last_w_transitions_with_the_current_
 
 
 def test_next_update_after_load_equals_from_file_on_a_file_with_another_gamma(tmp_path):
-    saved = _double_integrator_agent(LSPIConfig(gamma=0.5, eps0=1.0, solve_every=5))
+    saved = _double_integrator_agent(LSPIAgentOptions(gamma=0.5, eps0=1.0, solve_every=5))
     rng = np.random.default_rng(6)
     for _ in range(40):
         _one_step_episode(saved, rng)
     path = saved.save(tmp_path / "gamma_0.5.npz")
-    loaded = _double_integrator_agent(LSPIConfig(gamma=0.9, eps0=1.0, solve_every=5))
+    loaded = _double_integrator_agent(LSPIAgentOptions(gamma=0.9, eps0=1.0, solve_every=5))
     loaded.load(path)
     fresh = LSPIAgent.from_file(path, learning=True)
     for agent in (loaded, fresh):
         agent_rng = np.random.default_rng(7)
         for _ in range(10):
             _one_step_episode(agent, agent_rng)
-    assert loaded.config.gamma == 0.5 and loaded.solves > saved.solves
+    assert loaded.options.gamma == 0.5 and loaded.solves > saved.solves
     np.testing.assert_array_equal(loaded.theta, fresh.theta)
     np.testing.assert_array_equal(loaded.G, fresh.G)
 
 
 def test_saved_and_loaded_window_agent_continues_identically(tmp_path):
-    agent = _double_integrator_agent(LSPIConfig(eps0=1.0, eps_decay=0.0, window=30, solve_every=5))
+    agent = _double_integrator_agent(LSPIAgentOptions(eps0=1.0, eps_decay=0.0, window=30, solve_every=5))
     rng = np.random.default_rng(8)
     for _ in range(50):
         _one_step_episode(agent, rng)
@@ -257,7 +257,7 @@ def test_saved_and_loaded_window_agent_continues_identically(tmp_path):
 
 def test_ou_exploration_is_temporally_correlated_bounded_and_keeps_its_floor():
     basis = ChebyshevBasis([[-1.0, -1.0]], [[1.0, 1.0]], [-1.0], [1.0], 2, 2)
-    agent = LSPIAgent(basis, LSPIConfig(exploration="ou", ou_correlation=0.9, ou_std=0.3, eps0=1.0, eps_decay=0.1,
+    agent = LSPIAgent(basis, LSPIAgentOptions(exploration="ou", ou_correlation=0.9, ou_std=0.3, eps0=1.0, eps_decay=0.1,
                                         eps_min=0.5, solve_every=10**9))
     agent.reset(np.random.default_rng(10))
     x = np.zeros((1, 2))
@@ -273,7 +273,7 @@ def test_no_agent_explores_where_it_may_not():
     basis = ChebyshevBasis([[-1.0, -1.0]] * 3, [[1.0, 1.0]] * 3, [-1.0] * 3, [1.0] * 3, 2, 2)
     for exploration in ("uniform", "ou"):
         for fast in (True, False):
-            agent = LSPIAgent(basis, LSPIConfig(eps0=1.0, eps_decay=0.0, exploration=exploration, fast_path=fast,
+            agent = LSPIAgent(basis, LSPIAgentOptions(eps0=1.0, eps_decay=0.0, exploration=exploration, fast_path=fast,
                                                 solve_every=10**9))
             agent.reset(np.random.default_rng(11))
             us = np.array([agent.step(np.zeros((3, 2)), np.zeros(3), np.array([True, False, True]))
@@ -283,7 +283,7 @@ def test_no_agent_explores_where_it_may_not():
 
 def test_pooled_agents_share_one_theta_solved_from_their_summed_statistics():
     basis = ChebyshevBasis(-np.ones((3, 2)), np.ones((3, 2)), -np.ones(3), np.ones(3), 2, 2)
-    agent = LSPIAgent(basis, LSPIConfig(eps0=1.0, eps_decay=0.0, solve_every=10**9, pool=(0, 1)))
+    agent = LSPIAgent(basis, LSPIAgentOptions(eps0=1.0, eps_decay=0.0, solve_every=10**9, pool=(0, 1)))
     agent.reset(np.random.default_rng(12))
     states = np.random.default_rng(13).normal(scale=0.5, size=(80, 3, 2))
     reward = None
@@ -301,11 +301,11 @@ def test_pooled_agents_share_one_theta_solved_from_their_summed_statistics():
 def test_pooling_agents_with_different_scaling_is_refused():
     basis = ChebyshevBasis([[-1.0, -1.0], [-2.0, -1.0]], [[1.0, 1.0], [2.0, 1.0]], [-1.0, -1.0], [1.0, 1.0], 2, 2)
     with pytest.raises(ValueError, match=r"pooled agents \[0, 1\] must share the basis scaling \(state_lo differs\)"):
-        LSPIAgent(basis, LSPIConfig(pool=(0, 1)))
+        LSPIAgent(basis, LSPIAgentOptions(pool=(0, 1)))
 
 
 def test_during_warmup_the_agent_acts_on_h0_while_it_improves_then_greedily():
-    agent = _double_integrator_agent(LSPIConfig(eps0=0.0, solve_every=5, warmup=20))
+    agent = _double_integrator_agent(LSPIAgentOptions(eps0=0.0, solve_every=5, warmup=20))
     assert agent._kernel is None
     agent.reset(np.random.default_rng(14))
     states = np.random.default_rng(15).uniform(-1.0, 1.0, (40, 1, 2))
@@ -321,7 +321,7 @@ def test_during_warmup_the_agent_acts_on_h0_while_it_improves_then_greedily():
 
 
 def test_exploration_decays_from_the_end_of_the_warmup():
-    agent = _double_integrator_agent(LSPIConfig(eps0=1.0, eps_decay=0.1, warmup=30))
+    agent = _double_integrator_agent(LSPIAgentOptions(eps0=1.0, eps_decay=0.1, warmup=30))
     agent.transitions = 30
     assert agent.epsilon == 1.0
     agent.transitions = 40

@@ -4,7 +4,7 @@ that a cable-length error leaves (the PD base lifts the vehicle by the nominal c
 import numpy as np
 import pytest
 
-from slungload.controllers import ControllerContext, LSPITracker, LSPITrackerConfig, make_controller
+from slungload.controllers import ControllerContext, LSPITracker, LSPITrackerOptions, make_controller
 from slungload.errors import ConfigError
 from slungload.plant import HUMMINGBIRD
 from slungload.studies import run_episode
@@ -32,7 +32,7 @@ def _z_error_after_settle_m(scenario, seed: int) -> float:
 
 
 def test_z_options_set_only_the_z_agents_scales_and_default_to_the_shared_ones():
-    tracker = LSPITracker(HUMMINGBIRD, 0.05, LSPITrackerConfig(error_scale_z_m=0.4, max_correction_z_mps2=2.5))
+    tracker = LSPITracker(HUMMINGBIRD, 0.05, LSPITrackerOptions(error_scale_z_m=0.4, max_correction_z_mps2=2.5))
     assert tracker.agent.basis.state_hi[:, 0].tolist() == [0.02, 0.02, 0.4]
     assert tracker.agent.basis.action_hi.tolist() == [0.05, 0.05, 2.5]
     assert LSPITracker(HUMMINGBIRD, 0.05).agent.basis.state_hi[:, 0].tolist() == [0.02, 0.02, 0.02]

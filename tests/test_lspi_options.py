@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from slungload.controllers import LQRController, LSPITracker, LSPITrackerConfig, make_controller
+from slungload.controllers import LQRController, LSPITracker, LSPITrackerOptions, make_controller
 from slungload.controllers.lspi import LSPIAgent, QuadraticBasis
 from slungload.errors import ConfigError
 from slungload.estimate import Estimate
@@ -55,9 +55,9 @@ def test_time_and_scale_options_must_be_positive(key):
 
 
 def test_one_time_based_file_is_the_same_learner_at_20_and_50_hz():
-    config = LSPITrackerConfig(horizon_s=2.0, exploration_half_life_s=4.0, exploration="ou",
+    config = LSPITrackerOptions(horizon_s=2.0, exploration_half_life_s=4.0, exploration="ou",
                                exploration_correlation_s=0.5)
-    slow, fast = config.agent_config(0.05), config.agent_config(0.02)
+    slow, fast = config.agent_options(0.05), config.agent_options(0.02)
     # Discount, exploration decay and noise correlation over one second are equal.
     assert slow.gamma ** 20 == pytest.approx(fast.gamma ** 50, rel=1e-12) == pytest.approx(math.exp(-0.5))
     assert math.exp(-slow.eps_decay * 20 * 4.0) == pytest.approx(0.5) == pytest.approx(math.exp(-fast.eps_decay * 200))
@@ -65,14 +65,14 @@ def test_one_time_based_file_is_the_same_learner_at_20_and_50_hz():
 
 
 def test_without_time_based_options_the_learner_keeps_the_papers_per_step_values():
-    config = LSPITrackerConfig().agent_config(0.02)
+    config = LSPITrackerOptions().agent_options(0.02)
     assert (config.gamma, config.eps_decay, config.solve_every, config.window) == (0.9, 0.015, 7, 0)
 
 
 # -- informative inputs ---------------------------------------------------------------
 
 def test_agents_see_the_reference_acceleration_and_the_integral_of_the_error_per_axis():
-    tracker = LSPITracker(HUMMINGBIRD, 0.05, LSPITrackerConfig(use_reference_acceleration=True,
+    tracker = LSPITracker(HUMMINGBIRD, 0.05, LSPITrackerOptions(use_reference_acceleration=True,
                                                                use_error_integral=True, error_integral_scale_ms=10.0))
     assert tracker.input_names == ("error", "swing", "reference_acceleration", "error_integral")
     tracker.reset(np.random.default_rng(0))
@@ -87,7 +87,7 @@ def test_agents_see_the_reference_acceleration_and_the_integral_of_the_error_per
 
 
 def test_error_integral_is_clipped_at_its_scale():
-    tracker = LSPITracker(HUMMINGBIRD, 0.05, LSPITrackerConfig(use_error_integral=True, error_integral_scale_ms=1e-3))
+    tracker = LSPITracker(HUMMINGBIRD, 0.05, LSPITrackerOptions(use_error_integral=True, error_integral_scale_ms=1e-3))
     tracker.reset(np.random.default_rng(0))
     for _ in range(10):
         tracker.act(0.0, _estimate(), _Parabola())
@@ -96,8 +96,8 @@ def test_error_integral_is_clipped_at_its_scale():
 
 def test_quadratic_basis_has_far_fewer_parameters_than_the_tensor_chebyshev_basis():
     options = dict(use_rates=True, use_reference_acceleration=True, rate_order=1)
-    quadratic = LSPITracker(HUMMINGBIRD, 0.05, LSPITrackerConfig(basis="quadratic", **options))
-    chebyshev = LSPITracker(HUMMINGBIRD, 0.05, LSPITrackerConfig(**options))
+    quadratic = LSPITracker(HUMMINGBIRD, 0.05, LSPITrackerOptions(basis="quadratic", **options))
+    chebyshev = LSPITracker(HUMMINGBIRD, 0.05, LSPITrackerOptions(**options))
     assert isinstance(quadratic.agent.basis, QuadraticBasis)
     assert quadratic.agent.basis.n == 1 + 5 + 15 + 5 + 2 == 28
     assert chebyshev.agent.basis.n == 3 * 3 * 3 * 2 * 2 * 2 == 216
@@ -121,7 +121,7 @@ def test_quadratic_greedy_policy_is_affine_in_the_inputs_until_it_clips():
 
 
 def test_inputs_left_out_are_inactive_basis_variables_of_every_agent():
-    tracker = LSPITracker(HUMMINGBIRD, 0.05, LSPITrackerConfig(use_error=False, use_swing=False, use_rates=True,
+    tracker = LSPITracker(HUMMINGBIRD, 0.05, LSPITrackerOptions(use_error=False, use_swing=False, use_rates=True,
                                                                use_reference_acceleration=True))
     assert tracker.input_names == ("error", "swing", "error_rate", "swing_rate", "reference_acceleration")
     np.testing.assert_array_equal(tracker.agent.basis.active, [[False, False, False, False, True]] * 3)
@@ -129,7 +129,7 @@ def test_inputs_left_out_are_inactive_basis_variables_of_every_agent():
 
 def test_shared_xy_agents_hold_one_q_function():
     tracker = make_controller("lspi", {"share_xy": True, "eps0": 1.0})
-    assert tracker.agent.config.pool == (0, 1)
+    assert tracker.agent.options.pool == (0, 1)
     tracker.reset(np.random.default_rng(3))
     for _ in range(15):
         tracker.act(0.0, _estimate(), LINE.reference())
@@ -140,7 +140,7 @@ def test_shared_xy_agents_hold_one_q_function():
 # -- exploration limits -----------------------------------------------------------------
 
 def test_an_axis_whose_swing_exceeds_the_limit_does_not_explore():
-    tracker = LSPITracker(HUMMINGBIRD, 0.05, LSPITrackerConfig(eps0=1.0, eps_decay=0.0,
+    tracker = LSPITracker(HUMMINGBIRD, 0.05, LSPITrackerOptions(eps0=1.0, eps_decay=0.0,
                                                                exploration_swing_limit_rad=0.02))
     tracker.reset(np.random.default_rng(2))
     corrections = []
@@ -162,7 +162,7 @@ def _line_with(controller):
 def test_a_controller_base_table_in_a_scenario_builds_that_base_with_its_options_and_the_model():
     scenario = _line_with({"kind": "lspi", "base": {"kind": "lqr", "q_load": 50.0}})
     tracker = scenario.build_controller()
-    assert isinstance(tracker.base, LQRController) and tracker.base.weights.q_load == 50.0
+    assert isinstance(tracker.base, LQRController) and tracker.base.options.q_load == 50.0
     assert tracker.command_limit_mps2 == tracker.base.command_limit_mps2
     assert scenario_from_dict(scenario.to_dict()).controller_options == scenario.controller_options
 
@@ -200,9 +200,9 @@ def test_learning_corrections_on_an_lqr_base_stay_within_their_bounds():
 
 def test_the_pd_keys_at_top_level_still_set_the_pd_base():
     tracker = make_controller("lspi", {"kp_xy": 3.0, "feedforward": False})
-    assert tracker.base is None and tracker.config.pd_gains().kp_xy == 3.0
+    assert tracker.base is None and tracker.options.base.kp_xy == 3.0
     nested = make_controller("lspi", {"base": {"kind": "pd", "kp_xy": 3.0}})
-    assert nested.config.pd_gains() == tracker.config.pd_gains().__class__(kp_xy=3.0)
+    assert nested.options.base == tracker.options.base.__class__(kp_xy=3.0)
 
 
 @pytest.mark.parametrize("options, message", [
@@ -242,7 +242,7 @@ NEW_OPTIONS = {
 }
 
 
-def _mismatch_bound_m(plant, kp_z=LSPITrackerConfig().kp_z):
+def _mismatch_bound_m(plant, kp_z=LSPITrackerOptions().base.kp_z):
     """The bound of tests/test_lspi_tracker.py: cable-length error, load sag, plus 5 cm."""
     sag = plant.gravity_mps2 * (plant.total_mass_kg / plant.vehicle_mass_kg - 1.0) / kp_z
     return abs(plant.cable_length_m - 0.62) + abs(sag) + 0.05

@@ -105,7 +105,7 @@ def _tracker_scenario(base):
 def test_learning_off_of_a_pd_base_has_the_trackers_pd_gains():
     scenario = _tracker_scenario({"kind": "pd", "kp_xy": 3.0, "feedforward": False})
     tracker, base = scenario.build_controller(), learning_off(scenario).build_controller()
-    assert base.gains == tracker.config.pd_gains()
+    assert base.options == tracker.options.base
 
 
 def test_learning_off_of_an_lqr_base_commands_what_the_trackers_base_commands():

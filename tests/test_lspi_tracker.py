@@ -3,13 +3,13 @@
 import numpy as np
 import pytest
 
-from slungload.controllers import LSPITracker, LSPITrackerConfig, make_controller
+from slungload.controllers import LSPITracker, LSPITrackerOptions, make_controller
 from slungload.errors import ConfigError
 from slungload.plant import HUMMINGBIRD, SensorNoise
 from slungload.studies import load_scenario, run_episode
 
 NOMINAL_CABLE_M = 0.62
-CONFIG = LSPITrackerConfig()
+CONFIG = LSPITrackerOptions()
 
 
 def _line_with_default_tracker():
@@ -18,7 +18,7 @@ def _line_with_default_tracker():
     return load_scenario("paper_line").replace(controller_options={})
 
 
-def _mismatch_bound_m(plant, kp_z=CONFIG.kp_z):
+def _mismatch_bound_m(plant, kp_z=CONFIG.base.kp_z):
     """Bound on the max load error after settle on a mismatched plant (m).
 
     The PD base lifts the vehicle by the NOMINAL cable length, so the load sits
@@ -68,7 +68,7 @@ def test_saved_tracker_replays_identical_commands(tmp_path):
     learner = scenario.build_controller()
     run_episode(scenario, controller=learner, seed=5)
     path = learner.save(tmp_path / "tracker.npz")
-    replay = LSPITracker(HUMMINGBIRD, 0.05, LSPITrackerConfig(learning=False))
+    replay = LSPITracker(HUMMINGBIRD, 0.05, LSPITrackerOptions(learning=False))
     replay.load(path)
     learner.learning = False
     a = run_episode(scenario, controller=learner, seed=1).trace
@@ -79,7 +79,7 @@ def test_saved_tracker_replays_identical_commands(tmp_path):
 
 def test_tracker_with_rates_runs_and_refuses_a_file_of_the_other_basis(tmp_path):
     path = LSPITracker(HUMMINGBIRD, 0.05).save(tmp_path / "no_rates.npz")
-    with_rates = LSPITracker(HUMMINGBIRD, 0.05, LSPITrackerConfig(use_rates=True))
+    with_rates = LSPITracker(HUMMINGBIRD, 0.05, LSPITrackerOptions(use_rates=True))
     assert with_rates.agent.basis.n == 3 * 81
     with pytest.raises(ValueError, match="does not match"):
         with_rates.load(path)
@@ -98,7 +98,7 @@ def test_lspi_kind_is_registered_and_bad_options_are_one_line_config_errors():
 def test_before_its_first_solve_and_without_exploration_the_tracker_commands_exactly_pd():
     # h_0 is the middle of U (zero correction) until the first policy improvement (step 8).
     scenario = _line_with_default_tracker().replace(duration_s=0.35)
-    lspi = run_episode(scenario, controller=LSPITracker(HUMMINGBIRD, 0.05, LSPITrackerConfig(eps0=0.0))).trace
+    lspi = run_episode(scenario, controller=LSPITracker(HUMMINGBIRD, 0.05, LSPITrackerOptions(eps0=0.0))).trace
     pd = run_episode(scenario.replace(controller_kind="pd", controller_options={})).trace
     for key in ("cmd_x", "cmd_y", "cmd_z"):
         np.testing.assert_allclose(lspi[key], pd[key], rtol=1e-12, atol=1e-12)

@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from slungload.controllers import MPCConfig, MPCController, make_controller
+from slungload.controllers import LQROptions, MPCController, MPCOptions, make_controller
 from slungload.controllers.mpc.actuator import identify_actuator
 from slungload.errors import ConfigError
 from slungload.estimate import Estimate
@@ -43,7 +43,7 @@ def test_the_fit_is_cached_per_model():
 
 @pytest.mark.parametrize("actuator_model", ["first_order", "second_order"])
 def test_first_action_equals_the_lqr_of_the_model_with_its_actuator(actuator_model):
-    mpc = MPCController(HUMMINGBIRD, 0.02, MPCConfig(max_accel_mps2=15.0, max_swing_deg=60.0,
+    mpc = MPCController(HUMMINGBIRD, 0.02, MPCOptions(LQROptions(max_accel_mps2=15.0), max_swing_deg=60.0,
                                                       actuator_model=actuator_model))
     rng = np.random.default_rng(3)
     for _ in range(5):
@@ -99,7 +99,7 @@ def test_bad_actuator_and_swing_options_are_config_errors(options, message):
 
 
 def test_nonlinear_mpc_carries_the_actuator_states():
-    controller = MPCController(HUMMINGBIRD, 0.02, MPCConfig(model="nonlinear", actuator_model="second_order"))
+    controller = MPCController(HUMMINGBIRD, 0.02, MPCOptions(model="nonlinear", actuator_model="second_order"))
     assert controller.backend.nx == 12 + 2 + 2
     result = run_episode(load_scenario("line", {"controller.kind": "mpc", "controller.model": "nonlinear",
                                                 "controller.actuator_model": "second_order", "duration_s": 1.5,

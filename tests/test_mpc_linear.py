@@ -6,14 +6,14 @@ from dataclasses import dataclass
 import numpy as np
 import pytest
 
-from slungload.controllers import LQRController, MPCConfig, MPCController, make_controller
+from slungload.controllers import LQRController, LQROptions, MPCController, MPCOptions, make_controller
 from slungload.errors import ConfigError
 from slungload.estimate import Estimate
 from slungload.plant import HUMMINGBIRD
 from slungload.reference import ReferenceSample
 from slungload.studies import Hover, Step, load_scenario, run_episode
 
-INACTIVE = MPCConfig(max_accel_mps2=15.0, max_swing_deg=60.0)
+INACTIVE = MPCOptions(LQROptions(max_accel_mps2=15.0), max_swing_deg=60.0)
 
 
 @dataclass(frozen=True)
@@ -36,7 +36,7 @@ def _estimate(t, quad_pos, quad_vel, swing, swing_rate):
 def _simulate_linear(controller, reference, seconds):
     """Closed loop on the controller's own linear model; returns swing (K, 2) and commands (K, 3)."""
     h, v = controller.lqr.horizontal.model, controller.lqr.vertical.model
-    L = controller.params.cable_length_m
+    L = controller.model.cable_length_m
     x = np.zeros((2, 4))
     x[:, 0] = reference.sample(0.0).pos[:2]
     z = np.array([reference.sample(0.0).pos[2] + L, 0.0])
@@ -54,7 +54,7 @@ def _simulate_linear(controller, reference, seconds):
 @pytest.mark.parametrize("reference", [Hover(position=(0.0, 0.0, 1.0)), Ramp()], ids=["hover", "ramp"])
 def test_first_action_equals_the_lqr_action_with_constraints_inactive(reference):
     mpc = MPCController(HUMMINGBIRD, 0.02, INACTIVE)
-    lqr = LQRController(HUMMINGBIRD, 0.02, INACTIVE.weights())
+    lqr = LQRController(HUMMINGBIRD, 0.02, INACTIVE.lqr)
     rng = np.random.default_rng(4)
     for _ in range(10):
         t = float(rng.uniform(0.0, 5.0))
@@ -68,10 +68,10 @@ def test_first_action_equals_the_lqr_action_with_constraints_inactive(reference)
 
 def test_osqp_plugin_agrees_with_daqp_on_a_constrained_step():
     reference = Step(start=(0.0, 0.0, 1.0), end=(1.0, 0.0, 1.0), t_step_s=0.0)
-    config = MPCConfig(max_accel_mps2=3.0, max_swing_deg=5.0)
+    config = MPCOptions(LQROptions(max_accel_mps2=3.0), max_swing_deg=5.0)
     estimate = _estimate(0.0, [0.0, 0.0, 1.62], np.zeros(3), np.zeros(2), np.zeros(2))
     daqp = MPCController(HUMMINGBIRD, 0.02, config)
-    osqp = MPCController(HUMMINGBIRD, 0.02, MPCConfig(max_accel_mps2=3.0, max_swing_deg=5.0, qp_solver="osqp"))
+    osqp = MPCController(HUMMINGBIRD, 0.02, MPCOptions(LQROptions(max_accel_mps2=3.0), max_swing_deg=5.0, qp_solver="osqp"))
     np.testing.assert_allclose(osqp.act(0.0, estimate, reference), daqp.act(0.0, estimate, reference), atol=1e-4)
     assert daqp.backend.plan[0].max() == pytest.approx(3.0)   # the bound is active in this plan
 
@@ -91,7 +91,7 @@ def test_changing_only_the_plant_leaves_the_mpc_matrices_unchanged():
 
 @pytest.mark.parametrize("max_jerk", [None, 20.0])
 def test_bounds_hold_exactly_on_the_linear_model(max_jerk):
-    config = MPCConfig(max_accel_mps2=3.0, max_swing_deg=5.0, max_jerk_mps3=max_jerk)
+    config = MPCOptions(LQROptions(max_accel_mps2=3.0), max_swing_deg=5.0, max_jerk_mps3=max_jerk)
     controller = MPCController(HUMMINGBIRD, 0.02, config)
     swing, commands = _simulate_linear(controller, Step(start=(0.0, 0.0, 1.0), end=(1.0, 0.5, 1.0), t_step_s=0.5), 5.0)
     assert controller.stats()["solver_failures"] == 0

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from slungload.controllers import MPCConfig, MPCController, make_controller
+from slungload.controllers import MPCOptions, MPCController, make_controller
 from slungload.controllers.mpc.nonlinear import cable_state
 from slungload.errors import ConfigError
 from slungload.estimate import Estimate
@@ -29,8 +29,8 @@ def test_cable_state_inverts_the_swing_angle_definition():
 
 
 def test_first_action_approaches_the_linear_mpc_quadratically_near_hover():
-    linear = MPCController(HUMMINGBIRD, 0.02, MPCConfig())
-    nonlinear = MPCController(HUMMINGBIRD, 0.02, MPCConfig(model="nonlinear"))
+    linear = MPCController(HUMMINGBIRD, 0.02, MPCOptions())
+    nonlinear = MPCController(HUMMINGBIRD, 0.02, MPCOptions(model="nonlinear"))
     rng = np.random.default_rng(0)
     offsets = (rng.normal(0, 0.02, 3), rng.normal(0, 0.05, 3), rng.normal(0, 0.01, 2), rng.normal(0, 0.05, 2))
     gaps = []

@@ -4,7 +4,7 @@ cable-length mismatch removed (linear and nonlinear model)."""
 import numpy as np
 import pytest
 
-from slungload.controllers import LQRController, MPCConfig, MPCController, make_controller
+from slungload.controllers import LQRController, LQROptions, MPCController, MPCOptions, make_controller
 from slungload.controllers.mpc.actuator import identify_actuator
 from slungload.controllers.mpc.prediction import detectability_rank
 from slungload.errors import ConfigError
@@ -23,7 +23,7 @@ def _mpc(model, offset_free, **overrides):
 
 @pytest.mark.parametrize("actuator_model", ["none", "first_order", "second_order"])
 def test_augmented_model_is_detectable_with_as_many_disturbances_as_measured_outputs(actuator_model):
-    controller = MPCController(HUMMINGBIRD, 0.02, MPCConfig(offset_free=True, actuator_model=actuator_model))
+    controller = MPCController(HUMMINGBIRD, 0.02, MPCOptions(offset_free=True, actuator_model=actuator_model))
     for axis in (controller.horizontal, controller.vertical):
         n_y, n_d = axis.Cd.shape
         assert n_d == n_y
@@ -31,9 +31,9 @@ def test_augmented_model_is_detectable_with_as_many_disturbances_as_measured_out
 
 
 def test_first_action_with_zero_disturbance_estimate_equals_the_lqr_action():
-    config = MPCConfig(max_accel_mps2=15.0, max_swing_deg=60.0, offset_free=True)
+    config = MPCOptions(LQROptions(max_accel_mps2=15.0), max_swing_deg=60.0, offset_free=True)
     mpc = MPCController(HUMMINGBIRD, 0.02, config)
-    lqr = LQRController(HUMMINGBIRD, 0.02, config.weights())
+    lqr = LQRController(HUMMINGBIRD, 0.02, config.lqr)
     rng = np.random.default_rng(7)
     for _ in range(5):
         estimate = Estimate(0.0, np.array([0.0, 0.0, 1.62]) + rng.normal(0, 0.1, 3), rng.normal(0, 0.2, 3),

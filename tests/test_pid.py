@@ -10,7 +10,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from cable_mismatch import mean_errors_after_settle
-from slungload.controllers import ControllerContext, PDController, PDGains, PIDController, PIDOptions, make_controller
+from slungload.controllers import ControllerContext, PDController, PDOptions, PIDController, PIDOptions, make_controller
+from slungload.config import table_keys
 from slungload.errors import ConfigError
 from slungload.estimation import Estimate
 from slungload.plant import HUMMINGBIRD
@@ -27,6 +28,17 @@ ESTIMATE = Estimate(
 HOVER = Hover(position=(0.0, 0.0, 1.0))
 
 
+def table_defaults(cls) -> dict:
+    """Each key a scenario table of the options `cls` takes, with its default."""
+    defaults = {}
+    for key, path in table_keys(cls).items():
+        value = cls()
+        for name in path:
+            value = getattr(value, name)
+        defaults[key] = value
+    return defaults
+
+
 def hover_estimate(load_z_m: float) -> Estimate:
     """At rest with the vehicle where the nominal cable puts it, the load at `load_z_m`."""
     return Estimate(0.0, np.array([0.0, 0.0, 1.0 + L]), np.zeros(3), np.array([0.0, 0.0, load_z_m]), np.zeros(3),
@@ -34,14 +46,14 @@ def hover_estimate(load_z_m: float) -> Estimate:
 
 
 def test_pid_has_the_pd_keys_and_defaults():
-    pd_fields = {f.name: f.default for f in dataclasses.fields(PDGains)}
-    pid_fields = {f.name: f.default for f in dataclasses.fields(PIDOptions)}
+    pd_fields = table_defaults(PDOptions)
+    pid_fields = table_defaults(PIDOptions)
     assert pd_fields.items() <= pid_fields.items()
 
 
 def test_zero_integral_gains_give_the_pd_command_at_every_step():
     pid = PIDController(HUMMINGBIRD, DT, PIDOptions(ki_xy=0.0, ki_z=0.0))
-    pd = PDController(L)
+    pd = PDController(HUMMINGBIRD, DT)
     pid.reset(np.random.default_rng(0))
     for k in range(20):
         t = 1.3 + k * DT
@@ -53,10 +65,10 @@ def test_first_command_is_the_pd_command_and_the_integral_then_adds_ki_dt_e():
     pid = PIDController(HUMMINGBIRD, DT, options)
     pid.reset(np.random.default_rng(0))
     first = pid.act(1.3, ESTIMATE, REFERENCE)
-    np.testing.assert_allclose(first, PDController(L).act(1.3, ESTIMATE, REFERENCE), rtol=1e-12)
+    np.testing.assert_allclose(first, PDController(HUMMINGBIRD, DT).act(1.3, ESTIMATE, REFERENCE), rtol=1e-12)
     error = REFERENCE.sample(1.3).pos - ESTIMATE.load_position_m
     second = pid.act(1.3 + DT, ESTIMATE, REFERENCE)
-    expected = PDController(L).act(1.3 + DT, ESTIMATE, REFERENCE) + np.array([0.4, 0.4, 2.0]) * DT * error
+    expected = PDController(HUMMINGBIRD, DT).act(1.3 + DT, ESTIMATE, REFERENCE) + np.array([0.4, 0.4, 2.0]) * DT * error
     np.testing.assert_allclose(second, expected, rtol=1e-12)
 
 
@@ -92,7 +104,7 @@ def test_anti_windup_bounds_the_integral_and_stops_it_while_saturated(offset_m, 
     # |offset| > 1.5 m saturates every axis of a 4 m/s^2 command (kp_xy = 4): the integral's
     # contribution stays within max_integral_mps2 and never grows, since the error pushes
     # each axis further into its limit.
-    pid = PIDController(HUMMINGBIRD, DT, PIDOptions(max_accel_mps2=4.0, max_integral_mps2=bound))
+    pid = PIDController(HUMMINGBIRD, DT, PIDOptions(PDOptions(max_accel_mps2=4.0), max_integral_mps2=bound))
     pid.reset(np.random.default_rng(0))
     for k in range(steps):
         command = pid.act(k * DT, displaced_estimate(offset_m), HOVER)
@@ -114,7 +126,7 @@ def test_registry_builds_pid_from_the_model_not_the_plant():
     context = ControllerContext(model=HUMMINGBIRD.replace(cable_length_m=0.8), control_dt_s=0.01)
     pid = make_controller("pid", {"ki_z": 1.5, "kp_xy": 2.0}, context)
     assert isinstance(pid, PIDController)
-    assert pid.options.ki_z == 1.5 and pid.options.kp_xy == 2.0 and pid.integral.dt_s == 0.01
+    assert pid.options.ki_z == 1.5 and pid.options.pd.kp_xy == 2.0 and pid.integral.dt_s == 0.01
     pid.reset(np.random.default_rng(0))
     at_rest = dataclasses.replace(hover_estimate(1.0), quad_position_m=np.array([0.0, 0.0, 1.8]))
     np.testing.assert_allclose(pid.act(0.0, at_rest, HOVER), 0.0, atol=1e-12)
@@ -124,7 +136,7 @@ def test_registry_builds_pid_from_the_model_not_the_plant():
     ({"ki_z": -1.0}, r"\[controller\] PIDOptions.ki_z must be >= 0"),
     ({"ki_xy": float("nan")}, r"\[controller\] ki_xy must be finite"),
     ({"max_integral_mps2": 0.0}, r"\[controller\] PIDOptions.max_integral_mps2 must be positive"),
-    ({"kd_z": -2.0}, r"\[controller\] PDGains.kd_z must be positive"),
+    ({"kd_z": -2.0}, r"\[controller\] PDOptions.kd_z must be positive"),
     ({"ki": 1.0}, r"\[controller\] unknown key 'ki'"),
 ])
 def test_bad_options_are_refused_in_one_line(options, message):

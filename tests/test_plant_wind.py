@@ -19,7 +19,7 @@ def hover_under_pd(wind: WindParams, seconds: float, seed: int = 0) -> Plant:
     """The plant after `seconds` of PD holding the load at `HOVER` in `wind`."""
     reference = Hover(position=HOVER)
     plant = Plant(HUMMINGBIRD, wind=wind, initial_load_position_m=HOVER)
-    estimator, controller = PassThroughEstimator(), PDController(HUMMINGBIRD.cable_length_m)
+    estimator, controller = PassThroughEstimator(), PDController(HUMMINGBIRD, 0.02)
     observation = plant.reset(seed)
     estimator.reset()
     controller.reset(np.random.default_rng(seed))
@@ -45,7 +45,7 @@ def test_steady_wind_pushes_the_vehicle_downwind_by_drag_over_pd_stiffness(stead
     # (the whole drag acts on the vehicle through the cable), so dx = 0.215 m here.
     p = HUMMINGBIRD
     drag_N = (p.quad_drag_coeff_kgpm + p.load_drag_coeff_kgpm) * WIND_MPS**2
-    expected_m = drag_N / (p.vehicle_mass_kg * PDController(p.cable_length_m).gains.kp_xy)
+    expected_m = drag_N / (p.vehicle_mass_kg * PDController(p, 0.02).options.kp_xy)
     offset = steady_in_wind.quad_position_m[0] - HOVER[0]
     assert offset == pytest.approx(expected_m, rel=0.05)
     assert abs(steady_in_wind.quad_position_m[1]) < 1e-3 * expected_m

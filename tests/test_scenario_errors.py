@@ -106,7 +106,7 @@ def test_override_through_a_value_that_is_not_a_table():
 
 @pytest.mark.parametrize("options, message", [
     ({"kind": "pd", "kp": 3.0}, "[controller] unknown key 'kp' (known: feedforward,"),
-    ({"kind": "pd", "kp_xy": -3.0}, "[controller] PDGains.kp_xy must be positive, got -3.0"),
+    ({"kind": "pd", "kp_xy": -3.0}, "[controller] PDOptions.kp_xy must be positive, got -3.0"),
     ({"kind": "pd", "feedforward": 1}, "[controller] feedforward must be true or false, got 1"),
 ])
 def test_bad_controller_options_are_named_when_the_controller_is_built(options, message):

@@ -49,14 +49,14 @@ def test_model_never_follows_plant():
 def test_controller_is_told_the_model_not_the_plant():
     s = scenario_from_dict({**MINIMAL, "plant": {"cable_length_m": 0.5}, "model": {"cable_length_m": 0.7}})
     controller = s.build_controller()
-    assert isinstance(controller, PDController) and controller.cable_length_m == 0.7
+    assert isinstance(controller, PDController) and controller.model.cable_length_m == 0.7
     assert s.build_plant().params.cable_length_m == 0.5
 
 
 def test_controller_options_may_sit_in_a_kind_subtable():
     s = scenario_from_dict({**MINIMAL, "controller": {"kind": "pd", "pd": {"kp_xy": 6.0}}})
     assert s.controller_options == {"kp_xy": 6.0}
-    assert s.build_controller().gains.kp_xy == 6.0
+    assert s.build_controller().options.kp_xy == 6.0
 
 
 def test_scenario_builds_every_table():

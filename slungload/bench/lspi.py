@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from slungload.controllers.lspi import ChebyshevBasis, LSPIAgent, LSPIConfig
+from slungload.controllers.lspi import ChebyshevBasis, LSPIAgent, LSPIAgentOptions
 from slungload.studies.reproduce import step_timing, with_controller
 from slungload.studies.scenario import load_scenario
 
@@ -46,7 +46,7 @@ OPTION_VARIANTS: dict[str, dict[str, Any]] = {
 def _agent(state_order: tuple[int, int], action_order: int) -> LSPIAgent:
     hi = np.array([[0.02, 0.03]] * 3)
     basis = ChebyshevBasis(-hi, hi, -np.full(3, 0.05), np.full(3, 0.05), state_order, action_order)
-    agent = LSPIAgent(basis, LSPIConfig(eps0=1.0, eps_decay=0.001))
+    agent = LSPIAgent(basis, LSPIAgentOptions(eps0=1.0, eps_decay=0.001))
     agent.reset(np.random.default_rng(0))
     return agent
 
@@ -93,7 +93,7 @@ def _agent_step_us(state_order: tuple[int, int], action_order: int, steps: int =
                  "argmax (roots)": _median_us(lambda _: agent._greedy_from_psi(psi), 1000),
                  "phi": _median_us(lambda _: agent._phi(psi, u), 1000),
                  "statistics update": _median_us(update, 1000)}
-    parts["solve / K_theta"] = _median_us(lambda _: agent.solve(), 200) / agent.config.solve_every
+    parts["solve / K_theta"] = _median_us(lambda _: agent.solve(), 200) / agent.options.solve_every
     parts["exploration draw"] = _median_us(lambda _: agent._rng.random(3), 1000)
     return {"median": float(np.median(us)), "mean": float(np.mean(us)), "parts": parts}
 

@@ -1,22 +1,27 @@
 """Controllers behind one interface: PD baseline, online LSPI tracker, LQR and MPC, and the
 baselines PID and LQI (integral action) and geometric (Sreenath, Lee, Kumar, CDC 2013).
 
-Each kind registers itself on import, so `make_controller(kind)` and scenario files
-(``[controller] kind``) find it.
+Every kind is built one way, ``Controller(model, control_dt_s, options)`` with the nominal
+`PlantParams`, the control period (s) and a frozen ``<Kind>Options``; a kind that builds
+on another nests that kind's options (``PIDOptions.pd``, ``LQIOptions.lqr``,
+``MPCOptions.lqr``, ``LSPITrackerOptions.base``). Each kind registers itself on import,
+so `make_controller(kind)` and scenario files (``[controller] kind``, flat keys) find it.
 """
 
 from slungload.controllers.base import Controller, check_estimate
 from slungload.controllers.geometric import GeometricController, GeometricOptions
 from slungload.controllers.lqi import LQIController, LQIOptions
-from slungload.controllers.lqr import LQRController, LQRWeights
-from slungload.controllers.lspi import LSPIAgent, LSPIConfig, LSPITracker, LSPITrackerConfig
-from slungload.controllers.mpc import MPCConfig, MPCController
-from slungload.controllers.pd import PDController, PDGains
+from slungload.controllers.lqr import LQRController, LQROptions
+from slungload.controllers.lspi import LSPIAgent, LSPIAgentOptions, LSPITracker, LSPITrackerOptions
+from slungload.controllers.mpc import MPCController, MPCOptions
+from slungload.controllers.pd import PDController, PDOptions
 from slungload.controllers.pid import PIDController, PIDOptions
 from slungload.controllers.registry import (
     CONTROLLERS,
     ControllerContext,
+    ControllerKind,
     check_controller_kind,
+    controller_kind_of,
     controller_kinds,
     make_controller,
     register_controller,
@@ -24,10 +29,10 @@ from slungload.controllers.registry import (
 
 __all__ = [
     "CONTROLLERS",
-    "Controller", "ControllerContext", "GeometricController", "GeometricOptions", "LQIController", "LQIOptions",
-    "LQRController", "LQRWeights", "LSPIAgent", "LSPIConfig",
-    "LSPITracker", "LSPITrackerConfig", "MPCConfig", "MPCController",
-    "PDController", "PDGains", "PIDController", "PIDOptions", "check_controller_kind", "check_estimate",
-    "controller_kinds",
+    "Controller", "ControllerContext", "ControllerKind", "GeometricController", "GeometricOptions", "LQIController",
+    "LQIOptions", "LQRController", "LQROptions", "LSPIAgent", "LSPIAgentOptions",
+    "LSPITracker", "LSPITrackerOptions", "MPCController", "MPCOptions",
+    "PDController", "PDOptions", "PIDController", "PIDOptions", "check_controller_kind", "check_estimate",
+    "controller_kind_of", "controller_kinds",
     "make_controller", "register_controller",
 ]

@@ -54,13 +54,10 @@ headline noise 190 mm of z error (29 mm xy), against 0.79 mm (1.57 mm) with ``ka
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, Mapping
-
 import numpy as np
 
-from slungload.config import from_mapping
 from slungload.controllers.base import Controller, check_estimate
-from slungload.controllers.registry import ControllerContext, register_controller
+from slungload.controllers.registry import ControllerKind, register_controller
 from slungload.estimate import Estimate
 from slungload.plant.swing_geometry import cable_and_rate
 from slungload.plant.params import PlantParams
@@ -78,10 +75,16 @@ def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 class GeometricOptions:
     """Gains of `GeometricController` per unit mass (module docstring) and the command bound.
 
-    ``kp_load`` (1/s^2) and ``kd_load`` (1/s): load position loop; ``kp_cable`` (1/s^2)
-    and ``kd_cable`` (1/s): cable attitude loop; ``cable_feedforward``: include ``F_ff``
-    and the ``q_c_dot`` term of ``e_q_dot``; ``max_accel_mps2`` clips each command entry
-    (m/s^2).
+    Parameters
+    ----------
+    kp_load, kd_load : float
+        Load position loop (1/s^2, 1/s), > 0.
+    kp_cable, kd_cable : float
+        Cable attitude loop (1/s^2, 1/s), > 0.
+    cable_feedforward : bool
+        Include ``F_ff`` and the ``q_c_dot`` term of ``e_q_dot``.
+    max_accel_mps2 : float
+        Bound on each command entry (m/s^2), > 0.
     """
 
     kp_load: float = 4.0
@@ -98,19 +101,44 @@ class GeometricOptions:
 
 
 def desired_cable(force_n: np.ndarray) -> np.ndarray:
-    """``q_c = -A / |A|`` (3,) for the load-loop force `force_n` (3,) N; straight down
-    (``-e3``) if ``|A|`` vanishes (a commanded free fall, where no cable direction holds)."""
+    """The desired cable direction ``q_c = -A / |A|``.
+
+    Parameters
+    ----------
+    force_n : numpy.ndarray
+        The load loop's force ``A`` (3,) N, world frame.
+
+    Returns
+    -------
+    numpy.ndarray
+        Unit vector (3,); straight down (``-e3``) if ``|A|`` vanishes (a commanded free
+        fall, where no cable direction holds).
+    """
     norm = float(np.linalg.norm(force_n))
     return -force_n / norm if norm > 1e-9 else -_E3
 
 
 def cable_force(q: np.ndarray, q_dot: np.ndarray, q_c: np.ndarray, q_c_dot: np.ndarray, q_c_ddot: np.ndarray,
                 load_force_n: np.ndarray, k_q: float, k_w: float, quad_cable_mass_m: float) -> np.ndarray:
-    """The vehicle force ``F = F_n - F_pd - F_ff`` (3,) N, world frame (module docstring).
+    """The vehicle force ``F = F_n - F_pd - F_ff`` (module docstring).
 
-    `q`, `q_dot` (1/s) the cable state, `q_c` and its derivatives (1/s, 1/s^2) the desired
-    direction, `load_force_n` the load loop's ``A`` (N), `k_q` (N) and `k_w` (N s) the
-    cable gains, `quad_cable_mass_m` the product ``m_Q l`` (kg m).
+    Parameters
+    ----------
+    q, q_dot : numpy.ndarray
+        The cable direction (3,) and its rate (3,) 1/s.
+    q_c, q_c_dot, q_c_ddot : numpy.ndarray
+        The desired direction (3,) and its derivatives (1/s, 1/s^2).
+    load_force_n : numpy.ndarray
+        The load loop's ``A`` (3,) N.
+    k_q, k_w : float
+        Cable gains (N, N s).
+    quad_cable_mass_m : float
+        The product ``m_Q l`` (kg m).
+
+    Returns
+    -------
+    numpy.ndarray
+        ``F`` (3,) N, world frame.
     """
     f_n = (load_force_n @ q) * q
     e_q = _cross(q, _cross(q, q_c))
@@ -124,9 +152,15 @@ def cable_force(q: np.ndarray, q_dot: np.ndarray, q_c: np.ndarray, q_c_dot: np.n
 class GeometricController(Controller):
     """Geometric load-position and cable-attitude control (module docstring).
 
-    Parameters: `model` the nominal parameters (masses, cable length, gravity, take-off
-    mass; never the true plant), `control_dt_s` the control period (s, also the step of
-    the reference differences), `options` a `GeometricOptions`.
+    Parameters
+    ----------
+    model : PlantParams
+        The nominal parameters (masses, cable length, gravity, take-off mass; never the
+        true plant).
+    control_dt_s : float
+        The control period (s, also the step of the reference differences), > 0.
+    options : GeometricOptions
+        Gains and command bound.
     """
 
     name = "geometric"
@@ -134,7 +168,7 @@ class GeometricController(Controller):
     def __init__(self, model: PlantParams, control_dt_s: float, options: GeometricOptions = GeometricOptions()) -> None:
         if not control_dt_s > 0:
             raise ValueError(f"control_dt_s must be positive, got {control_dt_s!r}")
-        self.params = model
+        self.model = model
         self.control_dt_s = float(control_dt_s)
         self.options = options
         self.command_limit_mps2 = options.max_accel_mps2
@@ -147,18 +181,52 @@ class GeometricController(Controller):
         self._gravity = model.gravity_mps2 * _E3
 
     def reset(self, rng: np.random.Generator) -> None:
-        """The controller has no state and draws nothing."""
+        """The controller has no state and draws nothing.
+
+        Parameters
+        ----------
+        rng : numpy.random.Generator
+            Unused.
+        """
 
     def reference_cable(self, reference: Reference, t: float) -> tuple[np.ndarray, np.ndarray]:
-        """``q_c_dot`` (1/s) and ``q_c_ddot`` (1/s^2) of the reference part of ``q_c`` at `t`
-        by one-sided second-order differences over one control step (module docstring)."""
+        """Derivatives of the reference part of ``q_c`` by one-sided second-order
+        differences over one control step (module docstring).
+
+        Parameters
+        ----------
+        reference : Reference
+            The load trajectory.
+        t : float
+            Time (s).
+
+        Returns
+        -------
+        tuple of numpy.ndarray
+            ``q_c_dot`` (3,) 1/s and ``q_c_ddot`` (3,) 1/s^2.
+        """
         h = self.control_dt_s
         q0, q1, q2 = (desired_cable(self._total_mass_kg * (reference.sample(t + k * h).acc + self._gravity))
                       for k in range(3))
         return (-3.0 * q0 + 4.0 * q1 - q2) / (2.0 * h), (q0 - 2.0 * q1 + q2) / (h * h)
 
     def unclipped_action(self, t: float, estimate: Estimate, reference: Reference) -> np.ndarray:
-        """``a_cmd = F / m_v - g e3`` (3,) m/s^2 before the per-axis clip."""
+        """``a_cmd = F / m_v - g e3`` before the per-axis clip.
+
+        Parameters
+        ----------
+        t : float
+            Time (s).
+        estimate : Estimate
+            The estimator's output.
+        reference : Reference
+            The load trajectory.
+
+        Returns
+        -------
+        numpy.ndarray
+            Command (3,) m/s^2.
+        """
         ref = reference.sample(t)
         qx, qy, qz, dqx, dqy, dqz = cable_and_rate(float(estimate.swing_rad[0]), float(estimate.swing_rad[1]),
                                                    float(estimate.swing_rate_radps[0]),
@@ -172,16 +240,27 @@ class GeometricController(Controller):
             q_c_dot = q_c_ddot = np.zeros(3)
         force = cable_force(q, q_dot, desired_cable(load_force), q_c_dot, q_c_ddot, load_force, self._k_q, self._k_w,
                             self._quad_cable_mass_m)
-        return force / self.params.vehicle_mass_kg - self._gravity
+        return force / self.model.vehicle_mass_kg - self._gravity
 
     def act(self, t: float, estimate: Estimate, reference: Reference) -> np.ndarray:
-        """Commanded acceleration (3,) m/s^2, clipped to ``max_accel_mps2`` per axis."""
+        """The command at `t`, clipped to ``max_accel_mps2`` per axis.
+
+        Parameters
+        ----------
+        t : float
+            Time (s).
+        estimate : Estimate
+            The estimator's output.
+        reference : Reference
+            The load trajectory.
+
+        Returns
+        -------
+        numpy.ndarray
+            Commanded acceleration (3,) m/s^2.
+        """
         check_estimate(estimate)
         return np.clip(self.unclipped_action(t, estimate, reference), -self.command_limit_mps2, self.command_limit_mps2)
 
 
-def _make_geometric(options: Mapping[str, Any], context: ControllerContext) -> GeometricController:
-    return GeometricController(context.model, context.control_dt_s, from_mapping(GeometricOptions, options, "controller"))
-
-
-register_controller("geometric", _make_geometric)
+register_controller("geometric", ControllerKind(GeometricController, GeometricOptions))

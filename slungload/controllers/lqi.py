@@ -7,7 +7,7 @@ integrator) is augmented by the discrete integral ``xi`` (m s) of the load error
     [x]        [ Ad            0 ] [x]   [Bd]
     [xi]_k+1 = [ -dt C_load    1 ] [xi]_k + [ 0] u_k,     Q_aug = blkdiag(Q, q_int),  R
 
-with the LQR's own ``Q, R`` (`LQRWeights`, the same keys and defaults), and
+with the LQR's own ``Q, R`` (`LQROptions`, the same keys and defaults), and
 ``[K_x, k_xi] = control.dlqr(A_aug, B_aug, Q_aug, R)``. The law is::
 
     u = a_ref - K_x (x - x_ref) - k_xi xi,     xi_{k+1} = xi_k + dt (p_ref - p_L)
@@ -34,44 +34,48 @@ the z error measured at 0.4 m was 101 mm instead of 0.5 mm).
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, Mapping
-
 import numpy as np
 import scipy.linalg
 
-from slungload.config import from_mapping
 from slungload.controllers.base import Controller, check_estimate
 from slungload.controllers.integral import ClampedIntegral
 from slungload.controllers.lqr import (
     AxisLQR,
-    LQRWeights,
+    LQROptions,
     design_axes,
     discrete_lqr,
     estimate_states,
     sample_with_jerk,
     state_feedback,
 )
-from slungload.controllers.registry import ControllerContext, register_controller
+from slungload.controllers.registry import ControllerKind, register_controller
 from slungload.estimate import Estimate
 from slungload.plant.params import PlantParams
 from slungload.reference import Reference
 
 
 @dataclass(frozen=True)
-class LQIOptions(LQRWeights):
-    """`LQRWeights` (the same keys and defaults) plus the integral states.
+class LQIOptions:
+    """Options of `LQIController`: the LQR's `LQROptions` and the integral states.
 
-    ``q_int_xy``, ``q_int_z`` (1/(m s)^2, >= 0; 0 gives the LQR on that axis) weigh the
-    integral of the load error; ``max_integral_mps2`` (> 0) bounds the integral's
-    contribution ``|k_xi xi|`` per axis (m/s^2). Defaults: see the module docstring.
+    Parameters
+    ----------
+    lqr : LQROptions
+        The LQR's weights and command bound (in a scenario its keys stand flat beside
+        the integral's).
+    q_int_xy, q_int_z : float
+        Weights on the integral of the load error (1/(m s)^2, >= 0; 0 gives the LQR on
+        that axis). Defaults: see the module docstring.
+    max_integral_mps2 : float
+        Bound on the integral's contribution ``|k_xi xi|`` per axis (m/s^2), > 0.
     """
 
+    lqr: LQROptions = LQROptions()
     q_int_xy: float = 100.0
     q_int_z: float = 100.0
     max_integral_mps2: float = 8.0
 
     def __post_init__(self) -> None:
-        super().__post_init__()
         for name in ("q_int_xy", "q_int_z"):
             if not getattr(self, name) >= 0:
                 raise ValueError(f"LQIOptions.{name} must be >= 0, got {getattr(self, name)!r}")
@@ -80,7 +84,18 @@ class LQIOptions(LQRWeights):
 
 
 def augmented_model(axis: AxisLQR) -> tuple[np.ndarray, np.ndarray]:
-    """``(A_aug, B_aug)`` of `axis` with the integral of ``-C_load x`` appended (module docstring)."""
+    """The axis model with the integral of ``-C_load x`` appended (module docstring).
+
+    Parameters
+    ----------
+    axis : AxisLQR
+        One axis of the LQR.
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        ``A_aug`` (n+1, n+1) and ``B_aug`` (n+1, 1).
+    """
     model = axis.model
     n = model.Ad.shape[0]
     A = np.zeros((n + 1, n + 1))
@@ -91,8 +106,20 @@ def augmented_model(axis: AxisLQR) -> tuple[np.ndarray, np.ndarray]:
 
 
 def integral_gains(axis: AxisLQR, q_int: float) -> tuple[np.ndarray, float]:
-    """State gain row ``K_x`` and integral gain ``k_xi`` (m/s^2 per m s) for one axis;
-    the LQR's own row and 0 when `q_int` is 0 (module docstring)."""
+    """State gain row and integral gain of one axis (module docstring).
+
+    Parameters
+    ----------
+    axis : AxisLQR
+        One axis of the LQR.
+    q_int : float
+        Weight on the integral (1/(m s)^2); 0 keeps the LQR.
+
+    Returns
+    -------
+    tuple
+        ``K_x`` (n,) and ``k_xi`` (m/s^2 per m s); the LQR's own row and 0 when `q_int` is 0.
+    """
     if q_int == 0.0:
         return axis.K[0], 0.0
     A, B = augmented_model(axis)
@@ -103,10 +130,25 @@ def integral_gains(axis: AxisLQR, q_int: float) -> tuple[np.ndarray, float]:
 class LQIController(Controller):
     """Per-axis discrete LQR with integral of the measured load error (module docstring).
 
-    Parameters: `model` the nominal parameters (never the true plant), `control_dt_s` the
-    control period (s), `options` an `LQIOptions`. Attributes: `horizontal`, `vertical`
-    (the LQR's `AxisLQR`), `k_xy` (4,), `k_z` (2,) the state gains, `k_int` (3,) the
-    integral gains per axis, `integral` (`ClampedIntegral`) the integral state.
+    Parameters
+    ----------
+    model : PlantParams
+        The nominal parameters (never the true plant).
+    control_dt_s : float
+        The control period (s), > 0.
+    options : LQIOptions
+        LQR weights, command bound and integral action.
+
+    Attributes
+    ----------
+    horizontal, vertical : AxisLQR
+        The LQR's axes.
+    k_xy, k_z : numpy.ndarray
+        State gains (4,) and (2,).
+    k_int : numpy.ndarray
+        Integral gains per axis (3,).
+    integral : ClampedIntegral
+        The integral state.
     """
 
     name = "lqi"
@@ -114,11 +156,11 @@ class LQIController(Controller):
     def __init__(self, model: PlantParams, control_dt_s: float, options: LQIOptions = LQIOptions()) -> None:
         if not control_dt_s > 0:
             raise ValueError(f"control_dt_s must be positive, got {control_dt_s!r}")
-        self.params = model
+        self.model = model
         self.control_dt_s = float(control_dt_s)
         self.options = options
-        self.command_limit_mps2 = options.max_accel_mps2
-        self.horizontal, self.vertical = design_axes(model, self.control_dt_s, options)
+        self.command_limit_mps2 = options.lqr.max_accel_mps2
+        self.horizontal, self.vertical = design_axes(model, self.control_dt_s, options.lqr)
         self.k_xy, k_int_xy = integral_gains(self.horizontal, options.q_int_xy)
         self.k_z, k_int_z = integral_gains(self.vertical, options.q_int_z)
         self.k_int = np.array([k_int_xy, k_int_xy, k_int_z])
@@ -126,23 +168,40 @@ class LQIController(Controller):
         self.integral = ClampedIntegral(-self.k_int, options.max_integral_mps2, self.control_dt_s)
 
     def reset(self, rng: np.random.Generator) -> None:
-        """Empty the integral; LQI draws nothing."""
+        """Empty the integral; LQI draws nothing.
+
+        Parameters
+        ----------
+        rng : numpy.random.Generator
+            Unused.
+        """
         self.integral.reset()
 
     def act(self, t: float, estimate: Estimate, reference: Reference) -> np.ndarray:
-        """Commanded acceleration (3,) m/s^2, clipped to ``max_accel_mps2`` per axis; then
-        integrates this step's load error (anti-windup against the clipped axes)."""
+        """The command at `t`; then integrates this step's load error (anti-windup
+        against the clipped axes).
+
+        Parameters
+        ----------
+        t : float
+            Time (s).
+        estimate : Estimate
+            The estimator's output.
+        reference : Reference
+            The load trajectory.
+
+        Returns
+        -------
+        numpy.ndarray
+            Commanded acceleration (3,) m/s^2, clipped to ``max_accel_mps2`` per axis.
+        """
         check_estimate(estimate)
         now, jerk = sample_with_jerk(reference, t, self.control_dt_s)
         cmd = state_feedback(now.pos, now.vel, now.acc, jerk, *estimate_states(estimate), self.k_xy, self.k_z,
-                             self.params)
+                             self.model)
         cmd = cmd + self.integral.contribution_mps2()
         self.integral.update(now.pos - estimate.load_position_m, cmd, self.command_limit_mps2)
         return np.clip(cmd, -self.command_limit_mps2, self.command_limit_mps2)
 
 
-def _make_lqi(options: Mapping[str, Any], context: ControllerContext) -> LQIController:
-    return LQIController(context.model, context.control_dt_s, from_mapping(LQIOptions, options, "controller"))
-
-
-register_controller("lqi", _make_lqi)
+register_controller("lqi", ControllerKind(LQIController, LQIOptions))

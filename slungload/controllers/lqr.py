@@ -35,13 +35,12 @@ never from the true plant.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 
-from slungload.config import from_mapping
 from slungload.controllers.base import Controller, check_estimate
-from slungload.controllers.registry import ControllerContext, register_controller
+from slungload.controllers.registry import ControllerKind, register_controller
 from slungload.estimate import Estimate
 from slungload.plant.linear_model import LinearModel, horizontal_axis_model, vertical_axis_model
 from slungload.plant.params import PlantParams
@@ -49,13 +48,22 @@ from slungload.reference import Reference, ReferenceSample
 
 
 @dataclass(frozen=True)
-class LQRWeights:
+class LQROptions:
     """LQR weights (see the module docstring for the reasoning) and the command bound.
 
-    ``q_load`` 1/m^2 on the load position error, ``q_swing`` 1/rad^2, ``q_swing_rate``
-    s^2/rad^2, ``r_accel`` s^4/m^2 on each horizontal command; ``q_z`` 1/m^2, ``q_z_rate``
-    s^2/m^2 and ``r_z`` s^4/m^2 for the vertical axis; ``max_accel_mps2`` clips each
-    command entry (m/s^2).
+    Parameters
+    ----------
+    q_load : float
+        Weight on the load position error (1/m^2), > 0.
+    q_swing, q_swing_rate : float
+        Weights on the swing angle (1/rad^2) and its rate (s^2/rad^2), >= 0.
+    r_accel : float
+        Weight on each horizontal command (s^4/m^2), > 0.
+    q_z, q_z_rate, r_z : float
+        The vertical axis' weights on position (1/m^2, > 0), velocity (s^2/m^2, >= 0) and
+        command (s^4/m^2, > 0).
+    max_accel_mps2 : float
+        Bound on each command entry (m/s^2), > 0.
     """
 
     q_load: float = 100.0
@@ -88,14 +96,38 @@ class AxisLQR:
     P: np.ndarray
 
 
-def horizontal_cost(model: LinearModel, weights: LQRWeights) -> tuple[np.ndarray, np.ndarray]:
-    """``(Q, R)`` of a horizontal axis: load error via ``C_load``, swing, swing rate, input."""
+def horizontal_cost(model: LinearModel, weights: LQROptions) -> tuple[np.ndarray, np.ndarray]:
+    """``(Q, R)`` of a horizontal axis: load error via ``C_load``, swing, swing rate, input.
+
+    Parameters
+    ----------
+    model : LinearModel
+        The axis' linear model (its ``C_load``).
+    weights : LQROptions
+        The weights.
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        ``Q`` (4, 4) and ``R`` (1, 1).
+    """
     Q = model.C_load.T @ model.C_load * weights.q_load + np.diag([0.0, 0.0, weights.q_swing, weights.q_swing_rate])
     return Q, np.array([[weights.r_accel]])
 
 
-def vertical_cost(weights: LQRWeights) -> tuple[np.ndarray, np.ndarray]:
-    """``(Q, R)`` of the vertical double integrator."""
+def vertical_cost(weights: LQROptions) -> tuple[np.ndarray, np.ndarray]:
+    """``(Q, R)`` of the vertical double integrator.
+
+    Parameters
+    ----------
+    weights : LQROptions
+        The weights.
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        ``Q`` (2, 2) and ``R`` (1, 1).
+    """
     return np.diag([weights.q_z, weights.q_z_rate]), np.array([[weights.r_z]])
 
 
@@ -109,14 +141,29 @@ def discrete_lqr(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray) -> 
     return np.asarray(K), np.asarray(P)
 
 
-def design_axes(params: PlantParams, dt_s: float, weights: LQRWeights) -> tuple[AxisLQR, AxisLQR]:
-    """The horizontal (shared by x and y) and vertical `AxisLQR` for nominal `params`."""
-    horizontal = horizontal_axis_model(params, dt_s)
-    vertical = vertical_axis_model(params, dt_s)
+def design_axes(model: PlantParams, dt_s: float, weights: LQROptions) -> tuple[AxisLQR, AxisLQR]:
+    """The horizontal (shared by x and y) and vertical LQR of the nominal `model`.
+
+    Parameters
+    ----------
+    model : PlantParams
+        The nominal parameters.
+    dt_s : float
+        The control period (s) of the zero-order hold.
+    weights : LQROptions
+        The weights.
+
+    Returns
+    -------
+    tuple of AxisLQR
+        Horizontal and vertical axis.
+    """
+    horizontal = horizontal_axis_model(model, dt_s)
+    vertical = vertical_axis_model(model, dt_s)
     axes = []
-    for model, (Q, R) in ((horizontal, horizontal_cost(horizontal, weights)), (vertical, vertical_cost(weights))):
-        K, P = discrete_lqr(model.Ad, model.Bd, Q, R)
-        axes.append(AxisLQR(model, Q, R, K, P))
+    for linear, (Q, R) in ((horizontal, horizontal_cost(horizontal, weights)), (vertical, vertical_cost(weights))):
+        K, P = discrete_lqr(linear.Ad, linear.Bd, Q, R)
+        axes.append(AxisLQR(linear, Q, R, K, P))
     return axes[0], axes[1]
 
 
@@ -152,11 +199,26 @@ def estimate_states(estimate: Estimate) -> tuple[np.ndarray, np.ndarray]:
 
 def state_feedback(ref_pos: np.ndarray, ref_vel: np.ndarray, ref_acc: np.ndarray, ref_jerk: np.ndarray,
                    x_xy: np.ndarray, x_z: np.ndarray, k_xy: np.ndarray, k_z: np.ndarray,
-                   params: PlantParams) -> np.ndarray:
-    """``a_ref - K (x - x_ref)`` (3,) m/s^2 with the horizontal gain row `k_xy` (4,) shared
-    by x and y and the vertical row `k_z` (2,); reference states from `reference_states`
-    with the nominal `params`, states as `estimate_states` gives them."""
-    ref_xy, ref_z = reference_states(ref_pos, ref_vel, ref_acc, ref_jerk, params.cable_length_m, params.gravity_mps2)
+                   model: PlantParams) -> np.ndarray:
+    """``a_ref - K (x - x_ref)`` with reference states from `reference_states`.
+
+    Parameters
+    ----------
+    ref_pos, ref_vel, ref_acc, ref_jerk : numpy.ndarray
+        Load reference (3,) each: m, m/s, m/s^2, m/s^3.
+    x_xy, x_z : numpy.ndarray
+        Per-axis states (2, 4) and (2,) as `estimate_states` gives them.
+    k_xy, k_z : numpy.ndarray
+        Gain rows: horizontal (4,) shared by x and y, vertical (2,).
+    model : PlantParams
+        The nominal parameters (cable length, gravity).
+
+    Returns
+    -------
+    numpy.ndarray
+        Command (3,) m/s^2 before the command bound.
+    """
+    ref_xy, ref_z = reference_states(ref_pos, ref_vel, ref_acc, ref_jerk, model.cable_length_m, model.gravity_mps2)
     cmd = np.array(ref_acc, dtype=float)
     cmd[:2] -= (x_xy - ref_xy) @ k_xy
     cmd[2] -= (x_z - ref_z) @ k_z
@@ -172,21 +234,31 @@ def sample_with_jerk(reference: Reference, t: float, dt_s: float) -> tuple[Refer
 class LQRController(Controller):
     """Per-axis discrete LQR with reference feedforward (see module docstring).
 
-    Parameters: `params` the nominal model (never the true plant), `control_dt_s` the
-    control period (s), `weights` an `LQRWeights`. Attributes `horizontal` and
-    `vertical` (`AxisLQR`) hold the models, weights, gains and DARE solutions.
+    Parameters
+    ----------
+    model : PlantParams
+        The nominal parameters (never the true plant).
+    control_dt_s : float
+        The control period (s), > 0.
+    options : LQROptions
+        Weights and command bound.
+
+    Attributes
+    ----------
+    horizontal, vertical : AxisLQR
+        The models, weights, gains and DARE solutions.
     """
 
     name = "lqr"
 
-    def __init__(self, params: PlantParams, control_dt_s: float, weights: LQRWeights = LQRWeights()) -> None:
+    def __init__(self, model: PlantParams, control_dt_s: float, options: LQROptions = LQROptions()) -> None:
         if not control_dt_s > 0:
             raise ValueError(f"control_dt_s must be positive, got {control_dt_s!r}")
-        self.params = params
+        self.model = model
         self.control_dt_s = float(control_dt_s)
-        self.weights = weights
-        self.command_limit_mps2 = weights.max_accel_mps2
-        self.horizontal, self.vertical = design_axes(params, self.control_dt_s, weights)
+        self.options = options
+        self.command_limit_mps2 = options.max_accel_mps2
+        self.horizontal, self.vertical = design_axes(model, self.control_dt_s, options)
         self._k_xy = self.horizontal.K[0]
         self._k_z = self.vertical.K[0]
 
@@ -198,7 +270,7 @@ class LQRController(Controller):
         """``a_ref - K (x - x_ref)`` per axis (3,) m/s^2, before the command bound, for the
         load reference's position, velocity, acceleration and jerk (3,) each and the
         per-axis states `x_xy` (2, 4) and `x_z` (2,) (`estimate_states`)."""
-        return state_feedback(ref_pos, ref_vel, ref_acc, ref_jerk, x_xy, x_z, self._k_xy, self._k_z, self.params)
+        return state_feedback(ref_pos, ref_vel, ref_acc, ref_jerk, x_xy, x_z, self._k_xy, self._k_z, self.model)
 
     def unclipped_action(self, t: float, estimate: Estimate, reference: Reference) -> np.ndarray:
         """`feedback_action` for the reference at `t` (jerk by forward difference over one step)."""
@@ -211,8 +283,4 @@ class LQRController(Controller):
         return np.clip(self.unclipped_action(t, estimate, reference), -self.command_limit_mps2, self.command_limit_mps2)
 
 
-def _make_lqr(options: Mapping[str, Any], context: ControllerContext) -> LQRController:
-    return LQRController(context.model, context.control_dt_s, from_mapping(LQRWeights, options, "controller"))
-
-
-register_controller("lqr", _make_lqr)
+register_controller("lqr", ControllerKind(LQRController, LQROptions))

@@ -13,20 +13,30 @@ correction on top of exactly this controller.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, Mapping
-
 import numpy as np
 
-from slungload.config import from_mapping
 from slungload.controllers.base import Controller, check_estimate
-from slungload.controllers.registry import ControllerContext, register_controller
+from slungload.controllers.registry import ControllerKind, register_controller
 from slungload.estimate import Estimate
+from slungload.plant.params import PlantParams
 from slungload.reference import Reference
 
 
 @dataclass(frozen=True)
-class PDGains:
-    """Gains (1/s^2 and 1/s) and the per-axis command bound (m/s^2) of `PDController`."""
+class PDOptions:
+    """Gains and the command bound of `PDController` (scenario ``[controller]`` keys).
+
+    Parameters
+    ----------
+    kp_xy, kd_xy : float
+        Horizontal proportional (1/s^2) and derivative (1/s) gains, > 0.
+    kp_z, kd_z : float
+        Vertical gains (1/s^2, 1/s), > 0.
+    feedforward : bool
+        Add the reference acceleration ``a_ref`` to the command.
+    max_accel_mps2 : float
+        Bound on each command entry (m/s^2), > 0.
+    """
 
     kp_xy: float = 4.0
     kd_xy: float = 3.6
@@ -38,42 +48,69 @@ class PDGains:
     def __post_init__(self) -> None:
         for name in ("kp_xy", "kd_xy", "kp_z", "kd_z", "max_accel_mps2"):
             if not getattr(self, name) > 0:
-                raise ValueError(f"PDGains.{name} must be positive, got {getattr(self, name)!r}")
+                raise ValueError(f"PDOptions.{name} must be positive, got {getattr(self, name)!r}")
 
 
 class PDController(Controller):
-    """Reference feedforward plus PD feedback on the vehicle position (see module docstring).
+    """Reference feedforward plus PD feedback on the vehicle position (module docstring).
 
-    Parameters: `cable_length_m` the nominal cable length (m); `gains` a `PDGains`.
+    Parameters
+    ----------
+    model : PlantParams
+        The nominal parameters (only ``cable_length_m`` is used; never the true plant).
+    control_dt_s : float
+        The control period (s), > 0; PD itself does not use it.
+    options : PDOptions
+        Gains and command bound.
     """
 
     name = "pd"
 
-    def __init__(self, cable_length_m: float, gains: PDGains = PDGains()) -> None:
-        if not cable_length_m > 0:
-            raise ValueError(f"cable_length_m must be positive, got {cable_length_m!r}")
-        self.cable_length_m = float(cable_length_m)
-        self.gains = gains
-        self.command_limit_mps2 = gains.max_accel_mps2
-        self._kp = np.array([gains.kp_xy, gains.kp_xy, gains.kp_z])
-        self._kd = np.array([gains.kd_xy, gains.kd_xy, gains.kd_z])
-        self._lift = np.array([0.0, 0.0, self.cable_length_m])
+    def __init__(self, model: PlantParams, control_dt_s: float, options: PDOptions = PDOptions()) -> None:
+        if not control_dt_s > 0:
+            raise ValueError(f"control_dt_s must be positive, got {control_dt_s!r}")
+        if not model.cable_length_m > 0:
+            raise ValueError(f"cable_length_m must be positive, got {model.cable_length_m!r}")
+        self.model = model
+        self.control_dt_s = float(control_dt_s)
+        self.options = options
+        self.command_limit_mps2 = options.max_accel_mps2
+        self._kp = np.array([options.kp_xy, options.kp_xy, options.kp_z])
+        self._kd = np.array([options.kd_xy, options.kd_xy, options.kd_z])
+        self._lift = np.array([0.0, 0.0, float(model.cable_length_m)])
 
     def reset(self, rng: np.random.Generator) -> None:
-        """PD has no state and draws nothing."""
+        """PD has no state and draws nothing.
+
+        Parameters
+        ----------
+        rng : numpy.random.Generator
+            Unused.
+        """
 
     def act(self, t: float, estimate: Estimate, reference: Reference) -> np.ndarray:
-        """Commanded acceleration (3,) m/s^2, clipped to ``max_accel_mps2`` per axis."""
+        """The command at `t`, clipped to ``max_accel_mps2`` per axis.
+
+        Parameters
+        ----------
+        t : float
+            Time (s).
+        estimate : Estimate
+            The estimator's output.
+        reference : Reference
+            The load trajectory.
+
+        Returns
+        -------
+        numpy.ndarray
+            Commanded acceleration (3,) m/s^2.
+        """
         check_estimate(estimate)
         ref = reference.sample(t)
         cmd = self._kp * (ref.pos + self._lift - estimate.quad_position_m) + self._kd * (ref.vel - estimate.quad_velocity_mps)
-        if self.gains.feedforward:
+        if self.options.feedforward:
             cmd = cmd + ref.acc
         return np.clip(cmd, -self.command_limit_mps2, self.command_limit_mps2)
 
 
-def _make_pd(options: Mapping[str, Any], context: ControllerContext) -> PDController:
-    return PDController(context.model.cable_length_m, from_mapping(PDGains, options, "controller"))
-
-
-register_controller("pd", _make_pd)
+register_controller("pd", ControllerKind(PDController, PDOptions))

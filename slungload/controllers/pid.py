@@ -3,7 +3,7 @@
     a_cmd = [a_ref] + K_p (p_ref + L e3 - p_Q) + K_d (v_ref - v_Q) + K_i xi,
     xi_{k+1} = xi_k + dt (p_ref - p_L)
 
-The PD part is exactly `slungload.controllers.pd` (same keys, same defaults), on the
+The PD part is exactly `slungload.controllers.pd` (`PDOptions`: same keys, same defaults), on the
 vehicle position raised by the nominal cable length; the integral acts on the load error
 ``e_L = p_ref - p_L`` from ``estimate.load_position_m``, so it removes what the PD cannot
 see: a wrong nominal cable length (z offset ``L_model - L_true``), a wrong take-off mass,
@@ -31,35 +31,38 @@ the vehicle, ``s^3 + K_d s^2 + K_p s + K_i`` (Routh: stable for ``K_i < K_p K_d`
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, Mapping
-
 import numpy as np
 
-from slungload.config import from_mapping
 from slungload.controllers.base import Controller, check_estimate
 from slungload.controllers.integral import ClampedIntegral
-from slungload.controllers.pd import PDGains
-from slungload.controllers.registry import ControllerContext, register_controller
+from slungload.controllers.pd import PDOptions
+from slungload.controllers.registry import ControllerKind, register_controller
 from slungload.estimate import Estimate
 from slungload.plant.params import PlantParams
 from slungload.reference import Reference
 
 
 @dataclass(frozen=True)
-class PIDOptions(PDGains):
-    """`PDGains` (the same keys and defaults) plus the integral action.
+class PIDOptions:
+    """Options of `PIDController`: the PD part's `PDOptions` and the integral action.
 
-    ``ki_xy``, ``ki_z`` (1/s^3, >= 0; 0 turns an axis's integral off) multiply the
-    integral of the load error (m s); ``max_integral_mps2`` (> 0) bounds the integral's
-    contribution per axis (m/s^2). Defaults: see the module docstring.
+    Parameters
+    ----------
+    pd : PDOptions
+        The PD part (in a scenario its keys stand flat beside the integral's).
+    ki_xy, ki_z : float
+        Integral gains (1/s^3, >= 0; 0 turns an axis's integral off) on the integral of
+        the load error (m s). Defaults: see the module docstring.
+    max_integral_mps2 : float
+        Bound on the integral's contribution per axis (m/s^2), > 0.
     """
 
+    pd: PDOptions = PDOptions()
     ki_xy: float = 0.2
     ki_z: float = 3.0
     max_integral_mps2: float = 3.0
 
     def __post_init__(self) -> None:
-        super().__post_init__()
         for name in ("ki_xy", "ki_z"):
             if not getattr(self, name) >= 0:
                 raise ValueError(f"PIDOptions.{name} must be >= 0, got {getattr(self, name)!r}")
@@ -70,9 +73,19 @@ class PIDOptions(PDGains):
 class PIDController(Controller):
     """PD on the raised vehicle reference plus clamped integral of the load error.
 
-    Parameters: `model` the nominal parameters (only ``cable_length_m`` is used; never the
-    true plant), `control_dt_s` the control period (s), `options` a `PIDOptions`.
-    Attribute `integral` (`ClampedIntegral`) holds the integral state.
+    Parameters
+    ----------
+    model : PlantParams
+        The nominal parameters (only ``cable_length_m`` is used; never the true plant).
+    control_dt_s : float
+        The control period (s), > 0.
+    options : PIDOptions
+        PD gains and integral action.
+
+    Attributes
+    ----------
+    integral : ClampedIntegral
+        The integral state.
     """
 
     name = "pid"
@@ -80,33 +93,53 @@ class PIDController(Controller):
     def __init__(self, model: PlantParams, control_dt_s: float, options: PIDOptions = PIDOptions()) -> None:
         if not control_dt_s > 0:
             raise ValueError(f"control_dt_s must be positive, got {control_dt_s!r}")
+        self.model = model
+        self.control_dt_s = float(control_dt_s)
         self.options = options
-        self.command_limit_mps2 = options.max_accel_mps2
-        self._kp = np.array([options.kp_xy, options.kp_xy, options.kp_z])
-        self._kd = np.array([options.kd_xy, options.kd_xy, options.kd_z])
+        pd = options.pd
+        self.command_limit_mps2 = pd.max_accel_mps2
+        self._kp = np.array([pd.kp_xy, pd.kp_xy, pd.kp_z])
+        self._kd = np.array([pd.kd_xy, pd.kd_xy, pd.kd_z])
         self._lift = np.array([0.0, 0.0, model.cable_length_m])
         self.integral = ClampedIntegral(np.array([options.ki_xy, options.ki_xy, options.ki_z]),
                                         options.max_integral_mps2, control_dt_s)
 
     def reset(self, rng: np.random.Generator) -> None:
-        """Empty the integral; PID draws nothing."""
+        """Empty the integral; PID draws nothing.
+
+        Parameters
+        ----------
+        rng : numpy.random.Generator
+            Unused.
+        """
         self.integral.reset()
 
     def act(self, t: float, estimate: Estimate, reference: Reference) -> np.ndarray:
-        """Commanded acceleration (3,) m/s^2, clipped to ``max_accel_mps2`` per axis; then
-        integrates this step's load error (anti-windup against the clipped axes)."""
+        """The command at `t`; then integrates this step's load error (anti-windup
+        against the clipped axes).
+
+        Parameters
+        ----------
+        t : float
+            Time (s).
+        estimate : Estimate
+            The estimator's output.
+        reference : Reference
+            The load trajectory.
+
+        Returns
+        -------
+        numpy.ndarray
+            Commanded acceleration (3,) m/s^2, clipped to ``max_accel_mps2`` per axis.
+        """
         check_estimate(estimate)
         ref = reference.sample(t)
         cmd = self._kp * (ref.pos + self._lift - estimate.quad_position_m) + self._kd * (ref.vel - estimate.quad_velocity_mps)
-        if self.options.feedforward:
+        if self.options.pd.feedforward:
             cmd = cmd + ref.acc
         cmd = cmd + self.integral.contribution_mps2()
         self.integral.update(ref.pos - estimate.load_position_m, cmd, self.command_limit_mps2)
         return np.clip(cmd, -self.command_limit_mps2, self.command_limit_mps2)
 
 
-def _make_pid(options: Mapping[str, Any], context: ControllerContext) -> PIDController:
-    return PIDController(context.model, context.control_dt_s, from_mapping(PIDOptions, options, "controller"))
-
-
-register_controller("pid", _make_pid)
+register_controller("pid", ControllerKind(PIDController, PIDOptions))

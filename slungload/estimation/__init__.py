@@ -1,9 +1,14 @@
-"""State estimators between the sensors and the controllers."""
+"""State estimators between the sensors and the controllers.
+
+Every kind is built one way, ``Estimator(model, control_dt_s, noise, options)`` with the
+nominal `PlantParams`, the control period (s), the `SensorNoise` it is tuned for and a
+frozen ``<Kind>Options``; ``UKFOptions.kalman`` nests the Kalman filter's options.
+"""
 
 from slungload.estimation.base import Estimate, Estimator
 from slungload.estimation.kalman import KalmanEstimator, KalmanOptions
 from slungload.estimation.ukf import UKFEstimator, UKFOptions
-from slungload.estimation.passthrough import PassThroughEstimator
+from slungload.estimation.passthrough import PassThroughEstimator, PassThroughOptions
 from slungload.estimation.registry import (
     ESTIMATORS,
     EstimatorContext,
@@ -15,6 +20,6 @@ from slungload.estimation.registry import (
 
 __all__ = [
     "ESTIMATORS",
-    "Estimate", "Estimator", "EstimatorContext", "KalmanEstimator", "KalmanOptions", "PassThroughEstimator",
+    "Estimate", "Estimator", "EstimatorContext", "KalmanEstimator", "KalmanOptions", "PassThroughEstimator", "PassThroughOptions",
     "UKFEstimator", "UKFOptions", "check_estimator_kind", "estimator_kinds", "make_estimator", "register_estimator",
 ]

@@ -45,9 +45,10 @@ from slungload.plant.sensors import Observation, SensorNoise
 
 @dataclass(frozen=True)
 class KalmanOptions:
-    """Tuning of `KalmanEstimator` and `UKFEstimator` (scenario table ``[estimator]``).
+    """Tuning of `KalmanEstimator`, and of `UKFEstimator` as ``UKFOptions.kalman``
+    (scenario table ``[estimator]``).
 
-    Attributes
+    Parameters
     ----------
     accel_psd_m2ps3 : float
         PSD ``q_a`` of the white-noise error of the vehicle's acceleration (m^2/s^3);
@@ -133,10 +134,21 @@ class VerticalFilter:
 class KalmanEstimator(RecursiveFilterEstimator):
     """Per-axis linear Kalman filters (see the module docstring).
 
-    Parameters: `model` the nominal parameters (cable length and gravity are used);
-    `control_dt_s` the expected period between observations (s); `noise` the sensor
-    noise the filter is tuned for; `options` a `KalmanOptions`.
-    Attribute `filters`: the filterpy filters of x, y and z, for inspection (``K``, ``P``).
+    Parameters
+    ----------
+    model : PlantParams
+        The nominal parameters (cable length and gravity are used).
+    control_dt_s : float
+        The expected period between observations (s), > 0.
+    noise : SensorNoise
+        The sensor noise the filter is tuned for.
+    options : KalmanOptions
+        Noise model and initial uncertainty.
+
+    Attributes
+    ----------
+    filters : list of filterpy.kalman.KalmanFilter
+        The filters of x, y and z, for inspection (``K``, ``P``).
     """
 
     name = "kalman"

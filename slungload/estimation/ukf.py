@@ -41,16 +41,28 @@ _POSITION, _SWING, _RATE, _VELOCITY = [0, 4], [2, 6], [3, 7], [1, 5]
 
 
 @dataclass(frozen=True)
-class UKFOptions(KalmanOptions):
-    """`KalmanOptions` plus the scaled sigma points' ``alpha`` (spread, in (0, 1]),
-    ``beta`` (2 is optimal for Gaussians) and ``kappa`` (secondary scaling, >= 0)."""
+class UKFOptions:
+    """Options of `UKFEstimator` (scenario table ``[estimator]``, kind "ukf").
 
+    Parameters
+    ----------
+    kalman : KalmanOptions
+        The noise model and initial uncertainty, as kind "kalman" takes them (in a
+        scenario its keys stand flat beside the sigma points').
+    alpha : float
+        Spread of the scaled sigma points, in (0, 1].
+    beta : float
+        Prior knowledge of the distribution (2 is optimal for Gaussians), >= 0.
+    kappa : float
+        Secondary scaling, >= 0.
+    """
+
+    kalman: KalmanOptions = KalmanOptions()
     alpha: float = 0.5
     beta: float = 2.0
     kappa: float = 0.0
 
     def __post_init__(self) -> None:
-        super().__post_init__()
         if not (isinstance(self.alpha, (int, float)) and 0.0 < self.alpha <= 1.0):
             raise ValueError(f"alpha must lie in (0, 1], got {self.alpha!r}")
         for name in ("beta", "kappa"):
@@ -71,8 +83,23 @@ class _BatchedUKF(UnscentedKalmanFilter):
 class UKFEstimator(RecursiveFilterEstimator):
     """Unscented Kalman filter on the spherical pendulum (see the module docstring).
 
-    Parameters as `KalmanEstimator`, with `options` a `UKFOptions`. Attribute `ukf`: the
-    filterpy filter of the horizontal state; `vertical`: the z filter's `KalmanFilter`.
+    Parameters
+    ----------
+    model : PlantParams
+        The nominal parameters (masses, cable length; never the true plant).
+    control_dt_s : float
+        The control period (s), > 0: the filter's nominal step.
+    noise : SensorNoise
+        The sensor noise the filter is tuned for.
+    options : UKFOptions
+        Noise model and sigma points.
+
+    Attributes
+    ----------
+    ukf : filterpy.kalman.UnscentedKalmanFilter
+        The filter of the horizontal state.
+    vertical : filterpy.kalman.KalmanFilter
+        The z filter.
     """
 
     name = "ukf"
@@ -86,8 +113,8 @@ class UKFEstimator(RecursiveFilterEstimator):
         self.cable_length_m = model.cable_length_m
         self._pendulum = PendulumParams.from_plant(model)
         self._Q: dict[float, np.ndarray] = {}
-        pos_var = max(noise.quad_position_std_m, options.min_measurement_std) ** 2
-        swing_var = max(noise.swing_angle_std_rad, options.min_measurement_std) ** 2
+        pos_var = max(noise.quad_position_std_m, options.kalman.min_measurement_std) ** 2
+        swing_var = max(noise.swing_angle_std_rad, options.kalman.min_measurement_std) ** 2
         self._measurements = {
             (True, True): (_POSITION + _SWING, np.diag([pos_var, pos_var, swing_var, swing_var])),
             (True, False): (_POSITION, np.diag([pos_var, pos_var])),
@@ -99,16 +126,27 @@ class UKFEstimator(RecursiveFilterEstimator):
                                          fx=self._fx, points=points)
         self.ukf.Q = self.process_noise(self.dt_s)
         self.ukf.R = self._measurements[(True, True)][1]
-        self._vertical = VerticalFilter(model, control_dt_s, noise, options)
+        self._vertical = VerticalFilter(model, control_dt_s, noise, options.kalman)
         self.vertical = self._vertical.kf
         self.reset()
 
     def process_noise(self, dt_s: float) -> np.ndarray:
-        """Q (8, 8) over ``dt_s``: the linear model's per-axis Q on both axis blocks (cached)."""
+        """The process noise: the linear model's per-axis Q on both axis blocks (cached).
+
+        Parameters
+        ----------
+        dt_s : float
+            The step (s).
+
+        Returns
+        -------
+        numpy.ndarray
+            Q (8, 8).
+        """
         key = round(dt_s, 12)
         if key not in self._Q:
-            axis = horizontal_process_noise(horizontal_axis_model(self.model, dt_s), self.options.accel_psd_m2ps3,
-                                            self.options.swing_psd_rad2ps3)
+            axis = horizontal_process_noise(horizontal_axis_model(self.model, dt_s), self.options.kalman.accel_psd_m2ps3,
+                                            self.options.kalman.swing_psd_rad2ps3)
             self._Q[key] = scipy.linalg.block_diag(axis, axis)
         return self._Q[key]
 
@@ -131,7 +169,7 @@ class UKFEstimator(RecursiveFilterEstimator):
 
     def _start(self, observation: Observation) -> None:
         R = self._measurements[(True, True)][1]
-        axis_var = [R[0, 0], self.options.initial_velocity_std_mps ** 2, R[2, 2], self.options.initial_swing_rate_std_radps ** 2]
+        axis_var = [R[0, 0], self.options.kalman.initial_velocity_std_mps ** 2, R[2, 2], self.options.kalman.initial_swing_rate_std_radps ** 2]
         pos, swing = observation.quad_position_m, observation.swing_rad
         self.ukf.x = np.array([pos[0], 0.0, swing[0], 0.0, pos[1], 0.0, swing[1], 0.0])
         self.ukf.P = np.diag(axis_var + axis_var)

@@ -46,7 +46,7 @@ _ENTRY_FLAGS = ("oracle", "off_row")  # study-level keys of a controller entry, 
 SWING_BOUND_DEG = 15.0
 """Default ``swing_bound_deg``: the swing magnitude (deg) above which a run counts as
 violating the swing constraint. 15 deg is the MPC's default ``max_swing_deg``
-(`slungload.controllers.mpc.MPCConfig`) and about where the small-angle models of the
+(`slungload.controllers.mpc.MPCOptions`) and about where the small-angle models of the
 LQR and MPC stop holding (``sin(15 deg)`` is 1.2 % below 15 deg in rad)."""
 
 OFF_SUFFIX = ".off"

@@ -34,7 +34,6 @@ events are counted (`LSPIAgent.stats`).
 from __future__ import annotations
 
 import dataclasses
-import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -46,14 +45,11 @@ from scipy.linalg import lapack
 from slungload.controllers.lspi.basis import ChebyshevBasis
 from slungload.controllers.lspi.greedy import exact_maximum, grid_maximum
 from slungload.controllers.lspi.kernel import StepKernel
+from slungload.controllers.lspi.persistence import Basis, basis_from_dict, read_agent_file, write_agent_file
 from slungload.controllers.lspi.quadratic import QuadraticBasis
 
-FILE_FORMAT = "slungload-lspi-agent"
-FILE_VERSION = 1
-
-
 @dataclass(frozen=True)
-class LSPIConfig:
+class LSPIAgentOptions:
     """Learning parameters of `LSPIAgent`, per control step (dimensionless unless stated).
 
     Attributes
@@ -180,9 +176,6 @@ def decay_from_half_life(half_life_s: float, dt_s: float) -> float:
     return math.log(2.0) * dt_s / half_life_s
 
 
-Basis = ChebyshevBasis | QuadraticBasis
-
-
 class LSPIAgent:
     """B batched online-LSPI agents sharing one basis layout (module docstring).
 
@@ -193,9 +186,9 @@ class LSPIAgent:
     `ChebyshevBasis` (the paper) or a `QuadraticBasis`.
     """
 
-    def __init__(self, basis: Basis, config: LSPIConfig = LSPIConfig(), *, learning: bool = True) -> None:
+    def __init__(self, basis: Basis, options: LSPIAgentOptions = LSPIAgentOptions(), *, learning: bool = True) -> None:
         self.basis = basis
-        self.config = config
+        self.options = options
         self.learning = bool(learning)
         b, n = basis.agents, basis.n
         self._a_lo = basis.action_lo
@@ -215,7 +208,7 @@ class LSPIAgent:
 
     def _solve_groups(self) -> list[list[int]]:
         """The agents solved together: the pooled ones as one group, every other on its own."""
-        pool = list(self.config.pool)
+        pool = list(self.options.pool)
         b = self.basis.agents
         if any(i >= b for i in pool):
             raise ValueError(f"pool {pool} names an agent beyond the {b} agents")
@@ -226,7 +219,7 @@ class LSPIAgent:
         return ([pool] if pool else []) + [[i] for i in range(b) if i not in pool]
 
     def _make_kernel(self) -> StepKernel | None:
-        c = self.config
+        c = self.options
         fast = (c.fast_path and c.greedy == "exact" and c.exploration == "uniform" and c.window == 0 and c.warmup == 0
                 and isinstance(self.basis, ChebyshevBasis) and self.basis.action_order == 2)
         return StepKernel(self.basis, c.gamma) if fast else None
@@ -235,7 +228,7 @@ class LSPIAgent:
     def forget(self) -> None:
         """Drop everything learned: statistics back to ``Gamma_0``, theta to zero, window emptied."""
         b, n = self.basis.agents, self.basis.n
-        self.G = np.broadcast_to(self.config.beta_gamma * self._eye, (b, n, n)).copy()
+        self.G = np.broadcast_to(self.options.beta_gamma * self._eye, (b, n, n)).copy()
         self._diag = np.einsum("bii->bi", self.G)  # a writable view of G's diagonals
         self.z = np.zeros((b, n))
         self.theta = np.zeros((b, n))
@@ -244,7 +237,7 @@ class LSPIAgent:
         self.regularised_solves = 0
         self.kept_theta = 0
         self._since_solve = 0
-        w = self.config.window
+        w = self.options.window
         self._window_phi = np.zeros((b, w, n))
         self._window_reward = np.zeros((b, w))
         self._window_psi_next = np.zeros((b, w, self.basis.n_state))
@@ -261,7 +254,7 @@ class LSPIAgent:
         self._noise = np.zeros(self.basis.agents)
 
     def _epsilon_at(self, transitions: int) -> float:
-        c = self.config
+        c = self.options
         # The decay starts when the warm-up ends (at once without one).
         return max(c.eps_min, c.eps0 * math.exp(-c.eps_decay * max(0, transitions - c.warmup)))
 
@@ -282,10 +275,10 @@ class LSPIAgent:
         else:
             coeffs = self.basis.coefficients(self._theta, psi)
         flat = coeffs.reshape(-1, coeffs.shape[-1])
-        if self.config.greedy == "exact":
+        if self.options.greedy == "exact":
             u_bar = exact_maximum(flat)
         else:
-            u_bar = grid_maximum(flat, self.config.grid_points)
+            u_bar = grid_maximum(flat, self.options.grid_points)
         u_bar = u_bar.reshape(coeffs.shape[:-1])
         extra = (slice(None),) + (None,) * (psi.ndim - 2)
         u = self._a_lo[extra] + (u_bar + 1.0) * self._a_half[extra]
@@ -334,7 +327,7 @@ class LSPIAgent:
         phi_next = None
         if self._prev_phi is not None:
             reward = np.asarray(reward, dtype=float)
-            if self.config.window:
+            if self.options.window:
                 self._remember(self._prev_phi, reward, psi)
             else:
                 phi_next = self._phi(psi, u)
@@ -342,19 +335,19 @@ class LSPIAgent:
             if self._since_solve == 0:  # the policy just improved: act on the new theta
                 u = self._greedy_from_psi(psi)
                 phi_next = None
-        acting = self._a_mid.copy() if self.transitions < self.config.warmup else u
+        acting = self._a_mid.copy() if self.transitions < self.options.warmup else u
         taken = self._explore(acting, may_explore)
         self._prev_phi = self._phi(psi, taken) if phi_next is None or taken is not u else phi_next
         return taken
 
     def _explore(self, u: np.ndarray, may_explore: np.ndarray | None) -> np.ndarray:
-        """The action taken: `u` itself, or an exploratory one (`LSPIConfig.exploration`)."""
+        """The action taken: `u` itself, or an exploratory one (`LSPIAgentOptions.exploration`)."""
         eps = self.epsilon
         b = self.basis.agents
-        if self.config.exploration == "ou":
-            a = self.config.ou_correlation
+        if self.options.exploration == "ou":
+            a = self.options.ou_correlation
             self._noise *= a
-            self._noise += math.sqrt(1.0 - a * a) * self.config.ou_std * self._a_half * self._rng.standard_normal(b)
+            self._noise += math.sqrt(1.0 - a * a) * self.options.ou_std * self._a_half * self._rng.standard_normal(b)
             push = eps * self._noise
             if may_explore is not None:
                 push = np.where(may_explore, push, 0.0)
@@ -404,16 +397,16 @@ class LSPIAgent:
         those of the next state and the current policy's action there, `reward` (B,).
         """
         diff = self._diff
-        np.multiply(phi_next, -self.config.gamma, out=diff)
+        np.multiply(phi_next, -self.options.gamma, out=diff)
         diff += phi
         self._accumulate(phi, diff, reward)
 
     def _accumulate(self, phi: np.ndarray, diff: np.ndarray, reward: np.ndarray) -> None:
         """``G += phi diff^T``, ``z += phi r`` (after forgetting), count, solve when due."""
-        rho = self.config.forgetting
+        rho = self.options.forgetting
         if rho < 1.0:
             self.G *= rho
-            self._diag += (1.0 - rho) * self.config.beta_gamma
+            self._diag += (1.0 - rho) * self.options.beta_gamma
             self.z *= rho
         np.multiply(phi[:, :, None], diff[:, None, :], out=self._outer)
         self.G += self._outer
@@ -422,7 +415,7 @@ class LSPIAgent:
 
     def _remember(self, phi: np.ndarray, reward: np.ndarray, psi_next: np.ndarray) -> None:
         """Store one transition per agent in the window (the oldest drops out); solve when due."""
-        slot = self.transitions % self.config.window
+        slot = self.transitions % self.options.window
         self._window_phi[:, slot] = phi
         self._window_reward[:, slot] = reward
         self._window_psi_next[:, slot] = psi_next
@@ -431,33 +424,33 @@ class LSPIAgent:
     def _count_and_solve(self) -> None:
         self.transitions += 1
         self._since_solve += 1
-        if self._since_solve >= self.config.solve_every:
+        if self._since_solve >= self.options.solve_every:
             self.solve()
 
     def _rebuild_from_window(self) -> None:
         """``G = beta I + Phi^T (Phi - gamma Phi'_pi)``, ``z = Phi^T r`` over the stored
         transitions, ``Phi'_pi`` with the current policy's greedy actions at the next states."""
-        k = min(self.transitions, self.config.window)
+        k = min(self.transitions, self.options.window)
         phi = self._window_phi[:, :k]
         psi_next = self._window_psi_next[:, :k]
         phi_next = self._phi(psi_next, self._greedy_from_psi(psi_next))
-        self.G = np.matmul(phi.transpose(0, 2, 1), phi - self.config.gamma * phi_next)
+        self.G = np.matmul(phi.transpose(0, 2, 1), phi - self.options.gamma * phi_next)
         self._diag = np.einsum("bii->bi", self.G)
-        self._diag += self.config.beta_gamma
+        self._diag += self.options.beta_gamma
         self.z = np.einsum("bwn,bw->bn", phi, self._window_reward[:, :k])
 
     def solve(self) -> None:
         """Policy improvement: ``theta = (Gamma - gamma Lambda)^{-1} z``, guarded per agent
         (with a window: Gamma, Lambda and z rebuilt first, `window_iterations` times)."""
         self._since_solve = 0
-        for _ in range(self.config.window_iterations if self.config.window else 1):
-            if self.config.window:
+        for _ in range(self.options.window_iterations if self.options.window else 1):
+            if self.options.window:
                 self._rebuild_from_window()
             self.solves += 1
             for group in self._groups:
                 matrix, rhs = (self.G[group[0]], self.z[group[0]]) if len(group) == 1 else \
                     (self.G[group].sum(axis=0), self.z[group].sum(axis=0))
-                theta, regularised = guarded_solve(matrix, rhs, self.config.rcond_min, self.config.tikhonov)
+                theta, regularised = guarded_solve(matrix, rhs, self.options.rcond_min, self.options.tikhonov)
                 self.regularised_solves += int(regularised)
                 if np.isfinite(theta).all():
                     self._theta[group] = theta
@@ -471,27 +464,40 @@ class LSPIAgent:
 
     # -- files ---------------------------------------------------------------------
     def save(self, path: str | Path) -> Path:
-        """Write theta, the statistics and the full configuration to an ``.npz`` file."""
-        path = Path(path)
-        header = {"format": FILE_FORMAT, "version": FILE_VERSION, "basis": self.basis.to_dict(),
-                  "config": dataclasses.asdict(self.config), "transitions": self.transitions,
-                  "solves": self.solves}
+        """Write theta, the statistics and the full options to an ``.npz`` file
+        (`slungload.controllers.lspi.persistence`).
+
+        Parameters
+        ----------
+        path : str or Path
+            The file to write.
+
+        Returns
+        -------
+        Path
+            `path`.
+        """
         window = {"window_phi": self._window_phi, "window_reward": self._window_reward,
-                  "window_psi_next": self._window_psi_next} if self.config.window else {}
-        with path.open("wb") as f:
-            np.savez(f, header=np.array(json.dumps(header)), theta=self.theta, G=self.G, z=self.z, **window)
-        return path
+                  "window_psi_next": self._window_psi_next} if self.options.window else {}
+        return write_agent_file(path, self.basis.to_dict(), dataclasses.asdict(self.options), self.transitions,
+                                self.solves, {"theta": self.theta, "G": self.G, "z": self.z, **window})
 
     def load(self, path: str | Path) -> None:
-        """Read a file written by `save` into this agent; refuse another format, version or basis."""
+        """Read a file written by `save` into this agent.
+
+        Parameters
+        ----------
+        path : str or Path
+            A file `save` wrote; another format, version or basis raises `ValueError`.
+        """
         header, arrays = read_agent_file(path)
         basis = basis_from_dict(header["basis"])
         if not basis.same_as(self.basis):
             raise ValueError(f"{path}: saved basis {header['basis']} does not match this agent's {self.basis.to_dict()}")
-        config = LSPIConfig(**header["config"])
-        if config != self.config:
-            # The kernel bakes gamma in, and the window's size follows the config.
-            self.config = config
+        options = LSPIAgentOptions(**header["config"])
+        if options != self.options:
+            # The kernel bakes gamma in, and the window's size follows the options.
+            self.options = options
             self._kernel = self._make_kernel()
             self._groups = self._solve_groups()
             self.forget()
@@ -499,7 +505,7 @@ class LSPIAgent:
         self.G = arrays["G"].copy()
         self._diag = np.einsum("bii->bi", self.G)
         self.z = arrays["z"].copy()
-        if config.window:
+        if options.window:
             self._window_phi = arrays["window_phi"].copy()
             self._window_reward = arrays["window_reward"].copy()
             self._window_psi_next = arrays["window_psi_next"].copy()
@@ -509,39 +515,24 @@ class LSPIAgent:
 
     @classmethod
     def from_file(cls, path: str | Path, *, learning: bool = False) -> "LSPIAgent":
-        """A new agent with the basis, configuration and theta saved in `path`."""
+        """A new agent with the basis, options and theta saved in `path`.
+
+        Parameters
+        ----------
+        path : str or Path
+            A file `save` wrote.
+        learning : bool
+            Whether the new agent goes on learning.
+
+        Returns
+        -------
+        LSPIAgent
+            The agent.
+        """
         header, _ = read_agent_file(path)
-        agent = cls(basis_from_dict(header["basis"]), LSPIConfig(**header["config"]), learning=learning)
+        agent = cls(basis_from_dict(header["basis"]), LSPIAgentOptions(**header["config"]), learning=learning)
         agent.load(path)
         return agent
-
-
-def basis_from_dict(data: dict[str, Any]) -> Basis:
-    """The basis of `ChebyshevBasis.to_dict` or `QuadraticBasis.to_dict` output."""
-    if data.get("kind") == QuadraticBasis.kind:
-        return QuadraticBasis(np.array(data["state_lo"]), np.array(data["state_hi"]), np.array(data["action_lo"]),
-                              np.array(data["action_hi"]), np.array(data["active"], dtype=bool))
-    return ChebyshevBasis(np.array(data["state_lo"]), np.array(data["state_hi"]), np.array(data["action_lo"]),
-                          np.array(data["action_hi"]), tuple(int(k) for k in data["state_order"]),
-                          int(data["action_order"]), np.array(data["active"], dtype=bool))
-
-
-def read_agent_file(path: str | Path) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
-    """Header and arrays of a saved agent; `ValueError` for another format or version."""
-    try:
-        with np.load(Path(path), allow_pickle=False) as data:
-            header = json.loads(str(data["header"]))
-            arrays = {k: data[k] for k in ("theta", "G", "z")}
-            arrays.update({k: data[k] for k in ("window_phi", "window_reward", "window_psi_next") if k in data})
-    except (OSError, KeyError, ValueError, json.JSONDecodeError) as exc:
-        if isinstance(exc, FileNotFoundError):
-            raise
-        raise ValueError(f"{path}: not a saved LSPI agent ({exc})") from None
-    if header.get("format") != FILE_FORMAT:
-        raise ValueError(f"{path}: format {header.get('format')!r} is not {FILE_FORMAT!r}")
-    if header.get("version") != FILE_VERSION:
-        raise ValueError(f"{path}: LSPI agent file version {header.get('version')!r}, this slungload reads {FILE_VERSION}")
-    return header, arrays
 
 
 def guarded_solve(matrix: np.ndarray, rhs: np.ndarray, rcond_min: float, tikhonov: float) -> tuple[np.ndarray, bool]:

@@ -81,25 +81,31 @@ from typing import Any, Mapping
 import casadi as ca
 import numpy as np
 
-from slungload.config import from_mapping
+from slungload.config import from_mapping, table_keys
 from slungload.controllers.base import Controller, check_estimate
-from slungload.controllers.lspi.agent import LSPIAgent, LSPIConfig, decay_from_half_life, discount_from_horizon
+from slungload.controllers.lspi.agent import LSPIAgent, LSPIAgentOptions, decay_from_half_life, discount_from_horizon
 from slungload.controllers.lspi.basis import ChebyshevBasis
 from slungload.controllers.lspi.quadratic import QuadraticBasis
-from slungload.controllers.pd import PDGains
-from slungload.controllers.registry import ControllerContext, controller_kinds, make_controller, register_controller
+from slungload.controllers.pd import PDOptions
+from slungload.controllers.registry import (
+    CONTROLLERS,
+    ControllerKind,
+    controller_kind_of,
+    controller_kinds,
+    register_controller,
+)
 from slungload.errors import ConfigError
 from slungload.estimate import Estimate
 from slungload.plant.params import PlantParams
 from slungload.reference import Reference
 
-_PD_KEYS = tuple(f.name for f in dataclasses.fields(PDGains))
+_PD_KEYS = tuple(table_keys(PDOptions))
 _PAPER_GAMMA = 0.9
 _DEFAULT_EPS_DECAY = 0.015
 
 
 @dataclass(frozen=True)
-class LSPITrackerConfig:
+class LSPITrackerOptions:
     """Options of `LSPITracker` (scenario ``[controller]`` keys of kind "lspi"). SI units.
 
     Basis: ``basis`` "chebyshev" (the paper: tensor product, ``state_order`` N and
@@ -129,12 +135,12 @@ class LSPITrackerConfig:
     exploration level), ``exploration`` "uniform" (the paper: one-step uniform kicks) or
     "ou" (an Ornstein-Uhlenbeck perturbation of the greedy action with correlation time
     ``exploration_correlation_s`` and standard deviation ``exploration_std`` times the
-    correction bound, scaled by eps; `LSPIConfig`), ``exploration_swing_limit_rad``
+    correction bound, scaled by eps; `LSPIAgentOptions`), ``exploration_swing_limit_rad``
     (None: off; an x or y agent whose estimated swing exceeds it does not explore that
     step, so exploration cannot pump the swing past it), ``window`` and
-    ``window_iterations`` (LSTD-Q over the last W transitions, `LSPIConfig`),
+    ``window_iterations`` (LSTD-Q over the last W transitions, `LSPIAgentOptions`),
     ``exploration_phase_s`` (for so many seconds the agents act on a zero correction
-    plus exploration while they learn, then on their greedy policy; `LSPIConfig.warmup`),
+    plus exploration while they learn, then on their greedy policy; `LSPIAgentOptions.warmup`),
     ``share_xy`` (the x and y agents pool their statistics into one Q-function: the
     vehicle is symmetric in x and y, so both axes are samples of one problem; twice the
     data, and one axis cannot learn a policy the other's data contradicts),
@@ -142,11 +148,13 @@ class LSPITrackerConfig:
     (false: no exploration and no learning; with nothing learned the command is exactly
     the base's).
 
-    Base: ``base`` a controller kind (default "pd"); its options in ``base_options`` (in
-    a scenario: a ``[controller.base]`` table with ``kind`` and that kind's keys). The
-    base is built with the tracker's model and control step. For base "pd" the `PDGains`
-    keys may also stand at top level (the historical form); for another base they must
-    keep their defaults.
+    Base: ``base`` the options of the base controller (default ``PDOptions()``); their
+    type names its kind (`controller_kind_of`), and the base is built with the tracker's
+    model and control step. In a scenario: ``base`` a controller kind (default "pd") with
+    its keys in ``base_options``, or a ``[controller.base]`` table with ``kind`` and that
+    kind's keys; for base "pd" the `PDOptions` keys may also stand at top level (the
+    historical form); for another base they must keep their defaults
+    (`tracker_options_from_table`).
 
     Why these defaults (measured on ``paper_line``, 20 Hz, with PD's default gains):
     N = M = 2 is the lowest order that holds a quadratic Q(x, u), enough for a greedy
@@ -225,14 +233,7 @@ class LSPITrackerConfig:
     forgetting: float = 1.0
     greedy: str = "exact"
     learning: bool = True
-    base: str = "pd"
-    base_options: Mapping[str, Any] = dataclasses.field(default_factory=dict)
-    kp_xy: float = PDGains.kp_xy
-    kd_xy: float = PDGains.kd_xy
-    kp_z: float = PDGains.kp_z
-    kd_z: float = PDGains.kd_z
-    feedforward: bool = PDGains.feedforward
-    max_accel_mps2: float = PDGains.max_accel_mps2
+    base: Any = PDOptions()
 
     def __post_init__(self) -> None:
         optional = ("error_scale_z_m", "error_rate_scale_z_mps", "action_weight_z", "gamma", "horizon_s", "eps_decay",
@@ -260,80 +261,148 @@ class LSPITrackerConfig:
             raise ValueError(f"basis must be 'chebyshev' or 'quadratic', got {self.basis!r}")
         if isinstance(self.extra_order, bool) or not isinstance(self.extra_order, int) or self.extra_order < 1:
             raise ValueError(f"extra_order must be an integer >= 1, got {self.extra_order!r}")
-        if not isinstance(self.base, str):
-            raise ValueError(f"base must be a controller kind, got {self.base!r}")
-        if self.base == "lspi":
+        try:
+            kind, _ = controller_kind_of(self.base)
+        except ValueError as exc:
+            raise ValueError(f"base: {exc}") from None
+        if kind == "lspi":
             raise ValueError("base must be another controller kind than 'lspi'")
-        if self.base not in controller_kinds():
-            raise ValueError(f"base: unknown controller kind {self.base!r} (known: {', '.join(controller_kinds())})")
-        if not isinstance(self.base_options, Mapping):
-            raise ValueError(f"base_options must be a table, got {self.base_options!r}")
-        self.agent_config(0.05)  # validates the learning parameters (any control step would do)
-        if self.base == "pd":
-            self.pd_gains()
-        else:
-            for name in _PD_KEYS:
-                if getattr(self, name) != getattr(PDGains, name):
-                    raise ValueError(f"{name} applies to base 'pd' only; give base '{self.base}' its options "
-                                     f"in [controller.base]")
+        self.agent_options(0.05)  # validates the learning parameters (any control step would do)
 
-    def agent_config(self, control_dt_s: float) -> LSPIConfig:
-        """The `LSPIConfig` every axis agent uses at the control step `control_dt_s` (s)."""
+    def agent_options(self, control_dt_s: float) -> LSPIAgentOptions:
+        """The options every axis agent uses.
+
+        Parameters
+        ----------
+        control_dt_s : float
+            The control step (s) that converts the options given in seconds.
+
+        Returns
+        -------
+        LSPIAgentOptions
+            The agents' per-step options.
+        """
         gamma = (self.gamma if self.gamma is not None else
                  _PAPER_GAMMA if self.horizon_s is None else discount_from_horizon(self.horizon_s, control_dt_s))
         eps_decay = (self.eps_decay if self.eps_decay is not None else _DEFAULT_EPS_DECAY
                      if self.exploration_half_life_s is None
                      else decay_from_half_life(self.exploration_half_life_s, control_dt_s))
         correlation = float(np.exp(-control_dt_s / self.exploration_correlation_s))
-        return LSPIConfig(gamma=gamma, beta_gamma=self.beta_gamma, eps0=self.eps0, eps_decay=eps_decay,
+        return LSPIAgentOptions(gamma=gamma, beta_gamma=self.beta_gamma, eps0=self.eps0, eps_decay=eps_decay,
                           eps_min=self.eps_min, exploration=self.exploration, ou_correlation=correlation,
                           ou_std=self.exploration_std, solve_every=self.solve_every,
                           warmup=int(round(self.exploration_phase_s / control_dt_s)), window=self.window,
                           window_iterations=self.window_iterations, forgetting=self.forgetting, greedy=self.greedy,
                           pool=(0, 1) if self.share_xy else ())
 
-    def pd_gains(self) -> PDGains:
-        """Gains of the PD base: the top-level `PDGains` keys, or those of `base_options`."""
-        values = {name: getattr(self, name) for name in _PD_KEYS}
-        for name, value in self.base_options.items():
-            if name in values and values[name] != getattr(PDGains, name):
-                raise ValueError(f"{name} is given at top level and in [controller.base]; give it once")
-            if name not in values:
-                raise ValueError(f"base_options: unknown key {name!r} of base 'pd' (known: {', '.join(_PD_KEYS)})")
-        return PDGains(**{**values, **self.base_options})
+
+def tracker_options_from_table(table: Mapping[str, Any], where: str = "controller") -> LSPITrackerOptions:
+    """The `LSPITrackerOptions` of a scenario's ``[controller]`` table (kind "lspi").
+
+    The base is ``base`` (a kind, default "pd") with ``base_options``, or a ``base``
+    table (``[controller.base]``) with ``kind`` and that kind's keys; the `PDOptions`
+    keys may stand at top level for base "pd" and must keep their defaults there for
+    another base.
+
+    Parameters
+    ----------
+    table : Mapping
+        The table without ``kind``.
+    where : str
+        The table's name in error messages.
+
+    Returns
+    -------
+    LSPITrackerOptions
+        The options; a bad key or value raises `ConfigError` naming it.
+    """
+    table = dict(table)
+    known = set(table_keys(LSPITrackerOptions)) | {"base", "base_options"}
+    for key in table:
+        if key not in known:
+            raise ConfigError(f"[{where}] unknown key {key!r} (known: {', '.join(sorted(known))})")
+    given_base_options = "base_options" in table
+    base = table.pop("base", "pd")
+    base_options = table.pop("base_options", {})
+    if isinstance(base, Mapping):  # a [controller.base] table: kind plus that kind's options
+        if given_base_options:
+            raise ConfigError(f"[{where}] give the base's options in [{where}.base] or base_options, not both")
+        base_options = dict(base)
+        base = base_options.pop("kind", "pd")
+    if not isinstance(base, str):
+        raise ConfigError(f"[{where}] base must be a string, got {base!r}")
+    if base == "lspi":
+        raise ConfigError(f"[{where}] base must be another controller kind than 'lspi'")
+    if base not in controller_kinds():
+        raise ConfigError(f"[{where}] base: unknown controller kind {base!r} (known: {', '.join(controller_kinds())})")
+    if not isinstance(base_options, Mapping):
+        raise ConfigError(f"[{where}] base_options must be a table, got {base_options!r}")
+    top_pd = {key: table.pop(key) for key in _PD_KEYS if key in table}
+    options = from_mapping(LSPITrackerOptions, table, where)
+    given = from_mapping(PDOptions, top_pd, where)
+    if base == "pd":
+        for name in base_options:
+            if name in top_pd and getattr(given, name) != getattr(PDOptions, name):
+                raise ConfigError(f"[{where}] {name} is given at top level and in [{where}.base]; give it once")
+            if name not in _PD_KEYS:
+                raise ConfigError(f"[{where}] base_options: unknown key {name!r} of base 'pd' "
+                                  f"(known: {', '.join(_PD_KEYS)})")
+        base_value = from_mapping(PDOptions, {**top_pd, **base_options}, where)
+    else:
+        for name in top_pd:
+            if getattr(given, name) != getattr(PDOptions, name):
+                raise ConfigError(f"[{where}] {name} applies to base 'pd' only; give base '{base}' its options "
+                                  f"in [{where}.base]")
+        factory = CONTROLLERS.factory(base)
+        if not isinstance(factory, ControllerKind):
+            raise ConfigError(f"[{where}] base: kind {base!r} is not built from options (register a ControllerKind)")
+        base_value = factory.options_from_table(base_options, f"{where}.base")
+    try:
+        return dataclasses.replace(options, base=base_value)
+    except ValueError as exc:
+        raise ConfigError(f"[{where}] {exc}") from None
 
 
 class LSPITracker(Controller):
     """A base controller plus three online-LSPI corrections, one per axis (module docstring).
 
-    Parameters: `model` the nominal plant (``[model]``: the cable length, and whatever a
-    model-based base needs), `control_dt_s` the control step (s: converts the time-based
-    options, integrates the error), `config` a `LSPITrackerConfig`. Learned statistics
-    survive `reset`, so passing the same tracker to several episodes keeps learning
-    (or, with ``learning = False``, replays). `forget` starts learning from scratch.
+    Learned statistics survive `reset`, so passing the same tracker to several episodes
+    keeps learning (or, with ``learning = False``, replays). `forget` starts learning
+    from scratch.
+
+    Parameters
+    ----------
+    model : PlantParams
+        The nominal plant (``[model]``: the cable length, and whatever a model-based base
+        needs).
+    control_dt_s : float
+        The control step (s: converts the time-based options, integrates the error), > 0.
+    options : LSPITrackerOptions
+        The learners' options and the base's (``options.base``).
+
+    Attributes
+    ----------
+    base : Controller or None
+        The base controller; None for a PD base, whose law runs inside the tracker's
+        own per-step function.
+    agent : LSPIAgent
+        The three axis agents.
     """
 
     name = "lspi"
 
     def __init__(self, model: PlantParams, control_dt_s: float,
-                 config: LSPITrackerConfig = LSPITrackerConfig()) -> None:
+                 options: LSPITrackerOptions = LSPITrackerOptions()) -> None:
         if not control_dt_s > 0:
             raise ValueError(f"control_dt_s must be positive, got {control_dt_s!r}")
         self.model = model
-        self.cable_length_m = float(model.cable_length_m)
         self.control_dt_s = float(control_dt_s)
-        self.config = config
-        c = config
-        if c.base == "pd":
+        self.options = c = options
+        if type(c.base) is PDOptions:
             self.base: Controller | None = None
-            gains = c.pd_gains()
-            self._pd_gains = gains
-            self.command_limit_mps2 = gains.max_accel_mps2
+            self.command_limit_mps2 = c.base.max_accel_mps2
         else:
-            try:
-                self.base = make_controller(c.base, c.base_options, ControllerContext(model, self.control_dt_s))
-            except ConfigError as exc:
-                raise ConfigError(str(exc).replace("[controller]", "[controller.base]", 1)) from None
+            self.base = controller_kind_of(c.base)[1].controller(model, self.control_dt_s, c.base)  # type: ignore[call-arg]
             self.command_limit_mps2 = self.base.command_limit_mps2
         # One stacked batch of three agents. Variables: (e, swing[, e_dot, swing_rate][, a_ref][, int e]);
         # z has no swing, so its swing variables are inactive (zero features).
@@ -365,7 +434,7 @@ class LSPITracker(Controller):
         else:
             basis = ChebyshevBasis(-hi, hi, -u_hi, u_hi, tuple(order_of[k] for k in names), c.action_order,
                                    active=mask)
-        self.agent = LSPIAgent(basis, c.agent_config(self.control_dt_s), learning=c.learning)
+        self.agent = LSPIAgent(basis, c.agent_options(self.control_dt_s), learning=c.learning)
         self._io = _TrackerIO(self, names)
         self._may_explore = np.ones(3, dtype=bool)
         self.reset(np.random.default_rng(0))
@@ -396,7 +465,7 @@ class LSPITracker(Controller):
         """Base command plus the agents' corrections (3,) m/s^2, clipped to the base's command limit."""
         ref = reference.sample(t)
         k = self._io
-        c = self.config
+        c = self.options
         if c.use_error_integral:
             self._integral += self.control_dt_s * (ref.pos - estimate.load_position_m)
             np.clip(self._integral, -c.error_integral_scale_ms, c.error_integral_scale_ms, out=self._integral)
@@ -448,13 +517,13 @@ class _TrackerIO:
     SIZE = 31  # ref pos, vel, acc; quad pos, vel; load pos, vel (3 each); swing, swing rate (2 each); u, int e (3)
 
     def __init__(self, tracker: "LSPITracker", names: list[str]) -> None:
-        c = tracker.config
+        c = tracker.options
         v = ca.SX.sym("v", self.SIZE)
         pos, vel, acc, qp, qv, lp, lv = (v[3 * i: 3 * i + 3] for i in range(7))
         swing, swing_rate, u, integral = v[21:23], v[23:25], v[25:28], v[28:31]
         if tracker.base is None:
-            g = tracker._pd_gains
-            lift = ca.DM([0.0, 0.0, tracker.cable_length_m])
+            g = c.base
+            lift = ca.DM([0.0, 0.0, float(tracker.model.cable_length_m)])
             cmd = (ca.DM([g.kp_xy, g.kp_xy, g.kp_z]) * (pos + lift - qp)
                    + ca.DM([g.kd_xy, g.kd_xy, g.kd_z]) * (vel - qv))
             if g.feedforward:
@@ -486,16 +555,4 @@ class _TrackerIO:
             self._buffer.set_res(i, memoryview(arr))
 
 
-def _make_lspi(options: Mapping[str, Any], context: ControllerContext) -> LSPITracker:
-    options = dict(options)
-    base = options.get("base")
-    if isinstance(base, Mapping):  # a [controller.base] table: kind plus that kind's options
-        if "base_options" in options:
-            raise ConfigError("[controller] give the base's options in [controller.base] or base_options, not both")
-        table = dict(base)
-        options["base"] = table.pop("kind", "pd")
-        options["base_options"] = table
-    return LSPITracker(context.model, context.control_dt_s, from_mapping(LSPITrackerConfig, options, "controller"))
-
-
-register_controller("lspi", _make_lspi)
+register_controller("lspi", ControllerKind(LSPITracker, LSPITrackerOptions, tracker_options_from_table))

@@ -46,7 +46,7 @@ DT_S = 5e-4
 
 
 ACTUATOR_MODELS = ("none", "first_order", "second_order")
-"""Values of `MPCConfig.actuator_model`."""
+"""Values of `MPCOptions.actuator_model`."""
 MIN_TIME_CONSTANT_S = 1e-3
 """A fitted first-order lag below this (s) counts as an immediate response (no state)."""
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from slungload.controllers.lqr import LQRWeights
+from slungload.controllers.lqr import LQROptions
 from slungload.controllers.mpc.actuator import ACTUATOR_MODELS
 
 MODELS = ("linear", "nonlinear")
@@ -16,18 +16,49 @@ SWING_CONSTRAINTS = ("hard", "soft")
 
 
 @dataclass(frozen=True)
-class MPCConfig:
-    """MPC options.
+class MPCOptions:
+    """Options of `MPCController`.
 
+    Parameters
+    ----------
+    lqr : LQROptions
+        The LQR's weights, which are the stage cost (the terminal cost is the DARE
+        solution of the same weights) and the fallback action's, and the command bound
+        ``max_accel_mps2`` (m/s^2; the default 6 stays inside the 35 deg tilt limit, g tan
+        35 deg = 6.9 m/s^2), which bounds every planned command. In a scenario its keys
+        stand flat beside the others.
+    horizon : int
+        Prediction steps of ``control_dt_s``, in [1, 200].
+    model : str
+        ``"linear"`` or ``"nonlinear"``.
+    max_swing_deg : float
+        Bound on each swing angle over the horizon (deg), in (0, 80).
+    max_jerk_mps3 : float or None
+        Bound on the change of each command entry per second (m/s^3); None: off.
+    qp_solver, nlp_solver, nlp_qp_solver : str
+        Solver plugins (see Notes).
+    nlp_max_iter : int
+        Iterations of the nonlinear MPC per step, >= 1.
+    actuator_model : str
+        ``"none"``, ``"first_order"`` or ``"second_order"`` (see Notes).
+    swing_constraint : str
+        ``"hard"`` or ``"soft"`` (see Notes).
+    offset_free : bool
+        Estimate and remove constant disturbances (see Notes).
+    observer_position_std_m, observer_swing_std_rad : float
+        Noise of the observer's position (m) and swing (rad) readings.
+    observer_accel_psd_m2ps3, observer_disturbance_psd_m2ps5, observer_offset_psd_m2ps : float
+        PSDs of the observer's acceleration noise (m^2/s^3), disturbance random walk
+        (m^2/s^5) and load position offset random walk (m^2/s).
+
+    Notes
+    -----
     ``horizon`` steps of ``control_dt_s`` (reference preview over the same horizon);
     ``model`` ``"linear"`` (per-axis QP) or ``"nonlinear"`` (3D point mass + spherical
-    pendulum NLP). Constraints: ``max_accel_mps2`` bounds every command entry (m/s^2;
-    the default 6 stays inside the 35 deg tilt limit, g tan 35 deg = 6.9 m/s^2),
+    pendulum NLP). Constraints: ``lqr.max_accel_mps2`` bounds every command entry,
     ``max_swing_deg`` each swing angle over the predicted horizon, ``max_jerk_mps3``
     (optional, None = off) the change of each command entry per second.
     All bounds are hard; a state that leaves no feasible plan is a solver failure.
-    Weights: as
-    `LQRWeights` (the terminal cost is the DARE solution of the same weights).
     ``qp_solver`` is the CasADi conic plugin of the linear MPC, ``nlp_solver`` the
     nlpsol plugin of the nonlinear one with at most ``nlp_max_iter`` iterations a step,
     ``nlp_qp_solver`` the QP plugin inside sqpmethod (qrqp default; hpipm is about twice
@@ -58,18 +89,11 @@ class MPCConfig:
     disturbance std grows by ``sqrt(psd)`` per sqrt(s), 0.1 m/s^2 and 1 cm here.
     """
 
+    lqr: LQROptions = LQROptions(max_accel_mps2=6.0)
     horizon: int = 20
     model: str = "linear"
-    max_accel_mps2: float = 6.0
     max_swing_deg: float = 15.0
     max_jerk_mps3: float | None = None
-    q_load: float = LQRWeights.q_load
-    q_swing: float = LQRWeights.q_swing
-    q_swing_rate: float = LQRWeights.q_swing_rate
-    r_accel: float = LQRWeights.r_accel
-    q_z: float = LQRWeights.q_z
-    q_z_rate: float = LQRWeights.q_z_rate
-    r_z: float = LQRWeights.r_z
     qp_solver: str = "daqp"
     nlp_solver: str = "sqpmethod"
     nlp_qp_solver: str = "qrqp"
@@ -98,8 +122,6 @@ class MPCConfig:
             raise ValueError("swing_constraint 'soft' is supported by model 'linear' only")
         if self.model == "nonlinear" and self.max_jerk_mps3 is not None:
             raise ValueError("max_jerk_mps3 is supported by model 'linear' only")
-        if not self.max_accel_mps2 > 0:
-            raise ValueError(f"max_accel_mps2 must be positive, got {self.max_accel_mps2!r}")
         if not 0 < self.max_swing_deg < 80:
             raise ValueError(f"max_swing_deg must lie in (0, 80), got {self.max_swing_deg!r}")
         if self.max_jerk_mps3 is not None and not (
@@ -121,10 +143,3 @@ class MPCConfig:
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not (math.isfinite(value)
                                                                                      and value > 0):
                 raise ValueError(f"{name} must be a positive finite number, got {value!r}")
-        self.weights()  # validates the weights with LQRWeights' messages
-
-    def weights(self) -> LQRWeights:
-        """The LQR weights (and command bound) of the terminal cost and the fallback action."""
-        return LQRWeights(q_load=self.q_load, q_swing=self.q_swing, q_swing_rate=self.q_swing_rate,
-                          r_accel=self.r_accel, q_z=self.q_z, q_z_rate=self.q_z_rate, r_z=self.r_z,
-                          max_accel_mps2=self.max_accel_mps2)

@@ -12,7 +12,7 @@ a better model, is most of its tracking advantage on a known trajectory.
 
 Both formulations are built from the nominal ``[model]`` parameters, never the true plant.
 
-Options beyond the LQR's model (`MPCConfig`): ``actuator_model`` appends the identified
+Options beyond the LQR's (`MPCOptions`): ``actuator_model`` appends the identified
 response of the flight controller to every axis that has one
 (`slungload.controllers.mpc.actuator`; the vertical axis without rotor lag has none);
 its states are simulated from the commands sent (the vehicle starts at rest).
@@ -44,20 +44,19 @@ failure: the fallback acts until a feasible plan exists again.
 from __future__ import annotations
 
 import math
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 
-from slungload.config import from_mapping
 from slungload.controllers.base import Controller, check_estimate
 from slungload.controllers.lqr import LQRController
 from slungload.controllers.mpc.actuator import ActuatorStates, identify_actuator
-from slungload.controllers.mpc.config import MPCConfig
+from slungload.controllers.mpc.config import MPCOptions
 from slungload.controllers.mpc.disturbance import DisturbanceObserver
 from slungload.controllers.mpc.linear import LinearMPC
 from slungload.controllers.mpc.prediction import horizontal_prediction, vertical_prediction
 from slungload.controllers.mpc.preview import PreviewWindow
-from slungload.controllers.registry import ControllerContext, register_controller
+from slungload.controllers.registry import ControllerKind, register_controller
 from slungload.estimate import Estimate
 from slungload.plant.params import PlantParams
 from slungload.reference import Reference
@@ -66,53 +65,70 @@ from slungload.reference import Reference
 class MPCController(Controller):
     """Constrained MPC with reference preview (see module docstring).
 
-    Parameters: `params` the nominal model (never the true plant), `control_dt_s` the
-    control period and prediction step (s), `config` an `MPCConfig`. Attributes:
-    `lqr` (the `LQRController` giving terminal cost and fallback), `backend` (a
-    `LinearMPC` or `NonlinearMPC`).
+    Parameters
+    ----------
+    model : PlantParams
+        The nominal parameters (never the true plant).
+    control_dt_s : float
+        The control period and prediction step (s).
+    options : MPCOptions
+        Horizon, model, weights, bounds, solvers.
+
+    Attributes
+    ----------
+    lqr : LQRController
+        Gives the terminal cost and the fallback action.
+    backend : LinearMPC or NonlinearMPC
+        The optimiser.
     """
 
     name = "mpc"
 
-    def __init__(self, params: PlantParams, control_dt_s: float, config: MPCConfig = MPCConfig()) -> None:
-        self.params = params
-        self.config = config
+    def __init__(self, model: PlantParams, control_dt_s: float, options: MPCOptions = MPCOptions()) -> None:
+        self.model = model
+        self.options = options
         self.control_dt_s = float(control_dt_s)
-        self.command_limit_mps2 = config.max_accel_mps2
-        self.lqr = LQRController(params, control_dt_s, config.weights())
-        self._step_change = step_change = (None if config.max_jerk_mps3 is None
-                                           else config.max_jerk_mps3 * self.control_dt_s)
-        max_swing_rad = math.radians(config.max_swing_deg)
-        actuators = [None, None] if config.actuator_model == "none" else [
-            identify_actuator(params, config.actuator_model, axis) for axis in (0, 2)]
-        weights = config.weights()
-        self.horizontal = horizontal_prediction(params, self.control_dt_s, weights, self.lqr.horizontal, actuators[0])
-        self.vertical = vertical_prediction(params, self.control_dt_s, weights, self.lqr.vertical, actuators[1])
-        if config.model == "linear":
-            self.backend: Any = LinearMPC(self.horizontal, self.vertical, params.cable_length_m,
-                                          params.gravity_mps2, self.control_dt_s, config.horizon,
-                                          config.max_accel_mps2, max_swing_rad, step_change, config.qp_solver,
-                                          config.offset_free, config.swing_constraint == "soft")
+        self.command_limit_mps2 = options.lqr.max_accel_mps2
+        self.lqr = LQRController(model, control_dt_s, options.lqr)
+        self._step_change = step_change = (None if options.max_jerk_mps3 is None
+                                           else options.max_jerk_mps3 * self.control_dt_s)
+        max_swing_rad = math.radians(options.max_swing_deg)
+        actuators = [None, None] if options.actuator_model == "none" else [
+            identify_actuator(model, options.actuator_model, axis) for axis in (0, 2)]
+        self.horizontal = horizontal_prediction(model, self.control_dt_s, options.lqr, self.lqr.horizontal,
+                                                actuators[0])
+        self.vertical = vertical_prediction(model, self.control_dt_s, options.lqr, self.lqr.vertical, actuators[1])
+        if options.model == "linear":
+            self.backend: Any = LinearMPC(self.horizontal, self.vertical, model.cable_length_m,
+                                          model.gravity_mps2, self.control_dt_s, options.horizon,
+                                          options.lqr.max_accel_mps2, max_swing_rad, step_change, options.qp_solver,
+                                          options.offset_free, options.swing_constraint == "soft")
         else:
             from slungload.controllers.mpc.nonlinear import NonlinearMPC
-            self.backend = NonlinearMPC(params, self.horizontal, self.vertical, config, self.control_dt_s)
-        self.observer = (DisturbanceObserver(self.horizontal, self.vertical, params.cable_length_m,
-                                             config.observer_position_std_m, config.observer_swing_std_rad,
-                                             config.observer_accel_psd_m2ps3, config.observer_disturbance_psd_m2ps5,
-                                             config.observer_offset_psd_m2ps)
-                         if config.offset_free else None)
+            self.backend = NonlinearMPC(model, self.horizontal, self.vertical, options, self.control_dt_s)
+        self.observer = (DisturbanceObserver(self.horizontal, self.vertical, model.cable_length_m,
+                                             options.observer_position_std_m, options.observer_swing_std_rad,
+                                             options.observer_accel_psd_m2ps3, options.observer_disturbance_psd_m2ps5,
+                                             options.observer_offset_psd_m2ps)
+                         if options.offset_free else None)
         self.actuator_states = ActuatorStates((actuators[0], actuators[0], actuators[1]), self.control_dt_s)
         n_h = self.horizontal.states
         # Where the four (two) plant states of each axis sit in the backend's state.
         self._plant_index = (np.arange(4), n_h + np.arange(4), 2 * n_h + np.arange(2))
-        self._preview = PreviewWindow(config.horizon + 2, self.control_dt_s)
+        self._preview = PreviewWindow(options.horizon + 2, self.control_dt_s)
         self._state = np.zeros(2 * n_h + self.vertical.states)
         self.disturbance = np.zeros(8)
         self.reset(np.random.default_rng(0))
 
     def reset(self, rng: np.random.Generator) -> None:
         """Forget the previous command, the preview, the observer or actuator states and the
-        statistics (MPC draws nothing)."""
+        statistics (MPC draws nothing).
+
+        Parameters
+        ----------
+        rng : numpy.random.Generator
+            Unused.
+        """
         self._preview.clear()
         self._u_prev = np.zeros(3)
         self.disturbance[:] = 0.0
@@ -123,7 +139,22 @@ class MPCController(Controller):
         self.backend.reset()
 
     def act(self, t: float, estimate: Estimate, reference: Reference) -> np.ndarray:
-        """Commanded acceleration (3,) m/s^2 within ``max_accel_mps2`` per axis."""
+        """The command at `t`: the plan's first step, or the fallback on a solver failure.
+
+        Parameters
+        ----------
+        t : float
+            Time (s).
+        estimate : Estimate
+            The estimator's output.
+        reference : Reference
+            The load trajectory (previewed over the horizon).
+
+        Returns
+        -------
+        numpy.ndarray
+            Commanded acceleration (3,) m/s^2 within ``max_accel_mps2`` per axis.
+        """
         check_estimate(estimate)
         self._preview.update(t, reference)
         state = self._state
@@ -151,9 +182,18 @@ class MPCController(Controller):
         return u
 
     def fallback_action(self, state: np.ndarray) -> np.ndarray:
-        """The LQR action ``a - K (x - x_ref)`` for the current preview sample, clipped to
-        the rate bound (if any) and to ``max_accel_mps2`` (m/s^2); `state` as in
-        `LinearMPC.solve` (only its vehicle and swing states are used)."""
+        """The LQR action ``a - K (x - x_ref)`` for the current preview sample.
+
+        Parameters
+        ----------
+        state : numpy.ndarray
+            As in `LinearMPC.solve` (only its vehicle and swing states are used).
+
+        Returns
+        -------
+        numpy.ndarray
+            Command (3,) m/s^2, clipped to the rate bound (if any) and to ``max_accel_mps2``.
+        """
         now = self._preview
         jerk = (now.acc[1] - now.acc[0]) / self.control_dt_s
         x, y, z = self._plant_index
@@ -164,9 +204,16 @@ class MPCController(Controller):
         return np.clip(cmd, -self.command_limit_mps2, self.command_limit_mps2)
 
     def stats(self) -> dict[str, Any]:
-        """``solver_failures`` (steps that fell back to the clipped LQR action),
-        ``swing_relaxed_steps`` (plans that exceed the soft swing bound; 0 when it is hard), and the
-        solver's own time per step, ``solver_us_median`` and ``solver_us_p99`` (us)."""
+        """The episode's solver statistics.
+
+        Returns
+        -------
+        dict
+            ``solver_failures`` (steps that fell back to the clipped LQR action),
+            ``swing_relaxed_steps`` (plans that exceed the soft swing bound; 0 when it is
+            hard), and the solver's own time per step, ``solver_us_median`` and
+            ``solver_us_p99`` (us).
+        """
         solve_us = np.asarray(self.backend.solve_ns, dtype=float) / 1e3
         return {
             "solver_failures": int(self.solver_failures),
@@ -176,8 +223,4 @@ class MPCController(Controller):
         }
 
 
-def _make_mpc(options: Mapping[str, Any], context: ControllerContext) -> MPCController:
-    return MPCController(context.model, context.control_dt_s, from_mapping(MPCConfig, options, "controller"))
-
-
-register_controller("mpc", _make_mpc)
+register_controller("mpc", ControllerKind(MPCController, MPCOptions))

@@ -17,9 +17,9 @@ order) minus the reference state, weighted by the LQR's ``Q`` and, at the end, t
 solution ``P``; z ``[z_Q, z_Q_dot]`` likewise; input ``R (a - a_ref)^2``. Near hover it
 is the linear MPC. Constraints: ``|a_i| <= max_accel``, ``|swing| <= max_swing`` on both
 axes as ``|q_x| <= tan(max_swing) (-q_z)`` (the swing angle's definition,
-docs/conventions.md, "Frames and units"). The rate bound is the linear MPC's only (`MPCConfig` refuses it here).
+docs/conventions.md, "Frames and units"). The rate bound is the linear MPC's only (`MPCOptions` refuses it here).
 
-With an actuator model (`MPCConfig.actuator_model`) the state carries the actuator
+With an actuator model (`MPCOptions.actuator_model`) the state carries the actuator
 states of each axis that has one (x, y, then z) and the pendulum is driven by the
 delivered acceleration ``C_a xi`` instead of the command; with ``offset_free`` the
 disturbances of `prediction` are parameters of the NLP: ``v_dot = a + d_v`` per axis,
@@ -44,7 +44,7 @@ from typing import Callable
 import casadi as ca
 import numpy as np
 
-from slungload.controllers.mpc.config import MPCConfig
+from slungload.controllers.mpc.config import MPCOptions
 from slungload.controllers.mpc.prediction import (
     DISTURBANCE_SIZE,
     DISTURBANCE_SLICES,
@@ -128,16 +128,16 @@ class NonlinearMPC:
     """The NLP of the module docstring, built once; `solve` warm-starts it every step.
 
     `params` the nominal model; `horizontal`, `vertical` the `prediction.AxisPrediction`
-    (weights, DARE terminal cost, actuator models); `config` the `MPCConfig`; `dt_s` the prediction step (s).
+    (weights, DARE terminal cost, actuator models); `config` the `MPCOptions`; `dt_s` the prediction step (s).
     """
 
-    def __init__(self, params: PlantParams, horizontal: AxisPrediction, vertical: AxisPrediction, config: MPCConfig,
+    def __init__(self, params: PlantParams, horizontal: AxisPrediction, vertical: AxisPrediction, config: MPCOptions,
                  dt_s: float) -> None:
         self.horizon = N = config.horizon
         self.dt_s = dt_s
         self.length = L = params.cable_length_m
         self.gravity = g = params.gravity_mps2
-        self.max_accel = config.max_accel_mps2
+        self.max_accel = config.lqr.max_accel_mps2
         self.max_swing_rad = math.radians(config.max_swing_deg)
         tan_max = math.tan(self.max_swing_rad)
 

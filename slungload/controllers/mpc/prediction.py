@@ -47,7 +47,7 @@ import numpy as np
 
 from slungload.controllers.lqr import (
     AxisLQR,
-    LQRWeights,
+    LQROptions,
     discrete_lqr,
     horizontal_cost,
     horizontal_reference,
@@ -123,10 +123,10 @@ def _prediction(A: np.ndarray, B: np.ndarray, E: np.ndarray, C: np.ndarray, Cd: 
     return AxisPrediction(A, B_aug, E, Ad, Bd, Ed, C, Cd, Q, R, P, K, dt_s, actuator)
 
 
-def horizontal_prediction(params: PlantParams, dt_s: float, weights: LQRWeights, lqr: AxisLQR,
+def horizontal_prediction(model: PlantParams, dt_s: float, weights: LQROptions, lqr: AxisLQR,
                           actuator: ActuatorModel | None) -> AxisPrediction:
-    """The horizontal axis' `AxisPrediction` for nominal `params`; `lqr` the LQR's axis."""
-    g, L = params.gravity_mps2, params.cable_length_m
+    """The horizontal axis' `AxisPrediction` for the nominal `model`; `lqr` the LQR's axis."""
+    g, L = model.gravity_mps2, model.cable_length_m
     A = np.array([[0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0], [0.0, 0.0, -g / L, 0.0]])
     B = np.array([[0.0], [1.0], [0.0], [-1.0 / L]])
     E = np.column_stack([B[:, 0], [0.0, 0.0, 0.0, 1.0 / L], np.zeros(4)])
@@ -136,7 +136,7 @@ def horizontal_prediction(params: PlantParams, dt_s: float, weights: LQRWeights,
     return _prediction(A, B, E, C, Cd, Q, R, dt_s, actuator, lqr)
 
 
-def vertical_prediction(params: PlantParams, dt_s: float, weights: LQRWeights, lqr: AxisLQR,
+def vertical_prediction(model: PlantParams, dt_s: float, weights: LQROptions, lqr: AxisLQR,
                         actuator: ActuatorModel | None) -> AxisPrediction:
     """The vertical axis' `AxisPrediction`; `lqr` the LQR's vertical axis."""
     A = np.array([[0.0, 1.0], [0.0, 0.0]])

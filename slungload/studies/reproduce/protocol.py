@@ -17,7 +17,7 @@ from __future__ import annotations
 import dataclasses
 from typing import Any, Mapping
 
-from slungload.controllers.pd import PDGains
+from slungload.controllers.pd import PDOptions
 from slungload.plant import SensorNoise
 from slungload.studies.scenario import Scenario
 
@@ -48,7 +48,7 @@ LIGHT_NOISE = SensorNoise(quad_position_std_m=0.002, load_position_std_m=0.002, 
 positions, 0.005 rad on the swing angles (the `sim-to-real` catalog study's levels),
 half of ``paper_noise_cable``'s (the paper's Fig. 6)."""
 
-_PD_KEYS = tuple(f.name for f in dataclasses.fields(PDGains))
+_PD_KEYS = tuple(f.name for f in dataclasses.fields(PDOptions))
 
 
 def learning_seeds(seed: int, episodes: int, seed_base: int = LEARNING_SEED_BASE) -> tuple[int, ...]:
@@ -75,11 +75,11 @@ def with_judging_noise(scenario: Scenario) -> tuple[Scenario, bool]:
 
 def base_controller(tracker_options: Mapping[str, Any]) -> tuple[str, dict[str, Any]]:
     """The kind and options of the base inside LSPI tracker options (its learning off),
-    read as `LSPITrackerConfig` reads them.
+    read as `slungload.controllers.lspi.tracker_options_from_table` reads them.
 
     ``base`` names the base's kind (default ``"pd"``) and ``base_options`` holds its
     options; a ``base`` table (``[controller.base]``) names it by its ``kind`` key and
-    holds its options. A PD base also takes the `PDGains` keys at the top level.
+    holds its options. A PD base also takes the `PDOptions` keys at the top level.
     """
     base = tracker_options.get("base", "pd")
     if isinstance(base, Mapping):
