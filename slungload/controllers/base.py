@@ -24,15 +24,41 @@ class Controller(abc.ABC):
 
     @abc.abstractmethod
     def reset(self, rng: np.random.Generator) -> None:
-        """Start a new episode; every random draw of the episode comes from `rng`."""
+        """Start a new episode.
+
+        Parameters
+        ----------
+        rng : numpy.random.Generator
+            Every random draw of the episode comes from it.
+        """
 
     @abc.abstractmethod
     def act(self, t: float, estimate: Estimate, reference: Reference) -> np.ndarray:
-        """The command at time `t` (s); `reference` is the load trajectory (sampled ahead
-        by controllers with preview)."""
+        """The command at time `t`.
+
+        Parameters
+        ----------
+        t : float
+            Time (s).
+        estimate : Estimate
+            The estimator's output.
+        reference : Reference
+            The load trajectory (sampled ahead by controllers with preview).
+
+        Returns
+        -------
+        numpy.ndarray
+            Commanded acceleration (3,) m/s^2 within ``command_limit_mps2`` per axis.
+        """
 
     def stats(self) -> dict[str, Any]:
-        """Extra per-episode metrics (e.g. ``solver_failures``); empty by default."""
+        """Extra per-episode metrics.
+
+        Returns
+        -------
+        dict
+            JSON-serialisable values, e.g. ``solver_failures``; empty by default.
+        """
         return {}
 
 
@@ -41,7 +67,13 @@ _ESTIMATE_FIELDS = ("quad_position_m", "quad_velocity_mps", "load_position_m",
 
 
 def check_estimate(estimate: Estimate) -> None:
-    """Raise `ValueError` naming the first non-finite field of `estimate`."""
+    """Raise `ValueError` naming the first non-finite field of `estimate`.
+
+    Parameters
+    ----------
+    estimate : Estimate
+        The estimate a controller is about to act on.
+    """
     values = np.concatenate([getattr(estimate, name) for name in _ESTIMATE_FIELDS])
     if np.isfinite(values).all():
         return

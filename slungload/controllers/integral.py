@@ -53,12 +53,27 @@ class ClampedIntegral:
         self.state_ms = np.zeros(3)
 
     def contribution_mps2(self) -> np.ndarray:
-        """``gain * xi`` (3,) m/s^2, within ``max_integral_mps2`` per axis."""
+        """The integral's part of the command.
+
+        Returns
+        -------
+        numpy.ndarray
+            ``gain * xi`` (3,) m/s^2, within ``max_integral_mps2`` per axis.
+        """
         return self.gain * self.state_ms
 
     def update(self, error_m: np.ndarray, command_mps2: np.ndarray, limit_mps2: float) -> None:
-        """Integrate one step of `error_m` (3,) m, given the unclipped command (3,) m/s^2
-        this step produced and the per-axis command limit (m/s^2)."""
+        """Integrate one step of the load error (clamping anti-windup, module docstring).
+
+        Parameters
+        ----------
+        error_m : numpy.ndarray
+            The load error (3,) m.
+        command_mps2 : numpy.ndarray
+            The unclipped command (3,) m/s^2 this step produced.
+        limit_mps2 : float
+            The per-axis command limit (m/s^2).
+        """
         saturated = np.abs(command_mps2) >= limit_mps2
         winding_up = np.sign(self.gain * error_m) == np.sign(command_mps2)
         step = np.where(saturated & winding_up, 0.0, self.dt_s * np.asarray(error_m, dtype=float))

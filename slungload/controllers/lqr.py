@@ -86,8 +86,19 @@ class LQROptions:
 
 @dataclass(frozen=True)
 class AxisLQR:
-    """One axis: its discrete model, cost matrices ``Q, R``, gain ``K`` (u = -K x) and
-    the DARE solution ``P`` (the infinite-horizon cost-to-go, MPC's terminal cost)."""
+    """One axis of the LQR.
+
+    Parameters
+    ----------
+    model : LinearModel
+        The axis' discrete model.
+    Q, R : numpy.ndarray
+        Cost matrices.
+    K : numpy.ndarray
+        The gain (``u = -K x``).
+    P : numpy.ndarray
+        The DARE solution (the infinite-horizon cost-to-go, MPC's terminal cost).
+    """
 
     model: LinearModel
     Q: np.ndarray
@@ -132,7 +143,20 @@ def vertical_cost(weights: LQROptions) -> tuple[np.ndarray, np.ndarray]:
 
 
 def discrete_lqr(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Gain ``K`` and DARE solution ``P`` of the discrete LQR ``u = -K x`` (`control.dlqr`)."""
+    """The discrete LQR ``u = -K x`` (`control.dlqr`).
+
+    Parameters
+    ----------
+    A, B : numpy.ndarray
+        The discrete model ``x_{k+1} = A x_k + B u_k``.
+    Q, R : numpy.ndarray
+        State and input weights.
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        The gain ``K`` and the DARE solution ``P``.
+    """
     # python-control is imported here, when a gain is designed, not with this module:
     # it imports matplotlib.pyplot, which `import slungload.controllers` must not load.
     import control
@@ -171,10 +195,21 @@ def reference_states(pos: np.ndarray, vel: np.ndarray, acc: np.ndarray, jerk: np
                      cable_length_m: float, gravity_mps2: float) -> tuple[np.ndarray, np.ndarray]:
     """Reference states implied by load reference samples (module docstring).
 
-    Inputs are ``(..., 3)`` world-frame arrays (m, m/s, m/s^2, m/s^3). Returns the
-    horizontal reference states ``(..., 2, 4)`` (axes x, y; ``[x_Q, x_Q_dot, swing,
-    swing_dot]``) and the vertical ``(..., 2)`` (``[z_Q, z_Q_dot]``, the vehicle ``L``
-    above the load).
+    Parameters
+    ----------
+    pos, vel, acc, jerk : numpy.ndarray
+        ``(..., 3)`` world-frame load reference (m, m/s, m/s^2, m/s^3).
+    cable_length_m : float
+        Nominal cable length (m).
+    gravity_mps2 : float
+        Gravity (m/s^2).
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        The horizontal reference states ``(..., 2, 4)`` (axes x, y; ``[x_Q, x_Q_dot,
+        swing, swing_dot]``) and the vertical ``(..., 2)`` (``[z_Q, z_Q_dot]``, the vehicle
+        ``L`` above the load).
     """
     xy = np.stack(horizontal_reference(pos[..., :2], vel[..., :2], acc[..., :2], jerk[..., :2],
                                        cable_length_m, gravity_mps2), axis=-1)
@@ -183,15 +218,42 @@ def reference_states(pos: np.ndarray, vel: np.ndarray, acc: np.ndarray, jerk: np
 
 
 def horizontal_reference(pos: Any, vel: Any, acc: Any, jerk: Any, cable_length_m: Any, gravity_mps2: Any) -> tuple:
-    """``(x_Q, x_Q_dot, swing, swing_dot)`` of the horizontal reference state (module
-    docstring) by plain arithmetic, so NumPy arrays and CasADi expressions both work."""
+    """The horizontal reference state (module docstring) by plain arithmetic, so NumPy
+    arrays and CasADi expressions both work.
+
+    Parameters
+    ----------
+    pos, vel, acc, jerk : array or CasADi expression
+        One horizontal axis of the load reference (m, m/s, m/s^2, m/s^3).
+    cable_length_m : float or expression
+        Nominal cable length (m).
+    gravity_mps2 : float or expression
+        Gravity (m/s^2).
+
+    Returns
+    -------
+    tuple
+        ``(x_Q, x_Q_dot, swing, swing_dot)`` in m, m/s, rad, rad/s.
+    """
     swing = -acc / gravity_mps2
     swing_rate = -jerk / gravity_mps2
     return pos - cable_length_m * swing, vel - cable_length_m * swing_rate, swing, swing_rate
 
 
 def estimate_states(estimate: Estimate) -> tuple[np.ndarray, np.ndarray]:
-    """The estimate as per-axis linear-model states: horizontal (2, 4), vertical (2,)."""
+    """The estimate as per-axis linear-model states.
+
+    Parameters
+    ----------
+    estimate : Estimate
+        The estimator's output.
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        Horizontal (2, 4) (x, y rows of ``[x_Q, x_Q_dot, swing, swing_dot]``) and vertical
+        (2,) ``[z_Q, z_Q_dot]``.
+    """
     xy = np.stack([estimate.quad_position_m[:2], estimate.quad_velocity_mps[:2],
                    estimate.swing_rad, estimate.swing_rate_radps], axis=-1)
     return xy, np.array([estimate.quad_position_m[2], estimate.quad_velocity_mps[2]])
@@ -226,7 +288,22 @@ def state_feedback(ref_pos: np.ndarray, ref_vel: np.ndarray, ref_acc: np.ndarray
 
 
 def sample_with_jerk(reference: Reference, t: float, dt_s: float) -> tuple[ReferenceSample, np.ndarray]:
-    """The reference sample at `t` and its jerk (3,) m/s^3 by forward difference over `dt_s`."""
+    """The reference sample at `t` and its jerk by forward difference.
+
+    Parameters
+    ----------
+    reference : Reference
+        The load trajectory.
+    t : float
+        Time (s).
+    dt_s : float
+        The difference step (s).
+
+    Returns
+    -------
+    tuple
+        The `ReferenceSample` at `t` and the jerk (3,) m/s^3.
+    """
     now = reference.sample(t)
     return now, (reference.sample(t + dt_s).acc - now.acc) / dt_s
 
@@ -263,22 +340,69 @@ class LQRController(Controller):
         self._k_z = self.vertical.K[0]
 
     def reset(self, rng: np.random.Generator) -> None:
-        """LQR has no state and draws nothing."""
+        """LQR has no state and draws nothing.
+
+        Parameters
+        ----------
+        rng : numpy.random.Generator
+            Unused.
+        """
 
     def feedback_action(self, ref_pos: np.ndarray, ref_vel: np.ndarray, ref_acc: np.ndarray, ref_jerk: np.ndarray,
                         x_xy: np.ndarray, x_z: np.ndarray) -> np.ndarray:
-        """``a_ref - K (x - x_ref)`` per axis (3,) m/s^2, before the command bound, for the
-        load reference's position, velocity, acceleration and jerk (3,) each and the
-        per-axis states `x_xy` (2, 4) and `x_z` (2,) (`estimate_states`)."""
+        """``a_ref - K (x - x_ref)`` per axis, before the command bound.
+
+        Parameters
+        ----------
+        ref_pos, ref_vel, ref_acc, ref_jerk : numpy.ndarray
+            The load reference (3,) each: m, m/s, m/s^2, m/s^3.
+        x_xy, x_z : numpy.ndarray
+            Per-axis states (2, 4) and (2,) (`estimate_states`).
+
+        Returns
+        -------
+        numpy.ndarray
+            Command (3,) m/s^2.
+        """
         return state_feedback(ref_pos, ref_vel, ref_acc, ref_jerk, x_xy, x_z, self._k_xy, self._k_z, self.model)
 
     def unclipped_action(self, t: float, estimate: Estimate, reference: Reference) -> np.ndarray:
-        """`feedback_action` for the reference at `t` (jerk by forward difference over one step)."""
+        """`feedback_action` for the reference at `t` (jerk by forward difference over one step).
+
+        Parameters
+        ----------
+        t : float
+            Time (s).
+        estimate : Estimate
+            The estimator's output.
+        reference : Reference
+            The load trajectory.
+
+        Returns
+        -------
+        numpy.ndarray
+            Command (3,) m/s^2 before the command bound.
+        """
         now, jerk = sample_with_jerk(reference, t, self.control_dt_s)
         return self.feedback_action(now.pos, now.vel, now.acc, jerk, *estimate_states(estimate))
 
     def act(self, t: float, estimate: Estimate, reference: Reference) -> np.ndarray:
-        """Commanded acceleration (3,) m/s^2, clipped to ``max_accel_mps2`` per axis."""
+        """The command at `t`, clipped to ``max_accel_mps2`` per axis.
+
+        Parameters
+        ----------
+        t : float
+            Time (s).
+        estimate : Estimate
+            The estimator's output.
+        reference : Reference
+            The load trajectory.
+
+        Returns
+        -------
+        numpy.ndarray
+            Commanded acceleration (3,) m/s^2.
+        """
         check_estimate(estimate)
         return np.clip(self.unclipped_action(t, estimate, reference), -self.command_limit_mps2, self.command_limit_mps2)
 

@@ -27,12 +27,38 @@ class Estimator(abc.ABC):
 
     @abc.abstractmethod
     def update(self, observation: Observation, command: np.ndarray) -> Estimate:
-        """The estimate after `observation`; `command` (3,) m/s^2 is the acceleration
-        command applied since the previous observation (zeros at the first one)."""
+        """The estimate after `observation`.
+
+        Parameters
+        ----------
+        observation : Observation
+            This step's sensor readings (NaN: missing).
+        command : numpy.ndarray
+            The acceleration command (3,) m/s^2 applied since the previous observation
+            (zeros at the first one).
+
+        Returns
+        -------
+        Estimate
+            The estimate at ``observation.t_s``.
+        """
 
 
 def check_inputs(observation: Observation, command: np.ndarray) -> np.ndarray:
-    """Validate an estimator's inputs; returns the command as a float (3,) array."""
+    """Validate an estimator's inputs (`ValueError` naming the problem).
+
+    Parameters
+    ----------
+    observation : Observation
+        Sensor readings; an infinite value is refused.
+    command : numpy.ndarray
+        The command (3,) m/s^2; a non-finite one is refused.
+
+    Returns
+    -------
+    numpy.ndarray
+        The command as a float (3,) array.
+    """
     cmd = np.asarray(command, dtype=float)
     if cmd.shape != (3,):
         raise ValueError(f"command must have shape (3,), got {cmd.shape}")

@@ -17,7 +17,18 @@ from slungload.plant.sensors import Observation
 
 
 def channel_present(reading: np.ndarray) -> bool:
-    """False when a channel is dropped (any NaN)."""
+    """Whether a channel arrived.
+
+    Parameters
+    ----------
+    reading : numpy.ndarray
+        One channel of an observation.
+
+    Returns
+    -------
+    bool
+        False when the channel is dropped (any NaN).
+    """
     return not np.isnan(reading).any()
 
 
@@ -30,9 +41,25 @@ class RecursiveFilterEstimator(Estimator):
     """
 
     def reset(self) -> None:
+        """Forget the filter state; the next `update` starts a new episode."""
         self._t_s: float | None = None
 
     def update(self, observation: Observation, command: np.ndarray) -> Estimate:
+        """Predict to the observation's time, update with the channels present.
+
+        Parameters
+        ----------
+        observation : Observation
+            This step's sensor readings (NaN: missing).
+        command : numpy.ndarray
+            The acceleration command (3,) m/s^2 applied since the previous observation
+            (zeros at the first one).
+
+        Returns
+        -------
+        Estimate
+            The estimate at ``observation.t_s``.
+        """
         cmd = check_inputs(observation, command)
         pos, swing = observation.quad_position_m, observation.swing_rad
         has_pos, has_swing = channel_present(pos), channel_present(swing)

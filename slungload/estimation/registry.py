@@ -13,8 +13,17 @@ from slungload.registry import Registry
 
 @dataclass(frozen=True)
 class EstimatorContext:
-    """What an estimator is told: the nominal model, the control period (s) and the
-    sensor noise settings it may tune itself from."""
+    """What an estimator is told when it is built.
+
+    Parameters
+    ----------
+    model : PlantParams
+        The nominal model (``[model]``).
+    control_dt_s : float
+        The control period (s).
+    noise : SensorNoise
+        The sensor noise settings it may tune itself from.
+    """
 
     model: PlantParams = HUMMINGBIRD
     control_dt_s: float = 0.02
@@ -27,21 +36,56 @@ ESTIMATORS: Registry[Estimator, EstimatorContext] = Registry("estimator", Estima
 
 
 def register_estimator(kind: str, factory: EstimatorFactory) -> None:
-    """Make `kind` buildable by `make_estimator`; `factory(options, context)` builds one."""
+    """Make `kind` buildable by `make_estimator`.
+
+    Parameters
+    ----------
+    kind : str
+        The name a scenario's ``[estimator] kind`` gives.
+    factory : callable
+        ``factory(options, context)`` builds one.
+    """
     ESTIMATORS.register(kind, factory)
 
 
 def estimator_kinds() -> tuple[str, ...]:
-    """Registered estimator kinds, sorted."""
+    """The registered estimator kinds.
+
+    Returns
+    -------
+    tuple of str
+        Sorted.
+    """
     return ESTIMATORS.kinds()
 
 
 def check_estimator_kind(kind: str) -> None:
-    """Raise `ConfigError` naming ``[estimator]`` unless `kind` is registered."""
+    """Raise `ConfigError` naming ``[estimator]`` unless `kind` is registered.
+
+    Parameters
+    ----------
+    kind : str
+        An estimator kind.
+    """
     ESTIMATORS.check(kind)
 
 
 def make_estimator(kind: str, options: Mapping[str, Any] | None = None,
                    context: EstimatorContext | None = None) -> Estimator:
-    """Build an estimator by kind; unknown kinds and options raise `ConfigError`."""
+    """Build an estimator by kind.
+
+    Parameters
+    ----------
+    kind : str
+        A registered kind.
+    options : Mapping, optional
+        Its scenario table without ``kind`` (flat keys).
+    context : EstimatorContext, optional
+        Nominal model, control period and sensor noise.
+
+    Returns
+    -------
+    Estimator
+        The built estimator; unknown kinds and options raise `ConfigError`.
+    """
     return ESTIMATORS.make(kind, options, context)

@@ -163,16 +163,41 @@ class LSPIAgentOptions:
 
 
 def discount_from_horizon(horizon_s: float, dt_s: float) -> float:
-    """Per-step discount ``gamma = exp(-dt_s / horizon_s)`` of a time horizon (s).
+    """Per-step discount ``gamma = exp(-dt_s / horizon_s)`` of a time horizon.
 
     ``sum_k gamma^k dt = dt / (1 - gamma)`` is about `horizon_s` when dt << horizon, so the
     same horizon weighs the same stretch of future at every control rate.
+
+    Parameters
+    ----------
+    horizon_s : float
+        The horizon (s).
+    dt_s : float
+        The control step (s).
+
+    Returns
+    -------
+    float
+        ``gamma`` in (0, 1).
     """
     return math.exp(-dt_s / horizon_s)
 
 
 def decay_from_half_life(half_life_s: float, dt_s: float) -> float:
-    """Per-step ``eps_decay = ln 2 dt_s / half_life_s``: eps halves every `half_life_s` seconds."""
+    """Per-step ``eps_decay = ln 2 dt_s / half_life_s``: eps halves every `half_life_s` seconds.
+
+    Parameters
+    ----------
+    half_life_s : float
+        The exploration's half-life (s).
+    dt_s : float
+        The control step (s).
+
+    Returns
+    -------
+    float
+        ``eps_decay`` per step.
+    """
     return math.log(2.0) * dt_s / half_life_s
 
 
@@ -182,8 +207,16 @@ class LSPIAgent:
     Use: `reset(rng)` at the start of each episode, then ``u = step(x, r)`` each control
     step with the new state `x` (B, d) and the reward `r` (B,) earned by the previous
     action (ignored on the first step after `reset`). ``learning=False`` freezes the
-    statistics and theta and acts greedily, to replay a learned policy. `basis` is a
-    `ChebyshevBasis` (the paper) or a `QuadraticBasis`.
+    statistics and theta and acts greedily, to replay a learned policy.
+
+    Parameters
+    ----------
+    basis : ChebyshevBasis or QuadraticBasis
+        The features (Chebyshev: the paper); its batch size is B.
+    options : LSPIAgentOptions
+        The learning parameters.
+    learning : bool
+        Whether the agents learn and explore.
     """
 
     def __init__(self, basis: Basis, options: LSPIAgentOptions = LSPIAgentOptions(), *, learning: bool = True) -> None:
@@ -243,10 +276,15 @@ class LSPIAgent:
         self._window_psi_next = np.zeros((b, w, self.basis.n_state))
 
     def reset(self, rng: np.random.Generator) -> None:
-        """Start an episode: forget the pending transition, draw from `rng` from now on.
+        """Start an episode: forget the pending transition.
 
         What was learned (statistics, window, theta, the exploration schedule) is kept;
         the OU perturbation restarts at zero.
+
+        Parameters
+        ----------
+        rng : numpy.random.Generator
+            Every draw from now on comes from it.
         """
         self._rng = rng
         self._prev_phi: np.ndarray | None = None
@@ -296,11 +334,35 @@ class LSPIAgent:
             self._theta3 = self._theta.reshape(self.basis.agents, self.basis.action_order + 1, -1)
 
     def greedy(self, x: np.ndarray) -> np.ndarray:
-        """The greedy actions ``argmax_u phi(x, u)^T theta`` (B,) in ``[u_lo, u_hi]``."""
+        """The greedy actions ``argmax_u phi(x, u)^T theta``.
+
+        Parameters
+        ----------
+        x : numpy.ndarray
+            States (B, d).
+
+        Returns
+        -------
+        numpy.ndarray
+            Actions (B,) in ``[u_lo, u_hi]``.
+        """
         return self._greedy_from_psi(self.basis.state_features(np.asarray(x, dtype=float)))
 
     def q_values(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
-        """``phi(x, u)^T theta`` (B,)."""
+        """The Q-values ``phi(x, u)^T theta``.
+
+        Parameters
+        ----------
+        x : numpy.ndarray
+            States (B, d).
+        u : numpy.ndarray
+            Actions (B,).
+
+        Returns
+        -------
+        numpy.ndarray
+            Q-values (B,).
+        """
         return np.einsum("bn,bn->b", self.basis.features(x, u), self.theta)
 
     def _phi(self, psi: np.ndarray, u: np.ndarray) -> np.ndarray:
@@ -310,13 +372,25 @@ class LSPIAgent:
 
     # -- one control step ------------------------------------------------------------
     def step(self, x: np.ndarray, reward: np.ndarray | None, may_explore: np.ndarray | None = None) -> np.ndarray:
-        """Learn from the transition into `x` (when learning), then return the actions (B,).
+        """Learn from the transition into `x` (when learning), then act.
 
-        `x` (B, d) is the state reached; `reward` (B,) the reward of the previous action;
-        `may_explore` (B,) bools, the agents allowed to explore this step (all if None).
         Random draws per step: "uniform": ``random(B)`` for the exploration decision,
         then ``uniform(u_lo, u_hi)`` only when some agent explores; "ou":
         ``standard_normal(B)``.
+
+        Parameters
+        ----------
+        x : numpy.ndarray
+            The state reached (B, d).
+        reward : numpy.ndarray or None
+            The reward of the previous action (B,); ignored on the first step.
+        may_explore : numpy.ndarray, optional
+            (B,) bools, the agents allowed to explore this step (all if None).
+
+        Returns
+        -------
+        numpy.ndarray
+            The actions (B,).
         """
         if self._kernel is not None:
             return self._step_kernel(x, reward, may_explore)
@@ -393,8 +467,14 @@ class LSPIAgent:
     def update(self, phi: np.ndarray, phi_next: np.ndarray, reward: np.ndarray) -> None:
         """Add one transition per agent to the statistics; solve every K_theta transitions.
 
-        `phi` (B, n) are the features of the state and action taken, `phi_next` (B, n)
-        those of the next state and the current policy's action there, `reward` (B,).
+        Parameters
+        ----------
+        phi : numpy.ndarray
+            Features (B, n) of the state and action taken.
+        phi_next : numpy.ndarray
+            Features (B, n) of the next state and the current policy's action there.
+        reward : numpy.ndarray
+            Rewards (B,).
         """
         diff = self._diff
         np.multiply(phi_next, -self.options.gamma, out=diff)
@@ -458,7 +538,13 @@ class LSPIAgent:
                     self.kept_theta += 1
 
     def stats(self) -> dict[str, Any]:
-        """Counters: transitions learned from, solves, regularised solves, thetas kept."""
+        """The learning counters.
+
+        Returns
+        -------
+        dict
+            ``lspi_transitions``, ``lspi_solves``, ``lspi_regularised_solves``, ``lspi_kept_theta``.
+        """
         return {"lspi_transitions": self.transitions, "lspi_solves": self.solves,
                 "lspi_regularised_solves": self.regularised_solves, "lspi_kept_theta": self.kept_theta}
 
@@ -536,10 +622,26 @@ class LSPIAgent:
 
 
 def guarded_solve(matrix: np.ndarray, rhs: np.ndarray, rcond_min: float, tikhonov: float) -> tuple[np.ndarray, bool]:
-    """Solve ``matrix theta = rhs`` (n, n), (n,); returns ``(theta, regularised)``.
+    """Solve ``matrix theta = rhs``, guarded.
 
     LU with a condition estimate; when singular or ``rcond < rcond_min`` the
     Tikhonov-regularised normal equations (module docstring) are solved instead.
+
+    Parameters
+    ----------
+    matrix : numpy.ndarray
+        (n, n).
+    rhs : numpy.ndarray
+        (n,).
+    rcond_min : float
+        The smallest reciprocal condition number accepted.
+    tikhonov : float
+        The regularisation's relative size.
+
+    Returns
+    -------
+    tuple
+        ``theta`` (n,) and whether the regularised equations were solved.
     """
     # Non-finite entries need no check of their own: they give a NaN norm, hence a
     # failed condition test, and the fallback below then returns NaN.

@@ -453,7 +453,13 @@ class LSPITracker(Controller):
         self.agent.forget()
 
     def reset(self, rng: np.random.Generator) -> None:
-        """New episode: the agents (and the base) draw from `rng` from now on; what they learned is kept."""
+        """New episode; what the agents learned is kept.
+
+        Parameters
+        ----------
+        rng : numpy.random.Generator
+            The agents (and the base) draw from it from now on.
+        """
         self.agent.reset(rng)
         if self.base is not None:
             self.base.reset(rng)
@@ -462,7 +468,22 @@ class LSPITracker(Controller):
         self._first = True
 
     def act(self, t: float, estimate: Estimate, reference: Reference) -> np.ndarray:
-        """Base command plus the agents' corrections (3,) m/s^2, clipped to the base's command limit."""
+        """Base command plus the agents' corrections, clipped to the base's command limit.
+
+        Parameters
+        ----------
+        t : float
+            Time (s).
+        estimate : Estimate
+            The estimator's output.
+        reference : Reference
+            The load trajectory.
+
+        Returns
+        -------
+        numpy.ndarray
+            Commanded acceleration (3,) m/s^2.
+        """
         ref = reference.sample(t)
         k = self._io
         c = self.options
@@ -496,15 +517,38 @@ class LSPITracker(Controller):
         return self._u.copy()
 
     def stats(self) -> dict[str, Any]:
-        """Learning counters of the agents (``lspi_solves`` counts batched solves of all three), and the base's."""
+        """Learning counters of the agents, and the base's statistics.
+
+        Returns
+        -------
+        dict
+            ``lspi_transitions``, ``lspi_solves`` (batched solves of all three), and so on.
+        """
         return {**(self.base.stats() if self.base is not None else {}), **self.agent.stats()}
 
     def save(self, path: str | Path) -> Path:
-        """Write the three agents (one `LSPIAgent` file, ``.npz``) to `path`."""
+        """Write the three agents (one `LSPIAgent` file, ``.npz``).
+
+        Parameters
+        ----------
+        path : str or Path
+            The file to write.
+
+        Returns
+        -------
+        Path
+            `path`.
+        """
         return self.agent.save(path)
 
     def load(self, path: str | Path) -> None:
-        """Read agents written by `save`; a file with another basis is refused (`ValueError`)."""
+        """Read agents written by `save`.
+
+        Parameters
+        ----------
+        path : str or Path
+            A file `save` wrote; one with another basis is refused (`ValueError`).
+        """
         self.agent.load(path)
 
 

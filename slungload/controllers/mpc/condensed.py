@@ -26,8 +26,20 @@ import scipy.linalg
 class CondensedAxis:
     """Matrices of one axis' condensed QP for horizon ``N`` (see module docstring).
 
-    ``Phi`` (N n, n), ``Gamma`` (N n, N), ``H`` (N, N), ``G_x`` (N, n), ``G_r`` (N, N n),
-    ``r_input`` the input weight ``R`` (scalar).
+    Parameters
+    ----------
+    Phi : numpy.ndarray
+        (N n, n): the predicted states' response to the initial state.
+    Gamma : numpy.ndarray
+        (N n, N): their response to the inputs.
+    H : numpy.ndarray
+        (N, N): the QP's Hessian.
+    G_x : numpy.ndarray
+        (N, n): the gradient's part in the initial state.
+    G_r : numpy.ndarray
+        (N, N n): the gradient's part in the reference states.
+    r_input : float
+        The input weight ``R``.
     """
 
     Phi: np.ndarray
@@ -40,7 +52,22 @@ class CondensedAxis:
 
 def condense(Ad: np.ndarray, Bd: np.ndarray, Q: np.ndarray, R: np.ndarray, P: np.ndarray,
              horizon: int) -> CondensedAxis:
-    """The condensed QP of ``x+ = Ad x + Bd u`` (single input) over `horizon` steps."""
+    """The condensed QP of ``x+ = Ad x + Bd u`` (single input) over `horizon` steps.
+
+    Parameters
+    ----------
+    Ad, Bd : numpy.ndarray
+        The discrete model (n, n), (n, 1).
+    Q, R, P : numpy.ndarray
+        Stage state and input weights and the terminal weight.
+    horizon : int
+        N.
+
+    Returns
+    -------
+    CondensedAxis
+        The QP's matrices.
+    """
     n = Ad.shape[0]
     powers = [np.eye(n)]
     for _ in range(horizon):
@@ -59,15 +86,38 @@ def condense(Ad: np.ndarray, Bd: np.ndarray, Q: np.ndarray, R: np.ndarray, P: np
 
 
 def difference_matrix(horizon: int) -> np.ndarray:
-    """``D`` with ``(D u)_k = u_k - u_{k-1}`` for k >= 1 and ``(D u)_0 = u_0`` (the
-    previous command enters the bounds of row 0)."""
+    """The difference operator of a plan.
+
+    Parameters
+    ----------
+    horizon : int
+        N.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``D`` (N, N) with ``(D u)_k = u_k - u_{k-1}`` for k >= 1 and ``(D u)_0 = u_0`` (the
+        previous command enters the bounds of row 0).
+    """
     return np.eye(horizon) - np.eye(horizon, k=-1)
 
 
 def disturbance_response(Ad: np.ndarray, Ed: np.ndarray, horizon: int) -> np.ndarray:
-    """``Phi_d`` (N n, n_d): the predicted states' response ``[x_1; ...; x_N] += Phi_d d``
-    to a disturbance ``d`` held constant, ``x_{k+1} = Ad x_k + Bd u_k + Ed d``
-    (``x_k`` gets ``sum_{j<k} Ad^j Ed d``)."""
+    """The predicted states' response to a disturbance ``d`` held constant,
+    ``x_{k+1} = Ad x_k + Bd u_k + Ed d`` (``x_k`` gets ``sum_{j<k} Ad^j Ed d``).
+
+    Parameters
+    ----------
+    Ad, Ed : numpy.ndarray
+        The discrete model's state matrix (n, n) and disturbance input (n, n_d).
+    horizon : int
+        N.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``Phi_d`` (N n, n_d) with ``[x_1; ...; x_N] += Phi_d d``.
+    """
     n = Ad.shape[0]
     blocks, total, power = [], np.zeros_like(Ed), np.eye(n)
     for _ in range(horizon):

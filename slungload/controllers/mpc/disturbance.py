@@ -47,7 +47,23 @@ INITIAL_ACTUATOR_STD_MPS2 = 0.1
 
 def augmented_filter(axis: AxisPrediction, position_std_m: float, swing_std_rad: float, accel_psd_m2ps3: float,
                      disturbance_psd_m2ps5: float, offset_psd_m2ps: float) -> KalmanFilter:
-    """The filterpy filter of one axis on its augmented model (module docstring)."""
+    """The filterpy filter of one axis on its augmented model (module docstring).
+
+    Parameters
+    ----------
+    axis : AxisPrediction
+        The axis' prediction model.
+    position_std_m, swing_std_rad : float
+        Noise of the position (m) and swing (rad) readings.
+    accel_psd_m2ps3, disturbance_psd_m2ps5, offset_psd_m2ps : float
+        PSDs of the acceleration noise (m^2/s^3), the disturbance random walk (m^2/s^5)
+        and the load offset random walk (m^2/s).
+
+    Returns
+    -------
+    filterpy.kalman.KalmanFilter
+        The filter.
+    """
     # Imported here, not with the module: `import slungload.controllers` must not load
     # filterpy (2 s), which only an offset-free MPC needs.
     from filterpy.kalman import KalmanFilter
@@ -70,9 +86,19 @@ def augmented_filter(axis: AxisPrediction, position_std_m: float, swing_std_rad:
 class DisturbanceObserver:
     """The three axis filters of the module docstring.
 
-    `horizontal`, `vertical` the prediction models; `cable_length_m` the nominal cable
-    (the vertical output ``z_L + L``); the noise arguments as in `augmented_filter`.
-    Attribute `filters` (x, y, z) for inspection.
+    Parameters
+    ----------
+    horizontal, vertical : AxisPrediction
+        The prediction models.
+    cable_length_m : float
+        The nominal cable length (m; the vertical output ``z_L + L``).
+    position_std_m, swing_std_rad, accel_psd_m2ps3, disturbance_psd_m2ps5, offset_psd_m2ps : float
+        As in `augmented_filter`.
+
+    Attributes
+    ----------
+    filters : list of filterpy.kalman.KalmanFilter
+        x, y, z, for inspection.
     """
 
     def __init__(self, horizontal: AxisPrediction, vertical: AxisPrediction, cable_length_m: float,
@@ -111,13 +137,36 @@ class DisturbanceObserver:
         self._started = True
 
     def swing_rate_radps(self, axis: int) -> float:
-        """The filter's swing rate of horizontal `axis` (0 = x, 1 = y), rad/s."""
+        """The filter's swing rate.
+
+        Parameters
+        ----------
+        axis : int
+            Horizontal axis (0 = x, 1 = y).
+
+        Returns
+        -------
+        float
+            The swing rate (rad/s).
+        """
         return float(self.filters[axis].x[3, 0])
 
     def update(self, estimate: Estimate, command_mps2: np.ndarray) -> np.ndarray:
-        """Disturbance estimate (8,) (`prediction.DISTURBANCE_SLICES`) after `estimate`;
-        `command_mps2` (3,) the command applied since the previous one. The filters'
-        state estimates stay inside (`filters`)."""
+        """The disturbance estimate after `estimate`; the filters' state estimates stay
+        inside (`filters`).
+
+        Parameters
+        ----------
+        estimate : Estimate
+            The estimator's output.
+        command_mps2 : numpy.ndarray
+            The command (3,) m/s^2 applied since the previous one.
+
+        Returns
+        -------
+        numpy.ndarray
+            The estimate (8,) (`prediction.DISTURBANCE_SLICES`).
+        """
         if not self._started:
             self._start(estimate)
         else:

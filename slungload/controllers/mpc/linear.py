@@ -70,14 +70,37 @@ def _conic(plugin: str, n: int, rows: int) -> ca.Function:
 class LinearMPC:
     """Per-axis condensed QPs over `horizon` steps (see module docstring).
 
-    `horizontal`, `vertical`: the `prediction.AxisPrediction` of the nominal model
-    (models, weights and the DARE terminal cost ``P``); `cable_length_m`, `gravity_mps2`
-    of the same model (for the reference states); `dt_s` the prediction step (s); bounds
-    in m/s^2, rad and m/s^2 per step (``None``: no rate bound); `qp_solver` a CasADi
-    conic plugin name; `offset_free` adds the disturbance estimate ``d`` (8,) as an input
-    of every step: predictions carry ``Phi_d d`` and the reference states move to the
-    target of `prediction.target_shift`. `plan` (3, N) holds the last solution (m/s^2,
-    rows x, y, z).
+    Parameters
+    ----------
+    horizontal, vertical : AxisPrediction
+        The prediction models of the nominal model (models, weights and the DARE
+        terminal cost ``P``).
+    cable_length_m : float
+        Nominal cable length (m), for the reference states.
+    gravity_mps2 : float
+        Gravity (m/s^2).
+    dt_s : float
+        The prediction step (s).
+    horizon : int
+        N, the steps predicted.
+    max_accel_mps2 : float
+        Bound on each command entry (m/s^2).
+    max_swing_rad : float
+        Bound on each swing angle (rad).
+    max_step_change_mps2 : float or None
+        Bound on the change of a command entry per step (m/s^2); None: no rate bound.
+    qp_solver : str
+        A CasADi conic plugin name.
+    offset_free : bool
+        Add the disturbance estimate ``d`` (8,) as an input of every step: predictions
+        carry ``Phi_d d`` and the reference states move to the offset-free target.
+    soft_swing : bool
+        Relax the swing bound by a penalised slack.
+
+    Attributes
+    ----------
+    plan : numpy.ndarray
+        (3, N): the last solution (m/s^2, rows x, y, z).
     """
 
     def __init__(self, horizontal: AxisPrediction, vertical: AxisPrediction, cable_length_m: float,
@@ -201,14 +224,26 @@ class LinearMPC:
 
     def solve(self, state: np.ndarray, preview: np.ndarray, u_prev: np.ndarray,
               disturbance: np.ndarray | None = None) -> tuple[np.ndarray, bool]:
-        """First action (3,) m/s^2 and whether the plan is finite and feasible.
+        """Solve one control step.
 
-        `state` (`state_size`,): the prediction-model states of x ``[x_Q, x_Q_dot, swing,
-        swing_dot, xi]``, y (same) and z ``[z_Q, z_Q_dot, xi]`` (``xi`` the actuator
-        states, if any); `preview` (N+2, 9): the reference position, velocity,
-        acceleration at ``t + k dt`` (`PreviewWindow.data`); `u_prev` (3,) the previous
-        command (m/s^2); `disturbance` (8,) the estimate (offset-free only, see
-        `prediction.DISTURBANCE_SLICES`).
+        Parameters
+        ----------
+        state : numpy.ndarray
+            (`state_size`,): the prediction-model states of x ``[x_Q, x_Q_dot, swing,
+            swing_dot, xi]``, y (same) and z ``[z_Q, z_Q_dot, xi]`` (``xi`` the actuator
+            states, if any).
+        preview : numpy.ndarray
+            (N+2, 9): the reference position, velocity, acceleration at ``t + k dt``
+            (`PreviewWindow.data`).
+        u_prev : numpy.ndarray
+            The previous command (3,) m/s^2.
+        disturbance : numpy.ndarray, optional
+            The estimate (8,) (offset-free only, see `prediction.DISTURBANCE_SLICES`).
+
+        Returns
+        -------
+        tuple
+            The first action (3,) m/s^2 and whether the plan is finite and feasible.
         """
         started = time.perf_counter_ns()
         self._state[:] = state

@@ -125,7 +125,26 @@ def _prediction(A: np.ndarray, B: np.ndarray, E: np.ndarray, C: np.ndarray, Cd: 
 
 def horizontal_prediction(model: PlantParams, dt_s: float, weights: LQROptions, lqr: AxisLQR,
                           actuator: ActuatorModel | None) -> AxisPrediction:
-    """The horizontal axis' `AxisPrediction` for the nominal `model`; `lqr` the LQR's axis."""
+    """The horizontal axis' prediction model for the nominal `model`.
+
+    Parameters
+    ----------
+    model : PlantParams
+        The nominal parameters.
+    dt_s : float
+        The prediction step (s).
+    weights : LQROptions
+        The stage-cost weights.
+    lqr : AxisLQR
+        The LQR's axis (its matrices when there is no actuator model).
+    actuator : ActuatorModel or None
+        The identified actuator response, if any.
+
+    Returns
+    -------
+    AxisPrediction
+        The axis' prediction model.
+    """
     g, L = model.gravity_mps2, model.cable_length_m
     A = np.array([[0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0], [0.0, 0.0, -g / L, 0.0]])
     B = np.array([[0.0], [1.0], [0.0], [-1.0 / L]])
@@ -138,7 +157,26 @@ def horizontal_prediction(model: PlantParams, dt_s: float, weights: LQROptions, 
 
 def vertical_prediction(model: PlantParams, dt_s: float, weights: LQROptions, lqr: AxisLQR,
                         actuator: ActuatorModel | None) -> AxisPrediction:
-    """The vertical axis' `AxisPrediction`; `lqr` the LQR's vertical axis."""
+    """The vertical axis' prediction model for the nominal `model`.
+
+    Parameters
+    ----------
+    model : PlantParams
+        The nominal parameters.
+    dt_s : float
+        The prediction step (s).
+    weights : LQROptions
+        The stage-cost weights.
+    lqr : AxisLQR
+        The LQR's axis (its matrices when there is no actuator model).
+    actuator : ActuatorModel or None
+        The identified actuator response, if any.
+
+    Returns
+    -------
+    AxisPrediction
+        The axis' prediction model.
+    """
     A = np.array([[0.0, 1.0], [0.0, 0.0]])
     B = np.array([[0.0], [1.0]])
     E = np.column_stack([B[:, 0], np.zeros(2)])
@@ -149,8 +187,19 @@ def vertical_prediction(model: PlantParams, dt_s: float, weights: LQROptions, lq
 
 
 def detectability_rank(axis: AxisPrediction) -> int:
-    """``rank [[I - Ad, -Ed], [C, Cd]]``; ``n + n_d`` means the augmented model is
-    detectable when ``(Ad, C)`` is (Pannocchia and Rawlings 2003, Prop. 1)."""
+    """The rank that decides whether the disturbance model is detectable.
+
+    Parameters
+    ----------
+    axis : AxisPrediction
+        One axis' prediction model.
+
+    Returns
+    -------
+    int
+        ``rank [[I - Ad, -Ed], [C, Cd]]``; ``n + n_d`` means the augmented model is
+        detectable when ``(Ad, C)`` is (Pannocchia and Rawlings 2003, Prop. 1).
+    """
     n = axis.states
     top = np.hstack([np.eye(n) - axis.Ad, -axis.Ed])
     bottom = np.hstack([axis.C, axis.Cd])
@@ -161,7 +210,22 @@ def actuator_reference(acc: Any, jerk: Any, actuator: ActuatorModel | None) -> t
     """Reference actuator states and the command that holds them, for a delivered
     acceleration `acc` (m/s^2) changing at `jerk` (m/s^3): first order ``xi = a``,
     ``u = a + tau j``; second order ``xi = [a, j]``, ``u = a + 2 zeta j / w``; without an
-    actuator model no state and ``u = a``. Plain arithmetic (NumPy or CasADi)."""
+    actuator model no state and ``u = a``. Plain arithmetic (NumPy or CasADi).
+
+    Parameters
+    ----------
+    acc : array or CasADi expression
+        Delivered acceleration (m/s^2).
+    jerk : array or CasADi expression
+        Its rate (m/s^3).
+    actuator : ActuatorModel or None
+        The actuator model.
+
+    Returns
+    -------
+    tuple
+        The reference actuator state rows (list) and the input reference (m/s^2).
+    """
     if actuator is None:
         return [], acc
     if actuator.kind == "first_order":
@@ -185,6 +249,24 @@ def horizontal_reference_rows(pos: Any, vel: Any, acc: Any, jerk: Any, cable_len
     `d` ``[d_v, d_s, d_o]`` they are the offset-free target (module docstring): the swing
     the load acceleration ``d_s`` holds, ``x_Q`` moved by ``-d_o``, and a delivered
     acceleration ``a - d_v``. Plain arithmetic (NumPy or CasADi).
+
+    Parameters
+    ----------
+    pos, vel, acc, jerk : array or CasADi expression
+        One horizontal axis of the load reference (m, m/s, m/s^2, m/s^3).
+    cable_length_m : float
+        Nominal cable length (m).
+    gravity_mps2 : float
+        Gravity (m/s^2).
+    actuator : ActuatorModel or None
+        The axis' actuator model.
+    d : array or CasADi expression, optional
+        The axis' disturbance estimate ``[d_v, d_s, d_o]``.
+
+    Returns
+    -------
+    tuple
+        The reference state rows (list) and the input reference (m/s^2).
     """
     if d is None:
         rows = list(horizontal_reference(pos, vel, acc, jerk, cable_length_m, gravity_mps2))
@@ -201,7 +283,24 @@ def vertical_reference_rows(pos: Any, vel: Any, acc: Any, jerk: Any, cable_lengt
                             actuator: ActuatorModel | None, d: Any = None) -> tuple[list, Any]:
     """Reference rows ``[z_Q, z_Q_dot, xi]`` and input reference of the vertical axis: the
     vehicle ``L`` above the load; with `d` ``[d_z, d_o]`` ``L - d_o`` above it, and a
-    delivered acceleration ``a - d_z``."""
+    delivered acceleration ``a - d_z``.
+
+    Parameters
+    ----------
+    pos, vel, acc, jerk : array or CasADi expression
+        The vertical load reference (m, m/s, m/s^2, m/s^3).
+    cable_length_m : float
+        Nominal cable length (m).
+    actuator : ActuatorModel or None
+        The axis' actuator model.
+    d : array or CasADi expression, optional
+        The axis' disturbance estimate ``[d_z, d_o]``.
+
+    Returns
+    -------
+    tuple
+        The reference state rows (list) and the input reference (m/s^2).
+    """
     if d is None:
         rows, delivered = [pos + cable_length_m, vel], acc
     else:

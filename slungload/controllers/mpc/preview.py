@@ -13,8 +13,22 @@ from slungload.reference import Reference
 
 
 class PreviewWindow:
-    """Reference samples at ``t + k dt`` in `data` (K, 9): position (m), velocity (m/s),
-    acceleration (m/s^2), world frame; `pos`, `vel`, `acc` are (K, 3) views of it."""
+    """Reference samples at ``t + k dt``, shifted by one sample a step when it can be.
+
+    Parameters
+    ----------
+    samples : int
+        K, the samples kept.
+    dt_s : float
+        The step between samples (s).
+
+    Attributes
+    ----------
+    data : numpy.ndarray
+        (K, 9): position (m), velocity (m/s), acceleration (m/s^2), world frame.
+    pos, vel, acc : numpy.ndarray
+        (K, 3) views of `data`.
+    """
 
     def __init__(self, samples: int, dt_s: float) -> None:
         self.samples = samples
@@ -29,7 +43,15 @@ class PreviewWindow:
         self._reference: Reference | None = None
 
     def update(self, t: float, reference: Reference) -> None:
-        """Make the window start at `t` for `reference`."""
+        """Make the window start at `t` for `reference`.
+
+        Parameters
+        ----------
+        t : float
+            Time of the first sample (s).
+        reference : Reference
+            The load trajectory.
+        """
         shifted = (self._reference is reference and self._t is not None
                    and abs(t - (self._t + self.dt_s)) <= 1e-9 * max(1.0, abs(t)))
         if shifted:
