@@ -21,14 +21,9 @@ from slungload.metrics import episode_metrics
 from slungload.plant.sensors import Observation
 from slungload.plant.simulator import Plant
 from slungload.reference import Reference
+from slungload.trace import TRACE_COLUMNS
 
 __all__ = ["TRACE_COLUMNS", "Observer", "Simulation", "episode_seeds", "simulate"]
-
-TRACE_COLUMNS = (
-    "t", "ref_x", "ref_y", "ref_z", "load_x", "load_y", "load_z", "quad_x", "quad_y", "quad_z",
-    "swing_x", "swing_y", "est_swing_x", "est_swing_y", "cmd_x", "cmd_y", "cmd_z", "err",
-)
-"""Columns of ``trace.csv``: SI, angles in rad; ``err = |p_ref - p_L|`` (m)."""
 
 Observer = Callable[[int, Observation, Estimate, np.ndarray, Plant], None]
 """Called at every control step ``k`` with the observation, the estimate made from it,

@@ -11,7 +11,7 @@ from scipy.stats import chi2
 
 from slungload.errors import ConfigError
 from slungload.estimation import KalmanEstimator, KalmanOptions, PassThroughEstimator, make_estimator
-from slungload.estimation.evaluation import shadow_episode
+from slungload.studies import shadow_episode
 from slungload.plant.swing_geometry import cable_and_rate
 from slungload.plant.process_noise import horizontal_process_noise, vertical_process_noise
 from slungload.plant import HUMMINGBIRD, Observation, SensorNoise, horizontal_axis_model, vertical_axis_model

@@ -7,7 +7,7 @@ import pytest
 
 from slungload.errors import ConfigError
 from slungload.estimation import KalmanEstimator, UKFEstimator, make_estimator
-from slungload.estimation.evaluation import shadow_episode
+from slungload.studies import shadow_episode
 from slungload.plant import HUMMINGBIRD, Observation, SensorNoise
 from slungload.studies import load_scenario, run_episode
 

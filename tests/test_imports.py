@@ -10,13 +10,14 @@ import sys
 
 import pytest
 
-HEAVY = ("filterpy", "matplotlib", "casadi", "control", "tqdm", "slungload.estimation", "slungload.studies")
+HEAVY = ("filterpy", "matplotlib", "casadi", "control", "tqdm", "slungload.estimation", "slungload.closed_loop",
+         "slungload.studies")
 
 
-def loaded_after_import(module: str, prelude: str = "") -> list[str]:
-    """Which of `HEAVY` a fresh interpreter holds after ``import module``."""
+def loaded_after_import(module: str, prelude: str = "", watched: tuple[str, ...] = HEAVY) -> list[str]:
+    """Which of `watched` a fresh interpreter holds after ``import module``."""
     code = (f"{prelude}\nimport sys, json\nimport {module}\n"
-            f"print(json.dumps([m for m in {HEAVY!r} if m in sys.modules]))")
+            f"print(json.dumps([m for m in {watched!r} if m in sys.modules]))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     return json.loads(out.stdout.strip().splitlines()[-1])
 
@@ -24,14 +25,33 @@ def loaded_after_import(module: str, prelude: str = "") -> list[str]:
 @pytest.mark.parametrize("module, allowed", [
     ("slungload.estimate", ()),
     ("slungload.metrics", ()),
+    ("slungload.trace", ()),
     ("slungload.reference", ()),
     ("slungload.trajectories", ()),
     ("slungload.plant", ("casadi",)),
     ("slungload.controllers", ("casadi",)),
     ("slungload.estimation", ("casadi", "filterpy", "slungload.estimation")),
+    ("slungload.estimation.evaluation", ("casadi", "filterpy", "slungload.estimation")),
 ])
 def test_a_layer_imports_nothing_from_the_layers_above_it(module, allowed):
     assert set(loaded_after_import(module)) <= set(allowed)
+
+
+PARTS = ("casadi", "control", "filterpy", "matplotlib", "tqdm", "slungload.controllers", "slungload.estimation",
+         "slungload.closed_loop", "slungload.studies.runner", "slungload.studies.scenario")
+
+
+@pytest.mark.parametrize("module", ["slungload.studies", "slungload.studies.study_results",
+                                    "slungload.studies.report"])
+def test_reading_and_reporting_results_loads_no_controller_estimator_or_plotting_library(module):
+    assert loaded_after_import(module, watched=PARTS) == []
+
+
+def test_a_studies_name_loads_its_module_on_first_use():
+    code = ("import sys, slungload.studies as s\nbefore = 'slungload.studies.runner' in sys.modules\n"
+            "s.run_episode\nprint(before, 'slungload.studies.runner' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.split() == ["False", "True"]
 
 
 ALL_MODULES = ("slungload", "slungload.closed_loop", "slungload.plant", "slungload.controllers", "slungload.estimation", "slungload.testing",

@@ -15,18 +15,18 @@ import pytest
 from scipy import stats
 
 from slungload.studies.executor import run_study
-from slungload.studies.report import (
+from slungload.studies.report import build_report
+from slungload.studies.report_markdown import render_markdown
+from slungload.studies.study_results import (
     Interval,
     advantage_matrix,
     best_baseline,
-    build_report,
     ci95,
     condition_label,
     cvar,
     failure_rate,
     learning_gain,
     load_results,
-    render_markdown,
     value_names,
     verdict,
 )

@@ -2,7 +2,10 @@
 
 One estimator closes the loop (the controller acts on its estimate); others may run in
 its shadow on the very same observations and commands, so that their errors compare
-like with like. Not imported by `slungload.estimation` (it needs `slungload.studies`).
+like with like. `ShadowRecorder` is an observer of the closed loop
+(`slungload.closed_loop.simulate`, docs/conventions.md "The control loop"): it never
+imports the loop, so this module stays in the estimation layer; a scenario's episode is
+scored by `slungload.studies.shadow_episode`.
 """
 
 from __future__ import annotations
@@ -13,16 +16,29 @@ from typing import Sequence
 
 import numpy as np
 
-from slungload.estimation.base import Estimator
+from slungload.estimation.base import Estimate, Estimator
+from slungload.plant.sensors import Observation
+from slungload.plant.simulator import Plant
 from slungload.plant.swing_geometry import swing_rates_from_cable
-from slungload.closed_loop import episode_seeds
-from slungload.studies.scenario import Scenario
+
+__all__ = ["ShadowRecorder", "ShadowRun", "SwingErrors", "TimedEstimator"]
 
 
 @dataclass(frozen=True)
 class SwingErrors:
-    """Per-step swing errors of one estimator (estimate - truth), rad and rad/s, shape (steps, 2),
-    and its median `update` time (us)."""
+    """Per-step swing errors of one estimator (estimate minus truth).
+
+    Attributes
+    ----------
+    name : str
+        The estimator's name.
+    swing_rad : numpy.ndarray
+        Swing-angle error per step and axis, shape (steps, 2), rad.
+    swing_rate_radps : numpy.ndarray
+        Swing-rate error per step and axis, shape (steps, 2), rad/s.
+    update_us_median : float
+        Median time of one `Estimator.update` call, us.
+    """
 
     name: str
     swing_rad: np.ndarray
@@ -30,18 +46,53 @@ class SwingErrors:
     update_us_median: float
 
     def swing_rms_rad(self, skip: int = 0) -> float:
-        """RMS over both axes and the steps from `skip` on."""
+        """RMS swing-angle error over both axes.
+
+        Parameters
+        ----------
+        skip : int
+            Steps left out at the start.
+
+        Returns
+        -------
+        float
+            The RMS error over the steps from `skip` on, rad.
+        """
         return float(np.sqrt(np.mean(self.swing_rad[skip:] ** 2)))
 
     def rate_rms_radps(self, skip: int = 0) -> float:
-        """RMS swing-rate error over both axes and the steps from `skip` on."""
+        """RMS swing-rate error over both axes.
+
+        Parameters
+        ----------
+        skip : int
+            Steps left out at the start.
+
+        Returns
+        -------
+        float
+            The RMS error over the steps from `skip` on, rad/s.
+        """
         return float(np.sqrt(np.mean(self.swing_rate_radps[skip:] ** 2)))
 
 
 @dataclass(frozen=True)
 class ShadowRun:
-    """What `shadow_episode` measured: errors per estimator (loop estimator first), the
-    true swing (rad) and swing rate (rad/s) per step, and whether the plant diverged."""
+    """What a `ShadowRecorder` measured over one episode.
+
+    Attributes
+    ----------
+    errors : tuple of SwingErrors
+        One per estimator, the loop estimator first, then the shadows in order.
+    true_swing_rad : numpy.ndarray
+        The true swing angles per step, shape (steps, 2), rad.
+    true_swing_rate_radps : numpy.ndarray
+        The true swing rates per step, shape (steps, 2), rad/s.
+    steps : int
+        Control steps flown.
+    diverged : bool
+        Whether the plant diverged.
+    """
 
     errors: tuple[SwingErrors, ...]
     true_swing_rad: np.ndarray
@@ -50,43 +101,116 @@ class ShadowRun:
     diverged: bool
 
 
-def shadow_episode(scenario: Scenario, loop: Estimator, shadows: Sequence[Estimator] = (),
-                   seed: int | None = None) -> ShadowRun:
-    """Run `scenario` with `loop` feeding the controller and `shadows` watching; seeds as `run_episode`."""
-    seed = scenario.seed if seed is None else seed
-    plant, controller, reference = scenario.build_plant(), scenario.build_controller(), scenario.reference()
-    plant_rng, controller_rng = episode_seeds(seed)
-    observation = plant.reset(plant_rng)
-    controller.reset(controller_rng)
-    estimators = (loop, *shadows)
-    for estimator in estimators:
-        estimator.reset()
-    n = scenario.steps
-    estimates = np.full((len(estimators), n, 4), np.nan)
-    update_ns = np.zeros((len(estimators), n))
-    truth = np.full((n, 4), np.nan)
-    command = np.zeros(3)
-    steps = 0
-    for k in range(n):
+class TimedEstimator(Estimator):
+    """An estimator that records how long each `update` of the one it wraps takes.
+
+    Parameters
+    ----------
+    inner : Estimator
+        The estimator to run; its name and estimates pass through unchanged.
+    """
+
+    def __init__(self, inner: Estimator) -> None:
+        self.inner = inner
+        self.name = inner.name
+        self.update_ns: list[int] = []
+
+    def reset(self) -> None:
+        """Reset the wrapped estimator and forget the recorded times."""
+        self.inner.reset()
+        self.update_ns = []
+
+    def update(self, observation: Observation, command: np.ndarray) -> Estimate:
+        """The wrapped estimator's estimate, timing the call.
+
+        Parameters
+        ----------
+        observation : Observation
+            The sensor reading.
+        command : numpy.ndarray
+            (3,) acceleration command applied since the previous observation, m/s^2.
+
+        Returns
+        -------
+        Estimate
+            What the wrapped estimator returned.
+        """
+        started = time.perf_counter_ns()
+        estimate = self.inner.update(observation, command)
+        self.update_ns.append(time.perf_counter_ns() - started)
+        return estimate
+
+
+class ShadowRecorder:
+    """A closed-loop observer that records the true swing, the loop estimator's
+    estimate and the estimates of `shadows` fed the same observations and commands.
+
+    Fly `loop` (the wrapped loop estimator, which times its updates) as the loop's
+    estimator and pass the recorder among the observers; `result` then gives the errors.
+
+    Parameters
+    ----------
+    loop : Estimator
+        The estimator whose estimate the controller acts on.
+    shadows : sequence of Estimator
+        Estimators that watch; they are reset at the first step.
+    """
+
+    def __init__(self, loop: Estimator, shadows: Sequence[Estimator] = ()) -> None:
+        self.loop = TimedEstimator(loop)
+        self.shadows = tuple(TimedEstimator(s) for s in shadows)
+        self._start()
+
+    def _start(self) -> None:
+        for shadow in self.shadows:
+            shadow.reset()
+        self._previous_command = np.zeros(3)
+        self._truth: list[np.ndarray] = []
+        self._estimates: list[list[np.ndarray]] = [[] for _ in range(1 + len(self.shadows))]
+
+    def __call__(self, k: int, observation: Observation, estimate: Estimate, command: np.ndarray,
+                 plant: Plant) -> None:
+        """Record step `k` (the closed loop's `Observer` signature).
+
+        Parameters
+        ----------
+        k : int
+            The control step; 0 starts a new episode.
+        observation : Observation
+            What the sensors read at step `k`.
+        estimate : Estimate
+            The loop estimator's estimate from `observation`.
+        command : numpy.ndarray
+            (3,) command the controller returned at step `k`, m/s^2.
+        plant : Plant
+            The plant before it steps (its true state is the truth).
+        """
+        if k == 0:
+            self._start()
         state = plant.true_state
-        truth[k, :2] = plant.swing_rad
-        truth[k, 2:] = swing_rates_from_cable(state[6:9], state[9:12])
-        for i, estimator in enumerate(estimators):
-            started = time.perf_counter_ns()
-            estimate = estimator.update(observation, command)
-            update_ns[i, k] = time.perf_counter_ns() - started
-            estimates[i, k, :2] = estimate.swing_rad
-            estimates[i, k, 2:] = estimate.swing_rate_radps
-            if i == 0:
-                loop_estimate = estimate
-        steps = k + 1
-        command = np.asarray(controller.act(plant.t, loop_estimate, reference), dtype=float)
-        observation = plant.step(command)
-        if plant.diverged:
-            break
-    errors = tuple(
-        SwingErrors(e.name, estimates[i, :steps, :2] - truth[:steps, :2], estimates[i, :steps, 2:] - truth[:steps, 2:],
-                    float(np.median(update_ns[i, :steps]) / 1e3))
-        for i, e in enumerate(estimators)
-    )
-    return ShadowRun(errors, truth[:steps, :2], truth[:steps, 2:], steps, plant.diverged)
+        self._truth.append(np.concatenate([plant.swing_rad, swing_rates_from_cable(state[6:9], state[9:12])]))
+        estimates = [estimate, *(s.update(observation, self._previous_command) for s in self.shadows)]
+        for record, made in zip(self._estimates, estimates):
+            record.append(np.concatenate([made.swing_rad, made.swing_rate_radps]))
+        self._previous_command = np.array(command, dtype=float)
+
+    def result(self, diverged: bool) -> ShadowRun:
+        """The errors of every estimator over the steps recorded.
+
+        Parameters
+        ----------
+        diverged : bool
+            Whether the plant diverged (the closed loop's ``metrics["diverged"]``).
+
+        Returns
+        -------
+        ShadowRun
+            Errors per estimator (loop first) and the true swing, rad and rad/s.
+        """
+        truth = np.array(self._truth).reshape(-1, 4)
+        errors = []
+        for timed, record in zip((self.loop, *self.shadows), self._estimates):
+            error = np.array(record).reshape(-1, 4) - truth
+            errors.append(SwingErrors(timed.name, error[:, :2], error[:, 2:],
+                                      float(np.median(timed.update_ns) / 1e3)))
+        return ShadowRun(tuple(errors), truth[:, :2], truth[:, 2:], len(truth), diverged)

@@ -1,33 +1,42 @@
-"""Scenarios, the episode runner, metrics and output files (and, re-exported, the
-trajectories of `slungload.trajectories`)."""
+"""Scenarios, the episode runner, studies, reports and their output files (and,
+re-exported, the trajectories of `slungload.trajectories` and the metrics of
+`slungload.metrics`).
 
-from slungload.studies.episode_files import write_episode, write_metrics
-from slungload.studies.files import read_trace, write_trace
-from slungload.metrics import (
-    METRIC_KEYS,
-    axis_errors,
-    episode_metrics,
-    failure,
-    swing_violation,
-    vehicle_path_gap_m,
-)
-from slungload.studies.runner import TRACE_COLUMNS, EpisodeResult, episode_seeds, run_episode
-from slungload.studies.scenario import Scenario, load_scenario, scenario_from_dict, scenario_path, shipped_scenarios
-from slungload.trajectories import (
-    TRAJECTORIES,
-    Circle,
-    Figure8,
-    Hover,
-    Line,
-    Lissajous,
-    Step,
-    make_trajectory,
-)
+Names resolve on first use (PEP 562), so that the reading and reporting side
+(`slungload.studies.report`, `slungload.studies.study_results`) imports without the
+runner and, through it, without the controllers and estimators.
+"""
 
-__all__ = [
-    "METRIC_KEYS", "TRACE_COLUMNS", "TRAJECTORIES", "Circle", "EpisodeResult", "Figure8", "Hover",
-    "Line", "Lissajous", "Scenario", "Step", "axis_errors", "episode_metrics", "episode_seeds", "failure",
-    "load_scenario",
-    "make_trajectory", "read_trace", "run_episode", "scenario_from_dict", "scenario_path",
-    "shipped_scenarios", "swing_violation", "vehicle_path_gap_m", "write_episode", "write_metrics", "write_trace",
-]
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+_SOURCES = {
+    "slungload.studies.episode_files": ("write_episode", "write_metrics"),
+    "slungload.studies.files": ("read_trace", "write_trace"),
+    "slungload.metrics": ("METRIC_KEYS", "axis_errors", "episode_metrics", "failure", "swing_violation",
+                          "vehicle_path_gap_m"),
+    "slungload.studies.runner": ("TRACE_COLUMNS", "EpisodeResult", "episode_seeds", "run_episode",
+                                 "shadow_episode"),
+    "slungload.studies.scenario": ("Scenario", "load_scenario", "scenario_from_dict", "scenario_path",
+                                   "shipped_scenarios"),
+    "slungload.trajectories": ("TRAJECTORIES", "Circle", "Figure8", "Hover", "Line", "Lissajous", "Step",
+                               "make_trajectory"),
+}
+_MODULE_OF = {name: module for module, names in _SOURCES.items() for name in names}
+
+__all__ = sorted(_MODULE_OF)
+
+
+def __getattr__(name: str) -> Any:  # noqa: ANN401 (PEP 562 module attribute)
+    module = _MODULE_OF.get(name)
+    if module is None:
+        raise AttributeError(f"module 'slungload.studies' has no attribute {name!r}")
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))

@@ -307,6 +307,59 @@ def _progress_bar(total: int, initial: int, failed: int, enabled: bool) -> Any:
     return bar
 
 
+def _check_backend_options(workers: int, scheduler: str | None, dask_local: int | None) -> None:
+    if workers < 1:
+        raise ValueError(f"--workers must be >= 1, got {workers}")
+    if scheduler and dask_local:
+        raise ValueError("give --scheduler or --dask-local, not both")
+    if dask_local is not None and dask_local < 1:
+        raise ValueError(f"--dask-local must be >= 1, got {dask_local}")
+
+
+def _open_store(study: Study, out: Path) -> ResultsStore:
+    """The study folder's store, refusing one whose recorded seeds this version would not derive."""
+    out.mkdir(parents=True, exist_ok=True)
+    write_manifest(study, out)
+    store = ResultsStore(out, run_columns(study.sweep_keys, study.protocol))
+    for spec in study.runs():
+        recorded = store.recorded_seed(spec.key)
+        if recorded is not None and recorded != str(spec.seed):
+            raise ConfigError(f"{out} recorded run {spec.key!r} with seed {recorded}, but this slungload derives "
+                              f"{spec.seed}: the runs would not be comparable; choose another --out")
+    return store
+
+
+def _record(outcome: RunOutcome, store: ResultsStore, status: StudyProgress, bar: Any) -> None:
+    store.write_files(outcome.folder, outcome.files)
+    store.record(outcome.row)
+    status.ran += 1
+    status.failed += outcome.row["status"] == "failed"
+    status.diverged += outcome.row["status"] == "diverged"
+    bar.update(1)
+    bar.set_postfix(failed=store.n_failed, diverged=status.diverged, refresh=False)
+
+
+def _drain(backend: _Backend, todo: Iterator[RunSpec], run: Callable[[RunSpec], RunOutcome], ctrl_c: _CtrlC,
+           record: Callable[[RunOutcome], None]) -> None:
+    """Keep `backend`'s window full from `todo` and record each run as it finishes."""
+    pending: dict[Any, RunSpec] = {}
+    exhausted = False
+    while True:
+        while not exhausted and len(pending) < backend.window:
+            spec = next(todo, None)
+            if spec is None:
+                exhausted = True
+            else:
+                pending[backend.submit(spec)] = spec
+        if not pending:
+            break
+        finished, _ = backend.wait_first(set(pending))
+        for future in finished:
+            outcome = _outcome(future, pending.pop(future), run)
+            ctrl_c.check()  # a run that a swallowed Ctrl-C cut short is not recorded
+            record(outcome)
+
+
 def run_study(
     study: Study,
     out_dir: str | Path,
@@ -319,60 +372,43 @@ def run_study(
 ) -> StudyProgress:
     """Run every run of `study` not yet recorded in `out_dir`, recording each as it finishes.
 
-    ``workers = 1`` runs in this process, ``workers > 1`` in that many local processes;
-    `scheduler` (``tcp://host:8786``) or `dask_local` (a local cluster of that many
-    workers) use `dask.distributed` instead. `progress` shows a tqdm bar on stderr
-    (default: only when stderr is a terminal). Ctrl-C stops cleanly: what is recorded
-    stays, and running the same call again resumes.
+    Ctrl-C stops cleanly: what is recorded stays, and running the same call again resumes.
+
+    Parameters
+    ----------
+    study : Study
+        The study to run.
+    out_dir : str or pathlib.Path
+        The study folder (created if missing; its recorded runs are skipped).
+    workers : int
+        1 runs in this process, more in that many local processes.
+    scheduler : str, optional
+        A ``dask.distributed`` scheduler address (``tcp://host:8786``) to run on instead.
+    dask_local : int, optional
+        Run on a local Dask cluster of that many workers instead.
+    progress : bool, optional
+        Show a tqdm bar on stderr (default: only when stderr is a terminal).
+    run : callable
+        Runs one `RunSpec` (`execute_run`; tests pass others).
+
+    Returns
+    -------
+    StudyProgress
+        Runs ran, skipped, failed and diverged, whether Ctrl-C stopped it, wall time (s).
     """
-    if workers < 1:
-        raise ValueError(f"--workers must be >= 1, got {workers}")
-    if scheduler and dask_local:
-        raise ValueError("give --scheduler or --dask-local, not both")
-    if dask_local is not None and dask_local < 1:
-        raise ValueError(f"--dask-local must be >= 1, got {dask_local}")
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    write_manifest(study, out)
-    store = ResultsStore(out, run_columns(study.sweep_keys, study.protocol))
+    _check_backend_options(workers, scheduler, dask_local)
+    store = _open_store(study, Path(out_dir))
     done = store.done
-    for spec in study.runs():
-        recorded = store.recorded_seed(spec.key)
-        if recorded is not None and recorded != str(spec.seed):
-            raise ConfigError(f"{out} recorded run {spec.key!r} with seed {recorded}, but this slungload derives "
-                              f"{spec.seed}: the runs would not be comparable; choose another --out")
     status = StudyProgress(total=study.n_runs, skipped=len(done))
-    if progress is None:
-        progress = sys.stderr.isatty()
     todo: Iterator[RunSpec] = (spec for spec in study.runs() if spec.key not in done)
     started = time.perf_counter()
-    bar = _progress_bar(status.total, status.skipped, store.n_failed, progress)
+    bar = _progress_bar(status.total, status.skipped, store.n_failed,
+                        sys.stderr.isatty() if progress is None else progress)
     backend: _Backend | None = None
-    pending: dict[Any, RunSpec] = {}
     with _CtrlC() as ctrl_c:
         try:
             backend = _Backend(workers, scheduler, dask_local, run)
-            exhausted = False
-            while True:
-                while not exhausted and len(pending) < backend.window:
-                    spec = next(todo, None)
-                    if spec is None:
-                        exhausted = True
-                    else:
-                        pending[backend.submit(spec)] = spec
-                if not pending:
-                    break
-                finished, _ = backend.wait_first(set(pending))
-                for future in finished:
-                    outcome = _outcome(future, pending.pop(future), run)
-                    ctrl_c.check()  # a run that a swallowed Ctrl-C cut short is not recorded
-                    store.write_files(outcome.folder, outcome.files)
-                    store.record(outcome.row)
-                    status.ran += 1
-                    status.failed += outcome.row["status"] == "failed"
-                    status.diverged += outcome.row["status"] == "diverged"
-                    bar.update(1)
-                    bar.set_postfix(failed=store.n_failed, diverged=status.diverged, refresh=False)
+            _drain(backend, todo, run, ctrl_c, lambda outcome: _record(outcome, store, status, bar))
         except KeyboardInterrupt:
             status.interrupted = True
             if backend is not None:

@@ -8,7 +8,7 @@ from typing import Mapping
 
 import numpy as np
 
-from slungload.closed_loop import TRACE_COLUMNS
+from slungload.trace import TRACE_COLUMNS
 
 
 def atomic_write(path: Path, data: str | bytes) -> None:

@@ -15,7 +15,7 @@ from scipy import stats
 
 from slungload.studies.files import read_trace
 from slungload.metrics import vehicle_path_gap_m
-from slungload.studies.report import (
+from slungload.studies.study_results import (
     HEADLINE_METRIC,
     HORIZONTAL_METRIC,
     Condition,

@@ -16,6 +16,7 @@ import io
 import json
 import os
 import platform
+import re
 from pathlib import Path
 from typing import Any, Iterator, Mapping, Sequence
 
@@ -54,6 +55,23 @@ def run_columns(sweep_keys: Sequence[str], protocol: str) -> tuple[str, ...]:
     """The header of ``runs.csv`` for a study with these sweep keys and protocol."""
     extra = SIM_TO_REAL_METRICS if protocol == "sim-to-real" else ()
     return (*RUN_COLUMNS, *sweep_keys, *RUN_METRICS, *extra, "estimator", EXTRA_COLUMN)
+
+
+def run_folder(key: str) -> str:
+    """A run's folder name under ``runs/``.
+
+    Parameters
+    ----------
+    key : str
+        The run key (``RunSpec.key``).
+
+    Returns
+    -------
+    str
+        The key made file-safe, plus the first 8 hex digits of its SHA-256.
+    """
+    safe = re.sub(r"[^A-Za-z0-9._=-]+", "_", key.replace("|", "__"))
+    return f"{safe}-{hashlib.sha256(key.encode()).hexdigest()[:8]}"
 
 
 def _fsync_dir(path: Path) -> None:

@@ -4,17 +4,18 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Sequence
 
 import numpy as np
 
-from slungload.closed_loop import TRACE_COLUMNS, episode_seeds, simulate
+from slungload.closed_loop import TRACE_COLUMNS, Observer, episode_seeds, simulate
 from slungload.controllers import Controller
 from slungload.estimation import Estimator
+from slungload.estimation.evaluation import ShadowRecorder, ShadowRun
 from slungload.plant import Plant
 from slungload.studies.scenario import Scenario
 
-__all__ = ["TRACE_COLUMNS", "EpisodeResult", "episode_seeds", "run_episode"]
+__all__ = ["TRACE_COLUMNS", "EpisodeResult", "episode_seeds", "run_episode", "shadow_episode"]
 
 
 @dataclass
@@ -41,6 +42,7 @@ def run_episode(
     estimator: Estimator | None = None,
     plant: Plant | None = None,
     seed: int | None = None,
+    observers: Sequence[Observer] = (),
 ) -> EpisodeResult:
     """Run `scenario` to its end, or until the plant diverges (then ``diverged = true``).
 
@@ -53,5 +55,34 @@ def run_episode(
     controller = controller or scenario.build_controller()
     estimator = estimator or scenario.build_estimator()
     flown = simulate(plant, estimator, controller, scenario.reference(), duration_s=scenario.duration_s, seed=seed,
-                     settle_s=scenario.settle_s)
+                     settle_s=scenario.settle_s, observers=observers)
     return EpisodeResult(scenario, flown.trace, flown.swing_cov, flown.metrics, controller, estimator)
+
+
+def shadow_episode(scenario: Scenario, loop: Estimator, shadows: Sequence[Estimator] = (),
+                   seed: int | None = None) -> ShadowRun:
+    """Run `scenario` with `loop` feeding the controller and `shadows` watching.
+
+    Every estimator sees the same observations and commands (`ShadowRecorder`), so
+    their errors against the true swing compare like with like.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The episode; its plant, controller and reference are built from it.
+    loop : Estimator
+        The estimator whose estimate the controller acts on.
+    shadows : sequence of Estimator
+        Estimators that watch without acting.
+    seed : int, optional
+        Overrides ``scenario.seed`` (the streams as in `run_episode`).
+
+    Returns
+    -------
+    ShadowRun
+        Swing errors per estimator (loop first; rad, rad/s), the true swing and whether
+        the plant diverged.
+    """
+    recorder = ShadowRecorder(loop, shadows)
+    result = run_episode(scenario, estimator=recorder.loop, seed=seed, observers=[recorder])
+    return recorder.result(diverged=bool(result.metrics["diverged"]))

@@ -30,6 +30,7 @@ import numpy as np
 
 from slungload.controllers import controller_kinds
 from slungload.errors import ConfigError
+from slungload.studies.results_store import run_folder
 from slungload.studies.scenario import Scenario, scenario_from_dict, scenario_path, set_dotted
 from slungload.studies.shipped_files import resolve_toml, shipped_names
 
@@ -116,12 +117,6 @@ class RunSpec:
     def folder(self) -> str:
         """The run's folder name under ``runs/`` (`run_folder` of its key)."""
         return run_folder(self.key)
-
-
-def run_folder(key: str) -> str:
-    """A run's folder name under ``runs/``: its key made file-safe, plus a short hash of it."""
-    safe = re.sub(r"[^A-Za-z0-9._=-]+", "_", key.replace("|", "__"))
-    return f"{safe}-{hashlib.sha256(key.encode()).hexdigest()[:8]}"
 
 
 @dataclass(frozen=True)
@@ -330,7 +325,8 @@ def study_from_dict(data: Mapping[str, Any], *, base_dir: str | Path = ".", sour
         raise ConfigError(f"{where}: {exc}") from None
 
 
-def _parse(data: Mapping[str, Any], base_dir: Path, source: str, source_text: str) -> Study:
+def _parse_header(data: Mapping[str, Any], source: str) -> tuple[str, str, int, str, float]:
+    """The top-level scalars: name, description, seed, protocol and swing bound (deg)."""
     for key in data:
         if key not in _TOP_LEVEL:
             raise ConfigError(f"unknown top-level key {key!r} (known: {', '.join(sorted(_TOP_LEVEL))})")
@@ -350,23 +346,28 @@ def _parse(data: Mapping[str, Any], base_dir: Path, source: str, source_text: st
     if (isinstance(swing_bound_deg, bool) or not isinstance(swing_bound_deg, (int, float))
             or not 0 < swing_bound_deg < 90):
         raise ConfigError(f"swing_bound_deg must be a number in (0, 90) deg, got {swing_bound_deg!r}")
+    return name, description, seed, protocol, float(swing_bound_deg)
 
-    base = _parse_base(data, base_dir)
-    controllers = _parse_controllers(data.get("controllers"))
-    seeds = _parse_seeds(data.get("seeds"))
-    sweeps = _parse_sweeps(data.get("sweep", []))
 
-    replay: dict[str, Any] | None = None
-    if protocol == "sim-to-real":
-        raw = data.get("replay")
-        if not isinstance(raw, dict) or not raw:
-            raise ConfigError("protocol 'sim-to-real' needs a [replay] table: what the real plant changes")
-        replay = _flatten(raw)
-        for key in replay:
-            _check_scenario_key("[replay]", key)
-    elif "replay" in data:
-        raise ConfigError("[replay] is only used with protocol = 'sim-to-real'")
+def _parse_replay(data: Mapping[str, Any], protocol: str) -> dict[str, Any] | None:
+    """The flattened ``[replay]`` table of a sim-to-real study (None for other protocols)."""
+    if protocol != "sim-to-real":
+        if "replay" in data:
+            raise ConfigError("[replay] is only used with protocol = 'sim-to-real'")
+        return None
+    raw = data.get("replay")
+    if not isinstance(raw, dict) or not raw:
+        raise ConfigError("protocol 'sim-to-real' needs a [replay] table: what the real plant changes")
+    replay = _flatten(raw)
+    for key in replay:
+        _check_scenario_key("[replay]", key)
+    return replay
 
+
+def _parse_nominal(data: Mapping[str, Any], base: Mapping[str, Any], replay: Mapping[str, Any] | None,
+                   sweeps: tuple[SweepAxis, ...]) -> dict[str, Any]:
+    """The nominal value of every sweep axis: as ``[nominal]`` gives it, else the value the
+    base scenario (with the replay's changes) describes, else the axis's first value."""
     resolved = _scenario(base, {}, "base").to_dict()
     nominal_raw = data.get("nominal", {})
     if not isinstance(nominal_raw, dict):
@@ -383,22 +384,36 @@ def _parse(data: Mapping[str, Any], base_dir: Path, source: str, source_text: st
             if not any(_same(value, v) for v in axis.values):
                 raise ConfigError(f"[nominal] {axis.key} = {value!r} is not among the sweep's values")
         else:
-            # The nominal condition is the one the base scenario describes; else the first value.
             base_value = _lookup(replay_resolved, axis.key)
             value = next((v for v in axis.values if base_value is not None and _same(v, base_value)), axis.values[0])
         nominal[axis.key] = value
+    return nominal
 
-    controllers = _with_off_rows(base, controllers)
-    study = Study(name=name, seed=seed, base=base, controllers=controllers, seeds=seeds, sweeps=sweeps,
-                  nominal=nominal, protocol=protocol, replay=replay, description=description, source=source,
-                  source_text=source_text, swing_bound_deg=float(swing_bound_deg))
+
+def _check_every_condition_builds(study: Study) -> None:
+    """Build each controller's scenario (and replay) under every condition, so that a bad
+    combination is an error before any run starts."""
     for condition in study.conditions():
         label = ", ".join(f"{k} = {format_value(v)}" for k, v in condition) or "base"
-        for controller in controllers:
-            run = study._run(controller, condition, seeds[0], 0, False)
+        for controller in study.controllers:
+            run = study._run(controller, condition, study.seeds[0], 0, False)
             _scenario(run.scenario, {}, f"sweep {label}")
             if run.replay is not None:
                 _scenario(run.replay, {}, f"replay with {label}")
+
+
+def _parse(data: Mapping[str, Any], base_dir: Path, source: str, source_text: str) -> Study:
+    name, description, seed, protocol, swing_bound_deg = _parse_header(data, source)
+    base = _parse_base(data, base_dir)
+    controllers = _parse_controllers(data.get("controllers"))
+    seeds = _parse_seeds(data.get("seeds"))
+    sweeps = _parse_sweeps(data.get("sweep", []))
+    replay = _parse_replay(data, protocol)
+    nominal = _parse_nominal(data, base, replay, sweeps)
+    study = Study(name=name, seed=seed, base=base, controllers=_with_off_rows(base, controllers), seeds=seeds,
+                  sweeps=sweeps, nominal=nominal, protocol=protocol, replay=replay, description=description,
+                  source=source, source_text=source_text, swing_bound_deg=swing_bound_deg)
+    _check_every_condition_builds(study)
     return study
 
 
