@@ -14,6 +14,8 @@ from typing import Any, Callable, NoReturn, Sequence
 
 from slungload.errors import ConfigError
 
+__all__ = ["DEMO_SEEDS", "PARSER_BUILDERS", "build_parser", "main"]
+
 
 def _cmd_run(args: argparse.Namespace) -> int:
     from slungload.studies import load_scenario, run_episode, write_episode
@@ -38,7 +40,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
 def _cmd_bench(args: argparse.Namespace) -> int:
     from slungload.bench import run_benchmarks
 
-    run_benchmarks(json_path=args.json, only=args.only)
+    run_benchmarks(json_path=args.json, only=args.only, quick=args.quick)
     return 0
 
 
@@ -80,6 +82,8 @@ def _add_bench(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("bench", help="measure speed on this machine")
     p.add_argument("--json", type=Path, help="also write the figures as one JSON object")
     p.add_argument("--only", action="append", help="run only the named group (repeatable)")
+    p.add_argument("--quick", action="store_true",
+                   help="every group on far fewer steps and runs: checks that it runs, measures nothing")
     p.set_defaults(func=_cmd_bench)
 
 
@@ -168,6 +172,8 @@ def _add_reproduce(sub: argparse._SubParsersAction) -> None:
 
 PARSER_BUILDERS: list[Callable[[argparse._SubParsersAction], None]] = [_add_run, _add_demo, _add_bench, _add_study,
                                                                        _add_report, _add_reproduce]
+"""One function per subcommand (``run``, ``demo``, ``bench``, ``study``, ``report``,
+``reproduce``), each adding its parser to the subparsers."""
 
 
 class _Parser(argparse.ArgumentParser):
@@ -178,6 +184,13 @@ class _Parser(argparse.ArgumentParser):
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of the `slungload` command.
+
+    Returns
+    -------
+    argparse.ArgumentParser
+        One subcommand per entry of `PARSER_BUILDERS`; bad arguments exit with code 2.
+    """
     parser = _Parser(prog="slungload", description=__doc__.split("\n")[0])
     sub = parser.add_subparsers(dest="command", required=True)
     for add in PARSER_BUILDERS:
@@ -186,6 +199,19 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    """Run the `slungload` command.
+
+    Parameters
+    ----------
+    argv : sequence of str, optional
+        The arguments after the program name (default: ``sys.argv[1:]``).
+
+    Returns
+    -------
+    int
+        The exit code: 0 on success, 2 for bad input (reported as one line on stderr),
+        130 after Ctrl-C.
+    """
     parser = build_parser()
     args = parser.parse_args(argv)
     try:

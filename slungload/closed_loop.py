@@ -52,7 +52,18 @@ class Simulation:
 
 
 def episode_seeds(seed: int) -> tuple[np.random.Generator, np.random.Generator]:
-    """Independent Generators for the plant (sensors, gusts) and the controller, from one seed."""
+    """Independent Generators for the plant (sensors, gusts) and the controller, from one seed.
+
+    Parameters
+    ----------
+    seed : int
+        The episode seed.
+
+    Returns
+    -------
+    tuple of numpy.random.Generator
+        The plant's and the controller's generators (two spawned `numpy.random.SeedSequence` children).
+    """
     plant_seq, controller_seq = np.random.SeedSequence(seed).spawn(2)
     return np.random.default_rng(plant_seq), np.random.default_rng(controller_seq)
 
@@ -60,13 +71,37 @@ def episode_seeds(seed: int) -> tuple[np.random.Generator, np.random.Generator]:
 def simulate(plant: Plant, estimator: Estimator, controller: Controller, reference: Reference, *,
              duration_s: float, seed: int, settle_s: float = 0.0,
              observers: Sequence[Observer] = ()) -> Simulation:
-    """Fly `controller` with `estimator` on `plant` along `reference` for `duration_s` (s),
-    or until the plant diverges (then ``metrics["diverged"]`` is true).
+    """Fly `controller` with `estimator` on `plant` along `reference`.
 
-    The plant draws its noise and gusts, and the controller its random numbers, from two
-    independent streams of `seed` (`episode_seeds`). Metrics "after settle" count the
-    steps from `settle_s` (s) on. The parts are reset first; a controller keeps what it
-    learned in earlier episodes (pass one with ``learning = False`` to replay a policy).
+    The flight lasts `duration_s`, or until the plant diverges (then
+    ``metrics["diverged"]`` is true). The plant draws its noise and gusts, and the
+    controller its random numbers, from two independent streams of `seed`
+    (`episode_seeds`). The parts are reset first; a controller keeps what it learned in
+    earlier episodes (pass one with ``learning = False`` to replay a policy).
+
+    Parameters
+    ----------
+    plant : Plant
+        The true vehicle and load (its control period sets the step).
+    estimator : Estimator
+        Turns each observation into the estimate the controller acts on.
+    controller : Controller
+        Returns the acceleration command (m/s^2) at each step.
+    reference : Reference
+        The load trajectory to track.
+    duration_s : float
+        Flight time, s.
+    seed : int
+        The episode seed.
+    settle_s : float
+        Metrics "after settle" count the steps from this time on, s.
+    observers : sequence of Observer
+        Called at every step with the observation, estimate, command and plant.
+
+    Returns
+    -------
+    Simulation
+        The trace (SI, angles in rad), the swing covariance per step (rad^2) and the metrics.
     """
     plant_rng, controller_rng = episode_seeds(seed)
     n = int(round(duration_s / plant.control_dt_s))

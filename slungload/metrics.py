@@ -11,6 +11,8 @@ from typing import Any, Mapping
 
 import numpy as np
 
+__all__ = ["METRIC_KEYS", "axis_errors", "episode_metrics", "failure", "swing_violation", "vehicle_path_gap_m"]
+
 METRIC_KEYS = (
     "rms_error_m", "max_error_m", "max_error_after_settle_m", "rms_error_after_settle_m",
     "rms_swing_deg", "max_swing_deg", "control_effort", "slack_fraction", "diverged",
@@ -37,6 +39,28 @@ def episode_metrics(
     the magnitude ``sqrt(swing_x^2 + swing_y^2)`` (deg). ``control_effort`` is the mean
     of ``|cmd|^2`` (m^2/s^4). Timings are of ``Controller.act`` alone (us); a value
     that has no samples (e.g. nothing after ``settle_s`` before a divergence) is None.
+
+    Parameters
+    ----------
+    trace : mapping of str to numpy.ndarray
+        The episode's columns (`slungload.trace.TRACE_COLUMNS`), one entry per control step.
+    settle_s : float
+        Start of the "after settle" window, s.
+    step_us : numpy.ndarray
+        Wall time of each ``Controller.act`` call, us.
+    slack_fraction : float
+        Fraction of inner steps with a slack cable, in [0, 1].
+    diverged : bool
+        Whether the plant diverged.
+    controller : str
+        The controller's name.
+    seed : int
+        The episode seed.
+
+    Returns
+    -------
+    dict
+        The ``metrics.json`` keys of `METRIC_KEYS` (and the p95 and max step times, us).
     """
     err = np.asarray(trace["err"])
     after = err[np.asarray(trace["t"]) >= settle_s - 1e-9]
@@ -65,8 +89,21 @@ def episode_metrics(
 
 
 def axis_errors(trace: Mapping[str, np.ndarray], settle_s: float) -> tuple[float | None, float | None]:
-    """RMS over ``t >= settle_s`` of the horizontal error ``|(p_ref - p_L)_xy|`` and of the
-    vertical error ``(p_ref - p_L)_z`` (m); None when nothing is after `settle_s`."""
+    """Horizontal and vertical tracking error after settling.
+
+    Parameters
+    ----------
+    trace : mapping of str to numpy.ndarray
+        The episode's columns (``t``, ``ref_*``, ``load_*``).
+    settle_s : float
+        Start of the window, s.
+
+    Returns
+    -------
+    tuple of (float or None, float or None)
+        RMS over ``t >= settle_s`` of ``|(p_ref - p_L)_xy|`` and of ``(p_ref - p_L)_z``, m;
+        None when nothing is after `settle_s`.
+    """
     after = np.asarray(trace["t"]) >= settle_s - 1e-9
     if not after.any():
         return None, None
@@ -76,22 +113,62 @@ def axis_errors(trace: Mapping[str, np.ndarray], settle_s: float) -> tuple[float
 
 
 def vehicle_path_gap_m(a: Mapping[str, np.ndarray], b: Mapping[str, np.ndarray]) -> np.ndarray:
-    """Distance (m) between the vehicle positions of two traces at each step they share."""
+    """Distance between the vehicle positions of two traces at each step they share.
+
+    Parameters
+    ----------
+    a, b : mapping of str to numpy.ndarray
+        Two traces (``t`` and ``quad_x``, ``quad_y``, ``quad_z``, m).
+
+    Returns
+    -------
+    numpy.ndarray
+        ``|p_Q(a) - p_Q(b)|`` per shared step, m.
+    """
     n = min(len(a["t"]), len(b["t"]))
     return np.linalg.norm(np.stack([a[f"quad_{c}"][:n] - b[f"quad_{c}"][:n] for c in "xyz"], axis=1), axis=1)
 
 
 def failure(diverged: bool, slack_fraction: float) -> bool:
-    """A failed run: the plant diverged, or the cable went slack on some inner step
+    """Whether a run failed.
+
+    A run fails when the plant diverged, or the cable went slack on some inner step
     (``slack_fraction > 0``: the rigid-cable model is then outside its validity, so the
-    run's numbers describe a model, not the system)."""
+    run's numbers describe a model, not the system).
+
+    Parameters
+    ----------
+    diverged : bool
+        Whether the plant diverged.
+    slack_fraction : float
+        Fraction of inner steps with a slack cable.
+
+    Returns
+    -------
+    bool
+        True for a failed run.
+    """
     return bool(diverged) or slack_fraction > 0.0
 
 
 def swing_violation(trace: Mapping[str, np.ndarray], bound_deg: float, dt_s: float) -> tuple[float, float]:
-    """How far and how long the swing magnitude ``sqrt(swing_x^2 + swing_y^2)`` exceeds
-    `bound_deg`: the largest excess (deg, 0 when never above) and the time above the
-    bound (s: control steps above it times the control period `dt_s`)."""
+    """How far and how long the swing magnitude exceeds a bound.
+
+    Parameters
+    ----------
+    trace : mapping of str to numpy.ndarray
+        The episode's columns (``swing_x``, ``swing_y``, rad).
+    bound_deg : float
+        The bound on ``sqrt(swing_x^2 + swing_y^2)``, deg.
+    dt_s : float
+        The control period, s.
+
+    Returns
+    -------
+    tuple of (float, float)
+        The largest excess over the bound (deg, 0 when never above) and the time above
+        it (s: control steps above it times `dt_s`).
+    """
     swing_deg = np.degrees(np.hypot(trace["swing_x"], trace["swing_y"]))
     excess = swing_deg - bound_deg
     if not excess.size:

@@ -7,6 +7,8 @@ from typing import Protocol
 
 import numpy as np
 
+__all__ = ["Reference", "ReferenceSample"]
+
 
 @dataclass(frozen=True)
 class ReferenceSample:
@@ -21,5 +23,16 @@ class Reference(Protocol):
     """A load trajectory known for all t >= 0 (controllers with preview sample it ahead)."""
 
     def sample(self, t: float) -> ReferenceSample:
-        """The reference at time `t` (s)."""
+        """The reference at one time.
+
+        Parameters
+        ----------
+        t : float
+            Time since the episode began, s.
+
+        Returns
+        -------
+        ReferenceSample
+            Position (m), velocity (m/s) and acceleration (m/s^2), world frame.
+        """
         ...

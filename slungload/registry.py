@@ -22,9 +22,11 @@ class Registry(Generic[PartT, ContextT]):
 
     Parameters
     ----------
-    table : the scenario table whose ``kind`` names a part here (``"controller"``), used in
+    table : str
+        The scenario table whose ``kind`` names a part here (``"controller"``), used in
         error messages as ``[table]``.
-    default_context : builds the context `make` passes when it is given none.
+    default_context : callable
+        Builds the context `make` passes when it is given none.
     """
 
     def __init__(self, table: str, default_context: Callable[[], ContextT]) -> None:
@@ -33,24 +35,69 @@ class Registry(Generic[PartT, ContextT]):
         self._factories: dict[str, Callable[[Mapping[str, Any], ContextT], PartT]] = {}
 
     def register(self, kind: str, factory: Callable[[Mapping[str, Any], ContextT], PartT]) -> None:
-        """Make `kind` buildable; ``factory(options, context)`` builds one (a later
-        registration of the same kind replaces the earlier)."""
+        """Make `kind` buildable (a later registration of the same kind replaces the earlier).
+
+        Parameters
+        ----------
+        kind : str
+            The name a scenario's ``kind = "..."`` uses.
+        factory : callable
+            ``factory(options, context)`` builds one part.
+        """
         self._factories[kind] = factory
 
     def kinds(self) -> tuple[str, ...]:
-        """The registered kinds, sorted."""
+        """The registered kinds.
+
+        Returns
+        -------
+        tuple of str
+            The kinds, sorted.
+        """
         return tuple(sorted(self._factories))
 
     def factory(self, kind: str) -> Callable[[Mapping[str, Any], ContextT], PartT]:
-        """The factory registered for `kind` (`ConfigError` if there is none)."""
+        """The factory registered for a kind.
+
+        Parameters
+        ----------
+        kind : str
+            A registered kind (`ConfigError` if it is not).
+
+        Returns
+        -------
+        callable
+            ``factory(options, context)``.
+        """
         self.check(kind)
         return self._factories[kind]
 
     def check(self, kind: str) -> None:
-        """Raise `ConfigError` naming ``[table]`` unless `kind` is registered."""
+        """Raise `ConfigError` naming ``[table]`` unless `kind` is registered.
+
+        Parameters
+        ----------
+        kind : str
+            The kind to check.
+        """
         if kind not in self._factories:
             raise ConfigError(f"[{self.table}] unknown kind {kind!r} (known: {', '.join(self.kinds())})")
 
     def make(self, kind: str, options: Mapping[str, Any] | None = None, context: ContextT | None = None) -> PartT:
-        """Build a part of `kind` from `options`; unknown kinds and options raise `ConfigError`."""
+        """Build a part; unknown kinds and options raise `ConfigError`.
+
+        Parameters
+        ----------
+        kind : str
+            A registered kind.
+        options : mapping, optional
+            The part's options (the scenario table without ``kind``).
+        context : object, optional
+            What the factory needs beyond the options (default: the registry's default context).
+
+        Returns
+        -------
+        object
+            The part.
+        """
         return self.factory(kind)(dict(options or {}), self._default_context() if context is None else context)

@@ -92,7 +92,18 @@ def _new(source: Callable[[], object] | object, kind: type) -> object:
 
 # -- controllers ----------------------------------------------------------------------------
 def check_controller_name_and_limit(source: ControllerSource) -> None:
-    """A controller has a non-empty `name` and a positive, finite `command_limit_mps2`."""
+    """A controller has a non-empty `name` and a positive, finite `command_limit_mps2`.
+
+    Parameters
+    ----------
+    source : ControllerSource
+        The controller, or a function of no arguments that builds a new one.
+
+    Raises
+    ------
+    AssertionError
+        Naming the rule the controller breaks.
+    """
     controller = _new(source, Controller)
     assert isinstance(controller.name, str) and controller.name, f"name must be a non-empty string, got {controller.name!r}"
     limit = controller.command_limit_mps2
@@ -100,7 +111,18 @@ def check_controller_name_and_limit(source: ControllerSource) -> None:
 
 
 def check_controller_commands(source: ControllerSource) -> None:
-    """Its commands are finite float (3,) accelerations (m/s^2) within its command limit."""
+    """Its commands are finite float (3,) accelerations (m/s^2) within its command limit.
+
+    Parameters
+    ----------
+    source : ControllerSource
+        The controller, or a function of no arguments that builds a new one.
+
+    Raises
+    ------
+    AssertionError
+        Naming the rule the controller breaks.
+    """
     controller = _new(source, Controller)
     # One call outside the loop, because the closed loop turns every command into a float array.
     raw = controller.act(0.0, _fly(_new(source, Controller), PassThroughEstimator(), steps=1).estimates[0], REFERENCE)
@@ -115,7 +137,18 @@ def check_controller_commands(source: ControllerSource) -> None:
 
 def check_controller_determinism(source: ControllerSource) -> None:
     """Two controllers built alike and reset with the same seed command the same numbers
-    (every random draw comes from the Generator given to `reset`)."""
+    (every random draw comes from the Generator given to `reset`).
+
+    Parameters
+    ----------
+    source : ControllerSource
+        The controller, or a function of no arguments that builds a new one.
+
+    Raises
+    ------
+    AssertionError
+        Naming the rule the controller breaks.
+    """
     if isinstance(source, Controller):
         return
     first = _fly(source(), PassThroughEstimator()).commands
@@ -124,7 +157,18 @@ def check_controller_determinism(source: ControllerSource) -> None:
 
 
 def check_controller_stats(source: ControllerSource) -> None:
-    """`stats()` after a flight is a dict of JSON-serialisable metrics with string keys."""
+    """`stats()` after a flight is a dict of JSON-serialisable metrics with string keys.
+
+    Parameters
+    ----------
+    source : ControllerSource
+        The controller, or a function of no arguments that builds a new one.
+
+    Raises
+    ------
+    AssertionError
+        Naming the rule the controller breaks.
+    """
     controller = _new(source, Controller)
     _fly(controller, PassThroughEstimator())
     stats = controller.stats()
@@ -139,7 +183,18 @@ def check_controller_stats(source: ControllerSource) -> None:
 def check_controller_command_excludes_gravity(source: ControllerSource) -> None:
     """At rest on a hover reference the vertical command is about zero: the command is
     the world-frame acceleration the flight controller adds to hover, not the hover
-    thrust (5.3 N) nor g (9.81 m/s^2)."""
+    thrust (5.3 N) nor g (9.81 m/s^2).
+
+    Parameters
+    ----------
+    source : ControllerSource
+        The controller, or a function of no arguments that builds a new one.
+
+    Raises
+    ------
+    AssertionError
+        Naming the rule the controller breaks.
+    """
     controller = _new(source, Controller)
     controller.reset(np.random.default_rng(0))
     length = HUMMINGBIRD.cable_length_m
@@ -150,7 +205,18 @@ def check_controller_command_excludes_gravity(source: ControllerSource) -> None:
 
 
 def check_controller_refuses_non_finite_estimates(source: ControllerSource) -> None:
-    """A NaN or infinite entry in any estimate vector is refused with `ValueError`."""
+    """A NaN or infinite entry in any estimate vector is refused with `ValueError`.
+
+    Parameters
+    ----------
+    source : ControllerSource
+        The controller, or a function of no arguments that builds a new one.
+
+    Raises
+    ------
+    AssertionError
+        Naming the rule the controller breaks.
+    """
     controller = _new(source, Controller)
     estimates = _fly(_new(source, Controller), PassThroughEstimator(), steps=2).estimates
     for bad in (np.nan, np.inf):
@@ -177,6 +243,11 @@ CONTROLLER_CHECKS: tuple[tuple[str, Callable[[ControllerSource], None]], ...] = 
 def check_controller(source: ControllerSource) -> None:
     """Run every check of `CONTROLLER_CHECKS` on `source` (a controller, or a function of
     no arguments that builds one; pass a function so that determinism is checked too).
+
+    Parameters
+    ----------
+    source : ControllerSource
+        The controller, or a function of no arguments that builds a new one.
 
     Raises
     ------
@@ -205,14 +276,36 @@ def _pd() -> Controller:
 
 
 def check_estimator_name(source: EstimatorSource) -> None:
-    """An estimator has a non-empty `name`."""
+    """An estimator has a non-empty `name`.
+
+    Parameters
+    ----------
+    source : EstimatorSource
+        The estimator, or a function of no arguments that builds a new one.
+
+    Raises
+    ------
+    AssertionError
+        Naming the rule the estimator breaks.
+    """
     estimator = _new(source, Estimator)
     assert isinstance(estimator.name, str) and estimator.name, f"name must be a non-empty string, got {estimator.name!r}"
 
 
 def check_estimate_shapes_and_stamps(source: EstimatorSource) -> None:
     """Each estimate has the fields of `Estimate` in their shapes, finite vectors, and the
-    time of the observation it came from."""
+    time of the observation it came from.
+
+    Parameters
+    ----------
+    source : EstimatorSource
+        The estimator, or a function of no arguments that builds a new one.
+
+    Raises
+    ------
+    AssertionError
+        Naming the rule the estimator breaks.
+    """
     for k, estimate in enumerate(_fly(_pd(), _new(source, Estimator)).estimates):
         for name, shape in _SHAPES.items():
             assert np.shape(getattr(estimate, name)) == shape, f"estimate.{name} has shape {np.shape(getattr(estimate, name))}, not {shape}"
@@ -223,7 +316,18 @@ def check_estimate_shapes_and_stamps(source: EstimatorSource) -> None:
 
 def check_estimator_determinism(source: EstimatorSource) -> None:
     """The same observations give the same estimates after `reset` (and, for a function,
-    from a second estimator built alike)."""
+    from a second estimator built alike).
+
+    Parameters
+    ----------
+    source : EstimatorSource
+        The estimator, or a function of no arguments that builds a new one.
+
+    Raises
+    ------
+    AssertionError
+        Naming the rule the estimator breaks.
+    """
     estimator = _new(source, Estimator)
     runs = [_fly(_pd(), estimator).estimates, _fly(_pd(), estimator).estimates]
     if not isinstance(source, Estimator):
@@ -237,7 +341,18 @@ def check_estimator_determinism(source: EstimatorSource) -> None:
 
 def check_estimate_is_close_to_the_truth(source: EstimatorSource) -> None:
     """After five steps the vehicle position is within 2 cm and the swing within 2 deg of
-    the truth (noise 2 mm and 0.3 deg), so wrong units or frames fail."""
+    the truth (noise 2 mm and 0.3 deg), so wrong units or frames fail.
+
+    Parameters
+    ----------
+    source : EstimatorSource
+        The estimator, or a function of no arguments that builds a new one.
+
+    Raises
+    ------
+    AssertionError
+        Naming the rule the estimator breaks.
+    """
     flight = _fly(_pd(), _new(source, Estimator))
     for estimate, (quad_position, swing) in list(zip(flight.estimates, flight.truths))[5:]:
         gap = float(np.max(np.abs(estimate.quad_position_m - quad_position)))
@@ -247,7 +362,18 @@ def check_estimate_is_close_to_the_truth(source: EstimatorSource) -> None:
 
 
 def check_estimator_tolerates_missing_channels(source: EstimatorSource) -> None:
-    """NaN channels (dropped readings), one at a time and all at once, give finite estimates."""
+    """NaN channels (dropped readings), one at a time and all at once, give finite estimates.
+
+    Parameters
+    ----------
+    source : EstimatorSource
+        The estimator, or a function of no arguments that builds a new one.
+
+    Raises
+    ------
+    AssertionError
+        Naming the rule the estimator breaks.
+    """
     for missing in _CHANNELS + ("all",):
         estimator = _new(source, Estimator)
         estimator.reset()
@@ -263,7 +389,18 @@ def check_estimator_tolerates_missing_channels(source: EstimatorSource) -> None:
 
 
 def check_estimator_refuses_bad_input(source: EstimatorSource) -> None:
-    """An infinite observation channel, and a non-finite or mis-shaped command, raise `ValueError`."""
+    """An infinite observation channel, and a non-finite or mis-shaped command, raise `ValueError`.
+
+    Parameters
+    ----------
+    source : EstimatorSource
+        The estimator, or a function of no arguments that builds a new one.
+
+    Raises
+    ------
+    AssertionError
+        Naming the rule the estimator breaks.
+    """
     first, second = _observations(2)
     for channel in _CHANNELS:
         estimator = _new(source, Estimator)
@@ -297,6 +434,11 @@ ESTIMATOR_CHECKS: tuple[tuple[str, Callable[[EstimatorSource], None]], ...] = (
 def check_estimator(source: EstimatorSource) -> None:
     """Run every check of `ESTIMATOR_CHECKS` on `source` (an estimator, or a function of
     no arguments that builds one).
+
+    Parameters
+    ----------
+    source : EstimatorSource
+        The estimator, or a function of no arguments that builds a new one.
 
     Raises
     ------

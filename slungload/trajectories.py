@@ -54,6 +54,18 @@ class Line:
         _positive("period_s", self.period_s)
 
     def sample(self, t: float) -> ReferenceSample:
+        """The reference at one time.
+
+        Parameters
+        ----------
+        t : float
+            Time since the episode began, s.
+
+        Returns
+        -------
+        ReferenceSample
+            Position (m), velocity (m/s) and acceleration (m/s^2), world frame.
+        """
         w = 2.0 * math.pi / self.period_s
         d = np.subtract(self.end, self.start)
         return ReferenceSample(
@@ -77,6 +89,18 @@ class Circle:
         _positive("period_s", self.period_s)
 
     def sample(self, t: float) -> ReferenceSample:
+        """The reference at one time.
+
+        Parameters
+        ----------
+        t : float
+            Time since the episode began, s.
+
+        Returns
+        -------
+        ReferenceSample
+            Position (m), velocity (m/s) and acceleration (m/s^2), world frame.
+        """
         w = 2.0 * math.pi / self.period_s
         c, s, r = math.cos(w * t), math.sin(w * t), self.radius_m
         return ReferenceSample(
@@ -104,6 +128,18 @@ class Lissajous:
             raise ValueError("amplitude_m and frequency_hz must be >= 0")
 
     def sample(self, t: float) -> ReferenceSample:
+        """The reference at one time.
+
+        Parameters
+        ----------
+        t : float
+            Time since the episode began, s.
+
+        Returns
+        -------
+        ReferenceSample
+            Position (m), velocity (m/s) and acceleration (m/s^2), world frame.
+        """
         w = 2.0 * math.pi * np.asarray(self.frequency_hz)
         a = np.asarray(self.amplitude_m)
         arg = w * t + np.asarray(self.phase_rad)
@@ -129,6 +165,18 @@ class Figure8:
         _positive("period_s", self.period_s)
 
     def sample(self, t: float) -> ReferenceSample:
+        """The reference at one time.
+
+        Parameters
+        ----------
+        t : float
+            Time since the episode began, s.
+
+        Returns
+        -------
+        ReferenceSample
+            Position (m), velocity (m/s) and acceleration (m/s^2), world frame.
+        """
         w, a = 2.0 * math.pi / self.period_s, self.amplitude_m
         return ReferenceSample(
             pos=np.asarray(self.center) + np.array([a * math.sin(w * t), 0.5 * a * math.sin(2 * w * t), 0.0]),
@@ -147,6 +195,18 @@ class Hover:
         _vec3("position", self.position)
 
     def sample(self, t: float) -> ReferenceSample:
+        """The reference at one time.
+
+        Parameters
+        ----------
+        t : float
+            Time since the episode began, s.
+
+        Returns
+        -------
+        ReferenceSample
+            Position (m), velocity (m/s) and acceleration (m/s^2), world frame.
+        """
         return ReferenceSample(np.asarray(self.position, dtype=float), np.zeros(3), np.zeros(3))
 
 
@@ -165,6 +225,18 @@ class Step:
             raise ValueError(f"t_step_s must be >= 0, got {self.t_step_s!r}")
 
     def sample(self, t: float) -> ReferenceSample:
+        """The reference at one time.
+
+        Parameters
+        ----------
+        t : float
+            Time since the episode began, s.
+
+        Returns
+        -------
+        ReferenceSample
+            Position (m), velocity (m/s) and acceleration (m/s^2), world frame.
+        """
         pos = self.end if t >= self.t_step_s else self.start
         return ReferenceSample(np.asarray(pos, dtype=float), np.zeros(3), np.zeros(3))
 
@@ -178,7 +250,18 @@ for _kind, _cls in (("line", Line), ("circle", Circle), ("figure8", Figure8), ("
 
 
 def make_trajectory(table: Mapping[str, Any]) -> Reference:
-    """A trajectory from a scenario ``[trajectory]`` table (``kind`` plus its keys)."""
+    """A trajectory from a scenario ``[trajectory]`` table.
+
+    Parameters
+    ----------
+    table : mapping
+        ``kind`` (a kind of `TRAJECTORIES`) plus that kind's keys.
+
+    Returns
+    -------
+    Reference
+        The trajectory; a missing or unknown kind or key raises `ConfigError`.
+    """
     options = dict(table)
     kind = options.pop("kind", None)
     if kind is None:

@@ -20,6 +20,8 @@ from slungload.estimate import Estimate
 from slungload.reference import Reference
 from slungload.studies import load_scenario, run_episode
 
+__all__ = ["ENTRIES", "QUICK_SECONDS", "SECONDS", "Entry", "TimedController", "run", "step_times_us"]
+
 
 @dataclass(frozen=True)
 class Entry:
@@ -49,7 +51,13 @@ SECONDS = 10.0
 
 
 class TimedController(Controller):
-    """Delegates to `inner` and records the wall time of each ``act`` (ns) in `ns`."""
+    """Delegates to `inner` and records the wall time of each ``act`` (ns) in `ns`.
+
+    Parameters
+    ----------
+    inner : Controller
+        The controller timed; its name, command limit and stats pass through.
+    """
 
     def __init__(self, inner: Controller) -> None:
         self.inner = inner
@@ -58,21 +66,64 @@ class TimedController(Controller):
         self.ns: list[int] = []
 
     def reset(self, rng: np.random.Generator) -> None:
+        """Reset the inner controller and forget the recorded times.
+
+        Parameters
+        ----------
+        rng : numpy.random.Generator
+            Passed to the inner controller.
+        """
         self.inner.reset(rng)
         self.ns.clear()
 
     def act(self, t: float, estimate: Estimate, reference: Reference) -> np.ndarray:
+        """The inner controller's command, timing the call.
+
+        Parameters
+        ----------
+        t : float
+            Time, s.
+        estimate : Estimate
+            The state estimate.
+        reference : Reference
+            The load trajectory.
+
+        Returns
+        -------
+        numpy.ndarray
+            The (3,) acceleration command, m/s^2.
+        """
         started = time.perf_counter_ns()
         command = self.inner.act(t, estimate, reference)
         self.ns.append(time.perf_counter_ns() - started)
         return command
 
     def stats(self) -> dict[str, Any]:
+        """The inner controller's stats.
+
+        Returns
+        -------
+        dict
+            JSON-serialisable metrics.
+        """
         return self.inner.stats()
 
 
 def step_times_us(entry: Entry, seconds: float) -> np.ndarray:
-    """``act`` times (us) of `entry` over `seconds` of the ``line`` scenario, first step left out."""
+    """``act`` times of an entry over a flight of the ``line`` scenario, first step left out.
+
+    Parameters
+    ----------
+    entry : Entry
+        The controller kind and options.
+    seconds : float
+        Flight time, s.
+
+    Returns
+    -------
+    numpy.ndarray
+        One time per step after the first, us.
+    """
     overrides: dict[str, Any] = {"controller.kind": entry.kind, "duration_s": seconds, "settle_s": 0.0}
     overrides.update({f"controller.{key}": value for key, value in entry.options.items()})
     scenario = load_scenario("line", overrides)
@@ -81,11 +132,30 @@ def step_times_us(entry: Entry, seconds: float) -> np.ndarray:
     return np.asarray(timed.ns[1:], dtype=float) / 1e3
 
 
-def run(seconds: float | None = None) -> dict[str, Any]:
-    """``controller_<label>_step_us_{median,mean,p99}`` for every entry (`SECONDS` unless given)."""
+QUICK_SECONDS = 0.1
+"""Flight time per entry with ``quick`` (s): 5 steps."""
+
+
+def run(seconds: float | None = None, quick: bool = False) -> dict[str, Any]:
+    """``controller_<label>_step_us_{median,mean,p99}`` for every entry.
+
+    Parameters
+    ----------
+    seconds : float, optional
+        Flight time per entry, s (default `SECONDS`, or `QUICK_SECONDS` with `quick`).
+    quick : bool
+        Fly `QUICK_SECONDS` per entry.
+
+    Returns
+    -------
+    dict
+        Figure name to time, us.
+    """
     figures: dict[str, Any] = {}
+    if seconds is None:
+        seconds = QUICK_SECONDS if quick else SECONDS
     for entry in ENTRIES:
-        us = step_times_us(entry, SECONDS if seconds is None else seconds)
+        us = step_times_us(entry, seconds)
         prefix = f"controller_{entry.label}_step_us"
         figures[f"{prefix}_median"] = float(np.median(us))
         figures[f"{prefix}_mean"] = float(np.mean(us))

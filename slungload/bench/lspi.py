@@ -25,6 +25,8 @@ from slungload.controllers.lspi import ChebyshevBasis, LSPIAgent, LSPIConfig
 from slungload.studies.reproduce import step_timing, with_controller
 from slungload.studies.scenario import load_scenario
 
+__all__ = ["OPTION_VARIANTS", "run"]
+
 # label -> (state orders of the two variables, action order): n = (M + 1) (N_1 + 1) (N_2 + 1).
 # M = 2 runs the SX kernel; "45_M4" is the general-M NumPy path (derivative roots).
 _SIZES = {"27": ((2, 2), 2), "45": ((4, 2), 2), "126": ((6, 5), 2), "45_M4": ((2, 2), 4)}
@@ -60,7 +62,8 @@ def _median_us(fn, calls: int) -> float:
     return float(np.median(times) / 1e3)
 
 
-def _agent_step_us(state_order: tuple[int, int], action_order: int, steps: int = 3000) -> dict[str, Any]:
+def _agent_step_us(state_order: tuple[int, int], action_order: int, steps: int = 3000,
+                   calls: int = 1000) -> dict[str, Any]:
     agent = _agent(state_order, action_order)
     rng = np.random.default_rng(1)
     states = rng.normal(scale=0.01, size=(steps, 3, 2))
@@ -78,8 +81,8 @@ def _agent_step_us(state_order: tuple[int, int], action_order: int, steps: int =
             agent._since_solve = 0
             agent._accumulate(kernel.phi_prev, kernel.diff, r)
 
-        parts = {"SX kernel (features, argmax, phi)": _median_us(lambda _: kernel.evaluate(), 1000),
-                 "statistics update": _median_us(update, 1000)}
+        parts = {"SX kernel (features, argmax, phi)": _median_us(lambda _: kernel.evaluate(), calls),
+                 "statistics update": _median_us(update, calls)}
     else:
         psi = agent.basis.state_features(x)
         u = agent._greedy_from_psi(psi)
@@ -89,23 +92,41 @@ def _agent_step_us(state_order: tuple[int, int], action_order: int, steps: int =
             agent._since_solve = 0
             agent.update(phi, phi, r)
 
-        parts = {"features": _median_us(lambda _: agent.basis.state_features(x), 1000),
-                 "argmax (roots)": _median_us(lambda _: agent._greedy_from_psi(psi), 1000),
-                 "phi": _median_us(lambda _: agent._phi(psi, u), 1000),
-                 "statistics update": _median_us(update, 1000)}
-    parts["solve / K_theta"] = _median_us(lambda _: agent.solve(), 200) / agent.config.solve_every
-    parts["exploration draw"] = _median_us(lambda _: agent._rng.random(3), 1000)
+        parts = {"features": _median_us(lambda _: agent.basis.state_features(x), calls),
+                 "argmax (roots)": _median_us(lambda _: agent._greedy_from_psi(psi), calls),
+                 "phi": _median_us(lambda _: agent._phi(psi, u), calls),
+                 "statistics update": _median_us(update, calls)}
+    parts["solve / K_theta"] = _median_us(lambda _: agent.solve(), max(1, calls // 5)) / agent.config.solve_every
+    parts["exploration draw"] = _median_us(lambda _: agent._rng.random(3), calls)
     return {"median": float(np.median(us)), "mean": float(np.mean(us)), "parts": parts}
 
 
-def _tracker_timing(options: dict[str, Any], steps: int) -> dict[str, float]:
+_QUICK_FLIGHT = {"duration_s": 1.0, "settle_s": 0.0}
+"""With ``quick``: the recorded flight whose estimates the timed calls replay."""
+
+
+def _tracker_timing(options: dict[str, Any], steps: int, quick: bool = False) -> dict[str, float]:
     """`step_timing` of ``paper_line`` flown by the tracker with `options` (default tracker plus them)."""
-    return step_timing(with_controller(load_scenario("paper_line"), "lspi", options), steps)
+    return step_timing(with_controller(load_scenario("paper_line", _QUICK_FLIGHT if quick else None), "lspi", options),
+                       steps)
 
 
-def run() -> dict[str, Any]:
-    timing = _tracker_timing({}, 10_000)
-    paper = step_timing("paper_line", 10_000)
+def run(quick: bool = False) -> dict[str, Any]:
+    """The LSPI tracker's and agents' step times (module docstring).
+
+    Parameters
+    ----------
+    quick : bool
+        Far fewer steps, runs and repeats: checks that the group runs, measures nothing.
+
+    Returns
+    -------
+    dict
+        Figure name to value (times in us or s as the name says) or text.
+    """
+    steps, variant_steps, agent_steps, calls = (50, 50, 50, 20) if quick else (10_000, 3000, 3000, 1000)
+    timing = _tracker_timing({}, steps, quick)
+    paper = step_timing(load_scenario("paper_line", _QUICK_FLIGHT if quick else None), steps)
     out: dict[str, Any] = {
         "lspi_step_us": timing["median_us"],
         "lspi_step_us_mean": timing["mean_us"],
@@ -116,12 +137,12 @@ def run() -> dict[str, Any]:
         "lspi_step_basis_n_paper_line": paper["n"],
     }
     for label, options in OPTION_VARIANTS.items():
-        figures = _tracker_timing(options, 3000)
+        figures = _tracker_timing(options, variant_steps, quick)
         out[f"lspi_step_us_{label}"] = figures["median_us"]
         out[f"lspi_step_us_mean_{label}"] = figures["mean_us"]
         out[f"lspi_step_basis_n_{label}"] = figures["n"]
     for n, (state_order, action_order) in _SIZES.items():
-        figures = _agent_step_us(state_order, action_order)
+        figures = _agent_step_us(state_order, action_order, agent_steps, calls)
         out[f"lspi_agent_step_us_n{n}"] = figures["median"]
         out[f"lspi_agent_step_us_mean_n{n}"] = figures["mean"]
         out[f"lspi_time_share_n{n}"] = ", ".join(f"{k} {v:.1f} us" for k, v in figures["parts"].items())

@@ -11,15 +11,29 @@ from typing import Any
 from slungload.plant.integrator import ControlStepper
 from slungload.studies import load_scenario, run_episode
 
+__all__ = ["run"]
+
 _PARTS = {"plant": ("simulator.py", "step"), "controller": ("pd.py", "act"),
           "estimator": ("passthrough.py", "update"), "compiled RK4": ("integrator.py", "step")}
 
 
-def run() -> dict[str, Any]:
-    scenario = load_scenario("line")
-    run_episode(scenario.replace(duration_s=1.0))
+def run(quick: bool = False) -> dict[str, Any]:
+    """Real-time factor and time shares of a PD episode on the ``line`` scenario.
+
+    Parameters
+    ----------
+    quick : bool
+        Far fewer steps, runs and repeats: checks that the group runs, measures nothing.
+
+    Returns
+    -------
+    dict
+        Figure name to value (times in us or s as the name says) or text.
+    """
+    scenario = load_scenario("line", {"duration_s": 0.5, "settle_s": 0.0} if quick else None)
+    run_episode(scenario.replace(duration_s=min(1.0, scenario.duration_s)))
     best = float("inf")
-    for _ in range(5):
+    for _ in range(1 if quick else 5):
         started = time.perf_counter()
         run_episode(scenario)
         best = min(best, time.perf_counter() - started)

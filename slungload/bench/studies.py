@@ -1,7 +1,11 @@
 """Studies: wall time of the headline study on the 3 seeds `slungload demo` runs, speed-up
 of 2 local workers over 1, where a run's time goes (plant, controller, estimator, trace
 formatting, I/O), and peak RSS of a study of 100 and of 1,000 tiny runs (each measured in
-a fresh subprocess, serial, so the main process holds every in-flight result)."""
+a fresh subprocess, serial, so the main process holds every in-flight result).
+
+With ``quick`` the headline study keeps its controllers but only the first value of
+each sweep axis, one seed and 0.2 s of flight, the speed-up is one repeat of it, and the
+peak RSS is of 5 and of 20 tiny runs (`QUICK`)."""
 
 from __future__ import annotations
 
@@ -11,6 +15,7 @@ import sys
 import tempfile
 import time
 import tomllib
+from dataclasses import dataclass
 from typing import Any, Callable
 
 from slungload.controllers import controller_kinds
@@ -18,6 +23,8 @@ from slungload.studies.executor import execute_run, run_study
 from slungload.studies.report import build_report
 from slungload.studies.results_store import ResultsStore, run_columns
 from slungload.studies.study import Study, study_from_dict, study_path
+
+__all__ = ["FULL", "QUICK", "Sizes", "headline", "run"]
 
 _RSS_SCRIPT = """
 import resource, sys, tempfile
@@ -35,13 +42,65 @@ print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)
 """
 
 
-def headline(seeds: int | None = None) -> Study:
-    """The catalog's headline study, with the controllers registered here (and fewer seeds if asked)."""
+@dataclass(frozen=True)
+class Sizes:
+    """How much the group runs.
+
+    Attributes
+    ----------
+    headline_seeds : int
+        Seeds of the headline study timed whole.
+    duration_s : float or None
+        Flight time of each headline run, s (None: the study's own).
+    first_values_only : bool
+        Sweep only the first value of each headline axis.
+    repeats : int
+        Repeats of the 1- vs 2-worker timing (best of each).
+    rss_runs : tuple of int
+        Run counts of the peak-RSS studies.
+    """
+
+    headline_seeds: int = 3
+    duration_s: float | None = None
+    first_values_only: bool = False
+    repeats: int = 3
+    rss_runs: tuple[int, ...] = (100, 1000)
+
+
+FULL = Sizes()
+"""What ``slungload bench`` measures: the seeds `slungload demo` runs (the 10-seed study,
+4,500 runs, would take most of an hour)."""
+
+QUICK = Sizes(headline_seeds=1, duration_s=0.2, first_values_only=True, repeats=1, rss_runs=(5, 20))
+"""What ``slungload bench --quick`` runs: one run per controller."""
+
+
+def headline(seeds: int | None = None, sizes: Sizes = FULL) -> Study:
+    """The catalog's headline study, with the controllers registered here.
+
+    Parameters
+    ----------
+    seeds : int, optional
+        Seeds per cell (default: the study's own).
+    sizes : Sizes
+        With ``duration_s`` or ``first_values_only`` set, shorter runs or fewer conditions.
+
+    Returns
+    -------
+    Study
+        The validated study.
+    """
     path = study_path("headline")
     data = tomllib.loads(path.read_text())
     data["controllers"] = [c for c in data["controllers"] if c in controller_kinds()]
     if seeds is not None:
         data["seeds"] = seeds
+    if sizes.duration_s is not None:
+        data["base"]["duration_s"] = sizes.duration_s
+        data["base"]["settle_s"] = sizes.duration_s / 2
+    if sizes.first_values_only:
+        data["sweep"] = [{**axis, "values": axis["values"][:1]} for axis in data["sweep"]]
+        data.pop("nominal", None)
     return study_from_dict(data, base_dir=path.parent, source=str(path), source_text=repr(data))
 
 
@@ -125,10 +184,22 @@ def _peak_rss_mb(n_runs: int) -> float:
     return int(out.stdout.strip().splitlines()[-1]) / 1024.0
 
 
-def run() -> dict[str, Any]:
+def run(quick: bool = False) -> dict[str, Any]:
+    """The headline study's wall time, the 2-worker speed-up, time shares and peak RSS.
+
+    Parameters
+    ----------
+    quick : bool
+        Far fewer steps, runs and repeats: checks that the group runs, measures nothing.
+
+    Returns
+    -------
+    dict
+        Figure name to value (times in us or s as the name says) or text.
+    """
+    sizes = QUICK if quick else FULL
     load_before = os.getloadavg()[0]
-    # The seeds `slungload demo` runs: the 10-seed study (4,500 runs) would take most of an hour.
-    full = headline(seeds=3)
+    full = headline(seeds=sizes.headline_seeds, sizes=sizes)
     with tempfile.TemporaryDirectory() as out:
         started = time.perf_counter()
         run_study(full, out, workers=os.cpu_count() or 1, progress=False)
@@ -136,9 +207,9 @@ def run() -> dict[str, Any]:
         build_report(out)
         total_s = time.perf_counter() - started
     # Interleaved repeats, best of each: other load on the machine only ever slows a repeat down.
-    small = headline(seeds=1)
+    small = headline(seeds=1, sizes=sizes)
     one, two = float("inf"), float("inf")
-    for _ in range(3):
+    for _ in range(sizes.repeats):
         one = min(one, _wall(small, 1))
         two = min(two, _wall(small, 2))
     return {
@@ -150,8 +221,7 @@ def run() -> dict[str, Any]:
         "study_workers2_speedup": one / two,
         "study_workers1_s_per_run": one / small.n_runs,
         "study_time_share": _time_split(full),
-        "study_peak_rss_mb_100_runs": _peak_rss_mb(100),
-        "study_peak_rss_mb_1000_runs": _peak_rss_mb(1000),
+        **{f"study_peak_rss_mb_{n}_runs": _peak_rss_mb(n) for n in sizes.rss_runs},
         # Other jobs on the machine inflate the times and shrink the speed-up: say how busy it was.
         "study_loadavg_1min_before_after": f"{load_before:.2f} / {os.getloadavg()[0]:.2f}",
     }

@@ -10,14 +10,39 @@ from slungload.studies.figures import plot_error_swing, plot_path
 from slungload.studies.files import atomic_write, write_trace
 from slungload.studies.runner import EpisodeResult
 
+__all__ = ["write_episode", "write_metrics"]
+
 
 def write_metrics(metrics: Mapping[str, Any], path: Path) -> None:
-    """Write `metrics` as indented JSON."""
+    """Write `metrics` as indented JSON.
+
+    Parameters
+    ----------
+    metrics : mapping
+        The ``metrics.json`` content.
+    path : pathlib.Path
+        The file to write (atomically).
+    """
     atomic_write(path, json.dumps(dict(metrics), indent=2, sort_keys=True) + "\n")
 
 
 def write_episode(result: EpisodeResult, out_dir: str | Path, *, figures: bool = True) -> Path:
-    """Write the episode folder for `result` into `out_dir` (created if needed)."""
+    """Write the episode folder for `result` (docs/conventions.md "Episode output folder").
+
+    Parameters
+    ----------
+    result : EpisodeResult
+        The episode.
+    out_dir : str or pathlib.Path
+        The folder (created if needed).
+    figures : bool
+        Draw the figures (PNG) too.
+
+    Returns
+    -------
+    pathlib.Path
+        The folder written: ``metrics.json``, ``trace.csv``, ``scenario.toml`` and ``figures/``.
+    """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     write_trace(result.trace, out / "trace.csv")

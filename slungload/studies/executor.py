@@ -40,6 +40,8 @@ from slungload.studies.runner import EpisodeResult, run_episode
 from slungload.studies.scenario import scenario_from_dict
 from slungload.studies.study import RunSpec, Study, format_value
 
+__all__ = ["RunOutcome", "StudyProgress", "add_study_metrics", "execute_run", "freeze", "run_study"]
+
 @dataclass
 class RunOutcome:
     """What one run produced: its ``runs.csv`` row and its files (name -> text)."""
@@ -68,6 +70,11 @@ def freeze(controller: Any) -> None:
 
     Controllers without a ``learning`` attribute (PD, LQR, MPC) do not learn and are
     replayed as they are.
+
+    Parameters
+    ----------
+    controller : Controller
+        The controller, changed in place.
     """
     if hasattr(controller, "learning"):
         controller.learning = False
@@ -82,10 +89,20 @@ def _base_row(spec: RunSpec) -> dict[str, Any]:
 
 
 def add_study_metrics(result: EpisodeResult, swing_bound_deg: float) -> None:
-    """Add a study run's safety metrics to `result.metrics` (so ``metrics.json`` and the
-    ``runs.csv`` row both hold them): ``failure`` (0 or 1: diverged, or the cable went
-    slack), ``swing_excess_max_deg`` and ``swing_over_bound_s`` (the swing magnitude
-    above `swing_bound_deg`: largest excess, deg, and time above, s), and the bound."""
+    """Add a study run's safety metrics to `result.metrics`.
+
+    So ``metrics.json`` and the ``runs.csv`` row both hold them: ``failure`` (0 or 1:
+    diverged, or the cable went slack), ``swing_excess_max_deg`` and ``swing_over_bound_s``
+    (the swing magnitude above `swing_bound_deg`: largest excess, deg, and time above, s),
+    and the bound.
+
+    Parameters
+    ----------
+    result : EpisodeResult
+        The run's episode; its metrics are changed in place.
+    swing_bound_deg : float
+        The study's swing bound, deg.
+    """
     m = result.metrics
     m["failure"] = int(failure(m["diverged"], m["slack_fraction"]))
     m["swing_bound_deg"] = float(swing_bound_deg)
@@ -124,7 +141,18 @@ def _episode_files(result: EpisodeResult, wall_s: float, prefix: str = "") -> di
 
 
 def execute_run(spec: RunSpec) -> RunOutcome:
-    """Run one study run; never raises for the run's own failures (recorded as ``failed``)."""
+    """Run one study run; never raises for the run's own failures (recorded as ``failed``).
+
+    Parameters
+    ----------
+    spec : RunSpec
+        The run.
+
+    Returns
+    -------
+    RunOutcome
+        The run's ``runs.csv`` row, its folder name and its files' text.
+    """
     row = _base_row(spec)
     started = time.perf_counter()
     try:

@@ -12,9 +12,21 @@ from typing import Mapping
 import numpy as np
 from matplotlib.figure import Figure
 
+__all__ = ["plot_error_swing", "plot_path"]
+
 
 def plot_path(trace: Mapping[str, np.ndarray], path: Path, title: str = "") -> None:
-    """xy path (m) of the reference, the load and the vehicle."""
+    """Draw the xy path (m) of the reference, the load and the vehicle.
+
+    Parameters
+    ----------
+    trace : mapping of str to numpy.ndarray
+        The episode's trace.
+    path : pathlib.Path
+        The PNG to write.
+    title : str
+        The figure's title.
+    """
     fig = Figure(figsize=(5.5, 5))
     ax = fig.subplots()
     ax.plot(trace["ref_x"], trace["ref_y"], "k--", lw=1.2, label="load reference")
@@ -31,7 +43,17 @@ def plot_path(trace: Mapping[str, np.ndarray], path: Path, title: str = "") -> N
 
 
 def plot_error_swing(trace: Mapping[str, np.ndarray], path: Path, title: str = "") -> None:
-    """Tracking error (m) and swing angles, true and estimated (deg), over time (s)."""
+    """Draw the tracking error (m) and the swing angles, true and estimated (deg), over time (s).
+
+    Parameters
+    ----------
+    trace : mapping of str to numpy.ndarray
+        The episode's trace.
+    path : pathlib.Path
+        The PNG to write.
+    title : str
+        The figure's title.
+    """
     fig = Figure(figsize=(7, 5.5))
     ax_e, ax_s = fig.subplots(2, 1, sharex=True)
     ax_e.plot(trace["t"], trace["err"], lw=1.0)

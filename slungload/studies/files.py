@@ -10,9 +10,19 @@ import numpy as np
 
 from slungload.trace import TRACE_COLUMNS
 
+__all__ = ["atomic_write", "read_trace", "trace_text", "write_trace"]
+
 
 def atomic_write(path: Path, data: str | bytes) -> None:
-    """Write `path` via a temporary file, fsync and rename: readers see old or new, never half."""
+    """Write `path` via a temporary file, fsync and rename: readers see old or new, never half.
+
+    Parameters
+    ----------
+    path : pathlib.Path
+        The file to write.
+    data : str or bytes
+        Its content (text is UTF-8 encoded).
+    """
     tmp = path.with_name(f".{path.name}.tmp")
     with open(tmp, "wb") as handle:
         handle.write(data.encode() if isinstance(data, str) else data)
@@ -22,19 +32,51 @@ def atomic_write(path: Path, data: str | bytes) -> None:
 
 
 def trace_text(trace: Mapping[str, np.ndarray], significant_digits: int = 9) -> str:
-    """`trace` as ``trace.csv`` text: the `TRACE_COLUMNS` header, one row per control step."""
+    """A trace as ``trace.csv`` text.
+
+    Parameters
+    ----------
+    trace : mapping of str to numpy.ndarray
+        Each of `TRACE_COLUMNS` (SI, angles in rad), one entry per control step.
+    significant_digits : int
+        Digits of each number.
+
+    Returns
+    -------
+    str
+        The `TRACE_COLUMNS` header, then one row per control step.
+    """
     row = ",".join([f"%.{significant_digits}g"] * len(TRACE_COLUMNS)) + "\n"
     data = np.column_stack([trace[c] for c in TRACE_COLUMNS]) if len(trace["t"]) else np.empty((0, len(TRACE_COLUMNS)))
     return ",".join(TRACE_COLUMNS) + "\n" + "".join(row % tuple(values) for values in data.tolist())
 
 
 def write_trace(trace: Mapping[str, np.ndarray], path: Path) -> None:
-    """Write `trace` as CSV with the `TRACE_COLUMNS` header (9 significant digits)."""
+    """Write a trace as CSV with the `TRACE_COLUMNS` header (9 significant digits).
+
+    Parameters
+    ----------
+    trace : mapping of str to numpy.ndarray
+        Each of `TRACE_COLUMNS`, one entry per control step.
+    path : pathlib.Path
+        The file to write (atomically).
+    """
     atomic_write(path, trace_text(trace))
 
 
 def read_trace(path: str | Path) -> dict[str, np.ndarray]:
-    """Read a ``trace.csv`` back into column arrays."""
+    """Read a ``trace.csv`` back into column arrays.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The file.
+
+    Returns
+    -------
+    dict of str to numpy.ndarray
+        One array per header column (SI, angles in rad).
+    """
     data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
     header = Path(path).read_text().split("\n", 1)[0].split(",")
     return {name: data[:, i] for i, name in enumerate(header)}

@@ -24,6 +24,11 @@ from slungload.studies.study_results import (
     value_names,
 )
 
+__all__ = [
+    "plot_boxes", "plot_learning_curve", "plot_metric_vs_axis", "plot_nominal_histories", "plot_sim_to_real_paths",
+    "rolling_rms", "varying_metrics", "write_figures",
+]
+
 _DPI = 100
 _LEARNING_WINDOW_S = 1.0
 
@@ -46,8 +51,21 @@ def _axis_slice(results: StudyResults, axis: int) -> list[Condition]:
 
 
 def varying_metrics(results: StudyResults) -> tuple[str, ...]:
-    """The metrics whose ok-run values are not all the same (bookkeeping counters such as
-    a solver's failure count that stays 0, or the step count, are left out)."""
+    """The metrics whose ok-run values are not all the same.
+
+    Bookkeeping counters such as a solver's failure count that stays 0, or the step
+    count, are left out.
+
+    Parameters
+    ----------
+    results : StudyResults
+        The study's rows (`slungload.studies.study_results.load_results`).
+
+    Returns
+    -------
+    tuple of str
+        The metrics, in `StudyResults.metrics` order.
+    """
     out = []
     for metric in results.metrics:
         values = np.array([v for v in (row_value(r, metric) for r in results.rows if r["status"] == "ok")
@@ -64,8 +82,24 @@ def _style(results: StudyResults, controller: str) -> str:
 
 
 def plot_metric_vs_axis(results: StudyResults, axis: int, path: Path) -> bool:
-    """Every metric that varies (`varying_metrics`) against sweep axis `axis`: one line
-    and 95% CI band per controller. False (no file) when no metric varies."""
+    """Draw every metric that varies (`varying_metrics`) against one sweep axis.
+
+    One line and 95% CI band per controller.
+
+    Parameters
+    ----------
+    results : StudyResults
+        The study's rows (`slungload.studies.study_results.load_results`).
+    axis : int
+        Index of the sweep axis.
+    path : pathlib.Path
+        The PNG to write.
+
+    Returns
+    -------
+    bool
+        False (no file) when no metric varies.
+    """
     conditions = _axis_slice(results, axis)
     names = value_names(results.conditions)
     labels = [names.get(c[axis][1], c[axis][1]) for c in conditions]
@@ -103,7 +137,17 @@ def plot_metric_vs_axis(results: StudyResults, axis: int, path: Path) -> bool:
 
 
 def plot_boxes(results: StudyResults, metric: str, path: Path) -> None:
-    """Box plots of `metric` over seeds: one group per condition, one box per controller."""
+    """Draw box plots of a metric over seeds: one group per condition, one box per controller.
+
+    Parameters
+    ----------
+    results : StudyResults
+        The study's rows (`slungload.studies.study_results.load_results`).
+    metric : str
+        The metric.
+    path : pathlib.Path
+        The PNG to write.
+    """
     n_ctrl = len(results.controllers)
     width = 0.8 / n_ctrl
     fig = Figure(figsize=(max(6.0, 0.35 * n_ctrl * len(results.conditions) + 2), 4.0))
@@ -141,8 +185,22 @@ def _first_ok(results: StudyResults, controller: str, condition: Condition):
 
 
 def plot_nominal_histories(results: StudyResults, path: Path) -> bool:
-    """Load x against its reference, tracking error and swing over time, every controller,
-    at the nominal condition (first ok seed). False when no trace is there."""
+    """Draw the load's x against its reference, tracking error and swing over time.
+
+    Every controller at the nominal condition (first ok seed).
+
+    Parameters
+    ----------
+    results : StudyResults
+        The study's rows (`slungload.studies.study_results.load_results`).
+    path : pathlib.Path
+        The PNG to write.
+
+    Returns
+    -------
+    bool
+        False (no file) when no trace is there.
+    """
     condition = results.nominal or results.conditions[0]
     fig = Figure(figsize=(9, 8))
     axes = [fig.add_subplot(4, 1, i + 1) for i in range(4)]
@@ -176,7 +234,22 @@ def plot_nominal_histories(results: StudyResults, path: Path) -> bool:
 
 
 def rolling_rms(t: np.ndarray, err: np.ndarray, window_s: float) -> np.ndarray:
-    """Trailing RMS of `err` over the last `window_s` seconds at each sample."""
+    """Trailing RMS of `err` over the last `window_s` seconds at each sample.
+
+    Parameters
+    ----------
+    t : numpy.ndarray
+        Sample times, s, increasing.
+    err : numpy.ndarray
+        The values (e.g. tracking error, m).
+    window_s : float
+        The window, s.
+
+    Returns
+    -------
+    numpy.ndarray
+        The RMS at each sample, in `err`'s unit.
+    """
     dt = float(t[1] - t[0]) if len(t) > 1 else 1.0
     k = max(1, int(round(window_s / dt)))
     c = np.concatenate([[0.0], np.cumsum(err * err)])
@@ -186,8 +259,22 @@ def rolling_rms(t: np.ndarray, err: np.ndarray, window_s: float) -> np.ndarray:
 
 
 def plot_learning_curve(results: StudyResults, path: Path) -> bool:
-    """LSPI's tracking error over time across seeds (trailing 1 s RMS; mean and 95% CI),
-    at the nominal condition, from the learning episode. False when the study has no learner."""
+    """Draw LSPI's tracking error over time across seeds, at the nominal condition.
+
+    The trailing 1 s RMS (mean and 95% CI over seeds) of the learning episode.
+
+    Parameters
+    ----------
+    results : StudyResults
+        The study's rows (`slungload.studies.study_results.load_results`).
+    path : pathlib.Path
+        The PNG to write.
+
+    Returns
+    -------
+    bool
+        False (no file) when the study has no learner.
+    """
     condition = results.nominal or results.conditions[0]
     learners = [c for c in results.controllers if results.learns(c)]
     fig = Figure(figsize=(8, 4))
@@ -235,9 +322,22 @@ def plot_learning_curve(results: StudyResults, path: Path) -> bool:
 
 
 def plot_sim_to_real_paths(results: StudyResults, path: Path) -> bool:
-    """sim-to-real protocol: the vehicle's xy path on the real plant against the path the
-    simulation predicted (frozen replay on the simulation), per controller, nominal
-    condition, first ok seed. False when the runs have no ``sim_trace.csv``."""
+    """Draw, for the sim-to-real protocol, the vehicle's xy path on the real plant
+    against the path the simulation predicted (frozen replay on the simulation), per
+    controller, nominal condition, first ok seed.
+
+    Parameters
+    ----------
+    results : StudyResults
+        The study's rows (`slungload.studies.study_results.load_results`).
+    path : pathlib.Path
+        The PNG to write.
+
+    Returns
+    -------
+    bool
+        False (no file) when the runs have no ``sim_trace.csv``.
+    """
     condition = results.nominal or results.conditions[0]
     pairs = []
     for controller in results.controllers:
@@ -266,7 +366,18 @@ def plot_sim_to_real_paths(results: StudyResults, path: Path) -> bool:
 
 
 def write_figures(results: StudyResults) -> list[str]:
-    """Write every figure into ``figures/``; returns their paths relative to the study folder."""
+    """Write every figure into the study folder's ``figures/``.
+
+    Parameters
+    ----------
+    results : StudyResults
+        The study's rows (`slungload.studies.study_results.load_results`).
+
+    Returns
+    -------
+    list of str
+        The figures' paths relative to the study folder.
+    """
     folder = results.out_dir / "figures"
     folder.mkdir(exist_ok=True)
     written = []

@@ -40,8 +40,19 @@ _MARKS = {"better": " ▼", "worse": " ▲"}
 
 
 def ratio_text(ratio: Interval) -> str:
-    """A ratio as ``mean [lo, hi]``: three decimals (so 1.004 does not print as 1), or
-    three significant digits below 0.1."""
+    """A ratio as ``mean [lo, hi]``.
+
+    Parameters
+    ----------
+    ratio : Interval
+        A paired ratio (dimensionless).
+
+    Returns
+    -------
+    str
+        Three decimals (so 1.004 does not print as 1), or three significant digits below
+        0.1; ``Interval.text`` without an interval.
+    """
     if not ratio.known:
         return ratio.text()
     fmt = ".3g" if abs(ratio.mean) < 0.1 else ".3f"

@@ -23,6 +23,11 @@ from typing import Any, Iterator, Mapping, Sequence
 from slungload.errors import ConfigError
 from slungload.studies.files import atomic_write
 
+__all__ = [
+    "EXTRA_COLUMN", "MANIFEST_PACKAGES", "RUN_COLUMNS", "RUN_METRICS", "SIM_TO_REAL_METRICS", "ResultsStore",
+    "format_cell", "package_versions", "read_manifest", "read_rows", "run_columns", "run_folder", "write_manifest",
+]
+
 RUN_COLUMNS = ("run_key", "controller", "oracle", "learns", "off_of", "seed_value", "seed", "nominal", "status",
                "message")
 """Columns every row starts with; the condition's sweep keys follow, then the metrics.
@@ -52,7 +57,21 @@ EXTRA_COLUMN = "extra"
 
 
 def run_columns(sweep_keys: Sequence[str], protocol: str) -> tuple[str, ...]:
-    """The header of ``runs.csv`` for a study with these sweep keys and protocol."""
+    """The header of ``runs.csv``.
+
+    Parameters
+    ----------
+    sweep_keys : sequence of str
+        The study's sweep keys.
+    protocol : str
+        ``"episode"`` or ``"sim-to-real"`` (which adds `SIM_TO_REAL_METRICS`).
+
+    Returns
+    -------
+    tuple of str
+        `RUN_COLUMNS`, the sweep keys, `RUN_METRICS`, the protocol's extras, ``estimator``
+        and `EXTRA_COLUMN`.
+    """
     extra = SIM_TO_REAL_METRICS if protocol == "sim-to-real" else ()
     return (*RUN_COLUMNS, *sweep_keys, *RUN_METRICS, *extra, "estimator", EXTRA_COLUMN)
 
@@ -83,7 +102,18 @@ def _fsync_dir(path: Path) -> None:
 
 
 def format_cell(value: Any) -> str:
-    """A value as a ``runs.csv`` cell: floats by `repr` (exact round trip), None as empty."""
+    """A value as a ``runs.csv`` cell.
+
+    Parameters
+    ----------
+    value : object
+        A number, text, bool or None.
+
+    Returns
+    -------
+    str
+        Floats by `repr` (exact round trip), None as empty.
+    """
     if value is None:
         return ""
     if isinstance(value, bool):
@@ -96,7 +126,18 @@ def format_cell(value: Any) -> str:
 
 
 def read_rows(path: str | Path) -> list[dict[str, str]]:
-    """The complete rows of a ``runs.csv`` as dicts of text (a row cut short is left out)."""
+    """The complete rows of a ``runs.csv`` (a row cut short is left out).
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The file.
+
+    Returns
+    -------
+    list of dict
+        One dict of column to text per row.
+    """
     text = Path(path).read_text()
     if not text.endswith("\n"):
         text = text[: text.rfind("\n") + 1]
@@ -108,6 +149,13 @@ class ResultsStore:
 
     Opening an existing folder checks that its header matches `columns` (the same study)
     and repairs a last row cut short by a kill.
+
+    Parameters
+    ----------
+    out_dir : str or pathlib.Path
+        The study folder (``runs/`` is created in it).
+    columns : sequence of str
+        The ``runs.csv`` header (`run_columns`).
     """
 
     def __init__(self, out_dir: str | Path, columns: Sequence[str]):
@@ -151,7 +199,18 @@ class ResultsStore:
         return frozenset(self._done)
 
     def recorded_seed(self, key: str) -> str | None:
-        """The seed recorded for run `key` (as text), or None if it is not recorded."""
+        """The seed recorded for a run.
+
+        Parameters
+        ----------
+        key : str
+            The run key.
+
+        Returns
+        -------
+        str or None
+            The seed as text, or None if the run is not recorded.
+        """
         return self._done.get(key)
 
     @property
@@ -165,7 +224,15 @@ class ResultsStore:
         return self._failures
 
     def write_files(self, folder: str, files: Mapping[str, str]) -> None:
-        """Write a run's files (e.g. ``trace.csv``) into ``runs/<folder>/``, each atomically."""
+        """Write a run's files (e.g. ``trace.csv``) into ``runs/<folder>/``, each atomically.
+
+        Parameters
+        ----------
+        folder : str
+            The run's folder name (`run_folder`).
+        files : mapping of str to str
+            File name to text.
+        """
         target = self.runs_dir / folder
         target.mkdir(exist_ok=True)
         for name, text in files.items():
@@ -174,7 +241,15 @@ class ResultsStore:
     def record(self, row: Mapping[str, Any]) -> None:
         """Append one run's row and fsync it; the run then counts as done.
 
-        Raises `ValueError` on a run key that is already recorded (a run is never repeated).
+        Parameters
+        ----------
+        row : mapping
+            Values for the columns (`format_cell` writes them).
+
+        Raises
+        ------
+        ValueError
+            On a run key that is already recorded (a run is never repeated).
         """
         key = str(row["run_key"])
         if key in self._done:
@@ -195,7 +270,13 @@ class ResultsStore:
         self._failures += row.get("status") == "failed"
 
     def rows(self) -> Iterator[dict[str, str]]:
-        """The recorded rows, as text."""
+        """The recorded rows.
+
+        Yields
+        ------
+        dict
+            Column to text, one per row.
+        """
         yield from read_rows(self.path)
 
 
@@ -204,7 +285,13 @@ MANIFEST_PACKAGES = ("slungload", "numpy", "scipy", "casadi", "control", "filter
 
 
 def package_versions() -> dict[str, str]:
-    """Installed versions of slungload and the packages its numbers depend on."""
+    """Installed versions of slungload and the packages its numbers depend on.
+
+    Returns
+    -------
+    dict of str to str
+        ``python`` and each of `MANIFEST_PACKAGES` to its version (``"not installed"`` if absent).
+    """
     from importlib import metadata
 
     versions = {"python": platform.python_version()}
@@ -221,6 +308,18 @@ def write_manifest(study: Any, out_dir: str | Path) -> dict[str, Any]:
 
     A folder that already holds a different study (another study file's text) is refused,
     so a resumed study never mixes runs of two studies.
+
+    Parameters
+    ----------
+    study : Study
+        The study.
+    out_dir : str or pathlib.Path
+        The study folder.
+
+    Returns
+    -------
+    dict
+        The manifest written.
     """
     out = Path(out_dir)
     digest = hashlib.sha256(study.source_text.encode()).hexdigest()
@@ -257,6 +356,17 @@ def write_manifest(study: Any, out_dir: str | Path) -> dict[str, Any]:
 
 
 def read_manifest(out_dir: str | Path) -> dict[str, Any]:
-    """The study folder's ``manifest.json``, or an empty dict when there is none."""
+    """The study folder's ``manifest.json``.
+
+    Parameters
+    ----------
+    out_dir : str or pathlib.Path
+        The study folder.
+
+    Returns
+    -------
+    dict
+        The manifest, or an empty dict when there is none.
+    """
     path = Path(out_dir) / "manifest.json"
     return json.loads(path.read_text()) if path.exists() else {}

@@ -46,9 +46,26 @@ def run_episode(
 ) -> EpisodeResult:
     """Run `scenario` to its end, or until the plant diverges (then ``diverged = true``).
 
-    Parts not given are built from the scenario; a given `controller` keeps what it
-    has learned (pass one with ``learning=False`` to replay a policy). `seed`
-    overrides ``scenario.seed``.
+    Parameters
+    ----------
+    scenario : Scenario
+        The episode.
+    controller : Controller, optional
+        Built from the scenario if not given; a given one keeps what it has learned (pass
+        one with ``learning=False`` to replay a policy).
+    estimator : Estimator, optional
+        Built from the scenario if not given.
+    plant : Plant, optional
+        Built from the scenario if not given.
+    seed : int, optional
+        Overrides ``scenario.seed``.
+    observers : sequence of Observer
+        Called at every control step (`slungload.closed_loop.simulate`).
+
+    Returns
+    -------
+    EpisodeResult
+        The trace (SI, angles in rad), swing covariance (rad^2), metrics and the parts flown.
     """
     seed = scenario.seed if seed is None else seed
     plant = plant or scenario.build_plant()

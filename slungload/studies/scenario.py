@@ -26,6 +26,8 @@ from slungload.reference import Reference
 from slungload.studies.shipped_files import resolve_toml, shipped_names
 from slungload.trajectories import make_trajectory
 
+__all__ = ["Scenario", "load_scenario", "scenario_from_dict", "scenario_path", "set_dotted", "shipped_scenarios"]
+
 _TOP_LEVEL = {"name", "duration_s", "control_dt_s", "inner_dt_s", "seed", "settle_s"}
 _TABLES = {"trajectory", "plant", "model", "noise", "wind", "events", "controller", "estimator"}
 _PLANT_EXTRA = {"preset", "initial_swing_deg", "initial_offset_m"}
@@ -66,11 +68,23 @@ class Scenario:
         return int(round(self.duration_s / self.control_dt_s))
 
     def reference(self) -> Reference:
-        """The load reference trajectory."""
+        """The load reference trajectory.
+
+        Returns
+        -------
+        Reference
+            The ``[trajectory]`` table's trajectory (positions in m, world frame).
+        """
         return make_trajectory(self.trajectory)
 
     def build_plant(self) -> Plant:
-        """The true plant, its load starting at the reference's start plus ``initial_offset_m``."""
+        """The true plant, its load starting at the reference's start plus ``initial_offset_m``.
+
+        Returns
+        -------
+        Plant
+            A new plant with the ``[plant]``, ``[noise]``, ``[wind]`` and ``[[events]]`` settings.
+        """
         start = self.reference().sample(0.0).pos + self.initial_offset_m
         return Plant(
             self.plant, control_dt_s=self.control_dt_s, inner_dt_s=self.inner_dt_s, noise=self.noise,
@@ -79,21 +93,50 @@ class Scenario:
         )
 
     def build_controller(self) -> Controller:
-        """The controller, told the nominal `model` (never the true plant)."""
+        """The controller, told the nominal `model` (never the true plant).
+
+        Returns
+        -------
+        Controller
+            A new controller of ``[controller]``'s kind and options.
+        """
         return make_controller(self.controller_kind, self.controller_options,
                                ControllerContext(model=self.model, control_dt_s=self.control_dt_s))
 
     def build_estimator(self) -> Estimator:
-        """The estimator, told the nominal `model` and the sensor noise settings."""
+        """The estimator, told the nominal `model` and the sensor noise settings.
+
+        Returns
+        -------
+        Estimator
+            A new estimator of ``[estimator]``'s kind and options.
+        """
         return make_estimator(self.estimator_kind, self.estimator_options,
                               EstimatorContext(model=self.model, control_dt_s=self.control_dt_s, noise=self.noise))
 
     def replace(self, **changes: Any) -> "Scenario":
-        """A copy with some fields changed."""
+        """A copy with some fields changed.
+
+        Parameters
+        ----------
+        **changes
+            Field names and their new values (`dataclasses.replace`).
+
+        Returns
+        -------
+        Scenario
+            The changed copy.
+        """
         return dataclasses.replace(self, **changes)
 
     def to_dict(self) -> dict[str, Any]:
-        """The resolved scenario as TOML-ready tables; `scenario_from_dict` reads it back."""
+        """The resolved scenario as TOML-ready tables; `scenario_from_dict` reads it back.
+
+        Returns
+        -------
+        dict
+            Every table and key, defaults filled in.
+        """
         out: dict[str, Any] = {
             "name": self.name, "duration_s": self.duration_s, "control_dt_s": self.control_dt_s,
             "inner_dt_s": self.inner_dt_s, "seed": self.seed, "settle_s": self.settle_s,
@@ -112,7 +155,13 @@ class Scenario:
         return out
 
     def write(self, path: str | Path) -> None:
-        """Write the resolved scenario as TOML."""
+        """Write the resolved scenario as TOML.
+
+        Parameters
+        ----------
+        path : str or pathlib.Path
+            The file to write.
+        """
         Path(path).write_text(tomli_w.dumps(self.to_dict()))
 
 
@@ -131,17 +180,47 @@ def _params_table(params: PlantParams) -> dict[str, Any]:
 
 
 def shipped_scenarios() -> tuple[str, ...]:
-    """Names of the scenario files that ship with slungload."""
+    """Names of the scenario files that ship with slungload.
+
+    Returns
+    -------
+    tuple of str
+        The names (without ``.toml``), sorted.
+    """
     return shipped_names("scenarios")
 
 
 def scenario_path(name_or_path: str | Path) -> Path:
-    """A scenario file's path: an existing path, or the name of a shipped scenario."""
+    """A scenario file's path: an existing path, or the name of a shipped scenario.
+
+    Parameters
+    ----------
+    name_or_path : str or pathlib.Path
+        A file path, or a name of `shipped_scenarios`.
+
+    Returns
+    -------
+    pathlib.Path
+        The file; neither raises `ConfigError` listing the shipped names.
+    """
     return resolve_toml(name_or_path, "scenarios", "scenario file", "shipped")
 
 
 def load_scenario(name_or_path: str | Path, overrides: Mapping[str, Any] | None = None) -> Scenario:
-    """Read and validate a scenario file (or a shipped scenario by name)."""
+    """Read and validate a scenario file (or a shipped scenario by name).
+
+    Parameters
+    ----------
+    name_or_path : str or pathlib.Path
+        A file path, or a name of `shipped_scenarios`.
+    overrides : mapping, optional
+        Dotted keys (``"plant.cable_length_m"``) and the values set before validation.
+
+    Returns
+    -------
+    Scenario
+        The validated scenario; bad input raises `ConfigError` naming the key.
+    """
     path = scenario_path(name_or_path)
     try:
         data = tomllib.loads(path.read_text())
@@ -151,7 +230,17 @@ def load_scenario(name_or_path: str | Path, overrides: Mapping[str, Any] | None 
 
 
 def set_dotted(data: dict[str, Any], dotted_key: str, value: Any) -> None:
-    """Set ``data['a']['b'] = value`` for ``dotted_key = 'a.b'``, creating tables on the way."""
+    """Set ``data['a']['b'] = value`` for ``dotted_key = 'a.b'``, creating tables on the way.
+
+    Parameters
+    ----------
+    data : dict
+        Nested tables, changed in place.
+    dotted_key : str
+        The key path, parts separated by dots.
+    value : object
+        The value to set.
+    """
     *tables, last = dotted_key.split(".")
     node = data
     for name in tables:
@@ -265,8 +354,18 @@ def _events(data: Mapping[str, Any], duration_s: float) -> tuple[PlantEvent, ...
 def scenario_from_dict(data: Mapping[str, Any], overrides: Mapping[str, Any] | None = None) -> Scenario:
     """Validate scenario tables (as `tomllib` returns them) into a `Scenario`.
 
-    `overrides` maps dotted keys (``"plant.cable_length_m"``, ``"seed"``) to values set
-    before validation, as a study's sweep does.
+    Parameters
+    ----------
+    data : mapping
+        The scenario's tables.
+    overrides : mapping, optional
+        Dotted keys (``"plant.cable_length_m"``, ``"seed"``) and the values set before
+        validation, as a study's sweep does.
+
+    Returns
+    -------
+    Scenario
+        The validated scenario; bad input raises `ConfigError` naming the key.
     """
     data = copy.deepcopy(dict(data))
     for key, value in (overrides or {}).items():

@@ -34,6 +34,12 @@ from slungload.studies.results_store import run_folder
 from slungload.studies.scenario import Scenario, scenario_from_dict, scenario_path, set_dotted
 from slungload.studies.shipped_files import resolve_toml, shipped_names
 
+__all__ = [
+    "OFF_SUFFIX", "PROTOCOLS", "SWING_BOUND_DEG", "ControllerSpec", "RunSpec", "Study", "SweepAxis",
+    "condition_key", "derive_seed", "format_value", "load_study", "oracle_model", "shipped_studies",
+    "study_from_dict", "study_path",
+]
+
 PROTOCOLS = ("episode", "sim-to-real")
 """``episode``: one episode per run. ``sim-to-real``: the controller learns one episode
 on the base scenario (the simulation), is frozen, and is replayed on the base scenario
@@ -143,7 +149,13 @@ class Study:
         return tuple(axis.key for axis in self.sweeps)
 
     def conditions(self) -> Iterator[tuple[tuple[str, Any], ...]]:
-        """Every combination of sweep values (the grid), as ``((key, value), ...)``."""
+        """Every combination of sweep values (the grid).
+
+        Yields
+        ------
+        tuple of (str, object) pairs
+            ``((key, value), ...)`` in sweep order.
+        """
         for values in itertools.product(*(axis.values for axis in self.sweeps)):
             yield tuple(zip(self.sweep_keys, values))
 
@@ -153,7 +165,13 @@ class Study:
         return len(self.controllers) * math.prod(len(a.values) for a in self.sweeps) * len(self.seeds)
 
     def runs(self) -> Iterator[RunSpec]:
-        """The runs, lazily, controller-major (so early results cover every controller per condition)."""
+        """The runs, lazily, controller-major (so early results cover every controller per condition).
+
+        Yields
+        ------
+        RunSpec
+            One per controller x condition x seed.
+        """
         for condition in self.conditions():
             nominal = all(_same(value, self.nominal[key]) for key, value in condition)
             for seed_value in self.seeds:
@@ -187,8 +205,18 @@ class Study:
 
 
 def oracle_model(tables: Mapping[str, Any]) -> dict[str, Any]:
-    """A ``[model]`` table equal to the ``[plant]`` of scenario `tables` (preset and
-    parameters; the plant's initial conditions are not model parameters)."""
+    """A ``[model]`` table equal to the ``[plant]`` of scenario `tables`.
+
+    Parameters
+    ----------
+    tables : mapping
+        Scenario tables.
+
+    Returns
+    -------
+    dict
+        The plant's preset and parameters (its initial conditions are not model parameters).
+    """
     plant = copy.deepcopy(dict(tables.get("plant", {})))
     for key in ("initial_swing_deg", "initial_offset_m"):
         plant.pop(key, None)
@@ -196,8 +224,19 @@ def oracle_model(tables: Mapping[str, Any]) -> dict[str, Any]:
 
 
 def format_value(value: Any) -> str:
-    """A sweep value as text for run keys and ``runs.csv``: numbers by `repr`, lists in
-    brackets, tables (e.g. an ``[[events]]`` entry) as ``{key=value,...}``."""
+    """A sweep value as text for run keys and ``runs.csv``.
+
+    Parameters
+    ----------
+    value : object
+        A number, list or table.
+
+    Returns
+    -------
+    str
+        Numbers by `repr`, lists in brackets, tables (e.g. an ``[[events]]`` entry) as
+        ``{key=value,...}``.
+    """
     if isinstance(value, bool):
         return "true" if value else "false"
     if isinstance(value, (list, tuple)):
@@ -212,6 +251,18 @@ def condition_key(condition: tuple[tuple[str, Any], ...], seed_value: int) -> st
 
     The controller is left out on purpose: every controller in a cell then meets the same
     sensor noise and gusts, which makes the comparison paired (common random numbers).
+
+    Parameters
+    ----------
+    condition : tuple of (str, object) pairs
+        The sweep values.
+    seed_value : int
+        The study's seed entry.
+
+    Returns
+    -------
+    str
+        ``key=value|...|seed=<seed_value>``.
     """
     return "|".join([*(f"{k}={format_value(v)}" for k, v in condition), f"seed={seed_value}"])
 
@@ -221,6 +272,18 @@ def derive_seed(study_seed: int, key: str) -> int:
 
     The key's SHA-256 digest enters the entropy, so the seed is a pure function of
     ``(study_seed, key)``: no order, worker or process dependence.
+
+    Parameters
+    ----------
+    study_seed : int
+        The study's ``seed``.
+    key : str
+        The run's `condition_key`.
+
+    Returns
+    -------
+    int
+        The episode seed, a non-negative 63-bit integer.
     """
     words = np.frombuffer(hashlib.sha256(key.encode()).digest(), dtype=np.uint32)
     sequence = np.random.SeedSequence([study_seed, *words.tolist()])
@@ -270,21 +333,48 @@ def _lookup(resolved: Mapping[str, Any], dotted: str) -> Any:
 
 
 def shipped_studies() -> tuple[str, ...]:
-    """Names of the studies in the catalog (`slungload/studies/catalog/`)."""
+    """Names of the studies in the catalog (`slungload/studies/catalog/`).
+
+    Returns
+    -------
+    tuple of str
+        The names, sorted.
+    """
     return shipped_names("catalog")
 
 
 def study_path(name_or_path: str | Path) -> Path:
-    """A study file's path: an existing path, or the name of a catalog study."""
+    """A study file's path: an existing path, or the name of a catalog study.
+
+    Parameters
+    ----------
+    name_or_path : str or pathlib.Path
+        A file path, or a name of `shipped_studies`.
+
+    Returns
+    -------
+    pathlib.Path
+        The file; neither raises `ConfigError`.
+    """
     return resolve_toml(name_or_path, "catalog", "study file", "catalog")
 
 
 def load_study(name_or_path: str | Path, *, first_seeds: int | None = None) -> Study:
     """Read and validate a study file, or a catalog study by name.
 
-    `first_seeds` keeps only that many of the study's seeds, from the start (a quicker
-    look, as `slungload demo` takes; the runs it has are those of the whole study, but
-    its folder is another study's, so a whole-study run cannot resume it).
+    Parameters
+    ----------
+    name_or_path : str or pathlib.Path
+        A file path, or a name of `shipped_studies`.
+    first_seeds : int, optional
+        Keep only that many of the study's seeds, from the start (a quicker look, as
+        `slungload demo` takes; the runs it has are those of the whole study, but its
+        folder is another study's, so a whole-study run cannot resume it).
+
+    Returns
+    -------
+    Study
+        The validated study; bad input raises `ConfigError` naming the key.
     """
     path = study_path(name_or_path)
     text = path.read_text()
@@ -311,9 +401,24 @@ def study_from_dict(data: Mapping[str, Any], *, base_dir: str | Path = ".", sour
                     source_text: str = "") -> Study:
     """Validate study tables (as `tomllib` returns them) into a `Study`.
 
-    `base_dir` resolves a ``base = "path.toml"`` given relative to the study file.
     Every condition x controller combination is validated as a scenario here, so a bad
     sweep value fails before any run starts.
+
+    Parameters
+    ----------
+    data : mapping
+        The study's tables.
+    base_dir : str or pathlib.Path
+        Resolves a ``base = "path.toml"`` given relative to the study file.
+    source : str
+        Where the tables came from (the manifest and messages name it).
+    source_text : str
+        The file's text (its hash goes into the manifest).
+
+    Returns
+    -------
+    Study
+        The validated study.
     """
     where = Path(source).name
     if not source_text:

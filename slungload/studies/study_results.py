@@ -95,7 +95,20 @@ class Interval:
         return self.n >= 2 and math.isfinite(self.lo) and math.isfinite(self.hi)
 
     def text(self, scale: float = 1.0, digits: int = 3) -> str:
-        """``mean [lo, hi]`` (values times `scale`), or ``-`` for no data."""
+        """The interval as text.
+
+        Parameters
+        ----------
+        scale : float
+            Every number is multiplied by it.
+        digits : int
+            Significant digits.
+
+        Returns
+        -------
+        str
+            ``mean [lo, hi]``, ``mean (n=1)`` without an interval, or ``-`` for no data.
+        """
         if self.n == 0:
             return "-"
         if not self.known:
@@ -104,7 +117,19 @@ class Interval:
 
 
 def ci95(values: Iterable[float]) -> Interval:
-    """Mean and two-sided 95% Student-t confidence interval of the finite `values`."""
+    """Mean and two-sided 95% Student-t confidence interval of the finite `values`.
+
+    Parameters
+    ----------
+    values : iterable of float
+        The sample (None and non-finite values are skipped).
+
+    Returns
+    -------
+    Interval
+        Mean and ``mean +- t(0.975, n-1) s / sqrt(n)`` in the values' unit; NaN bounds
+        below two values.
+    """
     x = np.asarray([v for v in values if v is not None and math.isfinite(v)], dtype=float)
     n = int(x.size)
     if n == 0:
@@ -120,9 +145,19 @@ def ci95(values: Iterable[float]) -> Interval:
 
 
 def verdict(ratio: Interval) -> str:
-    """The paired ratio's verdict: ``"better"`` when its 95% interval lies wholly below 1
-    (lower is better), ``"worse"`` wholly above, else ``"no significant difference"``
-    (``"not enough seeds"`` without an interval)."""
+    """The paired ratio's verdict (lower is better).
+
+    Parameters
+    ----------
+    ratio : Interval
+        A paired ratio.
+
+    Returns
+    -------
+    str
+        ``"better"`` when its 95% interval lies wholly below 1, ``"worse"`` wholly above,
+        else ``"no significant difference"`` (``"not enough seeds"`` without an interval).
+    """
     if not ratio.known:
         return "not enough seeds"
     if ratio.hi < 1.0:
@@ -133,10 +168,24 @@ def verdict(ratio: Interval) -> str:
 
 
 def cvar(values: Iterable[float], alpha: float = CVAR_ALPHA) -> float:
-    """Conditional value at risk of the finite `values` (lower is better): the mean of
-    the worst fraction `alpha` of the empirical distribution (Rockafellar and Uryasev,
-    J. Risk 2000), the largest ``floor(alpha n)`` values in full and the next one with
-    weight ``alpha n - floor(alpha n)``; NaN without values."""
+    """Conditional value at risk of the finite `values` (lower is better).
+
+    The mean of the worst fraction `alpha` of the empirical distribution (Rockafellar and
+    Uryasev, J. Risk 2000): the largest ``floor(alpha n)`` values in full and the next one
+    with weight ``alpha n - floor(alpha n)``.
+
+    Parameters
+    ----------
+    values : iterable of float
+        The sample (None and non-finite values are skipped).
+    alpha : float
+        The worst fraction, in (0, 1] (`ValueError` otherwise).
+
+    Returns
+    -------
+    float
+        The CVaR in the values' unit; NaN without values.
+    """
     if not 0 < alpha <= 1:
         raise ValueError(f"alpha must lie in (0, 1], got {alpha!r}")
     x = np.sort(np.asarray([v for v in values if v is not None and math.isfinite(v)], dtype=float))[::-1]
@@ -180,42 +229,138 @@ class StudyResults:
             self._cells.setdefault((row["controller"], _condition(row, self.sweep_keys)), []).append(row)
 
     def cell(self, controller: str, condition: Condition, status: str | None = "ok") -> list[dict[str, str]]:
-        """Rows of one controller x condition (with the given status; None for all)."""
+        """Rows of one controller x condition.
+
+        Parameters
+        ----------
+        controller : str
+            A controller label.
+        condition : Condition
+            The sweep values, ``((key, text), ...)``.
+        status : str or None
+            Keep the rows with this status; None keeps all.
+
+        Returns
+        -------
+        list of dict
+            The rows, as text.
+        """
         rows = self._cells.get((controller, condition), [])
         return [r for r in rows if status is None or r["status"] == status]
 
     def interval(self, controller: str, condition: Condition, metric: str) -> Interval:
-        """Mean and 95% CI of `metric` over the ok seeds of a cell."""
+        """Mean and 95% CI of a metric over the ok seeds of a cell.
+
+        Parameters
+        ----------
+        controller : str
+            A controller label.
+        condition : Condition
+            The sweep values, ``((key, text), ...)``.
+        metric : str
+            A metric (a ``runs.csv`` column or an ``extra`` key).
+
+        Returns
+        -------
+        Interval
+            In the metric's unit.
+        """
         return ci95(row_value(r, metric) for r in self.cell(controller, condition))
 
     def run_dir(self, row: Mapping[str, str]) -> Path:
-        """The folder of a row's run files (``runs/<run>/``)."""
+        """The folder of a row's run files.
+
+        Parameters
+        ----------
+        row : mapping
+            A ``runs.csv`` row.
+
+        Returns
+        -------
+        pathlib.Path
+            ``<study folder>/runs/<run>/``.
+        """
         return self.out_dir / "runs" / run_folder(row["run_key"])
 
     def kind(self, controller: str) -> str:
-        """A controller label's kind (from the manifest; else the label itself)."""
+        """A controller label's kind.
+
+        Parameters
+        ----------
+        controller : str
+            A controller label.
+
+        Returns
+        -------
+        str
+            The kind from the manifest; else the label itself.
+        """
         for entry in self.manifest.get("controllers", []):
             if entry.get("label") == controller:
                 return str(entry.get("kind"))
         return controller
 
     def label(self, condition: Condition) -> str:
-        """`condition_label` with swept tables named by their kind (`value_names`)."""
+        """`condition_label` with swept tables named by their kind (`value_names`).
+
+        Parameters
+        ----------
+        condition : Condition
+            The sweep values, ``((key, text), ...)``.
+
+        Returns
+        -------
+        str
+            ``key = value, ...``.
+        """
         return condition_label(condition, value_names(self.conditions))
 
     def _first(self, controller: str, column: str) -> str:
         return next((r.get(column) or "" for r in self.rows if r["controller"] == controller), "")
 
     def is_oracle(self, controller: str) -> bool:
-        """Built from the true plant (the ``oracle`` column of its rows)."""
+        """Whether a controller is built from the true plant (the ``oracle`` column).
+
+        Parameters
+        ----------
+        controller : str
+            A controller label.
+
+        Returns
+        -------
+        bool
+            True for an oracle.
+        """
         return self._first(controller, "oracle") == "true"
 
     def learns(self, controller: str) -> bool:
-        """Its controller learns (the ``learns`` column of its rows)."""
+        """Whether a controller learns (the ``learns`` column).
+
+        Parameters
+        ----------
+        controller : str
+            A controller label.
+
+        Returns
+        -------
+        bool
+            True for a learner.
+        """
         return self._first(controller, "learns") == "true"
 
     def off_row(self, learner: str) -> str | None:
-        """The label of `learner`'s learning-off companion, if the study has one."""
+        """The label of a learner's learning-off companion.
+
+        Parameters
+        ----------
+        learner : str
+            A learner's label.
+
+        Returns
+        -------
+        str or None
+            The companion's label, or None if the study has none.
+        """
         return next((c for c in self.controllers if self._first(c, "off_of") == learner), None)
 
     @property
@@ -224,12 +369,36 @@ class StudyResults:
         return tuple(c for c in self.controllers if not (self.is_oracle(c) or self.learns(c)))
 
     def header(self, controller: str) -> str:
-        """The label as a table header, with its role: ``[oracle]``, ``[learns]``."""
+        """The label as a table header, with its role.
+
+        Parameters
+        ----------
+        controller : str
+            A controller label.
+
+        Returns
+        -------
+        str
+            The label followed by ``[oracle]`` and ``[learns]`` where they apply.
+        """
         tags = [t for t, on in (("oracle", self.is_oracle(controller)), ("learns", self.learns(controller))) if on]
         return controller + "".join(f" [{t}]" for t in tags)
 
     def slack_runs(self, controller: str, condition: Condition) -> int:
-        """How many runs of a cell had a slack cable (``slack_fraction > 0``)."""
+        """How many runs of a cell had a slack cable (``slack_fraction > 0``).
+
+        Parameters
+        ----------
+        controller : str
+            A controller label.
+        condition : Condition
+            The sweep values, ``((key, text), ...)``.
+
+        Returns
+        -------
+        int
+            The count, whatever the runs' status.
+        """
         return sum((row_value(r, "slack_fraction") or 0.0) > 0.0 for r in self.cell(controller, condition, None))
 
 
@@ -238,7 +407,20 @@ def _condition(row: Mapping[str, str], keys: Sequence[str]) -> Condition:
 
 
 def row_value(row: Mapping[str, str], metric: str) -> float | None:
-    """A row's `metric` as a number (from its column, or from the ``extra`` JSON); None if absent."""
+    """A row's metric as a number.
+
+    Parameters
+    ----------
+    row : mapping
+        A ``runs.csv`` row.
+    metric : str
+        A metric (a ``runs.csv`` column or an ``extra`` key).
+
+    Returns
+    -------
+    float or None
+        From its column, or from the ``extra`` JSON; None if absent or not a number.
+    """
     if metric in row:
         return _float(row[metric])
     extra = json.loads(row.get(EXTRA_COLUMN) or "{}")
@@ -252,7 +434,18 @@ def _sort_key(text: str) -> tuple[int, float, str]:
 
 
 def load_results(out_dir: str | Path) -> StudyResults:
-    """Read a study folder's ``runs.csv`` (and ``manifest.json`` when there is one)."""
+    """Read a study folder's ``runs.csv`` (and ``manifest.json`` when there is one).
+
+    Parameters
+    ----------
+    out_dir : str or pathlib.Path
+        The study folder (`FileNotFoundError` without ``runs.csv``).
+
+    Returns
+    -------
+    StudyResults
+        The rows by controller and condition, the sweep keys, metrics and manifest.
+    """
     out = Path(out_dir)
     path = out / "runs.csv"
     if not path.is_file():
@@ -281,8 +474,28 @@ def load_results(out_dir: str | Path) -> StudyResults:
 
 def paired_ratio(results: StudyResults, controller: str, reference: str, condition: Condition,
                  metric: str) -> Interval:
-    """Mean and 95% CI over seeds of ``metric(controller) / metric(reference)``, pairing
-    the runs of one seed value (both ok, the reference's value positive)."""
+    """Mean and 95% CI over seeds of ``metric(controller) / metric(reference)``.
+
+    The runs of one seed value are paired (both ok, the reference's value positive).
+
+    Parameters
+    ----------
+    results : StudyResults
+        The study's rows.
+    controller : str
+        A controller label.
+    reference : str
+        The label of the controller divided by.
+    condition : Condition
+        The sweep values, ``((key, text), ...)``.
+    metric : str
+        A metric (a ``runs.csv`` column or an ``extra`` key).
+
+    Returns
+    -------
+    Interval
+        The ratio (dimensionless).
+    """
     theirs = {r["seed_value"]: row_value(r, metric) for r in results.cell(reference, condition)}
     ratios = []
     for row in results.cell(controller, condition):
@@ -293,8 +506,24 @@ def paired_ratio(results: StudyResults, controller: str, reference: str, conditi
 
 
 def best_baseline(results: StudyResults, condition: Condition, metric: str) -> str | None:
-    """The baseline with the lowest mean of `metric` in a cell (oracles and learners are
-    never baselines); None when no baseline has an ok run there."""
+    """The baseline with the lowest mean of a metric in a cell.
+
+    Oracles and learners are never baselines.
+
+    Parameters
+    ----------
+    results : StudyResults
+        The study's rows.
+    condition : Condition
+        The sweep values, ``((key, text), ...)``.
+    metric : str
+        A metric (a ``runs.csv`` column or an ``extra`` key).
+
+    Returns
+    -------
+    str or None
+        Its label; None when no baseline has an ok run there.
+    """
     means = {c: results.interval(c, condition, metric) for c in results.baselines}
     known = {c: i.mean for c, i in means.items() if i.n > 0}
     return min(known, key=lambda c: (known[c], results.controllers.index(c))) if known else None
@@ -311,7 +540,20 @@ class AdvantageRow:
 
 
 def advantage_matrix(results: StudyResults, metric: str = HEADLINE_METRIC) -> list[AdvantageRow]:
-    """Per condition, each controller's `metric` relative to that cell's best baseline."""
+    """Per condition, each controller's metric relative to that cell's best baseline.
+
+    Parameters
+    ----------
+    results : StudyResults
+        The study's rows.
+    metric : str
+        A metric (a ``runs.csv`` column or an ``extra`` key).
+
+    Returns
+    -------
+    list of AdvantageRow
+        One per condition, in `StudyResults.conditions` order.
+    """
     rows = []
     for condition in results.conditions:
         best = best_baseline(results, condition, metric)
@@ -322,8 +564,21 @@ def advantage_matrix(results: StudyResults, metric: str = HEADLINE_METRIC) -> li
 
 
 def learning_gain(results: StudyResults, metric: str = HEADLINE_METRIC) -> dict[str, list[Interval]]:
-    """Per learner that has a learning-off companion, per condition (in `results.conditions`
-    order), the paired ratio ``metric(learner) / metric(learner.off)``: < 1 is a gain."""
+    """The gain of learning: each learner against its learning-off companion.
+
+    Parameters
+    ----------
+    results : StudyResults
+        The study's rows.
+    metric : str
+        A metric (a ``runs.csv`` column or an ``extra`` key).
+
+    Returns
+    -------
+    dict of str to list of Interval
+        Per learner that has a companion, per condition (in `StudyResults.conditions`
+        order), the paired ratio ``metric(learner) / metric(learner.off)``: < 1 is a gain.
+    """
     out = {}
     for learner in results.controllers:
         off = results.off_row(learner) if results.learns(learner) else None
@@ -333,23 +588,69 @@ def learning_gain(results: StudyResults, metric: str = HEADLINE_METRIC) -> dict[
 
 
 def failure_rate(results: StudyResults, controller: str, condition: Condition) -> tuple[int, int]:
-    """``(failures, episodes)`` of a cell: episodes are its runs that finished (ok or
-    diverged; a run that raised is not an episode), failures those with ``failure = 1``
-    (diverged, or a slack cable) or that diverged."""
+    """Failures among a cell's episodes.
+
+    Episodes are its runs that finished (ok or diverged; a run that raised is not an
+    episode), failures those with ``failure = 1`` (diverged, or a slack cable) or that
+    diverged.
+
+    Parameters
+    ----------
+    results : StudyResults
+        The study's rows.
+    controller : str
+        A controller label.
+    condition : Condition
+        The sweep values, ``((key, text), ...)``.
+
+    Returns
+    -------
+    tuple of (int, int)
+        ``(failures, episodes)``.
+    """
     episodes = [r for r in results.cell(controller, condition, None) if r["status"] in ("ok", "diverged")]
     failed = sum(r["status"] == "diverged" or (row_value(r, "failure") or 0.0) > 0 for r in episodes)
     return failed, len(episodes)
 
 
 def cell_cvar(results: StudyResults, controller: str, condition: Condition, metric: str = HEADLINE_METRIC) -> float:
-    """`cvar` at `CVAR_ALPHA` over the ok seeds of a cell of `metric`."""
+    """`cvar` at `CVAR_ALPHA` of a metric over the ok seeds of a cell.
+
+    Parameters
+    ----------
+    results : StudyResults
+        The study's rows.
+    controller : str
+        A controller label.
+    condition : Condition
+        The sweep values, ``((key, text), ...)``.
+    metric : str
+        A metric (a ``runs.csv`` column or an ``extra`` key).
+
+    Returns
+    -------
+    float
+        The CVaR in the metric's unit; NaN without ok runs.
+    """
     return cvar(row_value(r, metric) for r in results.cell(controller, condition))
 
 
 def condition_label(condition: Condition, names: Mapping[str, str] | None = None) -> str:
-    """``key = value, ...`` with the keys shortened to their last part (``estimator.kind``
-    stays whole: "kind" alone says nothing) and each value shown as `names` maps its
-    text (`value_names`); ``base`` when empty."""
+    """A condition as text.
+
+    Parameters
+    ----------
+    condition : Condition
+        The sweep values, ``((key, text), ...)``.
+    names : mapping of str to str, optional
+        How to show each value text (`value_names`).
+
+    Returns
+    -------
+    str
+        ``key = value, ...`` with the keys shortened to their last part (``estimator.kind``
+        stays whole: "kind" alone says nothing); ``base`` when empty.
+    """
     def short(key: str) -> str:
         last = key.rsplit(".", 1)[-1]
         return key if last == "kind" else last
@@ -359,8 +660,19 @@ def condition_label(condition: Condition, names: Mapping[str, str] | None = None
 
 
 def value_names(conditions: Iterable[Condition]) -> dict[str, str]:
-    """Short names for swept table values (``{kind=figure8,...}`` as ``figure8``), where
-    the kind tells the values of one axis apart; every other value keeps its text."""
+    """Short names for swept table values.
+
+    Parameters
+    ----------
+    conditions : iterable of Condition
+        The study's conditions.
+
+    Returns
+    -------
+    dict of str to str
+        ``{kind=figure8,...}`` as ``figure8`` where the kind tells the values of one axis
+        apart; every other value keeps its text (and is absent here).
+    """
     by_axis: dict[str, set[str]] = {}
     for condition in conditions:
         for key, text in condition:

@@ -17,6 +17,12 @@ import numpy as np
 
 from slungload.studies.reproduce.statistics import Paired, paired, t_interval
 
+__all__ = [
+    "DOES_NOT_HOLD", "HOLDS_AND_SO_DOES_THE_BASE", "HOLDS_BECAUSE_OF_LEARNING", "IMPROVEMENT_ASKED", "VERDICTS",
+    "Claim", "all_within", "describe_within", "improvement_claim", "improves", "timing_claim", "verdict",
+    "within_claim",
+]
+
 HOLDS_BECAUSE_OF_LEARNING = "holds because of learning"
 HOLDS_AND_SO_DOES_THE_BASE = "holds, and so does the base"
 DOES_NOT_HOLD = "does not hold"
@@ -26,7 +32,20 @@ IMPROVEMENT_ASKED = 0.20
 
 
 def verdict(learner_holds: bool, base_holds: bool) -> str:
-    """One of `VERDICTS`: the claim fails for the learner, holds for both, or holds for the learner alone."""
+    """One of `VERDICTS`.
+
+    Parameters
+    ----------
+    learner_holds : bool
+        Whether the claim holds for the learner.
+    base_holds : bool
+        Whether it holds for the learner's base with learning off.
+
+    Returns
+    -------
+    str
+        The claim fails for the learner, holds for both, or holds for the learner alone.
+    """
     if not learner_holds:
         return DOES_NOT_HOLD
     return HOLDS_AND_SO_DOES_THE_BASE if base_holds else HOLDS_BECAUSE_OF_LEARNING
@@ -61,13 +80,43 @@ def _finite(values: Sequence[float | None]) -> np.ndarray:
 
 
 def all_within(values: Sequence[float | None], bound: float) -> bool:
-    """Whether every value is finite (no divergence) and at most `bound`."""
+    """Whether every value is finite (no divergence) and at most `bound`.
+
+    Parameters
+    ----------
+    values : sequence of float or None
+        One value per trial (None: the trial diverged).
+    bound : float
+        The bound, in the values' unit.
+
+    Returns
+    -------
+    bool
+        True when all are within.
+    """
     x = _finite(values)
     return bool(np.isfinite(x).all() and (x <= bound).all())
 
 
 def describe_within(values: Sequence[float | None], bound: float, scale: float, unit: str) -> str:
-    """``k of n within; worst w; mean [95 % interval]`` of `values`, shown times `scale` in `unit`."""
+    """``k of n within; worst w; mean [95 % interval]`` of `values`.
+
+    Parameters
+    ----------
+    values : sequence of float or None
+        One value per trial (None: the trial diverged).
+    bound : float
+        The bound, in the values' unit.
+    scale : float
+        Shown values are multiplied by it.
+    unit : str
+        The unit shown.
+
+    Returns
+    -------
+    str
+        The description.
+    """
     x = _finite(values)
     inside = int(np.sum(np.isfinite(x) & (x <= bound)))
     text = f"{inside} of {x.size} within; worst {np.nanmax(x) * scale:.1f} {unit}"
@@ -80,13 +129,49 @@ def describe_within(values: Sequence[float | None], bound: float, scale: float, 
 
 def within_claim(claim: str, paper: str, where: str, learner: Sequence[float | None],
                  base: Sequence[float | None], bound: float, scale: float = 100.0, unit: str = "cm") -> Claim:
-    """A claim "the value stays at most `bound` in every trial", for the learner and the base."""
+    """A claim "the value stays at most `bound` in every trial", for the learner and the base.
+
+    Parameters
+    ----------
+    claim : str
+        The claim's text.
+    paper : str
+        Where the paper makes it.
+    where : str
+        The scenario it is judged on.
+    learner, base : sequence of float or None
+        The value per trial (None: diverged), in m unless `unit` says otherwise.
+    bound : float
+        The bound, same unit.
+    scale : float
+        Shown values are multiplied by it (100: cm).
+    unit : str
+        The unit shown.
+
+    Returns
+    -------
+    Claim
+        The claim with both results.
+    """
     return Claim(claim, paper, where, describe_within(learner, bound, scale, unit),
                  describe_within(base, bound, scale, unit), all_within(learner, bound), all_within(base, bound))
 
 
 def improves(comparison: Paired, fraction: float = IMPROVEMENT_ASKED) -> bool:
-    """Whether the learner's mean is at least `fraction` below the base's and significantly so."""
+    """Whether the learner's mean is at least `fraction` below the base's and significantly so.
+
+    Parameters
+    ----------
+    comparison : Paired
+        The learner's and its base's metric, seed by seed.
+    fraction : float
+        The relative improvement asked, in (0, 1).
+
+    Returns
+    -------
+    bool
+        True when both hold.
+    """
     return comparison.improvement >= fraction and comparison.learner_significantly_smaller
 
 
@@ -100,9 +185,23 @@ def _describe_paired(comparison: Paired, scale: float, unit: str) -> str:
 def improvement_claim(where: str, rms_error: tuple[Sequence[float | None], Sequence[float | None]],
                       rms_swing: tuple[Sequence[float | None], Sequence[float | None]]) -> Claim:
     """"Learning earns its place": the learner's rms error after 15 s or rms swing is at
-    least `IMPROVEMENT_ASKED` below its base's (learner values first in each pair).
+    least `IMPROVEMENT_ASKED` below its base's.
 
     The base cannot improve on itself, so the claim holds because of learning or not at all.
+
+    Parameters
+    ----------
+    where : str
+        The scenario it is judged on.
+    rms_error : tuple of two sequences
+        The learner's and the base's rms error after settle per seed, m.
+    rms_swing : tuple of two sequences
+        The learner's and the base's rms swing per seed, deg.
+
+    Returns
+    -------
+    Claim
+        The claim with its result.
     """
     error_l, error_b = _finite(rms_error[0]), _finite(rms_error[1])
     swing_l, swing_b = _finite(rms_swing[0]), _finite(rms_swing[1])
@@ -119,8 +218,22 @@ def improvement_claim(where: str, rms_error: tuple[Sequence[float | None], Seque
 
 
 def timing_claim(where: str, timing: dict[str, float], paper_us: float) -> Claim:
-    """Mean time per control step at most the paper's `paper_us` (its 10,000 steps in
-    0.562 s are a mean), for the learner and its base (the numbers of `step_timing`)."""
+    """Mean time per control step at most the paper's, for the learner and its base.
+
+    Parameters
+    ----------
+    where : str
+        The scenario timed.
+    timing : dict
+        The numbers of `step_timing` (us).
+    paper_us : float
+        The paper's mean step time (its 10,000 steps in 0.562 s), us.
+
+    Returns
+    -------
+    Claim
+        The claim with both results.
+    """
     def text(t: dict[str, float], prefix: str) -> str:
         return (f"mean {t[prefix + 'mean_us']:.1f} us, median {t[prefix + 'median_us']:.1f} us, "
                 f"p99 {t[prefix + 'p99_us']:.1f} us")

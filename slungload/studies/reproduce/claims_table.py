@@ -12,6 +12,8 @@ from slungload.studies.study import load_study
 if TYPE_CHECKING:
     from slungload.studies.reproduce.pipeline import Reproduction
 
+__all__ = ["TITLE", "write_claims"]
+
 TITLE = ("# Palunko, Faust, Cruz, Tapia and Fierro, \"A reinforcement learning approach towards autonomous "
          "suspended load manipulation using aerial robots\" (ICRA 2013): simulation results reproduced")
 
@@ -66,7 +68,15 @@ def _per_seed_lines(name: str, protocol: str, rows: list[dict[str, Any]]) -> lis
 
 
 def write_claims(rep: "Reproduction", path: Path) -> None:
-    """Write ``claims.md`` of `rep` to `path`."""
+    """Write ``claims.md`` of a reproduction.
+
+    Parameters
+    ----------
+    rep : Reproduction
+        The judged claims and their numbers.
+    path : pathlib.Path
+        The file to write.
+    """
     lines = [TITLE, "", *_protocol_lines(rep), "", "## Claims", "",
              "| claim | paper | judged on | learner | base (learning off) | verdict |", "|---|---|---|---|---|---|"]
     for c in rep.claims:

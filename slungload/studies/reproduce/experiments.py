@@ -26,6 +26,11 @@ from slungload.studies.executor import freeze
 from slungload.studies.runner import run_episode
 from slungload.studies.scenario import Scenario, load_scenario
 
+__all__ = [
+    "CLAIM_TESTS_SEED_BASE", "Trial", "TrialResult", "TrialRunner", "base_trials", "comparison_numbers",
+    "learned_trials", "learning_comparison", "line_trials", "run_trial", "step_timing",
+]
+
 
 @dataclass(frozen=True)
 class Trial:
@@ -55,7 +60,18 @@ class TrialResult:
 
 
 def run_trial(trial: Trial) -> TrialResult:
-    """Fly `trial` (class docstring) and return its metrics and traces."""
+    """Fly a trial (`Trial`).
+
+    Parameters
+    ----------
+    trial : Trial
+        What to fly.
+
+    Returns
+    -------
+    TrialResult
+        Its metrics and traces.
+    """
     controller = trial.scenario.build_controller()
     for seed in trial.learn_seeds:
         run_episode(trial.scenario, controller=controller, seed=seed)
@@ -100,19 +116,42 @@ class TrialRunner:
         self._bar.close()
 
     def describe(self, label: str) -> None:
-        """Show `label` (the claim being measured) on the bar."""
+        """Show the claim being measured on the bar.
+
+        Parameters
+        ----------
+        label : str
+            The claim.
+        """
         if self._bar is not None:
             self._bar.set_description_str(label[:60], refresh=True)
 
     def advance(self, label: str) -> None:
-        """Count one more unit of work done (`label`: the claim it served)."""
+        """Count one more unit of work done.
+
+        Parameters
+        ----------
+        label : str
+            The claim it served.
+        """
         self.done += 1
         if self._bar is not None:
             self.describe(label)
             self._bar.update(1)
 
     def run(self, trials: Sequence[Trial]) -> list[TrialResult]:
-        """Results of `trials`, in their order."""
+        """Fly trials.
+
+        Parameters
+        ----------
+        trials : sequence of Trial
+            What to fly.
+
+        Returns
+        -------
+        list of TrialResult
+            The results, in the trials' order.
+        """
         if self.workers == 1 or len(trials) < 2:
             results = []
             for trial in trials:
@@ -137,8 +176,28 @@ class TrialRunner:
 
 def learned_trials(scenario: Scenario, seeds: Sequence[int], learn_episodes: int, label: str = "",
                    replay: Scenario | None = None, seed_base: int = LEARNING_SEED_BASE) -> list[Trial]:
-    """One trial per seed of `scenario`'s controller: online from scratch (`learn_episodes`
-    0) or frozen after that many learning episodes (`learning_seeds` from `seed_base`)."""
+    """One trial per seed of `scenario`'s controller.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The scenario, flown by its learning controller.
+    seeds : sequence of int
+        The judged seeds.
+    learn_episodes : int
+        0: online from scratch; else frozen after that many learning episodes.
+    label : str
+        The claim the trials serve.
+    replay : Scenario, optional
+        Where the frozen policy is replayed (default: `scenario`).
+    seed_base : int
+        Offset of the learning episodes' seeds (`learning_seeds`).
+
+    Returns
+    -------
+    list of Trial
+        One per seed.
+    """
     return [Trial(scenario, seed, learning_seeds(seed, learn_episodes, seed_base), replay, label) for seed in seeds]
 
 
@@ -149,7 +208,24 @@ CLAIM_TESTS_SEED_BASE = 100
 
 def base_trials(scenario: Scenario, seeds: Sequence[int], label: str = "",
                 replay: Scenario | None = None) -> list[Trial]:
-    """One trial per seed of `scenario` flown by its learner's base with learning off."""
+    """One trial per seed of `scenario` flown by its learner's base with learning off.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The scenario.
+    seeds : sequence of int
+        The judged seeds.
+    label : str
+        The claim the trials serve.
+    replay : Scenario, optional
+        Where the base is flown (default: `scenario`).
+
+    Returns
+    -------
+    list of Trial
+        One per seed.
+    """
     base_replay = None if replay is None else learning_off(replay)
     return [Trial(learning_off(scenario), seed, (), base_replay, label) for seed in seeds]
 
@@ -161,10 +237,29 @@ def _scenario(scenario: str | Scenario) -> Scenario:
 def line_trials(seeds: Sequence[int], kind: str = "lspi", scenario: str | Scenario = "paper_line",
                 options: Mapping[str, Any] | None = None, learn_episodes: int = 0,
                 seed_base: int = CLAIM_TESTS_SEED_BASE) -> list[TrialResult]:
-    """One flight per seed of `scenario` (as given: no noise is added) with a fresh
-    controller of `kind` (the scenario's options when `kind` is its controller and
-    `options` is None): online from scratch, or frozen after `learn_episodes` learning
-    episodes with seeds ``seed_base + 10 seed + k``."""
+    """One flight per seed of `scenario` (as given: no noise is added) with a fresh controller.
+
+    Parameters
+    ----------
+    seeds : sequence of int
+        The seeds.
+    kind : str
+        The controller kind.
+    scenario : str or Scenario
+        The scenario or a shipped scenario's name.
+    options : mapping, optional
+        The controller's options (the scenario's when `kind` is its controller).
+    learn_episodes : int
+        0: online from scratch; else frozen after that many learning episodes with seeds
+        ``seed_base + 10 seed + k``.
+    seed_base : int
+        Offset of the learning episodes' seeds.
+
+    Returns
+    -------
+    list of TrialResult
+        One per seed.
+    """
     base = _scenario(scenario)
     if options is None and kind == base.controller_kind:
         options = dict(base.controller_options)
@@ -174,9 +269,23 @@ def line_trials(seeds: Sequence[int], kind: str = "lspi", scenario: str | Scenar
 
 
 def comparison_numbers(learner: Sequence[TrialResult], base: Sequence[TrialResult]) -> dict[str, Any]:
-    """Per-seed and mean ``rms_error_after_settle_m``, ``rms_swing_deg`` and
-    ``max_error_after_settle_m`` of the learner (``"lspi"``) and its base (``"pd"``), the
-    relative improvement of each mean (positive: the learner better) and ``diverged``."""
+    """The learner against its base on the same seeds.
+
+    Parameters
+    ----------
+    learner : sequence of TrialResult
+        The learner's flights.
+    base : sequence of TrialResult
+        Its base's flights, same seeds and order.
+
+    Returns
+    -------
+    dict
+        Per-seed and mean ``rms_error_after_settle_m`` (m), ``rms_swing_deg`` (deg) and
+        ``max_error_after_settle_m`` (m) of the learner (``"lspi"``) and its base
+        (``"pd"``), the relative improvement of each mean (positive: the learner better)
+        and ``diverged``.
+    """
     out: dict[str, Any] = {}
     for key in ("rms_error_after_settle_m", "rms_swing_deg", "max_error_after_settle_m"):
         a = [_finite(r.metrics[key]) for r in learner]
@@ -194,9 +303,26 @@ def _finite(value: float | None) -> float:
 def learning_comparison(seeds: Sequence[int], scenario: str | Scenario = "paper_line",
                         options: Mapping[str, Any] | None = None, learn_episodes: int = 0,
                         seed_base: int = CLAIM_TESTS_SEED_BASE) -> dict[str, Any]:
-    """LSPI (tracker `options`, else the scenario's; online or frozen after
-    `learn_episodes`, see `line_trials`) against its base with learning off, on the
-    same scenario and seeds (`comparison_numbers`)."""
+    """LSPI against its base with learning off, on the same scenario and seeds.
+
+    Parameters
+    ----------
+    seeds : sequence of int
+        The seeds.
+    scenario : str or Scenario
+        The scenario or a shipped scenario's name.
+    options : mapping, optional
+        Tracker options (default: the scenario's).
+    learn_episodes : int
+        0: online; else frozen after that many learning episodes (`line_trials`).
+    seed_base : int
+        Offset of the learning episodes' seeds.
+
+    Returns
+    -------
+    dict
+        `comparison_numbers` of the two.
+    """
     base = _scenario(scenario)
     flown = with_controller(base, "lspi", dict(base.controller_options) if options is None else options)
     runner = TrialRunner()
@@ -218,15 +344,26 @@ def _replayed_estimates(scenario: Scenario) -> list[Estimate]:
 
 
 def step_timing(scenario: str | Scenario = "paper_line", steps: int = 10_000) -> dict[str, float]:
-    """Time `steps` calls of ``act`` of `scenario`'s controller (learning, if it learns)
-    and of its base with learning off, on estimates replayed from one flight.
+    """Time calls of ``act`` of the scenario's controller and of its base with learning off.
 
-    Each call does everything a real step does (for LSPI: basis, statistics update,
-    the solve every K_theta steps, the exact argmax, the base). Returns per-step
-    ``mean_us``, ``median_us``, ``p99_us`` and ``total_s`` of the controller, the same
-    with a ``base_`` prefix for its base, the basis size ``n`` of one LSPI agent, and
-    ``load_average`` (the machine's 1-minute load average when timing began: other
-    processes on the cores inflate the mean and the tail).
+    The calls replay the estimates of one flight. Each does everything a real step does
+    (for LSPI: basis, statistics update, the solve every K_theta steps, the exact argmax,
+    the base).
+
+    Parameters
+    ----------
+    scenario : str or Scenario
+        The scenario or a shipped scenario's name.
+    steps : int
+        Calls timed, at least 1.
+
+    Returns
+    -------
+    dict
+        Per-step ``mean_us``, ``median_us``, ``p99_us`` (us) and ``total_s`` (s) of the
+        controller, the same with a ``base_`` prefix for its base, the basis size ``n`` of
+        one LSPI agent, and ``load_average`` (the machine's 1-minute load average when
+        timing began: other processes on the cores inflate the mean and the tail).
     """
     if steps < 1:
         raise ValueError(f"timing steps must be >= 1, got {steps}")

@@ -16,12 +16,25 @@ from matplotlib.figure import Figure
 
 from slungload.metrics import vehicle_path_gap_m
 
+__all__ = ["Trace", "flight_figure", "noise_cable_figure", "sim_to_real_figure", "trials_figure", "xy_error_m"]
+
 Trace = Mapping[str, np.ndarray]
 _BASE_STYLE = {"color": "0.45", "ls": "--", "lw": 1.0}
 
 
 def xy_error_m(trace: Trace) -> np.ndarray:
-    """Horizontal load error ``|(p_ref - p_L)_xy|`` (m) at each step."""
+    """Horizontal load error ``|(p_ref - p_L)_xy|`` at each step.
+
+    Parameters
+    ----------
+    trace : mapping of str to numpy.ndarray
+        A flight's trace.
+
+    Returns
+    -------
+    numpy.ndarray
+        The error per step, m.
+    """
     return np.hypot(trace["ref_x"] - trace["load_x"], trace["ref_y"] - trace["load_y"])
 
 
@@ -31,7 +44,19 @@ def _save(fig: Figure, path: Path) -> None:
 
 
 def flight_figure(learner: Trace, base: Trace, title: str, settle_s: float, path: Path) -> None:
-    """One flight: xy paths (reference, load and vehicle) and the load error over time."""
+    """Draw one flight: xy paths (reference, load and vehicle) and the load error over time.
+
+    Parameters
+    ----------
+    learner, base : mapping of str to numpy.ndarray
+        The traces of the learner and of its base.
+    title : str
+        The figure's title.
+    settle_s : float
+        Marked on the time axis, s.
+    path : pathlib.Path
+        The PNG to write.
+    """
     fig = Figure(figsize=(11, 4.5))
     ax_p, ax_e = fig.subplots(1, 2)
     ax_p.plot(learner["ref_x"], learner["ref_y"], "k:", lw=1.2, label="load reference")
@@ -50,7 +75,21 @@ def flight_figure(learner: Trace, base: Trace, title: str, settle_s: float, path
 
 def trials_figure(learner: Sequence[Trace], base: Sequence[Trace], seeds: Sequence[int], title: str,
                   settle_s: float, path: Path) -> None:
-    """Load error over time of several trials: learner solid, its base dashed, one colour per seed."""
+    """Draw the load error over time of several trials: learner solid, its base dashed, one colour per seed.
+
+    Parameters
+    ----------
+    learner, base : sequence of mapping of str to numpy.ndarray
+        The traces, one per seed.
+    seeds : sequence of int
+        The seeds, for the legend.
+    title : str
+        The figure's title.
+    settle_s : float
+        Marked on the time axis, s.
+    path : pathlib.Path
+        The PNG to write.
+    """
     fig = Figure(figsize=(7.5, 4.2))
     ax = fig.subplots()
     for i, (a, b, seed) in enumerate(zip(learner, base, seeds)):
@@ -67,7 +106,19 @@ def trials_figure(learner: Sequence[Trace], base: Sequence[Trace], seeds: Sequen
 
 
 def noise_cable_figure(learner: Trace, base: Trace, event_t_s: float, title: str, path: Path) -> None:
-    """Load error of learner and base around a cable-length change, and measured vs true swing."""
+    """Draw the load error of learner and base around a cable-length change, and measured vs true swing.
+
+    Parameters
+    ----------
+    learner, base : mapping of str to numpy.ndarray
+        The traces of the learner and of its base.
+    event_t_s : float
+        When the cable changes, s.
+    title : str
+        The figure's title.
+    path : pathlib.Path
+        The PNG to write.
+    """
     fig = Figure(figsize=(7.5, 5.8))
     ax_e, ax_s = fig.subplots(2, 1, sharex=True)
     ax_e.plot(learner["t"], learner["err"], lw=1.0, label="|e| (3D), learner")
@@ -84,8 +135,20 @@ def noise_cable_figure(learner: Trace, base: Trace, event_t_s: float, title: str
 
 
 def sim_to_real_figure(sim: Trace, real: Trace, base_sim: Trace, base_real: Trace, title: str, path: Path) -> None:
-    """Vehicle paths of the frozen learner on the simulated and the "real" plant, and the
-    distance between the two paths over time, for the learner and for its base."""
+    """Draw the vehicle paths of the frozen learner on the simulated and the "real" plant,
+    and the distance between the two paths over time, for the learner and for its base.
+
+    Parameters
+    ----------
+    sim, real : mapping of str to numpy.ndarray
+        The learner's traces on the simulated and the real plant.
+    base_sim, base_real : mapping of str to numpy.ndarray
+        Its base's traces on the two.
+    title : str
+        The figure's title.
+    path : pathlib.Path
+        The PNG to write.
+    """
     gap, base_gap = vehicle_path_gap_m(sim, real), vehicle_path_gap_m(base_sim, base_real)
     fig = Figure(figsize=(11, 4.5))
     ax_p, ax_d = fig.subplots(1, 2)

@@ -28,6 +28,10 @@ from slungload.studies.reproduce.protocol import (HELD_OUT_SCENARIOS, JUDGING_SE
                                                   PAPER_STEP_US, TUNING_SCENARIOS, with_judging_noise)
 from slungload.studies.scenario import Scenario, load_scenario
 
+__all__ = [
+    "MAX_ERROR_M", "PATH_DIFFERENCE_M", "RESUME_RATIO", "TAIL_S", "ReproduceOptions", "Reproduction", "reproduce",
+]
+
 MAX_ERROR_M = 0.05
 """The paper's "a few centimetres" of load error after 15 s, taken as 5 cm."""
 PATH_DIFFERENCE_M = 0.15
@@ -64,7 +68,20 @@ class ReproduceOptions:
     @classmethod
     def quick(cls, workers: int = 1, progress: bool = False) -> "ReproduceOptions":
         """A reduced check of the whole protocol (2 seeds, 1 learning episode, 30 s, 1,000
-        timed steps): its verdicts are not the paper's claims."""
+        timed steps): its verdicts are not the paper's claims.
+
+        Parameters
+        ----------
+        workers : int
+            Local processes for the flights.
+        progress : bool
+            Show progress bars on stderr.
+
+        Returns
+        -------
+        ReproduceOptions
+            The reduced options.
+        """
         return cls(seeds=2, learning_episodes=1, duration_s=30.0, timing_steps=1000, workers=workers,
                    progress=progress)
 
@@ -169,7 +186,20 @@ def _run_plan(plan: dict[str, list[Trial]], timed: Scenario, options: ReproduceO
 
 def reproduce(out: str | Path, options: ReproduceOptions = ReproduceOptions()) -> Reproduction:
     """Fly every protocol (module docstring), judge the claims, write figures, ``claims.md``
-    and ``numbers.json`` into `out`."""
+    and ``numbers.json``.
+
+    Parameters
+    ----------
+    out : str or pathlib.Path
+        The output folder (docs/conventions.md "Reproduce output folder").
+    options : ReproduceOptions
+        Seeds, episodes and timing budget.
+
+    Returns
+    -------
+    Reproduction
+        The claims with their verdicts and the numbers behind them.
+    """
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise ValueError(f"--out {out} exists and is not a folder")

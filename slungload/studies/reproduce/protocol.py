@@ -21,6 +21,12 @@ from slungload.controllers.pd import PDGains
 from slungload.plant import SensorNoise
 from slungload.studies.scenario import Scenario
 
+__all__ = [
+    "FEEDFORWARD_BASE", "HELD_OUT_SCENARIOS", "JUDGING_SEEDS", "LEARNING_EPISODES", "LEARNING_SEED_BASE",
+    "LIGHT_NOISE", "PAPER_SEEDS", "PAPER_STEP_US", "SETTLE_S", "TUNING_SCENARIOS", "TUNING_SEEDS", "TUNING_STUDY",
+    "base_controller", "has_noise", "learning_off", "learning_seeds", "with_controller", "with_judging_noise",
+]
+
 PAPER_SEEDS: tuple[int, ...] = (0, 1, 2)
 """The paper's three trials (Fig. 5): the seeds the trial figures show."""
 JUDGING_SEEDS: tuple[int, ...] = tuple(range(10))
@@ -52,20 +58,55 @@ _PD_KEYS = tuple(f.name for f in dataclasses.fields(PDGains))
 
 
 def learning_seeds(seed: int, episodes: int, seed_base: int = LEARNING_SEED_BASE) -> tuple[int, ...]:
-    """Seeds ``seed_base + 10 seed + k`` of the `episodes` learning episodes before the
-    recorded replay with `seed`."""
+    """Seeds of the learning episodes before the recorded replay with `seed`.
+
+    Parameters
+    ----------
+    seed : int
+        The replay's seed.
+    episodes : int
+        Learning episodes.
+    seed_base : int
+        Offset keeping these seeds apart from the judging seeds.
+
+    Returns
+    -------
+    tuple of int
+        ``seed_base + 10 seed + k`` for ``k < episodes``.
+    """
     return tuple(seed_base + 10 * seed + k for k in range(episodes))
 
 
 def has_noise(noise: SensorNoise) -> bool:
-    """Whether any sensor channel of `noise` has a nonzero standard deviation."""
+    """Whether any sensor channel has a nonzero standard deviation.
+
+    Parameters
+    ----------
+    noise : SensorNoise
+        The sensor settings.
+
+    Returns
+    -------
+    bool
+        True when some channel is noisy.
+    """
     return any(getattr(noise, name) > 0 for name in ("quad_position_std_m", "quad_velocity_std_mps",
                                                      "load_position_std_m", "swing_angle_std_rad"))
 
 
 def with_judging_noise(scenario: Scenario) -> tuple[Scenario, bool]:
-    """`scenario` with `LIGHT_NOISE` if its sensors have no noise (latency and dropout
-    kept), and whether noise was added."""
+    """The scenario with `LIGHT_NOISE` if its sensors have no noise (latency and dropout kept).
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The scenario.
+
+    Returns
+    -------
+    tuple of (Scenario, bool)
+        The scenario to judge on, and whether noise was added.
+    """
     if has_noise(scenario.noise):
         return scenario, False
     noise = dataclasses.replace(LIGHT_NOISE, latency_steps=scenario.noise.latency_steps,
@@ -74,12 +115,22 @@ def with_judging_noise(scenario: Scenario) -> tuple[Scenario, bool]:
 
 
 def base_controller(tracker_options: Mapping[str, Any]) -> tuple[str, dict[str, Any]]:
-    """The kind and options of the base inside LSPI tracker options (its learning off),
-    read as `LSPITrackerConfig` reads them.
+    """The kind and options of the base inside LSPI tracker options (its learning off).
 
-    ``base`` names the base's kind (default ``"pd"``) and ``base_options`` holds its
-    options; a ``base`` table (``[controller.base]``) names it by its ``kind`` key and
-    holds its options. A PD base also takes the `PDGains` keys at the top level.
+    Read as the tracker reads them: ``base`` names the base's kind (default ``"pd"``) and
+    ``base_options`` holds its options; a ``base`` table (``[controller.base]``) names it
+    by its ``kind`` key and holds its options. A PD base also takes the PD gain keys at
+    the top level.
+
+    Parameters
+    ----------
+    tracker_options : mapping
+        The ``[controller]`` options of an ``lspi`` scenario.
+
+    Returns
+    -------
+    tuple of (str, dict)
+        The base's kind and options.
     """
     base = tracker_options.get("base", "pd")
     if isinstance(base, Mapping):
@@ -95,13 +146,39 @@ def base_controller(tracker_options: Mapping[str, Any]) -> tuple[str, dict[str, 
 
 
 def with_controller(scenario: Scenario, kind: str, options: Mapping[str, Any] | None = None) -> Scenario:
-    """`scenario` with its controller replaced (options empty unless given)."""
+    """The scenario with its controller replaced.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The scenario.
+    kind : str
+        The new controller kind.
+    options : mapping, optional
+        Its options (empty unless given).
+
+    Returns
+    -------
+    Scenario
+        The changed copy.
+    """
     return scenario.replace(controller_kind=kind, controller_options=dict(options or {}))
 
 
 def learning_off(scenario: Scenario) -> Scenario:
-    """`scenario` flown by its learner's base alone (no correction, nothing learned);
-    a scenario whose controller does not learn is returned as it is."""
+    """The scenario flown by its learner's base alone (no correction, nothing learned).
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The scenario.
+
+    Returns
+    -------
+    Scenario
+        The copy with the base as controller; a scenario whose controller does not learn
+        is returned as it is.
+    """
     if scenario.controller_kind != "lspi":
         return scenario
     kind, options = base_controller(scenario.controller_options)

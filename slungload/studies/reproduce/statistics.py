@@ -9,6 +9,8 @@ from typing import Sequence
 import numpy as np
 from scipy import stats
 
+__all__ = ["CONFIDENCE", "Interval", "Paired", "paired", "t_interval"]
+
 CONFIDENCE = 0.95
 
 
@@ -22,7 +24,20 @@ class Interval:
     n: int
 
     def format(self, scale: float = 1.0, digits: int = 1) -> str:
-        """``mean [low, high]`` with every number multiplied by `scale` (e.g. 1000 for mm)."""
+        """The interval as ``mean [low, high]``.
+
+        Parameters
+        ----------
+        scale : float
+            Every number is multiplied by it (e.g. 1000 for mm).
+        digits : int
+            Decimals.
+
+        Returns
+        -------
+        str
+            The text.
+        """
         return (f"{self.mean * scale:.{digits}f} [{self.low * scale:.{digits}f}, "
                 f"{self.high * scale:.{digits}f}]")
 
@@ -30,8 +45,18 @@ class Interval:
 def t_interval(values: Sequence[float], confidence: float = CONFIDENCE) -> Interval:
     """The mean of `values` with its Student-t interval, ``mean +- t_(n-1) s / sqrt(n)``.
 
-    Needs at least two finite values (`ValueError` otherwise); ``s`` is the sample
-    standard deviation (``ddof = 1``).
+    Parameters
+    ----------
+    values : sequence of float
+        At least two finite values (`ValueError` otherwise).
+    confidence : float
+        The interval's confidence level, in (0, 1).
+
+    Returns
+    -------
+    Interval
+        Mean and interval in the values' unit; ``s`` is the sample standard deviation
+        (``ddof = 1``).
     """
     x = np.asarray(values, dtype=float)
     if x.size < 2:
@@ -65,7 +90,19 @@ class Paired:
 
 
 def paired(learner: Sequence[float], base: Sequence[float]) -> Paired:
-    """Compare a metric of the learner with its base, seed by seed (same length, same order)."""
+    """Compare a metric of the learner with its base, seed by seed.
+
+    Parameters
+    ----------
+    learner, base : sequence of float
+        The metric per seed, same length and seed order.
+
+    Returns
+    -------
+    Paired
+        The intervals of each side and of the seed-wise difference ``learner - base``,
+    and the relative improvement.
+    """
     a, b = np.asarray(learner, dtype=float), np.asarray(base, dtype=float)
     if a.shape != b.shape:
         raise ValueError(f"paired values need the same seeds: {a.size} learner vs {b.size} base")

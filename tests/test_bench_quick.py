@@ -1,0 +1,54 @@
+"""`slungload bench --quick`: every group runs on a reduced budget and reports each of its figures."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import pytest
+
+from slungload.bench import GROUPS
+from slungload.bench.controllers import ENTRIES
+from slungload.bench.lspi import OPTION_VARIANTS
+from slungload.bench.studies import QUICK, headline
+from slungload.cli import main
+
+EXPECTED = {
+    "plant": ["sim_realtime_factor_pd", "sim_episode_s_pd", "sim_control_steps_per_s_pd"],
+    "estimation": [f"estimator_{kind}_update_us_median" for kind in ("none", "kalman", "ukf")],
+    "studies": ["study_headline_runs", "study_headline_wall_s", "study_headline_report_s", "study_workers2_speedup",
+                "study_workers1_s_per_run", *(f"study_peak_rss_mb_{n}_runs" for n in QUICK.rss_runs)],
+    "lspi": ["lspi_step_us", "lspi_step_us_paper_line", "lspi_agent_step_us_n27",
+             *(f"lspi_step_us_{label}" for label in OPTION_VARIANTS)],
+    "mpc": [f"mpc_{model}_N{n}_step_us_median" for model in ("linear", "nonlinear") for n in (10, 20, 40)]
+           + [f"mpc_linear_{plugin}_step_us_median" for plugin in ("osqp", "proxqp", "qrqp")]
+           + ["mpc_nonlinear_ipopt_step_us_median"],
+    "controllers": [f"controller_{entry.label}_step_us_{stat}" for entry in ENTRIES
+                    for stat in ("median", "mean", "p99")],
+}
+
+
+@pytest.mark.slow
+def test_quick_bench_runs_every_group_and_reports_each_of_its_figures(tmp_path, capsys):
+    path = tmp_path / "bench.json"
+    assert main(["bench", "--quick", "--json", str(path)]) == 0
+    printed = [line.split()[:2] for line in capsys.readouterr().out.splitlines()]
+    figures = json.loads(path.read_text())
+    assert figures["quick"] is True
+    assert set(EXPECTED) == set(GROUPS)
+    for group, keys in EXPECTED.items():
+        for key in keys:
+            assert [group, key] in printed, key
+            assert math.isfinite(figures[key]) and figures[key] > 0.0, key
+
+
+def test_the_quick_headline_study_flies_one_short_run_per_controller():
+    study = headline(seeds=QUICK.headline_seeds, sizes=QUICK)
+    assert study.n_runs == len(study.controllers)
+    assert all(spec.scenario["duration_s"] == QUICK.duration_s for spec in study.runs())
+
+
+def test_bench_help_offers_the_quick_mode(capsys):
+    with pytest.raises(SystemExit):
+        main(["bench", "--help"])
+    assert "--quick" in capsys.readouterr().out
