@@ -30,8 +30,15 @@ import numpy as np
 
 from slungload.controllers import controller_kinds
 from slungload.errors import ConfigError
+from slungload.studies.results_store import run_folder
 from slungload.studies.scenario import Scenario, scenario_from_dict, scenario_path, set_dotted
 from slungload.studies.shipped_files import resolve_toml, shipped_names
+
+__all__ = [
+    "OFF_SUFFIX", "PROTOCOLS", "SWING_BOUND_DEG", "ControllerSpec", "RunSpec", "Study", "SweepAxis",
+    "condition_key", "derive_seed", "format_value", "load_study", "oracle_model", "shipped_studies",
+    "study_from_dict", "study_path",
+]
 
 PROTOCOLS = ("episode", "sim-to-real")
 """``episode``: one episode per run. ``sim-to-real``: the controller learns one episode
@@ -118,12 +125,6 @@ class RunSpec:
         return run_folder(self.key)
 
 
-def run_folder(key: str) -> str:
-    """A run's folder name under ``runs/``: its key made file-safe, plus a short hash of it."""
-    safe = re.sub(r"[^A-Za-z0-9._=-]+", "_", key.replace("|", "__"))
-    return f"{safe}-{hashlib.sha256(key.encode()).hexdigest()[:8]}"
-
-
 @dataclass(frozen=True)
 class Study:
     """A validated study. Build one with `load_study` or `study_from_dict`."""
@@ -148,7 +149,13 @@ class Study:
         return tuple(axis.key for axis in self.sweeps)
 
     def conditions(self) -> Iterator[tuple[tuple[str, Any], ...]]:
-        """Every combination of sweep values (the grid), as ``((key, value), ...)``."""
+        """Every combination of sweep values (the grid).
+
+        Yields
+        ------
+        tuple of (str, object) pairs
+            ``((key, value), ...)`` in sweep order.
+        """
         for values in itertools.product(*(axis.values for axis in self.sweeps)):
             yield tuple(zip(self.sweep_keys, values))
 
@@ -158,7 +165,13 @@ class Study:
         return len(self.controllers) * math.prod(len(a.values) for a in self.sweeps) * len(self.seeds)
 
     def runs(self) -> Iterator[RunSpec]:
-        """The runs, lazily, controller-major (so early results cover every controller per condition)."""
+        """The runs, lazily, controller-major (so early results cover every controller per condition).
+
+        Yields
+        ------
+        RunSpec
+            One per controller x condition x seed.
+        """
         for condition in self.conditions():
             nominal = all(_same(value, self.nominal[key]) for key, value in condition)
             for seed_value in self.seeds:
@@ -192,8 +205,18 @@ class Study:
 
 
 def oracle_model(tables: Mapping[str, Any]) -> dict[str, Any]:
-    """A ``[model]`` table equal to the ``[plant]`` of scenario `tables` (preset and
-    parameters; the plant's initial conditions are not model parameters)."""
+    """A ``[model]`` table equal to the ``[plant]`` of scenario `tables`.
+
+    Parameters
+    ----------
+    tables : mapping
+        Scenario tables.
+
+    Returns
+    -------
+    dict
+        The plant's preset and parameters (its initial conditions are not model parameters).
+    """
     plant = copy.deepcopy(dict(tables.get("plant", {})))
     for key in ("initial_swing_deg", "initial_offset_m"):
         plant.pop(key, None)
@@ -201,8 +224,19 @@ def oracle_model(tables: Mapping[str, Any]) -> dict[str, Any]:
 
 
 def format_value(value: Any) -> str:
-    """A sweep value as text for run keys and ``runs.csv``: numbers by `repr`, lists in
-    brackets, tables (e.g. an ``[[events]]`` entry) as ``{key=value,...}``."""
+    """A sweep value as text for run keys and ``runs.csv``.
+
+    Parameters
+    ----------
+    value : object
+        A number, list or table.
+
+    Returns
+    -------
+    str
+        Numbers by `repr`, lists in brackets, tables (e.g. an ``[[events]]`` entry) as
+        ``{key=value,...}``.
+    """
     if isinstance(value, bool):
         return "true" if value else "false"
     if isinstance(value, (list, tuple)):
@@ -217,6 +251,18 @@ def condition_key(condition: tuple[tuple[str, Any], ...], seed_value: int) -> st
 
     The controller is left out on purpose: every controller in a cell then meets the same
     sensor noise and gusts, which makes the comparison paired (common random numbers).
+
+    Parameters
+    ----------
+    condition : tuple of (str, object) pairs
+        The sweep values.
+    seed_value : int
+        The study's seed entry.
+
+    Returns
+    -------
+    str
+        ``key=value|...|seed=<seed_value>``.
     """
     return "|".join([*(f"{k}={format_value(v)}" for k, v in condition), f"seed={seed_value}"])
 
@@ -226,6 +272,18 @@ def derive_seed(study_seed: int, key: str) -> int:
 
     The key's SHA-256 digest enters the entropy, so the seed is a pure function of
     ``(study_seed, key)``: no order, worker or process dependence.
+
+    Parameters
+    ----------
+    study_seed : int
+        The study's ``seed``.
+    key : str
+        The run's `condition_key`.
+
+    Returns
+    -------
+    int
+        The episode seed, a non-negative 63-bit integer.
     """
     words = np.frombuffer(hashlib.sha256(key.encode()).digest(), dtype=np.uint32)
     sequence = np.random.SeedSequence([study_seed, *words.tolist()])
@@ -275,21 +333,48 @@ def _lookup(resolved: Mapping[str, Any], dotted: str) -> Any:
 
 
 def shipped_studies() -> tuple[str, ...]:
-    """Names of the studies in the catalog (`slungload/studies/catalog/`)."""
+    """Names of the studies in the catalog (`slungload/studies/catalog/`).
+
+    Returns
+    -------
+    tuple of str
+        The names, sorted.
+    """
     return shipped_names("catalog")
 
 
 def study_path(name_or_path: str | Path) -> Path:
-    """A study file's path: an existing path, or the name of a catalog study."""
+    """A study file's path: an existing path, or the name of a catalog study.
+
+    Parameters
+    ----------
+    name_or_path : str or pathlib.Path
+        A file path, or a name of `shipped_studies`.
+
+    Returns
+    -------
+    pathlib.Path
+        The file; neither raises `ConfigError`.
+    """
     return resolve_toml(name_or_path, "catalog", "study file", "catalog")
 
 
 def load_study(name_or_path: str | Path, *, first_seeds: int | None = None) -> Study:
     """Read and validate a study file, or a catalog study by name.
 
-    `first_seeds` keeps only that many of the study's seeds, from the start (a quicker
-    look, as `slungload demo` takes; the runs it has are those of the whole study, but
-    its folder is another study's, so a whole-study run cannot resume it).
+    Parameters
+    ----------
+    name_or_path : str or pathlib.Path
+        A file path, or a name of `shipped_studies`.
+    first_seeds : int, optional
+        Keep only that many of the study's seeds, from the start (a quicker look, as
+        `slungload demo` takes; the runs it has are those of the whole study, but its
+        folder is another study's, so a whole-study run cannot resume it).
+
+    Returns
+    -------
+    Study
+        The validated study; bad input raises `ConfigError` naming the key.
     """
     path = study_path(name_or_path)
     text = path.read_text()
@@ -316,9 +401,24 @@ def study_from_dict(data: Mapping[str, Any], *, base_dir: str | Path = ".", sour
                     source_text: str = "") -> Study:
     """Validate study tables (as `tomllib` returns them) into a `Study`.
 
-    `base_dir` resolves a ``base = "path.toml"`` given relative to the study file.
     Every condition x controller combination is validated as a scenario here, so a bad
     sweep value fails before any run starts.
+
+    Parameters
+    ----------
+    data : mapping
+        The study's tables.
+    base_dir : str or pathlib.Path
+        Resolves a ``base = "path.toml"`` given relative to the study file.
+    source : str
+        Where the tables came from (the manifest and messages name it).
+    source_text : str
+        The file's text (its hash goes into the manifest).
+
+    Returns
+    -------
+    Study
+        The validated study.
     """
     where = Path(source).name
     if not source_text:
@@ -330,7 +430,8 @@ def study_from_dict(data: Mapping[str, Any], *, base_dir: str | Path = ".", sour
         raise ConfigError(f"{where}: {exc}") from None
 
 
-def _parse(data: Mapping[str, Any], base_dir: Path, source: str, source_text: str) -> Study:
+def _parse_header(data: Mapping[str, Any], source: str) -> tuple[str, str, int, str, float]:
+    """The top-level scalars: name, description, seed, protocol and swing bound (deg)."""
     for key in data:
         if key not in _TOP_LEVEL:
             raise ConfigError(f"unknown top-level key {key!r} (known: {', '.join(sorted(_TOP_LEVEL))})")
@@ -350,23 +451,28 @@ def _parse(data: Mapping[str, Any], base_dir: Path, source: str, source_text: st
     if (isinstance(swing_bound_deg, bool) or not isinstance(swing_bound_deg, (int, float))
             or not 0 < swing_bound_deg < 90):
         raise ConfigError(f"swing_bound_deg must be a number in (0, 90) deg, got {swing_bound_deg!r}")
+    return name, description, seed, protocol, float(swing_bound_deg)
 
-    base = _parse_base(data, base_dir)
-    controllers = _parse_controllers(data.get("controllers"))
-    seeds = _parse_seeds(data.get("seeds"))
-    sweeps = _parse_sweeps(data.get("sweep", []))
 
-    replay: dict[str, Any] | None = None
-    if protocol == "sim-to-real":
-        raw = data.get("replay")
-        if not isinstance(raw, dict) or not raw:
-            raise ConfigError("protocol 'sim-to-real' needs a [replay] table: what the real plant changes")
-        replay = _flatten(raw)
-        for key in replay:
-            _check_scenario_key("[replay]", key)
-    elif "replay" in data:
-        raise ConfigError("[replay] is only used with protocol = 'sim-to-real'")
+def _parse_replay(data: Mapping[str, Any], protocol: str) -> dict[str, Any] | None:
+    """The flattened ``[replay]`` table of a sim-to-real study (None for other protocols)."""
+    if protocol != "sim-to-real":
+        if "replay" in data:
+            raise ConfigError("[replay] is only used with protocol = 'sim-to-real'")
+        return None
+    raw = data.get("replay")
+    if not isinstance(raw, dict) or not raw:
+        raise ConfigError("protocol 'sim-to-real' needs a [replay] table: what the real plant changes")
+    replay = _flatten(raw)
+    for key in replay:
+        _check_scenario_key("[replay]", key)
+    return replay
 
+
+def _parse_nominal(data: Mapping[str, Any], base: Mapping[str, Any], replay: Mapping[str, Any] | None,
+                   sweeps: tuple[SweepAxis, ...]) -> dict[str, Any]:
+    """The nominal value of every sweep axis: as ``[nominal]`` gives it, else the value the
+    base scenario (with the replay's changes) describes, else the axis's first value."""
     resolved = _scenario(base, {}, "base").to_dict()
     nominal_raw = data.get("nominal", {})
     if not isinstance(nominal_raw, dict):
@@ -383,22 +489,36 @@ def _parse(data: Mapping[str, Any], base_dir: Path, source: str, source_text: st
             if not any(_same(value, v) for v in axis.values):
                 raise ConfigError(f"[nominal] {axis.key} = {value!r} is not among the sweep's values")
         else:
-            # The nominal condition is the one the base scenario describes; else the first value.
             base_value = _lookup(replay_resolved, axis.key)
             value = next((v for v in axis.values if base_value is not None and _same(v, base_value)), axis.values[0])
         nominal[axis.key] = value
+    return nominal
 
-    controllers = _with_off_rows(base, controllers)
-    study = Study(name=name, seed=seed, base=base, controllers=controllers, seeds=seeds, sweeps=sweeps,
-                  nominal=nominal, protocol=protocol, replay=replay, description=description, source=source,
-                  source_text=source_text, swing_bound_deg=float(swing_bound_deg))
+
+def _check_every_condition_builds(study: Study) -> None:
+    """Build each controller's scenario (and replay) under every condition, so that a bad
+    combination is an error before any run starts."""
     for condition in study.conditions():
         label = ", ".join(f"{k} = {format_value(v)}" for k, v in condition) or "base"
-        for controller in controllers:
-            run = study._run(controller, condition, seeds[0], 0, False)
+        for controller in study.controllers:
+            run = study._run(controller, condition, study.seeds[0], 0, False)
             _scenario(run.scenario, {}, f"sweep {label}")
             if run.replay is not None:
                 _scenario(run.replay, {}, f"replay with {label}")
+
+
+def _parse(data: Mapping[str, Any], base_dir: Path, source: str, source_text: str) -> Study:
+    name, description, seed, protocol, swing_bound_deg = _parse_header(data, source)
+    base = _parse_base(data, base_dir)
+    controllers = _parse_controllers(data.get("controllers"))
+    seeds = _parse_seeds(data.get("seeds"))
+    sweeps = _parse_sweeps(data.get("sweep", []))
+    replay = _parse_replay(data, protocol)
+    nominal = _parse_nominal(data, base, replay, sweeps)
+    study = Study(name=name, seed=seed, base=base, controllers=_with_off_rows(base, controllers), seeds=seeds,
+                  sweeps=sweeps, nominal=nominal, protocol=protocol, replay=replay, description=description,
+                  source=source, source_text=source_text, swing_bound_deg=swing_bound_deg)
+    _check_every_condition_builds(study)
     return study
 
 
