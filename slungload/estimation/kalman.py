@@ -89,7 +89,20 @@ _SWING_ROW = np.array([[0.0, 0.0, 1.0, 0.0]])
 
 
 def measurement_models(noise: SensorNoise, floor: float) -> dict[tuple[bool, bool], tuple[np.ndarray, np.ndarray]]:
-    """``(H, R)`` of one horizontal axis for each ``(has_position, has_swing)`` with something to use."""
+    """The measurement models of one horizontal axis.
+
+    Parameters
+    ----------
+    noise : SensorNoise
+        The sensor noise (its position and swing stds).
+    floor : float
+        Floor on the stds (m or rad).
+
+    Returns
+    -------
+    dict
+        ``(H, R)`` for each ``(has_position, has_swing)`` with something to use.
+    """
     pos_var = max(noise.quad_position_std_m, floor) ** 2
     swing_var = max(noise.swing_angle_std_rad, floor) ** 2
     return {
@@ -100,7 +113,19 @@ def measurement_models(noise: SensorNoise, floor: float) -> dict[tuple[bool, boo
 
 
 class VerticalFilter:
-    """Position-velocity Kalman filter of the vertical axis, measuring ``z_Q`` (shared with the UKF)."""
+    """Position-velocity Kalman filter of the vertical axis, measuring ``z_Q`` (shared with the UKF).
+
+    Parameters
+    ----------
+    model : PlantParams
+        The nominal parameters.
+    control_dt_s : float
+        The nominal step (s).
+    noise : SensorNoise
+        The sensor noise (its position std).
+    options : KalmanOptions
+        Noise model and initial uncertainty.
+    """
 
     def __init__(self, model: PlantParams, control_dt_s: float, noise: SensorNoise, options: KalmanOptions) -> None:
         self._model, self._options = model, options
@@ -112,7 +137,18 @@ class VerticalFilter:
         self.kf.R = np.array([[max(noise.quad_position_std_m, options.min_measurement_std) ** 2]])
 
     def matrices(self, dt_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``(F, B, Q)`` over ``dt_s`` (cached: the control period almost always)."""
+        """The discrete model (cached: the control period almost always).
+
+        Parameters
+        ----------
+        dt_s : float
+            The step (s).
+
+        Returns
+        -------
+        tuple of numpy.ndarray
+            ``(F, B, Q)`` over ``dt_s``.
+        """
         key = round(dt_s, 12)
         if key not in self._matrices:
             lin = vertical_axis_model(self._model, dt_s)
@@ -120,11 +156,28 @@ class VerticalFilter:
         return self._matrices[key]
 
     def start(self, z_m: float) -> None:
+        """Start at the measured height, at rest.
+
+        Parameters
+        ----------
+        z_m : float
+            The vehicle's measured height (m).
+        """
         self.kf.x = np.array([[z_m], [0.0]])
         self.kf.P = np.diag([self.kf.R[0, 0], self._options.initial_velocity_std_mps ** 2])
 
     def step(self, dt_s: float, accel_mps2: float, z_m: float | None) -> None:
-        """Predict over ``dt_s`` with the vertical command, then update with ``z_m`` unless None."""
+        """Predict with the vertical command, then update with the height.
+
+        Parameters
+        ----------
+        dt_s : float
+            The step (s).
+        accel_mps2 : float
+            The vertical command (m/s^2).
+        z_m : float or None
+            The measured height (m); None: missing.
+        """
         F, B, Q = self.matrices(dt_s)
         self.kf.predict(u=accel_mps2, B=B, F=F, Q=Q)
         if z_m is not None:
@@ -174,7 +227,18 @@ class KalmanEstimator(RecursiveFilterEstimator):
         self.reset()
 
     def matrices(self, dt_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``(F, B, Q)`` of a horizontal axis over ``dt_s`` (cached)."""
+        """The discrete model of a horizontal axis (cached).
+
+        Parameters
+        ----------
+        dt_s : float
+            The step (s).
+
+        Returns
+        -------
+        tuple of numpy.ndarray
+            ``(F, B, Q)`` over ``dt_s``.
+        """
         key = round(dt_s, 12)
         if key not in self._matrices:
             lin = horizontal_axis_model(self.model, dt_s)

@@ -32,8 +32,19 @@ from slungload.plant.params import PlantParams
 
 
 class PendulumParams(NamedTuple):
-    """Nominal numbers the model needs: masses (kg) of vehicle, load and the flight
-    controller's take-off mass ``m_v``; cable length (m); gravity (m/s^2)."""
+    """Nominal numbers the model needs.
+
+    Parameters
+    ----------
+    quad_mass_kg, load_mass_kg : float
+        Masses of vehicle and load (kg).
+    vehicle_mass_kg : float
+        The flight controller's take-off mass ``m_v`` (kg).
+    cable_length_m : float
+        Cable length (m).
+    gravity_mps2 : float
+        Gravity (m/s^2).
+    """
 
     quad_mass_kg: float
     load_mass_kg: float
@@ -43,6 +54,18 @@ class PendulumParams(NamedTuple):
 
     @classmethod
     def from_plant(cls, params: PlantParams) -> "PendulumParams":
+        """The numbers of a parameter set.
+
+        Parameters
+        ----------
+        params : PlantParams
+            The (nominal) parameters.
+
+        Returns
+        -------
+        PendulumParams
+            Their masses, cable length and gravity.
+        """
         return cls(params.quad_mass_kg, params.load_mass_kg, params.vehicle_mass_kg, params.cable_length_m,
                    params.gravity_mps2)
 
@@ -50,8 +73,22 @@ class PendulumParams(NamedTuple):
 def accelerations(states: np.ndarray, command_mps2: Sequence[float], p: PendulumParams) -> np.ndarray:
     """Time derivative of the 8-state(s) ``states`` (..., 8) under the command ``(ax, ay, az)`` m/s^2.
 
-    Returns (..., 8): ``x_Q_dot, a_Qx, s_x_dot, s_x_ddot, y_Q_dot, a_Qy, s_y_dot, s_y_ddot``
-    (module docstring). Works on a batch of states at once (the UKF's sigma points).
+    Works on a batch of states at once (the UKF's sigma points).
+
+    Parameters
+    ----------
+    states : numpy.ndarray
+        (..., 8) ``[x_Q, x_Q_dot, s_x, s_x_dot, y_Q, y_Q_dot, s_y, s_y_dot]`` (m, m/s, rad, rad/s).
+    command_mps2 : sequence of float
+        The command ``(ax, ay, az)`` (m/s^2).
+    p : PendulumParams
+        The model's numbers.
+
+    Returns
+    -------
+    numpy.ndarray
+        (..., 8) ``x_Q_dot, a_Qx, s_x_dot, s_x_ddot, y_Q_dot, a_Qy, s_y_dot, s_y_ddot``
+        (module docstring).
     """
     sx, wx, sy, wy = states[..., 2], states[..., 3], states[..., 6], states[..., 7]
     tx, ty = np.tan(sx), np.tan(sy)
@@ -83,7 +120,26 @@ def accelerations(states: np.ndarray, command_mps2: Sequence[float], p: Pendulum
 
 def pendulum_step(states: np.ndarray, command_mps2: Sequence[float], dt_s: float, p: PendulumParams,
                   substeps: int = 1) -> np.ndarray:
-    """The 8-state(s) (..., 8) after ``dt_s`` with the command held: classical RK4."""
+    """The state(s) after ``dt_s`` with the command held: classical RK4.
+
+    Parameters
+    ----------
+    states : numpy.ndarray
+        (..., 8) as in `accelerations`.
+    command_mps2 : sequence of float
+        The command ``(ax, ay, az)`` (m/s^2).
+    dt_s : float
+        The step (s).
+    p : PendulumParams
+        The model's numbers.
+    substeps : int
+        RK4 steps within ``dt_s``.
+
+    Returns
+    -------
+    numpy.ndarray
+        (..., 8) the states after ``dt_s``.
+    """
     s = np.asarray(states, dtype=float)
     h = dt_s / substeps
     for _ in range(substeps):

@@ -202,11 +202,21 @@ def state_derivative(
 
     Parameters
     ----------
-    x : state, 19 entries (23 when ``params.rotor_lag_s > 0``), world frame, SI.
-    thrust_N : collective thrust along body ``b3`` (commanded, when rotor lag is on).
-    moment_Nm : body-frame moments (3,).
-    params : true plant parameters.
-    wind_mps : world-frame air velocity; drag uses ``params``' drag coefficients.
+    x : numpy.ndarray
+        State, 19 entries (23 when ``params.rotor_lag_s > 0``), world frame, SI.
+    thrust_N : float
+        Collective thrust along body ``b3`` (N; commanded, when rotor lag is on).
+    moment_Nm : array_like
+        Body-frame moments (3,) N m.
+    params : PlantParams
+        True plant parameters.
+    wind_mps : sequence of float
+        World-frame air velocity (3,) m/s; drag uses ``params``' drag coefficients.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``dx/dt``, the shape of `x`.
     """
     xs = _checked_state(x, params)
     moment = [float(m) for m in np.asarray(moment_Nm, dtype=float).reshape(3)]
@@ -224,7 +234,26 @@ def cable_tension(
     params: PlantParams,
     wind_mps: Sequence[float] = (0.0, 0.0, 0.0),
 ) -> float:
-    """Cable tension ``T = -m_L q.(a_L + g e3) + q.F_L`` (N); negative means a slack cable."""
+    """Cable tension ``T = -m_L q.(a_L + g e3) + q.F_L``.
+
+    Parameters
+    ----------
+    x : numpy.ndarray
+        State, 19 entries (23 when ``params.rotor_lag_s > 0``), world frame, SI.
+    thrust_N : float
+        Collective thrust along body ``b3`` (N; commanded, when rotor lag is on).
+    moment_Nm : array_like
+        Body-frame moments (3,) N m.
+    params : PlantParams
+        True plant parameters.
+    wind_mps : sequence of float
+        World-frame air velocity (3,) m/s; drag uses ``params``' drag coefficients.
+
+    Returns
+    -------
+    float
+        Tension (N); negative means a slack cable.
+    """
     xs = _checked_state(x, params)
     moment = [float(m) for m in np.asarray(moment_Nm, dtype=float).reshape(3)]
     _, tension = full_derivative(
@@ -235,7 +264,18 @@ def cable_tension(
 
 
 def swing_angles(q: np.ndarray) -> np.ndarray:
-    """Swing angles ``(atan2(q_x, -q_z), atan2(q_y, -q_z))`` in rad of cable vector(s) ``q``."""
+    """Swing angles of cable vector(s) (docs/conventions.md, "Frames and units").
+
+    Parameters
+    ----------
+    q : numpy.ndarray
+        Cable vector(s) (..., 3), vehicle to load.
+
+    Returns
+    -------
+    numpy.ndarray
+        (..., 2) ``(atan2(q_x, -q_z), atan2(q_y, -q_z))`` in rad.
+    """
     q = np.asarray(q, dtype=float)
     if q.ndim == 1:
         # One vector is the simulator's hot path: scalar atan2 avoids array overhead.
@@ -245,20 +285,57 @@ def swing_angles(q: np.ndarray) -> np.ndarray:
 
 
 def cable_from_swing(swing_rad: Sequence[float]) -> np.ndarray:
-    """Unit cable vector ``q`` whose swing angles are `swing_rad` (inverse of `swing_angles`)."""
+    """The unit cable vector with given swing angles (inverse of `swing_angles`).
+
+    Parameters
+    ----------
+    swing_rad : sequence of float
+        Swing angles (2,) rad.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``q`` (3,).
+    """
     sx, sy = (float(s) for s in swing_rad)
     v = np.array([math.tan(sx), math.tan(sy), -1.0])
     return v / np.linalg.norm(v)
 
 
 def quad_position(x: np.ndarray, cable_length_m: float) -> np.ndarray:
-    """Vehicle position ``x_Q = x_L - L q`` (m)."""
+    """Vehicle position ``x_Q = x_L - L q``.
+
+    Parameters
+    ----------
+    x : numpy.ndarray
+        State(s) (..., 19 or more).
+    cable_length_m : float
+        Cable length (m).
+
+    Returns
+    -------
+    numpy.ndarray
+        (..., 3) m.
+    """
     x = np.asarray(x, dtype=float)
     return x[..., 0:3] - cable_length_m * x[..., 6:9]
 
 
 def quad_velocity(x: np.ndarray, cable_length_m: float) -> np.ndarray:
-    """Vehicle velocity ``v_Q = v_L - L q_dot`` (m/s)."""
+    """Vehicle velocity ``v_Q = v_L - L q_dot``.
+
+    Parameters
+    ----------
+    x : numpy.ndarray
+        State(s) (..., 19 or more).
+    cable_length_m : float
+        Cable length (m).
+
+    Returns
+    -------
+    numpy.ndarray
+        (..., 3) m/s.
+    """
     x = np.asarray(x, dtype=float)
     return x[..., 3:6] - cable_length_m * x[..., 9:12]
 
@@ -271,6 +348,20 @@ def hover_state(
     """A state at rest, level, with the load at `load_position_m` and the given swing.
 
     With rotor lag on, the actuator states start at the hover thrust ``m_v g`` and zero moments.
+
+    Parameters
+    ----------
+    load_position_m : sequence of float
+        Load position (3,) m.
+    params : PlantParams
+        Plant parameters.
+    swing_rad : sequence of float
+        Swing angles (2,) rad.
+
+    Returns
+    -------
+    numpy.ndarray
+        The state (19, or 23 with rotor lag).
     """
     x = np.zeros(STATE_SIZE)
     x[LOAD_POSITION] = load_position_m
@@ -282,7 +373,20 @@ def hover_state(
 
 
 def mechanical_energy_J(x: np.ndarray, params: PlantParams) -> float:
-    """Kinetic (translational + rotational) plus potential energy of vehicle and load (J)."""
+    """Kinetic (translational + rotational) plus potential energy of vehicle and load.
+
+    Parameters
+    ----------
+    x : numpy.ndarray
+        State.
+    params : PlantParams
+        Plant parameters.
+
+    Returns
+    -------
+    float
+        Energy (J).
+    """
     x = np.asarray(x, dtype=float)
     v_l = x[LOAD_VELOCITY]
     v_q = quad_velocity(x, params.cable_length_m)

@@ -79,7 +79,26 @@ def rk4_step(
     x: np.ndarray, accel_cmd_mps2: Sequence[float], params: PlantParams, dt_s: float,
     wind_mps: Sequence[float] = (0.0, 0.0, 0.0),
 ) -> tuple[np.ndarray, float]:
-    """One inner step on Python floats: the next state and the tension (N) at the start."""
+    """One inner step on Python floats.
+
+    Parameters
+    ----------
+    x : numpy.ndarray
+        State (19, or 23 with rotor lag).
+    accel_cmd_mps2 : sequence of float
+        The acceleration command (3,) m/s^2.
+    params : PlantParams
+        True plant parameters.
+    dt_s : float
+        The step (s).
+    wind_mps : sequence of float
+        World-frame wind (3,) m/s.
+
+    Returns
+    -------
+    tuple
+        The next state and the cable tension (N) at the start.
+    """
     x_next, tension, _, _ = inner_step_terms(
         np.asarray(x, dtype=float).tolist(), [float(a) for a in accel_cmd_mps2],
         [float(w) for w in wind_mps], param_vector(params), float(dt_s), FLOAT_OPS,
@@ -114,7 +133,13 @@ def _control_step_function(n_inner: int, with_lag: bool) -> ca.Function:
 
 
 def cache_dir() -> Path:
-    """Folder holding compiled simulator code (``$SLUNGLOAD_CACHE_DIR`` or ``~/.cache/slungload``)."""
+    """The folder holding compiled simulator code.
+
+    Returns
+    -------
+    Path
+        ``$SLUNGLOAD_CACHE_DIR`` or ``~/.cache/slungload``.
+    """
     return Path(os.environ.get("SLUNGLOAD_CACHE_DIR") or Path.home() / ".cache" / "slungload")
 
 
@@ -157,6 +182,15 @@ class ControlStepper:
 
     Holds its input and output arrays and the CasADi buffer that points at them, so a
     call allocates nothing. Not thread-safe: one stepper per simulator.
+
+    Parameters
+    ----------
+    n_inner : int
+        Inner RK4 steps per control step.
+    with_lag : bool
+        Whether the state carries the rotor-lag states.
+    compiled : bool
+        Use the compiled shared library when a C compiler is there.
     """
 
     def __init__(self, n_inner: int, with_lag: bool, compiled: bool = True) -> None:
@@ -180,12 +214,35 @@ class ControlStepper:
         self._buffer.set_res(1, memoryview(self.tension_N))
 
     def set_params(self, params: PlantParams, inner_dt_s: float) -> None:
-        """Use these true parameters and inner step from the next call on."""
+        """Use these true parameters and inner step from the next call on.
+
+        Parameters
+        ----------
+        params : PlantParams
+            True plant parameters.
+        inner_dt_s : float
+            The RK4 step (s).
+        """
         self._p[:] = param_vector(params)
         self._dt[0] = inner_dt_s
 
     def step(self, x: np.ndarray, accel_cmd_mps2: np.ndarray, wind_mps: np.ndarray) -> np.ndarray:
-        """The state after one control step (a new array); tensions land in `tension_N`."""
+        """The state after one control step; tensions land in `tension_N`.
+
+        Parameters
+        ----------
+        x : numpy.ndarray
+            State.
+        accel_cmd_mps2 : numpy.ndarray
+            The acceleration command (3,) m/s^2.
+        wind_mps : numpy.ndarray
+            World-frame wind (3,) m/s.
+
+        Returns
+        -------
+        numpy.ndarray
+            The next state (a new array).
+        """
         self._x[:] = x
         self._accel[:] = accel_cmd_mps2
         self._wind[:] = wind_mps

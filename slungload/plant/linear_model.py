@@ -23,8 +23,19 @@ from slungload.plant.params import PlantParams
 
 @dataclass(frozen=True)
 class LinearModel:
-    """A continuous model ``(A, B)``, its ZOH discretisation ``(Ad, Bd)`` at ``dt_s``, and
-    the output row ``C_load`` that maps the state to the load's position (m)."""
+    """A linear axis model.
+
+    Parameters
+    ----------
+    A, B : numpy.ndarray
+        The continuous model.
+    Ad, Bd : numpy.ndarray
+        Its zero-order-hold discretisation at `dt_s`.
+    C_load : numpy.ndarray
+        The output row that maps the state to the load's position (m).
+    dt_s : float
+        The discretisation step (s).
+    """
 
     A: np.ndarray
     B: np.ndarray
@@ -35,7 +46,20 @@ class LinearModel:
 
 
 def zero_order_hold(A: np.ndarray, B: np.ndarray, dt_s: float) -> tuple[np.ndarray, np.ndarray]:
-    """Exact discretisation with the input held over ``dt_s``: ``expm([[A, B], [0, 0]] dt)``."""
+    """Exact discretisation with the input held over ``dt_s``: ``expm([[A, B], [0, 0]] dt)``.
+
+    Parameters
+    ----------
+    A, B : numpy.ndarray
+        The continuous model (n, n), (n, m).
+    dt_s : float
+        The step (s).
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        ``Ad`` (n, n) and ``Bd`` (n, m).
+    """
     n, m = B.shape
     block = np.zeros((n + m, n + m))
     block[:n, :n] = A
@@ -45,7 +69,20 @@ def zero_order_hold(A: np.ndarray, B: np.ndarray, dt_s: float) -> tuple[np.ndarr
 
 
 def horizontal_axis_model(params: PlantParams, dt_s: float) -> LinearModel:
-    """Cart-pendulum model of one horizontal axis (x or y) for the given nominal parameters."""
+    """Cart-pendulum model of one horizontal axis (x or y), state ``[x_Q, x_Q_dot, swing, swing_dot]``.
+
+    Parameters
+    ----------
+    params : PlantParams
+        The nominal parameters (cable length, gravity).
+    dt_s : float
+        The discretisation step (s), > 0.
+
+    Returns
+    -------
+    LinearModel
+        The axis model.
+    """
     if not dt_s > 0:
         raise ValueError(f"dt_s must be positive, got {dt_s!r}")
     g, length = params.gravity_mps2, params.cable_length_m
@@ -56,7 +93,20 @@ def horizontal_axis_model(params: PlantParams, dt_s: float) -> LinearModel:
 
 
 def vertical_axis_model(params: PlantParams, dt_s: float) -> LinearModel:
-    """Double integrator ``[z, z_dot]`` of the vertical axis (the load hangs ``L`` below)."""
+    """Double integrator ``[z, z_dot]`` of the vertical axis (the load hangs ``L`` below).
+
+    Parameters
+    ----------
+    params : PlantParams
+        The nominal parameters (cable length).
+    dt_s : float
+        The discretisation step (s), > 0.
+
+    Returns
+    -------
+    LinearModel
+        The axis model.
+    """
     if not dt_s > 0:
         raise ValueError(f"dt_s must be positive, got {dt_s!r}")
     A = np.array([[0.0, 1.0], [0.0, 0.0]])

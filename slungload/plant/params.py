@@ -137,7 +137,18 @@ class PlantParams:
         return k_r, k_w  # type: ignore[return-value]
 
     def replace(self, **changes: object) -> "PlantParams":
-        """A copy with some fields changed (validated again); unknown names raise ValueError."""
+        """A copy with some fields changed (validated again).
+
+        Parameters
+        ----------
+        **changes : object
+            Field names and their new values; an unknown name raises `ValueError`.
+
+        Returns
+        -------
+        PlantParams
+            The copy.
+        """
         unknown = sorted(set(changes) - set(field_names()))
         if unknown:
             raise ValueError(f"PlantParams has no field {unknown[0]!r}")
@@ -145,7 +156,13 @@ class PlantParams:
 
 
 def field_names() -> tuple[str, ...]:
-    """Names a user may set on `PlantParams` (scenario ``[plant]`` and ``[model]`` keys)."""
+    """The names a user may set on `PlantParams`.
+
+    Returns
+    -------
+    tuple of str
+        Scenario ``[plant]`` and ``[model]`` keys.
+    """
     return tuple(f.name for f in dataclasses.fields(PlantParams))
 
 

@@ -18,7 +18,21 @@ import numpy as np
 
 @dataclass(frozen=True)
 class SensorNoise:
-    """Noise of each sensor channel (scenario table ``[noise]``)."""
+    """Noise of each sensor channel (scenario table ``[noise]``).
+
+    Parameters
+    ----------
+    quad_position_std_m, load_position_std_m : float
+        Std of the vehicle and load position readings (m), >= 0.
+    quad_velocity_std_mps : float
+        Std of the vehicle velocity reading (m/s), >= 0.
+    swing_angle_std_rad : float
+        Std of each swing angle reading (rad), >= 0.
+    latency_steps : int
+        Control steps by which every reading is late, >= 0.
+    dropout_prob : float
+        Probability that a channel is missing in an observation, in [0, 1).
+    """
 
     quad_position_std_m: float = 0.0
     quad_velocity_std_mps: float = 0.0
@@ -56,7 +70,13 @@ class Observation:
 
 
 class Sensors:
-    """Turns true readings into noisy, delayed, possibly missing observations."""
+    """Turns true readings into noisy, delayed, possibly missing observations.
+
+    Parameters
+    ----------
+    noise : SensorNoise
+        The noise, latency and dropouts.
+    """
 
     def __init__(self, noise: SensorNoise) -> None:
         self.noise = noise
@@ -66,10 +86,23 @@ class Sensors:
         self._history: deque[tuple[np.ndarray, ...]] = deque(maxlen=noise.latency_steps + 1)
 
     def reset(self, rng: np.random.Generator, truth: tuple[np.ndarray, ...]) -> Observation:
-        """Start over with `rng` and return the observation at t = 0.
+        """Start over and return the observation at t = 0.
 
         It is noisy but never dropped (the vehicle takes off with a valid fix); until
         the latency has passed, this first reading repeats.
+
+        Parameters
+        ----------
+        rng : numpy.random.Generator
+            Every draw from now on comes from it.
+        truth : tuple of numpy.ndarray
+            The true quad position (3,) m, quad velocity (3,) m/s, load position (3,) m
+            and swing angles (2,) rad.
+
+        Returns
+        -------
+        Observation
+            The first observation.
         """
         self._rng = rng
         self._history.clear()
@@ -78,7 +111,20 @@ class Sensors:
         return self._observe(0.0, truth, allow_dropout=False)
 
     def measure(self, t_s: float, truth: tuple[np.ndarray, ...]) -> Observation:
-        """An observation at `t_s` of the true readings (quad position, quad velocity, load position, swing)."""
+        """An observation of the true readings.
+
+        Parameters
+        ----------
+        t_s : float
+            Time (s).
+        truth : tuple of numpy.ndarray
+            The true quad position, quad velocity, load position and swing (as in `reset`).
+
+        Returns
+        -------
+        Observation
+            Noisy, delayed by the latency, channels possibly missing (NaN).
+        """
         self._history.append(truth)
         return self._observe(t_s, self._history[0], allow_dropout=True)
 

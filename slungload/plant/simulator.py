@@ -26,8 +26,16 @@ from slungload.plant.sensors import Observation, SensorNoise, Sensors
 
 @dataclass(frozen=True)
 class DivergenceLimits:
-    """An episode has diverged when the state is not finite, a swing angle exceeds
-    ``max_swing_deg``, or the load leaves the box ``|x_L,i| <= box_half_width_m``."""
+    """When an episode has diverged: the state is not finite, a swing angle exceeds
+    ``max_swing_deg``, or the load leaves the box ``|x_L,i| <= box_half_width_m``.
+
+    Parameters
+    ----------
+    max_swing_deg : float
+        Largest swing angle (deg).
+    box_half_width_m : float
+        Half-width of the box the load must stay in (m).
+    """
 
     max_swing_deg: float = 80.0
     box_half_width_m: float = 100.0
@@ -40,7 +48,20 @@ class DivergenceLimits:
 
 
 def inner_steps_per_control_step(control_dt_s: float, inner_dt_s: float) -> int:
-    """``control_dt_s / inner_dt_s`` as a whole number; ValueError when it is not one."""
+    """Inner steps in a control step.
+
+    Parameters
+    ----------
+    control_dt_s : float
+        The control period (s).
+    inner_dt_s : float
+        The RK4 step (s).
+
+    Returns
+    -------
+    int
+        ``control_dt_s / inner_dt_s``; `ValueError` when it is not a whole number.
+    """
     for name, value in (("control_dt_s", control_dt_s), ("inner_dt_s", inner_dt_s)):
         if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
             raise ValueError(f"{name} must be a positive number, got {value!r}")
@@ -115,9 +136,19 @@ class Plant:
 
     # -- episode -----------------------------------------------------------------
     def reset(self, seed: int | np.random.Generator = 0) -> Observation:
-        """Start an episode at t = 0; all noise and gusts are drawn from `seed`.
+        """Start an episode at t = 0.
 
         The first observation is noisy but never dropped (see `Sensors.reset`).
+
+        Parameters
+        ----------
+        seed : int or numpy.random.Generator
+            All noise and gusts are drawn from it.
+
+        Returns
+        -------
+        Observation
+            The observation at t = 0.
         """
         rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
         sensor_rng, wind_rng = rng.spawn(2)
@@ -135,10 +166,20 @@ class Plant:
         return self._sensors.reset(sensor_rng, self._truth())
 
     def step(self, command: np.ndarray) -> Observation:
-        """Hold the commanded world-frame acceleration (3,) m/s^2 for one control step.
+        """Hold the commanded world-frame acceleration for one control step.
 
         Raises `ValueError` for a non-finite or mis-shaped command and `RuntimeError`
         before `reset` or after divergence.
+
+        Parameters
+        ----------
+        command : numpy.ndarray
+            The acceleration command (3,) m/s^2.
+
+        Returns
+        -------
+        Observation
+            The observation at the end of the step.
         """
         if self._state is None:
             raise RuntimeError("Plant.step called before Plant.reset")

@@ -52,7 +52,7 @@ from slungload.controllers.lspi.quadratic import QuadraticBasis
 class LSPIAgentOptions:
     """Learning parameters of `LSPIAgent`, per control step (dimensionless unless stated).
 
-    Attributes
+    Parameters
     ----------
     gamma
         discount factor in (0, 1).

@@ -35,7 +35,20 @@ def _affine_clip(values: np.ndarray, gain: np.ndarray, offset: np.ndarray) -> np
 
 
 def chebyshev_values(xi: np.ndarray, order: int) -> np.ndarray:
-    """``T_0(xi) .. T_order(xi)`` along a new last axis, by the three-term recurrence."""
+    """Chebyshev polynomials by the three-term recurrence.
+
+    Parameters
+    ----------
+    xi : numpy.ndarray
+        Points in ``[-1, 1]``.
+    order : int
+        The highest order.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``T_0(xi) .. T_order(xi)`` along a new last axis.
+    """
     xi = np.asarray(xi, dtype=float)
     out = np.empty(xi.shape + (order + 1,))
     out[..., 0] = 1.0
@@ -50,8 +63,20 @@ def chebyshev_values(xi: np.ndarray, order: int) -> np.ndarray:
 
 
 def tensor_product(values: np.ndarray, orders: tuple[int, ...] | None = None) -> np.ndarray:
-    """Row-wise Kronecker product over the variables of ``values`` (B, d, K), last variable
-    fastest; variable i contributes its first ``orders[i] + 1`` entries (all K if None)."""
+    """Row-wise Kronecker product over the variables, last variable fastest.
+
+    Parameters
+    ----------
+    values : numpy.ndarray
+        (B, d, K): per agent and variable, K polynomial values.
+    orders : tuple of int, optional
+        Variable i contributes its first ``orders[i] + 1`` entries (all K if None).
+
+    Returns
+    -------
+    numpy.ndarray
+        (B, prod_i (orders[i] + 1)) products.
+    """
     b, d, k = values.shape
     orders = orders or (k - 1,) * d
     out = values[:, 0, : orders[0] + 1]
@@ -64,11 +89,18 @@ def tensor_product(values: np.ndarray, orders: tuple[int, ...] | None = None) ->
 class ChebyshevBasis:
     """Scaling bounds and orders of ``phi(x, u) = kron(Psi(u), psi(x))`` for B agents.
 
-    Attributes: `state_lo`, `state_hi` (B, d) the scaling bounds ``xi_L, xi_H`` of each
-    agent's state variables (their units); `action_lo`, `action_hi` (B,) the action
-    bounds ``[u_lo, u_hi]`` (the action is scaled with them too); `state_order` N (an
-    int for every variable, or a tuple of d ints); `action_order` M; `active` (B, d)
-    bools, the variables each agent uses (all by default; module docstring).
+    Parameters
+    ----------
+    state_lo, state_hi : numpy.ndarray
+        (B, d) the scaling bounds ``xi_L, xi_H`` of each agent's state variables (their units).
+    action_lo, action_hi : numpy.ndarray
+        (B,) the action bounds ``[u_lo, u_hi]`` (the action is scaled with them too).
+    state_order : int or tuple of int
+        N, for every variable or per variable (d ints).
+    action_order : int
+        M.
+    active : numpy.ndarray, optional
+        (B, d) bools, the variables each agent uses (all by default; module docstring).
     """
 
     state_lo: np.ndarray
@@ -150,7 +182,18 @@ class ChebyshevBasis:
         return (self.action_order + 1) * self.n_state
 
     def state_features(self, x: np.ndarray) -> np.ndarray:
-        """``psi(x)`` (B, n_state) of states `x` (B, d)."""
+        """The state features ``psi(x)``.
+
+        Parameters
+        ----------
+        x : numpy.ndarray
+            States (B, d).
+
+        Returns
+        -------
+        numpy.ndarray
+            (B, n_state).
+        """
         xi = _affine_clip(x, self._state_gain, self._state_offset)
         orders = self.state_orders
         values = chebyshev_values(xi, max(orders))
@@ -159,43 +202,131 @@ class ChebyshevBasis:
         return tensor_product(values, None if self._uniform_orders else orders)
 
     def scale_action(self, u: np.ndarray) -> np.ndarray:
-        """Actions `u` (B,) scaled to ``[-1, 1]`` and clipped."""
+        """Actions scaled to ``[-1, 1]`` and clipped.
+
+        Parameters
+        ----------
+        u : numpy.ndarray
+            Actions (B,).
+
+        Returns
+        -------
+        numpy.ndarray
+            (B,) in ``[-1, 1]``.
+        """
         return _affine_clip(u, self._action_gain, self._action_offset)
 
     def unscale_action(self, u_bar: np.ndarray) -> np.ndarray:
-        """Inverse of `scale_action` on ``[-1, 1]``."""
+        """Inverse of `scale_action` on ``[-1, 1]``.
+
+        Parameters
+        ----------
+        u_bar : numpy.ndarray
+            Scaled actions (B,).
+
+        Returns
+        -------
+        numpy.ndarray
+            Actions (B,) in ``[u_lo, u_hi]``.
+        """
         return self.action_lo + 0.5 * (np.asarray(u_bar, dtype=float) + 1.0) * (self.action_hi - self.action_lo)
 
     def action_features(self, u: np.ndarray) -> np.ndarray:
-        """``Psi(u)`` (B, M + 1) of actions `u` (B,)."""
+        """The action features ``Psi(u)``.
+
+        Parameters
+        ----------
+        u : numpy.ndarray
+            Actions (B,).
+
+        Returns
+        -------
+        numpy.ndarray
+            (B, M + 1).
+        """
         return chebyshev_values(self.scale_action(u), self.action_order)
 
     def coefficients(self, theta: np.ndarray, psi: np.ndarray) -> np.ndarray:
-        """Chebyshev coefficients (B, ..., M + 1) of ``u_bar -> Q(x, u)``: ``c_a = psi(x)^T theta_a``,
-        from theta (B, n) and psi (B, ..., n_state)."""
+        """Chebyshev coefficients of ``u_bar -> Q(x, u)``: ``c_a = psi(x)^T theta_a``.
+
+        Parameters
+        ----------
+        theta : numpy.ndarray
+            Weights (B, n).
+        psi : numpy.ndarray
+            State features (B, ..., n_state).
+
+        Returns
+        -------
+        numpy.ndarray
+            (B, ..., M + 1).
+        """
         theta3 = theta.reshape(self.agents, self.action_order + 1, self.n_state)
         return np.einsum("bas,b...s->b...a", theta3, psi)
 
     def combine(self, psi: np.ndarray, u_bar: np.ndarray) -> np.ndarray:
-        """``kron(Psi(u), psi)`` (B, ..., n) from psi (B, ..., n_state) and scaled actions (B, ...)."""
+        """The features ``kron(Psi(u), psi)``.
+
+        Parameters
+        ----------
+        psi : numpy.ndarray
+            State features (B, ..., n_state).
+        u_bar : numpy.ndarray
+            Scaled actions (B, ...).
+
+        Returns
+        -------
+        numpy.ndarray
+            (B, ..., n).
+        """
         big_psi = chebyshev_values(u_bar, self.action_order)
         return (big_psi[..., :, None] * psi[..., None, :]).reshape(psi.shape[:-1] + (self.n,))
 
     def features(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
-        """``phi(x, u) = kron(Psi(u), psi(x))`` (B, n)."""
+        """The features ``phi(x, u) = kron(Psi(u), psi(x))``.
+
+        Parameters
+        ----------
+        x : numpy.ndarray
+            States (B, d).
+        u : numpy.ndarray
+            Actions (B,).
+
+        Returns
+        -------
+        numpy.ndarray
+            (B, n).
+        """
         psi = self.state_features(x)
         big_psi = self.action_features(u)
         return (big_psi[:, :, None] * psi[:, None, :]).reshape(self.agents, -1)
 
     def to_dict(self) -> dict:
-        """Plain lists and ints, for a saved agent file."""
+        """The basis as plain lists and ints, for a saved agent file.
+
+        Returns
+        -------
+        dict
+            Keys as the constructor's.
+        """
         return {"state_lo": self.state_lo.tolist(), "state_hi": self.state_hi.tolist(),
                 "action_lo": self.action_lo.tolist(), "action_hi": self.action_hi.tolist(),
                 "state_order": list(self.state_orders), "action_order": self.action_order,
                 "active": self.active.tolist()}
 
     def same_as(self, other: object) -> bool:
-        """True when both bases give the same features for every input."""
+        """Whether both bases give the same features for every input.
+
+        Parameters
+        ----------
+        other : object
+            Another basis.
+
+        Returns
+        -------
+        bool
+            True when they do.
+        """
         return (isinstance(other, ChebyshevBasis) and self.state_order == other.state_order and self.action_order == other.action_order
                 and self.state_lo.shape == other.state_lo.shape
                 and all(np.array_equal(getattr(self, k), getattr(other, k))

@@ -18,7 +18,18 @@ from numpy.polynomial import chebyshev as cheb
 
 @lru_cache(maxsize=16)
 def cheb_to_power(order: int) -> np.ndarray:
-    """Matrix ``C`` (M + 1, M + 1) with ``power_coeffs = cheb_coeffs @ C`` (lowest degree first)."""
+    """The change of basis from Chebyshev to power coefficients.
+
+    Parameters
+    ----------
+    order : int
+        M.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``C`` (M + 1, M + 1) with ``power_coeffs = cheb_coeffs @ C`` (lowest degree first).
+    """
     out = np.zeros((order + 1, order + 1))
     for a in range(order + 1):
         unit = np.zeros(order + 1)
@@ -102,10 +113,20 @@ def _quadratic_maximum(c: np.ndarray) -> np.ndarray:
 
 
 def exact_maximum(cheb_coeffs: np.ndarray) -> np.ndarray:
-    """Scaled actions (B,) in ``[-1, 1]`` maximising ``sum_a c_a T_a(u)``; `cheb_coeffs` (B, M + 1).
+    """The scaled actions maximising ``sum_a c_a T_a(u)`` on ``[-1, 1]``.
 
     Candidates are both endpoints and the derivative's real roots in the interval; ties
     go to the first candidate (the lower endpoint).
+
+    Parameters
+    ----------
+    cheb_coeffs : numpy.ndarray
+        (B, M + 1) Chebyshev coefficients ``c_a``.
+
+    Returns
+    -------
+    numpy.ndarray
+        (B,) scaled actions in ``[-1, 1]``.
     """
     if cheb_coeffs.shape[1] == 3:
         return _quadratic_maximum(cheb_coeffs)
@@ -125,7 +146,20 @@ def exact_maximum(cheb_coeffs: np.ndarray) -> np.ndarray:
 
 
 def grid_maximum(cheb_coeffs: np.ndarray, points: int) -> np.ndarray:
-    """Like `exact_maximum` but over `points` evenly spaced scaled actions in ``[-1, 1]``."""
+    """Like `exact_maximum` but over evenly spaced scaled actions.
+
+    Parameters
+    ----------
+    cheb_coeffs : numpy.ndarray
+        (B, M + 1) Chebyshev coefficients.
+    points : int
+        Grid points in ``[-1, 1]``.
+
+    Returns
+    -------
+    numpy.ndarray
+        (B,) the best grid points.
+    """
     grid = np.linspace(-1.0, 1.0, points)
     values = cheb.chebval(grid, cheb_coeffs.T, tensor=True)  # (B, points)
     return grid[np.argmax(values, axis=1)]

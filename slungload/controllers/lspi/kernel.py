@@ -36,6 +36,18 @@ def build_step_function(basis: ChebyshevBasis, gamma: float) -> ca.Function:
     Shapes (flattened row-major): x (B d), theta (B n), improved (1; 0 means the initial
     policy, the middle of U), explore and u_explore (B), phi_prev (B n); outputs u (B),
     phi_taken (B n), diff (B n).
+
+    Parameters
+    ----------
+    basis : ChebyshevBasis
+        The features (action order 2).
+    gamma : float
+        The discount, baked into ``diff = phi_prev - gamma phi_next``.
+
+    Returns
+    -------
+    casadi.Function
+        The step function.
     """
     if basis.action_order != 2:
         raise ValueError("the SX step kernel supports action_order = 2 only")
@@ -83,6 +95,13 @@ class StepKernel:
 
     Write the inputs into the public arrays, call `evaluate`, read the outputs. The
     CasADi buffer object is kept alive as long as the kernel (it must outlive its use).
+
+    Parameters
+    ----------
+    basis : ChebyshevBasis
+        The features (action order 2).
+    gamma : float
+        The discount.
     """
 
     def __init__(self, basis: ChebyshevBasis, gamma: float) -> None:

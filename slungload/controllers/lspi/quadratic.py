@@ -31,8 +31,16 @@ from slungload.controllers.lspi.basis import _affine_clip
 class QuadraticBasis:
     """Scaling bounds of the quadratic basis for B agents (module docstring).
 
-    Attributes as `ChebyshevBasis`: `state_lo`, `state_hi` (B, d), `action_lo`,
-    `action_hi` (B,), `active` (B, d). The action order is 2 (`action_order`).
+    The action order is 2 (`action_order`).
+
+    Parameters
+    ----------
+    state_lo, state_hi : numpy.ndarray
+        (B, d) scaling bounds of the inputs (their units).
+    action_lo, action_hi : numpy.ndarray
+        (B,) action bounds.
+    active : numpy.ndarray, optional
+        (B, d) bools, the inputs each agent uses (all by default).
     """
 
     state_lo: np.ndarray
@@ -93,7 +101,18 @@ class QuadraticBasis:
         return self.n_state + self.state_dim + 2
 
     def state_features(self, x: np.ndarray) -> np.ndarray:
-        """``psi(x)`` (B, ..., n_state) of inputs `x` (B, ..., d) (scaled, clipped, inactive 0)."""
+        """The state features ``psi(x)`` (scaled, clipped, inactive inputs 0).
+
+        Parameters
+        ----------
+        x : numpy.ndarray
+            Inputs (B, ..., d).
+
+        Returns
+        -------
+        numpy.ndarray
+            (B, ..., n_state).
+        """
         x = np.asarray(x, dtype=float)
         extra = (slice(None),) + (None,) * (x.ndim - 2) + (slice(None),)
         xi = _affine_clip(x, self._state_gain[extra], self._state_offset[extra])
@@ -102,11 +121,35 @@ class QuadraticBasis:
         return np.concatenate((ones, xi, xi[..., rows] * xi[..., cols]), axis=-1)
 
     def scale_action(self, u: np.ndarray) -> np.ndarray:
-        """Actions `u` (B,) scaled to ``[-1, 1]`` and clipped."""
+        """Actions scaled to ``[-1, 1]`` and clipped.
+
+        Parameters
+        ----------
+        u : numpy.ndarray
+            Actions (B,).
+
+        Returns
+        -------
+        numpy.ndarray
+            (B,) in ``[-1, 1]``.
+        """
         return _affine_clip(u, self._action_gain, self._action_offset)
 
     def coefficients(self, theta: np.ndarray, psi: np.ndarray) -> np.ndarray:
-        """Chebyshev coefficients (B, ..., 3) of ``u_bar -> Q(x, u)`` from theta (B, n), psi (B, ..., ns)."""
+        """Chebyshev coefficients of ``u_bar -> Q(x, u)``.
+
+        Parameters
+        ----------
+        theta : numpy.ndarray
+            Weights (B, n).
+        psi : numpy.ndarray
+            State features (B, ..., n_state).
+
+        Returns
+        -------
+        numpy.ndarray
+            (B, ..., 3).
+        """
         ns, d = self.n_state, self.state_dim
         extra = (slice(None),) + (None,) * (psi.ndim - 2) + (slice(None),)
         c0 = np.sum(theta[:, :ns][extra] * psi, axis=-1)
@@ -115,23 +158,66 @@ class QuadraticBasis:
         return np.stack((c0, c1, c2), axis=-1)
 
     def combine(self, psi: np.ndarray, u_bar: np.ndarray) -> np.ndarray:
-        """``phi`` (B, ..., n) from ``psi`` (B, ..., ns) and scaled actions (B, ...) in ``[-1, 1]``."""
+        """The features ``phi`` from ``psi`` and scaled actions.
+
+        Parameters
+        ----------
+        psi : numpy.ndarray
+            State features (B, ..., n_state).
+        u_bar : numpy.ndarray
+            Scaled actions (B, ...) in ``[-1, 1]``.
+
+        Returns
+        -------
+        numpy.ndarray
+            (B, ..., n).
+        """
         d = self.state_dim
         u_bar = np.asarray(u_bar, dtype=float)[..., None]
         return np.concatenate((psi, u_bar * psi[..., : d + 1], 2.0 * u_bar * u_bar - 1.0), axis=-1)
 
     def features(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
-        """``phi(x, u)`` (B, n)."""
+        """The features ``phi(x, u)``.
+
+        Parameters
+        ----------
+        x : numpy.ndarray
+            Inputs (B, d).
+        u : numpy.ndarray
+            Actions (B,).
+
+        Returns
+        -------
+        numpy.ndarray
+            (B, n).
+        """
         return self.combine(self.state_features(x), self.scale_action(np.asarray(u, dtype=float)))
 
     def to_dict(self) -> dict:
-        """Plain lists, for a saved agent file."""
+        """The basis as plain lists, for a saved agent file.
+
+        Returns
+        -------
+        dict
+            ``kind`` and the constructor's keys.
+        """
         return {"kind": self.kind, "state_lo": self.state_lo.tolist(), "state_hi": self.state_hi.tolist(),
                 "action_lo": self.action_lo.tolist(), "action_hi": self.action_hi.tolist(),
                 "active": self.active.tolist()}
 
     def same_as(self, other: object) -> bool:
-        """True when both bases give the same features for every input."""
+        """Whether both bases give the same features for every input.
+
+        Parameters
+        ----------
+        other : object
+            Another basis.
+
+        Returns
+        -------
+        bool
+            True when they do.
+        """
         return (isinstance(other, QuadraticBasis) and self.state_lo.shape == other.state_lo.shape
                 and all(np.array_equal(getattr(self, k), getattr(other, k))
                         for k in ("state_lo", "state_hi", "action_lo", "action_hi", "active")))

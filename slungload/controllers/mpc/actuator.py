@@ -55,12 +55,19 @@ MIN_TIME_CONSTANT_S = 1e-3
 class ActuatorModel:
     """A fitted linear response ``a = C xi``, ``xi_dot = A xi + B a_cmd`` of one axis.
 
-    ``kind`` is ``"first_order"`` (``tau a_dot = a_cmd - a``; state ``a``) or
-    ``"second_order"`` (``a_ddot = w^2 (a_cmd - a) - 2 zeta w a_dot``; state
-    ``[a, a_dot]``); ``time_constant_s`` is ``tau`` (s), ``natural_frequency_radps`` and
-    ``damping`` are ``w`` (rad/s) and ``zeta`` (NaN where the kind has none);
-    ``fit_rms`` is the rms of the fit's residual as a fraction of the step; ``t_s`` and
-    ``response`` the sampled step response ``a(t) / a_step`` the fit was made to.
+    Parameters
+    ----------
+    kind : str
+        ``"first_order"`` (``tau a_dot = a_cmd - a``; state ``a``) or ``"second_order"``
+        (``a_ddot = w^2 (a_cmd - a) - 2 zeta w a_dot``; state ``[a, a_dot]``).
+    time_constant_s : float
+        ``tau`` (s; NaN for second order).
+    natural_frequency_radps, damping : float
+        ``w`` (rad/s) and ``zeta`` (NaN for first order).
+    fit_rms : float
+        The rms of the fit's residual as a fraction of the step.
+    t_s, response : numpy.ndarray
+        The sampled step response ``a(t) / a_step`` the fit was made to (s, fraction).
     """
 
     kind: str
@@ -77,7 +84,13 @@ class ActuatorModel:
         return 1 if self.kind == "first_order" else 2
 
     def matrices(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Continuous ``(A (m, m), B (m, 1), C (1, m))`` of the fitted response."""
+        """The fitted response as a continuous state-space model.
+
+        Returns
+        -------
+        tuple of numpy.ndarray
+            ``A`` (m, m), ``B`` (m, 1), ``C`` (1, m).
+        """
         if self.kind == "first_order":
             tau = self.time_constant_s
             return np.array([[-1.0 / tau]]), np.array([[1.0 / tau]]), np.array([[1.0]])
@@ -86,7 +99,18 @@ class ActuatorModel:
                 np.array([[1.0, 0.0]]))
 
     def predicted_response(self, t_s: np.ndarray) -> np.ndarray:
-        """Step response ``a(t) / a_step`` of the fitted model at times `t_s` (s)."""
+        """Step response of the fitted model.
+
+        Parameters
+        ----------
+        t_s : numpy.ndarray
+            Times (s).
+
+        Returns
+        -------
+        numpy.ndarray
+            ``a(t) / a_step`` at `t_s`.
+        """
         A, B, C = self.matrices()
         # a(t) = C A^-1 (expm(A t) - I) B for a unit step from rest.
         A_inv_B = np.linalg.solve(A, B)
@@ -117,9 +141,21 @@ def _vehicle_derivative(state: np.ndarray, command: np.ndarray, params: PlantPar
 
 
 def step_response(params: PlantParams, axis: int) -> tuple[np.ndarray, np.ndarray]:
-    """Times (s) and delivered acceleration along world `axis` (0 = x, 2 = z) over a step
-    command of `STEP_MPS2` on that axis, as a fraction of the step, for the lumped vehicle
-    under the flight controller of `params`, starting level at hover."""
+    """The step response of the lumped vehicle under the flight controller of `params`,
+    starting level at hover, to a step command of `STEP_MPS2` on one axis.
+
+    Parameters
+    ----------
+    params : PlantParams
+        The (nominal) parameters whose flight controller is identified.
+    axis : int
+        World axis (0 = x, 2 = z).
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        Times (s) and the delivered acceleration along `axis` as a fraction of the step.
+    """
     command = np.zeros(3)
     command[axis] = STEP_MPS2
     state = np.zeros(14)
@@ -183,9 +219,16 @@ def identify_actuator(params: PlantParams, kind: str, axis: int) -> ActuatorMode
 
 
 class ActuatorStates:
-    """The actuator states of each axis (x, y, z) that has an `ActuatorModel` (None: no
-    states), simulated from the commands sent (exact zero-order hold of
-    ``xi_dot = A_a xi + B_a u`` over `dt_s`), from rest."""
+    """The actuator states of each axis that has an `ActuatorModel`, simulated from the
+    commands sent (exact zero-order hold of ``xi_dot = A_a xi + B_a u`` over `dt_s`), from rest.
+
+    Parameters
+    ----------
+    actuators : tuple
+        The x, y, z `ActuatorModel` or None (no states).
+    dt_s : float
+        The control step (s).
+    """
 
     def __init__(self, actuators: tuple[ActuatorModel | None, ActuatorModel | None, ActuatorModel | None],
                  dt_s: float) -> None:
@@ -198,7 +241,13 @@ class ActuatorStates:
         self.states = [None if axis is None else np.zeros(axis[0].shape[0]) for axis in self._axes]
 
     def advance(self, command_mps2: np.ndarray) -> None:
-        """Hold `command_mps2` (3,) over one step."""
+        """Hold a command over one step.
+
+        Parameters
+        ----------
+        command_mps2 : numpy.ndarray
+            The command (3,) m/s^2.
+        """
         for i, axis in enumerate(self._axes):
             if axis is not None:
                 Ad, Bd = axis

@@ -65,11 +65,23 @@ VERTICAL_DISTURBANCES = ("vehicle_accel_mps2", "load_offset_m")
 class AxisPrediction:
     """One axis' prediction model (module docstring).
 
-    Continuous ``A (n, n)``, ``B (n, 1)``, ``E (n, n_d)`` (disturbances into the state);
-    their zero-order-hold discretisations ``Ad, Bd, Ed`` at ``dt_s`` (the disturbance held
-    constant, which it is in the model); measured outputs ``C (n_y, n)``, ``Cd (n_y,
-    n_d)``; cost ``Q, R`` (the LQR's, zero on the actuator states), DARE solution ``P``
-    and gain ``K`` of ``(Ad, Bd, Q, R)``; `actuator` the fitted response or None.
+    Parameters
+    ----------
+    A, B, E : numpy.ndarray
+        Continuous ``A (n, n)``, ``B (n, 1)``, ``E (n, n_d)`` (disturbances into the state).
+    Ad, Bd, Ed : numpy.ndarray
+        Their zero-order-hold discretisations at ``dt_s`` (the disturbance held constant,
+        which it is in the model).
+    C, Cd : numpy.ndarray
+        Measured outputs ``C (n_y, n)``, ``Cd (n_y, n_d)``.
+    Q, R : numpy.ndarray
+        Cost (the LQR's, zero on the actuator states).
+    P, K : numpy.ndarray
+        DARE solution and gain of ``(Ad, Bd, Q, R)``.
+    dt_s : float
+        The prediction step (s).
+    actuator : ActuatorModel or None
+        The fitted response, if any.
     """
 
     A: np.ndarray
