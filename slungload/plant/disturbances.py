@@ -26,6 +26,15 @@ class WindParams:
     ``gust_std_mps`` and correlation time ``gust_time_constant_s``, sampled at the control
     rate and held over a control step. It acts through the drag coefficients of
     `PlantParams` on vehicle and load.
+
+    Parameters
+    ----------
+    mean_mps : tuple of float
+        Mean air velocity (3,) m/s.
+    gust_std_mps : float
+        Stationary std of each gust component (m/s), >= 0.
+    gust_time_constant_s : float
+        Correlation time of the gusts (s), > 0.
     """
 
     mean_mps: tuple[float, float, float] = (0.0, 0.0, 0.0)
@@ -46,7 +55,15 @@ class WindParams:
 
 
 class WindModel:
-    """The wind's time history: exact discretisation of the gust process at ``dt_s``."""
+    """The wind's time history: exact discretisation of the gust process at ``dt_s``.
+
+    Parameters
+    ----------
+    params : WindParams
+        The wind.
+    dt_s : float
+        The control step (s) over which a wind value is held.
+    """
 
     def __init__(self, params: WindParams, dt_s: float) -> None:
         self.params = params
@@ -57,13 +74,30 @@ class WindModel:
         self._rng = np.random.default_rng(0)
 
     def reset(self, rng: np.random.Generator) -> np.ndarray:
-        """Draw the initial gust from the stationary law; returns the air velocity (m/s)."""
+        """Draw the initial gust from the stationary law.
+
+        Parameters
+        ----------
+        rng : numpy.random.Generator
+            Every gust from now on is drawn from it.
+
+        Returns
+        -------
+        numpy.ndarray
+            The air velocity (3,) m/s.
+        """
         self._rng = rng
         self._gust = self.params.gust_std_mps * rng.standard_normal(3) if self.params.gust_std_mps > 0 else np.zeros(3)
         return self._mean + self._gust
 
     def advance(self) -> np.ndarray:
-        """The air velocity (m/s) for the next control step."""
+        """The wind of the next control step.
+
+        Returns
+        -------
+        numpy.ndarray
+            The air velocity (3,) m/s.
+        """
         if self.params.gust_std_mps > 0:
             self._gust = self._phi * self._gust + self._drive * self._rng.standard_normal(3)
         return self._mean + self._gust
@@ -71,7 +105,17 @@ class WindModel:
 
 @dataclass(frozen=True)
 class PlantEvent:
-    """A change of the true plant at ``t_s`` (scenario ``[[events]]``); ``None`` keeps a value."""
+    """A change of the true plant (scenario ``[[events]]``); ``None`` keeps a value.
+
+    Parameters
+    ----------
+    t_s : float
+        When (s), >= 0.
+    cable_length_m : float or None
+        The new cable length (m).
+    load_mass_kg : float or None
+        The new load mass (kg).
+    """
 
     t_s: float
     cable_length_m: float | None = None
@@ -101,6 +145,20 @@ def apply_event(x: np.ndarray, params: PlantParams, event: PlantEvent) -> tuple[
     Load mass: positions and velocities stay (a part of the load leaves, or is added,
     at the load's own velocity, so no impulse acts on what remains). The flight
     controller keeps the take-off mass it was configured with.
+
+    Parameters
+    ----------
+    x : numpy.ndarray
+        The state before the event.
+    params : PlantParams
+        The true parameters before it.
+    event : PlantEvent
+        The event.
+
+    Returns
+    -------
+    tuple
+        The state and the `PlantParams` after it.
     """
     x = np.array(x, dtype=float)
     changes: dict[str, float] = {}

@@ -43,7 +43,26 @@ def _clip(value: Any, bound: Any, ops: Ops) -> Any:
 def flight_control_terms(
     quat: Sequence[Any], body_rate: Sequence[Any], accel_cmd: Sequence[Any], p: ParamVector, ops: Ops
 ) -> tuple[Any, list[Any]]:
-    """Thrust (N) and body moments (N m) over scalars (see the module docstring)."""
+    """Thrust and body moments over scalars (see the module docstring).
+
+    Parameters
+    ----------
+    quat : sequence
+        Attitude quaternion (w, x, y, z).
+    body_rate : sequence
+        Body rates (3,) rad/s.
+    accel_cmd : sequence
+        The commanded world-frame acceleration (3,) m/s^2.
+    p : ParamVector
+        The parameters.
+    ops : Ops
+        The non-arithmetic functions (floats or CasADi).
+
+    Returns
+    -------
+    tuple
+        Thrust (N) and body moments (3,) N m.
+    """
     fx = p.m_v * accel_cmd[0]
     fy = p.m_v * accel_cmd[1]
     fz = ops.fmax(p.m_v * (accel_cmd[2] + p.g), 1e-3 * p.m_v * p.g)
@@ -79,9 +98,21 @@ def flight_control_terms(
 def flight_controller(
     x: np.ndarray, accel_cmd_mps2: Sequence[float], params: PlantParams
 ) -> tuple[float, np.ndarray]:
-    """Thrust (N) and body moments (N m, body frame) the flight controller applies in state `x`.
+    """What the flight controller applies in state `x`.
 
-    `accel_cmd_mps2` is the commanded world-frame acceleration (3,) in m/s^2.
+    Parameters
+    ----------
+    x : numpy.ndarray
+        The plant state.
+    accel_cmd_mps2 : sequence of float
+        The commanded world-frame acceleration (3,) m/s^2.
+    params : PlantParams
+        The parameters (take-off mass, gains, limits).
+
+    Returns
+    -------
+    tuple
+        Thrust (N) and body moments (3,) N m, body frame.
     """
     x = np.asarray(x, dtype=float)
     thrust, moment = flight_control_terms(

@@ -30,7 +30,24 @@ from slungload.plant.linear_model import LinearModel
 
 
 def van_loan_covariance(A: np.ndarray, G: np.ndarray, W: np.ndarray, dt_s: float) -> np.ndarray:
-    """``int_0^dt expm(A t) G W G^T expm(A^T t) dt`` for continuous white noise ``G w``, ``E[w w^T] = W delta``."""
+    """The discrete covariance of continuous white noise ``G w``, ``E[w w^T] = W delta`` (Van Loan).
+
+    Parameters
+    ----------
+    A : numpy.ndarray
+        The continuous state matrix (n, n).
+    G : numpy.ndarray
+        The noise input (n, k).
+    W : numpy.ndarray
+        The noise PSD (k, k).
+    dt_s : float
+        The step (s).
+
+    Returns
+    -------
+    numpy.ndarray
+        ``int_0^dt expm(A t) G W G^T expm(A^T t) dt`` (n, n), symmetric.
+    """
     n = A.shape[0]
     block = np.zeros((2 * n, 2 * n))
     block[:n, :n] = -A
@@ -42,11 +59,39 @@ def van_loan_covariance(A: np.ndarray, G: np.ndarray, W: np.ndarray, dt_s: float
 
 
 def horizontal_process_noise(model: LinearModel, accel_psd_m2ps3: float, swing_psd_rad2ps3: float) -> np.ndarray:
-    """Q (4, 4) of one horizontal axis ``[x_Q, x_Q_dot, swing, swing_dot]`` over ``model.dt_s``."""
+    """Process noise of one horizontal axis ``[x_Q, x_Q_dot, swing, swing_dot]`` over ``model.dt_s``.
+
+    Parameters
+    ----------
+    model : LinearModel
+        The axis model.
+    accel_psd_m2ps3 : float
+        PSD of the vehicle's acceleration error (m^2/s^3).
+    swing_psd_rad2ps3 : float
+        PSD of the swing angular acceleration acting on the load alone (rad^2/s^3).
+
+    Returns
+    -------
+    numpy.ndarray
+        Q (4, 4).
+    """
     G = np.column_stack([model.B[:, 0], [0.0, 0.0, 0.0, 1.0]])
     return van_loan_covariance(model.A, G, np.diag([accel_psd_m2ps3, swing_psd_rad2ps3]), model.dt_s)
 
 
 def vertical_process_noise(model: LinearModel, accel_psd_m2ps3: float) -> np.ndarray:
-    """Q (2, 2) of the vertical axis ``[z, z_dot]`` over ``model.dt_s``."""
+    """Process noise of the vertical axis ``[z, z_dot]`` over ``model.dt_s``.
+
+    Parameters
+    ----------
+    model : LinearModel
+        The axis model.
+    accel_psd_m2ps3 : float
+        PSD of the vehicle's acceleration error (m^2/s^3).
+
+    Returns
+    -------
+    numpy.ndarray
+        Q (2, 2).
+    """
     return van_loan_covariance(model.A, model.B, np.array([[accel_psd_m2ps3]]), model.dt_s)

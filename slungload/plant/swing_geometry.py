@@ -14,11 +14,22 @@ import numpy as np
 
 
 def cable_and_rate(sx: float, sy: float, wx: float, wy: float) -> tuple[float, float, float, float, float, float]:
-    """Cable vector ``q`` and its rate ``q_dot`` (1/s) from swing angles (rad) and rates (rad/s).
+    """Cable vector ``q`` and its rate ``q_dot`` from swing angles and rates.
 
     ``q = v / n`` with ``v = (tan s_x, tan s_y, -1)``, ``n = |v|``, so
     ``q_dot = v_dot / n - v (v . v_dot) / n^3`` with ``v_dot = (w_x sec^2 s_x, w_y sec^2 s_y, 0)``.
-    Returns ``(q_x, q_y, q_z, qd_x, qd_y, qd_z)``.
+
+    Parameters
+    ----------
+    sx, sy : float
+        Swing angles (rad).
+    wx, wy : float
+        Their rates (rad/s).
+
+    Returns
+    -------
+    tuple of float
+        ``(q_x, q_y, q_z, qd_x, qd_y, qd_z)``; the rates in 1/s.
     """
     tx, ty = math.tan(sx), math.tan(sy)
     dvx, dvy = wx * (1.0 + tx * tx), wy * (1.0 + ty * ty)
@@ -33,6 +44,18 @@ def swing_rates_from_cable(q: np.ndarray, q_dot: np.ndarray) -> np.ndarray:
 
     ``d/dt atan2(q_x, -q_z) = (q_x qd_z - q_z qd_x) / (q_x^2 + q_z^2)``, likewise for y.
     The truth a filter's swing-rate estimate is scored against.
+
+    Parameters
+    ----------
+    q : numpy.ndarray
+        Cable vector(s) (..., 3).
+    q_dot : numpy.ndarray
+        Their rates (..., 3) 1/s.
+
+    Returns
+    -------
+    numpy.ndarray
+        (..., 2) swing rates (rad/s).
     """
     q, q_dot = np.asarray(q, dtype=float), np.asarray(q_dot, dtype=float)
     qz, qdz = q[..., 2], q_dot[..., 2]
@@ -43,7 +66,22 @@ def swing_rates_from_cable(q: np.ndarray, q_dot: np.ndarray) -> np.ndarray:
 
 def load_from_quad(quad_position_m: np.ndarray, quad_velocity_mps: np.ndarray, swing_rad: np.ndarray,
                    swing_rate_radps: np.ndarray, cable_length_m: float) -> tuple[np.ndarray, np.ndarray]:
-    """Load position (m) and velocity (m/s), world frame: ``x_L = x_Q + L q``, ``v_L = v_Q + L q_dot``."""
+    """Load position and velocity: ``x_L = x_Q + L q``, ``v_L = v_Q + L q_dot``.
+
+    Parameters
+    ----------
+    quad_position_m, quad_velocity_mps : numpy.ndarray
+        Vehicle position (3,) m and velocity (3,) m/s, world frame.
+    swing_rad, swing_rate_radps : numpy.ndarray
+        Swing angles (2,) rad and rates (2,) rad/s.
+    cable_length_m : float
+        Cable length (m).
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        Load position (3,) m and velocity (3,) m/s, world frame.
+    """
     qx, qy, qz, dqx, dqy, dqz = cable_and_rate(float(swing_rad[0]), float(swing_rad[1]),
                                                float(swing_rate_radps[0]), float(swing_rate_radps[1]))
     position = quad_position_m + cable_length_m * np.array([qx, qy, qz])
