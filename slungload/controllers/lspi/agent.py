@@ -262,7 +262,6 @@ class LSPIAgent:
         """Drop everything learned: statistics back to ``Gamma_0``, theta to zero, window emptied."""
         b, n = self.basis.agents, self.basis.n
         self.G = np.broadcast_to(self.options.beta_gamma * self._eye, (b, n, n)).copy()
-        self._diag = np.einsum("bii->bi", self.G)  # a writable view of G's diagonals
         self.z = np.zeros((b, n))
         self.theta = np.zeros((b, n))
         self.transitions = 0
@@ -274,6 +273,11 @@ class LSPIAgent:
         self._window_phi = np.zeros((b, w, n))
         self._window_reward = np.zeros((b, w))
         self._window_psi_next = np.zeros((b, w, self.basis.n_state))
+
+    @property
+    def _diag(self) -> np.ndarray:
+        """A writable view of G's diagonals (B, n); G may be replaced, so it is taken on use."""
+        return np.einsum("bii->bi", self.G)
 
     def reset(self, rng: np.random.Generator) -> None:
         """Start an episode: forget the pending transition.
@@ -486,7 +490,8 @@ class LSPIAgent:
         rho = self.options.forgetting
         if rho < 1.0:
             self.G *= rho
-            self._diag += (1.0 - rho) * self.options.beta_gamma
+            diagonal = self._diag
+            diagonal += (1.0 - rho) * self.options.beta_gamma
             self.z *= rho
         np.multiply(phi[:, :, None], diff[:, None, :], out=self._outer)
         self.G += self._outer
@@ -515,8 +520,8 @@ class LSPIAgent:
         psi_next = self._window_psi_next[:, :k]
         phi_next = self._phi(psi_next, self._greedy_from_psi(psi_next))
         self.G = np.matmul(phi.transpose(0, 2, 1), phi - self.options.gamma * phi_next)
-        self._diag = np.einsum("bii->bi", self.G)
-        self._diag += self.options.beta_gamma
+        diagonal = self._diag
+        diagonal += self.options.beta_gamma
         self.z = np.einsum("bwn,bw->bn", phi, self._window_reward[:, :k])
 
     def solve(self) -> None:
@@ -589,7 +594,6 @@ class LSPIAgent:
             self.forget()
         self.theta = arrays["theta"]
         self.G = arrays["G"].copy()
-        self._diag = np.einsum("bii->bi", self.G)
         self.z = arrays["z"].copy()
         if options.window:
             self._window_phi = arrays["window_phi"].copy()

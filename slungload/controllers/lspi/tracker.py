@@ -74,6 +74,8 @@ only; judged on seeds 0-9 with 2 mm / 0.005 rad sensor noise, as
 from __future__ import annotations
 
 import dataclasses
+import os
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping
@@ -84,7 +86,9 @@ import numpy as np
 from slungload.config import from_mapping, table_keys
 from slungload.controllers.base import Controller, check_estimate
 from slungload.controllers.lspi.agent import LSPIAgent, LSPIAgentOptions, decay_from_half_life, discount_from_horizon
+from slungload.controllers.lspi.agent import guarded_solve
 from slungload.controllers.lspi.basis import ChebyshevBasis
+from slungload.controllers.lspi.compiled import CompiledBuffers, compiled_step_function, compiler_available
 from slungload.controllers.lspi.quadratic import QuadraticBasis
 from slungload.controllers.pd import PDOptions
 from slungload.controllers.registry import (
@@ -102,6 +106,7 @@ from slungload.reference import Reference
 _PD_KEYS = tuple(table_keys(PDOptions))
 _PAPER_GAMMA = 0.9
 _DEFAULT_EPS_DECAY = 0.015
+_STEPS = ("compiled", "interpreted", "reference")
 
 
 @dataclass(frozen=True)
@@ -233,6 +238,7 @@ class LSPITrackerOptions:
     forgetting: float = 1.0
     greedy: str = "exact"
     learning: bool = True
+    step: str = "compiled"
     base: Any = PDOptions()
 
     def __post_init__(self) -> None:
@@ -259,6 +265,8 @@ class LSPITrackerOptions:
                 raise ValueError(f"give {per_step} (per step) or {per_time} (seconds), not both")
         if self.basis not in ("chebyshev", "quadratic"):
             raise ValueError(f"basis must be 'chebyshev' or 'quadratic', got {self.basis!r}")
+        if self.step not in _STEPS:
+            raise ValueError(f"step must be one of {', '.join(repr(k) for k in _STEPS)}, got {self.step!r}")
         if isinstance(self.extra_order, bool) or not isinstance(self.extra_order, int) or self.extra_order < 1:
             raise ValueError(f"extra_order must be an integer >= 1, got {self.extra_order!r}")
         try:
@@ -293,7 +301,7 @@ class LSPITrackerOptions:
                           ou_std=self.exploration_std, solve_every=self.solve_every,
                           warmup=int(round(self.exploration_phase_s / control_dt_s)), window=self.window,
                           window_iterations=self.window_iterations, forgetting=self.forgetting, greedy=self.greedy,
-                          pool=(0, 1) if self.share_xy else ())
+                          pool=(0, 1) if self.share_xy else (), fast_path=self.step != "reference")
 
 
 def tracker_options_from_table(table: Mapping[str, Any], where: str = "controller") -> LSPITrackerOptions:
@@ -437,7 +445,31 @@ class LSPITracker(Controller):
         self.agent = LSPIAgent(basis, c.agent_options(self.control_dt_s), learning=c.learning)
         self._io = _TrackerIO(self, names)
         self._may_explore = np.ones(3, dtype=bool)
+        self._compiled = self._compile()
         self.reset(np.random.default_rng(0))
+
+    def _compile(self) -> "_CompiledStep | None":
+        """The compiled whole step, or None for the options it does not cover (the agent has no
+        SX kernel: exploration "ou", a window, an exploration phase, the quadratic basis,
+        action order other than 2, grid greedy), for ``step`` "interpreted" or "reference",
+        and without a C compiler (a warning)."""
+        a = self.agent
+        if self.options.step != "compiled" or a._kernel is None:
+            return None
+        o = a.options
+        function = compiled_step_function(self._io.function, a._kernel.function, a.basis.agents, a.basis.n,
+                                          a._groups, o.forgetting, o.beta_gamma, o.rcond_min)
+        if function is None:
+            if not compiler_available() and not _compiler_switched_off():
+                warnings.warn("no C compiler found: the LSPI tracker runs its interpreted step (slower, same numbers)",
+                              RuntimeWarning, stacklevel=3)
+            return None
+        return _CompiledStep(self, function)
+
+    @property
+    def compiled(self) -> bool:
+        """Whether `act` runs the compiled whole step (`slungload.controllers.lspi.compiled`)."""
+        return self._compiled is not None
 
     @property
     def learning(self) -> bool:
@@ -485,7 +517,7 @@ class LSPITracker(Controller):
             Commanded acceleration (3,) m/s^2.
         """
         ref = reference.sample(t)
-        k = self._io
+        k = self._io if self._compiled is None else self._compiled.buffers
         c = self.options
         if c.use_error_integral:
             self._integral += self.control_dt_s * (ref.pos - estimate.load_position_m)
@@ -496,16 +528,25 @@ class LSPITracker(Controller):
         if not np.isfinite(k.v).all():
             check_estimate(estimate)  # names the non-finite field
             raise ValueError(f"reference at t = {t} is not finite")
+        may_explore = None
+        if c.exploration_swing_limit_rad is not None:
+            self._may_explore[:2] = np.abs(estimate.swing_rad) <= c.exploration_swing_limit_rad
+            may_explore = self._may_explore
+        if self._compiled is not None and self._compiled.options is not self.agent.options:
+            self._compiled = self._compile()  # a loaded file brought other options (they are baked in)
+        if self._compiled is not None:
+            self._first = False
+            self._u = self._compiled.step(may_explore)
+            cmd = self._compiled.buffers.cmd.copy() if self.base is None else self.base.act(t, estimate, reference)
+            cmd += self._u
+            np.minimum(cmd, self.command_limit_mps2, out=cmd)
+            return np.maximum(cmd, -self.command_limit_mps2, out=cmd)
         k.evaluate()
         if self._first:
             reward = None
             self._first = False
         else:
             reward = k.reward
-        may_explore = None
-        if c.exploration_swing_limit_rad is not None:
-            self._may_explore[:2] = np.abs(estimate.swing_rad) <= c.exploration_swing_limit_rad
-            may_explore = self._may_explore
         self._u = self.agent.step(k.x, reward, may_explore)
         cmd = (k.cmd if self.base is None else self.base.act(t, estimate, reference)) + self._u
         np.minimum(cmd, self.command_limit_mps2, out=cmd)
@@ -597,6 +638,98 @@ class _TrackerIO:
         self._buffer.set_arg(0, memoryview(self.v))
         for i, arr in enumerate((self.cmd, self.x.reshape(-1), self.reward)):
             self._buffer.set_res(i, memoryview(arr))
+
+
+def _compiler_switched_off() -> bool:
+    return os.environ.get("SLUNGLOAD_COMPILE", "1") == "0"
+
+
+class _CompiledStep:
+    """The agents' side of one compiled tracker step: the exploration draws and the counters,
+    as `LSPIAgent.step` does them, around one call of the compiled Function; the agent's
+    ``G``, ``z`` and ``theta`` are the current buffers after every step."""
+
+    def __init__(self, tracker: "LSPITracker", function: Any) -> None:
+        agent = tracker.agent
+        self.agent = agent
+        self.options = agent.options
+        self.buffers = CompiledBuffers(function, agent.basis.agents, agent.basis.n, len(agent._groups),
+                                       _TrackerIO.SIZE)
+        self._theta3 = [theta.reshape(agent.basis.agents, agent.basis.action_order + 1, -1)
+                        for theta in self.buffers.theta]
+        self._sync()
+        self._bind()
+
+    def _bind(self) -> None:
+        k, a = self.buffers, self.agent
+        a.G = k.G[k.current]
+        a.z = k.z[k.current]
+        a._theta = k.theta[k.current]
+        a._theta3 = self._theta3[k.current]
+
+    def _sync(self) -> None:
+        """Take arrays the agent was given since the last step (`LSPIAgent.forget`, `load`, a new theta)."""
+        k, a = self.buffers, self.agent
+        side = k.current
+        if a.G is not k.G[side]:
+            k.G[side][...] = a.G
+        if a.z is not k.z[side]:
+            k.z[side][...] = a.z
+        if a._theta is not k.theta[side]:
+            k.theta[side][...] = a._theta
+
+    def step(self, may_explore: np.ndarray | None) -> np.ndarray:
+        """The agents' actions (B,) after one compiled call on the tracker's filled ``v``."""
+        a, k = self.agent, self.buffers
+        self._sync()
+        learn = a.learning and a._has_prev
+        if a.learning:
+            # The exploration probability after this step's transition is counted, as in `LSPIAgent.step`.
+            explore = a._rng.random(a.basis.agents) < a._epsilon_at(a.transitions + int(learn))
+            if may_explore is not None:
+                explore &= may_explore
+            k.explore[...] = explore
+            if explore.any():
+                k.u_explore[...] = a._rng.uniform(a._a_lo, a._a_hi)
+        else:
+            k.explore[...] = 0.0
+        due = learn and a._since_solve + 1 >= a.options.solve_every
+        k.flags[0], k.flags[1], k.flags[2] = float(learn), float(a.solves > 0), float(due)
+        k.evaluate()
+        if learn:
+            a.transitions += 1
+            a._since_solve += 1
+        if due:
+            a._since_solve = 0
+            a.solves += 1
+            if k.status.any():
+                self._reference_solves()
+        if a.learning:
+            a._has_prev = True
+        else:  # a replaying agent keeps the last learning step's features
+            k.phi[k.current][...] = k.phi[1 - k.current]
+        self._bind()
+        return k.u.copy()
+
+    def _reference_solves(self) -> None:
+        """The groups the compiled solve handed back: `guarded_solve` as `LSPIAgent.solve`
+        runs it, then the step again (learning off) for the action with the new theta."""
+        a, k = self.agent, self.buffers
+        side = k.current
+        G, z, theta = k.G[side], k.z[side], k.theta[side]
+        for group, status in zip(a._groups, k.status):
+            if not status:
+                continue
+            matrix, rhs = (G[group[0]], z[group[0]]) if len(group) == 1 else \
+                (G[group].sum(axis=0), z[group].sum(axis=0))
+            solution, regularised = guarded_solve(matrix, rhs, a.options.rcond_min, a.options.tikhonov)
+            a.regularised_solves += int(regularised)
+            if np.isfinite(solution).all():
+                theta[group] = solution
+            else:
+                a.kept_theta += 1
+        k.flags[0], k.flags[1], k.flags[2] = 0.0, 1.0, 0.0
+        k.evaluate()
 
 
 register_controller("lspi", ControllerKind(LSPITracker, LSPITrackerOptions, tracker_options_from_table))
