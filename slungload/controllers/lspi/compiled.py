@@ -175,7 +175,7 @@ def _compiler() -> str | None:
 
 
 def _build(io: ca.Function, step: ca.Function, b: int, n: int, groups: list[list[int]], rho: float,
-           beta: float, rcond_min: float, directory: str) -> ca.Function:
+           beta: float, rcond_min: float, limit: float, directory: str) -> ca.Function:
     """The whole step as one MX Function (module docstring); io and step are SX Functions.
     Building the solve's C body compiles it once in `directory`."""
     v = ca.MX.sym("v", io.size1_in(0))
@@ -183,9 +183,12 @@ def _build(io: ca.Function, step: ca.Function, b: int, n: int, groups: list[list
     g = ca.MX.sym("G", b * n * n)
     z = ca.MX.sym("z", b * n)
     phi_prev = ca.MX.sym("phi_prev", b * n)
-    flags = ca.MX.sym("flags", 3)  # learn, improved (a solve happened), due (improve this step)
-    explore = ca.MX.sym("explore", b)
+    # learn, improved (a solve happened), due (improve this step), eps (the exploration level)
+    flags = ca.MX.sym("flags", 4)
+    draw = ca.MX.sym("draw", b)  # uniform draws in [0, 1): agent i explores when draw_i < eps and may_i
+    may = ca.MX.sym("may_explore", b)
     u_explore = ca.MX.sym("u_explore", b)
+    explore = (draw < flags[3]) * may
     cmd, x, reward = io(v)
     zeros = ca.MX.zeros(b)
     _, _, diff = step(x, theta, flags[1], zeros, zeros, phi_prev)
@@ -227,17 +230,20 @@ def _build(io: ca.Function, step: ca.Function, b: int, n: int, groups: list[list
     theta_new, solve_status = solve_switch(flags[2], g_new, z_new, theta)
     improved = ca.fmax(flags[1], flags[2])
     u, phi_taken, _ = step(x, theta_new, improved, explore, u_explore, phi_prev)
-    return ca.Function("lspi_tracker_step", [v, theta, g, z, phi_prev, flags, explore, u_explore],
-                       [cmd, u, phi_taken, g_new, z_new, theta_new, solve_status],
-                       ["v", "theta", "G", "z", "phi_prev", "flags", "explore", "u_explore"],
-                       ["cmd", "u", "phi_taken", "G_next", "z_next", "theta_next", "solve_status"])
+    # The tracker's command, clipped as `LSPITracker.act` clips it (min, then max).
+    cmd = ca.fmax(ca.fmin(cmd + u, limit), -limit)
+    finite = ca.sum1(v * 0.0)  # NaN when some input is not finite
+    return ca.Function("lspi_tracker_step", [v, theta, g, z, phi_prev, flags, draw, may, u_explore],
+                       [cmd, u, phi_taken, g_new, z_new, theta_new, solve_status, finite],
+                       ["v", "theta", "G", "z", "phi_prev", "flags", "draw", "may_explore", "u_explore"],
+                       ["cmd", "u", "phi_taken", "G_next", "z_next", "theta_next", "solve_status", "finite"])
 
 
 def _key(io: ca.Function, step: ca.Function, b: int, n: int, groups: list[list[int]], rho: float, beta: float,
-         rcond_min: float) -> str:
+         rcond_min: float, limit: float) -> str:
     """What the generated code depends on: the SX parts' code, the layout and the solve's source."""
     text = "\n".join((io.serialize(), step.serialize(), f"{b} {n} {solve_groups_layout(groups)} {rho!r} {beta!r} "
-                      f"{rcond_min!r} {_RCOND_MARGIN!r}", _SOLVE_BODY, _UPDATE_BODY, Path(__file__).read_text(), ca.__version__))
+                      f"{rcond_min!r} {limit!r} {_RCOND_MARGIN!r}", _SOLVE_BODY, _UPDATE_BODY, Path(__file__).read_text(), ca.__version__))
     return hashlib.sha256(text.encode()).hexdigest()[:20]
 
 
@@ -247,7 +253,7 @@ def _load(library: str) -> ca.Function:
 
 
 def compiled_step_function(io: ca.Function, step: ca.Function, b: int, n: int, groups: list[list[int]],
-                           rho: float, beta: float, rcond_min: float) -> ca.Function | None:
+                           rho: float, beta: float, rcond_min: float, limit: float) -> ca.Function | None:
     """The tracker's step compiled to a shared library (built on first use, then cached).
 
     Parameters
@@ -262,24 +268,26 @@ def compiled_step_function(io: ca.Function, step: ca.Function, b: int, n: int, g
         The agents solved together (pooled agents share one solve).
     rho, beta, rcond_min : float
         Forgetting, ``beta_Gamma`` and the guarded solve's threshold (`LSPIAgentOptions`).
+    limit : float
+        The command limit (m/s^2): ``cmd`` is ``clip(cmd_pd + u, -limit, limit)``.
 
     Returns
     -------
     casadi.Function or None
-        The compiled Function (inputs ``v, theta, G, z, phi_prev, flags, explore,
-        u_explore``; outputs ``cmd, u, phi_taken, G_next, z_next, theta_next,
-        solve_status``), or None without a compiler (a warning says why when the build
-        failed).
+        The compiled Function (inputs ``v, theta, G, z, phi_prev, flags, draw,
+        may_explore, u_explore``; outputs ``cmd`` (the clipped command; meaningful for a
+        PD base), ``u, phi_taken, G_next, z_next, theta_next, solve_status, finite``), or
+        None without a compiler (a warning says why when the build failed).
     """
     compiler = _compiler()
     if compiler is None:
         return None
-    library = cache_dir() / f"lspi_tracker_step_{_key(io, step, b, n, groups, rho, beta, rcond_min)}.so"
+    library = cache_dir() / f"lspi_tracker_step_{_key(io, step, b, n, groups, rho, beta, rcond_min, limit)}.so"
     if not library.exists():
         try:
             library.parent.mkdir(parents=True, exist_ok=True)
             with tempfile.TemporaryDirectory(dir=library.parent) as build:
-                function = _build(io, step, b, n, groups, rho, beta, rcond_min, build)
+                function = _build(io, step, b, n, groups, rho, beta, rcond_min, limit, build)
                 generator = ca.CodeGenerator("lspi_tracker_step.c")
                 generator.add(function)
                 source = generator.dump()
@@ -316,9 +324,11 @@ class CompiledBuffers:
 
     def __init__(self, function: ca.Function, b: int, n: int, groups: int, size_v: int) -> None:
         self.v = np.zeros(size_v)
-        self.flags = np.zeros(3)
-        self.explore = np.zeros(b)
+        self.flags = np.zeros(4)
+        self.draw = np.zeros(b)
+        self.may_explore = np.ones(b)
         self.u_explore = np.zeros(b)
+        self.finite = np.zeros(1)
         self.cmd = np.zeros(3)
         self.u = np.zeros(b)
         self.status = np.zeros(groups)
@@ -332,10 +342,10 @@ class CompiledBuffers:
             buffer, evaluate = function.buffer()
             other = 1 - side
             for k, arr in enumerate((self.v, self.theta[side], self.G[side], self.z[side], self.phi[side],
-                                     self.flags, self.explore, self.u_explore)):
+                                     self.flags, self.draw, self.may_explore, self.u_explore)):
                 buffer.set_arg(k, memoryview(arr.reshape(-1)))
             for k, arr in enumerate((self.cmd, self.u, self.phi[other], self.G[other], self.z[other],
-                                     self.theta[other], self.status)):
+                                     self.theta[other], self.status, self.finite)):
                 buffer.set_res(k, memoryview(arr.reshape(-1)))
             # The buffer objects must outlive their use: they live as long as this object.
             self._buffers.append((buffer, evaluate))
@@ -343,4 +353,8 @@ class CompiledBuffers:
     def evaluate(self) -> None:
         """One call on the current set; the results land in the other set, which becomes current."""
         self._buffers[self.current][1]()
+        self.current = 1 - self.current
+
+    def undo(self) -> None:
+        """Make the set before the last call current again (its arrays were only read)."""
         self.current = 1 - self.current

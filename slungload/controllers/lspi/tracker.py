@@ -458,7 +458,8 @@ class LSPITracker(Controller):
             return None
         o = a.options
         function = compiled_step_function(self._io.function, a._kernel.function, a.basis.agents, a.basis.n,
-                                          a._groups, o.forgetting, o.beta_gamma, o.rcond_min)
+                                          a._groups, o.forgetting, o.beta_gamma, o.rcond_min,
+                                          float(self.command_limit_mps2))
         if function is None:
             if not compiler_available() and not _compiler_switched_off():
                 warnings.warn("no C compiler found: the LSPI tracker runs its interpreted step (slower, same numbers)",
@@ -517,30 +518,33 @@ class LSPITracker(Controller):
             Commanded acceleration (3,) m/s^2.
         """
         ref = reference.sample(t)
+        if self._compiled is not None and self._compiled.options is not self.agent.options:
+            self._compiled = self._compile()  # a loaded file brought other options (they are baked in)
         k = self._io if self._compiled is None else self._compiled.buffers
         c = self.options
         if c.use_error_integral:
             self._integral += self.control_dt_s * (ref.pos - estimate.load_position_m)
             np.clip(self._integral, -c.error_integral_scale_ms, c.error_integral_scale_ms, out=self._integral)
-        k.v[:] = np.concatenate((ref.pos, ref.vel, ref.acc, estimate.quad_position_m, estimate.quad_velocity_mps,
-                                 estimate.load_position_m, estimate.load_velocity_mps, estimate.swing_rad,
-                                 estimate.swing_rate_radps, self._u, self._integral))
-        if not np.isfinite(k.v).all():
-            check_estimate(estimate)  # names the non-finite field
-            raise ValueError(f"reference at t = {t} is not finite")
+        np.concatenate((ref.pos, ref.vel, ref.acc, estimate.quad_position_m, estimate.quad_velocity_mps,
+                        estimate.load_position_m, estimate.load_velocity_mps, estimate.swing_rad,
+                        estimate.swing_rate_radps, self._u, self._integral), out=k.v)
         may_explore = None
         if c.exploration_swing_limit_rad is not None:
             self._may_explore[:2] = np.abs(estimate.swing_rad) <= c.exploration_swing_limit_rad
             may_explore = self._may_explore
-        if self._compiled is not None and self._compiled.options is not self.agent.options:
-            self._compiled = self._compile()  # a loaded file brought other options (they are baked in)
         if self._compiled is not None:
+            u = self._compiled.step(may_explore)
+            if u is None:  # the inputs were not finite; nothing was learned
+                self._not_finite(t, estimate)
             self._first = False
-            self._u = self._compiled.step(may_explore)
-            cmd = self._compiled.buffers.cmd.copy() if self.base is None else self.base.act(t, estimate, reference)
-            cmd += self._u
+            self._u = u
+            if self.base is None:
+                return self._compiled.buffers.cmd.copy()
+            cmd = self.base.act(t, estimate, reference) + self._u
             np.minimum(cmd, self.command_limit_mps2, out=cmd)
             return np.maximum(cmd, -self.command_limit_mps2, out=cmd)
+        if not np.isfinite(k.v).all():
+            self._not_finite(t, estimate)
         k.evaluate()
         if self._first:
             reward = None
@@ -551,6 +555,11 @@ class LSPITracker(Controller):
         cmd = (k.cmd if self.base is None else self.base.act(t, estimate, reference)) + self._u
         np.minimum(cmd, self.command_limit_mps2, out=cmd)
         return np.maximum(cmd, -self.command_limit_mps2, out=cmd)
+
+    @staticmethod
+    def _not_finite(t: float, estimate: Estimate) -> None:
+        check_estimate(estimate)  # names the non-finite field
+        raise ValueError(f"reference at t = {t} is not finite")
 
     @property
     def correction_mps2(self) -> np.ndarray:
@@ -655,6 +664,7 @@ class _CompiledStep:
         self.options = agent.options
         self.buffers = CompiledBuffers(function, agent.basis.agents, agent.basis.n, len(agent._groups),
                                        _TrackerIO.SIZE)
+        self._solve_every = agent.options.solve_every
         self._theta3 = [theta.reshape(agent.basis.agents, agent.basis.action_order + 1, -1)
                         for theta in self.buffers.theta]
         self._sync()
@@ -678,24 +688,33 @@ class _CompiledStep:
         if a._theta is not k.theta[side]:
             k.theta[side][...] = a._theta
 
-    def step(self, may_explore: np.ndarray | None) -> np.ndarray:
-        """The agents' actions (B,) after one compiled call on the tracker's filled ``v``."""
+    def step(self, may_explore: np.ndarray | None) -> np.ndarray | None:
+        """The agents' actions (B,) after one compiled call on the tracker's filled ``v``;
+        None (and nothing changed) when ``v`` is not finite."""
         a, k = self.agent, self.buffers
         self._sync()
-        learn = a.learning and a._has_prev
-        if a.learning:
-            # The exploration probability after this step's transition is counted, as in `LSPIAgent.step`.
-            explore = a._rng.random(a.basis.agents) < a._epsilon_at(a.transitions + int(learn))
-            if may_explore is not None:
-                explore &= may_explore
-            k.explore[...] = explore
-            if explore.any():
+        learning = a.learning
+        learn = learning and a._has_prev
+        if learning:
+            # The draws of `LSPIAgent.step`: random(B), then uniform(U) only when some agent explores;
+            # the exploration probability after this step's transition is counted.
+            eps = a._epsilon_at(a.transitions + learn)
+            draw = a._rng.random(a.basis.agents, out=k.draw)
+            if may_explore is None:
+                explores = min(draw) < eps
+            else:
+                k.may_explore[...] = may_explore
+                explores = bool(((draw < eps) & may_explore).any())
+            if explores:
                 k.u_explore[...] = a._rng.uniform(a._a_lo, a._a_hi)
         else:
-            k.explore[...] = 0.0
-        due = learn and a._since_solve + 1 >= a.options.solve_every
-        k.flags[0], k.flags[1], k.flags[2] = float(learn), float(a.solves > 0), float(due)
+            eps = -1.0
+        due = learn and a._since_solve + 1 >= self._solve_every
+        k.flags[:] = (learn, a.solves > 0, due, eps)
         k.evaluate()
+        if k.finite[0] != 0.0:
+            k.undo()
+            return None
         if learn:
             a.transitions += 1
             a._since_solve += 1
@@ -704,7 +723,7 @@ class _CompiledStep:
             a.solves += 1
             if k.status.any():
                 self._reference_solves()
-        if a.learning:
+        if learning:
             a._has_prev = True
         else:  # a replaying agent keeps the last learning step's features
             k.phi[k.current][...] = k.phi[1 - k.current]
@@ -728,7 +747,7 @@ class _CompiledStep:
                 theta[group] = solution
             else:
                 a.kept_theta += 1
-        k.flags[0], k.flags[1], k.flags[2] = 0.0, 1.0, 0.0
+        k.flags[:3] = (0.0, 1.0, 0.0)
         k.evaluate()
 
 
