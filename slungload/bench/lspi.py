@@ -12,17 +12,32 @@ calls) of the default tracker with each extension of `OPTION_VARIANTS` (a sample
 of 200 or 1000 transitions, OU exploration, the quadratic Q basis, the rate and extra
 inputs). The window variants pay for rebuilding Lambda every K_theta steps, which the
 mean shows and the median (six steps in seven) mostly does not.
+
+The tracker's step runs compiled by default (`slungload.controllers.lspi.compiled`:
+one generated C call a step). ``lspi_compiled_*`` compares it, in one run, with the
+interpreted step (``step = "interpreted"``: the per-part SX kernels in CasADi's virtual
+machine, the statistics update in NumPy and the LAPACK solve, the tracker's step before
+the compiled one, kept selectable): both trackers replay the same estimates in
+alternating blocks of 500 calls, so both see the same load on the machine. Figures per
+path (median, mean, p99 in us), ``lspi_compiled_mean_ratio`` (compiled mean over
+interpreted mean), ``lspi_compiled_mean_over_median`` (the solve's tail: the mean over
+the median), the same for the paper scenarios' tracker (``_paper_line``), the machine's
+1-minute load average when the comparison began, and the commit of the code measured.
 """
 
 from __future__ import annotations
 
+import os
+import subprocess
 import time
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from slungload.controllers.lspi import ChebyshevBasis, LSPIAgent, LSPIAgentOptions
 from slungload.studies.reproduce import step_timing, with_controller
+from slungload.studies.reproduce.experiments import _replayed_estimates
 from slungload.studies.scenario import load_scenario
 
 __all__ = ["OPTION_VARIANTS", "run"]
@@ -111,6 +126,77 @@ def _tracker_timing(options: dict[str, Any], steps: int, quick: bool = False) ->
                        steps)
 
 
+def _commit() -> str:
+    """The git commit of the code measured ("unknown" outside a git checkout)."""
+    try:
+        result = subprocess.run(["git", "rev-parse", "--short=12", "HEAD"], cwd=Path(__file__).parent,
+                                capture_output=True, text=True, timeout=10)
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+    dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=Path(__file__).parent,
+                           capture_output=True, text=True, timeout=10).stdout.strip()
+    return (result.stdout.strip() + ("+uncommitted changes" if dirty else "")) if result.returncode == 0 else "unknown"
+
+
+def compiled_against_interpreted(scenario: Any, steps: int, block: int = 500) -> dict[str, float]:
+    """Per-call times of ``act`` of the scenario's tracker, compiled and interpreted, interleaved.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        A scenario whose controller is kind "lspi" (its ``step`` option is overridden).
+    steps : int
+        Calls timed per path.
+    block : int
+        Calls of one path before the other's turn.
+
+    Returns
+    -------
+    dict
+        ``{path}_{median,mean,p99}_us`` for ``compiled`` and ``interpreted`` (us),
+        ``compiled`` (1.0 when the compiled step was built, else 0.0), ``n`` and
+        ``load_average``.
+    """
+    estimates = _replayed_estimates(scenario)
+    reference = scenario.reference()
+    options = dict(scenario.controller_options)
+    trackers = {}
+    for path in ("compiled", "interpreted"):
+        tracker = with_controller(scenario, "lspi", {**options, "step": path}).build_controller()
+        tracker.reset(np.random.default_rng(0))
+        trackers[path] = tracker
+    times = {path: np.empty(steps) for path in trackers}
+    load = float(os.getloadavg()[0])
+    for start in range(0, steps, block):
+        for path, tracker in trackers.items():
+            out = times[path]
+            for k in range(start, min(start + block, steps)):
+                estimate = estimates[k % len(estimates)]
+                began = time.perf_counter_ns()
+                tracker.act(estimate.t_s, estimate, reference)
+                out[k] = time.perf_counter_ns() - began
+    figures: dict[str, float] = {"load_average": load, "n": float(trackers["compiled"].agent.basis.n),
+                                 "compiled": float(trackers["compiled"].compiled)}
+    for path, ns in times.items():
+        us = ns / 1e3
+        figures.update({f"{path}_median_us": float(np.median(us)), f"{path}_mean_us": float(np.mean(us)),
+                        f"{path}_p99_us": float(np.percentile(us, 99))})
+    return figures
+
+
+def _comparison_figures(figures: dict[str, float], suffix: str) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for path in ("compiled", "interpreted"):
+        for stat in ("median", "mean", "p99"):
+            out[f"lspi_{path}_step_us_{stat}{suffix}"] = figures[f"{path}_{stat}_us"]
+    out[f"lspi_compiled_mean_ratio{suffix}"] = figures["compiled_mean_us"] / figures["interpreted_mean_us"]
+    out[f"lspi_compiled_median_ratio{suffix}"] = figures["compiled_median_us"] / figures["interpreted_median_us"]
+    out[f"lspi_compiled_mean_over_median{suffix}"] = figures["compiled_mean_us"] / figures["compiled_median_us"]
+    out[f"lspi_compiled_built{suffix}"] = bool(figures["compiled"])
+    out[f"lspi_compiled_load_average{suffix}"] = figures["load_average"]
+    return out
+
+
 def run(quick: bool = False) -> dict[str, Any]:
     """The LSPI tracker's and agents' step times (module docstring).
 
@@ -136,6 +222,14 @@ def run(quick: bool = False) -> dict[str, Any]:
         "lspi_step_us_p99_paper_line": paper["p99_us"],
         "lspi_step_basis_n_paper_line": paper["n"],
     }
+    flight = _QUICK_FLIGHT if quick else None
+    out.update(_comparison_figures(compiled_against_interpreted(
+        with_controller(load_scenario("paper_line", flight), "lspi", {}), steps, min(500, steps)), ""))
+    out.update(_comparison_figures(compiled_against_interpreted(
+        load_scenario("paper_line", flight), steps, min(500, steps)), "_paper_line"))
+    out["lspi_compiled_note"] = (f"code at commit {_commit()}; compiled = the default step, interpreted = step "
+                                 "'interpreted' (the tracker's step before the compiled one); both trackers "
+                                 "learning on the same replayed estimates, timed in alternating blocks of 500 calls")
     for label, options in OPTION_VARIANTS.items():
         figures = _tracker_timing(options, variant_steps, quick)
         out[f"lspi_step_us_{label}"] = figures["median_us"]

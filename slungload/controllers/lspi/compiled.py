@@ -9,16 +9,13 @@ transition since the last improvement arrives, the guarded solve of every solve
 group followed by the greedy action with the new theta and the features of the action
 taken. The solve is a Switch branch: the other K_theta - 1 steps do not pay for it.
 
-The solve (`_SOLVE_BODY`, C inside the generated file): LU with partial pivoting,
-the 1-norm, Hager's estimate of ``||G^-1||_1`` (Hager, "Condition estimates", SIAM J.
-Sci. Stat. Comput. 5, 1984; the estimator LAPACK's gecon refines) and the triangular
-solves. It accepts theta when the estimated reciprocal condition number is at least
-``_RCOND_MARGIN`` times ``rcond_min`` and theta is finite. Otherwise it reports the
-group, and the caller runs the reference `guarded_solve` on it (which then decides
-between LU, the regularised equations and keeping theta, exactly as the NumPy path
-does) and evaluates the step again for the action. Both estimates bound
-``||G^-1||_1`` from below, so the margin keeps every matrix the reference would not
-solve by LU out of the compiled solve.
+The solve (`_SOLVE_BODY`, C inside the generated file) is the first branch of
+`agent.guarded_solve` on the same LAPACK routines (dlange, dgetrf, dgecon, dgetrs, whose
+addresses SciPy exports, `lapack_addresses`), so its theta and its condition test are
+the NumPy path's to the bit. When that branch does not give a finite theta (singular,
+``rcond < rcond_min``), the group is reported and the caller runs `guarded_solve` on it
+(the regularised equations, or keeping theta, as the NumPy path does) and evaluates the
+step again for the action.
 
 The Function is generated to C and compiled once per configuration (cached with the
 simulator's compiled step, `slungload.plant.integrator.cache_dir`). Without a C compiler
@@ -37,77 +34,78 @@ import tempfile
 import warnings
 from pathlib import Path
 
+import ctypes
+
 import casadi as ca
 import numpy as np
 
 from slungload.plant.integrator import cache_dir
 
-__all__ = ["CompiledBuffers", "compiled_step_function", "compiler_available", "solve_groups_layout"]
+__all__ = ["CompiledBuffers", "compiled_step_function", "compiler_available", "lapack_addresses",
+           "solve_groups_layout"]
 
-_RCOND_MARGIN = 1e3
-
-# Row-major A (n x n), rhs b (n) -> x (n), status (0: x is the LU solution; 1: the caller
-# must solve). Hager's estimator: at most five pairs of solves with A and A^T.
+# Row-major A (n x n), rhs b (n), the LAPACK routines' addresses -> x (n), status (0: x is the
+# solution; 1: the caller must solve). `guarded_solve`'s first branch, on the same routines:
+# dlange, dgetrf, dgecon, dgetrs on the column-major copy. No early return: the generated
+# code copies the outputs after the body.
 _SOLVE_BODY = r"""
-  const int q_n = @N@;
-  double q_lu[@N@ * @N@], q_y[@N@], q_w[@N@], q_xv[@N@];
-  int q_piv[@N@];
-  int q_i, q_j, q_k, q_it, q_jmax;
-  double q_anorm = 0.0, q_est = 0.0, q_rcond, q_s, q_big, q_v;
-  for (q_i = 0; q_i < q_n * q_n; ++q_i) q_lu[q_i] = A[q_i];
-  for (q_j = 0; q_j < q_n; ++q_j) {
-    q_s = 0.0;
-    for (q_i = 0; q_i < q_n; ++q_i) q_s += fabs(A[q_i * q_n + q_j]);
-    if (!(q_s <= q_anorm)) q_anorm = q_s;
-  }
+  typedef void (*q_getrf_t)(int *, int *, double *, int *, int *, int *);
+  typedef void (*q_getrs_t)(char *, int *, int *, double *, int *, int *, double *, int *, int *);
+  typedef void (*q_gecon_t)(char *, int *, double *, int *, double *, double *, double *, int *, int *);
+  typedef double (*q_lange_t)(char *, int *, int *, double *, int *, double *);
+  union { double d; q_getrf_t f; } q_getrf;
+  union { double d; q_getrs_t f; } q_getrs;
+  union { double d; q_gecon_t f; } q_gecon;
+  union { double d; q_lange_t f; } q_lange;
+  double q_a[@N@ * @N@], q_work[4 * @N@], q_anorm, q_rcond;
+  int q_ipiv[@N@], q_iwork[@N@], q_n = @N@, q_one = 1, q_info = 0, q_i, q_j;
+  char q_norm = '1', q_trans = 'N';
+  q_getrf.d = lapack[0];
+  q_getrs.d = lapack[1];
+  q_gecon.d = lapack[2];
+  q_lange.d = lapack[3];
   status[0] = 1.0;
   for (q_i = 0; q_i < q_n; ++q_i) x[q_i] = 0.0;
-  if (!isfinite(q_anorm)) goto q_done;
-  for (q_k = 0; q_k < q_n; ++q_k) {
-    q_jmax = q_k; q_big = fabs(q_lu[q_k * q_n + q_k]);
-    for (q_i = q_k + 1; q_i < q_n; ++q_i) { q_v = fabs(q_lu[q_i * q_n + q_k]); if (q_v > q_big) { q_big = q_v; q_jmax = q_i; } }
-    q_piv[q_k] = q_jmax;
-    if (q_big == 0.0) goto q_done;
-    if (q_jmax != q_k) for (q_j = 0; q_j < q_n; ++q_j) { q_v = q_lu[q_k * q_n + q_j]; q_lu[q_k * q_n + q_j] = q_lu[q_jmax * q_n + q_j]; q_lu[q_jmax * q_n + q_j] = q_v; }
-    for (q_i = q_k + 1; q_i < q_n; ++q_i) {
-      double q_l = q_lu[q_i * q_n + q_k] / q_lu[q_k * q_n + q_k];
-      q_lu[q_i * q_n + q_k] = q_l;
-      for (q_j = q_k + 1; q_j < q_n; ++q_j) q_lu[q_i * q_n + q_j] -= q_l * q_lu[q_k * q_n + q_j];
+  for (q_i = 0; q_i < q_n; ++q_i)
+    for (q_j = 0; q_j < q_n; ++q_j) q_a[q_j * q_n + q_i] = A[q_i * q_n + q_j];
+  q_anorm = q_lange.f(&q_norm, &q_n, &q_n, q_a, &q_n, q_work);
+  q_getrf.f(&q_n, &q_n, q_a, &q_n, q_ipiv, &q_info);
+  if (q_info == 0) {
+    q_gecon.f(&q_norm, &q_n, q_a, &q_n, &q_anorm, &q_rcond, q_work, q_iwork, &q_info);
+    if (q_info == 0 && q_rcond >= @RCOND@) {
+      for (q_i = 0; q_i < q_n; ++q_i) x[q_i] = b[q_i];
+      q_getrs.f(&q_trans, &q_n, &q_one, q_a, &q_n, q_ipiv, x, &q_n, &q_info);
+      if (q_info == 0) {
+        status[0] = 0.0;
+        for (q_i = 0; q_i < q_n; ++q_i) if (!isfinite(x[q_i])) status[0] = 1.0;
+      }
     }
   }
-#define LSPI_SOLVE(r) \
-  for (q_k = 0; q_k < q_n; ++q_k) if (q_piv[q_k] != q_k) { q_v = r[q_k]; r[q_k] = r[q_piv[q_k]]; r[q_piv[q_k]] = q_v; } \
-  for (q_i = 1; q_i < q_n; ++q_i) { q_s = r[q_i]; for (q_j = 0; q_j < q_i; ++q_j) q_s -= q_lu[q_i * q_n + q_j] * r[q_j]; r[q_i] = q_s; } \
-  for (q_i = q_n - 1; q_i >= 0; --q_i) { q_s = r[q_i]; for (q_j = q_i + 1; q_j < q_n; ++q_j) q_s -= q_lu[q_i * q_n + q_j] * r[q_j]; r[q_i] = q_s / q_lu[q_i * q_n + q_i]; }
-#define LSPI_SOLVE_T(r) \
-  for (q_i = 0; q_i < q_n; ++q_i) { q_s = r[q_i]; for (q_j = 0; q_j < q_i; ++q_j) q_s -= q_lu[q_j * q_n + q_i] * r[q_j]; r[q_i] = q_s / q_lu[q_i * q_n + q_i]; } \
-  for (q_i = q_n - 2; q_i >= 0; --q_i) { q_s = r[q_i]; for (q_j = q_i + 1; q_j < q_n; ++q_j) q_s -= q_lu[q_j * q_n + q_i] * r[q_j]; r[q_i] = q_s; } \
-  for (q_k = q_n - 1; q_k >= 0; --q_k) if (q_piv[q_k] != q_k) { q_v = r[q_k]; r[q_k] = r[q_piv[q_k]]; r[q_piv[q_k]] = q_v; }
-  for (q_i = 0; q_i < q_n; ++q_i) q_xv[q_i] = 1.0 / q_n;
-  for (q_it = 0; q_it < 5; ++q_it) {
-    for (q_i = 0; q_i < q_n; ++q_i) q_y[q_i] = q_xv[q_i];
-    LSPI_SOLVE(q_y)
-    q_s = 0.0;
-    for (q_i = 0; q_i < q_n; ++q_i) { q_s += fabs(q_y[q_i]); q_w[q_i] = q_y[q_i] >= 0.0 ? 1.0 : -1.0; }
-    if (!(q_s <= q_est)) q_est = q_s;
-    LSPI_SOLVE_T(q_w)
-    q_jmax = 0; q_big = fabs(q_w[0]); q_s = 0.0;
-    for (q_i = 0; q_i < q_n; ++q_i) { q_s += q_w[q_i] * q_xv[q_i]; if (fabs(q_w[q_i]) > q_big) { q_big = fabs(q_w[q_i]); q_jmax = q_i; } }
-    if (q_it > 0 && q_big <= q_s) break;
-    for (q_i = 0; q_i < q_n; ++q_i) q_xv[q_i] = 0.0;
-    q_xv[q_jmax] = 1.0;
-  }
-  q_rcond = 1.0 / (q_anorm * q_est);
-  if (!(q_rcond >= @RCOND@)) goto q_done;
-  for (q_i = 0; q_i < q_n; ++q_i) q_y[q_i] = b[q_i];
-  LSPI_SOLVE(q_y)
-#undef LSPI_SOLVE
-#undef LSPI_SOLVE_T
-  for (q_i = 0; q_i < q_n; ++q_i) if (!isfinite(q_y[q_i])) goto q_done;
-  for (q_i = 0; q_i < q_n; ++q_i) x[q_i] = q_y[q_i];
-  status[0] = 0.0;
-q_done:;
 """
+
+
+def lapack_addresses() -> np.ndarray:
+    """The addresses of SciPy's dgetrf, dgetrs, dgecon and dlange, as the bits of 4 doubles.
+
+    The compiled solve calls the very routines `scipy.linalg.lapack` wraps (SciPy's
+    ``cython_lapack`` exports their addresses), so it computes the reference's numbers.
+
+    Returns
+    -------
+    numpy.ndarray
+        (4,) float64 whose bit patterns are the addresses.
+    """
+    from scipy.linalg import cython_lapack
+
+    get_name = ctypes.pythonapi.PyCapsule_GetName
+    get_name.restype, get_name.argtypes = ctypes.c_char_p, [ctypes.py_object]
+    get_pointer = ctypes.pythonapi.PyCapsule_GetPointer
+    get_pointer.restype, get_pointer.argtypes = ctypes.c_void_p, [ctypes.py_object, ctypes.c_char_p]
+    addresses = []
+    for name in ("dgetrf", "dgetrs", "dgecon", "dlange"):
+        capsule = cython_lapack.__pyx_capi__[name]
+        addresses.append(get_pointer(capsule, get_name(capsule)))
+    return np.array(addresses, dtype=np.uint64).view(np.float64)
 
 
 # learn = 0 copies; otherwise the statistics update of `LSPIAgent._accumulate`.
@@ -188,6 +186,7 @@ def _build(io: ca.Function, step: ca.Function, b: int, n: int, groups: list[list
     draw = ca.MX.sym("draw", b)  # uniform draws in [0, 1): agent i explores when draw_i < eps and may_i
     may = ca.MX.sym("may_explore", b)
     u_explore = ca.MX.sym("u_explore", b)
+    lapack_in = ca.MX.sym("lapack", 4)  # `lapack_addresses`
     explore = (draw < flags[3]) * may
     cmd, x, reward = io(v)
     zeros = ca.MX.zeros(b)
@@ -208,10 +207,11 @@ def _build(io: ca.Function, step: ca.Function, b: int, n: int, groups: list[list
 
     solver = ca.Function.jit(
         "lspi_guarded_lu",
-        _SOLVE_BODY.replace("@N@", str(n)).replace("@RCOND@", repr(float(_RCOND_MARGIN * rcond_min))),
-        ["A", "b"], ["x", "status"], [ca.Sparsity.dense(n * n), ca.Sparsity.dense(n)],
+        _SOLVE_BODY.replace("@N@", str(n)).replace("@RCOND@", repr(float(rcond_min))),
+        ["A", "b", "lapack"], ["x", "status"], [ca.Sparsity.dense(n * n), ca.Sparsity.dense(n), ca.Sparsity.dense(4)],
         [ca.Sparsity.dense(n), ca.Sparsity.dense(1)], {"jit_options": {"directory": directory + os.sep}, "jit_cleanup": False, "buffered": False})
     th = ca.MX.sym("theta", b * n)
+    lapack = ca.MX.sym("lapack", 4)
     parts: list[ca.MX] = [th[i * n:(i + 1) * n] for i in range(b)]
     status = []
     for group in groups:
@@ -220,22 +220,22 @@ def _build(io: ca.Function, step: ca.Function, b: int, n: int, groups: list[list
         for i in group[1:]:
             matrix = matrix + gs[i * n * n:(i + 1) * n * n]
             rhs = rhs + zs[i * n:(i + 1) * n]
-        solution, ok = solver(matrix, rhs)
+        solution, ok = solver(matrix, rhs, lapack)
         status.append(ok)
         for i in group:
             parts[i] = ca.if_else(ok == 0.0, solution, th[i * n:(i + 1) * n])
-    improve = ca.Function("lspi_improve", [gs, zs, th], [ca.vertcat(*parts), ca.vertcat(*status)])
-    keep = ca.Function("lspi_keep_theta", [gs, zs, th], [th, ca.MX.zeros(len(groups))])
+    improve = ca.Function("lspi_improve", [gs, zs, th, lapack], [ca.vertcat(*parts), ca.vertcat(*status)])
+    keep = ca.Function("lspi_keep_theta", [gs, zs, th, lapack], [th, ca.MX.zeros(len(groups))])
     solve_switch = ca.Function.conditional("lspi_solve_if_due", [keep], improve)
-    theta_new, solve_status = solve_switch(flags[2], g_new, z_new, theta)
+    theta_new, solve_status = solve_switch(flags[2], g_new, z_new, theta, lapack_in)
     improved = ca.fmax(flags[1], flags[2])
     u, phi_taken, _ = step(x, theta_new, improved, explore, u_explore, phi_prev)
     # The tracker's command, clipped as `LSPITracker.act` clips it (min, then max).
     cmd = ca.fmax(ca.fmin(cmd + u, limit), -limit)
-    finite = ca.sum1(v * 0.0)  # NaN when some input is not finite
-    return ca.Function("lspi_tracker_step", [v, theta, g, z, phi_prev, flags, draw, may, u_explore],
+    finite = ca.sum1(1.0 - (ca.fabs(v) < np.inf))  # the number of entries of v that are not finite
+    return ca.Function("lspi_tracker_step", [v, theta, g, z, phi_prev, flags, draw, may, u_explore, lapack_in],
                        [cmd, u, phi_taken, g_new, z_new, theta_new, solve_status, finite],
-                       ["v", "theta", "G", "z", "phi_prev", "flags", "draw", "may_explore", "u_explore"],
+                       ["v", "theta", "G", "z", "phi_prev", "flags", "draw", "may_explore", "u_explore", "lapack"],
                        ["cmd", "u", "phi_taken", "G_next", "z_next", "theta_next", "solve_status", "finite"])
 
 
@@ -243,7 +243,7 @@ def _key(io: ca.Function, step: ca.Function, b: int, n: int, groups: list[list[i
          rcond_min: float, limit: float) -> str:
     """What the generated code depends on: the SX parts' code, the layout and the solve's source."""
     text = "\n".join((io.serialize(), step.serialize(), f"{b} {n} {solve_groups_layout(groups)} {rho!r} {beta!r} "
-                      f"{rcond_min!r} {limit!r} {_RCOND_MARGIN!r}", _SOLVE_BODY, _UPDATE_BODY, Path(__file__).read_text(), ca.__version__))
+                      f"{rcond_min!r} {limit!r}", _SOLVE_BODY, _UPDATE_BODY, Path(__file__).read_text(), ca.__version__))
     return hashlib.sha256(text.encode()).hexdigest()[:20]
 
 
@@ -275,7 +275,7 @@ def compiled_step_function(io: ca.Function, step: ca.Function, b: int, n: int, g
     -------
     casadi.Function or None
         The compiled Function (inputs ``v, theta, G, z, phi_prev, flags, draw,
-        may_explore, u_explore``; outputs ``cmd`` (the clipped command; meaningful for a
+        may_explore, u_explore, lapack`` (`lapack_addresses`); outputs ``cmd`` (the clipped command; meaningful for a
         PD base), ``u, phi_taken, G_next, z_next, theta_next, solve_status, finite``), or
         None without a compiler (a warning says why when the build failed).
     """
@@ -291,10 +291,11 @@ def compiled_step_function(io: ca.Function, step: ca.Function, b: int, n: int, g
                 generator = ca.CodeGenerator("lspi_tracker_step.c")
                 generator.add(function)
                 source = generator.dump()
+                del function, generator  # their compiled pieces leave the folder before it goes
                 c_file = Path(build) / "lspi_tracker_step.c"
                 c_file.write_text("#include <math.h>\n" + source)
                 built = Path(build) / library.name
-                result = subprocess.run([compiler, "-O2", "-fPIC", "-shared", str(c_file), "-o", str(built), "-lm"],
+                result = subprocess.run([compiler, "-O2", "-ffp-contract=off", "-fPIC", "-shared", str(c_file), "-o", str(built), "-lm"],
                                         capture_output=True, text=True)
                 if result.returncode != 0:
                     warnings.warn("compiling the LSPI tracker step failed, using the interpreted path: "
@@ -328,6 +329,7 @@ class CompiledBuffers:
         self.draw = np.zeros(b)
         self.may_explore = np.ones(b)
         self.u_explore = np.zeros(b)
+        self.lapack = lapack_addresses()
         self.finite = np.zeros(1)
         self.cmd = np.zeros(3)
         self.u = np.zeros(b)
@@ -342,7 +344,7 @@ class CompiledBuffers:
             buffer, evaluate = function.buffer()
             other = 1 - side
             for k, arr in enumerate((self.v, self.theta[side], self.G[side], self.z[side], self.phi[side],
-                                     self.flags, self.draw, self.may_explore, self.u_explore)):
+                                     self.flags, self.draw, self.may_explore, self.u_explore, self.lapack)):
                 buffer.set_arg(k, memoryview(arr.reshape(-1)))
             for k, arr in enumerate((self.cmd, self.u, self.phi[other], self.G[other], self.z[other],
                                      self.theta[other], self.status, self.finite)):

@@ -1,0 +1,154 @@
+"""The LSPI tracker's compiled whole step against the NumPy reference path."""
+
+import dataclasses
+import warnings
+
+import numpy as np
+import pytest
+
+import slungload.controllers.lspi.compiled as compiled_module
+from slungload.controllers import LSPITracker, LSPITrackerOptions
+from slungload.estimate import Estimate
+from slungload.studies import load_scenario, run_episode
+
+RTOL = 1e-9
+TRACE_KEYS = ("cmd_x", "cmd_y", "cmd_z", "load_x", "load_y", "load_z", "swing_x", "swing_y")
+
+
+def _flight(step, options, episodes=1, duration_s=40.0):
+    """Episodes of the paper's line (with the light sensor noise) flown by one tracker (one whole
+    40 s flight by default)."""
+    scenario = load_scenario("paper_line", {"duration_s": duration_s, "settle_s": min(5.0, duration_s / 2)})
+    scenario = scenario.replace(controller_options={**options, "step": step})
+    tracker = scenario.build_controller()
+    results = [run_episode(scenario, controller=tracker, seed=seed) for seed in range(episodes)]
+    return tracker, results
+
+
+def _assert_close(actual, expected, what):
+    actual, expected = np.asarray(actual, dtype=float), np.asarray(expected, dtype=float)
+    scale = max(float(np.max(np.abs(expected))), 1e-300)
+    assert np.max(np.abs(actual - expected)) <= RTOL * scale, what
+
+
+def _assert_same_flights(compiled, reference):
+    (tracker_c, runs_c), (tracker_r, runs_r) = compiled, reference
+    assert tracker_c.compiled and not tracker_r.compiled
+    for run_c, run_r in zip(runs_c, runs_r):
+        for key in TRACE_KEYS:
+            _assert_close(run_c.trace[key], run_r.trace[key], key)
+        for key, value in run_r.metrics.items():
+            if "_us" in key or key.endswith("wall_s"):  # timings
+                continue
+            if isinstance(value, float):
+                assert run_c.metrics[key] == pytest.approx(value, rel=RTOL, abs=1e-15), key
+            elif "_us" not in key and not key.endswith("_s"):
+                assert run_c.metrics[key] == value, key
+    for name in ("theta", "G", "z"):
+        _assert_close(getattr(tracker_c.agent, name), getattr(tracker_r.agent, name), name)
+    assert tracker_c.stats() == tracker_r.stats()
+
+
+def _assert_identical_flights(compiled, interpreted):
+    (tracker_c, runs_c), (tracker_i, runs_i) = compiled, interpreted
+    assert tracker_c.compiled and not tracker_i.compiled
+    for run_c, run_i in zip(runs_c, runs_i):
+        for key in TRACE_KEYS:
+            np.testing.assert_array_equal(run_c.trace[key], run_i.trace[key], key)
+    for name in ("theta", "G", "z"):
+        np.testing.assert_array_equal(getattr(tracker_c.agent, name), getattr(tracker_i.agent, name), name)
+    assert tracker_c.stats() == tracker_i.stats()
+
+
+SHIPPED = {"feedforward": False, "use_rates": True, "rate_order": 1, "error_scale_m": 0.05,
+           "max_correction_mps2": 0.1, "max_correction_z_mps2": 0.1}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("options", [{}, {"share_xy": True, "forgetting": 0.999}],
+                         ids=["default", "pooled_forgetting"])
+def test_compiled_step_flies_the_numpy_reference_to_round_off(options):
+    _assert_same_flights(_flight("compiled", options), _flight("reference", options))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("options", [{}, SHIPPED, {**SHIPPED, "share_xy": True, "forgetting": 0.999},
+                                     {"exploration_swing_limit_rad": 0.005, "use_error_integral": True}],
+                         ids=["default", "paper_line", "pooled_forgetting", "swing_limit_integral"])
+def test_compiled_step_repeats_the_interpreted_step_to_the_bit(options):
+    # With the paper scenarios' options the learning loop amplifies round-off: the NumPy
+    # reference and the interpreted step part after a few seconds. The compiled step runs
+    # the interpreted step's expressions and the same LAPACK routines, so it stays on it.
+    _assert_identical_flights(_flight("compiled", options), _flight("interpreted", options))
+
+
+def test_compiled_step_is_the_default_and_interpreted_and_reference_select_the_other_paths():
+    assert LSPITrackerOptions().step == "compiled"
+    trackers = {step: _flight(step, {}, episodes=0)[0] for step in ("compiled", "interpreted", "reference")}
+    assert trackers["compiled"].compiled
+    assert not trackers["interpreted"].compiled and trackers["interpreted"].agent._kernel is not None
+    assert not trackers["reference"].compiled and trackers["reference"].agent._kernel is None
+    with pytest.raises(ValueError, match="step must be one of"):
+        LSPITrackerOptions(step="fast")
+
+
+@pytest.mark.parametrize("options", [{"exploration": "ou"}, {"window": 50}, {"basis": "quadratic"},
+                                     {"action_order": 3}, {"greedy": "grid"}, {"exploration_phase_s": 1.0}],
+                         ids=["ou", "window", "quadratic", "action_order_3", "grid", "exploration_phase"])
+def test_options_the_compiled_step_cannot_express_take_the_agent_step(options):
+    tracker, (run,) = _flight("compiled", options, episodes=1, duration_s=2.0)
+    assert not tracker.compiled
+    _, (reference,) = _flight("reference", options, episodes=1, duration_s=2.0)
+    _assert_close(run.trace["cmd_x"], reference.trace["cmd_x"], "cmd_x")
+
+
+def test_solves_the_compiled_solve_hands_back_go_through_the_reference_guarded_solve():
+    # rcond_min = 1 refuses every matrix: the compiled solve hands each one back and
+    # guarded_solve takes its regularised equations, as the interpreted step does.
+    flights = []
+    for step in ("compiled", "interpreted"):
+        tracker = _flight(step, {}, episodes=0)[0]
+        tracker.agent.options = dataclasses.replace(tracker.agent.options, rcond_min=1.0)
+        scenario = load_scenario("paper_line", {"duration_s": 5.0, "settle_s": 1.0}).replace(controller_options={})
+        flights.append((tracker, [run_episode(scenario, controller=tracker, seed=0)]))
+    _assert_identical_flights(*flights)
+    stats = flights[0][0].stats()
+    assert stats["lspi_regularised_solves"] == 3 * stats["lspi_solves"] > 0  # each of the three agents, every time
+
+
+def test_without_a_compiler_the_tracker_warns_and_takes_the_interpreted_step(monkeypatch):
+    monkeypatch.setattr(compiled_module, "_compiler", lambda: None)
+    with pytest.warns(RuntimeWarning, match="no C compiler"):
+        tracker = _flight("compiled", {}, episodes=0)[0]
+    assert not tracker.compiled and tracker.agent._kernel is not None
+
+
+def test_switching_compilation_off_takes_the_interpreted_step_without_a_warning(monkeypatch):
+    monkeypatch.setenv("SLUNGLOAD_COMPILE", "0")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        tracker = _flight("compiled", {}, episodes=0)[0]
+    assert not tracker.compiled
+
+
+def test_a_non_finite_estimate_is_refused_and_nothing_is_learned_from_it():
+    tracker, (run,) = _flight("compiled", {}, episodes=1, duration_s=2.0)
+    before = {name: getattr(tracker.agent, name).copy() for name in ("theta", "G", "z")}
+    counters = tracker.stats()
+    scenario = load_scenario("paper_line")
+    bad = Estimate(1.0, np.zeros(3), np.zeros(3), np.array([np.nan, 0.0, 0.0]), np.zeros(3), np.zeros(2),
+                   np.zeros(2), np.full((2, 2), np.nan))
+    with pytest.raises(ValueError, match="load_position_m"):
+        tracker.act(1.0, bad, scenario.reference())
+    assert tracker.stats() == counters
+    for name, value in before.items():
+        np.testing.assert_array_equal(getattr(tracker.agent, name), value)
+
+
+def test_a_saved_compiled_tracker_replays_in_a_reference_tracker(tmp_path):
+    tracker, _ = _flight("compiled", {}, episodes=1, duration_s=10.0)
+    path = tracker.save(tmp_path / "agent.npz")
+    replay = LSPITracker(tracker.model, tracker.control_dt_s, dataclasses.replace(tracker.options, step="reference"))
+    replay.load(path)
+    for name in ("theta", "G", "z"):
+        np.testing.assert_array_equal(getattr(replay.agent, name), getattr(tracker.agent, name))
