@@ -105,6 +105,8 @@ class LSPIAgentOptions:
         run each step's arithmetic as one CasADi SX Function (`kernel`) when
         the basis is Chebyshev with action order 2, the greedy action exact, exploration
         uniform and no window; the NumPy path computes the same numbers (to rounding).
+        `LSPITracker` runs its whole step compiled on top of this kernel (its ``step``
+        option, `slungload.controllers.lspi.compiled`).
     """
 
     gamma: float = 0.9

@@ -153,6 +153,15 @@ class LSPITrackerOptions:
     (false: no exploration and no learning; with nothing learned the command is exactly
     the base's).
 
+    Step: ``step`` "compiled" (default: the whole control step as one compiled C call,
+    `slungload.controllers.lspi.compiled`; the same numbers as "interpreted", to the bit),
+    "interpreted" (the per-part SX kernels in CasADi's virtual machine with the NumPy
+    statistics update and the LAPACK solve; also what "compiled" runs without a C
+    compiler, with a warning, or with ``SLUNGLOAD_COMPILE=0``) or "reference" (the
+    readable NumPy path of `LSPIAgent`). Options the compiled step does not express run
+    the agent's own step: ``exploration`` "ou", a ``window``, ``exploration_phase_s``,
+    ``basis`` "quadratic", ``action_order`` other than 2, ``greedy`` "grid".
+
     Base: ``base`` the options of the base controller (default ``PDOptions()``); their
     type names its kind (`controller_kind_of`), and the base is built with the tracker's
     model and control step. In a scenario: ``base`` a controller kind (default "pd") with
