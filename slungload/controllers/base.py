@@ -21,6 +21,16 @@ class Controller(abc.ABC):
 
     name: str = "controller"
     command_limit_mps2: float = 15.0
+    state_names: tuple[str, ...] | None = None
+    """Names of the controller's internal state as a vector of numbers, read and written
+    by `get_state` and `set_state`; ``()`` for a controller whose command depends on
+    ``(t, estimate, reference)`` alone; None (the default) when the state is not declared
+    or is not a fixed vector (a learner's statistics, a solver's warm start). A state
+    space form of the controller (`slungload.interop`) exists only when it is not None."""
+    reference_preview_steps: int = 0
+    """How many control steps ahead of ``t`` `act` samples the reference: 0 when it reads
+    the reference at ``t`` only, 1 when also at ``t + control_dt_s`` (a jerk by forward
+    difference), and so on."""
 
     @abc.abstractmethod
     def reset(self, rng: np.random.Generator) -> None:
@@ -31,9 +41,49 @@ class Controller(abc.ABC):
         """The command at time `t` (s); `reference` is the load trajectory (sampled ahead
         by controllers with preview)."""
 
+    def get_state(self) -> np.ndarray:
+        """The internal state, one float per entry of `state_names`.
+
+        Returns
+        -------
+        numpy.ndarray
+            ``(len(state_names),)``; empty for a controller without state.
+
+        Raises
+        ------
+        NotImplementedError
+            When `state_names` is None (the state is not a declared vector).
+        """
+        if self.state_names != ():
+            raise _undeclared_state(self)
+        return np.zeros(0)
+
+    def set_state(self, state: np.ndarray) -> None:
+        """Replace the internal state by `state`, laid out as `get_state` returns it.
+
+        Parameters
+        ----------
+        state : numpy.ndarray
+            ``(len(state_names),)``.
+
+        Raises
+        ------
+        NotImplementedError
+            When `state_names` is None (the state is not a declared vector).
+        """
+        if self.state_names != ():
+            raise _undeclared_state(self)
+        if np.size(state) != 0:
+            raise ValueError(f"controller {self.name!r} has no state, got {np.size(state)} numbers")
+
     def stats(self) -> dict[str, Any]:
         """Extra per-episode metrics (e.g. ``solver_failures``); empty by default."""
         return {}
+
+
+def _undeclared_state(controller: Controller) -> NotImplementedError:
+    return NotImplementedError(f"controller {controller.name!r} ({type(controller).__name__}) does not declare its "
+                               "internal state as a vector (state_names is None)")
 
 
 _ESTIMATE_FIELDS = ("quad_position_m", "quad_velocity_mps", "load_position_m",

@@ -130,6 +130,7 @@ class GeometricController(Controller):
     """
 
     name = "geometric"
+    state_names = ()
 
     def __init__(self, model: PlantParams, control_dt_s: float, options: GeometricOptions = GeometricOptions()) -> None:
         if not control_dt_s > 0:
@@ -138,6 +139,8 @@ class GeometricController(Controller):
         self.control_dt_s = float(control_dt_s)
         self.options = options
         self.command_limit_mps2 = options.max_accel_mps2
+        # The cable feedforward differentiates the reference acceleration at t, t + h, t + 2h.
+        self.reference_preview_steps = 2 if options.cable_feedforward else 0
         self._total_mass_kg = model.total_mass_kg
         self._quad_cable_mass_m = model.quad_mass_kg * model.cable_length_m
         self._k_x = self._total_mass_kg * options.kp_load

@@ -22,6 +22,10 @@ from __future__ import annotations
 import numpy as np
 
 
+STATE_NAMES = ("integral_x_ms", "integral_y_ms", "integral_z_ms")
+"""Names of ``xi`` (m s) per axis, the state `pid` and `lqi` expose (`Controller.state_names`)."""
+
+
 class ClampedIntegral:
     """Per-axis integral of the load error with clamping anti-windup (module docstring).
 
@@ -51,6 +55,16 @@ class ClampedIntegral:
     def reset(self) -> None:
         """Empty the integral (start of an episode)."""
         self.state_ms = np.zeros(3)
+
+    def set(self, state_ms: np.ndarray) -> None:
+        """Replace ``xi`` by `state_ms` (3,) m s, finite and within the bound (a state
+        `update` can reach)."""
+        state = np.asarray(state_ms, dtype=float)
+        if state.shape != (3,) or not np.all(np.isfinite(state)):
+            raise ValueError(f"the integral state must be 3 finite numbers (m s), got {state.tolist()}")
+        if np.any(np.abs(state) > self._xi_bound * (1.0 + 1e-12)):
+            raise ValueError(f"the integral state {state.tolist()} exceeds its bound {self._xi_bound.tolist()} m s")
+        self.state_ms = state.copy()
 
     def contribution_mps2(self) -> np.ndarray:
         """``gain * xi`` (3,) m/s^2, within ``max_integral_mps2`` per axis."""

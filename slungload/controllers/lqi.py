@@ -41,7 +41,7 @@ import scipy.linalg
 
 from slungload.config import from_mapping
 from slungload.controllers.base import Controller, check_estimate
-from slungload.controllers.integral import ClampedIntegral
+from slungload.controllers.integral import STATE_NAMES, ClampedIntegral
 from slungload.controllers.lqr import (
     AxisLQR,
     LQRWeights,
@@ -110,6 +110,8 @@ class LQIController(Controller):
     """
 
     name = "lqi"
+    state_names = STATE_NAMES
+    reference_preview_steps = 1
 
     def __init__(self, model: PlantParams, control_dt_s: float, options: LQIOptions = LQIOptions()) -> None:
         if not control_dt_s > 0:
@@ -128,6 +130,14 @@ class LQIController(Controller):
     def reset(self, rng: np.random.Generator) -> None:
         """Empty the integral; LQI draws nothing."""
         self.integral.reset()
+
+    def get_state(self) -> np.ndarray:
+        """The integral ``xi`` (3,) m s of the load error, per axis (`STATE_NAMES`)."""
+        return self.integral.state_ms.copy()
+
+    def set_state(self, state: np.ndarray) -> None:
+        """Replace the integral ``xi`` by `state` (3,) m s (`ClampedIntegral.set`)."""
+        self.integral.set(state)
 
     def act(self, t: float, estimate: Estimate, reference: Reference) -> np.ndarray:
         """Commanded acceleration (3,) m/s^2, clipped to ``max_accel_mps2`` per axis; then

@@ -178,6 +178,8 @@ class LQRController(Controller):
     """
 
     name = "lqr"
+    state_names = ()
+    reference_preview_steps = 1
 
     def __init__(self, params: PlantParams, control_dt_s: float, weights: LQRWeights = LQRWeights()) -> None:
         if not control_dt_s > 0:

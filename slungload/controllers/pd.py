@@ -48,6 +48,7 @@ class PDController(Controller):
     """
 
     name = "pd"
+    state_names = ()
 
     def __init__(self, cable_length_m: float, gains: PDGains = PDGains()) -> None:
         if not cable_length_m > 0:

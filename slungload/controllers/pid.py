@@ -37,7 +37,7 @@ import numpy as np
 
 from slungload.config import from_mapping
 from slungload.controllers.base import Controller, check_estimate
-from slungload.controllers.integral import ClampedIntegral
+from slungload.controllers.integral import STATE_NAMES, ClampedIntegral
 from slungload.controllers.pd import PDGains
 from slungload.controllers.registry import ControllerContext, register_controller
 from slungload.estimate import Estimate
@@ -76,10 +76,12 @@ class PIDController(Controller):
     """
 
     name = "pid"
+    state_names = STATE_NAMES
 
     def __init__(self, model: PlantParams, control_dt_s: float, options: PIDOptions = PIDOptions()) -> None:
         if not control_dt_s > 0:
             raise ValueError(f"control_dt_s must be positive, got {control_dt_s!r}")
+        self.control_dt_s = float(control_dt_s)
         self.options = options
         self.command_limit_mps2 = options.max_accel_mps2
         self._kp = np.array([options.kp_xy, options.kp_xy, options.kp_z])
@@ -91,6 +93,14 @@ class PIDController(Controller):
     def reset(self, rng: np.random.Generator) -> None:
         """Empty the integral; PID draws nothing."""
         self.integral.reset()
+
+    def get_state(self) -> np.ndarray:
+        """The integral ``xi`` (3,) m s of the load error, per axis (`STATE_NAMES`)."""
+        return self.integral.state_ms.copy()
+
+    def set_state(self, state: np.ndarray) -> None:
+        """Replace the integral ``xi`` by `state` (3,) m s (`ClampedIntegral.set`)."""
+        self.integral.set(state)
 
     def act(self, t: float, estimate: Estimate, reference: Reference) -> np.ndarray:
         """Commanded acceleration (3,) m/s^2, clipped to ``max_accel_mps2`` per axis; then

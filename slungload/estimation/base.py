@@ -9,7 +9,7 @@ import numpy as np
 from slungload.estimate import Estimate
 from slungload.plant.sensors import Observation
 
-__all__ = ["Estimate", "Estimator", "check_inputs"]
+__all__ = ["Estimate", "Estimator", "check_inputs", "check_state"]
 
 
 class Estimator(abc.ABC):
@@ -21,6 +21,48 @@ class Estimator(abc.ABC):
 
     name: str = "estimator"
 
+    @property
+    def state_names(self) -> tuple[str, ...] | None:
+        """Names of the estimator's internal state as a vector of numbers (read and written
+        by `get_state` and `set_state`), or None (the default) when it is not declared. A
+        state space form of the estimator (`slungload.interop`) exists only when it is not None."""
+        return None
+
+    def get_state(self) -> np.ndarray:
+        """The internal state, one float per entry of `state_names`.
+
+        Returns
+        -------
+        numpy.ndarray
+            ``(len(state_names),)``.
+
+        Raises
+        ------
+        NotImplementedError
+            When `state_names` is None.
+        """
+        raise _undeclared_state(self)
+
+    def set_state(self, state: np.ndarray) -> None:
+        """Replace the internal state by `state`, laid out as `get_state` returns it.
+
+        Parameters
+        ----------
+        state : numpy.ndarray
+            ``(len(state_names),)``.
+
+        Raises
+        ------
+        NotImplementedError
+            When `state_names` is None.
+        """
+        raise _undeclared_state(self)
+
+
+def _undeclared_state(estimator: Estimator) -> NotImplementedError:
+    return NotImplementedError(f"estimator {estimator.name!r} ({type(estimator).__name__}) does not declare its "
+                               "internal state as a vector (state_names is None)")
+
     @abc.abstractmethod
     def reset(self) -> None:
         """Forget everything; the next `update` starts a new episode."""
@@ -29,6 +71,15 @@ class Estimator(abc.ABC):
     def update(self, observation: Observation, command: np.ndarray) -> Estimate:
         """The estimate after `observation`; `command` (3,) m/s^2 is the acceleration
         command applied since the previous observation (zeros at the first one)."""
+
+
+def check_state(estimator: Estimator, state: np.ndarray) -> np.ndarray:
+    """`state` as a float vector of ``len(estimator.state_names)`` entries, or `ValueError`."""
+    names = estimator.state_names or ()
+    values = np.asarray(state, dtype=float).reshape(-1)
+    if values.size != len(names):
+        raise ValueError(f"estimator {estimator.name!r} has {len(names)} states, got {values.size} numbers")
+    return values
 
 
 def check_inputs(observation: Observation, command: np.ndarray) -> np.ndarray:

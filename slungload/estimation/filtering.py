@@ -12,7 +12,7 @@ import abc
 
 import numpy as np
 
-from slungload.estimation.base import Estimate, Estimator, check_inputs
+from slungload.estimation.base import Estimate, Estimator, check_inputs, check_state
 from slungload.plant.sensors import Observation
 
 
@@ -25,12 +25,46 @@ class RecursiveFilterEstimator(Estimator):
     """An `Estimator` that predicts between observations and updates with what arrived.
 
     Subclasses implement `_start` (initialise from the first observation), `_advance`
-    (predict over ``dt_s`` with the command, update with the present channels) and
-    `_estimate` (the `Estimate` of the current filter state).
+    (predict over ``dt_s`` with the command, update with the present channels),
+    `_estimate` (the `Estimate` of the current filter state) and `_filters` (the filterpy
+    filters whose mean ``x`` and covariance ``P`` are the state).
+
+    The state vector (`state_names`) is ``started`` (1 after the first observation, else
+    0), ``t_prev_s`` (the previous observation's time, s), then for each filter of
+    `_filters` its mean and its covariance row by row: everything the next `update` reads.
     """
 
     def reset(self) -> None:
         self._t_s: float | None = None
+
+    @property
+    def state_names(self) -> tuple[str, ...]:
+        """``started``, ``t_prev_s``, then ``<filter>_x<i>`` and ``<filter>_P<i>_<j>`` per filter."""
+        names = ["started", "t_prev_s"]
+        for label, kf in self._filters():
+            n = np.size(kf.x)
+            names += [f"{label}_x{i}" for i in range(n)]
+            names += [f"{label}_P{i}_{j}" for i in range(n) for j in range(n)]
+        return tuple(names)
+
+    def get_state(self) -> np.ndarray:
+        """The filter state laid out as `state_names` (see the class docstring)."""
+        head = [0.0, 0.0] if self._t_s is None else [1.0, self._t_s]
+        parts = [np.array(head)]
+        for _, kf in self._filters():
+            parts += [np.ravel(kf.x), np.ravel(kf.P)]
+        return np.concatenate(parts)
+
+    def set_state(self, state: np.ndarray) -> None:
+        """Replace the filter state by `state`, laid out as `get_state` returns it."""
+        values = check_state(self, state)
+        self._t_s = float(values[1]) if values[0] else None
+        offset = 2
+        for _, kf in self._filters():
+            n = np.size(kf.x)
+            kf.x = values[offset:offset + n].reshape(np.shape(kf.x)).copy()
+            kf.P = values[offset + n:offset + n + n * n].reshape(n, n).copy()
+            offset += n + n * n
 
     def update(self, observation: Observation, command: np.ndarray) -> Estimate:
         cmd = check_inputs(observation, command)
@@ -62,3 +96,7 @@ class RecursiveFilterEstimator(Estimator):
     @abc.abstractmethod
     def _estimate(self, t_s: float) -> Estimate:
         """The estimate of the current filter state, stamped `t_s`."""
+
+    @abc.abstractmethod
+    def _filters(self) -> tuple:
+        """``(label, filter)`` pairs: the filterpy filters whose ``x`` and ``P`` are the state."""

@@ -191,6 +191,9 @@ class KalmanEstimator(RecursiveFilterEstimator):
             kf.P = P0.copy()
         self._vertical.start(float(observation.quad_position_m[2]))
 
+    def _filters(self) -> tuple:
+        return tuple(zip(("kf_x", "kf_y", "kf_z"), self.filters))
+
     def _estimate(self, t_s: float) -> Estimate:
         fx, fy, fz = self._axes[0], self._axes[1], self._vertical.kf
         quad_position = np.array([fx.x[0, 0], fy.x[0, 0], fz.x[0, 0]])

@@ -12,15 +12,23 @@ from typing import Any, Mapping
 import numpy as np
 
 from slungload.errors import ConfigError
-from slungload.estimation.base import Estimate, Estimator, check_inputs
+from slungload.estimation.base import Estimate, Estimator, check_inputs, check_state
 from slungload.estimation.registry import EstimatorContext, register_estimator
 from slungload.plant.sensors import Observation
 
 _CHANNELS = ("quad_position_m", "quad_velocity_mps", "load_position_m", "swing_rad")
+_SIZES = {"quad_position_m": 3, "quad_velocity_mps": 3, "load_position_m": 3, "swing_rad": 2}
 
 
 class PassThroughEstimator(Estimator):
-    """Last valid measurement of each channel; load velocity and swing rate by finite difference."""
+    """Last valid measurement of each channel; load velocity and swing rate by finite difference.
+
+    The state vector (`state_names`): per channel of the `Observation` (vehicle position,
+    vehicle velocity, load position, swing) ``has_<channel>`` (1 once a valid reading
+    arrived, else 0), its last valid reading ``last_<channel>_<i>`` and that reading's
+    time ``t_<channel>`` (s); then the finite-difference rates ``rate_load_position_m_<i>``
+    (m/s) and ``rate_swing_rad_<i>`` (rad/s).
+    """
 
     name = "none"
 
@@ -31,6 +39,41 @@ class PassThroughEstimator(Estimator):
         self._value: dict[str, np.ndarray] = {}
         self._t_valid: dict[str, float] = {}
         self._rate = {"load_position_m": np.zeros(3), "swing_rad": np.zeros(2)}
+
+    @property
+    def state_names(self) -> tuple[str, ...]:
+        """The names of the state vector (see the class docstring)."""
+        names = []
+        for name in _CHANNELS:
+            names += [f"has_{name}"] + [f"last_{name}_{i}" for i in range(_SIZES[name])] + [f"t_{name}"]
+        for name in self._rate:
+            names += [f"rate_{name}_{i}" for i in range(_SIZES[name])]
+        return tuple(names)
+
+    def get_state(self) -> np.ndarray:
+        """The state laid out as `state_names` (zeros for a channel never read)."""
+        parts = []
+        for name in _CHANNELS:
+            known = name in self._value
+            parts += [[float(known)], self._value[name] if known else np.zeros(_SIZES[name]),
+                      [self._t_valid[name] if known else 0.0]]
+        parts += [self._rate[name] for name in self._rate]
+        return np.concatenate([np.asarray(part, dtype=float) for part in parts])
+
+    def set_state(self, state: np.ndarray) -> None:
+        """Replace the state by `state`, laid out as `get_state` returns it."""
+        values = check_state(self, state)
+        self.reset()
+        offset = 0
+        for name in _CHANNELS:
+            size = _SIZES[name]
+            if values[offset]:
+                self._value[name] = values[offset + 1:offset + 1 + size].copy()
+                self._t_valid[name] = float(values[offset + 1 + size])
+            offset += size + 2
+        for name in self._rate:
+            self._rate[name] = values[offset:offset + _SIZES[name]].copy()
+            offset += _SIZES[name]
 
     def update(self, observation: Observation, command: np.ndarray) -> Estimate:
         check_inputs(observation, command)

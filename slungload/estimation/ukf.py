@@ -137,6 +137,9 @@ class UKFEstimator(RecursiveFilterEstimator):
         self.ukf.P = np.diag(axis_var + axis_var)
         self._vertical.start(float(pos[2]))
 
+    def _filters(self) -> tuple:
+        return (("ukf_xy", self.ukf), ("kf_z", self.vertical))
+
     def _estimate(self, t_s: float) -> Estimate:
         x, P, z = self.ukf.x, self.ukf.P, self.vertical.x
         quad_position = np.array([x[0], x[4], z[0, 0]])
