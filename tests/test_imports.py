@@ -29,12 +29,14 @@ def loaded_after_import(module: str, prelude: str = "") -> list[str]:
     ("slungload.plant", ("casadi",)),
     ("slungload.controllers", ("casadi",)),
     ("slungload.estimation", ("casadi", "filterpy", "slungload.estimation")),
+    ("slungload.interop", ("casadi", "filterpy", "matplotlib", "control", "slungload.estimation")),
 ])
 def test_a_layer_imports_nothing_from_the_layers_above_it(module, allowed):
     assert set(loaded_after_import(module)) <= set(allowed)
 
 
-ALL_MODULES = ("slungload", "slungload.closed_loop", "slungload.plant", "slungload.controllers", "slungload.estimation", "slungload.testing",
+ALL_MODULES = ("slungload", "slungload.closed_loop", "slungload.plant", "slungload.controllers", "slungload.estimation",
+               "slungload.interop", "slungload.testing",
                "slungload.studies", "slungload.studies.report", "slungload.studies.reproduce", "slungload.bench",
                "slungload.cli")
 

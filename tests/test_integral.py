@@ -58,3 +58,11 @@ def test_zero_gain_axis_stays_empty():
 def test_bad_arguments_are_refused(args, message):
     with pytest.raises(ValueError, match=message):
         ClampedIntegral(*args)
+
+
+def test_setting_a_state_beyond_the_bound_is_refused():
+    integral = ClampedIntegral(np.array([2.0, 2.0, 0.0]), max_integral_mps2=1.0, dt_s=0.02)
+    integral.set(np.array([0.5, -0.5, 0.0]))
+    np.testing.assert_array_equal(integral.state_ms, [0.5, -0.5, 0.0])
+    with pytest.raises(ValueError, match="exceeds its bound"):
+        integral.set(np.array([0.6, 0.0, 0.0]))

@@ -1,6 +1,9 @@
 """python-control forms of controllers, estimators and the linear plant (`slungload.interop`):
 closed-loop poles against `control.dlqr`, responses against slungload's own loops."""
 
+import re
+from pathlib import Path
+
 import control
 import numpy as np
 import pytest
@@ -10,19 +13,34 @@ from slungload import interop
 from slungload.controllers import Controller, ControllerContext, make_controller
 from slungload.controllers.lqi import augmented_model
 from slungload.estimation import EstimatorContext, make_estimator
-from slungload.plant import HUMMINGBIRD, LINEAR_STATES, Observation, SensorNoise, linear_outputs, linear_plant, simulate_linear
+from slungload.plant import (
+    HUMMINGBIRD,
+    LINEAR_STATES,
+    Observation,
+    SensorNoise,
+    linear_outputs,
+    linear_plant,
+    linear_plant_statespace,
+    simulate_linear,
+)
 from slungload.trajectories import Circle, Hover
 
 DT = 0.02
 CONTEXT = ControllerContext(HUMMINGBIRD, DT)
 
 
-def closed_loop(controller):
-    """The linear plant and `controller`'s system, connected by signal name; inputs the reference."""
-    plant = interop.linear_plant_iosystem(HUMMINGBIRD, DT)
+def closed_loop(controller, statespace=False):
+    """The linear plant and `controller`'s system, connected by signal name; inputs the
+    reference. The plant is `linear_plant_statespace` (a `control.StateSpace` without
+    ``load_z``, which lqr does not read) or `linear_plant_iosystem` (all 16 signals)."""
+    if statespace:
+        plant, ignore = linear_plant_statespace(HUMMINGBIRD, DT), ["load_z"]
+    else:
+        plant, ignore = interop.linear_plant_iosystem(HUMMINGBIRD, DT), None
     names = interop.reference_signal_names(controller.reference_preview_steps)
-    return control.interconnect([plant, interop.as_iosystem(controller)], inplist=list(names),
-                                outlist=list(interop.ESTIMATE_SIGNALS) + list(interop.COMMAND_SIGNALS)), names
+    outputs = [name for name in interop.ESTIMATE_SIGNALS if name in plant.output_labels] + list(interop.COMMAND_SIGNALS)
+    return control.interconnect([plant, interop.as_iosystem(controller)], inplist=list(names), outlist=outputs,
+                                ignore_inputs=ignore), names
 
 
 def hover_equilibrium(n_states):
@@ -40,9 +58,9 @@ def max_pole_error(poles, expected):
     return cost[rows, cols].max()
 
 
-def test_lqr_on_the_linear_plant_has_the_closed_loop_poles_dlqr_reports():
+def test_lqr_on_the_linear_statespace_has_the_closed_loop_poles_dlqr_reports():
     lqr = make_controller("lqr", {}, CONTEXT)
-    loop, names = closed_loop(lqr)
+    loop, names = closed_loop(lqr, statespace=True)
     poles = control.linearize(loop, hover_equilibrium(loop.nstates), np.zeros(len(names))).poles()
     expected = []
     for axis in (lqr.horizontal, lqr.horizontal, lqr.vertical):  # x and y share the horizontal design
@@ -64,8 +82,8 @@ def test_lqi_on_the_linear_plant_has_the_poles_of_its_augmented_designs():
     assert max_pole_error(poles, expected) < 1e-9
 
 
-@pytest.fixture(scope="module")
-def lqr_responses():
+@pytest.fixture(scope="module", params=[True, False], ids=["statespace", "iosystem"])
+def lqr_responses(request):
     """LQR along a circle from a displaced, swinging start: python-control's response of the
     interconnected system and slungload's `simulate_linear` with the controller's own `act`."""
     reference = Circle(center=(0.0, 0.0, 1.0), radius_m=0.5, period_s=8.0)
@@ -74,7 +92,7 @@ def lqr_responses():
     times = np.arange(steps + 1) * DT
     x0 = hover_equilibrium(len(LINEAR_STATES))
     x0[[0, 2, 4, 6, 8]] += [0.6, 0.1, -0.3, -0.05, 1.0]
-    loop, _ = closed_loop(lqr)
+    loop, _ = closed_loop(lqr, statespace=request.param)
     U = interop.reference_signals(reference, times, DT, lqr.reference_preview_steps)
     response = control.input_output_response(loop, times, U, x0)
 
@@ -86,9 +104,8 @@ def lqr_responses():
 
 def test_lqr_response_of_python_control_matches_slungloads_linear_simulation_to_1e_9(lqr_responses):
     response, states, commands = lqr_responses
-    n_motion = len(interop.ESTIMATE_SIGNALS)
     assert np.max(np.abs(response.states.T - states)) < 1e-9
-    assert np.max(np.abs(response.outputs[n_motion:, :-1].T - commands)) < 1e-9
+    assert np.max(np.abs(response.outputs[-3:, :-1].T - commands)) < 1e-9
 
 
 def test_lqr_response_comparison_moves_the_load(lqr_responses):
@@ -272,3 +289,12 @@ def test_kalman_and_lqr_close_the_loop_on_the_linear_plant_without_an_algebraic_
     # From 0.3 m off, the filtered loop brings the load home on the model it was designed for.
     assert abs(response.outputs[0, 0]) > 0.29
     assert np.max(np.abs(response.outputs[:, -50:])) < 1e-3
+
+
+def test_readme_python_control_example_runs(capsys):
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    body = readme.split("\n## python-control systems\n", 1)[1].split("\n## ", 1)[0]
+    (block,) = re.findall(r"^```python\n(.*?)^```", body, flags=re.S | re.M)
+    exec(compile(block, "README.md", "exec"), {"__name__": "readme_example"})
+    largest_pole = float(capsys.readouterr().out.split()[-1])
+    assert 0.9 < largest_pole < 1.0
