@@ -164,6 +164,27 @@ def check_controller_refuses_non_finite_estimates(source: ControllerSource) -> N
             raise AssertionError(f"act accepted estimate.{name} = {value.tolist()} (must raise ValueError)")
 
 
+def check_controller_state_is_complete(source: ControllerSource) -> None:
+    """A declared state (`Controller.state_names` not None) is everything `act` carries
+    from step to step: `get_state` has one number per name, and `act` after
+    ``set_state(s)`` commands the same and leaves the same state, however often it is
+    repeated (what `slungload.interop`'s systems rely on). Parts that declare none pass."""
+    controller = _new(source, Controller)
+    if controller.state_names is None:
+        return
+    flight = _fly(controller, PassThroughEstimator(), steps=6)
+    state = np.array(controller.get_state(), dtype=float)
+    assert state.shape == (len(controller.state_names),), \
+        f"get_state() has shape {state.shape} for {len(controller.state_names)} state_names"
+    outcomes = []
+    for _ in range(2):
+        controller.set_state(state)
+        command = np.array(controller.act(6 * _DT_S, flight.estimates[-1], REFERENCE), dtype=float)
+        outcomes.append((command, np.array(controller.get_state(), dtype=float)))
+    assert np.array_equal(outcomes[0][0], outcomes[1][0]) and np.array_equal(outcomes[0][1], outcomes[1][1]), \
+        "act after set_state(get_state()) differs between repeats: state_names leaves some state out"
+
+
 CONTROLLER_CHECKS: tuple[tuple[str, Callable[[ControllerSource], None]], ...] = (
     ("name and command limit", check_controller_name_and_limit),
     ("finite commands within the limit", check_controller_commands),
@@ -171,6 +192,7 @@ CONTROLLER_CHECKS: tuple[tuple[str, Callable[[ControllerSource], None]], ...] = 
     ("stats are JSON metrics", check_controller_stats),
     ("command is an acceleration without gravity", check_controller_command_excludes_gravity),
     ("refuses a non-finite estimate", check_controller_refuses_non_finite_estimates),
+    ("a declared state is complete", check_controller_state_is_complete),
 )
 
 
@@ -284,6 +306,29 @@ def check_estimator_refuses_bad_input(source: EstimatorSource) -> None:
         raise AssertionError(f"update accepted the command {command} (must raise ValueError)")
 
 
+def check_estimator_state_is_complete(source: EstimatorSource) -> None:
+    """A declared state (`Estimator.state_names` not None) is everything `update` carries
+    from step to step: after ``set_state(s)`` the same observation gives the same estimate
+    and the same state, however often it is repeated. Parts that declare none pass."""
+    estimator = _new(source, Estimator)
+    if estimator.state_names is None:
+        return
+    estimator.reset()
+    observations = _observations()
+    for obs in observations[:-1]:
+        estimator.update(obs, np.array([0.5, 0.0, 0.0]))
+    state = np.array(estimator.get_state(), dtype=float)
+    assert state.shape == (len(estimator.state_names),), \
+        f"get_state() has shape {state.shape} for {len(estimator.state_names)} state_names"
+    outcomes = []
+    for _ in range(2):
+        estimator.set_state(state)
+        estimate = estimator.update(observations[-1], np.array([0.5, 0.0, 0.0]))
+        outcomes.append([getattr(estimate, name) for name in _ESTIMATE_VECTORS] + [estimator.get_state()])
+    assert all(np.array_equal(a, b) for a, b in zip(*outcomes)), \
+        "update after set_state(get_state()) differs between repeats: state_names leaves some state out"
+
+
 ESTIMATOR_CHECKS: tuple[tuple[str, Callable[[EstimatorSource], None]], ...] = (
     ("name", check_estimator_name),
     ("estimate shapes, finiteness and time stamps", check_estimate_shapes_and_stamps),
@@ -291,6 +336,7 @@ ESTIMATOR_CHECKS: tuple[tuple[str, Callable[[EstimatorSource], None]], ...] = (
     ("close to the truth", check_estimate_is_close_to_the_truth),
     ("tolerates missing channels", check_estimator_tolerates_missing_channels),
     ("refuses bad input", check_estimator_refuses_bad_input),
+    ("a declared state is complete", check_estimator_state_is_complete),
 )
 
 

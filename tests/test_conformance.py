@@ -9,6 +9,7 @@ registers are covered, not the stand-ins other test files register for their own
 
 from __future__ import annotations
 
+import dataclasses
 import re
 from pathlib import Path
 
@@ -17,10 +18,17 @@ import pytest
 
 import slungload.controllers
 import slungload.estimation
-from slungload.controllers import CONTROLLERS, Controller, ControllerContext, PDController, make_controller
+from slungload.controllers import CONTROLLERS, Controller, ControllerContext, PDController, check_estimate, make_controller
 from slungload.estimation import ESTIMATORS, EstimatorContext, PassThroughEstimator, make_estimator
 from slungload.registry import Registry
-from slungload.testing import CONTROLLER_CHECKS, ESTIMATOR_CHECKS, NOISE, check_controller, check_estimator
+from slungload.testing import (
+    CONTROLLER_CHECKS,
+    ESTIMATOR_CHECKS,
+    NOISE,
+    check_controller,
+    check_estimator,
+    check_estimator_state_is_complete,
+)
 
 
 def _own(registry: Registry) -> list[str]:
@@ -78,14 +86,51 @@ class _AcceptsNaN(Controller):
         return np.nan_to_num(estimate.load_position_m) * 0.0
 
 
+class _HiddenCounter(Controller):
+    """Declares no state, yet its command counts its calls."""
+
+    name = "hidden-counter"
+    state_names = ()
+
+    def __init__(self):
+        self._calls = 0
+
+    def reset(self, rng):
+        self._calls = 0
+
+    def act(self, t, estimate, reference):
+        check_estimate(estimate)
+        self._calls += 1
+        return np.array([0.0, 0.0, 0.01 * self._calls])
+
+
 @pytest.mark.parametrize("broken, rule", [
     (lambda: _GravityIncluded(0.62), "gravity included"),
     (lambda: _Unseeded(0.62), "different numbers"),
     (lambda: _AcceptsNaN(), "must raise ValueError"),
+    (lambda: _HiddenCounter(), "leaves some state out"),
 ])
 def test_check_controller_names_the_rule_a_broken_controller_breaks(broken, rule):
     with pytest.raises(AssertionError, match=rule):
         check_controller(broken)
+
+
+class _CountsUpdates(PassThroughEstimator):
+    """Declares the pass-through state, yet its estimate moves with a count it keeps aside."""
+
+    def __init__(self):
+        self._updates = 0
+        super().__init__()
+
+    def update(self, observation, command):
+        estimate = super().update(observation, command)
+        self._updates += 1
+        return dataclasses.replace(estimate, quad_position_m=estimate.quad_position_m + 1e-6 * self._updates)
+
+
+def test_check_estimator_names_an_incomplete_declared_state():
+    with pytest.raises(AssertionError, match="leaves some state out"):
+        check_estimator_state_is_complete(_CountsUpdates)
 
 
 def test_modules_register_on_import():
