@@ -60,9 +60,15 @@ def test_bad_arguments_are_refused(args, message):
         ClampedIntegral(*args)
 
 
-def test_setting_a_state_beyond_the_bound_is_refused():
+def test_a_state_set_beyond_the_bound_is_clamped_back_by_the_next_update():
     integral = ClampedIntegral(np.array([2.0, 2.0, 0.0]), max_integral_mps2=1.0, dt_s=0.02)
-    integral.set(np.array([0.5, -0.5, 0.0]))
-    np.testing.assert_array_equal(integral.state_ms, [0.5, -0.5, 0.0])
-    with pytest.raises(ValueError, match="exceeds its bound"):
-        integral.set(np.array([0.6, 0.0, 0.0]))
+    integral.set(np.array([0.3, -0.9, 0.1]))
+    np.testing.assert_array_equal(integral.state_ms, [0.3, -0.9, 0.1])
+    integral.update(np.zeros(3), np.zeros(3), limit_mps2=15.0)
+    np.testing.assert_array_equal(integral.state_ms, [0.3, -0.5, 0.0])
+
+
+def test_a_non_finite_state_is_refused():
+    integral = ClampedIntegral(np.array([2.0, 2.0, 2.0]), max_integral_mps2=1.0, dt_s=0.02)
+    with pytest.raises(ValueError, match="3 finite numbers"):
+        integral.set(np.array([np.nan, 0.0, 0.0]))

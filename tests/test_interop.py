@@ -298,3 +298,16 @@ def test_readme_python_control_example_runs(capsys):
     exec(compile(block, "README.md", "exec"), {"__name__": "readme_example"})
     largest_pole = float(capsys.readouterr().out.split()[-1])
     assert 0.9 < largest_pole < 1.0
+
+
+def test_lqi_without_integral_weights_has_the_lqr_poles_and_inert_integrals():
+    # q_int = 0 is exactly lqr; the clamp returns its integral states to zero at every
+    # step, whatever they were: three poles at 0.
+    lqi = make_controller("lqi", {"q_int_xy": 0.0, "q_int_z": 0.0}, CONTEXT)
+    lqr = make_controller("lqr", {}, CONTEXT)
+    loop, names = closed_loop(lqi)
+    poles = control.linearize(loop, hover_equilibrium(loop.nstates), np.zeros(len(names))).poles()
+    expected = [0.0, 0.0, 0.0]
+    for axis in (lqr.horizontal, lqr.horizontal, lqr.vertical):
+        expected.extend(control.dlqr(axis.model.Ad, axis.model.Bd, axis.Q, axis.R)[2])
+    assert max_pole_error(poles, expected) < 1e-9

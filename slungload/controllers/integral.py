@@ -57,13 +57,12 @@ class ClampedIntegral:
         self.state_ms = np.zeros(3)
 
     def set(self, state_ms: np.ndarray) -> None:
-        """Replace ``xi`` by `state_ms` (3,) m s, finite and within the bound (a state
-        `update` can reach)."""
+        """Replace ``xi`` by `state_ms` (3,) m s, any finite numbers: a state beyond the
+        bound (which `update` never leaves) is clamped back by the next `update`, so the
+        integral's update is defined on every state (a linearisation perturbs all of them)."""
         state = np.asarray(state_ms, dtype=float)
         if state.shape != (3,) or not np.all(np.isfinite(state)):
             raise ValueError(f"the integral state must be 3 finite numbers (m s), got {state.tolist()}")
-        if np.any(np.abs(state) > self._xi_bound * (1.0 + 1e-12)):
-            raise ValueError(f"the integral state {state.tolist()} exceeds its bound {self._xi_bound.tolist()} m s")
         self.state_ms = state.copy()
 
     def contribution_mps2(self) -> np.ndarray:
