@@ -120,17 +120,7 @@ def simulate(plant: Plant, estimator: Estimator, controller: Controller, referen
         started = time.perf_counter_ns()
         command = np.asarray(controller.act(t, estimate, reference), dtype=float)
         step_ns[k] = time.perf_counter_ns() - started
-        state = plant.true_state
-        ref = reference.sample(t)
-        row = data[k]
-        row[0] = t
-        row[1:4] = ref.pos
-        row[4:7] = state[0:3]
-        row[7:10] = plant.quad_position_m
-        row[10:12] = plant.swing_rad
-        row[12:14] = estimate.swing_rad
-        row[14:17] = command
-        row[17] = float(np.linalg.norm(ref.pos - state[0:3]))
+        _fill_row(data[k], t, reference.sample(t).pos, plant, estimate, command)
         swing_cov[k] = estimate.swing_cov
         for observer in observers:
             observer(k, observation, estimate, command, plant)
@@ -140,12 +130,33 @@ def simulate(plant: Plant, estimator: Estimator, controller: Controller, referen
             break
     data = data[:steps]
     trace = {name: data[:, i].copy() for i, name in enumerate(TRACE_COLUMNS)}
+    metrics = _metrics(trace, step_ns[:steps] / 1e3, plant, estimator, controller, settle_s=settle_s, seed=seed)
+    return Simulation(trace, swing_cov[:steps], metrics)
+
+
+def _fill_row(row: np.ndarray, t: float, ref_pos: np.ndarray, plant: Plant, estimate: Estimate,
+              command: np.ndarray) -> None:
+    """One `TRACE_COLUMNS` row: the state at ``t`` and the command held over the step."""
+    state = plant.true_state
+    row[0] = t
+    row[1:4] = ref_pos
+    row[4:7] = state[0:3]
+    row[7:10] = plant.quad_position_m
+    row[10:12] = plant.swing_rad
+    row[12:14] = estimate.swing_rad
+    row[14:17] = command
+    row[17] = float(np.linalg.norm(ref_pos - state[0:3]))
+
+
+def _metrics(trace: dict[str, np.ndarray], step_us: np.ndarray, plant: Plant, estimator: Estimator,
+             controller: Controller, *, settle_s: float, seed: int) -> dict[str, Any]:
+    """`episode_metrics`, the estimator's name, the divergence reason and the controller's stats."""
     metrics = episode_metrics(
-        trace, settle_s=settle_s, step_us=step_ns[:steps] / 1e3, slack_fraction=plant.slack_fraction,
+        trace, settle_s=settle_s, step_us=step_us, slack_fraction=plant.slack_fraction,
         diverged=plant.diverged, controller=controller.name, seed=seed,
     )
     metrics["estimator"] = estimator.name
     if plant.diverged:
         metrics["divergence_reason"] = plant.divergence_reason
     metrics.update(controller.stats())
-    return Simulation(trace, swing_cov[:steps], metrics)
+    return metrics

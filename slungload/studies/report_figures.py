@@ -258,6 +258,28 @@ def rolling_rms(t: np.ndarray, err: np.ndarray, window_s: float) -> np.ndarray:
     return np.sqrt((c[idx] - c[lo]) / (idx - lo))
 
 
+def _learning_curves(results: StudyResults, controller: str,
+                     condition: Condition) -> tuple[np.ndarray, np.ndarray] | None:
+    """Times (s) and the trailing RMS error (m) of each ok seed's learning episode, from
+    the first full window on, cut to the shortest; None without traces."""
+    curves = []
+    t_ref = None
+    for row in results.cell(controller, condition):
+        folder = results.run_dir(row)
+        trace_path = folder / "learn_trace.csv" if (folder / "learn_trace.csv").is_file() else folder / "trace.csv"
+        if not trace_path.is_file():
+            continue
+        tr = read_trace(trace_path)
+        curves.append(rolling_rms(tr["t"], tr["err"], _LEARNING_WINDOW_S))
+        if t_ref is None or len(tr["t"]) > len(t_ref):
+            t_ref = tr["t"]
+    if not curves or t_ref is None:
+        return None
+    length = min(len(c) for c in curves)
+    start = int(np.searchsorted(t_ref, _LEARNING_WINDOW_S))  # the first window is not full yet
+    return t_ref[start:length], np.stack([c[start:length] for c in curves])
+
+
 def plot_learning_curve(results: StudyResults, path: Path) -> bool:
     """Draw LSPI's tracking error over time across seeds, at the nominal condition.
 
@@ -280,25 +302,11 @@ def plot_learning_curve(results: StudyResults, path: Path) -> bool:
     fig = Figure(figsize=(8, 4))
     ax = fig.add_subplot(1, 1, 1)
     drawn = False
-    for n, controller in enumerate(learners):
-        curves = []
-        t_ref = None
-        for row in results.cell(controller, condition):
-            folder = results.run_dir(row)
-            trace_path = folder / "learn_trace.csv" if (folder / "learn_trace.csv").is_file() else folder / "trace.csv"
-            if not trace_path.is_file():
-                continue
-            tr = read_trace(trace_path)
-            curve = rolling_rms(tr["t"], tr["err"], _LEARNING_WINDOW_S)
-            curves.append(curve)
-            if t_ref is None or len(tr["t"]) > len(t_ref):
-                t_ref = tr["t"]
-        if not curves or t_ref is None:
+    for controller in learners:
+        curves = _learning_curves(results, controller, condition)
+        if curves is None:
             continue
-        length = min(len(c) for c in curves)
-        start = int(np.searchsorted(t_ref, _LEARNING_WINDOW_S))  # the first window is not full yet
-        data = np.stack([c[start:length] for c in curves])
-        t = t_ref[start:length]
+        t, data = curves
         colour = f"C{results.controllers.index(controller) % 10}"
         for curve in data:
             ax.plot(t, curve, color=colour, lw=0.4, alpha=0.35)

@@ -351,6 +351,30 @@ def _events(data: Mapping[str, Any], duration_s: float) -> tuple[PlantEvent, ...
     return tuple(events)
 
 
+def _trajectory(data: Mapping[str, Any]) -> dict[str, Any]:
+    """The ``[trajectory]`` table with every key of its kind resolved."""
+    trajectory = _table(data, "trajectory")
+    if "kind" not in trajectory:
+        raise ConfigError("[trajectory] missing key 'kind'")
+    return {"kind": trajectory["kind"], **_plain(dataclasses.asdict(make_trajectory(trajectory)))}
+
+
+def _initial_conditions(plant_table: dict[str, Any]) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    """``initial_swing_deg`` (2,) and ``initial_offset_m`` (3,), taken out of `plant_table`."""
+    initial_swing = _vector("plant", "initial_swing_deg", plant_table.pop("initial_swing_deg", [0.0, 0.0]), 2)
+    if max(abs(s) for s in initial_swing) >= 80.0:
+        raise ConfigError(f"[plant] initial_swing_deg must be within +-80 deg, got {list(initial_swing)}")
+    initial_offset = _vector("plant", "initial_offset_m", plant_table.pop("initial_offset_m", [0.0, 0.0, 0.0]), 3)
+    return initial_swing, initial_offset
+
+
+def _wind(data: Mapping[str, Any]) -> WindParams:
+    wind_table = _table(data, "wind")
+    if "mean_mps" in wind_table:
+        wind_table["mean_mps"] = _vector("wind", "mean_mps", wind_table["mean_mps"], 3)
+    return from_mapping(WindParams, wind_table, "wind")
+
+
 def scenario_from_dict(data: Mapping[str, Any], overrides: Mapping[str, Any] | None = None) -> Scenario:
     """Validate scenario tables (as `tomllib` returns them) into a `Scenario`.
 
@@ -378,24 +402,13 @@ def scenario_from_dict(data: Mapping[str, Any], overrides: Mapping[str, Any] | N
         raise ConfigError(f"name must be a string, got {name!r}")
     duration_s, control_dt_s, inner_dt_s, seed, settle_s = _timing(data)
 
-    trajectory = _table(data, "trajectory")
-    if "kind" not in trajectory:
-        raise ConfigError("[trajectory] missing key 'kind'")
-    resolved_trajectory = {"kind": trajectory["kind"], **_plain(dataclasses.asdict(make_trajectory(trajectory)))}
-
+    resolved_trajectory = _trajectory(data)
     plant_table = _table(data, "plant")
-    initial_swing = _vector("plant", "initial_swing_deg", plant_table.pop("initial_swing_deg", [0.0, 0.0]), 2)
-    if max(abs(s) for s in initial_swing) >= 80.0:
-        raise ConfigError(f"[plant] initial_swing_deg must be within +-80 deg, got {list(initial_swing)}")
-    initial_offset = _vector("plant", "initial_offset_m", plant_table.pop("initial_offset_m", [0.0, 0.0, 0.0]), 3)
+    initial_swing, initial_offset = _initial_conditions(plant_table)
     plant, plant_preset = _params("plant", plant_table)
     model, model_preset = _params("model", _table(data, "model"))
-
     noise = from_mapping(SensorNoise, _table(data, "noise"), "noise")
-    wind_table = _table(data, "wind")
-    if "mean_mps" in wind_table:
-        wind_table["mean_mps"] = _vector("wind", "mean_mps", wind_table["mean_mps"], 3)
-    wind = from_mapping(WindParams, wind_table, "wind")
+    wind = _wind(data)
     events = _events(data, duration_s)
 
     controller_kind, controller_options = _kind_and_options(data, "controller", "pd")
