@@ -12,7 +12,17 @@ __all__ = ["Reference", "ReferenceSample"]
 
 @dataclass(frozen=True)
 class ReferenceSample:
-    """Load reference at one time, world frame: position (m), velocity (m/s), acceleration (m/s^2)."""
+    """Load reference at one time, world frame: position (m), velocity (m/s), acceleration (m/s^2).
+
+    Attributes
+    ----------
+    pos : numpy.ndarray
+        (3,) position, m.
+    vel : numpy.ndarray
+        (3,) velocity, m/s.
+    acc : numpy.ndarray
+        (3,) acceleration, m/s^2.
+    """
 
     pos: np.ndarray
     vel: np.ndarray

@@ -42,7 +42,17 @@ class Line:
     Position, velocity and acceleration are smooth for all t >= 0; the velocity is zero at
     both ends, the acceleration is ``w^2 (end - start) / 2`` at `start` and its negative at
     `end` (``w = 2 pi / period_s``, the turn-around), so from rest at t = 0 the reference
-    acceleration steps from 0 to that value."""
+    acceleration steps from 0 to that value.
+
+    Attributes
+    ----------
+    start : tuple of 3 float
+        Position at t = 0, m.
+    end : tuple of 3 float
+        Position at half a period, m.
+    period_s : float
+        Time of one there-and-back, s.
+    """
 
     start: tuple[float, float, float] = (0.0, 0.0, 1.0)
     end: tuple[float, float, float] = (1.0, 1.0, 1.0)
@@ -77,7 +87,17 @@ class Line:
 
 @dataclass(frozen=True)
 class Circle:
-    """Horizontal circle of `radius_m` about `center`, one lap per `period_s`, counter-clockwise."""
+    """Horizontal circle of `radius_m` about `center`, one lap per `period_s`, counter-clockwise.
+
+    Attributes
+    ----------
+    center : tuple of 3 float
+        Centre, m.
+    radius_m : float
+        Radius, m.
+    period_s : float
+        Time of one lap, s.
+    """
 
     center: tuple[float, float, float] = (0.0, 0.0, 1.0)
     radius_m: float = 0.5
@@ -112,7 +132,19 @@ class Circle:
 
 @dataclass(frozen=True)
 class Lissajous:
-    """``p_i = center_i + amplitude_m_i sin(2 pi frequency_hz_i t + phase_rad_i)`` per axis."""
+    """``p_i = center_i + amplitude_m_i sin(2 pi frequency_hz_i t + phase_rad_i)`` per axis.
+
+    Attributes
+    ----------
+    center : tuple of 3 float
+        Centre, m.
+    amplitude_m : tuple of 3 float
+        Amplitude per axis, m.
+    frequency_hz : tuple of 3 float
+        Frequency per axis, Hz.
+    phase_rad : tuple of 3 float
+        Phase per axis, rad.
+    """
 
     center: tuple[float, float, float] = (0.0, 0.0, 1.0)
     amplitude_m: tuple[float, float, float] = (1.0, 0.5, 0.0)
@@ -153,7 +185,17 @@ class Lissajous:
 @dataclass(frozen=True)
 class Figure8:
     """Horizontal figure eight (Gerono lemniscate): ``x = A sin(w t)``, ``y = A sin(2 w t) / 2``,
-    ``w = 2 pi / period_s``, about `center`."""
+    ``w = 2 pi / period_s``, about `center`.
+
+    Attributes
+    ----------
+    center : tuple of 3 float
+        Centre, m.
+    amplitude_m : float
+        Half-width ``A`` along x, m.
+    period_s : float
+        Time of one figure eight, s.
+    """
 
     center: tuple[float, float, float] = (0.0, 0.0, 1.0)
     amplitude_m: float = 1.0
@@ -187,7 +229,13 @@ class Figure8:
 
 @dataclass(frozen=True)
 class Hover:
-    """Stay at `position`."""
+    """Stay at `position`.
+
+    Attributes
+    ----------
+    position : tuple of 3 float
+        The position held, m.
+    """
 
     position: tuple[float, float, float] = (0.0, 0.0, 1.0)
 
@@ -212,7 +260,17 @@ class Hover:
 
 @dataclass(frozen=True)
 class Step:
-    """At `start` until `t_step_s`, then at `end` (a discontinuous reference; zero velocity)."""
+    """At `start` until `t_step_s`, then at `end` (a discontinuous reference; zero velocity).
+
+    Attributes
+    ----------
+    start : tuple of 3 float
+        Position before the step, m.
+    end : tuple of 3 float
+        Position from `t_step_s` on, m.
+    t_step_s : float
+        Time of the step, s.
+    """
 
     start: tuple[float, float, float] = (0.0, 0.0, 1.0)
     end: tuple[float, float, float] = (0.5, 0.0, 1.0)

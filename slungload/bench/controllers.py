@@ -25,7 +25,17 @@ __all__ = ["ENTRIES", "QUICK_SECONDS", "SECONDS", "Entry", "TimedController", "r
 
 @dataclass(frozen=True)
 class Entry:
-    """One benchmarked controller: figure `label`, registered `kind`, its `options`."""
+    """One benchmarked controller: figure `label`, registered `kind`, its `options`.
+
+    Attributes
+    ----------
+    label : str
+        The figures' name part.
+    kind : str
+        The registered controller kind.
+    options : mapping
+        Its ``[controller]`` options.
+    """
 
     label: str
     kind: str

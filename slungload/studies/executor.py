@@ -44,7 +44,19 @@ __all__ = ["RunOutcome", "StudyProgress", "add_study_metrics", "execute_run", "f
 
 @dataclass
 class RunOutcome:
-    """What one run produced: its ``runs.csv`` row and its files (name -> text)."""
+    """What one run produced: its ``runs.csv`` row and its files (name -> text).
+
+    Attributes
+    ----------
+    key : str
+        The run key.
+    folder : str
+        Its folder name under ``runs/``.
+    row : dict
+        Its ``runs.csv`` row.
+    files : dict of str to str
+        File name to text (``trace.csv``, ``metrics.json``, ...).
+    """
 
     key: str
     folder: str
@@ -54,7 +66,25 @@ class RunOutcome:
 
 @dataclass
 class StudyProgress:
-    """Counts of a `run_study` call: runs in the study, skipped (recorded before), run now."""
+    """Counts of a `run_study` call: runs in the study, skipped (recorded before), run now.
+
+    Attributes
+    ----------
+    total : int
+        Runs in the study.
+    skipped : int
+        Runs recorded before the call.
+    ran : int
+        Runs recorded by the call.
+    failed : int
+        Of those, how many failed.
+    diverged : int
+        Of those, how many diverged.
+    interrupted : bool
+        Whether Ctrl-C stopped the call.
+    wall_s : float
+        Wall time of the call, s.
+    """
 
     total: int
     skipped: int = 0

@@ -25,6 +25,21 @@ class EpisodeResult:
     `trace` maps each of `TRACE_COLUMNS` to an array with one entry per control step
     (the state at ``t`` and the command held over ``[t, t + dt)``); `swing_cov` holds the
     estimator's (2, 2) swing covariance per step; `metrics` is the ``metrics.json`` content.
+
+    Attributes
+    ----------
+    scenario : Scenario
+        The scenario flown.
+    trace : dict of str to numpy.ndarray
+        Each of `TRACE_COLUMNS`, one entry per control step (SI, angles in rad).
+    swing_cov : numpy.ndarray
+        (steps, 2, 2) swing covariance of the estimate, rad^2.
+    metrics : dict
+        The ``metrics.json`` content.
+    controller : Controller
+        The controller flown (with what it learned).
+    estimator : Estimator
+        The estimator flown.
     """
 
     scenario: Scenario

@@ -82,7 +82,17 @@ Condition = tuple[tuple[str, str], ...]
 
 @dataclass(frozen=True)
 class Interval:
-    """A sample's mean with its 95% confidence interval ``[lo, hi]`` and size `n`."""
+    """A sample's mean with its 95% confidence interval ``[lo, hi]`` and size `n`.
+
+    Attributes
+    ----------
+    mean : float
+        The sample mean (NaN without data).
+    lo, hi : float
+        The interval's bounds (NaN below two samples).
+    n : int
+        Number of finite samples.
+    """
 
     mean: float
     lo: float
@@ -210,7 +220,29 @@ def _float(text: str) -> float | None:
 
 @dataclass
 class StudyResults:
-    """The rows of a study folder, with the structure the report needs."""
+    """The rows of a study folder, with the structure the report needs.
+
+    Attributes
+    ----------
+    out_dir : pathlib.Path
+        The study folder.
+    name : str
+        The study's name.
+    rows : list of dict
+        The ``runs.csv`` rows, as text.
+    sweep_keys : tuple of str
+        The swept dotted keys.
+    controllers : tuple of str
+        The controller labels, in the manifest's order.
+    conditions : tuple of Condition
+        Every condition, sorted by value.
+    metrics : tuple of str
+        The metrics recorded (columns, then numeric ``extra`` keys).
+    nominal : Condition or None
+        The nominal condition.
+    manifest : dict
+        The ``manifest.json`` content (empty without one).
+    """
 
     out_dir: Path
     name: str
@@ -532,7 +564,17 @@ def best_baseline(results: StudyResults, condition: Condition, metric: str) -> s
 @dataclass(frozen=True)
 class AdvantageRow:
     """One condition of an advantage matrix: the best baseline there and every other
-    controller's paired ratio to it (< 1: lower than the best baseline)."""
+    controller's paired ratio to it (< 1: lower than the best baseline).
+
+    Attributes
+    ----------
+    condition : Condition
+        The sweep values.
+    best : str or None
+        The best baseline there (None: no baseline has an ok run).
+    ratios : mapping of str to Interval
+        Every other controller's paired ratio to it.
+    """
 
     condition: Condition
     best: str | None
