@@ -17,10 +17,21 @@ __all__ = ["Estimate"]
 class Estimate:
     """State estimate at ``t_s`` that controllers act on (world frame, SI).
 
-    Attributes: ``quad_position_m``, ``quad_velocity_mps``, ``load_position_m``,
-    ``load_velocity_mps`` (3,) each; ``swing_rad`` and ``swing_rate_radps`` (2,), the
-    swing angles about x and y and their rates; ``swing_cov`` (2, 2), covariance of the
-    swing-angle estimate in rad^2 (NaN where the estimator has none).
+    Attributes
+    ----------
+    t_s : float
+        Time of the observation it came from, s.
+    quad_position_m, load_position_m : numpy.ndarray
+        (3,) vehicle and load positions, m.
+    quad_velocity_mps, load_velocity_mps : numpy.ndarray
+        (3,) vehicle and load velocities, m/s.
+    swing_rad : numpy.ndarray
+        (2,) swing angles about x and y, rad.
+    swing_rate_radps : numpy.ndarray
+        (2,) their rates, rad/s.
+    swing_cov : numpy.ndarray
+        (2, 2) covariance of the swing-angle estimate, rad^2 (NaN where the estimator
+        has none).
     """
 
     t_s: float

@@ -39,6 +39,39 @@ class Scenario:
 
     Build one with `load_scenario` (a file or a shipped name) or `scenario_from_dict`.
     `model` is what model-based controllers are told; it never follows `plant`.
+
+    Attributes
+    ----------
+    name : str
+        The scenario's name.
+    duration_s, control_dt_s, inner_dt_s, settle_s : float
+        Episode length, control period, integrator step and start of "after settle", s.
+    seed : int
+        The episode seed.
+    trajectory : mapping
+        The resolved ``[trajectory]`` table.
+    plant : PlantParams
+        The true vehicle and load.
+    plant_preset : str
+        The preset `plant` started from.
+    initial_swing_deg : tuple of 2 float
+        Initial swing about x and y, deg.
+    initial_offset_m : tuple of 3 float
+        Initial load offset from the reference's start, m.
+    model : PlantParams
+        What model-based controllers and estimators are told.
+    model_preset : str
+        The preset `model` started from.
+    noise : SensorNoise
+        Sensor noise, latency and dropout.
+    wind : WindParams
+        Mean wind and gusts.
+    events : tuple of PlantEvent
+        Mid-flight changes of the plant.
+    controller_kind, estimator_kind : str
+        The registered kinds.
+    controller_options, estimator_options : mapping
+        Their options.
     """
 
     name: str

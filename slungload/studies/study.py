@@ -71,6 +71,21 @@ class ControllerSpec:
     `oracle`: built from each run's true plant instead of ``[model]``. `learns`: the
     built controller learns (its ``learning`` attribute is True). `off_of`: for a
     learning-off companion, the label of the learning entry it mirrors.
+
+    Attributes
+    ----------
+    label : str
+        Unique name in ``runs.csv`` and figures.
+    kind : str
+        The registered controller kind.
+    options : mapping
+        The ``[controller]`` options.
+    oracle : bool
+        Built from each run's true plant.
+    learns : bool
+        The built controller learns.
+    off_of : str or None
+        For a learning-off companion, the learner's label.
     """
 
     label: str
@@ -88,7 +103,15 @@ class ControllerSpec:
 
 @dataclass(frozen=True)
 class SweepAxis:
-    """One ``[[sweep]]`` axis: a dotted scenario key and the values it takes."""
+    """One ``[[sweep]]`` axis: a dotted scenario key and the values it takes.
+
+    Attributes
+    ----------
+    key : str
+        The dotted scenario key (``"plant.cable_length_m"``).
+    values : tuple
+        The values it takes, in file order.
+    """
 
     key: str
     values: tuple[Any, ...]
@@ -103,6 +126,33 @@ class RunSpec:
     tables for the ``sim-to-real`` protocol (else None); `seed` is the derived episode
     seed, `seed_value` the study's seed entry it came from; `oracle`, `learns` and
     `off_of` are the controller entry's (`ControllerSpec`).
+
+    Attributes
+    ----------
+    key : str
+        The run key (condition, seed value and controller).
+    controller : str
+        The controller's label.
+    condition : tuple of (str, object) pairs
+        The sweep values.
+    seed_value : int
+        The study's seed entry.
+    seed : int
+        The derived episode seed (`derive_seed`).
+    nominal : bool
+        Whether the condition is the nominal one.
+    protocol : str
+        ``"episode"`` or ``"sim-to-real"``.
+    scenario : mapping
+        The run's scenario tables.
+    replay : mapping or None
+        The real plant's scenario tables (``sim-to-real`` only).
+    swing_bound_deg : float
+        The study's swing bound, deg.
+    oracle, learns : bool
+        The controller entry's roles.
+    off_of : str or None
+        The learner a learning-off companion mirrors.
     """
 
     key: str
@@ -127,7 +177,37 @@ class RunSpec:
 
 @dataclass(frozen=True)
 class Study:
-    """A validated study. Build one with `load_study` or `study_from_dict`."""
+    """A validated study. Build one with `load_study` or `study_from_dict`.
+
+    Attributes
+    ----------
+    name : str
+        The study's name.
+    seed : int
+        The study seed every run seed derives from.
+    base : mapping
+        The base scenario tables.
+    controllers : tuple of ControllerSpec
+        The compared controllers (learning-off companions included).
+    seeds : tuple of int
+        The seed entries of every cell.
+    sweeps : tuple of SweepAxis
+        The sweep axes.
+    nominal : mapping
+        The nominal value of each sweep key.
+    protocol : str
+        ``"episode"`` or ``"sim-to-real"``.
+    replay : mapping or None
+        What the real plant changes (``sim-to-real`` only), dotted keys.
+    description : str
+        Free text for the report.
+    source : str
+        Where the study came from.
+    source_text : str
+        The study file's text.
+    swing_bound_deg : float
+        The swing bound of the safety metrics, deg.
+    """
 
     name: str
     seed: int

@@ -54,7 +54,21 @@ def verdict(learner_holds: bool, base_holds: bool) -> str:
 @dataclass(frozen=True)
 class Claim:
     """One row of ``claims.md``: the claim as tested, the paper's value, where it was
-    judged (scenario, protocol, seeds), what the learner and its base measured."""
+    judged (scenario, protocol, seeds), what the learner and its base measured.
+
+    Attributes
+    ----------
+    claim : str
+        The claim as tested.
+    paper : str
+        The paper's value and where it states it.
+    where : str
+        Scenario, protocol and seeds it was judged on.
+    learner, base : str
+        What the learner and its base measured.
+    learner_holds, base_holds : bool
+        Whether the claim holds for each.
+    """
 
     claim: str
     paper: str

@@ -40,6 +40,19 @@ class Trial:
     frozen for the recorded flight (empty: the recorded flight learns online from
     scratch). `replay`: a scenario the frozen controller then also flies with `seed`
     (the "real" plant of sim-to-real). `label`: the claim it serves (progress display).
+
+    Attributes
+    ----------
+    scenario : Scenario
+        What is flown, its controller included.
+    seed : int
+        The recorded flight's episode seed.
+    learn_seeds : tuple of int
+        Seeds of the learning episodes flown first.
+    replay : Scenario or None
+        Where the frozen controller also flies.
+    label : str
+        The claim it serves.
     """
 
     scenario: Scenario
@@ -51,7 +64,19 @@ class Trial:
 
 @dataclass
 class TrialResult:
-    """What a trial recorded: the flight's metrics and trace (`run_episode`), and the replay's."""
+    """What a trial recorded: the flight's metrics and trace (`run_episode`), and the replay's.
+
+    Attributes
+    ----------
+    metrics : dict
+        The recorded flight's ``metrics.json`` content.
+    trace : dict of str to numpy.ndarray
+        Its trace (SI, angles in rad).
+    replay_metrics : dict or None
+        The replay's metrics.
+    replay_trace : dict of str to numpy.ndarray or None
+        The replay's trace.
+    """
 
     metrics: dict[str, Any]
     trace: dict[str, np.ndarray]
@@ -93,7 +118,19 @@ def _ignore_sigint() -> None:
 @dataclass
 class TrialRunner:
     """Runs trials in this process (``workers = 1``) or in that many processes, with a tqdm
-    bar on stderr (runs done of `total`, and the claim being measured) when `progress`."""
+    bar on stderr (runs done of `total`, and the claim being measured) when `progress`.
+
+    Attributes
+    ----------
+    workers : int
+        Processes (1: this one).
+    progress : bool
+        Show the bar.
+    total : int
+        Units of work the bar counts to.
+    done : int
+        Units done so far.
+    """
 
     workers: int = 1
     progress: bool = False

@@ -47,7 +47,23 @@ class ReproduceOptions:
     t intervals); `learning_episodes` before the frozen replay; `duration_s` replaces
     every scenario's duration (None: the scenarios' 40 s; at least 30 s so that the last
     10 s follow the cable change at 20 s); `timing_steps` timed control steps;
-    `workers` processes; `progress` a tqdm bar on stderr."""
+    `workers` processes; `progress` a tqdm bar on stderr.
+
+    Attributes
+    ----------
+    seeds : int
+        Judged seeds.
+    learning_episodes : int
+        Learning episodes before the frozen replay.
+    duration_s : float or None
+        Every scenario's duration, s (None: their own).
+    timing_steps : int
+        Timed control steps.
+    workers : int
+        Processes.
+    progress : bool
+        Show a progress bar.
+    """
 
     seeds: int = len(JUDGING_SEEDS)
     learning_episodes: int = LEARNING_EPISODES
@@ -98,7 +114,23 @@ class ReproduceOptions:
 
 @dataclass
 class Reproduction:
-    """What `reproduce` measured: the claims, the numbers behind them, what ran and how long."""
+    """What `reproduce` measured: the claims, the numbers behind them, what ran and how long.
+
+    Attributes
+    ----------
+    claims : list of Claim
+        The judged claims.
+    numbers : dict
+        The numbers behind them (``numbers.json``).
+    noise_added : list of str
+        Scenarios that got `LIGHT_NOISE` for judging.
+    options : ReproduceOptions
+        What ran.
+    flights : int
+        Episodes flown.
+    wall_s : float
+        Wall time, s.
+    """
 
     claims: list[Claim] = field(default_factory=list)
     numbers: dict[str, Any] = field(default_factory=dict)

@@ -16,7 +16,17 @@ CONFIDENCE = 0.95
 
 @dataclass(frozen=True)
 class Interval:
-    """Mean of `n` values and its two-sided Student-t confidence interval ``[low, high]``."""
+    """Mean of `n` values and its two-sided Student-t confidence interval ``[low, high]``.
+
+    Attributes
+    ----------
+    mean : float
+        The sample mean.
+    low, high : float
+        The interval's bounds.
+    n : int
+        Number of values.
+    """
 
     mean: float
     low: float
@@ -74,6 +84,17 @@ class Paired:
 
     `difference` is the interval of the per-seed ``learner - base``; `improvement` is
     ``1 - mean(learner) / mean(base)`` (positive: the learner's metric is smaller).
+
+    Attributes
+    ----------
+    learner, base : tuple of float
+        The metric per seed.
+    learner_interval, base_interval : Interval
+        Each side's mean and interval.
+    difference : Interval
+        Mean and interval of the per-seed ``learner - base``.
+    improvement : float
+        ``1 - mean(learner) / mean(base)``.
     """
 
     learner: tuple[float, ...]
