@@ -38,7 +38,7 @@ import numpy as np
 import scipy.linalg
 
 from slungload.controllers.base import Controller, check_estimate
-from slungload.controllers.integral import ClampedIntegral
+from slungload.controllers.integral import STATE_NAMES, ClampedIntegral
 from slungload.controllers.lqr import (
     AxisLQR,
     LQROptions,
@@ -152,6 +152,8 @@ class LQIController(Controller):
     """
 
     name = "lqi"
+    state_names = STATE_NAMES
+    reference_preview_steps = 1
 
     def __init__(self, model: PlantParams, control_dt_s: float, options: LQIOptions = LQIOptions()) -> None:
         if not control_dt_s > 0:
@@ -176,6 +178,14 @@ class LQIController(Controller):
             Unused.
         """
         self.integral.reset()
+
+    def get_state(self) -> np.ndarray:
+        """The integral ``xi`` (3,) m s of the load error, per axis (`STATE_NAMES`)."""
+        return self.integral.state_ms.copy()
+
+    def set_state(self, state: np.ndarray) -> None:
+        """Replace the integral ``xi`` by `state` (3,) m s (`ClampedIntegral.set`)."""
+        self.integral.set(state)
 
     def act(self, t: float, estimate: Estimate, reference: Reference) -> np.ndarray:
         """The command at `t`; then integrates this step's load error (anti-windup
