@@ -22,6 +22,10 @@ from __future__ import annotations
 import numpy as np
 
 
+STATE_NAMES = ("integral_x_ms", "integral_y_ms", "integral_z_ms")
+"""Names of ``xi`` (m s) per axis, the state `pid` and `lqi` expose (`Controller.state_names`)."""
+
+
 class ClampedIntegral:
     """Per-axis integral of the load error with clamping anti-windup (module docstring).
 
@@ -51,6 +55,15 @@ class ClampedIntegral:
     def reset(self) -> None:
         """Empty the integral (start of an episode)."""
         self.state_ms = np.zeros(3)
+
+    def set(self, state_ms: np.ndarray) -> None:
+        """Replace ``xi`` by `state_ms` (3,) m s, any finite numbers: a state beyond the
+        bound (which `update` never leaves) is clamped back by the next `update`, so the
+        integral's update is defined on every state (a linearisation perturbs all of them)."""
+        state = np.asarray(state_ms, dtype=float)
+        if state.shape != (3,) or not np.all(np.isfinite(state)):
+            raise ValueError(f"the integral state must be 3 finite numbers (m s), got {state.tolist()}")
+        self.state_ms = state.copy()
 
     def contribution_mps2(self) -> np.ndarray:
         """The integral's part of the command.

@@ -327,6 +327,8 @@ class LQRController(Controller):
     """
 
     name = "lqr"
+    state_names = ()
+    reference_preview_steps = 1
 
     def __init__(self, model: PlantParams, control_dt_s: float, options: LQROptions = LQROptions()) -> None:
         if not control_dt_s > 0:

@@ -65,6 +65,7 @@ class PDController(Controller):
     """
 
     name = "pd"
+    state_names = ()
 
     def __init__(self, model: PlantParams, control_dt_s: float, options: PDOptions = PDOptions()) -> None:
         if not control_dt_s > 0:

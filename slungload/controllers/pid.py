@@ -34,7 +34,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from slungload.controllers.base import Controller, check_estimate
-from slungload.controllers.integral import ClampedIntegral
+from slungload.controllers.integral import STATE_NAMES, ClampedIntegral
 from slungload.controllers.pd import PDOptions
 from slungload.controllers.registry import ControllerKind, register_controller
 from slungload.estimate import Estimate
@@ -89,6 +89,7 @@ class PIDController(Controller):
     """
 
     name = "pid"
+    state_names = STATE_NAMES
 
     def __init__(self, model: PlantParams, control_dt_s: float, options: PIDOptions = PIDOptions()) -> None:
         if not control_dt_s > 0:
@@ -113,6 +114,14 @@ class PIDController(Controller):
             Unused.
         """
         self.integral.reset()
+
+    def get_state(self) -> np.ndarray:
+        """The integral ``xi`` (3,) m s of the load error, per axis (`STATE_NAMES`)."""
+        return self.integral.state_ms.copy()
+
+    def set_state(self, state: np.ndarray) -> None:
+        """Replace the integral ``xi`` by `state` (3,) m s (`ClampedIntegral.set`)."""
+        self.integral.set(state)
 
     def act(self, t: float, estimate: Estimate, reference: Reference) -> np.ndarray:
         """The command at `t`; then integrates this step's load error (anti-windup
