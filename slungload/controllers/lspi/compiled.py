@@ -12,7 +12,7 @@ taken. The solve is a Switch branch: the other K_theta - 1 steps do not pay for 
 The solve (`_SOLVE_BODY`, C inside the generated file) is the first branch of
 `agent.guarded_solve` on the same LAPACK routines (dlange, dgetrf, dgecon, dgetrs, whose
 addresses SciPy exports, `lapack_addresses`), so its theta and its condition test are
-the NumPy path's to the bit. When that branch does not give a finite theta (singular,
+those of `scipy.linalg.lapack` on the same matrix, to the bit. When that branch does not give a finite theta (singular,
 ``rcond < rcond_min``), the group is reported and the caller runs `guarded_solve` on it
 (the regularised equations, or keeping theta, as the NumPy path does) and evaluates the
 step again for the action.
@@ -27,14 +27,13 @@ from __future__ import annotations
 
 import functools
 import hashlib
+import ctypes
 import os
 import shutil
 import subprocess
 import tempfile
 import warnings
 from pathlib import Path
-
-import ctypes
 
 import casadi as ca
 import numpy as np
@@ -234,9 +233,10 @@ def _build(io: ca.Function, step: ca.Function, b: int, n: int, groups: list[list
     cmd = ca.fmax(ca.fmin(cmd + u, limit), -limit)
     finite = ca.sum1(1.0 - (ca.fabs(v) < np.inf))  # the number of entries of v that are not finite
     return ca.Function("lspi_tracker_step", [v, theta, g, z, phi_prev, flags, draw, may, u_explore, lapack_in],
-                       [cmd, u, phi_taken, g_new, z_new, theta_new, solve_status, finite],
+                       [cmd, u, phi_taken, g_new, z_new, theta_new, solve_status, finite, x],
                        ["v", "theta", "G", "z", "phi_prev", "flags", "draw", "may_explore", "u_explore", "lapack"],
-                       ["cmd", "u", "phi_taken", "G_next", "z_next", "theta_next", "solve_status", "finite"])
+                       ["cmd", "u", "phi_taken", "G_next", "z_next", "theta_next", "solve_status", "finite",
+                        "x"])
 
 
 def _key(io: ca.Function, step: ca.Function, b: int, n: int, groups: list[list[int]], rho: float, beta: float,
@@ -276,7 +276,8 @@ def compiled_step_function(io: ca.Function, step: ca.Function, b: int, n: int, g
     casadi.Function or None
         The compiled Function (inputs ``v, theta, G, z, phi_prev, flags, draw,
         may_explore, u_explore, lapack`` (`lapack_addresses`); outputs ``cmd`` (the clipped command; meaningful for a
-        PD base), ``u, phi_taken, G_next, z_next, theta_next, solve_status, finite``), or
+        PD base), ``u, phi_taken, G_next, z_next, theta_next, solve_status, finite, x``
+        (the agents' inputs)), or
         None without a compiler (a warning says why when the build failed).
     """
     compiler = _compiler()
@@ -321,9 +322,11 @@ class CompiledBuffers:
         Agents, features per agent, solve groups.
     size_v : int
         Entries of the tracker's input vector.
+    x : numpy.ndarray
+        Where the agents' inputs (B, d) land at every call.
     """
 
-    def __init__(self, function: ca.Function, b: int, n: int, groups: int, size_v: int) -> None:
+    def __init__(self, function: ca.Function, b: int, n: int, groups: int, size_v: int, x: np.ndarray) -> None:
         self.v = np.zeros(size_v)
         self.flags = np.zeros(4)
         self.draw = np.zeros(b)
@@ -347,7 +350,7 @@ class CompiledBuffers:
                                      self.flags, self.draw, self.may_explore, self.u_explore, self.lapack)):
                 buffer.set_arg(k, memoryview(arr.reshape(-1)))
             for k, arr in enumerate((self.cmd, self.u, self.phi[other], self.G[other], self.z[other],
-                                     self.theta[other], self.status, self.finite)):
+                                     self.theta[other], self.status, self.finite, x)):
                 buffer.set_res(k, memoryview(arr.reshape(-1)))
             # The buffer objects must outlive their use: they live as long as this object.
             self._buffers.append((buffer, evaluate))

@@ -672,7 +672,7 @@ class _CompiledStep:
         self.agent = agent
         self.options = agent.options
         self.buffers = CompiledBuffers(function, agent.basis.agents, agent.basis.n, len(agent._groups),
-                                       _TrackerIO.SIZE)
+                                       _TrackerIO.SIZE, tracker._io.x)
         self._solve_every = agent.options.solve_every
         self._theta3 = [theta.reshape(agent.basis.agents, agent.basis.action_order + 1, -1)
                         for theta in self.buffers.theta]
