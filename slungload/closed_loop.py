@@ -22,7 +22,7 @@ from slungload.plant.sensors import Observation
 from slungload.plant.simulator import Plant
 from slungload.reference import Reference
 
-__all__ = ["TRACE_COLUMNS", "Observer", "Simulation", "episode_seeds", "simulate"]
+__all__ = ["TRACE_COLUMNS", "ClosedLoop", "Observer", "Simulation", "episode_seeds", "simulate"]
 
 TRACE_COLUMNS = (
     "t", "ref_x", "ref_y", "ref_z", "load_x", "load_y", "load_z", "quad_x", "quad_y", "quad_z",
@@ -62,6 +62,97 @@ def episode_seeds(seed: int) -> tuple[np.random.Generator, np.random.Generator]:
     return np.random.default_rng(plant_seq), np.random.default_rng(controller_seq)
 
 
+class ClosedLoop:
+    """One episode of the closed loop, a step at a time: what `simulate` runs, for a
+    caller that acts between steps (`slungload.envs.SlungLoadEnv`).
+
+    `reset` resets the parts; then each control step is `estimate` (the estimator
+    turns the latest observation and the command held before it into an `Estimate`)
+    followed by `advance` (the controller acts on that estimate, the step is recorded
+    and observed, the plant holds the command), until `done`. `result` gives what
+    `simulate` returns. The parameters are those of `simulate`.
+    """
+
+    def __init__(self, plant: Plant, estimator: Estimator, controller: Controller, reference: Reference, *,
+                 duration_s: float, seed: int, settle_s: float = 0.0, observers: Sequence[Observer] = ()) -> None:
+        self.plant, self.estimator, self.controller, self.reference = plant, estimator, controller, reference
+        self.seed, self.settle_s, self.observers = seed, settle_s, tuple(observers)
+        self.total_steps = int(round(duration_s / plant.control_dt_s))
+        """Control steps in a full episode."""
+        self.steps = 0
+        """Control steps flown since `reset`."""
+
+    def reset(self) -> None:
+        """Reset the plant, estimator and controller from the two streams of the seed (`episode_seeds`)."""
+        n = self.total_steps
+        self._data = np.full((n, len(TRACE_COLUMNS)), np.nan)
+        self._swing_cov = np.full((n, 2, 2), np.nan)
+        self._step_ns = np.zeros(n, dtype=np.int64)
+        plant_rng, controller_rng = episode_seeds(self.seed)
+        self._observation = self.plant.reset(plant_rng)
+        self.estimator.reset()
+        self.controller.reset(controller_rng)
+        self.command = np.zeros(3)
+        """The command held over the last step flown (m/s^2; zeros before the first)."""
+        self.steps = 0
+
+    @property
+    def done(self) -> bool:
+        """The episode is over: every step flown, or the plant diverged."""
+        return self.steps >= self.total_steps or self.plant.diverged
+
+    def estimate(self) -> Estimate:
+        """The estimate from the latest observation and the command held before it."""
+        return self.estimator.update(self._observation, self.command)
+
+    def advance(self, estimate: Estimate) -> None:
+        """Fly one control step on `estimate`: the controller's command, held for a control
+        period (`last_row` is then the step's trace row)."""
+        k, plant, reference = self.steps, self.plant, self.reference
+        t = plant.t
+        started = time.perf_counter_ns()
+        command = np.asarray(self.controller.act(t, estimate, reference), dtype=float)
+        self._step_ns[k] = time.perf_counter_ns() - started
+        state = plant.true_state
+        ref = reference.sample(t)
+        row = self._data[k]
+        row[0] = t
+        row[1:4] = ref.pos
+        row[4:7] = state[0:3]
+        row[7:10] = plant.quad_position_m
+        row[10:12] = plant.swing_rad
+        row[12:14] = estimate.swing_rad
+        row[14:17] = command
+        row[17] = float(np.linalg.norm(ref.pos - state[0:3]))
+        self._swing_cov[k] = estimate.swing_cov
+        for observer in self.observers:
+            observer(k, self._observation, estimate, command, plant)
+        self.steps = k + 1
+        self.command = command
+        self._observation = plant.step(command)
+
+    def last_row(self) -> dict[str, float]:
+        """The trace row of the last step flown: each of `TRACE_COLUMNS` (the state at the
+        step's start, the command held over it)."""
+        return dict(zip(TRACE_COLUMNS, self._data[self.steps - 1].tolist()))
+
+    def result(self) -> Simulation:
+        """The trace and metrics of the steps flown so far."""
+        steps, plant = self.steps, self.plant
+        data = self._data[:steps]
+        trace = {name: data[:, i].copy() for i, name in enumerate(TRACE_COLUMNS)}
+        metrics = episode_metrics(
+            trace, settle_s=self.settle_s, step_us=self._step_ns[:steps] / 1e3,
+            slack_fraction=plant.slack_fraction, diverged=plant.diverged, controller=self.controller.name,
+            seed=self.seed,
+        )
+        metrics["estimator"] = self.estimator.name
+        if plant.diverged:
+            metrics["divergence_reason"] = plant.divergence_reason
+        metrics.update(self.controller.stats())
+        return Simulation(trace, self._swing_cov[:steps].copy(), metrics)
+
+
 def simulate(plant: Plant, estimator: Estimator, controller: Controller, reference: Reference, *,
              duration_s: float, seed: int, settle_s: float = 0.0,
              observers: Sequence[Observer] = ()) -> Simulation:
@@ -73,49 +164,9 @@ def simulate(plant: Plant, estimator: Estimator, controller: Controller, referen
     steps from `settle_s` (s) on. The parts are reset first; a controller keeps what it
     learned in earlier episodes (pass one with ``learning = False`` to replay a policy).
     """
-    plant_rng, controller_rng = episode_seeds(seed)
-    n = int(round(duration_s / plant.control_dt_s))
-    data = np.full((n, len(TRACE_COLUMNS)), np.nan)
-    swing_cov = np.full((n, 2, 2), np.nan)
-    step_ns = np.zeros(n, dtype=np.int64)
-
-    observation = plant.reset(plant_rng)
-    estimator.reset()
-    controller.reset(controller_rng)
-    command = np.zeros(3)
-    steps = 0
-    for k in range(n):
-        t = plant.t
-        estimate = estimator.update(observation, command)
-        started = time.perf_counter_ns()
-        command = np.asarray(controller.act(t, estimate, reference), dtype=float)
-        step_ns[k] = time.perf_counter_ns() - started
-        state = plant.true_state
-        ref = reference.sample(t)
-        row = data[k]
-        row[0] = t
-        row[1:4] = ref.pos
-        row[4:7] = state[0:3]
-        row[7:10] = plant.quad_position_m
-        row[10:12] = plant.swing_rad
-        row[12:14] = estimate.swing_rad
-        row[14:17] = command
-        row[17] = float(np.linalg.norm(ref.pos - state[0:3]))
-        swing_cov[k] = estimate.swing_cov
-        for observer in observers:
-            observer(k, observation, estimate, command, plant)
-        steps = k + 1
-        observation = plant.step(command)
-        if plant.diverged:
-            break
-    data = data[:steps]
-    trace = {name: data[:, i].copy() for i, name in enumerate(TRACE_COLUMNS)}
-    metrics = episode_metrics(
-        trace, settle_s=settle_s, step_us=step_ns[:steps] / 1e3, slack_fraction=plant.slack_fraction,
-        diverged=plant.diverged, controller=controller.name, seed=seed,
-    )
-    metrics["estimator"] = estimator.name
-    if plant.diverged:
-        metrics["divergence_reason"] = plant.divergence_reason
-    metrics.update(controller.stats())
-    return Simulation(trace, swing_cov[:steps], metrics)
+    loop = ClosedLoop(plant, estimator, controller, reference, duration_s=duration_s, seed=seed, settle_s=settle_s,
+                      observers=observers)
+    loop.reset()
+    while not loop.done:
+        loop.advance(loop.estimate())
+    return loop.result()
