@@ -1,5 +1,6 @@
 """Controllers behind one interface: PD baseline, online LSPI tracker, LQR and MPC, and the
-baselines PID and LQI (integral action) and geometric (Sreenath, Lee, Kumar, CDC 2013).
+baselines PID and LQI (integral action) and geometric (Sreenath, Lee, Kumar, CDC 2013), and
+policies from Python callables (kind "policy").
 
 Each kind registers itself on import, so `make_controller(kind)` and scenario files
 (``[controller] kind``) find it.
@@ -13,6 +14,7 @@ from slungload.controllers.lspi import LSPIAgent, LSPIConfig, LSPITracker, LSPIT
 from slungload.controllers.mpc import MPCConfig, MPCController
 from slungload.controllers.pd import PDController, PDGains
 from slungload.controllers.pid import PIDController, PIDOptions
+from slungload.controllers.policy import PolicyController, PolicyOptions
 from slungload.controllers.registry import (
     CONTROLLERS,
     ControllerContext,
@@ -27,7 +29,8 @@ __all__ = [
     "Controller", "ControllerContext", "GeometricController", "GeometricOptions", "LQIController", "LQIOptions",
     "LQRController", "LQRWeights", "LSPIAgent", "LSPIConfig",
     "LSPITracker", "LSPITrackerConfig", "MPCConfig", "MPCController",
-    "PDController", "PDGains", "PIDController", "PIDOptions", "check_controller_kind", "check_estimate",
+    "PDController", "PDGains", "PIDController", "PIDOptions", "PolicyController", "PolicyOptions",
+    "check_controller_kind", "check_estimate",
     "controller_kinds",
     "make_controller", "register_controller",
 ]

@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping
 
+import numpy as np
 import tomli_w
 
 from slungload.config import from_mapping
@@ -27,7 +28,7 @@ from slungload.studies.shipped_files import resolve_toml, shipped_names
 from slungload.trajectories import make_trajectory
 
 _TOP_LEVEL = {"name", "duration_s", "control_dt_s", "inner_dt_s", "seed", "settle_s"}
-_TABLES = {"trajectory", "plant", "model", "noise", "wind", "events", "controller", "estimator"}
+_TABLES = {"trajectory", "plant", "model", "noise", "wind", "events", "controller", "estimator", "randomize"}
 _PLANT_EXTRA = {"preset", "initial_swing_deg", "initial_offset_m"}
 
 
@@ -59,6 +60,7 @@ class Scenario:
     controller_options: Mapping[str, Any]
     estimator_kind: str
     estimator_options: Mapping[str, Any] = field(default_factory=dict)
+    randomize: Mapping[str, tuple[float, float]] = field(default_factory=dict)
 
     @property
     def steps(self) -> int:
@@ -88,6 +90,18 @@ class Scenario:
         return make_estimator(self.estimator_kind, self.estimator_options,
                               EstimatorContext(model=self.model, control_dt_s=self.control_dt_s, noise=self.noise))
 
+    def draw_plant(self, rng: np.random.Generator) -> PlantParams:
+        """The true plant with each ``[randomize]`` key drawn uniformly from its range
+        (in the keys' sorted order, one draw each from `rng`); `plant` when there are none."""
+        if not self.randomize:
+            return self.plant
+        drawn = {key: float(rng.uniform(*self.randomize[key])) for key in sorted(self.randomize)}
+        try:
+            return self.plant.replace(**drawn)
+        except ValueError as exc:
+            raise ConfigError(f"[randomize] the drawn plant {drawn} is not valid: "
+                              f"{str(exc).replace('PlantParams.', '')}") from None
+
     def replace(self, **changes: Any) -> "Scenario":
         """A copy with some fields changed."""
         return dataclasses.replace(self, **changes)
@@ -107,6 +121,8 @@ class Scenario:
             "controller": {"kind": self.controller_kind, **_plain(dict(self.controller_options))},
             "estimator": {"kind": self.estimator_kind, **_plain(dict(self.estimator_options))},
         }
+        if self.randomize:
+            out["randomize"] = {k: list(v) for k, v in self.randomize.items()}
         if self.events:
             out["events"] = [{k: v for k, v in dataclasses.asdict(e).items() if v is not None} for e in self.events]
         return out
@@ -209,6 +225,26 @@ def _vector(table: str, key: str, value: Any, n: int) -> tuple[float, ...]:
     return tuple(_number(table, key, v) for v in value)
 
 
+def _randomize(data: Mapping[str, Any], plant: PlantParams) -> dict[str, tuple[float, float]]:
+    """The ``[randomize]`` table: ``key = [low, high]`` for scalar ``[plant]`` fields, each
+    end a valid plant with the other values as given."""
+    scalar = [name for name in field_names() if name not in ("inertia_kgm2", "takeoff_mass_kg")]
+    out: dict[str, tuple[float, float]] = {}
+    for key, value in _table(data, "randomize").items():
+        if key not in scalar:
+            raise ConfigError(f"[randomize] unknown key {key!r} (known: the [plant] numbers {', '.join(scalar)})")
+        low, high = _vector("randomize", key, value, 2)
+        if low > high:
+            raise ConfigError(f"[randomize] {key} = [{low}, {high}]: low must not exceed high")
+        for end in (low, high):
+            try:
+                plant.replace(**{key: end})
+            except ValueError as exc:
+                raise ConfigError(f"[randomize] {key} = [{low}, {high}]: {str(exc).replace('PlantParams.', '')}") from None
+        out[key] = (low, high)
+    return out
+
+
 def _kind_and_options(data: Mapping[str, Any], table: str, default_kind: str) -> tuple[str, dict[str, Any]]:
     options = _table(data, table)
     kind = options.pop("kind", default_kind)
@@ -291,6 +327,7 @@ def scenario_from_dict(data: Mapping[str, Any], overrides: Mapping[str, Any] | N
     initial_offset = _vector("plant", "initial_offset_m", plant_table.pop("initial_offset_m", [0.0, 0.0, 0.0]), 3)
     plant, plant_preset = _params("plant", plant_table)
     model, model_preset = _params("model", _table(data, "model"))
+    randomize = _randomize(data, plant)
 
     noise = from_mapping(SensorNoise, _table(data, "noise"), "noise")
     wind_table = _table(data, "wind")
@@ -312,5 +349,5 @@ def scenario_from_dict(data: Mapping[str, Any], overrides: Mapping[str, Any] | N
         initial_swing_deg=initial_swing, initial_offset_m=initial_offset,  # type: ignore[arg-type]
         model=model, model_preset=model_preset, noise=noise, wind=wind, events=events,
         controller_kind=controller_kind, controller_options=controller_options,
-        estimator_kind=estimator_kind, estimator_options=estimator_options,
+        estimator_kind=estimator_kind, estimator_options=estimator_options, randomize=randomize,
     )

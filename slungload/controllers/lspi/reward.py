@@ -1,0 +1,39 @@
+"""The LSPI tracker's reward per axis, as a NumPy function (the tracker evaluates the same
+formula inside its CasADi step; `tests/test_lspi_reward.py` checks that they agree)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["tracking_reward"]
+
+
+def tracking_reward(error_m: np.ndarray, swing_rad: np.ndarray, action_mps2: np.ndarray, *, error_weight: float,
+                    swing_weight: float, action_weight: float, action_weight_z: float | None = None) -> np.ndarray:
+    """Rewards (3,) of the x, y and z agents (`slungload.controllers.lspi.tracker`)::
+
+        r_i = -(c_e e_i^2 + c_a swing_i^2 + c_u u_i^2)     (z: no swing term)
+
+    Parameters
+    ----------
+    error_m : numpy.ndarray
+        The load's tracking error ``p_ref - p_L`` (3,) m.
+    swing_rad : numpy.ndarray
+        The swing angles (2,) rad.
+    action_mps2 : numpy.ndarray
+        The action held over the step (3,) m/s^2.
+    error_weight, swing_weight, action_weight : float
+        ``c_e`` (1/m^2), ``c_a`` (1/rad^2), ``c_u`` (s^4/m^2).
+    action_weight_z : float, optional
+        ``c_u`` of the z axis (None: `action_weight`).
+
+    Returns
+    -------
+    numpy.ndarray
+        The three rewards (dimensionless, <= 0).
+    """
+    e = np.asarray(error_m, dtype=float)
+    u = np.asarray(action_mps2, dtype=float)
+    swing = np.append(np.asarray(swing_rad, dtype=float), 0.0)
+    c_u = np.array([action_weight, action_weight, action_weight if action_weight_z is None else action_weight_z])
+    return -(error_weight * e * e + swing_weight * swing * swing + c_u * u * u)

@@ -1,0 +1,302 @@
+"""`kind = "policy"`: a controller from a Python callable, such as a policy trained elsewhere.
+
+The callable maps an observation vector (`observation_vector`, the layout of
+`OBSERVATION_NAMES`) to an action, as an agent does in the Gymnasium environment
+`slungload.envs.SlungLoadEnv`, which flies this same controller with the agent's action in
+place of the callable: a policy trained there runs in a study with the same observation
+and the same action mapping. The action is either the world-frame acceleration command
+(``base = "none"``) or a bounded residual added to a base controller's command
+(``base = "pd"`` or any other kind); `PolicyOptions` holds both mappings and their bounds
+(docs/conventions.md, "Policies and the Gymnasium environment").
+"""
+
+from __future__ import annotations
+
+import hashlib
+import importlib
+import importlib.util
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Mapping
+
+import numpy as np
+
+from slungload.config import from_mapping
+from slungload.controllers.base import Controller, check_estimate
+from slungload.controllers.registry import ControllerContext, controller_kinds, make_controller, register_controller
+from slungload.errors import ConfigError
+from slungload.estimate import Estimate
+from slungload.plant.params import PlantParams
+from slungload.reference import Reference, ReferenceSample
+
+__all__ = ["OBSERVATION_BOUNDS", "OBSERVATION_NAMES", "Policy", "PolicyController", "PolicyOptions", "load_policy",
+           "observation_vector", "policy_options", "probe_observation", "zero_policy"]
+
+Policy = Callable[[np.ndarray], Any]
+"""``act(observation) -> action``: an observation vector (`OBSERVATION_NAMES`) to an action (3,)."""
+
+OBSERVATION_NAMES = (
+    "quad_x_m", "quad_y_m", "quad_z_m", "quad_vx_mps", "quad_vy_mps", "quad_vz_mps",
+    "load_x_m", "load_y_m", "load_z_m", "load_vx_mps", "load_vy_mps", "load_vz_mps",
+    "swing_x_rad", "swing_y_rad", "swing_rate_x_radps", "swing_rate_y_radps",
+    "ref_x_m", "ref_y_m", "ref_z_m", "ref_vx_mps", "ref_vy_mps", "ref_vz_mps",
+    "ref_ax_mps2", "ref_ay_mps2", "ref_az_mps2",
+)
+"""The observation's entries in order: the estimate's vehicle and load positions and
+velocities, swing angles and rates (world frame, SI; docs/conventions.md "Frames and
+units"), then the load reference's position, velocity and acceleration at the same time."""
+
+_POSITION_M, _VELOCITY_MPS, _SWING_RAD, _SWING_RATE_RADPS, _ACCEL_MPS2 = 1000.0, 1000.0, math.pi, 1000.0, 1000.0
+OBSERVATION_BOUNDS = np.array(
+    [_POSITION_M] * 3 + [_VELOCITY_MPS] * 3 + [_POSITION_M] * 3 + [_VELOCITY_MPS] * 3 + [_SWING_RAD] * 2
+    + [_SWING_RATE_RADPS] * 2 + [_POSITION_M] * 3 + [_VELOCITY_MPS] * 3 + [_ACCEL_MPS2] * 3
+)
+"""Each observation entry lies in ``[-b, b]`` (its unit that of its name): far beyond
+anything a flight reaches before it diverges (the load leaves a 100 m box, the swing
+exceeds 80 deg), so that the bounds are finite, as Gymnasium's checker asks; an entry
+beyond its bound (a diverging flight, a wild filter) is clipped to it."""
+
+
+def observation_vector(estimate: Estimate, sample: ReferenceSample) -> np.ndarray:
+    """The observation (25,) of `OBSERVATION_NAMES` from `estimate` and the reference
+    `sample` at the estimate's time, clipped to `OBSERVATION_BOUNDS`."""
+    values = np.concatenate((estimate.quad_position_m, estimate.quad_velocity_mps, estimate.load_position_m,
+                             estimate.load_velocity_mps, estimate.swing_rad, estimate.swing_rate_radps,
+                             sample.pos, sample.vel, sample.acc)).astype(float)
+    return np.clip(values, -OBSERVATION_BOUNDS, OBSERVATION_BOUNDS)
+
+
+def zero_policy(observation: np.ndarray) -> np.ndarray:
+    """The action zero whatever the observation: the base's command alone, or (without a
+    base) the command to hold the hover thrust."""
+    return np.zeros(3)
+
+
+_ZERO_POLICY = f"{__name__}:zero_policy"
+
+
+@dataclass(frozen=True)
+class PolicyOptions:
+    """Options of `PolicyController` (scenario ``[controller]`` keys of kind "policy"), which
+    the Gymnasium environment's action takes as well. SI units.
+
+    ``function``: the policy, ``"module:function"`` (an importable module) or
+    ``"path/to/file.py:function"`` (a file, relative to the working directory; in a
+    study, to the study file's folder when it is there); ``function`` may be a dotted
+    attribute path (``"module:agent.act"``). Default: `zero_policy`.
+
+    ``base``: ``"none"`` (the action is the world-frame acceleration command, bounded by
+    ``max_accel_mps2`` per axis) or a controller kind (the action is a residual bounded by
+    ``residual_limit_mps2`` per axis, added to that controller's command; the sum is
+    clipped to the base's command limit). The base's options are ``base_options`` (in a
+    scenario: a ``[controller.base]`` table with ``kind`` and that kind's keys); it is
+    built with the controller's model and control step.
+
+    ``normalize_action``: true (default) scales an action in ``[-1, 1]`` per axis by the
+    bound (what Gymnasium's checker and most learning libraries expect); false takes the
+    action in m/s^2 within ``[-bound, bound]``. An action outside its box is clipped to it.
+
+    Why these defaults: 15 m/s^2 is the command limit every shipped controller has by
+    default (the PD's ``max_accel_mps2``); a residual of 1 m/s^2 moves the PD base's
+    vehicle set point by at most ``1 / kp_xy`` = 0.25 m horizontally, enough to correct
+    what the PD base leaves (centimetres) without letting a poor policy swing the load
+    far.
+    """
+
+    function: str = _ZERO_POLICY
+    base: str = "none"
+    base_options: Mapping[str, Any] = field(default_factory=dict)
+    max_accel_mps2: float = 15.0
+    residual_limit_mps2: float = 1.0
+    normalize_action: bool = True
+
+    def __post_init__(self) -> None:
+        for name in ("max_accel_mps2", "residual_limit_mps2"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"{name} must be positive, got {getattr(self, name)!r}")
+        if not isinstance(self.function, str) or ":" not in self.function:
+            raise ValueError(f"function must be 'module:function' or 'path/to/file.py:function', got {self.function!r}")
+        if not isinstance(self.base, str):
+            raise ValueError(f"base must be 'none' or a controller kind, got {self.base!r}")
+        if self.base == "policy":
+            raise ValueError("base must be 'none' or another controller kind than 'policy'")
+        if self.base != "none" and self.base not in controller_kinds():
+            raise ValueError(f"base: unknown controller kind {self.base!r} (known: none, "
+                             f"{', '.join(k for k in controller_kinds() if k != 'policy')})")
+        if not isinstance(self.base_options, Mapping):
+            raise ValueError(f"base_options must be a table, got {self.base_options!r}")
+        if self.base == "none" and self.base_options:
+            raise ValueError("base_options needs a base (base = 'none' has no options)")
+
+    @property
+    def action_bound_mps2(self) -> float:
+        """The bound (m/s^2) of each axis of the action: the residual's with a base, else the command's."""
+        return self.max_accel_mps2 if self.base == "none" else self.residual_limit_mps2
+
+
+def _file_module(path: Path) -> Any:
+    name = "slungload_policy_" + hashlib.sha1(str(path).encode()).hexdigest()[:12]
+    spec = importlib.util.spec_from_file_location(name, path)
+    if spec is None or spec.loader is None:
+        raise ConfigError(f"[controller] function: {str(path)!r} is not a Python file")
+    module = importlib.util.module_from_spec(spec)
+    try:
+        spec.loader.exec_module(module)
+    except Exception as exc:  # noqa: BLE001 -- any failure of the user's file is a one-line bad input
+        raise ConfigError(f"[controller] function: {str(path)!r} failed to load: {type(exc).__name__}: {exc}") from None
+    return module
+
+
+def load_policy(spec: str) -> Policy:
+    """The callable named by `spec`: ``"module:function"`` or ``"path/to/file.py:function"``.
+
+    Raises
+    ------
+    ConfigError
+        One line naming what is wrong: no such file or module, no such attribute, not callable.
+    """
+    target, _, attribute = spec.rpartition(":")
+    if not target or not attribute:
+        raise ConfigError(f"[controller] function must be 'module:function' or 'path/to/file.py:function', got {spec!r}")
+    if target.endswith(".py") or "/" in target or "\\" in target:
+        path = Path(target).expanduser()
+        if not path.is_file():
+            raise ConfigError(f"[controller] function: no file {target!r}")
+        obj = _file_module(path.resolve())
+    else:
+        try:
+            obj = importlib.import_module(target)
+        except ModuleNotFoundError as exc:
+            raise ConfigError(f"[controller] function: no module named {exc.name!r} (for {spec!r})") from None
+        except Exception as exc:  # noqa: BLE001 -- as for a file
+            raise ConfigError(f"[controller] function: module {target!r} failed to import: "
+                              f"{type(exc).__name__}: {exc}") from None
+    for name in attribute.split("."):
+        if not hasattr(obj, name):
+            raise ConfigError(f"[controller] function: {target!r} has no attribute {attribute!r}")
+        obj = getattr(obj, name)
+    if not callable(obj):
+        raise ConfigError(f"[controller] function: {spec!r} is not callable")
+    return obj
+
+
+class PolicyController(Controller):
+    """A controller whose command comes from a policy's action (module docstring).
+
+    Parameters
+    ----------
+    model : the nominal plant (``[model]``), for a model-based base.
+    control_dt_s : the control step (s), for the base.
+    options : a `PolicyOptions`.
+    policy : the callable to act with; default: the one ``options.function`` names, checked
+        once on a hover observation (`probe_observation`) so that a wrong output fails
+        when the controller is built.
+    """
+
+    name = "policy"
+
+    def __init__(self, model: PlantParams, control_dt_s: float, options: PolicyOptions = PolicyOptions(),
+                 policy: Policy | None = None) -> None:
+        if not control_dt_s > 0:
+            raise ValueError(f"control_dt_s must be positive, got {control_dt_s!r}")
+        self.options = options
+        self.model = model
+        if options.base == "none":
+            self.base: Controller | None = None
+            self.command_limit_mps2 = options.max_accel_mps2
+        else:
+            try:
+                self.base = make_controller(options.base, options.base_options, ControllerContext(model, control_dt_s))
+            except ConfigError as exc:
+                raise ConfigError(str(exc).replace("[controller]", "[controller.base]", 1)) from None
+            self.command_limit_mps2 = self.base.command_limit_mps2
+        self._scale = options.action_bound_mps2 if options.normalize_action else 1.0
+        self.action_limit = 1.0 if options.normalize_action else options.action_bound_mps2
+        """Each axis of the action lies in ``[-action_limit, action_limit]`` (1, or m/s^2)."""
+        self.action_mps2 = np.zeros(3)
+        """The last action in m/s^2 (the residual with a base, else the command), after clipping."""
+        if policy is None:
+            self._source = f"policy {options.function!r}"
+            self.policy = load_policy(options.function)
+            observation = probe_observation(model)
+            try:
+                action = self.policy(observation)
+            except Exception as exc:  # noqa: BLE001 -- the user's code failing is a one-line bad input
+                raise ConfigError(f"[controller] {self._source} failed on a hover observation: "
+                                  f"{type(exc).__name__}: {exc}") from None
+            try:
+                self._checked(action)
+            except ValueError as exc:
+                raise ConfigError(f"[controller] {exc} (on a hover observation)") from None
+        else:
+            self._source = "the action"
+            self.policy = policy
+
+    def reset(self, rng: np.random.Generator) -> None:
+        """New episode: the base (if any) draws from `rng`; the policy is the caller's."""
+        self.action_mps2 = np.zeros(3)
+        if self.base is not None:
+            self.base.reset(rng)
+
+    def _checked(self, action: Any) -> np.ndarray:
+        try:
+            a = np.asarray(action, dtype=float)
+        except (TypeError, ValueError):
+            raise ValueError(f"{self._source} returned {type(action).__name__}, not 3 numbers") from None
+        if a.shape != (3,):
+            raise ValueError(f"{self._source} returned shape {a.shape}, expected (3,)")
+        if not np.all(np.isfinite(a)):
+            raise ValueError(f"{self._source} returned a non-finite action {a.tolist()}")
+        return a
+
+    def command(self, action: Any, t: float, estimate: Estimate, reference: Reference) -> np.ndarray:
+        """The command (3,) m/s^2 for `action` (clipped to its box) at time `t` (s).
+
+        Raises `ValueError` for an action that is not 3 finite numbers.
+        """
+        a = np.clip(self._checked(action), -self.action_limit, self.action_limit)
+        self.action_mps2 = a * self._scale
+        if self.base is None:
+            return np.clip(self.action_mps2, -self.command_limit_mps2, self.command_limit_mps2)
+        cmd = np.asarray(self.base.act(t, estimate, reference), dtype=float) + self.action_mps2
+        return np.clip(cmd, -self.command_limit_mps2, self.command_limit_mps2)
+
+    def act(self, t: float, estimate: Estimate, reference: Reference) -> np.ndarray:
+        """The policy's action on the observation of `estimate`, mapped to a command (3,) m/s^2."""
+        check_estimate(estimate)
+        return self.command(self.policy(observation_vector(estimate, reference.sample(t))), t, estimate, reference)
+
+    def stats(self) -> dict[str, Any]:
+        """The base's metrics (none without a base)."""
+        return self.base.stats() if self.base is not None else {}
+
+
+def probe_observation(model: PlantParams) -> np.ndarray:
+    """The observation of a hover at rest: load at (0, 0, 1) m on its reference, the
+    vehicle a cable length above, nothing moving."""
+    load = np.array([0.0, 0.0, 1.0])
+    estimate = Estimate(0.0, load + [0.0, 0.0, model.cable_length_m], np.zeros(3), load, np.zeros(3), np.zeros(2),
+                        np.zeros(2), np.full((2, 2), np.nan))
+    return observation_vector(estimate, ReferenceSample(load, np.zeros(3), np.zeros(3)))
+
+
+def policy_options(options: Mapping[str, Any], table: str = "controller") -> PolicyOptions:
+    """`PolicyOptions` from scenario keys, a ``base`` table (``[controller.base]``: ``kind``
+    and that kind's options) unfolded into ``base`` and ``base_options``."""
+    options = dict(options)
+    base = options.get("base")
+    if isinstance(base, Mapping):
+        if "base_options" in options:
+            raise ConfigError(f"[{table}] give the base's options in [{table}.base] or base_options, not both")
+        base_table = dict(base)
+        options["base"] = base_table.pop("kind", "none")
+        options["base_options"] = base_table
+    return from_mapping(PolicyOptions, options, table)
+
+
+def _make_policy(options: Mapping[str, Any], context: ControllerContext) -> PolicyController:
+    return PolicyController(context.model, context.control_dt_s, policy_options(options))
+
+
+register_controller("policy", _make_policy)
