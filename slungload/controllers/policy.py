@@ -31,7 +31,7 @@ from slungload.plant.params import PlantParams
 from slungload.reference import Reference, ReferenceSample
 
 __all__ = ["OBSERVATION_BOUNDS", "OBSERVATION_NAMES", "Policy", "PolicyController", "PolicyOptions", "load_policy",
-           "observation_vector", "policy_options", "probe_observation", "zero_policy"]
+           "observation_vector", "policy_options", "probe_observation", "resolve_function_path", "zero_policy"]
 
 Policy = Callable[[np.ndarray], Any]
 """``act(observation) -> action``: an observation vector (`OBSERVATION_NAMES`) to an action (3,)."""
@@ -148,6 +148,22 @@ def _file_module(path: Path) -> Any:
     return module
 
 
+def _is_file(target: str) -> bool:
+    return target.endswith(".py") or "/" in target or "\\" in target
+
+
+def resolve_function_path(spec: str, folder: str | Path) -> str:
+    """`spec` with a relative policy file that exists in `folder` named by its full path
+    (a study resolves its policies' files against the study file's folder); any other
+    `spec` unchanged."""
+    target, _, attribute = spec.rpartition(":")
+    if target and _is_file(target) and not Path(target).expanduser().is_absolute():
+        candidate = Path(folder) / target
+        if candidate.is_file():
+            return f"{candidate.resolve()}:{attribute}"
+    return spec
+
+
 def load_policy(spec: str) -> Policy:
     """The callable named by `spec`: ``"module:function"`` or ``"path/to/file.py:function"``.
 
@@ -159,7 +175,7 @@ def load_policy(spec: str) -> Policy:
     target, _, attribute = spec.rpartition(":")
     if not target or not attribute:
         raise ConfigError(f"[controller] function must be 'module:function' or 'path/to/file.py:function', got {spec!r}")
-    if target.endswith(".py") or "/" in target or "\\" in target:
+    if _is_file(target):
         path = Path(target).expanduser()
         if not path.is_file():
             raise ConfigError(f"[controller] function: no file {target!r}")

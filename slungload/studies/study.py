@@ -29,6 +29,7 @@ from typing import Any, Iterator, Mapping
 import numpy as np
 
 from slungload.controllers import controller_kinds
+from slungload.controllers.policy import resolve_function_path
 from slungload.errors import ConfigError
 from slungload.studies.scenario import Scenario, scenario_from_dict, scenario_path, set_dotted
 from slungload.studies.shipped_files import resolve_toml, shipped_names
@@ -352,7 +353,7 @@ def _parse(data: Mapping[str, Any], base_dir: Path, source: str, source_text: st
         raise ConfigError(f"swing_bound_deg must be a number in (0, 90) deg, got {swing_bound_deg!r}")
 
     base = _parse_base(data, base_dir)
-    controllers = _parse_controllers(data.get("controllers"))
+    controllers = _parse_controllers(data.get("controllers"), base_dir)
     seeds = _parse_seeds(data.get("seeds"))
     sweeps = _parse_sweeps(data.get("sweep", []))
 
@@ -454,8 +455,9 @@ def _parse_base(data: Mapping[str, Any], base_dir: Path) -> dict[str, Any]:
     raise ConfigError(f"base must be a scenario path or a [base] table, got {raw!r}")
 
 
-def _parse_controllers(raw: Any) -> list[tuple[ControllerSpec, bool]]:
-    """The entries, each with its ``off_row`` flag (add the learning-off companion)."""
+def _parse_controllers(raw: Any, base_dir: Path) -> list[tuple[ControllerSpec, bool]]:
+    """The entries, each with its ``off_row`` flag (add the learning-off companion); a
+    policy's file found in the study file's folder `base_dir` is named by its full path."""
     if not isinstance(raw, list) or not raw:
         raise ConfigError(f"controllers must be a non-empty list of kinds or tables, got {raw!r}")
     known = controller_kinds()
@@ -483,6 +485,8 @@ def _parse_controllers(raw: Any) -> list[tuple[ControllerSpec, bool]]:
             raise ConfigError(f"controllers #{i + 1}: unknown controller kind {kind!r} (known: {', '.join(known)})")
         if label in {s.label for s, _ in specs}:
             raise ConfigError(f"controllers #{i + 1}: label {label!r} is used twice (give a table a distinct label)")
+        if kind == "policy" and isinstance(options.get("function"), str):
+            options["function"] = resolve_function_path(options["function"], base_dir)
         specs.append((ControllerSpec(label=label, kind=kind, options=options, oracle=flags["oracle"]),
                       flags["off_row"]))
     return specs

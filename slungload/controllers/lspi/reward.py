@@ -1,5 +1,7 @@
-"""The LSPI tracker's reward per axis, as a NumPy function (the tracker evaluates the same
-formula inside its CasADi step; `tests/test_lspi_reward.py` checks that they agree)."""
+"""The LSPI tracker's reward per axis, as a NumPy function: the tracker evaluates the same
+formula, in the same order of operations, inside its CasADi step (an LSPI agent learning
+from these rewards through the Gymnasium environment flies the tracker's episode bit for
+bit: `tests/test_examples.py`)."""
 
 from __future__ import annotations
 
@@ -36,4 +38,4 @@ def tracking_reward(error_m: np.ndarray, swing_rad: np.ndarray, action_mps2: np.
     u = np.asarray(action_mps2, dtype=float)
     swing = np.append(np.asarray(swing_rad, dtype=float), 0.0)
     c_u = np.array([action_weight, action_weight, action_weight if action_weight_z is None else action_weight_z])
-    return -(error_weight * e * e + swing_weight * swing * swing + c_u * u * u)
+    return -(error_weight * (e * e) + swing_weight * (swing * swing) + c_u * (u * u))
