@@ -3,6 +3,7 @@ environment flies exactly the episode of the ``lspi`` controller."""
 
 from __future__ import annotations
 
+import re
 import runpy
 from pathlib import Path
 
@@ -34,3 +35,13 @@ def test_the_lspi_agent_through_the_env_flies_the_lspi_controllers_episode(capsy
     _same_episode(namespace["metrics"], expected)
     assert namespace["agent"].stats() == {k: v for k, v in expected.items() if k.startswith("lspi_")}
     assert "LSPI through the environment" in capsys.readouterr().out
+
+
+def test_the_readmes_environment_example_runs(capsys):
+    readme = (EXAMPLES.parent / "README.md").read_text()
+    section = readme.split("\n## Reinforcement learning: the Gymnasium environment\n", 1)[1].split("\n## ", 1)[0]
+    block = re.findall(r"^```python\n(.*?)^```", section, flags=re.S | re.M)[0]
+    namespace: dict = {"__name__": "readme_example"}
+    exec(compile(block, "README.md", "exec"), namespace)
+    assert namespace["info"]["metrics"]["steps"] == load_scenario("line").steps
+    assert float(capsys.readouterr().out) > 0.0

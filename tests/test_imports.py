@@ -36,7 +36,7 @@ def test_a_layer_imports_nothing_from_the_layers_above_it(module, allowed):
 
 ALL_MODULES = ("slungload", "slungload.closed_loop", "slungload.plant", "slungload.controllers", "slungload.estimation", "slungload.testing",
                "slungload.studies", "slungload.studies.report", "slungload.studies.reproduce", "slungload.bench",
-               "slungload.cli")
+               "slungload.cli", "slungload.envs")
 
 
 @pytest.mark.parametrize("module", ALL_MODULES)

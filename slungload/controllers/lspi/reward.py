@@ -12,7 +12,9 @@ __all__ = ["tracking_reward"]
 
 def tracking_reward(error_m: np.ndarray, swing_rad: np.ndarray, action_mps2: np.ndarray, *, error_weight: float,
                     swing_weight: float, action_weight: float, action_weight_z: float | None = None) -> np.ndarray:
-    """Rewards (3,) of the x, y and z agents (`slungload.controllers.lspi.tracker`)::
+    """Rewards (3,) of the x, y and z agents (`slungload.controllers.lspi.tracker`).
+
+    Each axis::
 
         r_i = -(c_e e_i^2 + c_a swing_i^2 + c_u u_i^2)     (z: no swing term)
 
