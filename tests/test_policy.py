@@ -13,13 +13,16 @@ from slungload.cli import main
 from slungload.controllers import ControllerContext, PolicyController, PolicyOptions, make_controller
 from slungload.controllers.policy import OBSERVATION_NAMES, observation_vector, probe_observation
 from slungload.errors import ConfigError
+from slungload.estimate import Estimate
 from slungload.plant import HUMMINGBIRD
+from slungload.reference import ReferenceSample
 from slungload.studies import load_scenario, run_episode
 from slungload.studies.executor import run_study
 from slungload.studies.report import build_report
 from slungload.studies.results_store import read_rows
 from slungload.studies.study import load_study
 from slungload.testing import check_controller
+from slungload.trajectories import Hover
 
 POLICIES = Path(__file__).resolve().parent / "data" / "policies.py"
 
@@ -45,9 +48,6 @@ def test_the_observation_holds_the_estimate_and_the_reference_in_the_documented_
 
 
 def test_observations_beyond_their_bounds_are_clipped():
-    from slungload.estimate import Estimate
-    from slungload.reference import ReferenceSample
-
     far = Estimate(0.0, np.array([5e3, 0, 0]), np.zeros(3), np.zeros(3), np.zeros(3), np.array([4.0, 0.0]),
                    np.zeros(2), np.eye(2))
     obs = observation_vector(far, ReferenceSample(np.zeros(3), np.zeros(3), np.zeros(3)))
@@ -61,23 +61,28 @@ def test_a_policy_that_reimplements_pd_flies_the_pd_episode_exactly():
     assert all(np.array_equal(pd.trace[k], policy.trace[k]) for k in pd.trace)
 
 
+def _hover_estimate() -> Estimate:
+    obs = probe_observation(HUMMINGBIRD)
+    return Estimate(0.0, obs[0:3], obs[3:6], obs[6:9], obs[9:12], obs[12:14], obs[14:16], np.full((2, 2), np.nan))
+
+
 def test_a_residual_is_scaled_by_its_bound_and_added_to_the_base():
     controller = PolicyController(HUMMINGBIRD, 0.02, PolicyOptions(base="pd", residual_limit_mps2=0.5),
                                   policy=lambda obs: np.array([1.0, -0.5, 3.0]))
-    from slungload.controllers import PDController
-    from slungload.trajectories import Hover
-
-    estimate_obs = probe_observation(HUMMINGBIRD)
-    from slungload.estimate import Estimate
-
-    estimate = Estimate(0.0, estimate_obs[0:3], estimate_obs[3:6], estimate_obs[6:9], estimate_obs[9:12],
-                        estimate_obs[12:14], estimate_obs[14:16], np.full((2, 2), np.nan))
     reference = Hover(position=(0.0, 0.0, 1.2))
     controller.reset(np.random.default_rng(0))
-    base = PDController(HUMMINGBIRD.cable_length_m).act(0.0, estimate, reference)
-    command = controller.act(0.0, estimate, reference)
+    base = make_controller("pd", {}, ControllerContext(model=HUMMINGBIRD)).act(0.0, _hover_estimate(), reference)
+    command = controller.act(0.0, _hover_estimate(), reference)
     np.testing.assert_array_equal(controller.action_mps2, [0.5, -0.25, 0.5])  # 3.0 clipped to 1 first
     np.testing.assert_array_equal(command, base + [0.5, -0.25, 0.5])
+
+
+def test_without_a_base_the_action_is_the_command_within_max_accel():
+    controller = PolicyController(HUMMINGBIRD, 0.02, PolicyOptions(max_accel_mps2=10.0),
+                                  policy=lambda obs: np.array([0.5, -2.0, 0.0]))
+    command = controller.act(0.0, _hover_estimate(), Hover(position=(0.0, 0.0, 1.0)))
+    np.testing.assert_array_equal(command, [5.0, -10.0, 0.0])
+    assert controller.command_limit_mps2 == 10.0
 
 
 STUDY = """
@@ -157,5 +162,5 @@ def test_a_policy_that_goes_non_finite_in_flight_is_a_one_line_error(tmp_path, c
 def test_a_bad_base_is_a_one_line_error():
     with pytest.raises(ConfigError, match=r"^\[controller\] base must be 'none' or another controller kind than 'policy'$"):
         make_controller("policy", {"base": "policy"})
-    with pytest.raises(ConfigError, match=r"^\[controller.base\] PDGains.kp_xy must be positive"):
+    with pytest.raises(ConfigError, match=r"^\[controller.base\] PD\w*\.kp_xy must be positive"):
         make_controller("policy", {"base": {"kind": "pd", "kp_xy": -1.0}})

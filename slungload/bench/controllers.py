@@ -42,6 +42,8 @@ ENTRIES: tuple[Entry, ...] = (
     Entry("mpc_offset_free", "mpc", {"offset_free": True}),
     Entry("mpc_offset_free_nonlinear", "mpc", {"model": "nonlinear", "offset_free": True}),
     Entry("mpc_actuator", "mpc", {"actuator_model": "second_order", "swing_constraint": "soft"}),
+    # The zero policy on the PD base: what the observation vector and the action mapping add to PD.
+    Entry("policy", "policy", {"base": "pd"}),
 )
 
 SECONDS = 10.0
