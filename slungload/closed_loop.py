@@ -21,14 +21,9 @@ from slungload.metrics import episode_metrics
 from slungload.plant.sensors import Observation
 from slungload.plant.simulator import Plant
 from slungload.reference import Reference
+from slungload.trace import TRACE_COLUMNS
 
 __all__ = ["TRACE_COLUMNS", "ClosedLoop", "Observer", "Simulation", "episode_seeds", "simulate"]
-
-TRACE_COLUMNS = (
-    "t", "ref_x", "ref_y", "ref_z", "load_x", "load_y", "load_z", "quad_x", "quad_y", "quad_z",
-    "swing_x", "swing_y", "est_swing_x", "est_swing_y", "cmd_x", "cmd_y", "cmd_z", "err",
-)
-"""Columns of ``trace.csv``: SI, angles in rad; ``err = |p_ref - p_L|`` (m)."""
 
 Observer = Callable[[int, Observation, Estimate, np.ndarray, Plant], None]
 """Called at every control step ``k`` with the observation, the estimate made from it,
@@ -57,7 +52,18 @@ class Simulation:
 
 
 def episode_seeds(seed: int) -> tuple[np.random.Generator, np.random.Generator]:
-    """Independent Generators for the plant (sensors, gusts) and the controller, from one seed."""
+    """Independent Generators for the plant (sensors, gusts) and the controller, from one seed.
+
+    Parameters
+    ----------
+    seed : int
+        The episode seed.
+
+    Returns
+    -------
+    tuple of numpy.random.Generator
+        The plant's and the controller's generators (two spawned `numpy.random.SeedSequence` children).
+    """
     plant_seq, controller_seq = np.random.SeedSequence(seed).spawn(2)
     return np.random.default_rng(plant_seq), np.random.default_rng(controller_seq)
 
@@ -70,7 +76,12 @@ class ClosedLoop:
     turns the latest observation and the command held before it into an `Estimate`)
     followed by `advance` (the controller acts on that estimate, the step is recorded
     and observed, the plant holds the command), until `done`. `result` gives what
-    `simulate` returns. The parameters are those of `simulate`.
+    `simulate` returns.
+
+    Parameters
+    ----------
+    plant, estimator, controller, reference, duration_s, seed, settle_s, observers
+        As for `simulate`.
     """
 
     def __init__(self, plant: Plant, estimator: Estimator, controller: Controller, reference: Reference, *,
@@ -102,12 +113,24 @@ class ClosedLoop:
         return self.steps >= self.total_steps or self.plant.diverged
 
     def estimate(self) -> Estimate:
-        """The estimate from the latest observation and the command held before it."""
+        """The estimate from the latest observation and the command held before it.
+
+        Returns
+        -------
+        Estimate
+            The estimator's output for the current step.
+        """
         return self.estimator.update(self._observation, self.command)
 
     def advance(self, estimate: Estimate) -> None:
         """Fly one control step on `estimate`: the controller's command, held for a control
-        period (`last_row` is then the step's trace row)."""
+        period (`last_row` is then the step's trace row).
+
+        Parameters
+        ----------
+        estimate : Estimate
+            What the controller acts on (`estimate` of this step).
+        """
         k, plant, reference = self.steps, self.plant, self.reference
         t = plant.t
         started = time.perf_counter_ns()
@@ -132,12 +155,24 @@ class ClosedLoop:
         self._observation = plant.step(command)
 
     def last_row(self) -> dict[str, float]:
-        """The trace row of the last step flown: each of `TRACE_COLUMNS` (the state at the
-        step's start, the command held over it)."""
+        """The trace row of the last step flown.
+
+        Returns
+        -------
+        dict
+            Each of `TRACE_COLUMNS` (SI, angles in rad): the state at the step's start, the
+            command held over it.
+        """
         return dict(zip(TRACE_COLUMNS, self._data[self.steps - 1].tolist()))
 
     def result(self) -> Simulation:
-        """The trace and metrics of the steps flown so far."""
+        """The trace and metrics of the steps flown so far.
+
+        Returns
+        -------
+        Simulation
+            What `simulate` returns for these steps.
+        """
         steps, plant = self.steps, self.plant
         data = self._data[:steps]
         trace = {name: data[:, i].copy() for i, name in enumerate(TRACE_COLUMNS)}
@@ -156,13 +191,37 @@ class ClosedLoop:
 def simulate(plant: Plant, estimator: Estimator, controller: Controller, reference: Reference, *,
              duration_s: float, seed: int, settle_s: float = 0.0,
              observers: Sequence[Observer] = ()) -> Simulation:
-    """Fly `controller` with `estimator` on `plant` along `reference` for `duration_s` (s),
-    or until the plant diverges (then ``metrics["diverged"]`` is true).
+    """Fly `controller` with `estimator` on `plant` along `reference`.
 
-    The plant draws its noise and gusts, and the controller its random numbers, from two
-    independent streams of `seed` (`episode_seeds`). Metrics "after settle" count the
-    steps from `settle_s` (s) on. The parts are reset first; a controller keeps what it
-    learned in earlier episodes (pass one with ``learning = False`` to replay a policy).
+    The flight lasts `duration_s`, or until the plant diverges (then
+    ``metrics["diverged"]`` is true). The plant draws its noise and gusts, and the
+    controller its random numbers, from two independent streams of `seed`
+    (`episode_seeds`). The parts are reset first; a controller keeps what it learned in
+    earlier episodes (pass one with ``learning = False`` to replay a policy).
+
+    Parameters
+    ----------
+    plant : Plant
+        The true vehicle and load (its control period sets the step).
+    estimator : Estimator
+        Turns each observation into the estimate the controller acts on.
+    controller : Controller
+        Returns the acceleration command (m/s^2) at each step.
+    reference : Reference
+        The load trajectory to track.
+    duration_s : float
+        Flight time, s.
+    seed : int
+        The episode seed.
+    settle_s : float
+        Metrics "after settle" count the steps from this time on, s.
+    observers : sequence of Observer
+        Called at every step with the observation, estimate, command and plant.
+
+    Returns
+    -------
+    Simulation
+        The trace (SI, angles in rad), the swing covariance per step (rad^2) and the metrics.
     """
     loop = ClosedLoop(plant, estimator, controller, reference, duration_s=duration_s, seed=seed, settle_s=settle_s,
                       observers=observers)

@@ -59,8 +59,20 @@ beyond its bound (a diverging flight, a wild filter) is clipped to it."""
 
 
 def observation_vector(estimate: Estimate, sample: ReferenceSample) -> np.ndarray:
-    """The observation (25,) of `OBSERVATION_NAMES` from `estimate` and the reference
-    `sample` at the estimate's time, clipped to `OBSERVATION_BOUNDS`."""
+    """The observation a policy acts on.
+
+    Parameters
+    ----------
+    estimate : Estimate
+        The estimator's output.
+    sample : ReferenceSample
+        The load reference at the estimate's time.
+
+    Returns
+    -------
+    numpy.ndarray
+        The (25,) entries of `OBSERVATION_NAMES` (SI), clipped to `OBSERVATION_BOUNDS`.
+    """
     values = np.concatenate((estimate.quad_position_m, estimate.quad_velocity_mps, estimate.load_position_m,
                              estimate.load_velocity_mps, estimate.swing_rad, estimate.swing_rate_radps,
                              sample.pos, sample.vel, sample.acc)).astype(float)
@@ -69,7 +81,18 @@ def observation_vector(estimate: Estimate, sample: ReferenceSample) -> np.ndarra
 
 def zero_policy(observation: np.ndarray) -> np.ndarray:
     """The action zero whatever the observation: the base's command alone, or (without a
-    base) the command to hold the hover thrust."""
+    base) the command to hold the hover thrust.
+
+    Parameters
+    ----------
+    observation : numpy.ndarray
+        The observation (unused).
+
+    Returns
+    -------
+    numpy.ndarray
+        Zeros (3,).
+    """
     return np.zeros(3)
 
 
@@ -153,9 +176,22 @@ def _is_file(target: str) -> bool:
 
 
 def resolve_function_path(spec: str, folder: str | Path) -> str:
-    """`spec` with a relative policy file that exists in `folder` named by its full path
-    (a study resolves its policies' files against the study file's folder); any other
-    `spec` unchanged."""
+    """A policy spec with a relative file that exists in `folder` named by its full path
+    (a study resolves its policies' files against the study file's folder).
+
+    Parameters
+    ----------
+    spec : str
+        ``"module:function"`` or ``"path/to/file.py:function"``.
+    folder : str or pathlib.Path
+        Where a relative file is looked for.
+
+    Returns
+    -------
+    str
+        The spec with the file's full path, or `spec` unchanged (a module, an absolute
+        path, or a file not in `folder`).
+    """
     target, _, attribute = spec.rpartition(":")
     if target and _is_file(target) and not Path(target).expanduser().is_absolute():
         candidate = Path(folder) / target
@@ -165,7 +201,18 @@ def resolve_function_path(spec: str, folder: str | Path) -> str:
 
 
 def load_policy(spec: str) -> Policy:
-    """The callable named by `spec`: ``"module:function"`` or ``"path/to/file.py:function"``.
+    """The callable a policy spec names.
+
+    Parameters
+    ----------
+    spec : str
+        ``"module:function"`` or ``"path/to/file.py:function"`` (the function may be a
+        dotted attribute path).
+
+    Returns
+    -------
+    Policy
+        The callable.
 
     Raises
     ------
@@ -267,9 +314,28 @@ class PolicyController(Controller):
         return a
 
     def command(self, action: Any, t: float, estimate: Estimate, reference: Reference) -> np.ndarray:
-        """The command (3,) m/s^2 for `action` (clipped to its box) at time `t` (s).
+        """The command for an action.
 
-        Raises `ValueError` for an action that is not 3 finite numbers.
+        Parameters
+        ----------
+        action : array_like
+            3 numbers in the action space (clipped to its box).
+        t : float
+            Time, s.
+        estimate : Estimate
+            What the base acts on.
+        reference : Reference
+            The load trajectory.
+
+        Returns
+        -------
+        numpy.ndarray
+            The command (3,) m/s^2 within the command limit.
+
+        Raises
+        ------
+        ValueError
+            For an action that is not 3 finite numbers.
         """
         a = np.clip(self._checked(action), -self.action_limit, self.action_limit)
         self.action_mps2 = a * self._scale
@@ -279,7 +345,22 @@ class PolicyController(Controller):
         return np.clip(cmd, -self.command_limit_mps2, self.command_limit_mps2)
 
     def act(self, t: float, estimate: Estimate, reference: Reference) -> np.ndarray:
-        """The policy's action on the observation of `estimate`, mapped to a command (3,) m/s^2."""
+        """The policy's action on the observation of `estimate`, mapped to a command.
+
+        Parameters
+        ----------
+        t : float
+            Time, s.
+        estimate : Estimate
+            The estimator's output.
+        reference : Reference
+            The load trajectory.
+
+        Returns
+        -------
+        numpy.ndarray
+            The command (3,) m/s^2.
+        """
         check_estimate(estimate)
         return self.command(self.policy(observation_vector(estimate, reference.sample(t))), t, estimate, reference)
 
@@ -290,7 +371,18 @@ class PolicyController(Controller):
 
 def probe_observation(model: PlantParams) -> np.ndarray:
     """The observation of a hover at rest: load at (0, 0, 1) m on its reference, the
-    vehicle a cable length above, nothing moving."""
+    vehicle a cable length above, nothing moving.
+
+    Parameters
+    ----------
+    model : PlantParams
+        Gives the cable length.
+
+    Returns
+    -------
+    numpy.ndarray
+        The observation (25,).
+    """
     load = np.array([0.0, 0.0, 1.0])
     estimate = Estimate(0.0, load + [0.0, 0.0, model.cable_length_m], np.zeros(3), load, np.zeros(3), np.zeros(2),
                         np.zeros(2), np.full((2, 2), np.nan))
@@ -298,8 +390,21 @@ def probe_observation(model: PlantParams) -> np.ndarray:
 
 
 def policy_options(options: Mapping[str, Any], table: str = "controller") -> PolicyOptions:
-    """`PolicyOptions` from scenario keys, a ``base`` table (``[controller.base]``: ``kind``
-    and that kind's options) unfolded into ``base`` and ``base_options``."""
+    """`PolicyOptions` from scenario keys.
+
+    Parameters
+    ----------
+    options : mapping
+        The keys of `PolicyOptions`; a ``base`` table (``[controller.base]``: ``kind`` and
+        that kind's options) is unfolded into ``base`` and ``base_options``.
+    table : str
+        The table named in errors.
+
+    Returns
+    -------
+    PolicyOptions
+        The checked options (`ConfigError` naming ``[table] key`` otherwise).
+    """
     options = dict(options)
     base = options.get("base")
     if isinstance(base, Mapping):

@@ -149,9 +149,19 @@ class SlungLoadEnv(gym.Env[np.ndarray, np.ndarray]):
         return self._observation.copy()
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
-        """Start an episode; `seed` seeds it and the environment's generator (module docstring).
+        """Start an episode.
 
-        `options` is not used (Gymnasium's signature).
+        Parameters
+        ----------
+        seed : int, optional
+            Seeds the episode (as ``slungload run --seed``) and the environment's generator.
+        options : dict, optional
+            Not used (Gymnasium's signature).
+
+        Returns
+        -------
+        tuple
+            The first observation (25,) and ``info`` (``seed``, ``plant``).
         """
         super().reset(seed=seed)
         episode_seed = int(seed) if seed is not None else int(self.np_random.integers(2**31))
@@ -166,7 +176,18 @@ class SlungLoadEnv(gym.Env[np.ndarray, np.ndarray]):
         return self._observe(), {"seed": episode_seed, "plant": drawn}
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
-        """Hold `action` for one control step; ``(observation, reward, terminated, truncated, info)``."""
+        """Hold an action for one control step.
+
+        Parameters
+        ----------
+        action : numpy.ndarray
+            3 numbers in the action space.
+
+        Returns
+        -------
+        tuple
+            ``(observation, reward, terminated, truncated, info)`` (class docstring).
+        """
         loop = self.loop
         if loop is None or self._estimate is None:
             raise RuntimeError("SlungLoadEnv.step called before reset")
