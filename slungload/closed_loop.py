@@ -136,17 +136,7 @@ class ClosedLoop:
         started = time.perf_counter_ns()
         command = np.asarray(self.controller.act(t, estimate, reference), dtype=float)
         self._step_ns[k] = time.perf_counter_ns() - started
-        state = plant.true_state
-        ref = reference.sample(t)
-        row = self._data[k]
-        row[0] = t
-        row[1:4] = ref.pos
-        row[4:7] = state[0:3]
-        row[7:10] = plant.quad_position_m
-        row[10:12] = plant.swing_rad
-        row[12:14] = estimate.swing_rad
-        row[14:17] = command
-        row[17] = float(np.linalg.norm(ref.pos - state[0:3]))
+        _fill_row(self._data[k], t, reference.sample(t).pos, plant, estimate, command)
         self._swing_cov[k] = estimate.swing_cov
         for observer in self.observers:
             observer(k, self._observation, estimate, command, plant)
@@ -176,15 +166,8 @@ class ClosedLoop:
         steps, plant = self.steps, self.plant
         data = self._data[:steps]
         trace = {name: data[:, i].copy() for i, name in enumerate(TRACE_COLUMNS)}
-        metrics = episode_metrics(
-            trace, settle_s=self.settle_s, step_us=self._step_ns[:steps] / 1e3,
-            slack_fraction=plant.slack_fraction, diverged=plant.diverged, controller=self.controller.name,
-            seed=self.seed,
-        )
-        metrics["estimator"] = self.estimator.name
-        if plant.diverged:
-            metrics["divergence_reason"] = plant.divergence_reason
-        metrics.update(self.controller.stats())
+        metrics = _metrics(trace, self._step_ns[:steps] / 1e3, plant, self.estimator, self.controller,
+                           settle_s=self.settle_s, seed=self.seed)
         return Simulation(trace, self._swing_cov[:steps].copy(), metrics)
 
 
@@ -229,3 +212,31 @@ def simulate(plant: Plant, estimator: Estimator, controller: Controller, referen
     while not loop.done:
         loop.advance(loop.estimate())
     return loop.result()
+
+
+def _fill_row(row: np.ndarray, t: float, ref_pos: np.ndarray, plant: Plant, estimate: Estimate,
+              command: np.ndarray) -> None:
+    """One `TRACE_COLUMNS` row: the state at ``t`` and the command held over the step."""
+    state = plant.true_state
+    row[0] = t
+    row[1:4] = ref_pos
+    row[4:7] = state[0:3]
+    row[7:10] = plant.quad_position_m
+    row[10:12] = plant.swing_rad
+    row[12:14] = estimate.swing_rad
+    row[14:17] = command
+    row[17] = float(np.linalg.norm(ref_pos - state[0:3]))
+
+
+def _metrics(trace: dict[str, np.ndarray], step_us: np.ndarray, plant: Plant, estimator: Estimator,
+             controller: Controller, *, settle_s: float, seed: int) -> dict[str, Any]:
+    """`episode_metrics`, the estimator's name, the divergence reason and the controller's stats."""
+    metrics = episode_metrics(
+        trace, settle_s=settle_s, step_us=step_us, slack_fraction=plant.slack_fraction,
+        diverged=plant.diverged, controller=controller.name, seed=seed,
+    )
+    metrics["estimator"] = estimator.name
+    if plant.diverged:
+        metrics["divergence_reason"] = plant.divergence_reason
+    metrics.update(controller.stats())
+    return metrics
