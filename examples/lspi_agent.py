@@ -14,10 +14,10 @@ import numpy as np
 
 import slungload.envs  # noqa: F401 -- registers "slungload/SlungLoad-v0"
 from slungload.closed_loop import episode_seeds
-from slungload.controllers.lspi import ChebyshevBasis, LSPIAgent, LSPITrackerConfig
+from slungload.controllers.lspi import ChebyshevBasis, LSPIAgent, LSPITrackerOptions
 
 SEED = 0
-config = LSPITrackerConfig()  # the lspi controller's defaults: basis, scales, reward weights, learning
+config = LSPITrackerOptions()  # the lspi controller's defaults: basis, scales, reward weights, learning
 env = gym.make("slungload/SlungLoad-v0", scenario="line", base="pd", normalize_action=False,
                residual_limit_mps2=config.max_correction_mps2, error_weight=config.error_weight,
                swing_weight=config.swing_weight, action_weight=config.action_weight)
@@ -26,7 +26,7 @@ scale = np.array([[config.error_scale_m, config.swing_scale_rad]] * 3)
 bound = np.full(3, config.max_correction_mps2)
 basis = ChebyshevBasis(-scale, scale, -bound, bound, (config.state_order, config.state_order), config.action_order,
                        active=np.array([[True, True], [True, True], [True, False]]))
-agent = LSPIAgent(basis, config.agent_config(env.unwrapped.scenario.control_dt_s))
+agent = LSPIAgent(basis, config.agent_options(env.unwrapped.scenario.control_dt_s))
 
 
 def features(observation: np.ndarray) -> np.ndarray:

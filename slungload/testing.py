@@ -125,10 +125,10 @@ def check_controller_commands(source: ControllerSource) -> None:
     """
     controller = _new(source, Controller)
     # One call outside the loop, because the closed loop turns every command into a float array.
-    raw = controller.act(0.0, _fly(_new(source, Controller), PassThroughEstimator(), steps=1).estimates[0], REFERENCE)
+    raw = controller.act(0.0, _fly(_new(source, Controller), PassThroughEstimator(HUMMINGBIRD, _DT_S, NOISE), steps=1).estimates[0], REFERENCE)
     assert isinstance(raw, np.ndarray) and raw.shape == (3,) and raw.dtype == float, \
         f"act must return a float (3,) numpy array, got {type(raw).__name__} {np.shape(raw)} of {np.asarray(raw).dtype}"
-    commands = _fly(controller, PassThroughEstimator()).commands
+    commands = _fly(controller, PassThroughEstimator(HUMMINGBIRD, _DT_S, NOISE)).commands
     assert np.all(np.isfinite(commands)), "act returned a non-finite command"
     worst = float(np.max(np.abs(commands)))
     assert worst <= controller.command_limit_mps2 * (1 + 1e-12), \
@@ -151,8 +151,8 @@ def check_controller_determinism(source: ControllerSource) -> None:
     """
     if isinstance(source, Controller):
         return
-    first = _fly(source(), PassThroughEstimator()).commands
-    second = _fly(source(), PassThroughEstimator()).commands
+    first = _fly(source(), PassThroughEstimator(HUMMINGBIRD, _DT_S, NOISE)).commands
+    second = _fly(source(), PassThroughEstimator(HUMMINGBIRD, _DT_S, NOISE)).commands
     assert np.array_equal(first, second), "two controllers built alike and seeded alike commanded different numbers"
 
 
@@ -170,7 +170,7 @@ def check_controller_stats(source: ControllerSource) -> None:
         Naming the rule the controller breaks.
     """
     controller = _new(source, Controller)
-    _fly(controller, PassThroughEstimator())
+    _fly(controller, PassThroughEstimator(HUMMINGBIRD, _DT_S, NOISE))
     stats = controller.stats()
     assert isinstance(stats, dict) and all(isinstance(k, str) for k in stats), \
         f"stats() must be a dict with string keys, got {stats!r}"
@@ -218,7 +218,7 @@ def check_controller_refuses_non_finite_estimates(source: ControllerSource) -> N
         Naming the rule the controller breaks.
     """
     controller = _new(source, Controller)
-    estimates = _fly(_new(source, Controller), PassThroughEstimator(), steps=2).estimates
+    estimates = _fly(_new(source, Controller), PassThroughEstimator(HUMMINGBIRD, _DT_S, NOISE), steps=2).estimates
     for bad in (np.nan, np.inf):
         for name in _ESTIMATE_VECTORS:
             value = np.array(getattr(estimates[-1], name), dtype=float)
@@ -230,6 +230,27 @@ def check_controller_refuses_non_finite_estimates(source: ControllerSource) -> N
             raise AssertionError(f"act accepted estimate.{name} = {value.tolist()} (must raise ValueError)")
 
 
+def check_controller_state_is_complete(source: ControllerSource) -> None:
+    """A declared state (`Controller.state_names` not None) is everything `act` carries
+    from step to step: `get_state` has one number per name, and `act` after
+    ``set_state(s)`` commands the same and leaves the same state, however often it is
+    repeated (what `slungload.interop`'s systems rely on). Parts that declare none pass."""
+    controller = _new(source, Controller)
+    if controller.state_names is None:
+        return
+    flight = _fly(controller, PassThroughEstimator(HUMMINGBIRD, _DT_S, NOISE), steps=6)
+    state = np.array(controller.get_state(), dtype=float)
+    assert state.shape == (len(controller.state_names),), \
+        f"get_state() has shape {state.shape} for {len(controller.state_names)} state_names"
+    outcomes = []
+    for _ in range(2):
+        controller.set_state(state)
+        command = np.array(controller.act(6 * _DT_S, flight.estimates[-1], REFERENCE), dtype=float)
+        outcomes.append((command, np.array(controller.get_state(), dtype=float)))
+    assert np.array_equal(outcomes[0][0], outcomes[1][0]) and np.array_equal(outcomes[0][1], outcomes[1][1]), \
+        "act after set_state(get_state()) differs between repeats: state_names leaves some state out"
+
+
 CONTROLLER_CHECKS: tuple[tuple[str, Callable[[ControllerSource], None]], ...] = (
     ("name and command limit", check_controller_name_and_limit),
     ("finite commands within the limit", check_controller_commands),
@@ -237,6 +258,7 @@ CONTROLLER_CHECKS: tuple[tuple[str, Callable[[ControllerSource], None]], ...] = 
     ("stats are JSON metrics", check_controller_stats),
     ("command is an acceleration without gravity", check_controller_command_excludes_gravity),
     ("refuses a non-finite estimate", check_controller_refuses_non_finite_estimates),
+    ("a declared state is complete", check_controller_state_is_complete),
 )
 
 
@@ -272,7 +294,7 @@ def _with_channel(observation: Observation, channel: str, value: float) -> Obser
 
 
 def _pd() -> Controller:
-    return PDController(HUMMINGBIRD.cable_length_m)
+    return PDController(HUMMINGBIRD, _DT_S)
 
 
 def check_estimator_name(source: EstimatorSource) -> None:
@@ -421,6 +443,29 @@ def check_estimator_refuses_bad_input(source: EstimatorSource) -> None:
         raise AssertionError(f"update accepted the command {command} (must raise ValueError)")
 
 
+def check_estimator_state_is_complete(source: EstimatorSource) -> None:
+    """A declared state (`Estimator.state_names` not None) is everything `update` carries
+    from step to step: after ``set_state(s)`` the same observation gives the same estimate
+    and the same state, however often it is repeated. Parts that declare none pass."""
+    estimator = _new(source, Estimator)
+    if estimator.state_names is None:
+        return
+    estimator.reset()
+    observations = _observations()
+    for obs in observations[:-1]:
+        estimator.update(obs, np.array([0.5, 0.0, 0.0]))
+    state = np.array(estimator.get_state(), dtype=float)
+    assert state.shape == (len(estimator.state_names),), \
+        f"get_state() has shape {state.shape} for {len(estimator.state_names)} state_names"
+    outcomes = []
+    for _ in range(2):
+        estimator.set_state(state)
+        estimate = estimator.update(observations[-1], np.array([0.5, 0.0, 0.0]))
+        outcomes.append([getattr(estimate, name) for name in _ESTIMATE_VECTORS] + [estimator.get_state()])
+    assert all(np.array_equal(a, b) for a, b in zip(*outcomes)), \
+        "update after set_state(get_state()) differs between repeats: state_names leaves some state out"
+
+
 ESTIMATOR_CHECKS: tuple[tuple[str, Callable[[EstimatorSource], None]], ...] = (
     ("name", check_estimator_name),
     ("estimate shapes, finiteness and time stamps", check_estimate_shapes_and_stamps),
@@ -428,6 +473,7 @@ ESTIMATOR_CHECKS: tuple[tuple[str, Callable[[EstimatorSource], None]], ...] = (
     ("close to the truth", check_estimate_is_close_to_the_truth),
     ("tolerates missing channels", check_estimator_tolerates_missing_channels),
     ("refuses bad input", check_estimator_refuses_bad_input),
+    ("a declared state is complete", check_estimator_state_is_complete),
 )
 
 

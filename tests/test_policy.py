@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from slungload.cli import main
-from slungload.controllers import ControllerContext, PolicyController, PolicyOptions, make_controller
+from slungload.controllers import ControllerContext, PDOptions, PolicyController, PolicyOptions, make_controller
 from slungload.controllers.policy import OBSERVATION_NAMES, observation_vector, probe_observation
 from slungload.errors import ConfigError
 from slungload.estimate import Estimate
@@ -67,7 +67,7 @@ def _hover_estimate() -> Estimate:
 
 
 def test_a_residual_is_scaled_by_its_bound_and_added_to_the_base():
-    controller = PolicyController(HUMMINGBIRD, 0.02, PolicyOptions(base="pd", residual_limit_mps2=0.5),
+    controller = PolicyController(HUMMINGBIRD, 0.02, PolicyOptions(base=PDOptions(), residual_limit_mps2=0.5),
                                   policy=lambda obs: np.array([1.0, -0.5, 3.0]))
     reference = Hover(position=(0.0, 0.0, 1.2))
     controller.reset(np.random.default_rng(0))

@@ -22,6 +22,10 @@ from __future__ import annotations
 import numpy as np
 
 
+STATE_NAMES = ("integral_x_ms", "integral_y_ms", "integral_z_ms")
+"""Names of ``xi`` (m s) per axis, the state `pid` and `lqi` expose (`Controller.state_names`)."""
+
+
 class ClampedIntegral:
     """Per-axis integral of the load error with clamping anti-windup (module docstring).
 
@@ -52,13 +56,37 @@ class ClampedIntegral:
         """Empty the integral (start of an episode)."""
         self.state_ms = np.zeros(3)
 
+    def set(self, state_ms: np.ndarray) -> None:
+        """Replace ``xi`` by `state_ms` (3,) m s, any finite numbers: a state beyond the
+        bound (which `update` never leaves) is clamped back by the next `update`, so the
+        integral's update is defined on every state (a linearisation perturbs all of them)."""
+        state = np.asarray(state_ms, dtype=float)
+        if state.shape != (3,) or not np.all(np.isfinite(state)):
+            raise ValueError(f"the integral state must be 3 finite numbers (m s), got {state.tolist()}")
+        self.state_ms = state.copy()
+
     def contribution_mps2(self) -> np.ndarray:
-        """``gain * xi`` (3,) m/s^2, within ``max_integral_mps2`` per axis."""
+        """The integral's part of the command.
+
+        Returns
+        -------
+        numpy.ndarray
+            ``gain * xi`` (3,) m/s^2, within ``max_integral_mps2`` per axis.
+        """
         return self.gain * self.state_ms
 
     def update(self, error_m: np.ndarray, command_mps2: np.ndarray, limit_mps2: float) -> None:
-        """Integrate one step of `error_m` (3,) m, given the unclipped command (3,) m/s^2
-        this step produced and the per-axis command limit (m/s^2)."""
+        """Integrate one step of the load error (clamping anti-windup, module docstring).
+
+        Parameters
+        ----------
+        error_m : numpy.ndarray
+            The load error (3,) m.
+        command_mps2 : numpy.ndarray
+            The unclipped command (3,) m/s^2 this step produced.
+        limit_mps2 : float
+            The per-axis command limit (m/s^2).
+        """
         saturated = np.abs(command_mps2) >= limit_mps2
         winding_up = np.sign(self.gain * error_m) == np.sign(command_mps2)
         step = np.where(saturated & winding_up, 0.0, self.dt_s * np.asarray(error_m, dtype=float))

@@ -5,18 +5,19 @@ The callable maps an observation vector (`observation_vector`, the layout of
 `slungload.envs.SlungLoadEnv`, which flies this same controller with the agent's action in
 place of the callable: a policy trained there runs in a study with the same observation
 and the same action mapping. The action is either the world-frame acceleration command
-(``base = "none"``) or a bounded residual added to a base controller's command
-(``base = "pd"`` or any other kind); `PolicyOptions` holds both mappings and their bounds
+(no base) or a bounded residual added to a base controller's command (``base = "pd"``
+or any other kind); `PolicyOptions` holds both mappings and their bounds
 (docs/conventions.md, "Policies and the Gymnasium environment").
 """
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import importlib
 import importlib.util
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Mapping
 
@@ -24,7 +25,8 @@ import numpy as np
 
 from slungload.config import from_mapping
 from slungload.controllers.base import Controller, check_estimate
-from slungload.controllers.registry import ControllerContext, controller_kinds, make_controller, register_controller
+from slungload.controllers.registry import (CONTROLLERS, ControllerKind, controller_kind_of, controller_kinds,
+                                            register_controller)
 from slungload.errors import ConfigError
 from slungload.estimate import Estimate
 from slungload.plant.params import PlantParams
@@ -109,12 +111,13 @@ class PolicyOptions:
     study, to the study file's folder when it is there); ``function`` may be a dotted
     attribute path (``"module:agent.act"``). Default: `zero_policy`.
 
-    ``base``: ``"none"`` (the action is the world-frame acceleration command, bounded by
-    ``max_accel_mps2`` per axis) or a controller kind (the action is a residual bounded by
-    ``residual_limit_mps2`` per axis, added to that controller's command; the sum is
-    clipped to the base's command limit). The base's options are ``base_options`` (in a
-    scenario: a ``[controller.base]`` table with ``kind`` and that kind's keys); it is
-    built with the controller's model and control step.
+    ``base``: None (the action is the world-frame acceleration command, bounded by
+    ``max_accel_mps2`` per axis) or another kind's options, e.g. ``PDOptions()`` (the
+    action is a residual bounded by ``residual_limit_mps2`` per axis, added to that
+    controller's command; the sum is clipped to the base's command limit); the base is
+    built with the controller's model and control step. In a scenario (`policy_options`):
+    ``base = "none"`` or a kind, with ``base_options``, or a ``[controller.base]`` table
+    with ``kind`` and that kind's keys.
 
     ``normalize_action``: true (default) scales an action in ``[-1, 1]`` per axis by the
     bound (what Gymnasium's checker and most learning libraries expect); false takes the
@@ -128,8 +131,7 @@ class PolicyOptions:
     """
 
     function: str = _ZERO_POLICY
-    base: str = "none"
-    base_options: Mapping[str, Any] = field(default_factory=dict)
+    base: Any = None
     max_accel_mps2: float = 15.0
     residual_limit_mps2: float = 1.0
     normalize_action: bool = True
@@ -140,22 +142,18 @@ class PolicyOptions:
                 raise ValueError(f"{name} must be positive, got {getattr(self, name)!r}")
         if not isinstance(self.function, str) or ":" not in self.function:
             raise ValueError(f"function must be 'module:function' or 'path/to/file.py:function', got {self.function!r}")
-        if not isinstance(self.base, str):
-            raise ValueError(f"base must be 'none' or a controller kind, got {self.base!r}")
-        if self.base == "policy":
-            raise ValueError("base must be 'none' or another controller kind than 'policy'")
-        if self.base != "none" and self.base not in controller_kinds():
-            raise ValueError(f"base: unknown controller kind {self.base!r} (known: none, "
-                             f"{', '.join(k for k in controller_kinds() if k != 'policy')})")
-        if not isinstance(self.base_options, Mapping):
-            raise ValueError(f"base_options must be a table, got {self.base_options!r}")
-        if self.base == "none" and self.base_options:
-            raise ValueError("base_options needs a base (base = 'none' has no options)")
+        if self.base is not None:
+            try:
+                kind, _ = controller_kind_of(self.base)
+            except ValueError as exc:
+                raise ValueError(f"base: {exc}") from None
+            if kind == "policy":
+                raise ValueError("base must be 'none' or another controller kind than 'policy'")
 
     @property
     def action_bound_mps2(self) -> float:
         """The bound (m/s^2) of each axis of the action: the residual's with a base, else the command's."""
-        return self.max_accel_mps2 if self.base == "none" else self.residual_limit_mps2
+        return self.max_accel_mps2 if self.base is None else self.residual_limit_mps2
 
 
 def _file_module(path: Path) -> Any:
@@ -265,14 +263,11 @@ class PolicyController(Controller):
             raise ValueError(f"control_dt_s must be positive, got {control_dt_s!r}")
         self.options = options
         self.model = model
-        if options.base == "none":
+        if options.base is None:
             self.base: Controller | None = None
             self.command_limit_mps2 = options.max_accel_mps2
         else:
-            try:
-                self.base = make_controller(options.base, options.base_options, ControllerContext(model, control_dt_s))
-            except ConfigError as exc:
-                raise ConfigError(str(exc).replace("[controller]", "[controller.base]", 1)) from None
+            self.base = controller_kind_of(options.base)[1].controller(model, control_dt_s, options.base)  # type: ignore[call-arg]
             self.command_limit_mps2 = self.base.command_limit_mps2
         self._scale = options.action_bound_mps2 if options.normalize_action else 1.0
         self.action_limit = 1.0 if options.normalize_action else options.action_bound_mps2
@@ -389,35 +384,52 @@ def probe_observation(model: PlantParams) -> np.ndarray:
     return observation_vector(estimate, ReferenceSample(load, np.zeros(3), np.zeros(3)))
 
 
-def policy_options(options: Mapping[str, Any], table: str = "controller") -> PolicyOptions:
-    """`PolicyOptions` from scenario keys.
+def policy_options(table: Mapping[str, Any], where: str = "controller") -> PolicyOptions:
+    """The `PolicyOptions` of a scenario's ``[controller]`` table (kind "policy").
 
     Parameters
     ----------
-    options : mapping
-        The keys of `PolicyOptions`; a ``base`` table (``[controller.base]``: ``kind`` and
-        that kind's options) is unfolded into ``base`` and ``base_options``.
-    table : str
-        The table named in errors.
+    table : Mapping
+        The keys of `PolicyOptions`, the base given as ``base = "none"`` or a kind with
+        ``base_options``, or as a ``base`` table (``[controller.base]``: ``kind`` and that
+        kind's keys).
+    where : str
+        The table's name in error messages.
 
     Returns
     -------
     PolicyOptions
-        The checked options (`ConfigError` naming ``[table] key`` otherwise).
+        The checked options (`ConfigError` naming ``[where] key`` otherwise).
     """
-    options = dict(options)
-    base = options.get("base")
+    table = dict(table)
+    given_base_options = "base_options" in table
+    base = table.pop("base", "none")
+    base_options = table.pop("base_options", {})
     if isinstance(base, Mapping):
-        if "base_options" in options:
-            raise ConfigError(f"[{table}] give the base's options in [{table}.base] or base_options, not both")
-        base_table = dict(base)
-        options["base"] = base_table.pop("kind", "none")
-        options["base_options"] = base_table
-    return from_mapping(PolicyOptions, options, table)
+        if given_base_options:
+            raise ConfigError(f"[{where}] give the base's options in [{where}.base] or base_options, not both")
+        base_options = dict(base)
+        base = base_options.pop("kind", "none")
+    if not isinstance(base, str):
+        raise ConfigError(f"[{where}] base must be 'none' or a controller kind, got {base!r}")
+    if not isinstance(base_options, Mapping):
+        raise ConfigError(f"[{where}] base_options must be a table, got {base_options!r}")
+    if base == "policy":
+        raise ConfigError(f"[{where}] base must be 'none' or another controller kind than 'policy'")
+    if base == "none":
+        if base_options:
+            raise ConfigError(f"[{where}] base_options needs a base (base = 'none' has no options)")
+        base_value = None
+    else:
+        if base not in controller_kinds():
+            raise ConfigError(f"[{where}] base: unknown controller kind {base!r} (known: none, "
+                              f"{', '.join(k for k in controller_kinds() if k != 'policy')})")
+        factory = CONTROLLERS.factory(base)
+        if not isinstance(factory, ControllerKind):
+            raise ConfigError(f"[{where}] base: kind {base!r} has no options type (it is not a ControllerKind)")
+        base_value = factory.options_from_table(base_options, f"{where}.base")
+    options = from_mapping(PolicyOptions, table, where)
+    return dataclasses.replace(options, base=base_value)
 
 
-def _make_policy(options: Mapping[str, Any], context: ControllerContext) -> PolicyController:
-    return PolicyController(context.model, context.control_dt_s, policy_options(options))
-
-
-register_controller("policy", _make_policy)
+register_controller("policy", ControllerKind(PolicyController, PolicyOptions, policy_options))

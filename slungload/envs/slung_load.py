@@ -21,7 +21,7 @@ from gymnasium import spaces
 
 from slungload.closed_loop import ClosedLoop
 from slungload.config import from_mapping
-from slungload.controllers.lspi import LSPITrackerConfig, tracking_reward
+from slungload.controllers.lspi import LSPITrackerOptions, tracking_reward
 from slungload.controllers.policy import OBSERVATION_BOUNDS, PolicyController, observation_vector, policy_options
 from slungload.errors import ConfigError
 from slungload.estimate import Estimate
@@ -33,7 +33,7 @@ __all__ = ["RewardOptions", "SlungLoadEnv"]
 @dataclass(frozen=True)
 class RewardOptions:
     """Weights of the reward, the LSPI tracker's per axis summed over x, y and z
-    (`slungload.controllers.lspi.tracking_reward`, defaults those of `LSPITrackerConfig`)::
+    (`slungload.controllers.lspi.tracking_reward`, defaults those of `LSPITrackerOptions`)::
 
         r = -sum_i (c_e e_i^2 + c_a swing_i^2 + c_u u_i^2)
 
@@ -46,9 +46,9 @@ class RewardOptions:
     steps in 40 s at 50 Hz: 20).
     """
 
-    error_weight: float = LSPITrackerConfig.error_weight
-    swing_weight: float = LSPITrackerConfig.swing_weight
-    action_weight: float = LSPITrackerConfig.action_weight
+    error_weight: float = LSPITrackerOptions.error_weight
+    swing_weight: float = LSPITrackerOptions.swing_weight
+    action_weight: float = LSPITrackerOptions.action_weight
     divergence_penalty: float = 100.0
 
     def __post_init__(self) -> None:
