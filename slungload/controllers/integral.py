@@ -49,7 +49,11 @@ class ClampedIntegral:
         self.dt_s = float(dt_s)
         active = gain != 0.0
         # The largest |xi| per axis that keeps |gain * xi| within the bound (0 where inactive).
-        self._xi_bound = np.where(active, self.max_integral_mps2 / np.where(active, np.abs(gain), 1.0), 0.0)
+        # A gain so small that the quotient overflows bounds nothing: the largest float stands
+        # for it, and gain * xi stays within the bound for every finite xi.
+        with np.errstate(over="ignore"):
+            quotient = self.max_integral_mps2 / np.where(active, np.abs(gain), 1.0)
+        self._xi_bound = np.where(active, np.minimum(quotient, np.finfo(float).max), 0.0)
         self.state_ms = np.zeros(3)
 
     def reset(self) -> None:
