@@ -31,25 +31,46 @@ class PlantParams:
 
     Attributes
     ----------
-    quad_mass_kg, load_mass_kg : masses of the vehicle and the load.
-    cable_length_m : rigid, massless cable length ``L``.
-    inertia_kgm2 : diagonal of the vehicle's body-frame inertia ``J`` (3 entries).
-    arm_length_m : rotor arm, centre to rotor axis.
-    gravity_mps2 : ``g``; gravity is ``-g e3`` (z up).
-    takeoff_mass_kg : the mass ``m_v`` the flight controller is configured with
+    quad_mass_kg : float
+        Mass of the vehicle (kg), > 0.
+    load_mass_kg : float
+        Mass of the point load (kg), > 0.
+    cable_length_m : float
+        Length ``L`` of the rigid, massless cable (m), > 0.
+    inertia_kgm2 : tuple of 3 floats
+        Diagonal of the vehicle's body-frame inertia ``J`` (kg m^2).
+    arm_length_m : float
+        Rotor arm, centre to rotor axis (m).
+    gravity_mps2 : float
+        ``g`` (m/s^2); gravity is ``-g e3`` (z up).
+    takeoff_mass_kg : float or None
+        The mass ``m_v`` (kg) the flight controller is configured with
         (``F = m_v (a_cmd + g e3)``). ``None`` means ``quad_mass_kg + load_mass_kg``,
         i.e. the vehicle was calibrated with its load on; see `vehicle_mass_kg`.
-    max_tilt_deg : tilt limit of the commanded thrust vector, from vertical.
-    thrust_min_N : lower bound of the collective thrust.
-    rotor_thrust_max_N : thrust one rotor can give; collective limit is 4x this and
-        the roll/pitch moment limit is ``arm_length_m`` x this (see `moment_max_Nm`).
-    yaw_moment_coeff_m : rotor drag-torque to thrust ratio (k_m / k_f).
-    attitude_bandwidth_radps, attitude_damping : natural frequency and damping ratio
-        of the roll/pitch loop of the SO(3) controller; gains are ``J w^2`` and
-        ``2 zeta w J`` per axis. ``yaw_bandwidth_radps`` likewise for yaw.
-    rotor_lag_s : first-order lag of thrust and moments; 0 disables the lag states.
-    quad_drag_coeff_kgpm, load_drag_coeff_kgpm : quadratic drag ``c |v_rel| v_rel``
-        with ``c = rho Cd A / 2`` (kg/m), ``v_rel`` the air velocity relative to the body.
+    max_tilt_deg : float
+        Tilt limit of the commanded thrust vector from vertical (deg).
+    thrust_min_N : float
+        Lower bound of the collective thrust (N).
+    rotor_thrust_max_N : float
+        Thrust one rotor can give (N); the collective limit is 4x this and the roll/pitch
+        moment limit ``arm_length_m`` x this (see `moment_max_Nm`).
+    yaw_moment_coeff_m : float
+        Rotor drag-torque to thrust ratio ``k_m / k_f`` (m).
+    attitude_bandwidth_radps : float
+        Natural frequency ``w`` of the roll/pitch loop of the SO(3) controller (rad/s);
+        its gains are ``J w^2`` and ``2 zeta w J`` per axis.
+    attitude_damping : float
+        Damping ratio ``zeta`` of the roll/pitch loop (dimensionless).
+    yaw_bandwidth_radps : float
+        Natural frequency of the yaw loop (rad/s), with the same damping.
+    rotor_lag_s : float
+        Time constant of the first-order lag of thrust and moments (s); 0 disables the
+        lag states.
+    quad_drag_coeff_kgpm : float
+        Quadratic drag ``c |v_rel| v_rel`` of the vehicle, ``c = rho Cd A / 2`` (kg/m),
+        ``v_rel`` the air velocity relative to the body.
+    load_drag_coeff_kgpm : float
+        The same for the load (kg/m).
 
     Sources: mass, inertia and arm of the AscTec Hummingbird as in RotorPy's
     ``hummingbird_params`` (which cite a UNM thesis); load 0.045 kg and cable 0.62 m as

@@ -58,8 +58,18 @@ class SensorNoise:
 class Observation:
     """What the sensors report at time `t_s`; a dropped channel is all NaN.
 
-    Attributes: ``quad_position_m`` (3,), ``quad_velocity_mps`` (3,), ``load_position_m``
-    (3,), world frame; ``swing_rad`` (2,), the swing angles of docs/conventions.md, "Frames and units".
+    Attributes
+    ----------
+    t_s : float
+        Time the readings are taken (s).
+    quad_position_m : numpy.ndarray
+        (3,) vehicle position, world frame (m).
+    quad_velocity_mps : numpy.ndarray
+        (3,) vehicle velocity, world frame (m/s).
+    load_position_m : numpy.ndarray
+        (3,) load position, world frame (m).
+    swing_rad : numpy.ndarray
+        (2,) the swing angles of docs/conventions.md, "Frames and units" (rad).
     """
 
     t_s: float
