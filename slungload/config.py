@@ -9,6 +9,11 @@ from typing import Any, Mapping, TypeVar
 
 from slungload.errors import ConfigError
 
+__all__ = [
+    "table_keys",
+    "from_mapping",
+]
+
 T = TypeVar("T")
 
 

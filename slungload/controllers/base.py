@@ -10,6 +10,11 @@ import numpy as np
 from slungload.estimate import Estimate
 from slungload.reference import Reference
 
+__all__ = [
+    "Controller",
+    "check_estimate",
+]
+
 
 class Controller(abc.ABC):
     """Maps ``(t, Estimate, Reference)`` to a commanded world-frame acceleration.

@@ -63,6 +63,13 @@ from slungload.plant.swing_geometry import cable_and_rate
 from slungload.plant.params import PlantParams
 from slungload.reference import Reference
 
+__all__ = [
+    "GeometricOptions",
+    "desired_cable",
+    "cable_force",
+    "GeometricController",
+]
+
 _E3 = np.array([0.0, 0.0, 1.0])
 
 

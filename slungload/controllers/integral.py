@@ -21,6 +21,11 @@ from __future__ import annotations
 
 import numpy as np
 
+__all__ = [
+    "STATE_NAMES",
+    "ClampedIntegral",
+]
+
 
 STATE_NAMES = ("integral_x_ms", "integral_y_ms", "integral_z_ms")
 """Names of ``xi`` (m s) per axis, the state `pid` and `lqi` expose (`Controller.state_names`)."""

@@ -53,6 +53,13 @@ from slungload.estimate import Estimate
 from slungload.plant.params import PlantParams
 from slungload.reference import Reference
 
+__all__ = [
+    "LQIOptions",
+    "augmented_model",
+    "integral_gains",
+    "LQIController",
+]
+
 
 @dataclass(frozen=True)
 class LQIOptions:

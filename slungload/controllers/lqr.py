@@ -46,6 +46,21 @@ from slungload.plant.linear_model import LinearModel, horizontal_axis_model, ver
 from slungload.plant.params import PlantParams
 from slungload.reference import Reference, ReferenceSample
 
+__all__ = [
+    "LQROptions",
+    "AxisLQR",
+    "horizontal_cost",
+    "vertical_cost",
+    "discrete_lqr",
+    "design_axes",
+    "reference_states",
+    "horizontal_reference",
+    "estimate_states",
+    "state_feedback",
+    "sample_with_jerk",
+    "LQRController",
+]
+
 
 @dataclass(frozen=True)
 class LQROptions:

@@ -21,6 +21,11 @@ from slungload.estimate import Estimate
 from slungload.plant.params import PlantParams
 from slungload.reference import Reference
 
+__all__ = [
+    "PDOptions",
+    "PDController",
+]
+
 
 @dataclass(frozen=True)
 class PDOptions:

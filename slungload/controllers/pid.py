@@ -41,6 +41,11 @@ from slungload.estimate import Estimate
 from slungload.plant.params import PlantParams
 from slungload.reference import Reference
 
+__all__ = [
+    "PIDOptions",
+    "PIDController",
+]
+
 
 @dataclass(frozen=True)
 class PIDOptions:

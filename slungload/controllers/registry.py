@@ -10,6 +10,18 @@ from slungload.controllers.base import Controller
 from slungload.plant.params import HUMMINGBIRD, PlantParams
 from slungload.registry import Registry
 
+__all__ = [
+    "ControllerContext",
+    "ControllerFactory",
+    "CONTROLLERS",
+    "ControllerKind",
+    "register_controller",
+    "controller_kinds",
+    "check_controller_kind",
+    "controller_kind_of",
+    "make_controller",
+]
+
 
 @dataclass(frozen=True)
 class ControllerContext:

@@ -15,6 +15,11 @@ import numpy as np
 from slungload.estimation.base import Estimate, Estimator, check_inputs, check_state
 from slungload.plant.sensors import Observation
 
+__all__ = [
+    "channel_present",
+    "RecursiveFilterEstimator",
+]
+
 
 def channel_present(reading: np.ndarray) -> bool:
     """Whether a channel arrived.

@@ -42,6 +42,13 @@ from slungload.plant.linear_model import horizontal_axis_model, vertical_axis_mo
 from slungload.plant.params import HUMMINGBIRD, PlantParams
 from slungload.plant.sensors import Observation, SensorNoise
 
+__all__ = [
+    "KalmanOptions",
+    "measurement_models",
+    "VerticalFilter",
+    "KalmanEstimator",
+]
+
 
 @dataclass(frozen=True)
 class KalmanOptions:

@@ -30,6 +30,12 @@ import numpy as np
 
 from slungload.plant.params import PlantParams
 
+__all__ = [
+    "PendulumParams",
+    "accelerations",
+    "pendulum_step",
+]
+
 
 class PendulumParams(NamedTuple):
     """Nominal numbers the model needs.

@@ -10,6 +10,16 @@ from slungload.plant.params import HUMMINGBIRD, PlantParams
 from slungload.plant.sensors import SensorNoise
 from slungload.registry import Registry
 
+__all__ = [
+    "EstimatorContext",
+    "EstimatorFactory",
+    "ESTIMATORS",
+    "register_estimator",
+    "estimator_kinds",
+    "check_estimator_kind",
+    "make_estimator",
+]
+
 
 @dataclass(frozen=True)
 class EstimatorContext:

@@ -37,6 +37,11 @@ from slungload.plant.linear_model import horizontal_axis_model
 from slungload.plant.params import HUMMINGBIRD, PlantParams
 from slungload.plant.sensors import Observation, SensorNoise
 
+__all__ = [
+    "UKFOptions",
+    "UKFEstimator",
+]
+
 _POSITION, _SWING, _RATE, _VELOCITY = [0, 4], [2, 6], [3, 7], [1, 5]
 
 

@@ -10,6 +10,13 @@ import numpy as np
 from slungload.plant.dynamics import CABLE_RATE, quad_velocity
 from slungload.plant.params import PlantParams
 
+__all__ = [
+    "WindParams",
+    "WindModel",
+    "PlantEvent",
+    "apply_event",
+]
+
 
 def _finite(owner: str, name: str, value: object) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):

@@ -35,6 +35,11 @@ from slungload.plant.dynamics import (
 )
 from slungload.plant.params import PlantParams
 
+__all__ = [
+    "flight_control_terms",
+    "flight_controller",
+]
+
 
 def _clip(value: Any, bound: Any, ops: Ops) -> Any:
     return ops.fmin(ops.fmax(value, -bound), bound)

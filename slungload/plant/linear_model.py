@@ -20,6 +20,13 @@ import scipy.linalg
 
 from slungload.plant.params import PlantParams
 
+__all__ = [
+    "LinearModel",
+    "zero_order_hold",
+    "horizontal_axis_model",
+    "vertical_axis_model",
+]
+
 
 @dataclass(frozen=True)
 class LinearModel:

@@ -26,6 +26,20 @@ import scipy.linalg
 from slungload.plant.linear_model import LinearModel, horizontal_axis_model, vertical_axis_model
 from slungload.plant.params import PlantParams
 
+__all__ = [
+    "LINEAR_STATES",
+    "COMMAND_SIGNALS",
+    "MOTION_SIGNALS",
+    "LinearPlant",
+    "linear_plant",
+    "linear_outputs",
+    "LinearPolicy",
+    "simulate_linear",
+    "horizontal_axis_statespace",
+    "vertical_axis_statespace",
+    "linear_plant_statespace",
+]
+
 LINEAR_STATES = ("quad_x", "quad_vx", "swing_x", "swing_rate_x", "quad_y", "quad_vy", "swing_y", "swing_rate_y",
                  "quad_z", "quad_vz")
 """State names of `linear_plant` (m, m/s, rad, rad/s)."""

@@ -10,6 +10,13 @@ import dataclasses
 import math
 from dataclasses import dataclass
 
+__all__ = [
+    "PlantParams",
+    "field_names",
+    "HUMMINGBIRD",
+    "PRESETS",
+]
+
 _POSITIVE = (
     "quad_mass_kg",
     "load_mass_kg",

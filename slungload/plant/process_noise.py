@@ -28,6 +28,12 @@ import scipy.linalg
 
 from slungload.plant.linear_model import LinearModel
 
+__all__ = [
+    "van_loan_covariance",
+    "horizontal_process_noise",
+    "vertical_process_noise",
+]
+
 
 def van_loan_covariance(A: np.ndarray, G: np.ndarray, W: np.ndarray, dt_s: float) -> np.ndarray:
     """The discrete covariance of continuous white noise ``G w``, ``E[w w^T] = W delta`` (Van Loan).

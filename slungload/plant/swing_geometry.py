@@ -12,6 +12,12 @@ import math
 
 import numpy as np
 
+__all__ = [
+    "cable_and_rate",
+    "swing_rates_from_cable",
+    "load_from_quad",
+]
+
 
 def cable_and_rate(sx: float, sy: float, wx: float, wy: float) -> tuple[float, float, float, float, float, float]:
     """Cable vector ``q`` and its rate ``q_dot`` from swing angles and rates.
