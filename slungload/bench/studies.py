@@ -92,7 +92,9 @@ def headline(seeds: int | None = None, sizes: Sizes = FULL) -> Study:
     """
     path = study_path("headline")
     data = tomllib.loads(path.read_text())
-    data["controllers"] = [c for c in data["controllers"] if c in controller_kinds()]
+    # Entries are kind names or tables with a "kind" key; keep those whose kind is registered.
+    kinds = controller_kinds()
+    data["controllers"] = [c for c in data["controllers"] if (c if isinstance(c, str) else c.get("kind")) in kinds]
     if seeds is not None:
         data["seeds"] = seeds
     if sizes.duration_s is not None:
