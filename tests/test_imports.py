@@ -58,7 +58,7 @@ def test_a_studies_name_loads_its_module_on_first_use():
 ALL_MODULES = ("slungload", "slungload.closed_loop", "slungload.plant", "slungload.controllers", "slungload.estimation",
                "slungload.interop", "slungload.testing",
                "slungload.studies", "slungload.studies.report", "slungload.studies.reproduce", "slungload.bench",
-               "slungload.cli")
+               "slungload.cli", "slungload.envs")
 
 
 @pytest.mark.parametrize("module", ALL_MODULES)
