@@ -14,7 +14,8 @@ CASES = {
                     "estimator": {"kind": "kalman"}, "trajectory": {**STEP, "t_step_s": 0.5}},
     "linear_figure8": {"controller.max_swing_deg": 5.0, "duration_s": 4.0, "settle_s": 2.0,
                        "trajectory": {"kind": "figure8", "amplitude_m": 1.0, "period_s": 8.0}},
-    "nonlinear_step": {"controller.model": "nonlinear", "controller.max_swing_deg": 5.0,
+    # Recorded with the converged SQP, the only nonlinear scheme then.
+    "nonlinear_step": {"controller.model": "nonlinear", "controller.nlp_scheme": "sqp", "controller.max_swing_deg": 5.0,
                        "controller.max_accel_mps2": 3.0, "duration_s": 1.0, "settle_s": 0.5,
                        "trajectory": {**STEP, "t_step_s": 0.2}},
 }

@@ -3,10 +3,18 @@
 Closed-loop episodes on the shipped ``line`` scenario (nominal plant, 50 Hz). Linear
 MPC: N = 10, 20, 40 with the chosen plugin (daqp), and N = 20 with each rejected conic
 plugin (hpipm is not among them: it needs the sparse OCP form, not the condensed QP).
-Nonlinear MPC: N = 10, 20, 40 with sqpmethod + qrqp, and N = 20 with ipopt and with
+Nonlinear MPC: N = 10, 20, 40 with the default ``nlp_scheme``, and N = 20 with
 sqpmethod + hpipm (in a child process: hpipm segfaulted here on a plain two-variable box
 QP, so it is opt-in, not the default). Percentiles come from one episode each, so expect a few percent of noise, more
 when other processes share the cores.
+
+The nonlinear schemes at N = 20 (real-time iteration, the converged sqpmethod + qrqp,
+and ipopt on the same NLP) are flown in turn, `SCHEME_ROUNDS` episodes each, so load
+that drifts during the run falls on all three alike; their figures pool the rounds,
+and the ratios to ipopt's median (``mpc_nonlinear_rti_median_over_ipopt_median``,
+``..._rti_p99_over_ipopt_median``, ``..._sqp_median_over_ipopt_median``) come from
+that one run. ``mpc_nonlinear_rti_feedback_us_median`` is the feedback phase alone,
+the latency from the measurement to the command.
 """
 
 from __future__ import annotations
@@ -19,20 +27,29 @@ from typing import Any
 import numpy as np
 
 from slungload.bench.controllers import TimedController
+from slungload.controllers import MPCConfig
 from slungload.studies import load_scenario, run_episode
 
 LINEAR_SECONDS = 40.0
 NONLINEAR_SECONDS = 2.0
+SCHEME_ROUNDS = 3
+SCHEMES = {"rti": {"nlp_scheme": "rti"}, "sqp": {"nlp_scheme": "sqp"},
+           "ipopt": {"nlp_scheme": "sqp", "nlp_solver": "ipopt"}}
 
 
 def step_times_us(options: dict[str, Any], seconds: float) -> tuple[np.ndarray, dict[str, Any]]:
     """Per-step ``act`` times (us) and the metrics of one ``line`` episode with MPC `options`."""
+    times, metrics, _ = _episode(options, seconds)
+    return times, metrics
+
+
+def _episode(options: dict[str, Any], seconds: float) -> tuple[np.ndarray, dict[str, Any], Any]:
     overrides = {"controller.kind": "mpc", "duration_s": seconds, "settle_s": min(15.0, seconds / 2)}
     overrides.update({f"controller.{key}": value for key, value in options.items()})
     scenario = load_scenario("line", overrides)
     timed = TimedController(scenario.build_controller())
     result = run_episode(scenario, controller=timed)
-    return np.asarray(timed.ns[1:], dtype=float) / 1e3, result.metrics
+    return np.asarray(timed.ns[1:], dtype=float) / 1e3, result.metrics, timed.inner
 
 
 def _figures(prefix: str, options: dict[str, Any], seconds: float) -> dict[str, Any]:
@@ -66,12 +83,39 @@ def run() -> dict[str, Any]:
                                 NONLINEAR_SECONDS))
     figures["mpc_nonlinear_step_us_median"] = figures["mpc_nonlinear_N20_step_us_median"]
     figures["mpc_nonlinear_step_us_p99"] = figures["mpc_nonlinear_N20_step_us_p99"]
-    figures.update(_figures("mpc_nonlinear_ipopt_step_us", {"model": "nonlinear", "nlp_solver": "ipopt"},
-                            NONLINEAR_SECONDS))
+    figures.update(scheme_figures())
     hpipm = _child(json.dumps({"model": "nonlinear", "nlp_qp_solver": "hpipm"}))
     if "error" in hpipm:
         figures["mpc_nonlinear_hpipm_step_us"] = hpipm["error"]
     else:
         figures.update({key.replace("x_", "mpc_nonlinear_hpipm_step_us_", 1): value for key, value in hpipm.items()})
-    figures["mpc_solvers_chosen"] = "linear: daqp (dense, condensed QP); nonlinear: sqpmethod + qrqp"
+    figures["mpc_solvers_chosen"] = ("linear: daqp (dense, condensed QP); nonlinear: real-time iteration "
+                                     f"(condensed QP by daqp) or sqpmethod + qrqp, default {MPCConfig().nlp_scheme}")
+    return figures
+
+
+def scheme_figures() -> dict[str, Any]:
+    """Step times of the nonlinear schemes of `SCHEMES` flown in turn (module docstring),
+    their failures, the RTI feedback phase, and the ratios to ipopt's median."""
+    times: dict[str, list[np.ndarray]] = {name: [] for name in SCHEMES}
+    failures = dict.fromkeys(SCHEMES, 0.0)
+    feedback: list[float] = []
+    for _ in range(SCHEME_ROUNDS):
+        for name, options in SCHEMES.items():
+            us, metrics, controller = _episode({"model": "nonlinear", **options}, NONLINEAR_SECONDS)
+            times[name].append(us)
+            failures[name] += metrics["solver_failures"]
+            if name == "rti":
+                feedback.extend(np.asarray(controller.backend.feedback_ns[1:], dtype=float) / 1e3)
+    figures: dict[str, Any] = {}
+    for name in SCHEMES:
+        us = np.concatenate(times[name])
+        figures[f"mpc_nonlinear_{name}_step_us_median"] = float(np.median(us))
+        figures[f"mpc_nonlinear_{name}_step_us_p99"] = float(np.percentile(us, 99))
+        figures[f"mpc_nonlinear_{name}_failures"] = failures[name]
+    figures["mpc_nonlinear_rti_feedback_us_median"] = float(np.median(feedback))
+    ipopt = figures["mpc_nonlinear_ipopt_step_us_median"]
+    figures["mpc_nonlinear_rti_median_over_ipopt_median"] = figures["mpc_nonlinear_rti_step_us_median"] / ipopt
+    figures["mpc_nonlinear_rti_p99_over_ipopt_median"] = figures["mpc_nonlinear_rti_step_us_p99"] / ipopt
+    figures["mpc_nonlinear_sqp_median_over_ipopt_median"] = figures["mpc_nonlinear_sqp_step_us_median"] / ipopt
     return figures

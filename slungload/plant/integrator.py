@@ -10,25 +10,19 @@ every inner step.
 Function with preallocated buffers; `rk4_step` is the readable reference it is tested
 against. Where a C compiler is present, the Function is generated to C and compiled
 once per machine (about 3 s, cached under ``$SLUNGLOAD_CACHE_DIR`` or
-``~/.cache/slungload``): one control step then costs about 5 us instead of 67 us in
+``~/.cache/slungload``: `slungload.plant.codegen`): one control step then costs about 5 us instead of 67 us in
 CasADi's virtual machine. ``SLUNGLOAD_COMPILE=0`` turns compilation off.
 """
 
 from __future__ import annotations
 
 import functools
-import hashlib
-import os
-import shutil
-import subprocess
-import tempfile
-import warnings
-from pathlib import Path
 from typing import Any, Sequence
 
 import casadi as ca
 import numpy as np
 
+from slungload.plant.codegen import compilation_enabled, compile_function, find_compiler
 from slungload.plant.dynamics import (
     FLOAT_OPS,
     LAG_SIZE,
@@ -113,43 +107,13 @@ def _control_step_function(n_inner: int, with_lag: bool) -> ca.Function:
                        ["x_next", "tension"])
 
 
-def cache_dir() -> Path:
-    """Folder holding compiled simulator code (``$SLUNGLOAD_CACHE_DIR`` or ``~/.cache/slungload``)."""
-    return Path(os.environ.get("SLUNGLOAD_CACHE_DIR") or Path.home() / ".cache" / "slungload")
-
-
 @functools.lru_cache(maxsize=8)
 def _compiled_control_step_function(n_inner: int, with_lag: bool) -> ca.Function | None:
     """The control-step Function compiled to a shared library, or None without a compiler."""
-    compiler = shutil.which(os.environ.get("CC", "gcc")) or shutil.which("cc")
-    if compiler is None or os.environ.get("SLUNGLOAD_COMPILE", "1") == "0":
+    compiler = find_compiler() if compilation_enabled() else None
+    if compiler is None:
         return None
-    function = _control_step_function(n_inner, with_lag)
-    generator = ca.CodeGenerator("control_step.c")
-    generator.add(function)
-    source = generator.dump()
-    key = hashlib.sha256((source + ca.__version__).encode()).hexdigest()[:20]
-    library = cache_dir() / f"control_step_{key}.so"
-    if not library.exists():
-        try:
-            library.parent.mkdir(parents=True, exist_ok=True)
-            with tempfile.TemporaryDirectory(dir=library.parent) as build:
-                c_file = Path(build) / "control_step.c"
-                c_file.write_text(source)
-                built = Path(build) / library.name
-                result = subprocess.run([compiler, "-O2", "-fPIC", "-shared", str(c_file), "-o", str(built)],
-                                        capture_output=True, text=True)
-                if result.returncode != 0:
-                    warnings.warn(f"compiling the simulator failed, using CasADi's interpreter: {result.stderr[:200]}",
-                                  RuntimeWarning, stacklevel=3)
-                    return None
-                # Several processes may build at once; the rename makes the last one win atomically.
-                os.replace(built, library)
-        except OSError as exc:
-            warnings.warn(f"cannot write the compiled simulator to {library.parent} ({exc}); using CasADi's "
-                          "interpreter (set SLUNGLOAD_CACHE_DIR to a writable folder)", RuntimeWarning, stacklevel=3)
-            return None
-    return ca.external("control_step", str(library))
+    return compile_function(_control_step_function(n_inner, with_lag), "simulator", compiler)
 
 
 class ControlStepper:

@@ -10,6 +10,7 @@ from slungload.controllers.mpc.actuator import ACTUATOR_MODELS
 
 MODELS = ("linear", "nonlinear")
 QP_SOLVERS = ("daqp", "osqp", "proxqp", "qrqp")
+NLP_SCHEMES = ("sqp", "rti")
 NLP_SOLVERS = ("sqpmethod", "ipopt")
 NLP_QP_SOLVERS = ("qrqp", "hpipm")
 SWING_CONSTRAINTS = ("hard", "soft")
@@ -28,11 +29,15 @@ class MPCConfig:
     All bounds are hard; a state that leaves no feasible plan is a solver failure.
     Weights: as
     `LQRWeights` (the terminal cost is the DARE solution of the same weights).
-    ``qp_solver`` is the CasADi conic plugin of the linear MPC, ``nlp_solver`` the
-    nlpsol plugin of the nonlinear one with at most ``nlp_max_iter`` iterations a step,
-    ``nlp_qp_solver`` the QP plugin inside sqpmethod (qrqp default; hpipm is about twice
-    as fast but segfaulted here on a plain two-variable box QP, so it is opt-in; see
-    `slungload.bench.mpc`).
+    ``qp_solver`` is the CasADi conic plugin of the linear MPC. ``nlp_scheme`` is how
+    the nonlinear one meets its NLP each step: ``"sqp"`` solves it to convergence with
+    the nlpsol plugin ``nlp_solver`` in at most ``nlp_max_iter`` iterations, its QPs by
+    ``nlp_qp_solver`` inside sqpmethod (qrqp default; hpipm is about twice as fast but
+    segfaulted here on a plain two-variable box QP, so it is opt-in; see
+    `slungload.bench.mpc`); ``"rti"`` takes one SQP iteration a step from the shifted
+    previous iterate, split into a preparation before and a feedback after the
+    measurement (`slungload.controllers.mpc.rti`; ``nlp_solver``, ``nlp_qp_solver`` and
+    ``nlp_max_iter`` do not apply).
 
     ``actuator_model`` gives the prediction model the flight controller's acceleration
     response, fitted to a step of the model's own flight controller
@@ -71,6 +76,7 @@ class MPCConfig:
     q_z_rate: float = LQRWeights.q_z_rate
     r_z: float = LQRWeights.r_z
     qp_solver: str = "daqp"
+    nlp_scheme: str = "rti"
     nlp_solver: str = "sqpmethod"
     nlp_qp_solver: str = "qrqp"
     nlp_max_iter: int = 10
@@ -90,6 +96,8 @@ class MPCConfig:
             raise ValueError(f"model must be one of {', '.join(MODELS)}, got {self.model!r}")
         if self.qp_solver not in QP_SOLVERS:
             raise ValueError(f"qp_solver must be one of {', '.join(QP_SOLVERS)}, got {self.qp_solver!r}")
+        if self.nlp_scheme not in NLP_SCHEMES:
+            raise ValueError(f"nlp_scheme must be one of {', '.join(NLP_SCHEMES)}, got {self.nlp_scheme!r}")
         if self.nlp_solver not in NLP_SOLVERS:
             raise ValueError(f"nlp_solver must be one of {', '.join(NLP_SOLVERS)}, got {self.nlp_solver!r}")
         if self.nlp_qp_solver not in NLP_QP_SOLVERS:

@@ -93,6 +93,9 @@ class MPCController(Controller):
                                           params.gravity_mps2, self.control_dt_s, config.horizon,
                                           config.max_accel_mps2, max_swing_rad, step_change, config.qp_solver,
                                           config.offset_free, config.swing_constraint == "soft")
+        elif config.nlp_scheme == "rti":
+            from slungload.controllers.mpc.rti import RealTimeIterationMPC
+            self.backend = RealTimeIterationMPC(params, self.horizontal, self.vertical, config, self.control_dt_s)
         else:
             from slungload.controllers.mpc.nonlinear import NonlinearMPC
             self.backend = NonlinearMPC(params, self.horizontal, self.vertical, config, self.control_dt_s)

@@ -39,6 +39,7 @@ from __future__ import annotations
 
 import math
 import time
+from dataclasses import dataclass
 from typing import Callable
 
 import casadi as ca
@@ -124,8 +125,160 @@ def cable_state(swing_rad: np.ndarray, swing_rate_radps: np.ndarray) -> tuple[np
     return w / n, w_dot / n - w * (w @ w_dot) / n**3
 
 
+@dataclass(frozen=True)
+class ShootingProblem:
+    """The multiple-shooting NLP of the module docstring, symbolic.
+
+    `w` the variables stage by stage (x_0, u_0, x_1, ..., x_N; `x_index` (N+1, nx) and
+    `u_index` (N, 3) locate them), `p` the parameters (the preview (9, N+2) column by
+    column, then the disturbance (8,) with ``offset_free``), `cost` the objective, `g`
+    the constraint rows with bounds `lbg`, `ubg` (per stage: the shooting gap
+    ``x_{k+1} - step(x_k, u_k)`` at rows `gap_rows` (N, nx), then the four swing rows of
+    x_k, k >= 1, at `swing_rows` (N, 4)), `step` the Function ``(x, u[, d]) -> x_next``
+    of one control step (RK4), `disturbance` the disturbance symbol inside `p` (or None).
+    """
+
+    w: ca.SX
+    p: ca.SX
+    cost: ca.SX
+    g: ca.SX
+    lbg: np.ndarray
+    ubg: np.ndarray
+    step: ca.Function
+    disturbance: ca.SX | None
+    x_index: np.ndarray
+    u_index: np.ndarray
+    gap_rows: np.ndarray
+    swing_rows: np.ndarray
+    nx: int
+    horizon: int
+    horizontal_states: int
+    max_accel_mps2: float
+    max_swing_rad: float
+    dt_s: float
+    cable_length_m: float
+    gravity_mps2: float
+
+
+def build_problem(params: PlantParams, horizontal: AxisPrediction, vertical: AxisPrediction, config: MPCConfig,
+                  dt_s: float) -> ShootingProblem:
+    """The `ShootingProblem` of `params` (the nominal model), the `prediction.AxisPrediction`
+    of each axis (weights, DARE terminal cost, actuator models), `config` and the
+    prediction step `dt_s` (s)."""
+    N = config.horizon
+    L, g = params.cable_length_m, params.gravity_mps2
+    tan_max = math.tan(math.radians(config.max_swing_deg))
+    actuators = [horizontal.actuator, horizontal.actuator, vertical.actuator]
+    xi_sizes = [0 if actuator is None else actuator.states for actuator in actuators]
+    xi_start = np.cumsum([NX] + xi_sizes)
+    nx = int(xi_start[-1])
+    X = ca.SX.sym("X", nx, N + 1)
+    U = ca.SX.sym("U", NU, N)
+    preview = ca.SX.sym("preview", 9, N + 2)   # column k: reference pos, vel, acc at t + k dt
+    pos, vel, acc = preview[0:3, :N + 1], preview[3:6, :N + 1], preview[6:9, :N + 1]
+    jerk = (preview[6:9, 1:] - preview[6:9, :N + 1]) / dt_s
+    disturbance = ca.SX.sym("disturbance", DISTURBANCE_SIZE) if config.offset_free else None
+
+    x_sym, a_sym = ca.SX.sym("x", nx), ca.SX.sym("a", NU)
+    if nx == NX and disturbance is None:
+        step = ca.Function("rk4", [x_sym, a_sym], [rk4_step(x_sym, a_sym, dt_s, L, g)])
+    else:
+        d_sym = ca.SX.sym("d", DISTURBANCE_SIZE) if disturbance is not None else None
+        step_inputs = [x_sym, a_sym] + ([d_sym] if d_sym is not None else [])
+        step = ca.Function("rk4", step_inputs, [rk4(
+            lambda x, u: extended_dynamics(x, u, L, g, actuators, d_sym), x_sym, a_sym, dt_s)])
+
+    def axis_errors(k: int, xk: ca.SX) -> tuple[list[ca.SX], ca.SX]:
+        errors, input_refs = [], []
+        for i in range(3):
+            d = None if disturbance is None else disturbance[DISTURBANCE_SLICES[i]]
+            xi = xk[int(xi_start[i]):int(xi_start[i + 1])]
+            if i < 2:
+                rows, u_ref = horizontal_reference_rows(pos[i, k], vel[i, k], acc[i, k], jerk[i, k], L, g,
+                                                        actuators[i], d)
+                model_state = ca.vertcat(xk[i], xk[3 + i], xk[6 + i], xk[9 + i], xi)
+            else:
+                rows, u_ref = vertical_reference_rows(pos[2, k], vel[2, k], acc[2, k], jerk[2, k], L,
+                                                      actuators[2], d)
+                model_state = ca.vertcat(xk[2], xk[5], xi)
+            errors.append(model_state - ca.vertcat(*rows))
+            input_refs.append(u_ref)
+        return errors, ca.vertcat(*input_refs)
+
+    r_input = ca.DM([horizontal.R[0, 0], horizontal.R[0, 0], vertical.R[0, 0]])
+    cost = 0
+    constraints: list = []
+    lbg: list[float] = []
+    ubg: list[float] = []
+    gap_rows, swing_rows = [], []
+    # Stage-wise order (variables x_0, u_0, x_1, ..., x_N; rows: the shooting gap of
+    # stage k, then the swing rows of x_k) is the OCP structure hpipm detects.
+    for k in range(N + 1):
+        xk = X[:, k]
+        weights = [axis.P if k == N else axis.Q for axis in (horizontal, horizontal, vertical)]
+        errors, u_ref = axis_errors(k, xk)
+        for e, weight in zip(errors, weights):
+            cost += ca.bilin(ca.DM(weight), e, e)
+        if k < N:
+            du = U[:, k] - u_ref
+            cost += ca.dot(r_input * du, du)
+            gap_rows.append(np.arange(len(lbg), len(lbg) + nx))
+            step_args = [xk, U[:, k]] + ([disturbance] if disturbance is not None else [])
+            constraints.append(X[:, k + 1] - step(*step_args))
+            lbg += [0.0] * nx
+            ubg += [0.0] * nx
+        if k > 0:
+            depth = -xk[8] * tan_max   # |q_x| <= tan(max_swing) (-q_z), same for q_y
+            swing_rows.append(np.arange(len(lbg), len(lbg) + 4))
+            constraints += [xk[6] - depth, -xk[6] - depth, xk[7] - depth, -xk[7] - depth]
+            lbg += [-ca.inf] * 4
+            ubg += [0.0] * 4
+
+    w = ca.vertcat(*[ca.vertcat(X[:, k], U[:, k]) for k in range(N)], X[:, N])
+    p = ca.vec(preview) if disturbance is None else ca.vertcat(ca.vec(preview), disturbance)
+    return ShootingProblem(
+        w=w, p=p, cost=cost, g=ca.vertcat(*constraints), lbg=np.array(lbg), ubg=np.array(ubg), step=step,
+        disturbance=disturbance,
+        x_index=np.array([[(nx + NU) * k + i for i in range(nx)] for k in range(N + 1)]),
+        u_index=np.array([[nx * (k + 1) + NU * k + i for i in range(NU)] for k in range(N)]),
+        gap_rows=np.array(gap_rows), swing_rows=np.array(swing_rows), nx=nx, horizon=N,
+        horizontal_states=horizontal.states, max_accel_mps2=config.max_accel_mps2,
+        max_swing_rad=math.radians(config.max_swing_deg), dt_s=dt_s, cable_length_m=L, gravity_mps2=g)
+
+
+def initial_state(problem: ShootingProblem, state: np.ndarray) -> np.ndarray | None:
+    """The NLP's x_0 from the per-axis `state` of `LinearMPC.solve`, or None when a swing
+    angle is beyond its bound (then the plan is infeasible from its first step)."""
+    n_h = problem.horizontal_states
+    swing_index = [2, n_h + 2]
+    if np.abs(state[swing_index]).max() > problem.max_swing_rad:
+        return None
+    q, q_dot = cable_state(state[swing_index], state[[3, n_h + 3]])
+    return np.concatenate([state[[0, n_h, 2 * n_h]], state[[1, n_h + 1, 2 * n_h + 1]], q, q_dot,
+                           state[4:n_h], state[n_h + 4:2 * n_h], state[2 * n_h + 2:]])
+
+
+def shifted(problem: ShootingProblem, w: np.ndarray) -> np.ndarray:
+    """`w` moved one step ahead: x_k, u_k take x_{k+1}, u_{k+1}; the last ones are repeated."""
+    out = np.empty_like(w)
+    X, U = w[problem.x_index], w[problem.u_index]
+    out[problem.x_index[:-1]] = X[1:]
+    out[problem.x_index[-1]] = X[-1]
+    out[problem.u_index[:-1]] = U[1:]
+    out[problem.u_index[-1]] = U[-1]
+    return out
+
+
+def cold_start(problem: ShootingProblem, x0: np.ndarray) -> np.ndarray:
+    """The initial guess without a previous plan: every state `x0`, every input zero."""
+    w = np.zeros(problem.x_index.size + problem.u_index.size)
+    w[problem.x_index] = x0
+    return w
+
+
 class NonlinearMPC:
-    """The NLP of the module docstring, built once; `solve` warm-starts it every step.
+    """The NLP of the module docstring solved to convergence every step (``nlp_scheme =
+    "sqp"``), warm-started from the previous solution shifted by one step.
 
     `params` the nominal model; `horizontal`, `vertical` the `prediction.AxisPrediction`
     (weights, DARE terminal cost, actuator models); `config` the `MPCConfig`; `dt_s` the prediction step (s).
@@ -133,83 +286,17 @@ class NonlinearMPC:
 
     def __init__(self, params: PlantParams, horizontal: AxisPrediction, vertical: AxisPrediction, config: MPCConfig,
                  dt_s: float) -> None:
-        self.horizon = N = config.horizon
+        self.problem = problem = build_problem(params, horizontal, vertical, config, dt_s)
+        self.horizon = problem.horizon
         self.dt_s = dt_s
-        self.length = L = params.cable_length_m
-        self.gravity = g = params.gravity_mps2
-        self.max_accel = config.max_accel_mps2
-        self.max_swing_rad = math.radians(config.max_swing_deg)
-        tan_max = math.tan(self.max_swing_rad)
-
-        actuators = [horizontal.actuator, horizontal.actuator, vertical.actuator]
-        xi_sizes = [0 if actuator is None else actuator.states for actuator in actuators]
-        xi_start = np.cumsum([NX] + xi_sizes)
-        self.nx = nx = int(xi_start[-1])
-        self.horizontal_states = horizontal.states
+        self.length = problem.cable_length_m
+        self.gravity = problem.gravity_mps2
+        self.max_accel = problem.max_accel_mps2
+        self.max_swing_rad = problem.max_swing_rad
+        self.nx = problem.nx
+        self.horizontal_states = problem.horizontal_states
         self.offset_free = config.offset_free
-        X = ca.SX.sym("X", nx, N + 1)
-        U = ca.SX.sym("U", NU, N)
-        preview = ca.SX.sym("preview", 9, N + 2)   # column k: reference pos, vel, acc at t + k dt
-        pos, vel, acc = preview[0:3, :N + 1], preview[3:6, :N + 1], preview[6:9, :N + 1]
-        jerk = (preview[6:9, 1:] - preview[6:9, :N + 1]) / dt_s
-        disturbance = ca.SX.sym("disturbance", DISTURBANCE_SIZE) if config.offset_free else None
-
-        x_sym, a_sym = ca.SX.sym("x", nx), ca.SX.sym("a", NU)
-        if nx == NX and disturbance is None:
-            step = ca.Function("rk4", [x_sym, a_sym], [rk4_step(x_sym, a_sym, dt_s, L, g)])
-        else:
-            d_sym = ca.SX.sym("d", DISTURBANCE_SIZE) if disturbance is not None else None
-            step_inputs = [x_sym, a_sym] + ([d_sym] if d_sym is not None else [])
-            extended = ca.Function("rk4", step_inputs, [rk4(
-                lambda x, u: extended_dynamics(x, u, L, g, actuators, d_sym), x_sym, a_sym, dt_s)])
-            step = (lambda x, u: extended(x, u, disturbance)) if disturbance is not None else extended
-
-        def axis_errors(k: int, xk: ca.SX) -> tuple[list[ca.SX], ca.SX]:
-            errors, input_refs = [], []
-            for i in range(3):
-                d = None if disturbance is None else disturbance[DISTURBANCE_SLICES[i]]
-                xi = xk[int(xi_start[i]):int(xi_start[i + 1])]
-                if i < 2:
-                    rows, u_ref = horizontal_reference_rows(pos[i, k], vel[i, k], acc[i, k], jerk[i, k], L, g,
-                                                            actuators[i], d)
-                    model_state = ca.vertcat(xk[i], xk[3 + i], xk[6 + i], xk[9 + i], xi)
-                else:
-                    rows, u_ref = vertical_reference_rows(pos[2, k], vel[2, k], acc[2, k], jerk[2, k], L,
-                                                          actuators[2], d)
-                    model_state = ca.vertcat(xk[2], xk[5], xi)
-                errors.append(model_state - ca.vertcat(*rows))
-                input_refs.append(u_ref)
-            return errors, ca.vertcat(*input_refs)
-
-        r_input = ca.DM([horizontal.R[0, 0], horizontal.R[0, 0], vertical.R[0, 0]])
-        cost = 0
-        constraints: list = []
-        lbg: list[float] = []
-        ubg: list[float] = []
-        # Stage-wise order (variables x_0, u_0, x_1, ..., x_N; rows: the shooting gap of
-        # stage k, then the swing rows of x_k) is the OCP structure hpipm detects.
-        for k in range(N + 1):
-            xk = X[:, k]
-            weights = [axis.P if k == N else axis.Q for axis in (horizontal, horizontal, vertical)]
-            errors, u_ref = axis_errors(k, xk)
-            for e, weight in zip(errors, weights):
-                cost += ca.bilin(ca.DM(weight), e, e)
-            if k < N:
-                du = U[:, k] - u_ref
-                cost += ca.dot(r_input * du, du)
-                constraints.append(X[:, k + 1] - step(xk, U[:, k]))
-                lbg += [0.0] * nx
-                ubg += [0.0] * nx
-            if k > 0:
-                depth = -xk[8] * tan_max   # |q_x| <= tan(max_swing) (-q_z), same for q_y
-                constraints += [xk[6] - depth, -xk[6] - depth, xk[7] - depth, -xk[7] - depth]
-                lbg += [-ca.inf] * 4
-                ubg += [0.0] * 4
-
-        w = ca.vertcat(*[ca.vertcat(X[:, k], U[:, k]) for k in range(N)], X[:, N])
-        self._u_index = np.array([[nx * (k + 1) + NU * k + i for i in range(NU)] for k in range(N)])
-        self._x_index = np.array([[(nx + NU) * k + i for i in range(nx)] for k in range(N + 1)])
-        p = ca.vec(preview) if disturbance is None else ca.vertcat(ca.vec(preview), disturbance)
+        self._u_index, self._x_index = problem.u_index, problem.x_index
         options: dict = {"expand": True, "print_time": False, "error_on_fail": False}
         if config.nlp_solver == "ipopt":
             options["ipopt"] = {"print_level": 0, "max_iter": config.nlp_max_iter, "tol": 1e-6,
@@ -222,11 +309,11 @@ class NonlinearMPC:
             options.update({"qpsol": config.nlp_qp_solver, "max_iter": config.nlp_max_iter, "print_header": False,
                             "print_iteration": False, "print_status": False,
                             "qpsol_options": {**qp_options, "error_on_fail": False}})
-        self.solver = ca.nlpsol("nonlinear_mpc", config.nlp_solver, {"x": w, "p": p, "f": cost,
-                                                                    "g": ca.vertcat(*constraints)}, options)
-        self._lbg = np.array(lbg)
-        self._ubg = np.array(ubg)
-        self._n_w = (nx + NU) * N + nx
+        self.solver = ca.nlpsol("nonlinear_mpc", config.nlp_solver, {"x": problem.w, "p": problem.p,
+                                                                    "f": problem.cost, "g": problem.g}, options)
+        self._lbg = problem.lbg
+        self._ubg = problem.ubg
+        self._n_w = problem.w.numel()
         self._lbx = np.full(self._n_w, -np.inf)
         self._ubx = np.full(self._n_w, np.inf)
         self._lbx[self._u_index] = -self.max_accel
@@ -242,16 +329,9 @@ class NonlinearMPC:
         self.iterations: list[int] = []
 
     def _warm_start(self, x0: np.ndarray) -> np.ndarray:
-        w = np.empty(self._n_w)
         if self._w is None:
-            w[self._x_index] = x0
-            w[self._u_index] = 0.0
-            return w
-        X, U = self._w[self._x_index], self._w[self._u_index]
-        w[self._x_index[:-1]] = X[1:]
-        w[self._x_index[-1]] = X[-1]
-        w[self._u_index[:-1]] = U[1:]
-        w[self._u_index[-1]] = U[-1]
+            return cold_start(self.problem, x0)
+        w = shifted(self.problem, self._w)
         w[self._x_index[0]] = x0
         return w
 
@@ -265,17 +345,13 @@ class NonlinearMPC:
         `disturbance` (8,) with ``offset_free``.
         """
         started = time.perf_counter_ns()
-        n_h = self.horizontal_states
-        swing_index = [2, n_h + 2]
-        if np.abs(state[swing_index]).max() > self.max_swing_rad:
+        x0 = initial_state(self.problem, state)
+        if x0 is None:
             # Beyond the bound now means (nearly) beyond it at k = 1: infeasible, skip the solver.
             self._w = self._lam_g = self._lam_x = None
             self.iterations.append(0)
             self.solve_ns.append(time.perf_counter_ns() - started)
             return np.zeros(NU), False
-        q, q_dot = cable_state(state[swing_index], state[[3, n_h + 3]])
-        x0 = np.concatenate([state[[0, n_h, 2 * n_h]], state[[1, n_h + 1, 2 * n_h + 1]], q, q_dot,
-                             state[4:n_h], state[n_h + 4:2 * n_h], state[2 * n_h + 2:]])
         self._lbx[self._x_index[0]] = x0
         self._ubx[self._x_index[0]] = x0
         p = preview.ravel() if disturbance is None else np.concatenate([preview.ravel(), disturbance])

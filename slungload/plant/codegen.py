@@ -1,0 +1,68 @@
+"""CasADi Functions generated to C, compiled once per machine and cached on disk.
+
+The simulator's control step (`slungload.plant.integrator`) and the real-time iteration
+MPC's linearisation (`slungload.controllers.mpc.rti`) run through here. The library's
+name is a hash of the generated source and the CasADi version, so a changed Function
+or CasADi builds a new one; several processes may build at once (the last rename wins
+atomically). ``SLUNGLOAD_COMPILE=0`` turns compilation off; without a writable cache
+folder or a working compiler the caller gets None and uses CasADi's interpreter.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import shutil
+import subprocess
+import tempfile
+import warnings
+from pathlib import Path
+
+import casadi as ca
+
+
+def cache_dir() -> Path:
+    """Folder holding compiled code (``$SLUNGLOAD_CACHE_DIR`` or ``~/.cache/slungload``)."""
+    return Path(os.environ.get("SLUNGLOAD_CACHE_DIR") or Path.home() / ".cache" / "slungload")
+
+
+def compilation_enabled() -> bool:
+    """False when the user turned compilation off (``SLUNGLOAD_COMPILE=0``)."""
+    return os.environ.get("SLUNGLOAD_COMPILE", "1") != "0"
+
+
+def find_compiler() -> str | None:
+    """Path of the C compiler (``$CC``, else ``gcc``, else ``cc``), or None when none is on
+    the ``PATH``."""
+    return shutil.which(os.environ.get("CC", "gcc")) or shutil.which("cc")
+
+
+def compile_function(function: ca.Function, what: str, compiler: str) -> ca.Function | None:
+    """`function` generated to C, compiled with `compiler` (cached) and loaded, or None
+    (with a RuntimeWarning naming `what`, e.g. ``"simulator"``) when the build fails or
+    the cache folder is not writable."""
+    name = function.name()
+    generator = ca.CodeGenerator(f"{name}.c")
+    generator.add(function)
+    source = generator.dump()
+    key = hashlib.sha256((source + ca.__version__).encode()).hexdigest()[:20]
+    library = cache_dir() / f"{name}_{key}.so"
+    if not library.exists():
+        try:
+            library.parent.mkdir(parents=True, exist_ok=True)
+            with tempfile.TemporaryDirectory(dir=library.parent) as build:
+                c_file = Path(build) / f"{name}.c"
+                c_file.write_text(source)
+                built = Path(build) / library.name
+                result = subprocess.run([compiler, "-O2", "-fPIC", "-shared", str(c_file), "-o", str(built)],
+                                        capture_output=True, text=True)
+                if result.returncode != 0:
+                    warnings.warn(f"compiling the {what} failed, using CasADi's interpreter: {result.stderr[:200]}",
+                                  RuntimeWarning, stacklevel=3)
+                    return None
+                os.replace(built, library)
+        except OSError as exc:
+            warnings.warn(f"cannot write the compiled {what} to {library.parent} ({exc}); using CasADi's "
+                          "interpreter (set SLUNGLOAD_CACHE_DIR to a writable folder)", RuntimeWarning, stacklevel=3)
+            return None
+    return ca.external(name, str(library))
