@@ -69,7 +69,7 @@ class MPCController(Controller):
     Parameters: `params` the nominal model (never the true plant), `control_dt_s` the
     control period and prediction step (s), `config` an `MPCConfig`. Attributes:
     `lqr` (the `LQRController` giving terminal cost and fallback), `backend` (a
-    `LinearMPC` or `NonlinearMPC`).
+    `LinearMPC`, `RealTimeIterationMPC` or `NonlinearMPC`).
     """
 
     name = "mpc"

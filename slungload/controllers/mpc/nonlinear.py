@@ -27,8 +27,10 @@ the load's acceleration ``d_s`` enters the pendulum as ``drive = a + d_v + g e3 
 and the reference states are the offset-free target (`prediction.horizontal_reference_rows`).
 The error coordinates then append the actuator states to each axis' four (two).
 
-Solved by sqpmethod (default; exact Hessian, its QPs by qrqp or hpipm) or ipopt,
-warm-started from the previous solution shifted by one step. Variables and constraints
+With ``nlp_scheme = "sqp"`` (`NonlinearMPC`) solved to convergence by sqpmethod (exact
+Hessian, its QPs by qrqp or hpipm) or ipopt, warm-started from the previous solution
+shifted by one step; with ``"rti"`` (the default) by one SQP iteration a step
+(`slungload.controllers.mpc.rti`), on the same `ShootingProblem`. Variables and constraints
 are ordered stage by stage (x_0, u_0, x_1, ...), the structure hpipm needs, which also
 makes qrqp's sparse factorisation several times faster than a states-then-inputs order.
 A solve fails when the solver reports failure or its solution violates a constraint by
