@@ -49,22 +49,27 @@ SECONDS = 10.0
 
 
 class TimedController(Controller):
-    """Delegates to `inner` and records the wall time of each ``act`` (ns) in `ns`."""
+    """Delegates to `inner` and records the wall time of each ``act`` (ns) in `ns`, and the
+    processor time this process spent in it (all threads, ns) in `cpu_ns`: on a loaded
+    machine the wall time also holds the time the process waited for a core."""
 
     def __init__(self, inner: Controller) -> None:
         self.inner = inner
         self.name = inner.name
         self.command_limit_mps2 = inner.command_limit_mps2
         self.ns: list[int] = []
+        self.cpu_ns: list[int] = []
 
     def reset(self, rng: np.random.Generator) -> None:
         self.inner.reset(rng)
         self.ns.clear()
+        self.cpu_ns.clear()
 
     def act(self, t: float, estimate: Estimate, reference: Reference) -> np.ndarray:
-        started = time.perf_counter_ns()
+        started, cpu_started = time.perf_counter_ns(), time.process_time_ns()
         command = self.inner.act(t, estimate, reference)
         self.ns.append(time.perf_counter_ns() - started)
+        self.cpu_ns.append(time.process_time_ns() - cpu_started)
         return command
 
     def stats(self) -> dict[str, Any]:

@@ -14,7 +14,10 @@ that drifts during the run falls on all three alike; their figures pool the roun
 and the ratios to ipopt's median (``mpc_nonlinear_rti_median_over_ipopt_median``,
 ``..._rti_p99_over_ipopt_median``, ``..._sqp_median_over_ipopt_median``) come from
 that one run. ``mpc_nonlinear_rti_feedback_us_median`` is the feedback phase alone,
-the latency from the measurement to the command.
+the latency from the measurement to the command. The ``_cpu_`` figures and ratios are
+the same steps in processor time (`TimedController.cpu_ns`): when other processes
+share the cores, the wall-time p99 of a sub-millisecond step is mostly the wait for a
+core (a scheduler time slice), which the processor time leaves out.
 """
 
 from __future__ import annotations
@@ -43,13 +46,13 @@ def step_times_us(options: dict[str, Any], seconds: float) -> tuple[np.ndarray, 
     return times, metrics
 
 
-def _episode(options: dict[str, Any], seconds: float) -> tuple[np.ndarray, dict[str, Any], Any]:
+def _episode(options: dict[str, Any], seconds: float) -> tuple[np.ndarray, dict[str, Any], TimedController]:
     overrides = {"controller.kind": "mpc", "duration_s": seconds, "settle_s": min(15.0, seconds / 2)}
     overrides.update({f"controller.{key}": value for key, value in options.items()})
     scenario = load_scenario("line", overrides)
     timed = TimedController(scenario.build_controller())
     result = run_episode(scenario, controller=timed)
-    return np.asarray(timed.ns[1:], dtype=float) / 1e3, result.metrics, timed.inner
+    return np.asarray(timed.ns[1:], dtype=float) / 1e3, result.metrics, timed
 
 
 def _figures(prefix: str, options: dict[str, Any], seconds: float) -> dict[str, Any]:
@@ -97,25 +100,30 @@ def run() -> dict[str, Any]:
 def scheme_figures() -> dict[str, Any]:
     """Step times of the nonlinear schemes of `SCHEMES` flown in turn (module docstring),
     their failures, the RTI feedback phase, and the ratios to ipopt's median."""
-    times: dict[str, list[np.ndarray]] = {name: [] for name in SCHEMES}
+    wall: dict[str, list[np.ndarray]] = {name: [] for name in SCHEMES}
+    cpu: dict[str, list[np.ndarray]] = {name: [] for name in SCHEMES}
     failures = dict.fromkeys(SCHEMES, 0.0)
-    feedback: list[float] = []
+    feedback: list[np.ndarray] = []
     for _ in range(SCHEME_ROUNDS):
         for name, options in SCHEMES.items():
-            us, metrics, controller = _episode({"model": "nonlinear", **options}, NONLINEAR_SECONDS)
-            times[name].append(us)
+            us, metrics, timed = _episode({"model": "nonlinear", **options}, NONLINEAR_SECONDS)
+            wall[name].append(us)
+            cpu[name].append(np.asarray(timed.cpu_ns[1:], dtype=float) / 1e3)
             failures[name] += metrics["solver_failures"]
             if name == "rti":
-                feedback.extend(np.asarray(controller.backend.feedback_ns[1:], dtype=float) / 1e3)
+                feedback.append(np.asarray(timed.inner.backend.feedback_ns[1:], dtype=float) / 1e3)
     figures: dict[str, Any] = {}
     for name in SCHEMES:
-        us = np.concatenate(times[name])
-        figures[f"mpc_nonlinear_{name}_step_us_median"] = float(np.median(us))
-        figures[f"mpc_nonlinear_{name}_step_us_p99"] = float(np.percentile(us, 99))
+        for clock, times in (("", wall), ("cpu_", cpu)):
+            us = np.concatenate(times[name])
+            figures[f"mpc_nonlinear_{name}_step_{clock}us_median"] = float(np.median(us))
+            figures[f"mpc_nonlinear_{name}_step_{clock}us_p99"] = float(np.percentile(us, 99))
         figures[f"mpc_nonlinear_{name}_failures"] = failures[name]
-    figures["mpc_nonlinear_rti_feedback_us_median"] = float(np.median(feedback))
-    ipopt = figures["mpc_nonlinear_ipopt_step_us_median"]
-    figures["mpc_nonlinear_rti_median_over_ipopt_median"] = figures["mpc_nonlinear_rti_step_us_median"] / ipopt
-    figures["mpc_nonlinear_rti_p99_over_ipopt_median"] = figures["mpc_nonlinear_rti_step_us_p99"] / ipopt
-    figures["mpc_nonlinear_sqp_median_over_ipopt_median"] = figures["mpc_nonlinear_sqp_step_us_median"] / ipopt
+    figures["mpc_nonlinear_rti_feedback_us_median"] = float(np.median(np.concatenate(feedback)))
+    for clock in ("", "cpu_"):
+        ipopt = figures[f"mpc_nonlinear_ipopt_step_{clock}us_median"]
+        prefix = "mpc_nonlinear_" + clock
+        figures[f"{prefix}rti_median_over_ipopt_median"] = figures[f"mpc_nonlinear_rti_step_{clock}us_median"] / ipopt
+        figures[f"{prefix}rti_p99_over_ipopt_median"] = figures[f"mpc_nonlinear_rti_step_{clock}us_p99"] / ipopt
+        figures[f"{prefix}sqp_median_over_ipopt_median"] = figures[f"mpc_nonlinear_sqp_step_{clock}us_median"] / ipopt
     return figures

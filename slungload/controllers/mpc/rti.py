@@ -26,8 +26,8 @@ choice of acados' RTI; Diehl et al., Sec. 4.1). It is constant, positive definit
 needs no multipliers. The swing rows are linear in the state, so the iterate keeps them
 exactly; the shooting gaps are what the next iterations close.
 
-The linearisation (steps, Jacobians, cost gradient) is one CasADi Function generated
-to C and compiled once per machine (`slungload.plant.codegen`); without a C compiler
+The preparation (steps, Jacobians, cost gradient, condensing) is one CasADi Function
+generated to C and compiled once per machine (`slungload.plant.codegen`); without a C compiler
 it runs in CasADi's interpreter with a RuntimeWarning. With ``offset_free`` the
 disturbance estimate is a parameter of the preparation, which therefore runs after
 the disturbance observer's update; the state still enters in the feedback only.
@@ -162,7 +162,7 @@ class RealTimeIterationMPC:
 
     `params` the nominal model; `horizontal`, `vertical` the `prediction.AxisPrediction`;
     `config` the `MPCConfig`; `dt_s` the prediction step (s); `compiled` False keeps the
-    linearisation in CasADi's interpreter. Attributes: `compiled` (whether the generated
+    preparation in CasADi's interpreter. Attributes: `compiled` (whether the generated
     C code runs), `solve_ns`, `prepare_ns`, `feedback_ns` (per step, ns).
     """
 
