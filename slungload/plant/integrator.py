@@ -10,8 +10,9 @@ every inner step.
 Function with preallocated buffers; `rk4_step` is the readable reference it is tested
 against. Where a C compiler is present, the Function is generated to C and compiled
 once per machine (about 3 s, cached under ``$SLUNGLOAD_CACHE_DIR`` or
-``~/.cache/slungload``: `slungload.plant.codegen`): one control step then costs about 5 us instead of 67 us in
-CasADi's virtual machine. ``SLUNGLOAD_COMPILE=0`` turns compilation off.
+``~/.cache/slungload`` by `slungload.plant.codegen`): one control step then costs about
+5 us instead of 67 us in CasADi's virtual machine. ``SLUNGLOAD_COMPILE=0`` turns
+compilation off.
 """
 
 from __future__ import annotations
