@@ -33,15 +33,33 @@ from slungload.bench.controllers import TimedController
 from slungload.controllers import MPCConfig
 from slungload.studies import load_scenario, run_episode
 
+__all__ = ["LINEAR_SECONDS", "NONLINEAR_SECONDS", "QUICK_SECONDS", "SCHEMES", "SCHEME_ROUNDS", "run", "scheme_figures",
+           "step_times_us"]
+
 LINEAR_SECONDS = 40.0
 NONLINEAR_SECONDS = 2.0
 SCHEME_ROUNDS = 3
+"""Episodes of each nonlinear scheme in `scheme_figures`."""
 SCHEMES = {"rti": {"nlp_scheme": "rti"}, "sqp": {"nlp_scheme": "sqp"},
            "ipopt": {"nlp_scheme": "sqp", "nlp_solver": "ipopt"}}
+"""The nonlinear schemes compared on the same NLP: name to ``[controller]`` options."""
 
 
 def step_times_us(options: dict[str, Any], seconds: float) -> tuple[np.ndarray, dict[str, Any]]:
-    """Per-step ``act`` times (us) and the metrics of one ``line`` episode with MPC `options`."""
+    """Per-step ``act`` times and the metrics of one ``line`` episode with MPC options.
+
+    Parameters
+    ----------
+    options : dict
+        ``[controller]`` options of kind ``mpc``.
+    seconds : float
+        Flight time, s.
+
+    Returns
+    -------
+    tuple of (numpy.ndarray, dict)
+        One time per step after the first (us), and the episode's metrics.
+    """
     times, metrics, _ = _episode(options, seconds)
     return times, metrics
 
@@ -61,33 +79,50 @@ def _figures(prefix: str, options: dict[str, Any], seconds: float) -> dict[str, 
             f"{prefix}_failures": float(metrics["solver_failures"])}
 
 
-def _child(options_json: str) -> dict[str, Any]:
+QUICK_SECONDS = 0.1
+"""Flight time of every episode with ``quick`` (s): 5 steps."""
+
+
+def _child(options_json: str, seconds: float) -> dict[str, Any]:
     """Run `_figures` in a child process; a crash there is reported, not propagated."""
     code = ("import json, sys; from slungload.bench.mpc import _figures; "
-            f"print(json.dumps(_figures('x', json.loads(sys.argv[1]), {NONLINEAR_SECONDS})))")
+            f"print(json.dumps(_figures('x', json.loads(sys.argv[1]), {seconds!r})))")
     done = subprocess.run([sys.executable, "-c", code, options_json], capture_output=True, text=True, timeout=600)
     if done.returncode != 0:
         return {"error": f"child exited with {done.returncode}"}
     return json.loads(done.stdout.strip().splitlines()[-1])
 
 
-def run() -> dict[str, Any]:
+def run(quick: bool = False) -> dict[str, Any]:
+    """Linear and nonlinear MPC step times per horizon and solver (module docstring).
+
+    Parameters
+    ----------
+    quick : bool
+        Far fewer steps, runs and repeats: checks that the group runs, measures nothing.
+
+    Returns
+    -------
+    dict
+        Figure name to value (times in us or s as the name says) or text.
+    """
+    linear_s, rejected_s, nonlinear_s = (QUICK_SECONDS,) * 3 if quick else (LINEAR_SECONDS, 10.0, NONLINEAR_SECONDS)
     figures: dict[str, Any] = {}
-    step_times_us({"horizon": 20}, 1.0)   # warm-up: imports, first compilation of the plant step
+    step_times_us({"horizon": 20}, min(1.0, linear_s))   # warm-up: imports, first compilation of the plant step
     for horizon in (10, 20, 40):
-        got = _figures(f"mpc_linear_N{horizon}_step_us", {"horizon": horizon}, LINEAR_SECONDS)
+        got = _figures(f"mpc_linear_N{horizon}_step_us", {"horizon": horizon}, linear_s)
         figures.update(got)
     figures["mpc_linear_step_us_median"] = figures["mpc_linear_N20_step_us_median"]
     figures["mpc_linear_step_us_p99"] = figures["mpc_linear_N20_step_us_p99"]
     for plugin in ("osqp", "proxqp", "qrqp"):
-        figures.update(_figures(f"mpc_linear_{plugin}_step_us", {"qp_solver": plugin}, 10.0))
+        figures.update(_figures(f"mpc_linear_{plugin}_step_us", {"qp_solver": plugin}, rejected_s))
     for horizon in (10, 20, 40):
         figures.update(_figures(f"mpc_nonlinear_N{horizon}_step_us", {"model": "nonlinear", "horizon": horizon},
-                                NONLINEAR_SECONDS))
+                                nonlinear_s))
     figures["mpc_nonlinear_step_us_median"] = figures["mpc_nonlinear_N20_step_us_median"]
     figures["mpc_nonlinear_step_us_p99"] = figures["mpc_nonlinear_N20_step_us_p99"]
-    figures.update(scheme_figures())
-    hpipm = _child(json.dumps({"model": "nonlinear", "nlp_qp_solver": "hpipm"}))
+    figures.update(scheme_figures(nonlinear_s, 1 if quick else SCHEME_ROUNDS))
+    hpipm = _child(json.dumps({"model": "nonlinear", "nlp_scheme": "sqp", "nlp_qp_solver": "hpipm"}), nonlinear_s)
     if "error" in hpipm:
         figures["mpc_nonlinear_hpipm_step_us"] = hpipm["error"]
     else:
@@ -97,16 +132,30 @@ def run() -> dict[str, Any]:
     return figures
 
 
-def scheme_figures() -> dict[str, Any]:
-    """Step times of the nonlinear schemes of `SCHEMES` flown in turn (module docstring),
-    their failures, the RTI feedback phase, and the ratios to ipopt's median."""
+def scheme_figures(seconds: float = NONLINEAR_SECONDS, rounds: int = SCHEME_ROUNDS) -> dict[str, Any]:
+    """Step times of the nonlinear schemes of `SCHEMES` flown in turn (module docstring).
+
+    Parameters
+    ----------
+    seconds : float
+        Flight time of each episode, s.
+    rounds : int
+        Episodes of each scheme; their steps are pooled.
+
+    Returns
+    -------
+    dict
+        Per scheme the median and p99 step time in wall and processor time (us) and the
+        solver failures, the RTI feedback phase's median (us), and the ratios to ipopt's
+        median.
+    """
     wall: dict[str, list[np.ndarray]] = {name: [] for name in SCHEMES}
     cpu: dict[str, list[np.ndarray]] = {name: [] for name in SCHEMES}
     failures = dict.fromkeys(SCHEMES, 0.0)
     feedback: list[np.ndarray] = []
-    for _ in range(SCHEME_ROUNDS):
+    for _ in range(rounds):
         for name, options in SCHEMES.items():
-            us, metrics, timed = _episode({"model": "nonlinear", **options}, NONLINEAR_SECONDS)
+            us, metrics, timed = _episode({"model": "nonlinear", **options}, seconds)
             wall[name].append(us)
             cpu[name].append(np.asarray(timed.cpu_ns[1:], dtype=float) / 1e3)
             failures[name] += metrics["solver_failures"]
