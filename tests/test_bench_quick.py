@@ -22,7 +22,9 @@ EXPECTED = {
              *(f"lspi_step_us_{label}" for label in OPTION_VARIANTS)],
     "mpc": [f"mpc_{model}_N{n}_step_us_median" for model in ("linear", "nonlinear") for n in (10, 20, 40)]
            + [f"mpc_linear_{plugin}_step_us_median" for plugin in ("osqp", "proxqp", "qrqp")]
-           + ["mpc_nonlinear_ipopt_step_us_median"],
+           + ["mpc_nonlinear_ipopt_step_us_median", "mpc_nonlinear_rti_step_us_median",
+              "mpc_nonlinear_rti_feedback_us_median", "mpc_nonlinear_rti_median_over_ipopt_median",
+              "mpc_nonlinear_rti_p99_over_ipopt_median", "mpc_nonlinear_cpu_rti_p99_over_ipopt_median"],
     "controllers": [f"controller_{entry.label}_step_us_{stat}" for entry in ENTRIES
                     for stat in ("median", "mean", "p99")],
 }
