@@ -32,6 +32,7 @@ def loaded_after_import(module: str, prelude: str = "", watched: tuple[str, ...]
     ("slungload.controllers", ("casadi",)),
     ("slungload.estimation", ("casadi", "filterpy", "slungload.estimation")),
     ("slungload.estimation.evaluation", ("casadi", "filterpy", "slungload.estimation")),
+    ("slungload.interop", ("casadi", "filterpy", "matplotlib", "control", "slungload.estimation")),
 ])
 def test_a_layer_imports_nothing_from_the_layers_above_it(module, allowed):
     assert set(loaded_after_import(module)) <= set(allowed)
@@ -54,7 +55,8 @@ def test_a_studies_name_loads_its_module_on_first_use():
     assert out.stdout.split() == ["False", "True"]
 
 
-ALL_MODULES = ("slungload", "slungload.closed_loop", "slungload.plant", "slungload.controllers", "slungload.estimation", "slungload.testing",
+ALL_MODULES = ("slungload", "slungload.closed_loop", "slungload.plant", "slungload.controllers", "slungload.estimation",
+               "slungload.interop", "slungload.testing",
                "slungload.studies", "slungload.studies.report", "slungload.studies.reproduce", "slungload.bench",
                "slungload.cli")
 
