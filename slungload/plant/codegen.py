@@ -22,25 +22,56 @@ import casadi as ca
 
 
 def cache_dir() -> Path:
-    """Folder holding compiled code (``$SLUNGLOAD_CACHE_DIR`` or ``~/.cache/slungload``)."""
+    """Folder holding compiled code.
+
+    Returns
+    -------
+    pathlib.Path
+        ``$SLUNGLOAD_CACHE_DIR``, or ``~/.cache/slungload`` when it is unset.
+    """
     return Path(os.environ.get("SLUNGLOAD_CACHE_DIR") or Path.home() / ".cache" / "slungload")
 
 
 def compilation_enabled() -> bool:
-    """False when the user turned compilation off (``SLUNGLOAD_COMPILE=0``)."""
+    """Whether generated code may be compiled.
+
+    Returns
+    -------
+    bool
+        False when the user turned compilation off (``SLUNGLOAD_COMPILE=0``).
+    """
     return os.environ.get("SLUNGLOAD_COMPILE", "1") != "0"
 
 
 def find_compiler() -> str | None:
-    """Path of the C compiler (``$CC``, else ``gcc``, else ``cc``), or None when none is on
-    the ``PATH``."""
+    """The C compiler: ``$CC``, else ``gcc``, else ``cc``.
+
+    Returns
+    -------
+    str or None
+        Its path, or None when none is on the ``PATH``.
+    """
     return shutil.which(os.environ.get("CC", "gcc")) or shutil.which("cc")
 
 
 def compile_function(function: ca.Function, what: str, compiler: str) -> ca.Function | None:
-    """`function` generated to C, compiled with `compiler` (cached) and loaded, or None
-    (with a RuntimeWarning naming `what`, e.g. ``"simulator"``) when the build fails or
-    the cache folder is not writable."""
+    """`function` generated to C, compiled (once; then loaded from the cache) and loaded.
+
+    Parameters
+    ----------
+    function : casadi.Function
+        The Function; its name names the library and the loaded Function.
+    what : str
+        What it is, for the warnings (e.g. ``"simulator"``).
+    compiler : str
+        Path of the C compiler (`find_compiler`).
+
+    Returns
+    -------
+    casadi.Function or None
+        The compiled Function, or None (with a RuntimeWarning) when the build fails or
+        the cache folder is not writable.
+    """
     name = function.name()
     generator = ca.CodeGenerator(f"{name}.c")
     generator.add(function)

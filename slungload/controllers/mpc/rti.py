@@ -242,12 +242,28 @@ class RealTimeIterationMPC:
         return self._w
 
     def set_plan(self, w: np.ndarray | None) -> None:
-        """Start the next step from the iterate `w` (as `plan`), e.g. a converged solution."""
+        """Start the next step from an iterate, e.g. a converged solution.
+
+        Parameters
+        ----------
+        w : numpy.ndarray or None
+            The iterate, ordered as `plan`; None forgets it.
+        """
         self._w = None if w is None else np.array(w, dtype=float)
 
     def prepare(self, w_bar: np.ndarray, preview: np.ndarray, disturbance: np.ndarray | None = None) -> None:
-        """Preparation phase at the linearisation point `w_bar` (as `plan`): linearise and
-        condense (module docstring). `preview` (N+2, 9), `disturbance` (8,) with ``offset_free``."""
+        """Preparation phase: linearise and condense at `w_bar` (module docstring).
+
+        Parameters
+        ----------
+        w_bar : numpy.ndarray
+            The linearisation point, ordered as `plan`.
+        preview : numpy.ndarray
+            (N+2, 9) reference position (m), velocity (m/s), acceleration (m/s^2) at
+            ``t + k dt``.
+        disturbance : numpy.ndarray, optional
+            (8,) disturbance estimate, with ``offset_free`` only.
+        """
         N = self.horizon
         self._w_in[:] = w_bar
         self._p_in[:9 * (N + 2)] = preview.ravel()
@@ -260,10 +276,17 @@ class RealTimeIterationMPC:
         self._prepared = w_bar
 
     def feedback(self, x0: np.ndarray) -> tuple[np.ndarray, bool]:
-        """Feedback phase for the measured NLP state `x0` (nx,): one QP on the prepared data.
+        """Feedback phase: one QP on the prepared data; updates the iterate (drops it on failure).
 
-        Returns the first action (3,) m/s^2 and whether the QP gave a feasible step;
-        updates the iterate (drops it on failure).
+        Parameters
+        ----------
+        x0 : numpy.ndarray
+            (nx,) measured NLP state (`nonlinear.initial_state`).
+
+        Returns
+        -------
+        tuple of (numpy.ndarray, bool)
+            The first action (3,) m/s^2, and whether the QP gave a feasible step.
         """
         w_bar = self._prepared
         if w_bar is None:
@@ -290,8 +313,23 @@ class RealTimeIterationMPC:
 
     def iterate(self, x0: np.ndarray, preview: np.ndarray, disturbance: np.ndarray | None = None,
                 w_bar: np.ndarray | None = None) -> tuple[np.ndarray, bool]:
-        """One SQP iteration from `w_bar` (default: the current iterate, unshifted; without
-        one, `nonlinear.cold_start`): `prepare` then `feedback` for the NLP state `x0`."""
+        """One SQP iteration, unshifted: `prepare` at `w_bar`, then `feedback` for `x0`.
+
+        Parameters
+        ----------
+        x0 : numpy.ndarray
+            (nx,) NLP state.
+        preview, disturbance
+            As in `prepare`.
+        w_bar : numpy.ndarray, optional
+            Where to linearise; default the current iterate, or without one
+            `nonlinear.cold_start`.
+
+        Returns
+        -------
+        tuple of (numpy.ndarray, bool)
+            As `feedback`.
+        """
         if w_bar is None:
             w_bar = self._w if self._w is not None else cold_start(self.problem, x0)
         self.prepare(w_bar, preview, disturbance)
@@ -299,8 +337,25 @@ class RealTimeIterationMPC:
 
     def solve(self, state: np.ndarray, preview: np.ndarray, u_prev: np.ndarray,
               disturbance: np.ndarray | None = None) -> tuple[np.ndarray, bool]:
-        """First action (3,) m/s^2 and whether the iteration gave a feasible step; arguments
-        as `NonlinearMPC.solve` (`u_prev` unused)."""
+        """One control step: shift the iterate, `prepare`, then `feedback` for the measured state.
+
+        Parameters
+        ----------
+        state : numpy.ndarray
+            Per-axis state as in `NonlinearMPC.solve`.
+        preview : numpy.ndarray
+            As in `prepare`.
+        u_prev : numpy.ndarray
+            (3,) previous command, m/s^2 (unused: no rate bound here).
+        disturbance : numpy.ndarray, optional
+            As in `prepare`.
+
+        Returns
+        -------
+        tuple of (numpy.ndarray, bool)
+            The first action (3,) m/s^2, and whether the step was feasible (a swing
+            beyond its bound is not).
+        """
         started = time.perf_counter_ns()
         x0 = initial_state(self.problem, state)
         if x0 is None:
