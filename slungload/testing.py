@@ -125,10 +125,10 @@ def check_controller_commands(source: ControllerSource) -> None:
     """
     controller = _new(source, Controller)
     # One call outside the loop, because the closed loop turns every command into a float array.
-    raw = controller.act(0.0, _fly(_new(source, Controller), PassThroughEstimator(), steps=1).estimates[0], REFERENCE)
+    raw = controller.act(0.0, _fly(_new(source, Controller), PassThroughEstimator(HUMMINGBIRD, _DT_S, NOISE), steps=1).estimates[0], REFERENCE)
     assert isinstance(raw, np.ndarray) and raw.shape == (3,) and raw.dtype == float, \
         f"act must return a float (3,) numpy array, got {type(raw).__name__} {np.shape(raw)} of {np.asarray(raw).dtype}"
-    commands = _fly(controller, PassThroughEstimator()).commands
+    commands = _fly(controller, PassThroughEstimator(HUMMINGBIRD, _DT_S, NOISE)).commands
     assert np.all(np.isfinite(commands)), "act returned a non-finite command"
     worst = float(np.max(np.abs(commands)))
     assert worst <= controller.command_limit_mps2 * (1 + 1e-12), \
@@ -151,8 +151,8 @@ def check_controller_determinism(source: ControllerSource) -> None:
     """
     if isinstance(source, Controller):
         return
-    first = _fly(source(), PassThroughEstimator()).commands
-    second = _fly(source(), PassThroughEstimator()).commands
+    first = _fly(source(), PassThroughEstimator(HUMMINGBIRD, _DT_S, NOISE)).commands
+    second = _fly(source(), PassThroughEstimator(HUMMINGBIRD, _DT_S, NOISE)).commands
     assert np.array_equal(first, second), "two controllers built alike and seeded alike commanded different numbers"
 
 
@@ -170,7 +170,7 @@ def check_controller_stats(source: ControllerSource) -> None:
         Naming the rule the controller breaks.
     """
     controller = _new(source, Controller)
-    _fly(controller, PassThroughEstimator())
+    _fly(controller, PassThroughEstimator(HUMMINGBIRD, _DT_S, NOISE))
     stats = controller.stats()
     assert isinstance(stats, dict) and all(isinstance(k, str) for k in stats), \
         f"stats() must be a dict with string keys, got {stats!r}"
@@ -218,7 +218,7 @@ def check_controller_refuses_non_finite_estimates(source: ControllerSource) -> N
         Naming the rule the controller breaks.
     """
     controller = _new(source, Controller)
-    estimates = _fly(_new(source, Controller), PassThroughEstimator(), steps=2).estimates
+    estimates = _fly(_new(source, Controller), PassThroughEstimator(HUMMINGBIRD, _DT_S, NOISE), steps=2).estimates
     for bad in (np.nan, np.inf):
         for name in _ESTIMATE_VECTORS:
             value = np.array(getattr(estimates[-1], name), dtype=float)
@@ -238,7 +238,7 @@ def check_controller_state_is_complete(source: ControllerSource) -> None:
     controller = _new(source, Controller)
     if controller.state_names is None:
         return
-    flight = _fly(controller, PassThroughEstimator(), steps=6)
+    flight = _fly(controller, PassThroughEstimator(HUMMINGBIRD, _DT_S, NOISE), steps=6)
     state = np.array(controller.get_state(), dtype=float)
     assert state.shape == (len(controller.state_names),), \
         f"get_state() has shape {state.shape} for {len(controller.state_names)} state_names"
@@ -294,7 +294,7 @@ def _with_channel(observation: Observation, channel: str, value: float) -> Obser
 
 
 def _pd() -> Controller:
-    return PDController(HUMMINGBIRD.cable_length_m)
+    return PDController(HUMMINGBIRD, _DT_S)
 
 
 def check_estimator_name(source: EstimatorSource) -> None:

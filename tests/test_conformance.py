@@ -20,6 +20,7 @@ import slungload.controllers
 import slungload.estimation
 from slungload.controllers import CONTROLLERS, Controller, ControllerContext, PDController, check_estimate, make_controller
 from slungload.estimation import ESTIMATORS, EstimatorContext, PassThroughEstimator, make_estimator
+from slungload.plant import HUMMINGBIRD
 from slungload.registry import Registry
 from slungload.testing import (
     CONTROLLER_CHECKS,
@@ -56,7 +57,7 @@ def test_every_estimator_kind_keeps_the_contract(kind, check):
 
 
 def test_the_checks_accept_an_instance_as_well_as_a_factory():
-    check_controller(PDController(0.62))
+    check_controller(PDController(HUMMINGBIRD, 0.02))
     check_estimator(PassThroughEstimator())
 
 
@@ -105,8 +106,8 @@ class _HiddenCounter(Controller):
 
 
 @pytest.mark.parametrize("broken, rule", [
-    (lambda: _GravityIncluded(0.62), "gravity included"),
-    (lambda: _Unseeded(0.62), "different numbers"),
+    (lambda: _GravityIncluded(HUMMINGBIRD, 0.02), "gravity included"),
+    (lambda: _Unseeded(HUMMINGBIRD, 0.02), "different numbers"),
     (lambda: _AcceptsNaN(), "must raise ValueError"),
     (lambda: _HiddenCounter(), "leaves some state out"),
 ])
@@ -157,4 +158,4 @@ class _ReturnsAList(PDController):
 
 def test_check_controller_refuses_a_command_that_is_not_a_float_array():
     with pytest.raises(AssertionError, match="float \\(3,\\) numpy array"):
-        check_controller(lambda: _ReturnsAList(0.62))
+        check_controller(lambda: _ReturnsAList(HUMMINGBIRD, 0.02))

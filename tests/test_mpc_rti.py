@@ -7,7 +7,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from slungload.controllers import MPCConfig, MPCController, make_controller
+from slungload.controllers import MPCOptions, MPCController, make_controller
 from slungload.controllers.mpc.nonlinear import NonlinearMPC, initial_state, shifted
 from slungload.controllers.mpc.preview import PreviewWindow
 from slungload.controllers.mpc.rti import RealTimeIterationMPC
@@ -21,14 +21,14 @@ DT = 0.02
 
 def _backends(**options):
     """An SQP and an RTI backend of the same MPC (the controller builds their predictions)."""
-    sqp = MPCController(HUMMINGBIRD, DT, MPCConfig(model="nonlinear", nlp_scheme="sqp", **options))
-    rti = MPCController(HUMMINGBIRD, DT, MPCConfig(model="nonlinear", nlp_scheme="rti", **options))
+    sqp = MPCController(HUMMINGBIRD, DT, MPCOptions(model="nonlinear", nlp_scheme="sqp", **options))
+    rti = MPCController(HUMMINGBIRD, DT, MPCOptions(model="nonlinear", nlp_scheme="rti", **options))
     assert isinstance(sqp.backend, NonlinearMPC) and isinstance(rti.backend, RealTimeIterationMPC)
     return sqp.backend, rti.backend
 
 
 def _preview(t):
-    window = PreviewWindow(MPCConfig().horizon + 2, DT)
+    window = PreviewWindow(MPCOptions().horizon + 2, DT)
     window.update(t, Figure8(center=(0.0, 0.0, 1.0), amplitude_m=1.0, period_s=6.0))
     return window.data.copy()
 
@@ -115,7 +115,7 @@ def _flight(scheme, overrides):
                                       "controller.nlp_scheme": scheme, **overrides})
     result = run_episode(scenario)
     swing_deg = np.degrees(np.maximum(np.abs(result.trace["swing_x"]), np.abs(result.trace["swing_y"])))
-    bound = overrides.get("controller.max_swing_deg", MPCConfig().max_swing_deg)
+    bound = overrides.get("controller.max_swing_deg", MPCOptions().max_swing_deg)
     return result.metrics, max(0.0, swing_deg.max() - bound), int((swing_deg > bound).sum())
 
 
@@ -142,11 +142,11 @@ def test_tracks_the_step_within_10_percent_of_the_converged_sqp_and_exceeds_the_
 
 
 def test_without_a_c_compiler_the_preparation_runs_in_the_interpreter_with_a_warning(tmp_path, monkeypatch):
-    compiled = MPCController(HUMMINGBIRD, DT, MPCConfig(model="nonlinear", nlp_scheme="rti")).backend
+    compiled = MPCController(HUMMINGBIRD, DT, MPCOptions(model="nonlinear", nlp_scheme="rti")).backend
     monkeypatch.setenv("CC", str(tmp_path / "no_such_compiler"))
     monkeypatch.setenv("PATH", str(tmp_path))
     with pytest.warns(RuntimeWarning, match="no C compiler found"):
-        interpreted = MPCController(HUMMINGBIRD, DT, MPCConfig(model="nonlinear", nlp_scheme="rti")).backend
+        interpreted = MPCController(HUMMINGBIRD, DT, MPCOptions(model="nonlinear", nlp_scheme="rti")).backend
     assert compiled.compiled and not interpreted.compiled
     state, preview = _state(np.random.default_rng(6)), _preview(0.0)
     for _ in range(3):
@@ -158,7 +158,7 @@ def test_without_a_c_compiler_the_preparation_runs_in_the_interpreter_with_a_war
 
 def test_compilation_turned_off_runs_the_interpreter_without_a_warning(monkeypatch, recwarn):
     monkeypatch.setenv("SLUNGLOAD_COMPILE", "0")
-    backend = MPCController(HUMMINGBIRD, DT, MPCConfig(model="nonlinear", nlp_scheme="rti")).backend
+    backend = MPCController(HUMMINGBIRD, DT, MPCOptions(model="nonlinear", nlp_scheme="rti")).backend
     assert not backend.compiled
     assert not [w for w in recwarn if issubclass(w.category, RuntimeWarning)]
 

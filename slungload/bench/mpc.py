@@ -30,7 +30,7 @@ from typing import Any
 import numpy as np
 
 from slungload.bench.controllers import TimedController
-from slungload.controllers import MPCConfig
+from slungload.controllers import MPCOptions
 from slungload.studies import load_scenario, run_episode
 
 __all__ = ["LINEAR_SECONDS", "NONLINEAR_SECONDS", "QUICK_SECONDS", "SCHEMES", "SCHEME_ROUNDS", "run", "scheme_figures",
@@ -128,7 +128,7 @@ def run(quick: bool = False) -> dict[str, Any]:
     else:
         figures.update({key.replace("x_", "mpc_nonlinear_hpipm_step_us_", 1): value for key, value in hpipm.items()})
     figures["mpc_solvers_chosen"] = ("linear: daqp (dense, condensed QP); nonlinear: real-time iteration "
-                                     f"(condensed QP by daqp) or sqpmethod + qrqp, default {MPCConfig().nlp_scheme}")
+                                     f"(condensed QP by daqp) or sqpmethod + qrqp, default {MPCOptions().nlp_scheme}")
     return figures
 
 

@@ -35,13 +35,12 @@ never from the true plant.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 
-from slungload.config import from_mapping
 from slungload.controllers.base import Controller, check_estimate
-from slungload.controllers.registry import ControllerContext, register_controller
+from slungload.controllers.registry import ControllerKind, register_controller
 from slungload.estimate import Estimate
 from slungload.plant.linear_model import LinearModel, horizontal_axis_model, vertical_axis_model
 from slungload.plant.params import PlantParams
@@ -49,13 +48,22 @@ from slungload.reference import Reference, ReferenceSample
 
 
 @dataclass(frozen=True)
-class LQRWeights:
+class LQROptions:
     """LQR weights (see the module docstring for the reasoning) and the command bound.
 
-    ``q_load`` 1/m^2 on the load position error, ``q_swing`` 1/rad^2, ``q_swing_rate``
-    s^2/rad^2, ``r_accel`` s^4/m^2 on each horizontal command; ``q_z`` 1/m^2, ``q_z_rate``
-    s^2/m^2 and ``r_z`` s^4/m^2 for the vertical axis; ``max_accel_mps2`` clips each
-    command entry (m/s^2).
+    Parameters
+    ----------
+    q_load : float
+        Weight on the load position error (1/m^2), > 0.
+    q_swing, q_swing_rate : float
+        Weights on the swing angle (1/rad^2) and its rate (s^2/rad^2), >= 0.
+    r_accel : float
+        Weight on each horizontal command (s^4/m^2), > 0.
+    q_z, q_z_rate, r_z : float
+        The vertical axis' weights on position (1/m^2, > 0), velocity (s^2/m^2, >= 0) and
+        command (s^4/m^2, > 0).
+    max_accel_mps2 : float
+        Bound on each command entry (m/s^2), > 0.
     """
 
     q_load: float = 100.0
@@ -78,8 +86,19 @@ class LQRWeights:
 
 @dataclass(frozen=True)
 class AxisLQR:
-    """One axis: its discrete model, cost matrices ``Q, R``, gain ``K`` (u = -K x) and
-    the DARE solution ``P`` (the infinite-horizon cost-to-go, MPC's terminal cost)."""
+    """One axis of the LQR.
+
+    Parameters
+    ----------
+    model : LinearModel
+        The axis' discrete model.
+    Q, R : numpy.ndarray
+        Cost matrices.
+    K : numpy.ndarray
+        The gain (``u = -K x``).
+    P : numpy.ndarray
+        The DARE solution (the infinite-horizon cost-to-go, MPC's terminal cost).
+    """
 
     model: LinearModel
     Q: np.ndarray
@@ -88,19 +107,56 @@ class AxisLQR:
     P: np.ndarray
 
 
-def horizontal_cost(model: LinearModel, weights: LQRWeights) -> tuple[np.ndarray, np.ndarray]:
-    """``(Q, R)`` of a horizontal axis: load error via ``C_load``, swing, swing rate, input."""
+def horizontal_cost(model: LinearModel, weights: LQROptions) -> tuple[np.ndarray, np.ndarray]:
+    """``(Q, R)`` of a horizontal axis: load error via ``C_load``, swing, swing rate, input.
+
+    Parameters
+    ----------
+    model : LinearModel
+        The axis' linear model (its ``C_load``).
+    weights : LQROptions
+        The weights.
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        ``Q`` (4, 4) and ``R`` (1, 1).
+    """
     Q = model.C_load.T @ model.C_load * weights.q_load + np.diag([0.0, 0.0, weights.q_swing, weights.q_swing_rate])
     return Q, np.array([[weights.r_accel]])
 
 
-def vertical_cost(weights: LQRWeights) -> tuple[np.ndarray, np.ndarray]:
-    """``(Q, R)`` of the vertical double integrator."""
+def vertical_cost(weights: LQROptions) -> tuple[np.ndarray, np.ndarray]:
+    """``(Q, R)`` of the vertical double integrator.
+
+    Parameters
+    ----------
+    weights : LQROptions
+        The weights.
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        ``Q`` (2, 2) and ``R`` (1, 1).
+    """
     return np.diag([weights.q_z, weights.q_z_rate]), np.array([[weights.r_z]])
 
 
 def discrete_lqr(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Gain ``K`` and DARE solution ``P`` of the discrete LQR ``u = -K x`` (`control.dlqr`)."""
+    """The discrete LQR ``u = -K x`` (`control.dlqr`).
+
+    Parameters
+    ----------
+    A, B : numpy.ndarray
+        The discrete model ``x_{k+1} = A x_k + B u_k``.
+    Q, R : numpy.ndarray
+        State and input weights.
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        The gain ``K`` and the DARE solution ``P``.
+    """
     # python-control is imported here, when a gain is designed, not with this module:
     # it imports matplotlib.pyplot, which `import slungload.controllers` must not load.
     import control
@@ -109,14 +165,29 @@ def discrete_lqr(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray) -> 
     return np.asarray(K), np.asarray(P)
 
 
-def design_axes(params: PlantParams, dt_s: float, weights: LQRWeights) -> tuple[AxisLQR, AxisLQR]:
-    """The horizontal (shared by x and y) and vertical `AxisLQR` for nominal `params`."""
-    horizontal = horizontal_axis_model(params, dt_s)
-    vertical = vertical_axis_model(params, dt_s)
+def design_axes(model: PlantParams, dt_s: float, weights: LQROptions) -> tuple[AxisLQR, AxisLQR]:
+    """The horizontal (shared by x and y) and vertical LQR of the nominal `model`.
+
+    Parameters
+    ----------
+    model : PlantParams
+        The nominal parameters.
+    dt_s : float
+        The control period (s) of the zero-order hold.
+    weights : LQROptions
+        The weights.
+
+    Returns
+    -------
+    tuple of AxisLQR
+        Horizontal and vertical axis.
+    """
+    horizontal = horizontal_axis_model(model, dt_s)
+    vertical = vertical_axis_model(model, dt_s)
     axes = []
-    for model, (Q, R) in ((horizontal, horizontal_cost(horizontal, weights)), (vertical, vertical_cost(weights))):
-        K, P = discrete_lqr(model.Ad, model.Bd, Q, R)
-        axes.append(AxisLQR(model, Q, R, K, P))
+    for linear, (Q, R) in ((horizontal, horizontal_cost(horizontal, weights)), (vertical, vertical_cost(weights))):
+        K, P = discrete_lqr(linear.Ad, linear.Bd, Q, R)
+        axes.append(AxisLQR(linear, Q, R, K, P))
     return axes[0], axes[1]
 
 
@@ -124,10 +195,21 @@ def reference_states(pos: np.ndarray, vel: np.ndarray, acc: np.ndarray, jerk: np
                      cable_length_m: float, gravity_mps2: float) -> tuple[np.ndarray, np.ndarray]:
     """Reference states implied by load reference samples (module docstring).
 
-    Inputs are ``(..., 3)`` world-frame arrays (m, m/s, m/s^2, m/s^3). Returns the
-    horizontal reference states ``(..., 2, 4)`` (axes x, y; ``[x_Q, x_Q_dot, swing,
-    swing_dot]``) and the vertical ``(..., 2)`` (``[z_Q, z_Q_dot]``, the vehicle ``L``
-    above the load).
+    Parameters
+    ----------
+    pos, vel, acc, jerk : numpy.ndarray
+        ``(..., 3)`` world-frame load reference (m, m/s, m/s^2, m/s^3).
+    cable_length_m : float
+        Nominal cable length (m).
+    gravity_mps2 : float
+        Gravity (m/s^2).
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        The horizontal reference states ``(..., 2, 4)`` (axes x, y; ``[x_Q, x_Q_dot,
+        swing, swing_dot]``) and the vertical ``(..., 2)`` (``[z_Q, z_Q_dot]``, the vehicle
+        ``L`` above the load).
     """
     xy = np.stack(horizontal_reference(pos[..., :2], vel[..., :2], acc[..., :2], jerk[..., :2],
                                        cable_length_m, gravity_mps2), axis=-1)
@@ -136,15 +218,42 @@ def reference_states(pos: np.ndarray, vel: np.ndarray, acc: np.ndarray, jerk: np
 
 
 def horizontal_reference(pos: Any, vel: Any, acc: Any, jerk: Any, cable_length_m: Any, gravity_mps2: Any) -> tuple:
-    """``(x_Q, x_Q_dot, swing, swing_dot)`` of the horizontal reference state (module
-    docstring) by plain arithmetic, so NumPy arrays and CasADi expressions both work."""
+    """The horizontal reference state (module docstring) by plain arithmetic, so NumPy
+    arrays and CasADi expressions both work.
+
+    Parameters
+    ----------
+    pos, vel, acc, jerk : array or CasADi expression
+        One horizontal axis of the load reference (m, m/s, m/s^2, m/s^3).
+    cable_length_m : float or expression
+        Nominal cable length (m).
+    gravity_mps2 : float or expression
+        Gravity (m/s^2).
+
+    Returns
+    -------
+    tuple
+        ``(x_Q, x_Q_dot, swing, swing_dot)`` in m, m/s, rad, rad/s.
+    """
     swing = -acc / gravity_mps2
     swing_rate = -jerk / gravity_mps2
     return pos - cable_length_m * swing, vel - cable_length_m * swing_rate, swing, swing_rate
 
 
 def estimate_states(estimate: Estimate) -> tuple[np.ndarray, np.ndarray]:
-    """The estimate as per-axis linear-model states: horizontal (2, 4), vertical (2,)."""
+    """The estimate as per-axis linear-model states.
+
+    Parameters
+    ----------
+    estimate : Estimate
+        The estimator's output.
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        Horizontal (2, 4) (x, y rows of ``[x_Q, x_Q_dot, swing, swing_dot]``) and vertical
+        (2,) ``[z_Q, z_Q_dot]``.
+    """
     xy = np.stack([estimate.quad_position_m[:2], estimate.quad_velocity_mps[:2],
                    estimate.swing_rad, estimate.swing_rate_radps], axis=-1)
     return xy, np.array([estimate.quad_position_m[2], estimate.quad_velocity_mps[2]])
@@ -152,11 +261,26 @@ def estimate_states(estimate: Estimate) -> tuple[np.ndarray, np.ndarray]:
 
 def state_feedback(ref_pos: np.ndarray, ref_vel: np.ndarray, ref_acc: np.ndarray, ref_jerk: np.ndarray,
                    x_xy: np.ndarray, x_z: np.ndarray, k_xy: np.ndarray, k_z: np.ndarray,
-                   params: PlantParams) -> np.ndarray:
-    """``a_ref - K (x - x_ref)`` (3,) m/s^2 with the horizontal gain row `k_xy` (4,) shared
-    by x and y and the vertical row `k_z` (2,); reference states from `reference_states`
-    with the nominal `params`, states as `estimate_states` gives them."""
-    ref_xy, ref_z = reference_states(ref_pos, ref_vel, ref_acc, ref_jerk, params.cable_length_m, params.gravity_mps2)
+                   model: PlantParams) -> np.ndarray:
+    """``a_ref - K (x - x_ref)`` with reference states from `reference_states`.
+
+    Parameters
+    ----------
+    ref_pos, ref_vel, ref_acc, ref_jerk : numpy.ndarray
+        Load reference (3,) each: m, m/s, m/s^2, m/s^3.
+    x_xy, x_z : numpy.ndarray
+        Per-axis states (2, 4) and (2,) as `estimate_states` gives them.
+    k_xy, k_z : numpy.ndarray
+        Gain rows: horizontal (4,) shared by x and y, vertical (2,).
+    model : PlantParams
+        The nominal parameters (cable length, gravity).
+
+    Returns
+    -------
+    numpy.ndarray
+        Command (3,) m/s^2 before the command bound.
+    """
+    ref_xy, ref_z = reference_states(ref_pos, ref_vel, ref_acc, ref_jerk, model.cable_length_m, model.gravity_mps2)
     cmd = np.array(ref_acc, dtype=float)
     cmd[:2] -= (x_xy - ref_xy) @ k_xy
     cmd[2] -= (x_z - ref_z) @ k_z
@@ -164,7 +288,22 @@ def state_feedback(ref_pos: np.ndarray, ref_vel: np.ndarray, ref_acc: np.ndarray
 
 
 def sample_with_jerk(reference: Reference, t: float, dt_s: float) -> tuple[ReferenceSample, np.ndarray]:
-    """The reference sample at `t` and its jerk (3,) m/s^3 by forward difference over `dt_s`."""
+    """The reference sample at `t` and its jerk by forward difference.
+
+    Parameters
+    ----------
+    reference : Reference
+        The load trajectory.
+    t : float
+        Time (s).
+    dt_s : float
+        The difference step (s).
+
+    Returns
+    -------
+    tuple
+        The `ReferenceSample` at `t` and the jerk (3,) m/s^3.
+    """
     now = reference.sample(t)
     return now, (reference.sample(t + dt_s).acc - now.acc) / dt_s
 
@@ -172,49 +311,102 @@ def sample_with_jerk(reference: Reference, t: float, dt_s: float) -> tuple[Refer
 class LQRController(Controller):
     """Per-axis discrete LQR with reference feedforward (see module docstring).
 
-    Parameters: `params` the nominal model (never the true plant), `control_dt_s` the
-    control period (s), `weights` an `LQRWeights`. Attributes `horizontal` and
-    `vertical` (`AxisLQR`) hold the models, weights, gains and DARE solutions.
+    Parameters
+    ----------
+    model : PlantParams
+        The nominal parameters (never the true plant).
+    control_dt_s : float
+        The control period (s), > 0.
+    options : LQROptions
+        Weights and command bound.
+
+    Attributes
+    ----------
+    horizontal, vertical : AxisLQR
+        The models, weights, gains and DARE solutions.
     """
 
     name = "lqr"
     state_names = ()
     reference_preview_steps = 1
 
-    def __init__(self, params: PlantParams, control_dt_s: float, weights: LQRWeights = LQRWeights()) -> None:
+    def __init__(self, model: PlantParams, control_dt_s: float, options: LQROptions = LQROptions()) -> None:
         if not control_dt_s > 0:
             raise ValueError(f"control_dt_s must be positive, got {control_dt_s!r}")
-        self.params = params
+        self.model = model
         self.control_dt_s = float(control_dt_s)
-        self.weights = weights
-        self.command_limit_mps2 = weights.max_accel_mps2
-        self.horizontal, self.vertical = design_axes(params, self.control_dt_s, weights)
+        self.options = options
+        self.command_limit_mps2 = options.max_accel_mps2
+        self.horizontal, self.vertical = design_axes(model, self.control_dt_s, options)
         self._k_xy = self.horizontal.K[0]
         self._k_z = self.vertical.K[0]
 
     def reset(self, rng: np.random.Generator) -> None:
-        """LQR has no state and draws nothing."""
+        """LQR has no state and draws nothing.
+
+        Parameters
+        ----------
+        rng : numpy.random.Generator
+            Unused.
+        """
 
     def feedback_action(self, ref_pos: np.ndarray, ref_vel: np.ndarray, ref_acc: np.ndarray, ref_jerk: np.ndarray,
                         x_xy: np.ndarray, x_z: np.ndarray) -> np.ndarray:
-        """``a_ref - K (x - x_ref)`` per axis (3,) m/s^2, before the command bound, for the
-        load reference's position, velocity, acceleration and jerk (3,) each and the
-        per-axis states `x_xy` (2, 4) and `x_z` (2,) (`estimate_states`)."""
-        return state_feedback(ref_pos, ref_vel, ref_acc, ref_jerk, x_xy, x_z, self._k_xy, self._k_z, self.params)
+        """``a_ref - K (x - x_ref)`` per axis, before the command bound.
+
+        Parameters
+        ----------
+        ref_pos, ref_vel, ref_acc, ref_jerk : numpy.ndarray
+            The load reference (3,) each: m, m/s, m/s^2, m/s^3.
+        x_xy, x_z : numpy.ndarray
+            Per-axis states (2, 4) and (2,) (`estimate_states`).
+
+        Returns
+        -------
+        numpy.ndarray
+            Command (3,) m/s^2.
+        """
+        return state_feedback(ref_pos, ref_vel, ref_acc, ref_jerk, x_xy, x_z, self._k_xy, self._k_z, self.model)
 
     def unclipped_action(self, t: float, estimate: Estimate, reference: Reference) -> np.ndarray:
-        """`feedback_action` for the reference at `t` (jerk by forward difference over one step)."""
+        """`feedback_action` for the reference at `t` (jerk by forward difference over one step).
+
+        Parameters
+        ----------
+        t : float
+            Time (s).
+        estimate : Estimate
+            The estimator's output.
+        reference : Reference
+            The load trajectory.
+
+        Returns
+        -------
+        numpy.ndarray
+            Command (3,) m/s^2 before the command bound.
+        """
         now, jerk = sample_with_jerk(reference, t, self.control_dt_s)
         return self.feedback_action(now.pos, now.vel, now.acc, jerk, *estimate_states(estimate))
 
     def act(self, t: float, estimate: Estimate, reference: Reference) -> np.ndarray:
-        """Commanded acceleration (3,) m/s^2, clipped to ``max_accel_mps2`` per axis."""
+        """The command at `t`, clipped to ``max_accel_mps2`` per axis.
+
+        Parameters
+        ----------
+        t : float
+            Time (s).
+        estimate : Estimate
+            The estimator's output.
+        reference : Reference
+            The load trajectory.
+
+        Returns
+        -------
+        numpy.ndarray
+            Commanded acceleration (3,) m/s^2.
+        """
         check_estimate(estimate)
         return np.clip(self.unclipped_action(t, estimate, reference), -self.command_limit_mps2, self.command_limit_mps2)
 
 
-def _make_lqr(options: Mapping[str, Any], context: ControllerContext) -> LQRController:
-    return LQRController(context.model, context.control_dt_s, from_mapping(LQRWeights, options, "controller"))
-
-
-register_controller("lqr", _make_lqr)
+register_controller("lqr", ControllerKind(LQRController, LQROptions))

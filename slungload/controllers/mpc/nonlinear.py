@@ -17,9 +17,9 @@ order) minus the reference state, weighted by the LQR's ``Q`` and, at the end, t
 solution ``P``; z ``[z_Q, z_Q_dot]`` likewise; input ``R (a - a_ref)^2``. Near hover it
 is the linear MPC. Constraints: ``|a_i| <= max_accel``, ``|swing| <= max_swing`` on both
 axes as ``|q_x| <= tan(max_swing) (-q_z)`` (the swing angle's definition,
-docs/conventions.md, "Frames and units"). The rate bound is the linear MPC's only (`MPCConfig` refuses it here).
+docs/conventions.md, "Frames and units"). The rate bound is the linear MPC's only (`MPCOptions` refuses it here).
 
-With an actuator model (`MPCConfig.actuator_model`) the state carries the actuator
+With an actuator model (`MPCOptions.actuator_model`) the state carries the actuator
 states of each axis that has one (x, y, then z) and the pendulum is driven by the
 delivered acceleration ``C_a xi`` instead of the command; with ``offset_free`` the
 disturbances of `prediction` are parameters of the NLP: ``v_dot = a + d_v`` per axis,
@@ -47,7 +47,7 @@ from typing import Callable
 import casadi as ca
 import numpy as np
 
-from slungload.controllers.mpc.config import MPCConfig
+from slungload.controllers.mpc.config import MPCOptions
 from slungload.controllers.mpc.prediction import (
     DISTURBANCE_SIZE,
     DISTURBANCE_SLICES,
@@ -162,7 +162,7 @@ class ShootingProblem:
     gravity_mps2: float
 
 
-def build_problem(params: PlantParams, horizontal: AxisPrediction, vertical: AxisPrediction, config: MPCConfig,
+def build_problem(params: PlantParams, horizontal: AxisPrediction, vertical: AxisPrediction, config: MPCOptions,
                   dt_s: float) -> ShootingProblem:
     """The `ShootingProblem` of `params` (the nominal model), the `prediction.AxisPrediction`
     of each axis (weights, DARE terminal cost, actuator models), `config` and the
@@ -244,7 +244,7 @@ def build_problem(params: PlantParams, horizontal: AxisPrediction, vertical: Axi
         x_index=np.array([[(nx + NU) * k + i for i in range(nx)] for k in range(N + 1)]),
         u_index=np.array([[nx * (k + 1) + NU * k + i for i in range(NU)] for k in range(N)]),
         gap_rows=np.array(gap_rows), swing_rows=np.array(swing_rows), nx=nx, horizon=N,
-        horizontal_states=horizontal.states, max_accel_mps2=config.max_accel_mps2,
+        horizontal_states=horizontal.states, max_accel_mps2=config.lqr.max_accel_mps2,
         max_swing_rad=math.radians(config.max_swing_deg), dt_s=dt_s, cable_length_m=L, gravity_mps2=g)
 
 
@@ -283,10 +283,10 @@ class NonlinearMPC:
     "sqp"``), warm-started from the previous solution shifted by one step.
 
     `params` the nominal model; `horizontal`, `vertical` the `prediction.AxisPrediction`
-    (weights, DARE terminal cost, actuator models); `config` the `MPCConfig`; `dt_s` the prediction step (s).
+    (weights, DARE terminal cost, actuator models); `config` the `MPCOptions`; `dt_s` the prediction step (s).
     """
 
-    def __init__(self, params: PlantParams, horizontal: AxisPrediction, vertical: AxisPrediction, config: MPCConfig,
+    def __init__(self, params: PlantParams, horizontal: AxisPrediction, vertical: AxisPrediction, config: MPCOptions,
                  dt_s: float) -> None:
         self.problem = problem = build_problem(params, horizontal, vertical, config, dt_s)
         self.horizon = problem.horizon

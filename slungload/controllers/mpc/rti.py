@@ -48,7 +48,7 @@ import casadi as ca
 import numpy as np
 import scipy.linalg
 
-from slungload.controllers.mpc.config import MPCConfig
+from slungload.controllers.mpc.config import MPCOptions
 from slungload.controllers.mpc.nonlinear import (
     FEASIBILITY_TOL,
     NU,
@@ -161,12 +161,12 @@ class RealTimeIterationMPC:
     docstring); `solve` as `NonlinearMPC.solve`.
 
     `params` the nominal model; `horizontal`, `vertical` the `prediction.AxisPrediction`;
-    `config` the `MPCConfig`; `dt_s` the prediction step (s); `compiled` False keeps the
+    `config` the `MPCOptions`; `dt_s` the prediction step (s); `compiled` False keeps the
     preparation in CasADi's interpreter. Attributes: `compiled` (whether the generated
     C code runs), `solve_ns`, `prepare_ns`, `feedback_ns` (per step, ns).
     """
 
-    def __init__(self, params: PlantParams, horizontal: AxisPrediction, vertical: AxisPrediction, config: MPCConfig,
+    def __init__(self, params: PlantParams, horizontal: AxisPrediction, vertical: AxisPrediction, config: MPCOptions,
                  dt_s: float, compiled: bool = True) -> None:
         self.problem = problem = build_problem(params, horizontal, vertical, config, dt_s)
         self.horizon = N = problem.horizon
