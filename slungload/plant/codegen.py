@@ -20,6 +20,8 @@ from pathlib import Path
 
 import casadi as ca
 
+__all__ = ["cache_dir", "compilation_enabled", "compile_function", "find_compiler"]
+
 
 def cache_dir() -> Path:
     """Folder holding compiled code.

@@ -62,6 +62,8 @@ from slungload.controllers.mpc.prediction import DISTURBANCE_SIZE, AxisPredictio
 from slungload.plant.codegen import compilation_enabled, compile_function, find_compiler
 from slungload.plant.params import PlantParams
 
+__all__ = ["RealTimeIterationMPC", "preparation_function"]
+
 
 def preparation_function(problem: ShootingProblem, Hx: np.ndarray, Hu: np.ndarray, C: np.ndarray) -> ca.Function:
     """``(w, p) -> (h, g0, g_x0, a, uba0, uba_x0, m)``: the condensed QP of one iteration
