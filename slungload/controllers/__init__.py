@@ -1,5 +1,6 @@
 """Controllers behind one interface: PD baseline, online LSPI tracker, LQR and MPC, and the
-baselines PID and LQI (integral action) and geometric (Sreenath, Lee, Kumar, CDC 2013).
+baselines PID and LQI (integral action) and geometric (Sreenath, Lee, Kumar, CDC 2013), and
+policies from Python callables (kind "policy").
 
 Every kind is built one way, ``Controller(model, control_dt_s, options)`` with the nominal
 `PlantParams`, the control period (s) and a frozen ``<Kind>Options``; a kind that builds
@@ -16,6 +17,7 @@ from slungload.controllers.lspi import LSPIAgent, LSPIAgentOptions, LSPITracker,
 from slungload.controllers.mpc import MPCController, MPCOptions
 from slungload.controllers.pd import PDController, PDOptions
 from slungload.controllers.pid import PIDController, PIDOptions
+from slungload.controllers.policy import PolicyController, PolicyOptions
 from slungload.controllers.registry import (
     CONTROLLERS,
     ControllerContext,
@@ -32,7 +34,7 @@ __all__ = [
     "Controller", "ControllerContext", "ControllerKind", "GeometricController", "GeometricOptions", "LQIController",
     "LQIOptions", "LQRController", "LQROptions", "LSPIAgent", "LSPIAgentOptions",
     "LSPITracker", "LSPITrackerOptions", "MPCController", "MPCOptions",
-    "PDController", "PDOptions", "PIDController", "PIDOptions", "check_controller_kind", "check_estimate",
-    "controller_kind_of", "controller_kinds",
+    "PDController", "PDOptions", "PIDController", "PIDOptions", "PolicyController", "PolicyOptions",
+    "check_controller_kind", "check_estimate", "controller_kind_of", "controller_kinds",
     "make_controller", "register_controller",
 ]
