@@ -3,15 +3,16 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 DOCS_STAMP := $(VENV)/.docs-installed
+MIN_VENV := .venv-min
 
-.PHONY: demo test bench docs clean
+.PHONY: demo test test-min bench docs clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 
 $(STAMP): pyproject.toml | $(BIN)/python
-	$(BIN)/python -m pip install --quiet -e ".[test]"
+	$(BIN)/python -m pip install --quiet -e ".[test,dask]"
 	touch $(STAMP)
 
 demo: $(STAMP)
@@ -20,8 +21,23 @@ demo: $(STAMP)
 test: $(STAMP)
 	OPENBLAS_NUM_THREADS=1 $(BIN)/python -m pytest -n auto -q
 
+# The oldest releases pyproject.toml allows: uv's `--resolution lowest-direct` installs every
+# direct dependency at its lower bound (pip has no such mode). The venv is made anew whenever
+# pyproject.toml changes, so nothing newer is left over from an earlier install.
+$(MIN_VENV)/.installed: pyproject.toml
+	rm -rf $(MIN_VENV)
+	$(PYTHON) -m venv $(MIN_VENV)
+	$(MIN_VENV)/bin/python -m pip install --quiet "uv>=0.5"
+	$(MIN_VENV)/bin/uv pip install --quiet --python $(MIN_VENV)/bin/python --resolution lowest-direct -e ".[test]"
+	touch $@
+
+# The fast part of the suite on those releases; the bitwise comparisons with recordings made
+# on the newest releases are left out, and the Dask tests skip (no dask extra).
+test-min: $(MIN_VENV)/.installed
+	OPENBLAS_NUM_THREADS=1 $(MIN_VENV)/bin/python -m pytest -n auto -q -m "not slow and not bitwise"
+
 $(DOCS_STAMP): pyproject.toml | $(BIN)/python
-	$(BIN)/python -m pip install --quiet -e ".[test,docs]"
+	$(BIN)/python -m pip install --quiet -e ".[test,dask,docs]"
 	touch $(DOCS_STAMP)
 
 # The HTML API reference (docs/_build/html); every Sphinx warning is an error.
@@ -33,4 +49,4 @@ bench: $(STAMP)
 	OPENBLAS_NUM_THREADS=1 $(BIN)/slungload bench --json results/bench.json
 
 clean:
-	rm -rf $(VENV) results docs/_build docs/api/generated
+	rm -rf $(VENV) $(MIN_VENV) results docs/_build docs/api/generated

@@ -21,6 +21,7 @@ CASES = {
 RECORDED = np.load(__file__.replace("test_mpc_compatibility.py", "data/mpc_commands_ff1f48c.npz"))
 
 
+@pytest.mark.bitwise
 @pytest.mark.parametrize("case", sorted(CASES))
 def test_offset_free_off_and_no_actuator_model_reproduce_the_recorded_commands_exactly(case):
     scenario = load_scenario("line", {"controller.kind": "mpc", "controller.offset_free": False,

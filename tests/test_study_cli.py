@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+import sys
+
+import pytest
+
 from slungload.cli import main
 
 
@@ -44,3 +48,14 @@ def test_study_command_writes_the_folder_and_prints_the_report_path(tmp_path, ca
 def test_demo_with_no_seeds_is_exit_2(tmp_path, capsys):
     assert main(["demo", "--out", str(tmp_path), "--seeds", "0"]) == 2
     assert "--seeds" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("option", [["--dask-local", "1"], ["--scheduler", "tcp://127.0.0.1:8786"]])
+def test_a_dask_option_without_dask_installed_is_one_line_and_exit_2(tmp_path, capsys, monkeypatch, option):
+    monkeypatch.setitem(sys.modules, "distributed", None)  # `import distributed` raises ImportError
+    study = tmp_path / "s.toml"
+    study.write_text('controllers = ["pd"]\nseeds = 1\n[base]\nduration_s = 0.2\n[base.trajectory]\n'
+                     'kind = "hover"\nposition = [0.0, 0.0, 1.0]\n')
+    assert main(["study", str(study), "--out", str(tmp_path / "out"), "--no-progress", *option]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("slungload: error: --scheduler/--dask-local need dask") and err.count("\n") == 1

@@ -129,6 +129,7 @@ def test_one_and_two_workers_give_identical_rows(tmp_path):
 
 @pytest.mark.slow
 def test_dask_local_cluster_gives_the_same_rows_as_serial(tmp_path):
+    pytest.importorskip("distributed", reason="dask is an optional extra: pip install -e '.[dask]'")
     study = tiny(seeds=1)
     run_study(study, tmp_path / "serial", progress=False)
     run_study(study, tmp_path / "dask", dask_local=1, progress=False)
