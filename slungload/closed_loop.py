@@ -21,14 +21,9 @@ from slungload.metrics import episode_metrics
 from slungload.plant.sensors import Observation
 from slungload.plant.simulator import Plant
 from slungload.reference import Reference
+from slungload.trace import TRACE_COLUMNS
 
 __all__ = ["TRACE_COLUMNS", "Observer", "Simulation", "episode_seeds", "simulate"]
-
-TRACE_COLUMNS = (
-    "t", "ref_x", "ref_y", "ref_z", "load_x", "load_y", "load_z", "quad_x", "quad_y", "quad_z",
-    "swing_x", "swing_y", "est_swing_x", "est_swing_y", "cmd_x", "cmd_y", "cmd_z", "err",
-)
-"""Columns of ``trace.csv``: SI, angles in rad; ``err = |p_ref - p_L|`` (m)."""
 
 Observer = Callable[[int, Observation, Estimate, np.ndarray, Plant], None]
 """Called at every control step ``k`` with the observation, the estimate made from it,
@@ -57,7 +52,18 @@ class Simulation:
 
 
 def episode_seeds(seed: int) -> tuple[np.random.Generator, np.random.Generator]:
-    """Independent Generators for the plant (sensors, gusts) and the controller, from one seed."""
+    """Independent Generators for the plant (sensors, gusts) and the controller, from one seed.
+
+    Parameters
+    ----------
+    seed : int
+        The episode seed.
+
+    Returns
+    -------
+    tuple of numpy.random.Generator
+        The plant's and the controller's generators (two spawned `numpy.random.SeedSequence` children).
+    """
     plant_seq, controller_seq = np.random.SeedSequence(seed).spawn(2)
     return np.random.default_rng(plant_seq), np.random.default_rng(controller_seq)
 
@@ -65,13 +71,37 @@ def episode_seeds(seed: int) -> tuple[np.random.Generator, np.random.Generator]:
 def simulate(plant: Plant, estimator: Estimator, controller: Controller, reference: Reference, *,
              duration_s: float, seed: int, settle_s: float = 0.0,
              observers: Sequence[Observer] = ()) -> Simulation:
-    """Fly `controller` with `estimator` on `plant` along `reference` for `duration_s` (s),
-    or until the plant diverges (then ``metrics["diverged"]`` is true).
+    """Fly `controller` with `estimator` on `plant` along `reference`.
 
-    The plant draws its noise and gusts, and the controller its random numbers, from two
-    independent streams of `seed` (`episode_seeds`). Metrics "after settle" count the
-    steps from `settle_s` (s) on. The parts are reset first; a controller keeps what it
-    learned in earlier episodes (pass one with ``learning = False`` to replay a policy).
+    The flight lasts `duration_s`, or until the plant diverges (then
+    ``metrics["diverged"]`` is true). The plant draws its noise and gusts, and the
+    controller its random numbers, from two independent streams of `seed`
+    (`episode_seeds`). The parts are reset first; a controller keeps what it learned in
+    earlier episodes (pass one with ``learning = False`` to replay a policy).
+
+    Parameters
+    ----------
+    plant : Plant
+        The true vehicle and load (its control period sets the step).
+    estimator : Estimator
+        Turns each observation into the estimate the controller acts on.
+    controller : Controller
+        Returns the acceleration command (m/s^2) at each step.
+    reference : Reference
+        The load trajectory to track.
+    duration_s : float
+        Flight time, s.
+    seed : int
+        The episode seed.
+    settle_s : float
+        Metrics "after settle" count the steps from this time on, s.
+    observers : sequence of Observer
+        Called at every step with the observation, estimate, command and plant.
+
+    Returns
+    -------
+    Simulation
+        The trace (SI, angles in rad), the swing covariance per step (rad^2) and the metrics.
     """
     plant_rng, controller_rng = episode_seeds(seed)
     n = int(round(duration_s / plant.control_dt_s))
@@ -90,17 +120,7 @@ def simulate(plant: Plant, estimator: Estimator, controller: Controller, referen
         started = time.perf_counter_ns()
         command = np.asarray(controller.act(t, estimate, reference), dtype=float)
         step_ns[k] = time.perf_counter_ns() - started
-        state = plant.true_state
-        ref = reference.sample(t)
-        row = data[k]
-        row[0] = t
-        row[1:4] = ref.pos
-        row[4:7] = state[0:3]
-        row[7:10] = plant.quad_position_m
-        row[10:12] = plant.swing_rad
-        row[12:14] = estimate.swing_rad
-        row[14:17] = command
-        row[17] = float(np.linalg.norm(ref.pos - state[0:3]))
+        _fill_row(data[k], t, reference.sample(t).pos, plant, estimate, command)
         swing_cov[k] = estimate.swing_cov
         for observer in observers:
             observer(k, observation, estimate, command, plant)
@@ -110,12 +130,33 @@ def simulate(plant: Plant, estimator: Estimator, controller: Controller, referen
             break
     data = data[:steps]
     trace = {name: data[:, i].copy() for i, name in enumerate(TRACE_COLUMNS)}
+    metrics = _metrics(trace, step_ns[:steps] / 1e3, plant, estimator, controller, settle_s=settle_s, seed=seed)
+    return Simulation(trace, swing_cov[:steps], metrics)
+
+
+def _fill_row(row: np.ndarray, t: float, ref_pos: np.ndarray, plant: Plant, estimate: Estimate,
+              command: np.ndarray) -> None:
+    """One `TRACE_COLUMNS` row: the state at ``t`` and the command held over the step."""
+    state = plant.true_state
+    row[0] = t
+    row[1:4] = ref_pos
+    row[4:7] = state[0:3]
+    row[7:10] = plant.quad_position_m
+    row[10:12] = plant.swing_rad
+    row[12:14] = estimate.swing_rad
+    row[14:17] = command
+    row[17] = float(np.linalg.norm(ref_pos - state[0:3]))
+
+
+def _metrics(trace: dict[str, np.ndarray], step_us: np.ndarray, plant: Plant, estimator: Estimator,
+             controller: Controller, *, settle_s: float, seed: int) -> dict[str, Any]:
+    """`episode_metrics`, the estimator's name, the divergence reason and the controller's stats."""
     metrics = episode_metrics(
-        trace, settle_s=settle_s, step_us=step_ns[:steps] / 1e3, slack_fraction=plant.slack_fraction,
+        trace, settle_s=settle_s, step_us=step_us, slack_fraction=plant.slack_fraction,
         diverged=plant.diverged, controller=controller.name, seed=seed,
     )
     metrics["estimator"] = estimator.name
     if plant.diverged:
         metrics["divergence_reason"] = plant.divergence_reason
     metrics.update(controller.stats())
-    return Simulation(trace, swing_cov[:steps], metrics)
+    return metrics

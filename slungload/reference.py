@@ -7,10 +7,22 @@ from typing import Protocol
 
 import numpy as np
 
+__all__ = ["Reference", "ReferenceSample"]
+
 
 @dataclass(frozen=True)
 class ReferenceSample:
-    """Load reference at one time, world frame: position (m), velocity (m/s), acceleration (m/s^2)."""
+    """Load reference at one time, world frame: position (m), velocity (m/s), acceleration (m/s^2).
+
+    Attributes
+    ----------
+    pos : numpy.ndarray
+        (3,) position, m.
+    vel : numpy.ndarray
+        (3,) velocity, m/s.
+    acc : numpy.ndarray
+        (3,) acceleration, m/s^2.
+    """
 
     pos: np.ndarray
     vel: np.ndarray
@@ -21,5 +33,16 @@ class Reference(Protocol):
     """A load trajectory known for all t >= 0 (controllers with preview sample it ahead)."""
 
     def sample(self, t: float) -> ReferenceSample:
-        """The reference at time `t` (s)."""
+        """The reference at one time.
+
+        Parameters
+        ----------
+        t : float
+            Time since the episode began, s.
+
+        Returns
+        -------
+        ReferenceSample
+            Position (m), velocity (m/s) and acceleration (m/s^2), world frame.
+        """
         ...

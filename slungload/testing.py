@@ -92,7 +92,18 @@ def _new(source: Callable[[], object] | object, kind: type) -> object:
 
 # -- controllers ----------------------------------------------------------------------------
 def check_controller_name_and_limit(source: ControllerSource) -> None:
-    """A controller has a non-empty `name` and a positive, finite `command_limit_mps2`."""
+    """A controller has a non-empty `name` and a positive, finite `command_limit_mps2`.
+
+    Parameters
+    ----------
+    source : ControllerSource
+        The controller, or a function of no arguments that builds a new one.
+
+    Raises
+    ------
+    AssertionError
+        Naming the rule the controller breaks.
+    """
     controller = _new(source, Controller)
     assert isinstance(controller.name, str) and controller.name, f"name must be a non-empty string, got {controller.name!r}"
     limit = controller.command_limit_mps2
@@ -100,13 +111,24 @@ def check_controller_name_and_limit(source: ControllerSource) -> None:
 
 
 def check_controller_commands(source: ControllerSource) -> None:
-    """Its commands are finite float (3,) accelerations (m/s^2) within its command limit."""
+    """Its commands are finite float (3,) accelerations (m/s^2) within its command limit.
+
+    Parameters
+    ----------
+    source : ControllerSource
+        The controller, or a function of no arguments that builds a new one.
+
+    Raises
+    ------
+    AssertionError
+        Naming the rule the controller breaks.
+    """
     controller = _new(source, Controller)
     # One call outside the loop, because the closed loop turns every command into a float array.
-    raw = controller.act(0.0, _fly(_new(source, Controller), PassThroughEstimator(), steps=1).estimates[0], REFERENCE)
+    raw = controller.act(0.0, _fly(_new(source, Controller), PassThroughEstimator(HUMMINGBIRD, _DT_S, NOISE), steps=1).estimates[0], REFERENCE)
     assert isinstance(raw, np.ndarray) and raw.shape == (3,) and raw.dtype == float, \
         f"act must return a float (3,) numpy array, got {type(raw).__name__} {np.shape(raw)} of {np.asarray(raw).dtype}"
-    commands = _fly(controller, PassThroughEstimator()).commands
+    commands = _fly(controller, PassThroughEstimator(HUMMINGBIRD, _DT_S, NOISE)).commands
     assert np.all(np.isfinite(commands)), "act returned a non-finite command"
     worst = float(np.max(np.abs(commands)))
     assert worst <= controller.command_limit_mps2 * (1 + 1e-12), \
@@ -115,18 +137,40 @@ def check_controller_commands(source: ControllerSource) -> None:
 
 def check_controller_determinism(source: ControllerSource) -> None:
     """Two controllers built alike and reset with the same seed command the same numbers
-    (every random draw comes from the Generator given to `reset`)."""
+    (every random draw comes from the Generator given to `reset`).
+
+    Parameters
+    ----------
+    source : ControllerSource
+        The controller, or a function of no arguments that builds a new one.
+
+    Raises
+    ------
+    AssertionError
+        Naming the rule the controller breaks.
+    """
     if isinstance(source, Controller):
         return
-    first = _fly(source(), PassThroughEstimator()).commands
-    second = _fly(source(), PassThroughEstimator()).commands
+    first = _fly(source(), PassThroughEstimator(HUMMINGBIRD, _DT_S, NOISE)).commands
+    second = _fly(source(), PassThroughEstimator(HUMMINGBIRD, _DT_S, NOISE)).commands
     assert np.array_equal(first, second), "two controllers built alike and seeded alike commanded different numbers"
 
 
 def check_controller_stats(source: ControllerSource) -> None:
-    """`stats()` after a flight is a dict of JSON-serialisable metrics with string keys."""
+    """`stats()` after a flight is a dict of JSON-serialisable metrics with string keys.
+
+    Parameters
+    ----------
+    source : ControllerSource
+        The controller, or a function of no arguments that builds a new one.
+
+    Raises
+    ------
+    AssertionError
+        Naming the rule the controller breaks.
+    """
     controller = _new(source, Controller)
-    _fly(controller, PassThroughEstimator())
+    _fly(controller, PassThroughEstimator(HUMMINGBIRD, _DT_S, NOISE))
     stats = controller.stats()
     assert isinstance(stats, dict) and all(isinstance(k, str) for k in stats), \
         f"stats() must be a dict with string keys, got {stats!r}"
@@ -139,7 +183,18 @@ def check_controller_stats(source: ControllerSource) -> None:
 def check_controller_command_excludes_gravity(source: ControllerSource) -> None:
     """At rest on a hover reference the vertical command is about zero: the command is
     the world-frame acceleration the flight controller adds to hover, not the hover
-    thrust (5.3 N) nor g (9.81 m/s^2)."""
+    thrust (5.3 N) nor g (9.81 m/s^2).
+
+    Parameters
+    ----------
+    source : ControllerSource
+        The controller, or a function of no arguments that builds a new one.
+
+    Raises
+    ------
+    AssertionError
+        Naming the rule the controller breaks.
+    """
     controller = _new(source, Controller)
     controller.reset(np.random.default_rng(0))
     length = HUMMINGBIRD.cable_length_m
@@ -150,9 +205,20 @@ def check_controller_command_excludes_gravity(source: ControllerSource) -> None:
 
 
 def check_controller_refuses_non_finite_estimates(source: ControllerSource) -> None:
-    """A NaN or infinite entry in any estimate vector is refused with `ValueError`."""
+    """A NaN or infinite entry in any estimate vector is refused with `ValueError`.
+
+    Parameters
+    ----------
+    source : ControllerSource
+        The controller, or a function of no arguments that builds a new one.
+
+    Raises
+    ------
+    AssertionError
+        Naming the rule the controller breaks.
+    """
     controller = _new(source, Controller)
-    estimates = _fly(_new(source, Controller), PassThroughEstimator(), steps=2).estimates
+    estimates = _fly(_new(source, Controller), PassThroughEstimator(HUMMINGBIRD, _DT_S, NOISE), steps=2).estimates
     for bad in (np.nan, np.inf):
         for name in _ESTIMATE_VECTORS:
             value = np.array(getattr(estimates[-1], name), dtype=float)
@@ -164,6 +230,27 @@ def check_controller_refuses_non_finite_estimates(source: ControllerSource) -> N
             raise AssertionError(f"act accepted estimate.{name} = {value.tolist()} (must raise ValueError)")
 
 
+def check_controller_state_is_complete(source: ControllerSource) -> None:
+    """A declared state (`Controller.state_names` not None) is everything `act` carries
+    from step to step: `get_state` has one number per name, and `act` after
+    ``set_state(s)`` commands the same and leaves the same state, however often it is
+    repeated (what `slungload.interop`'s systems rely on). Parts that declare none pass."""
+    controller = _new(source, Controller)
+    if controller.state_names is None:
+        return
+    flight = _fly(controller, PassThroughEstimator(HUMMINGBIRD, _DT_S, NOISE), steps=6)
+    state = np.array(controller.get_state(), dtype=float)
+    assert state.shape == (len(controller.state_names),), \
+        f"get_state() has shape {state.shape} for {len(controller.state_names)} state_names"
+    outcomes = []
+    for _ in range(2):
+        controller.set_state(state)
+        command = np.array(controller.act(6 * _DT_S, flight.estimates[-1], REFERENCE), dtype=float)
+        outcomes.append((command, np.array(controller.get_state(), dtype=float)))
+    assert np.array_equal(outcomes[0][0], outcomes[1][0]) and np.array_equal(outcomes[0][1], outcomes[1][1]), \
+        "act after set_state(get_state()) differs between repeats: state_names leaves some state out"
+
+
 CONTROLLER_CHECKS: tuple[tuple[str, Callable[[ControllerSource], None]], ...] = (
     ("name and command limit", check_controller_name_and_limit),
     ("finite commands within the limit", check_controller_commands),
@@ -171,12 +258,18 @@ CONTROLLER_CHECKS: tuple[tuple[str, Callable[[ControllerSource], None]], ...] = 
     ("stats are JSON metrics", check_controller_stats),
     ("command is an acceleration without gravity", check_controller_command_excludes_gravity),
     ("refuses a non-finite estimate", check_controller_refuses_non_finite_estimates),
+    ("a declared state is complete", check_controller_state_is_complete),
 )
 
 
 def check_controller(source: ControllerSource) -> None:
     """Run every check of `CONTROLLER_CHECKS` on `source` (a controller, or a function of
     no arguments that builds one; pass a function so that determinism is checked too).
+
+    Parameters
+    ----------
+    source : ControllerSource
+        The controller, or a function of no arguments that builds a new one.
 
     Raises
     ------
@@ -201,18 +294,40 @@ def _with_channel(observation: Observation, channel: str, value: float) -> Obser
 
 
 def _pd() -> Controller:
-    return PDController(HUMMINGBIRD.cable_length_m)
+    return PDController(HUMMINGBIRD, _DT_S)
 
 
 def check_estimator_name(source: EstimatorSource) -> None:
-    """An estimator has a non-empty `name`."""
+    """An estimator has a non-empty `name`.
+
+    Parameters
+    ----------
+    source : EstimatorSource
+        The estimator, or a function of no arguments that builds a new one.
+
+    Raises
+    ------
+    AssertionError
+        Naming the rule the estimator breaks.
+    """
     estimator = _new(source, Estimator)
     assert isinstance(estimator.name, str) and estimator.name, f"name must be a non-empty string, got {estimator.name!r}"
 
 
 def check_estimate_shapes_and_stamps(source: EstimatorSource) -> None:
     """Each estimate has the fields of `Estimate` in their shapes, finite vectors, and the
-    time of the observation it came from."""
+    time of the observation it came from.
+
+    Parameters
+    ----------
+    source : EstimatorSource
+        The estimator, or a function of no arguments that builds a new one.
+
+    Raises
+    ------
+    AssertionError
+        Naming the rule the estimator breaks.
+    """
     for k, estimate in enumerate(_fly(_pd(), _new(source, Estimator)).estimates):
         for name, shape in _SHAPES.items():
             assert np.shape(getattr(estimate, name)) == shape, f"estimate.{name} has shape {np.shape(getattr(estimate, name))}, not {shape}"
@@ -223,7 +338,18 @@ def check_estimate_shapes_and_stamps(source: EstimatorSource) -> None:
 
 def check_estimator_determinism(source: EstimatorSource) -> None:
     """The same observations give the same estimates after `reset` (and, for a function,
-    from a second estimator built alike)."""
+    from a second estimator built alike).
+
+    Parameters
+    ----------
+    source : EstimatorSource
+        The estimator, or a function of no arguments that builds a new one.
+
+    Raises
+    ------
+    AssertionError
+        Naming the rule the estimator breaks.
+    """
     estimator = _new(source, Estimator)
     runs = [_fly(_pd(), estimator).estimates, _fly(_pd(), estimator).estimates]
     if not isinstance(source, Estimator):
@@ -237,7 +363,18 @@ def check_estimator_determinism(source: EstimatorSource) -> None:
 
 def check_estimate_is_close_to_the_truth(source: EstimatorSource) -> None:
     """After five steps the vehicle position is within 2 cm and the swing within 2 deg of
-    the truth (noise 2 mm and 0.3 deg), so wrong units or frames fail."""
+    the truth (noise 2 mm and 0.3 deg), so wrong units or frames fail.
+
+    Parameters
+    ----------
+    source : EstimatorSource
+        The estimator, or a function of no arguments that builds a new one.
+
+    Raises
+    ------
+    AssertionError
+        Naming the rule the estimator breaks.
+    """
     flight = _fly(_pd(), _new(source, Estimator))
     for estimate, (quad_position, swing) in list(zip(flight.estimates, flight.truths))[5:]:
         gap = float(np.max(np.abs(estimate.quad_position_m - quad_position)))
@@ -247,7 +384,18 @@ def check_estimate_is_close_to_the_truth(source: EstimatorSource) -> None:
 
 
 def check_estimator_tolerates_missing_channels(source: EstimatorSource) -> None:
-    """NaN channels (dropped readings), one at a time and all at once, give finite estimates."""
+    """NaN channels (dropped readings), one at a time and all at once, give finite estimates.
+
+    Parameters
+    ----------
+    source : EstimatorSource
+        The estimator, or a function of no arguments that builds a new one.
+
+    Raises
+    ------
+    AssertionError
+        Naming the rule the estimator breaks.
+    """
     for missing in _CHANNELS + ("all",):
         estimator = _new(source, Estimator)
         estimator.reset()
@@ -263,7 +411,18 @@ def check_estimator_tolerates_missing_channels(source: EstimatorSource) -> None:
 
 
 def check_estimator_refuses_bad_input(source: EstimatorSource) -> None:
-    """An infinite observation channel, and a non-finite or mis-shaped command, raise `ValueError`."""
+    """An infinite observation channel, and a non-finite or mis-shaped command, raise `ValueError`.
+
+    Parameters
+    ----------
+    source : EstimatorSource
+        The estimator, or a function of no arguments that builds a new one.
+
+    Raises
+    ------
+    AssertionError
+        Naming the rule the estimator breaks.
+    """
     first, second = _observations(2)
     for channel in _CHANNELS:
         estimator = _new(source, Estimator)
@@ -284,6 +443,29 @@ def check_estimator_refuses_bad_input(source: EstimatorSource) -> None:
         raise AssertionError(f"update accepted the command {command} (must raise ValueError)")
 
 
+def check_estimator_state_is_complete(source: EstimatorSource) -> None:
+    """A declared state (`Estimator.state_names` not None) is everything `update` carries
+    from step to step: after ``set_state(s)`` the same observation gives the same estimate
+    and the same state, however often it is repeated. Parts that declare none pass."""
+    estimator = _new(source, Estimator)
+    if estimator.state_names is None:
+        return
+    estimator.reset()
+    observations = _observations()
+    for obs in observations[:-1]:
+        estimator.update(obs, np.array([0.5, 0.0, 0.0]))
+    state = np.array(estimator.get_state(), dtype=float)
+    assert state.shape == (len(estimator.state_names),), \
+        f"get_state() has shape {state.shape} for {len(estimator.state_names)} state_names"
+    outcomes = []
+    for _ in range(2):
+        estimator.set_state(state)
+        estimate = estimator.update(observations[-1], np.array([0.5, 0.0, 0.0]))
+        outcomes.append([getattr(estimate, name) for name in _ESTIMATE_VECTORS] + [estimator.get_state()])
+    assert all(np.array_equal(a, b) for a, b in zip(*outcomes)), \
+        "update after set_state(get_state()) differs between repeats: state_names leaves some state out"
+
+
 ESTIMATOR_CHECKS: tuple[tuple[str, Callable[[EstimatorSource], None]], ...] = (
     ("name", check_estimator_name),
     ("estimate shapes, finiteness and time stamps", check_estimate_shapes_and_stamps),
@@ -291,12 +473,18 @@ ESTIMATOR_CHECKS: tuple[tuple[str, Callable[[EstimatorSource], None]], ...] = (
     ("close to the truth", check_estimate_is_close_to_the_truth),
     ("tolerates missing channels", check_estimator_tolerates_missing_channels),
     ("refuses bad input", check_estimator_refuses_bad_input),
+    ("a declared state is complete", check_estimator_state_is_complete),
 )
 
 
 def check_estimator(source: EstimatorSource) -> None:
     """Run every check of `ESTIMATOR_CHECKS` on `source` (an estimator, or a function of
     no arguments that builds one).
+
+    Parameters
+    ----------
+    source : EstimatorSource
+        The estimator, or a function of no arguments that builds a new one.
 
     Raises
     ------

@@ -42,7 +42,17 @@ class Line:
     Position, velocity and acceleration are smooth for all t >= 0; the velocity is zero at
     both ends, the acceleration is ``w^2 (end - start) / 2`` at `start` and its negative at
     `end` (``w = 2 pi / period_s``, the turn-around), so from rest at t = 0 the reference
-    acceleration steps from 0 to that value."""
+    acceleration steps from 0 to that value.
+
+    Attributes
+    ----------
+    start : tuple of 3 float
+        Position at t = 0, m.
+    end : tuple of 3 float
+        Position at half a period, m.
+    period_s : float
+        Time of one there-and-back, s.
+    """
 
     start: tuple[float, float, float] = (0.0, 0.0, 1.0)
     end: tuple[float, float, float] = (1.0, 1.0, 1.0)
@@ -54,6 +64,18 @@ class Line:
         _positive("period_s", self.period_s)
 
     def sample(self, t: float) -> ReferenceSample:
+        """The reference at one time.
+
+        Parameters
+        ----------
+        t : float
+            Time since the episode began, s.
+
+        Returns
+        -------
+        ReferenceSample
+            Position (m), velocity (m/s) and acceleration (m/s^2), world frame.
+        """
         w = 2.0 * math.pi / self.period_s
         d = np.subtract(self.end, self.start)
         return ReferenceSample(
@@ -65,7 +87,17 @@ class Line:
 
 @dataclass(frozen=True)
 class Circle:
-    """Horizontal circle of `radius_m` about `center`, one lap per `period_s`, counter-clockwise."""
+    """Horizontal circle of `radius_m` about `center`, one lap per `period_s`, counter-clockwise.
+
+    Attributes
+    ----------
+    center : tuple of 3 float
+        Centre, m.
+    radius_m : float
+        Radius, m.
+    period_s : float
+        Time of one lap, s.
+    """
 
     center: tuple[float, float, float] = (0.0, 0.0, 1.0)
     radius_m: float = 0.5
@@ -77,6 +109,18 @@ class Circle:
         _positive("period_s", self.period_s)
 
     def sample(self, t: float) -> ReferenceSample:
+        """The reference at one time.
+
+        Parameters
+        ----------
+        t : float
+            Time since the episode began, s.
+
+        Returns
+        -------
+        ReferenceSample
+            Position (m), velocity (m/s) and acceleration (m/s^2), world frame.
+        """
         w = 2.0 * math.pi / self.period_s
         c, s, r = math.cos(w * t), math.sin(w * t), self.radius_m
         return ReferenceSample(
@@ -88,7 +132,19 @@ class Circle:
 
 @dataclass(frozen=True)
 class Lissajous:
-    """``p_i = center_i + amplitude_m_i sin(2 pi frequency_hz_i t + phase_rad_i)`` per axis."""
+    """``p_i = center_i + amplitude_m_i sin(2 pi frequency_hz_i t + phase_rad_i)`` per axis.
+
+    Attributes
+    ----------
+    center : tuple of 3 float
+        Centre, m.
+    amplitude_m : tuple of 3 float
+        Amplitude per axis, m.
+    frequency_hz : tuple of 3 float
+        Frequency per axis, Hz.
+    phase_rad : tuple of 3 float
+        Phase per axis, rad.
+    """
 
     center: tuple[float, float, float] = (0.0, 0.0, 1.0)
     amplitude_m: tuple[float, float, float] = (1.0, 0.5, 0.0)
@@ -104,6 +160,18 @@ class Lissajous:
             raise ValueError("amplitude_m and frequency_hz must be >= 0")
 
     def sample(self, t: float) -> ReferenceSample:
+        """The reference at one time.
+
+        Parameters
+        ----------
+        t : float
+            Time since the episode began, s.
+
+        Returns
+        -------
+        ReferenceSample
+            Position (m), velocity (m/s) and acceleration (m/s^2), world frame.
+        """
         w = 2.0 * math.pi * np.asarray(self.frequency_hz)
         a = np.asarray(self.amplitude_m)
         arg = w * t + np.asarray(self.phase_rad)
@@ -117,7 +185,17 @@ class Lissajous:
 @dataclass(frozen=True)
 class Figure8:
     """Horizontal figure eight (Gerono lemniscate): ``x = A sin(w t)``, ``y = A sin(2 w t) / 2``,
-    ``w = 2 pi / period_s``, about `center`."""
+    ``w = 2 pi / period_s``, about `center`.
+
+    Attributes
+    ----------
+    center : tuple of 3 float
+        Centre, m.
+    amplitude_m : float
+        Half-width ``A`` along x, m.
+    period_s : float
+        Time of one figure eight, s.
+    """
 
     center: tuple[float, float, float] = (0.0, 0.0, 1.0)
     amplitude_m: float = 1.0
@@ -129,6 +207,18 @@ class Figure8:
         _positive("period_s", self.period_s)
 
     def sample(self, t: float) -> ReferenceSample:
+        """The reference at one time.
+
+        Parameters
+        ----------
+        t : float
+            Time since the episode began, s.
+
+        Returns
+        -------
+        ReferenceSample
+            Position (m), velocity (m/s) and acceleration (m/s^2), world frame.
+        """
         w, a = 2.0 * math.pi / self.period_s, self.amplitude_m
         return ReferenceSample(
             pos=np.asarray(self.center) + np.array([a * math.sin(w * t), 0.5 * a * math.sin(2 * w * t), 0.0]),
@@ -139,7 +229,13 @@ class Figure8:
 
 @dataclass(frozen=True)
 class Hover:
-    """Stay at `position`."""
+    """Stay at `position`.
+
+    Attributes
+    ----------
+    position : tuple of 3 float
+        The position held, m.
+    """
 
     position: tuple[float, float, float] = (0.0, 0.0, 1.0)
 
@@ -147,12 +243,34 @@ class Hover:
         _vec3("position", self.position)
 
     def sample(self, t: float) -> ReferenceSample:
+        """The reference at one time.
+
+        Parameters
+        ----------
+        t : float
+            Time since the episode began, s.
+
+        Returns
+        -------
+        ReferenceSample
+            Position (m), velocity (m/s) and acceleration (m/s^2), world frame.
+        """
         return ReferenceSample(np.asarray(self.position, dtype=float), np.zeros(3), np.zeros(3))
 
 
 @dataclass(frozen=True)
 class Step:
-    """At `start` until `t_step_s`, then at `end` (a discontinuous reference; zero velocity)."""
+    """At `start` until `t_step_s`, then at `end` (a discontinuous reference; zero velocity).
+
+    Attributes
+    ----------
+    start : tuple of 3 float
+        Position before the step, m.
+    end : tuple of 3 float
+        Position from `t_step_s` on, m.
+    t_step_s : float
+        Time of the step, s.
+    """
 
     start: tuple[float, float, float] = (0.0, 0.0, 1.0)
     end: tuple[float, float, float] = (0.5, 0.0, 1.0)
@@ -165,6 +283,18 @@ class Step:
             raise ValueError(f"t_step_s must be >= 0, got {self.t_step_s!r}")
 
     def sample(self, t: float) -> ReferenceSample:
+        """The reference at one time.
+
+        Parameters
+        ----------
+        t : float
+            Time since the episode began, s.
+
+        Returns
+        -------
+        ReferenceSample
+            Position (m), velocity (m/s) and acceleration (m/s^2), world frame.
+        """
         pos = self.end if t >= self.t_step_s else self.start
         return ReferenceSample(np.asarray(pos, dtype=float), np.zeros(3), np.zeros(3))
 
@@ -178,7 +308,18 @@ for _kind, _cls in (("line", Line), ("circle", Circle), ("figure8", Figure8), ("
 
 
 def make_trajectory(table: Mapping[str, Any]) -> Reference:
-    """A trajectory from a scenario ``[trajectory]`` table (``kind`` plus its keys)."""
+    """A trajectory from a scenario ``[trajectory]`` table.
+
+    Parameters
+    ----------
+    table : mapping
+        ``kind`` (a kind of `TRAJECTORIES`) plus that kind's keys.
+
+    Returns
+    -------
+    Reference
+        The trajectory; a missing or unknown kind or key raises `ConfigError`.
+    """
     options = dict(table)
     kind = options.pop("kind", None)
     if kind is None:

@@ -4,17 +4,18 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Sequence
 
 import numpy as np
 
-from slungload.closed_loop import TRACE_COLUMNS, episode_seeds, simulate
+from slungload.closed_loop import TRACE_COLUMNS, Observer, episode_seeds, simulate
 from slungload.controllers import Controller
 from slungload.estimation import Estimator
+from slungload.estimation.evaluation import ShadowRecorder, ShadowRun
 from slungload.plant import Plant
 from slungload.studies.scenario import Scenario
 
-__all__ = ["TRACE_COLUMNS", "EpisodeResult", "episode_seeds", "run_episode"]
+__all__ = ["TRACE_COLUMNS", "EpisodeResult", "episode_seeds", "run_episode", "shadow_episode"]
 
 
 @dataclass
@@ -24,6 +25,21 @@ class EpisodeResult:
     `trace` maps each of `TRACE_COLUMNS` to an array with one entry per control step
     (the state at ``t`` and the command held over ``[t, t + dt)``); `swing_cov` holds the
     estimator's (2, 2) swing covariance per step; `metrics` is the ``metrics.json`` content.
+
+    Attributes
+    ----------
+    scenario : Scenario
+        The scenario flown.
+    trace : dict of str to numpy.ndarray
+        Each of `TRACE_COLUMNS`, one entry per control step (SI, angles in rad).
+    swing_cov : numpy.ndarray
+        (steps, 2, 2) swing covariance of the estimate, rad^2.
+    metrics : dict
+        The ``metrics.json`` content.
+    controller : Controller
+        The controller flown (with what it learned).
+    estimator : Estimator
+        The estimator flown.
     """
 
     scenario: Scenario
@@ -41,17 +57,64 @@ def run_episode(
     estimator: Estimator | None = None,
     plant: Plant | None = None,
     seed: int | None = None,
+    observers: Sequence[Observer] = (),
 ) -> EpisodeResult:
     """Run `scenario` to its end, or until the plant diverges (then ``diverged = true``).
 
-    Parts not given are built from the scenario; a given `controller` keeps what it
-    has learned (pass one with ``learning=False`` to replay a policy). `seed`
-    overrides ``scenario.seed``.
+    Parameters
+    ----------
+    scenario : Scenario
+        The episode.
+    controller : Controller, optional
+        Built from the scenario if not given; a given one keeps what it has learned (pass
+        one with ``learning=False`` to replay a policy).
+    estimator : Estimator, optional
+        Built from the scenario if not given.
+    plant : Plant, optional
+        Built from the scenario if not given.
+    seed : int, optional
+        Overrides ``scenario.seed``.
+    observers : sequence of Observer
+        Called at every control step (`slungload.closed_loop.simulate`).
+
+    Returns
+    -------
+    EpisodeResult
+        The trace (SI, angles in rad), swing covariance (rad^2), metrics and the parts flown.
     """
     seed = scenario.seed if seed is None else seed
     plant = plant or scenario.build_plant()
     controller = controller or scenario.build_controller()
     estimator = estimator or scenario.build_estimator()
     flown = simulate(plant, estimator, controller, scenario.reference(), duration_s=scenario.duration_s, seed=seed,
-                     settle_s=scenario.settle_s)
+                     settle_s=scenario.settle_s, observers=observers)
     return EpisodeResult(scenario, flown.trace, flown.swing_cov, flown.metrics, controller, estimator)
+
+
+def shadow_episode(scenario: Scenario, loop: Estimator, shadows: Sequence[Estimator] = (),
+                   seed: int | None = None) -> ShadowRun:
+    """Run `scenario` with `loop` feeding the controller and `shadows` watching.
+
+    Every estimator sees the same observations and commands (`ShadowRecorder`), so
+    their errors against the true swing compare like with like.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The episode; its plant, controller and reference are built from it.
+    loop : Estimator
+        The estimator whose estimate the controller acts on.
+    shadows : sequence of Estimator
+        Estimators that watch without acting.
+    seed : int, optional
+        Overrides ``scenario.seed`` (the streams as in `run_episode`).
+
+    Returns
+    -------
+    ShadowRun
+        Swing errors per estimator (loop first; rad, rad/s), the true swing and whether
+        the plant diverged.
+    """
+    recorder = ShadowRecorder(loop, shadows)
+    result = run_episode(scenario, estimator=recorder.loop, seed=seed, observers=[recorder])
+    return recorder.result(diverged=bool(result.metrics["diverged"]))

@@ -28,6 +28,10 @@ from slungload.studies.reproduce.protocol import (HELD_OUT_SCENARIOS, JUDGING_SE
                                                   PAPER_STEP_US, TUNING_SCENARIOS, with_judging_noise)
 from slungload.studies.scenario import Scenario, load_scenario
 
+__all__ = [
+    "MAX_ERROR_M", "PATH_DIFFERENCE_M", "RESUME_RATIO", "TAIL_S", "ReproduceOptions", "Reproduction", "reproduce",
+]
+
 MAX_ERROR_M = 0.05
 """The paper's "a few centimetres" of load error after 15 s, taken as 5 cm."""
 PATH_DIFFERENCE_M = 0.15
@@ -43,7 +47,23 @@ class ReproduceOptions:
     t intervals); `learning_episodes` before the frozen replay; `duration_s` replaces
     every scenario's duration (None: the scenarios' 40 s; at least 30 s so that the last
     10 s follow the cable change at 20 s); `timing_steps` timed control steps;
-    `workers` processes; `progress` a tqdm bar on stderr."""
+    `workers` processes; `progress` a tqdm bar on stderr.
+
+    Attributes
+    ----------
+    seeds : int
+        Judged seeds.
+    learning_episodes : int
+        Learning episodes before the frozen replay.
+    duration_s : float or None
+        Every scenario's duration, s (None: their own).
+    timing_steps : int
+        Timed control steps.
+    workers : int
+        Processes.
+    progress : bool
+        Show a progress bar.
+    """
 
     seeds: int = len(JUDGING_SEEDS)
     learning_episodes: int = LEARNING_EPISODES
@@ -64,7 +84,20 @@ class ReproduceOptions:
     @classmethod
     def quick(cls, workers: int = 1, progress: bool = False) -> "ReproduceOptions":
         """A reduced check of the whole protocol (2 seeds, 1 learning episode, 30 s, 1,000
-        timed steps): its verdicts are not the paper's claims."""
+        timed steps): its verdicts are not the paper's claims.
+
+        Parameters
+        ----------
+        workers : int
+            Local processes for the flights.
+        progress : bool
+            Show progress bars on stderr.
+
+        Returns
+        -------
+        ReproduceOptions
+            The reduced options.
+        """
         return cls(seeds=2, learning_episodes=1, duration_s=30.0, timing_steps=1000, workers=workers,
                    progress=progress)
 
@@ -81,7 +114,23 @@ class ReproduceOptions:
 
 @dataclass
 class Reproduction:
-    """What `reproduce` measured: the claims, the numbers behind them, what ran and how long."""
+    """What `reproduce` measured: the claims, the numbers behind them, what ran and how long.
+
+    Attributes
+    ----------
+    claims : list of Claim
+        The judged claims.
+    numbers : dict
+        The numbers behind them (``numbers.json``).
+    noise_added : list of str
+        Scenarios that got `LIGHT_NOISE` for judging.
+    options : ReproduceOptions
+        What ran.
+    flights : int
+        Episodes flown.
+    wall_s : float
+        Wall time, s.
+    """
 
     claims: list[Claim] = field(default_factory=list)
     numbers: dict[str, Any] = field(default_factory=dict)
@@ -169,7 +218,20 @@ def _run_plan(plan: dict[str, list[Trial]], timed: Scenario, options: ReproduceO
 
 def reproduce(out: str | Path, options: ReproduceOptions = ReproduceOptions()) -> Reproduction:
     """Fly every protocol (module docstring), judge the claims, write figures, ``claims.md``
-    and ``numbers.json`` into `out`."""
+    and ``numbers.json``.
+
+    Parameters
+    ----------
+    out : str or pathlib.Path
+        The output folder (docs/conventions.md "Reproduce output folder").
+    options : ReproduceOptions
+        Seeds, episodes and timing budget.
+
+    Returns
+    -------
+    Reproduction
+        The claims with their verdicts and the numbers behind them.
+    """
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise ValueError(f"--out {out} exists and is not a folder")
