@@ -280,7 +280,7 @@ class _Backend:
             try:
                 import distributed
             except ImportError:
-                raise ConfigError("--scheduler/--dask-local need dask: pip install -e '.[dask]'") from None
+                raise ConfigError("--scheduler/--dask-local need dask: pip install 'slungload[dask]' (or '.[dask]' in a checkout)") from None
             self._distributed = distributed
             if scheduler:
                 try:
