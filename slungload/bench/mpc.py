@@ -3,10 +3,21 @@
 Closed-loop episodes on the shipped ``line`` scenario (nominal plant, 50 Hz). Linear
 MPC: N = 10, 20, 40 with the chosen plugin (daqp), and N = 20 with each rejected conic
 plugin (hpipm is not among them: it needs the sparse OCP form, not the condensed QP).
-Nonlinear MPC: N = 10, 20, 40 with sqpmethod + qrqp, and N = 20 with ipopt and with
+Nonlinear MPC: N = 10, 20, 40 with the default ``nlp_scheme``, and N = 20 with
 sqpmethod + hpipm (in a child process: hpipm segfaulted here on a plain two-variable box
 QP, so it is opt-in, not the default). Percentiles come from one episode each, so expect a few percent of noise, more
 when other processes share the cores.
+
+The nonlinear schemes at N = 20 (real-time iteration, the converged sqpmethod + qrqp,
+and ipopt on the same NLP) are flown in turn, `SCHEME_ROUNDS` episodes each, so load
+that drifts during the run falls on all three alike; their figures pool the rounds,
+and the ratios to ipopt's median (``mpc_nonlinear_rti_median_over_ipopt_median``,
+``..._rti_p99_over_ipopt_median``, ``..._sqp_median_over_ipopt_median``) come from
+that one run. ``mpc_nonlinear_rti_feedback_us_median`` is the feedback phase alone,
+the latency from the measurement to the command. The ``_cpu_`` figures and ratios are
+the same steps in processor time (`TimedController.cpu_ns`): when other processes
+share the cores, the wall-time p99 of a sub-millisecond step is mostly the wait for a
+core (a scheduler time slice), which the processor time leaves out.
 """
 
 from __future__ import annotations
@@ -19,12 +30,19 @@ from typing import Any
 import numpy as np
 
 from slungload.bench.controllers import TimedController
+from slungload.controllers import MPCOptions
 from slungload.studies import load_scenario, run_episode
 
-__all__ = ["LINEAR_SECONDS", "NONLINEAR_SECONDS", "QUICK_SECONDS", "run", "step_times_us"]
+__all__ = ["LINEAR_SECONDS", "NONLINEAR_SECONDS", "QUICK_SECONDS", "SCHEMES", "SCHEME_ROUNDS", "run", "scheme_figures",
+           "step_times_us"]
 
 LINEAR_SECONDS = 40.0
 NONLINEAR_SECONDS = 2.0
+SCHEME_ROUNDS = 3
+"""Episodes of each nonlinear scheme in `scheme_figures`."""
+SCHEMES = {"rti": {"nlp_scheme": "rti"}, "sqp": {"nlp_scheme": "sqp"},
+           "ipopt": {"nlp_scheme": "sqp", "nlp_solver": "ipopt"}}
+"""The nonlinear schemes compared on the same NLP: name to ``[controller]`` options."""
 
 
 def step_times_us(options: dict[str, Any], seconds: float) -> tuple[np.ndarray, dict[str, Any]]:
@@ -42,12 +60,17 @@ def step_times_us(options: dict[str, Any], seconds: float) -> tuple[np.ndarray, 
     tuple of (numpy.ndarray, dict)
         One time per step after the first (us), and the episode's metrics.
     """
+    times, metrics, _ = _episode(options, seconds)
+    return times, metrics
+
+
+def _episode(options: dict[str, Any], seconds: float) -> tuple[np.ndarray, dict[str, Any], TimedController]:
     overrides = {"controller.kind": "mpc", "duration_s": seconds, "settle_s": min(15.0, seconds / 2)}
     overrides.update({f"controller.{key}": value for key, value in options.items()})
     scenario = load_scenario("line", overrides)
     timed = TimedController(scenario.build_controller())
     result = run_episode(scenario, controller=timed)
-    return np.asarray(timed.ns[1:], dtype=float) / 1e3, result.metrics
+    return np.asarray(timed.ns[1:], dtype=float) / 1e3, result.metrics, timed
 
 
 def _figures(prefix: str, options: dict[str, Any], seconds: float) -> dict[str, Any]:
@@ -98,12 +121,58 @@ def run(quick: bool = False) -> dict[str, Any]:
                                 nonlinear_s))
     figures["mpc_nonlinear_step_us_median"] = figures["mpc_nonlinear_N20_step_us_median"]
     figures["mpc_nonlinear_step_us_p99"] = figures["mpc_nonlinear_N20_step_us_p99"]
-    figures.update(_figures("mpc_nonlinear_ipopt_step_us", {"model": "nonlinear", "nlp_solver": "ipopt"},
-                            nonlinear_s))
-    hpipm = _child(json.dumps({"model": "nonlinear", "nlp_qp_solver": "hpipm"}), nonlinear_s)
+    figures.update(scheme_figures(nonlinear_s, 1 if quick else SCHEME_ROUNDS))
+    hpipm = _child(json.dumps({"model": "nonlinear", "nlp_scheme": "sqp", "nlp_qp_solver": "hpipm"}), nonlinear_s)
     if "error" in hpipm:
         figures["mpc_nonlinear_hpipm_step_us"] = hpipm["error"]
     else:
         figures.update({key.replace("x_", "mpc_nonlinear_hpipm_step_us_", 1): value for key, value in hpipm.items()})
-    figures["mpc_solvers_chosen"] = "linear: daqp (dense, condensed QP); nonlinear: sqpmethod + qrqp"
+    figures["mpc_solvers_chosen"] = ("linear: daqp (dense, condensed QP); nonlinear: real-time iteration "
+                                     f"(condensed QP by daqp) or sqpmethod + qrqp, default {MPCOptions().nlp_scheme}")
+    return figures
+
+
+def scheme_figures(seconds: float = NONLINEAR_SECONDS, rounds: int = SCHEME_ROUNDS) -> dict[str, Any]:
+    """Step times of the nonlinear schemes of `SCHEMES` flown in turn (module docstring).
+
+    Parameters
+    ----------
+    seconds : float
+        Flight time of each episode, s.
+    rounds : int
+        Episodes of each scheme; their steps are pooled.
+
+    Returns
+    -------
+    dict
+        Per scheme the median and p99 step time in wall and processor time (us) and the
+        solver failures, the RTI feedback phase's median (us), and the ratios to ipopt's
+        median.
+    """
+    wall: dict[str, list[np.ndarray]] = {name: [] for name in SCHEMES}
+    cpu: dict[str, list[np.ndarray]] = {name: [] for name in SCHEMES}
+    failures = dict.fromkeys(SCHEMES, 0.0)
+    feedback: list[np.ndarray] = []
+    for _ in range(rounds):
+        for name, options in SCHEMES.items():
+            us, metrics, timed = _episode({"model": "nonlinear", **options}, seconds)
+            wall[name].append(us)
+            cpu[name].append(np.asarray(timed.cpu_ns[1:], dtype=float) / 1e3)
+            failures[name] += metrics["solver_failures"]
+            if name == "rti":
+                feedback.append(np.asarray(timed.inner.backend.feedback_ns[1:], dtype=float) / 1e3)
+    figures: dict[str, Any] = {}
+    for name in SCHEMES:
+        for clock, times in (("", wall), ("cpu_", cpu)):
+            us = np.concatenate(times[name])
+            figures[f"mpc_nonlinear_{name}_step_{clock}us_median"] = float(np.median(us))
+            figures[f"mpc_nonlinear_{name}_step_{clock}us_p99"] = float(np.percentile(us, 99))
+        figures[f"mpc_nonlinear_{name}_failures"] = failures[name]
+    figures["mpc_nonlinear_rti_feedback_us_median"] = float(np.median(np.concatenate(feedback)))
+    for clock in ("", "cpu_"):
+        ipopt = figures[f"mpc_nonlinear_ipopt_step_{clock}us_median"]
+        prefix = "mpc_nonlinear_" + clock
+        figures[f"{prefix}rti_median_over_ipopt_median"] = figures[f"mpc_nonlinear_rti_step_{clock}us_median"] / ipopt
+        figures[f"{prefix}rti_p99_over_ipopt_median"] = figures[f"mpc_nonlinear_rti_step_{clock}us_p99"] / ipopt
+        figures[f"{prefix}sqp_median_over_ipopt_median"] = figures[f"mpc_nonlinear_sqp_step_{clock}us_median"] / ipopt
     return figures

@@ -10,6 +10,7 @@ from slungload.controllers.mpc.actuator import ACTUATOR_MODELS
 
 MODELS = ("linear", "nonlinear")
 QP_SOLVERS = ("daqp", "osqp", "proxqp", "qrqp")
+NLP_SCHEMES = ("sqp", "rti")
 NLP_SOLVERS = ("sqpmethod", "ipopt")
 NLP_QP_SOLVERS = ("qrqp", "hpipm")
 SWING_CONSTRAINTS = ("hard", "soft")
@@ -59,11 +60,15 @@ class MPCOptions:
     ``max_swing_deg`` each swing angle over the predicted horizon, ``max_jerk_mps3``
     (optional, None = off) the change of each command entry per second.
     All bounds are hard; a state that leaves no feasible plan is a solver failure.
-    ``qp_solver`` is the CasADi conic plugin of the linear MPC, ``nlp_solver`` the
-    nlpsol plugin of the nonlinear one with at most ``nlp_max_iter`` iterations a step,
-    ``nlp_qp_solver`` the QP plugin inside sqpmethod (qrqp default; hpipm is about twice
-    as fast but segfaulted here on a plain two-variable box QP, so it is opt-in; see
-    `slungload.bench.mpc`).
+    ``qp_solver`` is the CasADi conic plugin of the linear MPC. ``nlp_scheme`` is how
+    the nonlinear one meets its NLP each step: ``"sqp"`` solves it to convergence with
+    the nlpsol plugin ``nlp_solver`` in at most ``nlp_max_iter`` iterations, its QPs by
+    ``nlp_qp_solver`` inside sqpmethod (qrqp default; hpipm is about twice as fast but
+    segfaulted here on a plain two-variable box QP, so it is opt-in; see
+    `slungload.bench.mpc`); ``"rti"`` takes one SQP iteration a step from the shifted
+    previous iterate, split into a preparation before and a feedback after the
+    measurement (`slungload.controllers.mpc.rti`; ``nlp_solver``, ``nlp_qp_solver`` and
+    ``nlp_max_iter`` do not apply).
 
     ``actuator_model`` gives the prediction model the flight controller's acceleration
     response, fitted to a step of the model's own flight controller
@@ -95,6 +100,7 @@ class MPCOptions:
     max_swing_deg: float = 15.0
     max_jerk_mps3: float | None = None
     qp_solver: str = "daqp"
+    nlp_scheme: str = "rti"
     nlp_solver: str = "sqpmethod"
     nlp_qp_solver: str = "qrqp"
     nlp_max_iter: int = 10
@@ -114,6 +120,8 @@ class MPCOptions:
             raise ValueError(f"model must be one of {', '.join(MODELS)}, got {self.model!r}")
         if self.qp_solver not in QP_SOLVERS:
             raise ValueError(f"qp_solver must be one of {', '.join(QP_SOLVERS)}, got {self.qp_solver!r}")
+        if self.nlp_scheme not in NLP_SCHEMES:
+            raise ValueError(f"nlp_scheme must be one of {', '.join(NLP_SCHEMES)}, got {self.nlp_scheme!r}")
         if self.nlp_solver not in NLP_SOLVERS:
             raise ValueError(f"nlp_solver must be one of {', '.join(NLP_SOLVERS)}, got {self.nlp_solver!r}")
         if self.nlp_qp_solver not in NLP_QP_SOLVERS:
