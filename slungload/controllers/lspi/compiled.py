@@ -18,7 +18,7 @@ those of `scipy.linalg.lapack` on the same matrix, to the bit. When that branch 
 step again for the action.
 
 The Function is generated to C and compiled once per configuration (cached with the
-simulator's compiled step, `slungload.plant.integrator.cache_dir`). Without a C compiler
+simulator's compiled step, `slungload.plant.codegen.cache_dir`). Without a C compiler
 (or with ``SLUNGLOAD_COMPILE=0``) `compiled_step_function` returns None and the tracker
 takes its interpreted path.
 """
@@ -29,7 +29,6 @@ import functools
 import hashlib
 import ctypes
 import os
-import shutil
 import subprocess
 import tempfile
 import warnings
@@ -38,7 +37,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from slungload.plant.integrator import cache_dir
+from slungload.plant.codegen import cache_dir, compilation_enabled, find_compiler
 
 __all__ = ["CompiledBuffers", "compiled_step_function", "compiler_available", "lapack_addresses",
            "solve_groups_layout"]
@@ -166,9 +165,7 @@ def compiler_available() -> bool:
 
 
 def _compiler() -> str | None:
-    if os.environ.get("SLUNGLOAD_COMPILE", "1") == "0":
-        return None
-    return shutil.which(os.environ.get("CC", "gcc")) or shutil.which("cc")
+    return find_compiler() if compilation_enabled() else None
 
 
 def _build(io: ca.Function, step: ca.Function, b: int, n: int, groups: list[list[int]], rho: float,

@@ -74,7 +74,6 @@ only; judged on seeds 0-9 with 2 mm / 0.005 rad sensor noise, as
 from __future__ import annotations
 
 import dataclasses
-import os
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
@@ -99,6 +98,7 @@ from slungload.controllers.registry import (
     register_controller,
 )
 from slungload.errors import ConfigError
+from slungload.plant.codegen import compilation_enabled
 from slungload.estimate import Estimate
 from slungload.plant.params import PlantParams
 from slungload.reference import Reference
@@ -470,7 +470,7 @@ class LSPITracker(Controller):
                                           a._groups, o.forgetting, o.beta_gamma, o.rcond_min,
                                           float(self.command_limit_mps2))
         if function is None:
-            if not compiler_available() and not _compiler_switched_off():
+            if not compiler_available() and compilation_enabled():
                 warnings.warn("no C compiler found: the LSPI tracker runs its interpreted step (slower, same numbers)",
                               RuntimeWarning, stacklevel=3)
             return None
@@ -656,10 +656,6 @@ class _TrackerIO:
         self._buffer.set_arg(0, memoryview(self.v))
         for i, arr in enumerate((self.cmd, self.x.reshape(-1), self.reward)):
             self._buffer.set_res(i, memoryview(arr))
-
-
-def _compiler_switched_off() -> bool:
-    return os.environ.get("SLUNGLOAD_COMPILE", "1") == "0"
 
 
 class _CompiledStep:
