@@ -14,6 +14,7 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
+from slungload import compiled_loop
 from slungload.controllers.base import Controller
 from slungload.estimate import Estimate
 from slungload.estimation.base import Estimator
@@ -105,10 +106,32 @@ def simulate(plant: Plant, estimator: Estimator, controller: Controller, referen
     """
     plant_rng, controller_rng = episode_seeds(seed)
     n = int(round(duration_s / plant.control_dt_s))
+    if compiled_loop.applies(plant, estimator, observers):
+        data, swing_cov, step_ns = compiled_loop.fly(plant, estimator, controller, reference, n, plant_rng,
+                                                     controller_rng)
+    else:
+        data, swing_cov, step_ns = _fly_per_step(plant, estimator, controller, reference, n, plant_rng,
+                                                 controller_rng, observers)
+    trace = {name: data[:, i].copy() for i, name in enumerate(TRACE_COLUMNS)}
+    metrics = episode_metrics(
+        trace, settle_s=settle_s, step_us=step_ns / 1e3, slack_fraction=plant.slack_fraction,
+        diverged=plant.diverged, controller=controller.name, seed=seed,
+    )
+    metrics["estimator"] = estimator.name
+    if plant.diverged:
+        metrics["divergence_reason"] = plant.divergence_reason
+    metrics.update(controller.stats())
+    return Simulation(trace, swing_cov, metrics)
+
+
+def _fly_per_step(plant: Plant, estimator: Estimator, controller: Controller, reference: Reference, n: int,
+                  plant_rng: np.random.Generator, controller_rng: np.random.Generator,
+                  observers: Sequence[Observer]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The loop in Python, one part's call after another: the trace rows, the swing
+    covariance per step (rad^2) and each ``Controller.act``'s wall time (ns)."""
     data = np.full((n, len(TRACE_COLUMNS)), np.nan)
     swing_cov = np.full((n, 2, 2), np.nan)
     step_ns = np.zeros(n, dtype=np.int64)
-
     observation = plant.reset(plant_rng)
     estimator.reset()
     controller.reset(controller_rng)
@@ -138,14 +161,4 @@ def simulate(plant: Plant, estimator: Estimator, controller: Controller, referen
         observation = plant.step(command)
         if plant.diverged:
             break
-    data = data[:steps]
-    trace = {name: data[:, i].copy() for i, name in enumerate(TRACE_COLUMNS)}
-    metrics = episode_metrics(
-        trace, settle_s=settle_s, step_us=step_ns[:steps] / 1e3, slack_fraction=plant.slack_fraction,
-        diverged=plant.diverged, controller=controller.name, seed=seed,
-    )
-    metrics["estimator"] = estimator.name
-    if plant.diverged:
-        metrics["divergence_reason"] = plant.divergence_reason
-    metrics.update(controller.stats())
-    return Simulation(trace, swing_cov[:steps], metrics)
+    return data[:steps], swing_cov[:steps], step_ns[:steps]

@@ -30,6 +30,13 @@ def _vec3(name: str, value: Sequence[float]) -> np.ndarray:
     return arr
 
 
+def _keep(owner: object, **arrays: np.ndarray) -> None:
+    # Arrays `sample` needs at every step, made once: a frozen dataclass keeps them
+    # beside its fields (they take no part in comparison, repr or replace).
+    for name, value in arrays.items():
+        object.__setattr__(owner, name, value)
+
+
 def _positive(name: str, value: float) -> None:
     if not (math.isfinite(value) and value > 0):
         raise ValueError(f"{name} must be positive, got {value!r}")
@@ -52,6 +59,7 @@ class Line:
         _vec3("start", self.start)
         _vec3("end", self.end)
         _positive("period_s", self.period_s)
+        _keep(self, _start=np.asarray(self.start), _delta=np.subtract(self.end, self.start))
 
     def sample(self, t: float) -> ReferenceSample:
         """The reference at one time.
@@ -67,9 +75,9 @@ class Line:
             Position (m), velocity (m/s) and acceleration (m/s^2), world frame.
         """
         w = 2.0 * math.pi / self.period_s
-        d = np.subtract(self.end, self.start)
+        d = self._delta
         return ReferenceSample(
-            pos=np.asarray(self.start) + 0.5 * (1.0 - math.cos(w * t)) * d,
+            pos=self._start + 0.5 * (1.0 - math.cos(w * t)) * d,
             vel=0.5 * w * math.sin(w * t) * d,
             acc=0.5 * w * w * math.cos(w * t) * d,
         )
@@ -87,6 +95,7 @@ class Circle:
         _vec3("center", self.center)
         _positive("radius_m", self.radius_m)
         _positive("period_s", self.period_s)
+        _keep(self, _center=np.asarray(self.center))
 
     def sample(self, t: float) -> ReferenceSample:
         """The reference at one time.
@@ -104,7 +113,7 @@ class Circle:
         w = 2.0 * math.pi / self.period_s
         c, s, r = math.cos(w * t), math.sin(w * t), self.radius_m
         return ReferenceSample(
-            pos=np.asarray(self.center) + np.array([r * c, r * s, 0.0]),
+            pos=self._center + np.array([r * c, r * s, 0.0]),
             vel=np.array([-r * w * s, r * w * c, 0.0]),
             acc=np.array([-r * w * w * c, -r * w * w * s, 0.0]),
         )
@@ -163,6 +172,7 @@ class Figure8:
         _vec3("center", self.center)
         _positive("amplitude_m", self.amplitude_m)
         _positive("period_s", self.period_s)
+        _keep(self, _center=np.asarray(self.center))
 
     def sample(self, t: float) -> ReferenceSample:
         """The reference at one time.
@@ -179,7 +189,7 @@ class Figure8:
         """
         w, a = 2.0 * math.pi / self.period_s, self.amplitude_m
         return ReferenceSample(
-            pos=np.asarray(self.center) + np.array([a * math.sin(w * t), 0.5 * a * math.sin(2 * w * t), 0.0]),
+            pos=self._center + np.array([a * math.sin(w * t), 0.5 * a * math.sin(2 * w * t), 0.0]),
             vel=np.array([a * w * math.cos(w * t), a * w * math.cos(2 * w * t), 0.0]),
             acc=np.array([-a * w * w * math.sin(w * t), -2.0 * a * w * w * math.sin(2 * w * t), 0.0]),
         )

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import abc
+import math
 from typing import Any
 
 import numpy as np
@@ -74,8 +75,9 @@ def check_estimate(estimate: Estimate) -> None:
     estimate : Estimate
         The estimate a controller is about to act on.
     """
-    values = np.concatenate([getattr(estimate, name) for name in _ESTIMATE_FIELDS])
-    if np.isfinite(values).all():
+    # The sum of finite values is finite (unless it overflows: then the loop below
+    # finds nothing to refuse); one non-finite value makes it non-finite.
+    if math.isfinite(np.concatenate([getattr(estimate, name) for name in _ESTIMATE_FIELDS]).sum()):
         return
     for name in _ESTIMATE_FIELDS:
         if not np.all(np.isfinite(getattr(estimate, name))):

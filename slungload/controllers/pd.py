@@ -110,7 +110,8 @@ class PDController(Controller):
         cmd = self._kp * (ref.pos + self._lift - estimate.quad_position_m) + self._kd * (ref.vel - estimate.quad_velocity_mps)
         if self.options.feedforward:
             cmd = cmd + ref.acc
-        return np.clip(cmd, -self.command_limit_mps2, self.command_limit_mps2)
+        # np.minimum/np.maximum are np.clip's arithmetic without its dispatch (a few us a step).
+        return np.minimum(np.maximum(cmd, -self.command_limit_mps2), self.command_limit_mps2)
 
 
 register_controller("pd", ControllerKind(PDController, PDOptions))

@@ -143,23 +143,37 @@ def cache_dir() -> Path:
     return Path(os.environ.get("SLUNGLOAD_CACHE_DIR") or Path.home() / ".cache" / "slungload")
 
 
-@functools.lru_cache(maxsize=8)
-def _compiled_control_step_function(n_inner: int, with_lag: bool) -> ca.Function | None:
-    """The control-step Function compiled to a shared library, or None without a compiler."""
+def compile_function(function: ca.Function) -> ca.Function | None:
+    """`function` generated to C and compiled to a shared library, cached on disk.
+
+    The library is named by a hash of the generated source and the CasADi version, so
+    a changed Function is compiled afresh and an unchanged one once per machine.
+
+    Parameters
+    ----------
+    function : casadi.Function
+        An SX Function.
+
+    Returns
+    -------
+    casadi.Function or None
+        The compiled Function (same name, inputs and outputs), or None without a C
+        compiler, with ``SLUNGLOAD_COMPILE=0``, or when compiling fails (with a warning).
+    """
     compiler = shutil.which(os.environ.get("CC", "gcc")) or shutil.which("cc")
     if compiler is None or os.environ.get("SLUNGLOAD_COMPILE", "1") == "0":
         return None
-    function = _control_step_function(n_inner, with_lag)
-    generator = ca.CodeGenerator("control_step.c")
+    name = function.name()
+    generator = ca.CodeGenerator(f"{name}.c")
     generator.add(function)
     source = generator.dump()
     key = hashlib.sha256((source + ca.__version__).encode()).hexdigest()[:20]
-    library = cache_dir() / f"control_step_{key}.so"
+    library = cache_dir() / f"{name}_{key}.so"
     if not library.exists():
         try:
             library.parent.mkdir(parents=True, exist_ok=True)
             with tempfile.TemporaryDirectory(dir=library.parent) as build:
-                c_file = Path(build) / "control_step.c"
+                c_file = Path(build) / f"{name}.c"
                 c_file.write_text(source)
                 built = Path(build) / library.name
                 result = subprocess.run([compiler, "-O2", "-fPIC", "-shared", str(c_file), "-o", str(built)],
@@ -174,7 +188,13 @@ def _compiled_control_step_function(n_inner: int, with_lag: bool) -> ca.Function
             warnings.warn(f"cannot write the compiled simulator to {library.parent} ({exc}); using CasADi's "
                           "interpreter (set SLUNGLOAD_CACHE_DIR to a writable folder)", RuntimeWarning, stacklevel=3)
             return None
-    return ca.external("control_step", str(library))
+    return ca.external(name, str(library))
+
+
+@functools.lru_cache(maxsize=8)
+def _compiled_control_step_function(n_inner: int, with_lag: bool) -> ca.Function | None:
+    """The control-step Function compiled to a shared library, or None without a compiler."""
+    return compile_function(_control_step_function(n_inner, with_lag))
 
 
 class ControlStepper:

@@ -1,0 +1,311 @@
+"""The closed loop with the plant's side of a control step in one compiled call.
+
+When nothing needs per-step Python but the controller (`applies`: the stock sensors and
+wind model, the pass-through estimator, no observer), `fly` runs an episode with one
+call per control step of a CasADi Function, generated to C and compiled like the
+plant's own step (`slungload.plant.integrator.compile_function`), that does what
+`Plant.step`, `Sensors.measure` and `PassThroughEstimator.update` do in Python:
+
+1. the wind of the step, ``mean + gust``, and the next gust ``phi gust + drive z``
+   (`slungload.plant.WindModel`);
+2. the inner RK4 steps with the flight controller (`slungload.plant.ControlStepper`'s
+   Function) and the count of inner steps with a slack cable;
+3. the true readings of the new state (vehicle position and velocity, load position,
+   swing angles) and the observation: the readings of ``latency_steps`` steps ago plus
+   the noise, with its dropped channels (`slungload.plant.Sensors`);
+4. the pass-through estimate: each channel's last valid reading, and the rates of the
+   load position and swing by finite difference over the time since the previous
+   valid reading (`slungload.estimation.PassThroughEstimator`);
+5. screens for the divergence check: when one fires, the plant's own check decides.
+
+The random numbers are drawn before the episode from the same Generators, in the same
+order, as the per-step loop draws them (`draw_inputs`), so both give the same numbers;
+the trace is assembled with NumPy after the episode, and the plant and the estimator
+are left as the per-step loop leaves them. The arithmetic is the same IEEE operations
+in the same order, so the two paths agree to rounding (tests/test_compiled_loop.py).
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+import time
+from collections import deque
+from typing import Any, Sequence
+
+import casadi as ca
+import numpy as np
+
+from slungload.controllers.base import Controller
+from slungload.estimate import Estimate
+from slungload.estimation.base import Estimator
+from slungload.estimation.passthrough import PassThroughEstimator
+from slungload.plant.disturbances import WindModel
+from slungload.plant.dynamics import LAG_SIZE, STATE_SIZE, ParamVector, param_vector
+from slungload.plant.integrator import _control_step_function, compile_function
+from slungload.plant.sensors import Sensors
+from slungload.plant.simulator import Plant
+from slungload.reference import Reference
+from slungload.trace import TRACE_COLUMNS
+
+__all__ = ["applies", "draw_inputs", "fly"]
+
+_TRUTH = 11          # quad position (3), quad velocity (3), load position (3), swing (2)
+_ESTIMATE = 16       # quad position, quad velocity, load position, load velocity (3 each), swing, swing rate (2 each)
+_CHANNELS = ((0, 3), (3, 3), (6, 3), (9, 2))   # offset and size of each sensor channel in a truth row
+_STEP = _TRUTH + 4 + 3 + 1 + _TRUTH   # noise, dropped flags, gust draw, observation time, delayed truth
+_SCREENS = 5         # sum of the state, largest |swing| (rad), largest |x_L,i| (m), q_z, slack inner steps
+
+
+def applies(plant: Plant, estimator: Estimator, observers: Sequence[Any]) -> bool:
+    """Whether `slungload.simulate` flies these parts with `fly`.
+
+    Parameters
+    ----------
+    plant : Plant
+        The plant; its sensors and wind model must be the stock `Sensors` and `WindModel`.
+    estimator : Estimator
+        Must be a `PassThroughEstimator` (exactly that class).
+    observers : sequence
+        Must be empty: an observer sees every step's observation and plant.
+
+    Returns
+    -------
+    bool
+        True when nothing but the controller needs Python at each step.
+    """
+    return (not observers and type(estimator) is PassThroughEstimator
+            and type(plant._sensors) is Sensors and type(plant._wind_model) is WindModel)
+
+
+@functools.lru_cache(maxsize=8)
+def _loop_step_function(n_inner: int, with_lag: bool) -> ca.Function:
+    n_x = STATE_SIZE + (LAG_SIZE if with_lag else 0)
+    n_p = len(ParamVector._fields)
+    carry = ca.SX.sym("carry", n_x + _ESTIMATE + 2 + 3)
+    accel = ca.SX.sym("accel_cmd", 3)
+    step = ca.SX.sym("step", _STEP)
+    const = ca.SX.sym("const", n_p + 1 + 1 + 3 + 2)
+    x, est = carry[:n_x], carry[n_x:n_x + _ESTIMATE]
+    t_valid_load, t_valid_swing = carry[n_x + _ESTIMATE], carry[n_x + _ESTIMATE + 1]
+    gust = carry[n_x + _ESTIMATE + 2:]
+    p, dt, use_delayed = const[:n_p], const[n_p], const[n_p + 1]
+    wind_mean, phi, drive = const[n_p + 2:n_p + 5], const[n_p + 5], const[n_p + 6]
+    noise, dropped = step[:_TRUTH], step[_TRUTH:_TRUTH + 4]
+    gust_draw, t_obs = step[_TRUTH + 4:_TRUTH + 7], step[_TRUTH + 7]
+    delayed = step[_TRUTH + 8:]
+
+    x_next, tension = _control_step_function(n_inner, with_lag)(x, accel, wind_mean + gust, p, dt)
+    gust_next = phi * gust + drive * gust_draw
+    length = p[ParamVector._fields.index("length")]
+    truth = ca.vertcat(x_next[0:3] - length * x_next[6:9], x_next[3:6] - length * x_next[9:12], x_next[0:3],
+                       ca.atan2(x_next[6], -x_next[8]), ca.atan2(x_next[7], -x_next[8]))
+    reading = ca.if_else(use_delayed, delayed, truth) + noise
+    held = [ca.if_else(dropped[c], est[offset:offset + size] if c < 3 else est[12:14],
+                       reading[offset:offset + size]) for c, (offset, size) in enumerate(_CHANNELS)]
+    load_rate = ca.if_else(dropped[2], est[9:12], (reading[6:9] - est[6:9]) / (t_obs - t_valid_load))
+    swing_rate = ca.if_else(dropped[3], est[14:16], (reading[9:11] - est[12:14]) / (t_obs - t_valid_swing))
+    carry_next = ca.vertcat(x_next, held[0], held[1], held[2], load_rate, held[3], swing_rate,
+                            ca.if_else(dropped[2], t_valid_load, t_obs), ca.if_else(dropped[3], t_valid_swing, t_obs),
+                            gust_next)
+    swing_abs = ca.fmax(ca.fabs(truth[9]), ca.fabs(truth[10]))
+    box = ca.fmax(ca.fmax(ca.fabs(x_next[0]), ca.fabs(x_next[1])), ca.fabs(x_next[2]))
+    screens = ca.vertcat(ca.sum1(x_next), swing_abs, box, x_next[8], ca.sum1(tension < 0.0))
+    return ca.Function("loop_step", [carry, accel, step, const], [carry_next, tension, ca.vertcat(screens, truth)],
+                       ["carry", "accel_cmd", "step", "const"], ["carry_next", "tension", "screens_truth"])
+
+
+@functools.lru_cache(maxsize=8)
+def _compiled_loop_step_function(n_inner: int, with_lag: bool) -> ca.Function:
+    return compile_function(_loop_step_function(n_inner, with_lag)) or _loop_step_function(n_inner, with_lag)
+
+
+def draw_inputs(plant: Plant, n: int) -> np.ndarray:
+    """The random inputs of `n` control steps, drawn as the per-step loop draws them.
+
+    Call right after `Plant.reset`. Row ``k`` holds what step ``k`` draws: the noise of
+    the observation at its end (std times a standard normal, channels in `Sensors`'
+    order, zero for a channel without noise), its dropped channels (1.0: dropped), the
+    gust's standard normal draws and the observation's time (s). With dropouts the
+    normal and uniform draws interleave, so they are drawn step by step; without, in one
+    batch, which a `numpy.random.Generator` fills with the same numbers in the same order.
+
+    Parameters
+    ----------
+    plant : Plant
+        A plant with the stock `Sensors` and `WindModel`, just reset.
+    n : int
+        Control steps.
+
+    Returns
+    -------
+    numpy.ndarray
+        (n, 19): noise (11), dropped flags (4), gust draws (3), observation time (s).
+    """
+    sensors, wind = plant._sensors, plant._wind_model
+    rows = np.zeros((n, _TRUTH + 8))
+    rng = sensors._rng
+    channels = [(offset, size, std) for (offset, size), std in zip(_CHANNELS, sensors._std)]
+    dropout = sensors.noise.dropout_prob
+    if dropout > 0:
+        for k in range(n):
+            for c, (offset, size, std) in enumerate(channels):
+                if std > 0:
+                    rows[k, offset:offset + size] = std * rng.standard_normal(size)
+                if rng.random() < dropout:
+                    rows[k, _TRUTH + c] = 1.0
+    else:
+        noisy = [(offset, size, std) for offset, size, std in channels if std > 0]
+        draws = rng.standard_normal((n, sum(size for _, size, _ in noisy)))
+        column = 0
+        for offset, size, std in noisy:
+            rows[:, offset:offset + size] = std * draws[:, column:column + size]
+            column += size
+    if wind.params.gust_std_mps > 0:
+        rows[:, _TRUTH + 4:_TRUTH + 7] = wind._rng.standard_normal((n, 3))
+    rows[:, _TRUTH + 7] = np.arange(1, n + 1) * plant.control_dt_s
+    return rows
+
+
+def fly(plant: Plant, estimator: Estimator, controller: Controller, reference: Reference,
+        n: int, plant_rng: np.random.Generator, controller_rng: np.random.Generator
+        ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Fly up to `n` control steps; the parts are reset first, as in `slungload.simulate`.
+
+    Parameters
+    ----------
+    plant, estimator, controller, reference
+        The parts, for which `applies` holds.
+    n : int
+        Control steps.
+    plant_rng, controller_rng : numpy.random.Generator
+        The streams of `slungload.closed_loop.episode_seeds`.
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        The trace rows (steps, len(`TRACE_COLUMNS`)), the swing covariance per step
+        (steps, 2, 2; NaN) and each ``Controller.act``'s wall time (steps,) ns.
+    """
+    observation = plant.reset(plant_rng)
+    estimator.reset()
+    controller.reset(controller_rng)
+    first = estimator.update(observation, np.zeros(3))
+    inputs = draw_inputs(plant, n)
+    stepper, sensors, wind = plant._stepper, plant._sensors, plant._wind_model
+    function = _compiled_loop_step_function(stepper.n_inner, stepper.state_size > STATE_SIZE)
+    n_x = stepper.state_size
+    latency = sensors.noise.latency_steps
+    dt = plant.control_dt_s
+
+    carry = np.zeros(n_x + _ESTIMATE + 5)
+    carry[:n_x] = plant._state
+    carry[n_x:n_x + _ESTIMATE] = np.concatenate([
+        first.quad_position_m, first.quad_velocity_mps, first.load_position_m, first.load_velocity_mps,
+        first.swing_rad, first.swing_rate_radps])
+    carry[n_x + _ESTIMATE + 2:] = wind._gust
+    accel, step, tension = np.zeros(3), np.zeros(_STEP), np.zeros(stepper.n_inner)
+    const = np.concatenate([param_vector(plant.params), [plant.inner_dt_s, 1.0 if latency else 0.0],
+                            wind._mean, [wind._phi, wind._drive]])
+    carry_next, screens_truth = np.zeros_like(carry), np.zeros(_SCREENS + _TRUTH)
+    buffer, evaluate = function.buffer()
+    for i, arr in enumerate((carry, accel, step, const)):
+        buffer.set_arg(i, memoryview(arr))
+    for i, arr in enumerate((carry_next, tension, screens_truth)):
+        buffer.set_res(i, memoryview(arr))
+
+    carries = np.zeros((n + 1, carry.size))
+    carries[0] = carry
+    screens = np.zeros((n + 1, _SCREENS + _TRUTH))
+    screens[0, _SCREENS:] = np.concatenate(plant._truth())
+    commands = np.zeros((n, 3))
+    swing_cov = np.full((n, 2, 2), np.nan)
+    step_ns = np.zeros(n, dtype=np.int64)
+    swing_screen_rad = math.radians(plant.limits.max_swing_deg) * (1.0 - 1e-9)
+    box_screen_m = plant.limits.box_half_width_m * (1.0 - 1e-9)
+    e = n_x
+    steps = 0
+    for k in range(n):
+        t = k * dt
+        row = carries[k]
+        estimate = Estimate(t, row[e:e + 3], row[e + 3:e + 6], row[e + 6:e + 9], row[e + 9:e + 12],
+                            row[e + 12:e + 14], row[e + 14:e + 16], swing_cov[k])
+        started = time.perf_counter_ns()
+        command = np.asarray(controller.act(t, estimate, reference), dtype=float)
+        step_ns[k] = time.perf_counter_ns() - started
+        if command.shape != (3,):
+            raise ValueError(f"command must have shape (3,), got {command.shape}")
+        if not all(map(math.isfinite, command.tolist())):
+            raise ValueError(f"command must be finite, got {command.tolist()}")
+        commands[k] = command
+        accel[:] = command
+        steps = k + 1
+        if plant._pending_events and plant._pending_events[0].t_s <= t + 1e-9:
+            plant._state, plant._step_index = carry[:n_x].copy(), k
+            plant._apply_due_events()
+            carry[:n_x] = plant._state
+            const[:len(ParamVector._fields)] = param_vector(plant.params)
+        step[:_TRUTH + 8] = inputs[k]
+        if latency:
+            step[_TRUTH + 8:] = screens[max(0, k + 1 - latency), _SCREENS:]
+        evaluate()
+        carries[k + 1] = carry_next
+        screens[k + 1] = screens_truth
+        carry[:] = carry_next
+        total, swing_abs, box, q_z, _ = screens_truth[:_SCREENS].tolist()
+        if not math.isfinite(total) or swing_abs > swing_screen_rad or box > box_screen_m or q_z >= 0.0:
+            plant._state, plant._step_index = carry[:n_x].copy(), k + 1
+            plant._check_divergence()
+            if plant.diverged:
+                break
+
+    _leave_as_per_step_loop(plant, estimator, carries, screens, inputs, tension, steps, latency)
+    return _trace(reference, carries, screens, commands, steps, dt, n_x), swing_cov[:steps], step_ns[:steps]
+
+
+def _leave_as_per_step_loop(plant: Plant, estimator: PassThroughEstimator, carries: np.ndarray, screens: np.ndarray,
+                            inputs: np.ndarray, tension: np.ndarray, steps: int, latency: int) -> None:
+    n_x = plant._stepper.state_size
+    last = carries[steps]
+    plant._state = last[:n_x].copy()
+    plant._step_index = steps
+    plant.tension_N = tension.copy()
+    plant.slack_steps = int(round(float(np.sum(screens[1:steps + 1, 4]))))
+    plant.inner_steps = steps * plant._stepper.n_inner
+    plant._stepper.set_params(plant.params, plant.inner_dt_s)
+    wind = plant._wind_model
+    wind._gust = last[n_x + _ESTIMATE + 2:].copy()
+    plant.wind_mps = wind._mean + wind._gust
+    history: deque[tuple[np.ndarray, ...]] = deque(maxlen=latency + 1)
+    for j in range(steps - latency, steps + 1):
+        truth = screens[max(0, j), _SCREENS:]
+        history.append(tuple(truth[offset:offset + size].copy() for offset, size in _CHANNELS))
+    plant._sensors._history = history
+    # The estimator last saw the observation of the last step flown (index steps - 1).
+    seen = carries[steps - 1]
+    est = seen[n_x:n_x + _ESTIMATE]
+    estimator._value = {"quad_position_m": est[0:3].copy(), "quad_velocity_mps": est[3:6].copy(),
+                        "load_position_m": est[6:9].copy(), "swing_rad": est[12:14].copy()}
+    estimator._rate = {"load_position_m": est[9:12].copy(), "swing_rad": est[14:16].copy()}
+    t_valid_load, t_valid_swing = seen[n_x + _ESTIMATE:n_x + _ESTIMATE + 2].tolist()
+    t_last = (steps - 1) * plant.control_dt_s
+    estimator._t_valid = {"quad_position_m": t_last, "quad_velocity_mps": t_last,
+                          "load_position_m": t_valid_load, "swing_rad": t_valid_swing}
+
+
+def _trace(reference: Reference, carries: np.ndarray, screens: np.ndarray, commands: np.ndarray, steps: int,
+           dt: float, n_x: int) -> np.ndarray:
+    data = np.empty((steps, len(TRACE_COLUMNS)))
+    data[:, 0] = np.arange(steps) * dt
+    ref = np.array([reference.sample(t).pos for t in data[:, 0].tolist()]).reshape(steps, 3)
+    state = carries[:steps]
+    truth = screens[:steps, _SCREENS:]
+    data[:, 1:4] = ref
+    data[:, 4:7] = state[:, 0:3]
+    data[:, 7:10] = truth[:, 0:3]
+    data[:, 10:12] = truth[:, 9:11]
+    data[:, 12:14] = state[:, n_x + 12:n_x + 14]
+    data[:, 14:17] = commands[:steps]
+    # As the per-step loop computes it (a dot product), so the two agree to the last bit.
+    data[:, 17] = [math.sqrt(d.dot(d)) for d in ref - state[:, 0:3]]
+    return data
