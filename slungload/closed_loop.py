@@ -80,6 +80,11 @@ def simulate(plant: Plant, estimator: Estimator, controller: Controller, referen
     (`episode_seeds`). The parts are reset first; a controller keeps what it learned in
     earlier episodes (pass one with ``learning = False`` to replay a policy).
 
+    When `slungload.compiled_loop.applies` (the stock sensors, wind model and stepper, the
+    pass-through estimator, no observer), all but the controller runs in one compiled
+    call per step (`slungload.compiled_loop.fly`); otherwise each part is called in turn
+    in Python. Both give the same numbers (docs/conventions.md, "The control loop").
+
     Parameters
     ----------
     plant : Plant

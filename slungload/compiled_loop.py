@@ -42,7 +42,7 @@ from slungload.estimation.base import Estimator
 from slungload.estimation.passthrough import PassThroughEstimator
 from slungload.plant.disturbances import WindModel
 from slungload.plant.dynamics import LAG_SIZE, STATE_SIZE, ParamVector, param_vector
-from slungload.plant.integrator import _control_step_function, compile_function
+from slungload.plant.integrator import ControlStepper, _control_step_function, compile_function
 from slungload.plant.sensors import Sensors
 from slungload.plant.simulator import Plant
 from slungload.reference import Reference
@@ -63,7 +63,8 @@ def applies(plant: Plant, estimator: Estimator, observers: Sequence[Any]) -> boo
     Parameters
     ----------
     plant : Plant
-        The plant; its sensors and wind model must be the stock `Sensors` and `WindModel`.
+        The plant; its sensors and wind model must be the stock `Sensors` and `WindModel`,
+        and it must step with the stock `ControlStepper.step` (not one patched in).
     estimator : Estimator
         Must be a `PassThroughEstimator` (exactly that class).
     observers : sequence
@@ -75,7 +76,8 @@ def applies(plant: Plant, estimator: Estimator, observers: Sequence[Any]) -> boo
         True when nothing but the controller needs Python at each step.
     """
     return (not observers and type(estimator) is PassThroughEstimator
-            and type(plant._sensors) is Sensors and type(plant._wind_model) is WindModel)
+            and type(plant._sensors) is Sensors and type(plant._wind_model) is WindModel
+            and getattr(plant._stepper.step, "__func__", None) is ControlStepper.step)
 
 
 @functools.lru_cache(maxsize=8)

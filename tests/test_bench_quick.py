@@ -4,17 +4,20 @@ from __future__ import annotations
 
 import json
 import math
+from pathlib import Path
 
 import pytest
 
-from slungload.bench import GROUPS
+import slungload
+from slungload.bench import GROUPS, plant
 from slungload.bench.controllers import ENTRIES
 from slungload.bench.lspi import OPTION_VARIANTS
 from slungload.bench.studies import QUICK, headline
 from slungload.cli import main
 
 EXPECTED = {
-    "plant": ["sim_realtime_factor_pd", "sim_episode_s_pd", "sim_control_steps_per_s_pd"],
+    "plant": ["sim_realtime_factor_pd", "sim_episode_s_pd", "sim_control_steps_per_s_pd",
+              "sim_realtime_factor_pd_per_step", "sim_speedup_compiled_loop"],
     "estimation": [f"estimator_{kind}_update_us_median" for kind in ("none", "kalman", "ukf")],
     "studies": ["study_headline_runs", "study_headline_wall_s", "study_headline_report_s", "study_workers2_speedup",
                 "study_workers1_s_per_run", *(f"study_peak_rss_mb_{n}_runs" for n in QUICK.rss_runs)],
@@ -52,3 +55,13 @@ def test_bench_help_offers_the_quick_mode(capsys):
     with pytest.raises(SystemExit):
         main(["bench", "--help"])
     assert "--quick" in capsys.readouterr().out
+
+
+@pytest.mark.slow
+def test_the_plant_group_times_a_baseline_checkout_beside_this_one(monkeypatch):
+    root = Path(slungload.__file__).resolve().parent.parent
+    monkeypatch.setenv(plant.BASELINE_ENV, str(root))
+    figures = plant.run(quick=True)
+    assert figures["sim_speedup_vs_baseline"] > 0.0
+    assert figures["sim_realtime_factor_pd_baseline"] > 0.0
+    assert f"imported {root / 'slungload'}" in figures["sim_baseline"]

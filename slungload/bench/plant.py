@@ -1,24 +1,82 @@
 """Real-time factor of a PD closed-loop episode (inner loop 500 Hz, control 50 Hz), and
-where its time goes."""
+where its time goes.
+
+The same episode is timed three ways in one run, interleaved round by round so that a
+change of the machine's load hits each alike: as `slungload.simulate` flies it (the
+compiled loop, `slungload.compiled_loop`), step by step in Python (the loop an observer
+gets, here one that does nothing), and, when ``SLUNGLOAD_BENCH_BASELINE`` names another
+checkout of slungload (say a worktree of an earlier commit), with that checkout's code in
+a subprocess. Each figure is the best episode of all rounds; the load average is printed
+beside them.
+"""
 
 from __future__ import annotations
 
 import cProfile
+import json
+import os
 import pstats
+import subprocess
+import sys
 import time
+from pathlib import Path
 from typing import Any
 
 from slungload.plant.integrator import ControlStepper
 from slungload.studies import load_scenario, run_episode
 
-__all__ = ["run"]
+__all__ = ["BASELINE_ENV", "run"]
 
-_PARTS = {"plant": ("simulator.py", "step"), "controller": ("pd.py", "act"),
-          "estimator": ("passthrough.py", "update"), "compiled RK4": ("integrator.py", "step")}
+BASELINE_ENV = "SLUNGLOAD_BENCH_BASELINE"
+"""Environment variable: a folder holding another checkout of slungload to time beside this one."""
+
+_PARTS = {"controller": ("pd.py", "act"), "reference": ("trajectories.py", "sample")}
+
+# Runs in the baseline checkout; it uses only names every version of slungload.studies has.
+_BASELINE_SCRIPT = """
+import json, sys, time
+import slungload
+from slungload.studies import load_scenario, run_episode
+overrides, repeats = json.loads(sys.argv[1]), int(sys.argv[2])
+scenario = load_scenario("line", overrides or None)
+run_episode(scenario.replace(duration_s=min(1.0, scenario.duration_s)))
+best = float("inf")
+for _ in range(repeats):
+    started = time.perf_counter()
+    run_episode(scenario)
+    best = min(best, time.perf_counter() - started)
+print(json.dumps({"best_s": best, "module": slungload.__file__}))
+"""
+
+
+def _ignore_step(*_: Any) -> None:
+    """An observer that does nothing: with it, the loop runs step by step in Python."""
+
+
+def _best(repeats: int, fly: Any) -> float:
+    best = float("inf")
+    for _ in range(repeats):
+        started = time.perf_counter()
+        fly()
+        best = min(best, time.perf_counter() - started)
+    return best
+
+
+def _baseline(folder: str, overrides: dict[str, Any] | None, repeats: int) -> tuple[float, str]:
+    env = dict(os.environ, PYTHONPATH=folder)
+    out = subprocess.run([sys.executable, "-c", _BASELINE_SCRIPT, json.dumps(overrides or {}), str(repeats)],
+                         cwd=folder, env=env, capture_output=True, text=True, check=True)
+    result = json.loads(out.stdout.strip().splitlines()[-1])
+    return float(result["best_s"]), str(result["module"])
+
+
+def _commit(folder: str) -> str:
+    out = subprocess.run(["git", "-C", folder, "rev-parse", "--short", "HEAD"], capture_output=True, text=True)
+    return out.stdout.strip() or "unknown commit"
 
 
 def run(quick: bool = False) -> dict[str, Any]:
-    """Real-time factor and time shares of a PD episode on the ``line`` scenario.
+    """Real-time factors and time shares of a PD episode on the ``line`` scenario.
 
     Parameters
     ----------
@@ -28,15 +86,26 @@ def run(quick: bool = False) -> dict[str, Any]:
     Returns
     -------
     dict
-        Figure name to value (times in us or s as the name says) or text.
+        Figure name to value (times in us or s as the name says, real-time factors and
+        speed-ups as plain ratios) or text.
     """
-    scenario = load_scenario("line", {"duration_s": 0.5, "settle_s": 0.0} if quick else None)
+    overrides = {"duration_s": 0.5, "settle_s": 0.0} if quick else None
+    scenario = load_scenario("line", overrides)
     run_episode(scenario.replace(duration_s=min(1.0, scenario.duration_s)))
-    best = float("inf")
-    for _ in range(1 if quick else 5):
-        started = time.perf_counter()
-        run_episode(scenario)
-        best = min(best, time.perf_counter() - started)
+    run_episode(scenario.replace(duration_s=min(1.0, scenario.duration_s)), observers=[_ignore_step])
+    baseline_folder = os.environ.get(BASELINE_ENV)
+    rounds, repeats = (1, 1) if quick else (3, 3)
+    load_before = os.getloadavg()
+    compiled = per_step = baseline = float("inf")
+    baseline_module = ""
+    for _ in range(rounds):
+        compiled = min(compiled, _best(repeats, lambda: run_episode(scenario)))
+        per_step = min(per_step, _best(repeats, lambda: run_episode(scenario, observers=[_ignore_step])))
+        if baseline_folder:
+            seconds, baseline_module = _baseline(baseline_folder, overrides, repeats)
+            baseline = min(baseline, seconds)
+    load_after = os.getloadavg()
+
     profile = cProfile.Profile()
     profile.enable()
     run_episode(scenario)
@@ -50,10 +119,19 @@ def run(quick: bool = False) -> dict[str, Any]:
             if func == name and path.endswith(file_name):
                 cumulative[label] = cumulative.get(label, 0.0) + cumtime
     shares = ", ".join(f"{k} {v / total:.0%}" for k, v in cumulative.items())
-    return {
-        "sim_realtime_factor_pd": scenario.duration_s / best,
-        "sim_episode_s_pd": best,
-        "sim_control_steps_per_s_pd": scenario.steps / best,
-        "sim_compiled": str(ControlStepper(10, False).compiled),
-        "sim_time_share_cprofile": shares + " (rest: runner, reference, trace)",
+    figures: dict[str, Any] = {
+        "sim_realtime_factor_pd": scenario.duration_s / compiled,
+        "sim_episode_s_pd": compiled,
+        "sim_control_steps_per_s_pd": scenario.steps / compiled,
+        "sim_realtime_factor_pd_per_step": scenario.duration_s / per_step,
+        "sim_speedup_compiled_loop": per_step / compiled,
     }
+    if baseline_folder:
+        figures["sim_realtime_factor_pd_baseline"] = scenario.duration_s / baseline
+        figures["sim_speedup_vs_baseline"] = baseline / compiled
+        figures["sim_baseline"] = f"{BASELINE_ENV}={baseline_folder} ({_commit(baseline_folder)}, " \
+                                  f"imported {Path(baseline_module).parent})"
+    figures["sim_load_average"] = f"{load_before[0]:.2f} before, {load_after[0]:.2f} after (1 min, {os.cpu_count()} cores)"
+    figures["sim_compiled"] = str(ControlStepper(10, False).compiled)
+    figures["sim_time_share_cprofile"] = shares + " (rest: the compiled step, the loop, the trace)"
+    return figures
