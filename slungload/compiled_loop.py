@@ -283,16 +283,16 @@ def _leave_as_per_step_loop(plant: Plant, estimator: PassThroughEstimator, carri
         truth = screens[max(0, j), _SCREENS:]
         history.append(tuple(truth[offset:offset + size].copy() for offset, size in _CHANNELS))
     plant._sensors._history = history
-    # The estimator last saw the observation of the last step flown (index steps - 1).
-    seen = carries[steps - 1]
-    est = seen[n_x:n_x + _ESTIMATE]
-    estimator._value = {"quad_position_m": est[0:3].copy(), "quad_velocity_mps": est[3:6].copy(),
-                        "load_position_m": est[6:9].copy(), "swing_rad": est[12:14].copy()}
-    estimator._rate = {"load_position_m": est[9:12].copy(), "swing_rad": est[14:16].copy()}
-    t_valid_load, t_valid_swing = seen[n_x + _ESTIMATE:n_x + _ESTIMATE + 2].tolist()
-    t_last = (steps - 1) * plant.control_dt_s
-    estimator._t_valid = {"quad_position_m": t_last, "quad_velocity_mps": t_last,
-                          "load_position_m": t_valid_load, "swing_rad": t_valid_swing}
+    # The estimator last saw the observation of the last step flown (index steps - 1);
+    # a channel's reading time is that of its last observation not dropped (the first
+    # one never is).
+    est = carries[steps - 1, n_x:n_x + _ESTIMATE]
+    valid = np.ones((steps, 4), dtype=bool)
+    valid[1:] = inputs[:steps - 1, _TRUTH:_TRUTH + 4] == 0.0
+    t_valid = [float(np.flatnonzero(valid[:, c])[-1]) * plant.control_dt_s for c in range(4)]
+    last = [est[0:3], est[3:6], est[6:9], est[12:14]]
+    estimator.set_state(np.concatenate(
+        [np.concatenate([[1.0], value, [t]]) for value, t in zip(last, t_valid)] + [est[9:12], est[14:16]]))
 
 
 def _trace(reference: Reference, carries: np.ndarray, screens: np.ndarray, commands: np.ndarray, steps: int,

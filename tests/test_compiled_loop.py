@@ -61,9 +61,7 @@ def assert_same_episode(fast, slow):
     assert (fast_plant.slack_steps, fast_plant.inner_steps) == (slow_plant.slack_steps, slow_plant.inner_steps)
     assert (fast_plant.diverged, fast_plant.divergence_reason) == (slow_plant.diverged, slow_plant.divergence_reason)
     assert fast_plant.params == slow_plant.params
-    for name in ("load_position_m", "swing_rad"):
-        np.testing.assert_allclose(fast_estimator._value[name], slow_estimator._value[name], rtol=1e-12, atol=1e-15)
-        np.testing.assert_allclose(fast_estimator._rate[name], slow_estimator._rate[name], rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(fast_estimator.get_state(), slow_estimator.get_state(), rtol=1e-12, atol=1e-15)
 
 
 NOISE = SensorNoise(quad_position_std_m=0.01, quad_velocity_std_mps=0.02, load_position_std_m=0.01,
