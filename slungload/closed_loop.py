@@ -111,7 +111,7 @@ def simulate(plant: Plant, estimator: Estimator, controller: Controller, referen
     """
     plant_rng, controller_rng = episode_seeds(seed)
     n = int(round(duration_s / plant.control_dt_s))
-    if compiled_loop.applies(plant, estimator, observers):
+    if n > 0 and compiled_loop.applies(plant, estimator, observers):
         data, swing_cov, step_ns = compiled_loop.fly(plant, estimator, controller, reference, n, plant_rng,
                                                      controller_rng)
     else:

@@ -179,7 +179,7 @@ def fly(plant: Plant, estimator: Estimator, controller: Controller, reference: R
     plant, estimator, controller, reference
         The parts, for which `applies` holds.
     n : int
-        Control steps.
+        Control steps, >= 1.
     plant_rng, controller_rng : numpy.random.Generator
         The streams of `slungload.closed_loop.episode_seeds`.
 

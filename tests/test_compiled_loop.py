@@ -141,3 +141,9 @@ def test_a_bad_command_is_refused_on_either_path(command, message, observers):
     plant, estimator, _ = build()
     with pytest.raises(ValueError, match=message):
         simulate(plant, estimator, _Returns(command), Line(), duration_s=1.0, seed=1, observers=observers)
+
+
+def test_an_episode_of_no_steps_leaves_the_estimator_unused():
+    plant, estimator, controller = build()
+    flown = simulate(plant, estimator, controller, Line(), duration_s=0.0, seed=1)
+    assert flown.metrics["steps"] == 0 and not estimator.get_state().any()
