@@ -3,7 +3,7 @@
 When nothing needs per-step Python but the controller (`applies`: the stock sensors and
 wind model, the pass-through estimator, no observer), `fly` runs an episode with one
 call per control step of a CasADi Function, generated to C and compiled like the
-plant's own step (`slungload.plant.integrator.compile_function`), that does what
+plant's own step (`slungload.plant.codegen.compile_function`), that does what
 `Plant.step`, `Sensors.measure` and `PassThroughEstimator.update` do in Python:
 
 1. the wind of the step, ``mean + gust``, and the next gust ``phi gust + drive z``
@@ -42,7 +42,8 @@ from slungload.estimation.base import Estimator
 from slungload.estimation.passthrough import PassThroughEstimator
 from slungload.plant.disturbances import WindModel
 from slungload.plant.dynamics import LAG_SIZE, STATE_SIZE, ParamVector, param_vector
-from slungload.plant.integrator import ControlStepper, _control_step_function, compile_function
+from slungload.plant.codegen import compilation_enabled, compile_function, find_compiler
+from slungload.plant.integrator import ControlStepper, _control_step_function
 from slungload.plant.sensors import Sensors
 from slungload.plant.simulator import Plant
 from slungload.reference import Reference
@@ -119,7 +120,10 @@ def _loop_step_function(n_inner: int, with_lag: bool) -> ca.Function:
 
 @functools.lru_cache(maxsize=8)
 def _compiled_loop_step_function(n_inner: int, with_lag: bool) -> ca.Function:
-    return compile_function(_loop_step_function(n_inner, with_lag)) or _loop_step_function(n_inner, with_lag)
+    function = _loop_step_function(n_inner, with_lag)
+    compiler = find_compiler() if compilation_enabled() else None
+    compiled = compile_function(function, "closed loop", compiler) if compiler is not None else None
+    return compiled if compiled is not None else function
 
 
 def draw_inputs(plant: Plant, n: int) -> np.ndarray:

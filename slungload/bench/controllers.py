@@ -63,7 +63,9 @@ SECONDS = 10.0
 
 
 class TimedController(Controller):
-    """Delegates to `inner` and records the wall time of each ``act`` (ns) in `ns`.
+    """Delegates to `inner` and records the wall time of each ``act`` (ns) in `ns`, and the
+    processor time this process spent in it (all threads, ns) in `cpu_ns`: on a loaded
+    machine the wall time also holds the time the process waited for a core.
 
     Parameters
     ----------
@@ -76,6 +78,7 @@ class TimedController(Controller):
         self.name = inner.name
         self.command_limit_mps2 = inner.command_limit_mps2
         self.ns: list[int] = []
+        self.cpu_ns: list[int] = []
 
     def reset(self, rng: np.random.Generator) -> None:
         """Reset the inner controller and forget the recorded times.
@@ -87,6 +90,7 @@ class TimedController(Controller):
         """
         self.inner.reset(rng)
         self.ns.clear()
+        self.cpu_ns.clear()
 
     def act(self, t: float, estimate: Estimate, reference: Reference) -> np.ndarray:
         """The inner controller's command, timing the call.
@@ -105,9 +109,10 @@ class TimedController(Controller):
         numpy.ndarray
             The (3,) acceleration command, m/s^2.
         """
-        started = time.perf_counter_ns()
+        started, cpu_started = time.perf_counter_ns(), time.process_time_ns()
         command = self.inner.act(t, estimate, reference)
         self.ns.append(time.perf_counter_ns() - started)
+        self.cpu_ns.append(time.process_time_ns() - cpu_started)
         return command
 
     def stats(self) -> dict[str, Any]:

@@ -78,7 +78,7 @@ class MPCController(Controller):
     ----------
     lqr : LQRController
         Gives the terminal cost and the fallback action.
-    backend : LinearMPC or NonlinearMPC
+    backend : LinearMPC, RealTimeIterationMPC or NonlinearMPC
         The optimiser.
     """
 
@@ -103,6 +103,9 @@ class MPCController(Controller):
                                           model.gravity_mps2, self.control_dt_s, options.horizon,
                                           options.lqr.max_accel_mps2, max_swing_rad, step_change, options.qp_solver,
                                           options.offset_free, options.swing_constraint == "soft")
+        elif options.nlp_scheme == "rti":
+            from slungload.controllers.mpc.rti import RealTimeIterationMPC
+            self.backend = RealTimeIterationMPC(model, self.horizontal, self.vertical, options, self.control_dt_s)
         else:
             from slungload.controllers.mpc.nonlinear import NonlinearMPC
             self.backend = NonlinearMPC(model, self.horizontal, self.vertical, options, self.control_dt_s)
