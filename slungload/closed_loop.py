@@ -14,6 +14,7 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
+from slungload import compiled_loop
 from slungload.controllers.base import Controller
 from slungload.estimate import Estimate
 from slungload.estimation.base import Estimator
@@ -182,6 +183,11 @@ def simulate(plant: Plant, estimator: Estimator, controller: Controller, referen
     (`episode_seeds`). The parts are reset first; a controller keeps what it learned in
     earlier episodes (pass one with ``learning = False`` to replay a policy).
 
+    When `slungload.compiled_loop.applies` (the stock sensors, wind model and stepper, the
+    pass-through estimator, no observer), all but the controller runs in one compiled
+    call per step (`slungload.compiled_loop.fly`); otherwise `ClosedLoop` calls each part
+    in turn in Python. Both give the same numbers (docs/conventions.md, "The control loop").
+
     Parameters
     ----------
     plant : Plant
@@ -206,6 +212,12 @@ def simulate(plant: Plant, estimator: Estimator, controller: Controller, referen
     Simulation
         The trace (SI, angles in rad), the swing covariance per step (rad^2) and the metrics.
     """
+    n = int(round(duration_s / plant.control_dt_s))
+    if n > 0 and compiled_loop.applies(plant, estimator, observers):
+        data, swing_cov, step_ns = compiled_loop.fly(plant, estimator, controller, reference, n, *episode_seeds(seed))
+        trace = {name: data[:, i].copy() for i, name in enumerate(TRACE_COLUMNS)}
+        return Simulation(trace, swing_cov, _metrics(trace, step_ns / 1e3, plant, estimator, controller,
+                                                     settle_s=settle_s, seed=seed))
     loop = ClosedLoop(plant, estimator, controller, reference, duration_s=duration_s, seed=seed, settle_s=settle_s,
                       observers=observers)
     loop.reset()
