@@ -18,6 +18,11 @@ from slungload.estimation.registry import EstimatorContext, register_estimator
 from slungload.plant.params import HUMMINGBIRD, PlantParams
 from slungload.plant.sensors import Observation, SensorNoise
 
+__all__ = [
+    "PassThroughOptions",
+    "PassThroughEstimator",
+]
+
 _CHANNELS = ("quad_position_m", "quad_velocity_mps", "load_position_m", "swing_rad")
 _SIZES = {"quad_position_m": 3, "quad_velocity_mps": 3, "load_position_m": 3, "swing_rad": 2}
 

@@ -27,6 +27,35 @@ import numpy as np
 
 from slungload.plant.params import PlantParams
 
+__all__ = [
+    "STATE_SIZE",
+    "LAG_SIZE",
+    "LOAD_POSITION",
+    "LOAD_VELOCITY",
+    "CABLE_DIRECTION",
+    "CABLE_RATE",
+    "QUATERNION",
+    "BODY_RATE",
+    "Ops",
+    "FLOAT_OPS",
+    "ParamVector",
+    "param_vector",
+    "dot",
+    "cross",
+    "rotation_columns",
+    "drag_force",
+    "rigid_body_terms",
+    "full_derivative",
+    "state_derivative",
+    "cable_tension",
+    "swing_angles",
+    "cable_from_swing",
+    "quad_position",
+    "quad_velocity",
+    "hover_state",
+    "mechanical_energy_J",
+]
+
 STATE_SIZE = 19
 LAG_SIZE = 4
 LOAD_POSITION = slice(0, 3)
@@ -91,10 +120,12 @@ def param_vector(params: PlantParams) -> ParamVector:
 
 
 def dot(a: Sequence[Any], b: Sequence[Any]) -> Any:
+    """Scalar product of two 3-vectors given as scalars (floats or CasADi symbols)."""
     return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 
 
 def cross(a: Sequence[Any], b: Sequence[Any]) -> list[Any]:
+    """Cross product ``a x b`` of two 3-vectors given as scalars (floats or CasADi symbols)."""
     return [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
 
 

@@ -36,6 +36,13 @@ from slungload.plant.dynamics import (
 from slungload.plant.flight_controller import flight_control_terms
 from slungload.plant.params import PlantParams
 
+__all__ = [
+    "CASADI_OPS",
+    "inner_step_terms",
+    "rk4_step",
+    "ControlStepper",
+]
+
 CASADI_OPS = Ops(ca.sqrt, ca.fmin, ca.fmax)
 
 

@@ -15,6 +15,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+__all__ = [
+    "SensorNoise",
+    "Observation",
+    "Sensors",
+]
+
 
 @dataclass(frozen=True)
 class SensorNoise:

@@ -23,6 +23,12 @@ from slungload.plant.integrator import ControlStepper
 from slungload.plant.params import HUMMINGBIRD, PlantParams
 from slungload.plant.sensors import Observation, SensorNoise, Sensors
 
+__all__ = [
+    "DivergenceLimits",
+    "inner_steps_per_control_step",
+    "Plant",
+]
+
 
 @dataclass(frozen=True)
 class DivergenceLimits:

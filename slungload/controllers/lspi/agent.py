@@ -48,6 +48,14 @@ from slungload.controllers.lspi.kernel import StepKernel
 from slungload.controllers.lspi.persistence import Basis, basis_from_dict, read_agent_file, write_agent_file
 from slungload.controllers.lspi.quadratic import QuadraticBasis
 
+__all__ = [
+    "LSPIAgentOptions",
+    "discount_from_horizon",
+    "decay_from_half_life",
+    "LSPIAgent",
+    "guarded_solve",
+]
+
 @dataclass(frozen=True)
 class LSPIAgentOptions:
     """Learning parameters of `LSPIAgent`, per control step (dimensionless unless stated).

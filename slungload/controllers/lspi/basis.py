@@ -22,6 +22,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+__all__ = [
+    "chebyshev_values",
+    "tensor_product",
+    "ChebyshevBasis",
+]
+
 
 def _affine_clip(values: np.ndarray, gain: np.ndarray, offset: np.ndarray) -> np.ndarray:
     """``-1 + 2 (values - lo) / (hi - lo)`` clipped to ``[-1, 1]``, with ``gain = 2 / (hi - lo)``

@@ -15,6 +15,12 @@ from functools import lru_cache
 import numpy as np
 from numpy.polynomial import chebyshev as cheb
 
+__all__ = [
+    "cheb_to_power",
+    "exact_maximum",
+    "grid_maximum",
+]
+
 
 @lru_cache(maxsize=16)
 def cheb_to_power(order: int) -> np.ndarray:

@@ -18,6 +18,11 @@ import numpy as np
 
 from slungload.controllers.lspi.basis import ChebyshevBasis
 
+__all__ = [
+    "build_step_function",
+    "StepKernel",
+]
+
 
 def _chebyshev(xi: ca.SX, order: int) -> list[ca.SX]:
     values = [ca.SX(1.0), xi]

@@ -16,6 +16,16 @@ import numpy as np
 from slungload.controllers.lspi.basis import ChebyshevBasis
 from slungload.controllers.lspi.quadratic import QuadraticBasis
 
+__all__ = [
+    "FILE_FORMAT",
+    "FILE_VERSION",
+    "WINDOW_ARRAYS",
+    "Basis",
+    "write_agent_file",
+    "basis_from_dict",
+    "read_agent_file",
+]
+
 FILE_FORMAT = "slungload-lspi-agent"
 FILE_VERSION = 1
 WINDOW_ARRAYS = ("window_phi", "window_reward", "window_psi_next")

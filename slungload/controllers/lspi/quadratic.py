@@ -26,6 +26,10 @@ import numpy as np
 
 from slungload.controllers.lspi.basis import _affine_clip
 
+__all__ = [
+    "QuadraticBasis",
+]
+
 
 @dataclass(frozen=True)
 class QuadraticBasis:

@@ -103,6 +103,12 @@ from slungload.estimate import Estimate
 from slungload.plant.params import PlantParams
 from slungload.reference import Reference
 
+__all__ = [
+    "LSPITrackerOptions",
+    "tracker_options_from_table",
+    "LSPITracker",
+]
+
 _PD_KEYS = tuple(table_keys(PDOptions))
 _PAPER_GAMMA = 0.9
 _DEFAULT_EPS_DECAY = 0.015

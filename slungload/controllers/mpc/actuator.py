@@ -37,6 +37,18 @@ from slungload.plant.flight_controller import flight_control_terms
 from slungload.plant.linear_model import zero_order_hold
 from slungload.plant.params import PlantParams
 
+__all__ = [
+    "STEP_MPS2",
+    "DURATION_S",
+    "DT_S",
+    "ACTUATOR_MODELS",
+    "MIN_TIME_CONSTANT_S",
+    "ActuatorModel",
+    "step_response",
+    "identify_actuator",
+    "ActuatorStates",
+]
+
 STEP_MPS2 = 1.0
 """Size of the identification step (m/s^2), small enough to stay far from the tilt limit."""
 DURATION_S = 0.5

@@ -21,6 +21,13 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 
+__all__ = [
+    "CondensedAxis",
+    "condense",
+    "difference_matrix",
+    "disturbance_response",
+]
+
 
 @dataclass(frozen=True)
 class CondensedAxis:

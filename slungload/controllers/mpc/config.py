@@ -8,6 +8,16 @@ from dataclasses import dataclass
 from slungload.controllers.lqr import LQROptions
 from slungload.controllers.mpc.actuator import ACTUATOR_MODELS
 
+__all__ = [
+    "MODELS",
+    "QP_SOLVERS",
+    "NLP_SCHEMES",
+    "NLP_SOLVERS",
+    "NLP_QP_SOLVERS",
+    "SWING_CONSTRAINTS",
+    "MPCOptions",
+]
+
 MODELS = ("linear", "nonlinear")
 QP_SOLVERS = ("daqp", "osqp", "proxqp", "qrqp")
 NLP_SCHEMES = ("sqp", "rti")

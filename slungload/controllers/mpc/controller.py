@@ -61,6 +61,10 @@ from slungload.estimate import Estimate
 from slungload.plant.params import PlantParams
 from slungload.reference import Reference
 
+__all__ = [
+    "MPCController",
+]
+
 
 class MPCController(Controller):
     """Constrained MPC with reference preview (see module docstring).

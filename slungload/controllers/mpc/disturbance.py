@@ -32,6 +32,15 @@ from slungload.controllers.mpc.prediction import DISTURBANCE_SIZE, DISTURBANCE_S
 from slungload.estimate import Estimate
 from slungload.plant.process_noise import van_loan_covariance
 
+__all__ = [
+    "INITIAL_ACCEL_STD_MPS2",
+    "INITIAL_OFFSET_STD_M",
+    "INITIAL_RATE_STD",
+    "INITIAL_ACTUATOR_STD_MPS2",
+    "augmented_filter",
+    "DisturbanceObserver",
+]
+
 if TYPE_CHECKING:
     from filterpy.kalman import KalmanFilter
 

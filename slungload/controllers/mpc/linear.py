@@ -41,6 +41,14 @@ from slungload.controllers.mpc.prediction import (
     vertical_reference_rows,
 )
 
+__all__ = [
+    "FEASIBILITY_TOL",
+    "SOFT_SWING_WEIGHT_LINEAR",
+    "SOFT_SWING_WEIGHT_QUADRATIC",
+    "PLUGIN_OPTIONS",
+    "LinearMPC",
+]
+
 FEASIBILITY_TOL = 1e-6
 """Largest accepted constraint violation of a QP solution (m/s^2 or rad)."""
 

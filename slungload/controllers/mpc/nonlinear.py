@@ -57,6 +57,21 @@ from slungload.controllers.mpc.prediction import (
 )
 from slungload.plant.params import PlantParams
 
+__all__ = [
+    "FEASIBILITY_TOL",
+    "pendulum_dynamics",
+    "rk4",
+    "rk4_step",
+    "extended_dynamics",
+    "cable_state",
+    "ShootingProblem",
+    "build_problem",
+    "initial_state",
+    "shifted",
+    "cold_start",
+    "NonlinearMPC",
+]
+
 FEASIBILITY_TOL = 1e-5
 """Largest accepted constraint violation of an NLP solution (m, m/s or dimensionless)."""
 

@@ -57,6 +57,20 @@ from slungload.controllers.mpc.actuator import ActuatorModel
 from slungload.plant.linear_model import zero_order_hold
 from slungload.plant.params import PlantParams
 
+__all__ = [
+    "HORIZONTAL_DISTURBANCES",
+    "VERTICAL_DISTURBANCES",
+    "AxisPrediction",
+    "horizontal_prediction",
+    "vertical_prediction",
+    "detectability_rank",
+    "actuator_reference",
+    "DISTURBANCE_SIZE",
+    "DISTURBANCE_SLICES",
+    "horizontal_reference_rows",
+    "vertical_reference_rows",
+]
+
 HORIZONTAL_DISTURBANCES = ("vehicle_accel_mps2", "load_accel_mps2", "load_offset_m")
 VERTICAL_DISTURBANCES = ("vehicle_accel_mps2", "load_offset_m")
 

@@ -11,6 +11,10 @@ import numpy as np
 
 from slungload.reference import Reference
 
+__all__ = [
+    "PreviewWindow",
+]
+
 
 class PreviewWindow:
     """Reference samples at ``t + k dt``, shifted by one sample a step when it can be.
