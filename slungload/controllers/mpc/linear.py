@@ -163,52 +163,13 @@ class LinearMPC:
                 cond, x0 = self.z, state[2 * n_h:]
                 rows, u_ref = vertical_reference_rows(pos[2, :], vel[2, :], acc[2, :], jerk[2, :], length,
                                                       model.actuator, d)
-            refs = ca.vertcat(*rows)
-            g = (ca.mtimes(cond.G_x, x0) - ca.mtimes(cond.G_r, ca.vec(refs[:, 1:]))
-                 - 2.0 * cond.r_input * u_ref[:N].T)
-            phi_d = None
-            if d is not None:
-                phi_d = disturbance_response(model.Ad, model.Ed, N)
-                g = g + ca.mtimes(ca.DM(cond.G_r @ phi_d), d)
-            rows, slack_column, lower, upper = [], [], [], []
-            if axis < 2:
-                free = ca.mtimes(cond.Phi[2::n_h], x0)   # swing_k with u = 0
-                if phi_d is not None:
-                    free = free + ca.mtimes(ca.DM(phi_d[2::n_h]), d)
-                swing_rows = cond.Gamma[2::n_h]
-                if self.soft_swing:
-                    # swing - slack <= max and swing + slack >= -max (module docstring).
-                    rows += [swing_rows, swing_rows]
-                    slack_column += [-np.ones(N), np.ones(N)]
-                    lower += [-ca.inf * ca.DM.ones(N, 1), -max_swing - free]
-                    upper += [max_swing - free, ca.inf * ca.DM.ones(N, 1)]
-                else:
-                    rows.append(swing_rows)
-                    slack_column.append(np.zeros(N))
-                    lower.append(-max_swing - free)
-                    upper.append(max_swing - free)
-            if step_change is not None:
-                first = ca.vertcat(u_prev[axis], ca.DM.zeros(N - 1, 1))
-                rows.append(difference_matrix(N))
-                slack_column.append(np.zeros(N))
-                lower.append(first - step_change)
-                upper.append(first + step_change)
-            A = np.vstack(rows) if rows else np.zeros((0, N))
-            lba = ca.vertcat(*lower) if lower else ca.DM(0, 1)
-            uba = ca.vertcat(*upper) if upper else ca.DM(0, 1)
-            bound = max_accel * ca.DM.ones(N, 1)
-            if self.soft_swing and axis < 2:
-                A = np.hstack([A, np.concatenate(slack_column)[:, None]])
-                H = scipy.linalg.block_diag(cond.H, 2.0 * SOFT_SWING_WEIGHT_QUADRATIC)
-                solution = _conic(plugin, N + 1, A.shape[0])(
-                    h=ca.DM(H), g=ca.vertcat(g, SOFT_SWING_WEIGHT_LINEAR), a=ca.DM(A), lba=lba, uba=uba,
-                    lbx=ca.vertcat(-bound, 0.0), ubx=ca.vertcat(bound, ca.inf))["x"]
-                u, slack = solution[:N], solution[N]
+            g, phi_d = self._axis_gradient(cond, model, x0, ca.vertcat(*rows), u_ref, d)
+            A, lba, uba, slack_column = self._axis_constraints(axis, cond, x0, phi_d, d, u_prev, max_swing,
+                                                               step_change)
+            A, solution, u, slack = self._axis_solve(axis, cond, g, A, lba, uba, slack_column, max_accel, plugin)
+            if slack is not None:
                 slacks.append(slack)
                 violations.append(-slack)
-            else:
-                solution = u = _conic(plugin, N, A.shape[0])(h=ca.DM(cond.H), g=g, a=ca.DM(A), lba=lba, uba=uba,
-                                                                lbx=-bound, ubx=bound)["x"]
             plans.append(u.T)
             violations.append(ca.mmax(ca.fabs(u)) - max_accel)
             if A.shape[0]:
@@ -224,6 +185,73 @@ class LinearMPC:
             outputs.append(ca.mmax(ca.vertcat(*slacks)))
             output_names.append("slack")
         return ca.Function("linear_mpc_step", inputs, outputs, names, output_names)
+
+    def _axis_gradient(self, cond: CondensedAxis, model: AxisPrediction, x0: ca.MX, refs: ca.MX, u_ref: ca.MX,
+                       d: ca.MX | None) -> tuple[ca.MX, np.ndarray | None]:
+        """The QP gradient of one axis over its input plan, and the plan's response to the
+        disturbance (None without the offset-free observer)."""
+        N = self.horizon
+        g = (ca.mtimes(cond.G_x, x0) - ca.mtimes(cond.G_r, ca.vec(refs[:, 1:]))
+             - 2.0 * cond.r_input * u_ref[:N].T)
+        phi_d = None
+        if d is not None:
+            phi_d = disturbance_response(model.Ad, model.Ed, N)
+            g = g + ca.mtimes(ca.DM(cond.G_r @ phi_d), d)
+        return g, phi_d
+
+    def _axis_constraints(self, axis: int, cond: CondensedAxis, x0: ca.MX, phi_d: np.ndarray | None,
+                          d: ca.MX | None, u_prev: ca.MX, max_swing: float, step_change: float | None,
+                          ) -> tuple[np.ndarray, ca.MX, ca.MX, list[np.ndarray]]:
+        """Rows ``lba <= A u <= uba`` of one axis (swing bound on x and y, command step
+        change) and the slack's column of each block."""
+        N = self.horizon
+        n_h = self.horizontal.states
+        rows, slack_column, lower, upper = [], [], [], []
+        if axis < 2:
+            free = ca.mtimes(cond.Phi[2::n_h], x0)   # swing_k with u = 0
+            if phi_d is not None:
+                free = free + ca.mtimes(ca.DM(phi_d[2::n_h]), d)
+            swing_rows = cond.Gamma[2::n_h]
+            if self.soft_swing:
+                # swing - slack <= max and swing + slack >= -max (module docstring).
+                rows += [swing_rows, swing_rows]
+                slack_column += [-np.ones(N), np.ones(N)]
+                lower += [-ca.inf * ca.DM.ones(N, 1), -max_swing - free]
+                upper += [max_swing - free, ca.inf * ca.DM.ones(N, 1)]
+            else:
+                rows.append(swing_rows)
+                slack_column.append(np.zeros(N))
+                lower.append(-max_swing - free)
+                upper.append(max_swing - free)
+        if step_change is not None:
+            first = ca.vertcat(u_prev[axis], ca.DM.zeros(N - 1, 1))
+            rows.append(difference_matrix(N))
+            slack_column.append(np.zeros(N))
+            lower.append(first - step_change)
+            upper.append(first + step_change)
+        A = np.vstack(rows) if rows else np.zeros((0, N))
+        lba = ca.vertcat(*lower) if lower else ca.DM(0, 1)
+        uba = ca.vertcat(*upper) if upper else ca.DM(0, 1)
+        return A, lba, uba, slack_column
+
+    def _axis_solve(self, axis: int, cond: CondensedAxis, g: ca.MX, A: np.ndarray, lba: ca.MX, uba: ca.MX,
+                    slack_column: list[np.ndarray], max_accel: float, plugin: str,
+                    ) -> tuple[np.ndarray, ca.MX, ca.MX, ca.MX | None]:
+        """One axis's QP as a CasADi expression: its constraint rows over the solution (with
+        the slack's column when the swing bound is soft), the solution (slack last), its input
+        plan, and the slack (None with a hard bound)."""
+        N = self.horizon
+        bound = max_accel * ca.DM.ones(N, 1)
+        if self.soft_swing and axis < 2:
+            A = np.hstack([A, np.concatenate(slack_column)[:, None]])
+            H = scipy.linalg.block_diag(cond.H, 2.0 * SOFT_SWING_WEIGHT_QUADRATIC)
+            solution = _conic(plugin, N + 1, A.shape[0])(
+                h=ca.DM(H), g=ca.vertcat(g, SOFT_SWING_WEIGHT_LINEAR), a=ca.DM(A), lba=lba, uba=uba,
+                lbx=ca.vertcat(-bound, 0.0), ubx=ca.vertcat(bound, ca.inf))["x"]
+            return A, solution, solution[:N], solution[N]
+        solution = _conic(plugin, N, A.shape[0])(h=ca.DM(cond.H), g=g, a=ca.DM(A), lba=lba, uba=uba,
+                                                 lbx=-bound, ubx=bound)["x"]
+        return A, solution, solution, None
 
     def reset(self) -> None:
         """Forget the solve times and relaxed steps of the previous episode."""
