@@ -177,6 +177,94 @@ class ShootingProblem:
     gravity_mps2: float
 
 
+def _state_layout(horizontal: AxisPrediction, vertical: AxisPrediction) -> tuple[list, np.ndarray]:
+    """The actuator model of each axis (x, y, z; None without one) and where each axis'
+    actuator states start in the NLP state (its last entry the state size)."""
+    actuators = [horizontal.actuator, horizontal.actuator, vertical.actuator]
+    xi_sizes = [0 if actuator is None else actuator.states for actuator in actuators]
+    return actuators, np.cumsum([NX] + xi_sizes)
+
+
+def _reference_terms(preview: ca.SX, horizon: int, dt_s: float) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX]:
+    """Reference position, velocity, acceleration and jerk (3, N+1) of the preview symbol
+    (9, N+2); the jerk is the forward difference of the acceleration over `dt_s` (s)."""
+    N = horizon
+    pos, vel, acc = preview[0:3, :N + 1], preview[3:6, :N + 1], preview[6:9, :N + 1]
+    jerk = (preview[6:9, 1:] - preview[6:9, :N + 1]) / dt_s
+    return pos, vel, acc, jerk
+
+
+def _step_function(nx: int, offset_free: bool, dt_s: float, cable_length_m: float, gravity_mps2: float,
+                   actuators: list) -> ca.Function:
+    """The shooting dynamics: one RK4 control step ``(x, u[, d]) -> x_next`` of the plain
+    pendulum model, or of `extended_dynamics` with actuator states or disturbances."""
+    L, g = cable_length_m, gravity_mps2
+    x_sym, a_sym = ca.SX.sym("x", nx), ca.SX.sym("a", NU)
+    if nx == NX and not offset_free:
+        return ca.Function("rk4", [x_sym, a_sym], [rk4_step(x_sym, a_sym, dt_s, L, g)])
+    d_sym = ca.SX.sym("d", DISTURBANCE_SIZE) if offset_free else None
+    step_inputs = [x_sym, a_sym] + ([d_sym] if d_sym is not None else [])
+    return ca.Function("rk4", step_inputs, [rk4(
+        lambda x, u: extended_dynamics(x, u, L, g, actuators, d_sym), x_sym, a_sym, dt_s)])
+
+
+def _stage_errors(k: int, xk: ca.SX, reference: tuple[ca.SX, ca.SX, ca.SX, ca.SX], disturbance: ca.SX | None,
+                  actuators: list, xi_start: np.ndarray, cable_length_m: float,
+                  gravity_mps2: float) -> tuple[list[ca.SX], ca.SX]:
+    """The error coordinates of each axis (x, y, z) at stage `k` (module docstring) and the
+    reference input (3,) m/s^2 of that stage."""
+    pos, vel, acc, jerk = reference
+    L, g = cable_length_m, gravity_mps2
+    errors, input_refs = [], []
+    for i in range(3):
+        d = None if disturbance is None else disturbance[DISTURBANCE_SLICES[i]]
+        xi = xk[int(xi_start[i]):int(xi_start[i + 1])]
+        if i < 2:
+            rows, u_ref = horizontal_reference_rows(pos[i, k], vel[i, k], acc[i, k], jerk[i, k], L, g,
+                                                    actuators[i], d)
+            model_state = ca.vertcat(xk[i], xk[3 + i], xk[6 + i], xk[9 + i], xi)
+        else:
+            rows, u_ref = vertical_reference_rows(pos[2, k], vel[2, k], acc[2, k], jerk[2, k], L,
+                                                  actuators[2], d)
+            model_state = ca.vertcat(xk[2], xk[5], xi)
+        errors.append(model_state - ca.vertcat(*rows))
+        input_refs.append(u_ref)
+    return errors, ca.vertcat(*input_refs)
+
+
+def _add_stage_cost(cost: ca.SX, errors: list[ca.SX], weights: list[np.ndarray], uk: ca.SX | None,
+                    u_ref: ca.SX, r_input: ca.DM) -> ca.SX:
+    """`cost` plus the stage's state terms ``e' W e`` per axis, then (unless `uk` is None,
+    the terminal stage) the input term ``R (u - u_ref)^2``, added term by term."""
+    for e, weight in zip(errors, weights):
+        cost += ca.bilin(ca.DM(weight), e, e)
+    if uk is not None:
+        du = uk - u_ref
+        cost += ca.dot(r_input * du, du)
+    return cost
+
+
+def _shooting_gap(step: ca.Function, xk: ca.SX, uk: ca.SX, x_next: ca.SX, disturbance: ca.SX | None) -> ca.SX:
+    """The multiple-shooting continuity rows ``x_{k+1} - step(x_k, u_k[, d])`` (nx,)."""
+    step_args = [xk, uk] + ([disturbance] if disturbance is not None else [])
+    return x_next - step(*step_args)
+
+
+def _swing_rows(xk: ca.SX, tan_max: float) -> list[ca.SX]:
+    """The four swing-bound rows (each <= 0) of state `xk`: ``|q_x| <= tan(max_swing) (-q_z)``,
+    the same for ``q_y``."""
+    depth = -xk[8] * tan_max
+    return [xk[6] - depth, -xk[6] - depth, xk[7] - depth, -xk[7] - depth]
+
+
+def _variable_indices(nx: int, horizon: int) -> tuple[np.ndarray, np.ndarray]:
+    """`ShootingProblem.x_index` (N+1, nx) and `u_index` (N, 3) of the stage-wise variables."""
+    N = horizon
+    x_index = np.array([[(nx + NU) * k + i for i in range(nx)] for k in range(N + 1)])
+    u_index = np.array([[nx * (k + 1) + NU * k + i for i in range(NU)] for k in range(N)])
+    return x_index, u_index
+
+
 def build_problem(params: PlantParams, horizontal: AxisPrediction, vertical: AxisPrediction, config: MPCOptions,
                   dt_s: float) -> ShootingProblem:
     """The `ShootingProblem` of `params` (the nominal model), the `prediction.AxisPrediction`
@@ -185,42 +273,14 @@ def build_problem(params: PlantParams, horizontal: AxisPrediction, vertical: Axi
     N = config.horizon
     L, g = params.cable_length_m, params.gravity_mps2
     tan_max = math.tan(math.radians(config.max_swing_deg))
-    actuators = [horizontal.actuator, horizontal.actuator, vertical.actuator]
-    xi_sizes = [0 if actuator is None else actuator.states for actuator in actuators]
-    xi_start = np.cumsum([NX] + xi_sizes)
+    actuators, xi_start = _state_layout(horizontal, vertical)
     nx = int(xi_start[-1])
     X = ca.SX.sym("X", nx, N + 1)
     U = ca.SX.sym("U", NU, N)
     preview = ca.SX.sym("preview", 9, N + 2)   # column k: reference pos, vel, acc at t + k dt
-    pos, vel, acc = preview[0:3, :N + 1], preview[3:6, :N + 1], preview[6:9, :N + 1]
-    jerk = (preview[6:9, 1:] - preview[6:9, :N + 1]) / dt_s
+    reference = _reference_terms(preview, N, dt_s)
     disturbance = ca.SX.sym("disturbance", DISTURBANCE_SIZE) if config.offset_free else None
-
-    x_sym, a_sym = ca.SX.sym("x", nx), ca.SX.sym("a", NU)
-    if nx == NX and disturbance is None:
-        step = ca.Function("rk4", [x_sym, a_sym], [rk4_step(x_sym, a_sym, dt_s, L, g)])
-    else:
-        d_sym = ca.SX.sym("d", DISTURBANCE_SIZE) if disturbance is not None else None
-        step_inputs = [x_sym, a_sym] + ([d_sym] if d_sym is not None else [])
-        step = ca.Function("rk4", step_inputs, [rk4(
-            lambda x, u: extended_dynamics(x, u, L, g, actuators, d_sym), x_sym, a_sym, dt_s)])
-
-    def axis_errors(k: int, xk: ca.SX) -> tuple[list[ca.SX], ca.SX]:
-        errors, input_refs = [], []
-        for i in range(3):
-            d = None if disturbance is None else disturbance[DISTURBANCE_SLICES[i]]
-            xi = xk[int(xi_start[i]):int(xi_start[i + 1])]
-            if i < 2:
-                rows, u_ref = horizontal_reference_rows(pos[i, k], vel[i, k], acc[i, k], jerk[i, k], L, g,
-                                                        actuators[i], d)
-                model_state = ca.vertcat(xk[i], xk[3 + i], xk[6 + i], xk[9 + i], xi)
-            else:
-                rows, u_ref = vertical_reference_rows(pos[2, k], vel[2, k], acc[2, k], jerk[2, k], L,
-                                                      actuators[2], d)
-                model_state = ca.vertcat(xk[2], xk[5], xi)
-            errors.append(model_state - ca.vertcat(*rows))
-            input_refs.append(u_ref)
-        return errors, ca.vertcat(*input_refs)
+    step = _step_function(nx, disturbance is not None, dt_s, L, g, actuators)
 
     r_input = ca.DM([horizontal.R[0, 0], horizontal.R[0, 0], vertical.R[0, 0]])
     cost = 0
@@ -233,31 +293,25 @@ def build_problem(params: PlantParams, horizontal: AxisPrediction, vertical: Axi
     for k in range(N + 1):
         xk = X[:, k]
         weights = [axis.P if k == N else axis.Q for axis in (horizontal, horizontal, vertical)]
-        errors, u_ref = axis_errors(k, xk)
-        for e, weight in zip(errors, weights):
-            cost += ca.bilin(ca.DM(weight), e, e)
+        errors, u_ref = _stage_errors(k, xk, reference, disturbance, actuators, xi_start, L, g)
+        cost = _add_stage_cost(cost, errors, weights, U[:, k] if k < N else None, u_ref, r_input)
         if k < N:
-            du = U[:, k] - u_ref
-            cost += ca.dot(r_input * du, du)
             gap_rows.append(np.arange(len(lbg), len(lbg) + nx))
-            step_args = [xk, U[:, k]] + ([disturbance] if disturbance is not None else [])
-            constraints.append(X[:, k + 1] - step(*step_args))
+            constraints.append(_shooting_gap(step, xk, U[:, k], X[:, k + 1], disturbance))
             lbg += [0.0] * nx
             ubg += [0.0] * nx
         if k > 0:
-            depth = -xk[8] * tan_max   # |q_x| <= tan(max_swing) (-q_z), same for q_y
             swing_rows.append(np.arange(len(lbg), len(lbg) + 4))
-            constraints += [xk[6] - depth, -xk[6] - depth, xk[7] - depth, -xk[7] - depth]
+            constraints += _swing_rows(xk, tan_max)
             lbg += [-ca.inf] * 4
             ubg += [0.0] * 4
 
     w = ca.vertcat(*[ca.vertcat(X[:, k], U[:, k]) for k in range(N)], X[:, N])
     p = ca.vec(preview) if disturbance is None else ca.vertcat(ca.vec(preview), disturbance)
+    x_index, u_index = _variable_indices(nx, N)
     return ShootingProblem(
         w=w, p=p, cost=cost, g=ca.vertcat(*constraints), lbg=np.array(lbg), ubg=np.array(ubg), step=step,
-        disturbance=disturbance,
-        x_index=np.array([[(nx + NU) * k + i for i in range(nx)] for k in range(N + 1)]),
-        u_index=np.array([[nx * (k + 1) + NU * k + i for i in range(NU)] for k in range(N)]),
+        disturbance=disturbance, x_index=x_index, u_index=u_index,
         gap_rows=np.array(gap_rows), swing_rows=np.array(swing_rows), nx=nx, horizon=N,
         horizontal_states=horizontal.states, max_accel_mps2=config.lqr.max_accel_mps2,
         max_swing_rad=math.radians(config.max_swing_deg), dt_s=dt_s, cable_length_m=L, gravity_mps2=g)
