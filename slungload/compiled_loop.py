@@ -31,7 +31,8 @@ import functools
 import math
 import time
 from collections import deque
-from typing import Any, Sequence
+from dataclasses import dataclass
+from typing import Any, Callable, Sequence
 
 import casadi as ca
 import numpy as np
@@ -193,17 +194,56 @@ def fly(plant: Plant, estimator: Estimator, controller: Controller, reference: R
         The trace rows (steps, len(`TRACE_COLUMNS`)), the swing covariance per step
         (steps, 2, 2; NaN) and each ``Controller.act``'s wall time (steps,) ns.
     """
+    first = _reset(plant, estimator, controller, plant_rng, controller_rng)
+    inputs = draw_inputs(plant, n)
+    loop = _bind_loop_step(plant, first)
+    flown = _run_steps(plant, controller, reference, loop, inputs, n)
+    latency = plant._sensors.noise.latency_steps
+    _leave_as_per_step_loop(plant, estimator, flown.carries, flown.screens, inputs, loop.tension, flown.steps, latency)
+    trace = _trace(reference, flown.carries, flown.screens, flown.commands, flown.steps, plant.control_dt_s,
+                   plant._stepper.state_size)
+    return trace, flown.swing_cov[:flown.steps], flown.step_ns[:flown.steps]
+
+
+@dataclass(frozen=True)
+class _LoopStep:
+    """The loop-step Function bound to the arrays it reads and writes in place."""
+
+    evaluate: Callable[[], None]
+    buffer: Any          # owns the bindings; kept alive as long as `evaluate` is used
+    carry: np.ndarray
+    accel: np.ndarray
+    step: np.ndarray
+    const: np.ndarray
+    carry_next: np.ndarray
+    tension: np.ndarray
+    screens_truth: np.ndarray
+
+
+@dataclass(frozen=True)
+class _Flown:
+    """What `_run_steps` records: rows ``0..steps`` of carries and screens are filled."""
+
+    carries: np.ndarray
+    screens: np.ndarray
+    commands: np.ndarray
+    swing_cov: np.ndarray
+    step_ns: np.ndarray
+    steps: int
+
+
+def _reset(plant: Plant, estimator: Estimator, controller: Controller, plant_rng: np.random.Generator,
+           controller_rng: np.random.Generator) -> Estimate:
     observation = plant.reset(plant_rng)
     estimator.reset()
     controller.reset(controller_rng)
-    first = estimator.update(observation, np.zeros(3))
-    inputs = draw_inputs(plant, n)
-    stepper, sensors, wind = plant._stepper, plant._sensors, plant._wind_model
+    return estimator.update(observation, np.zeros(3))
+
+
+def _bind_loop_step(plant: Plant, first: Estimate) -> _LoopStep:
+    stepper, wind = plant._stepper, plant._wind_model
     function = _compiled_loop_step_function(stepper.n_inner, stepper.state_size > STATE_SIZE)
     n_x = stepper.state_size
-    latency = sensors.noise.latency_steps
-    dt = plant.control_dt_s
-
     carry = np.zeros(n_x + _ESTIMATE + 5)
     carry[:n_x] = plant._state
     carry[n_x:n_x + _ESTIMATE] = np.concatenate([
@@ -211,7 +251,8 @@ def fly(plant: Plant, estimator: Estimator, controller: Controller, reference: R
         first.swing_rad, first.swing_rate_radps])
     carry[n_x + _ESTIMATE + 2:] = wind._gust
     accel, step, tension = np.zeros(3), np.zeros(_STEP), np.zeros(stepper.n_inner)
-    const = np.concatenate([param_vector(plant.params), [plant.inner_dt_s, 1.0 if latency else 0.0],
+    const = np.concatenate([param_vector(plant.params),
+                            [plant.inner_dt_s, 1.0 if plant._sensors.noise.latency_steps else 0.0],
                             wind._mean, [wind._phi, wind._drive]])
     carry_next, screens_truth = np.zeros_like(carry), np.zeros(_SCREENS + _TRUTH)
     buffer, evaluate = function.buffer()
@@ -219,7 +260,15 @@ def fly(plant: Plant, estimator: Estimator, controller: Controller, reference: R
         buffer.set_arg(i, memoryview(arr))
     for i, arr in enumerate((carry_next, tension, screens_truth)):
         buffer.set_res(i, memoryview(arr))
+    return _LoopStep(evaluate, buffer, carry, accel, step, const, carry_next, tension, screens_truth)
 
+
+def _run_steps(plant: Plant, controller: Controller, reference: Reference, loop: _LoopStep,
+               inputs: np.ndarray, n: int) -> _Flown:
+    n_x = plant._stepper.state_size
+    latency = plant._sensors.noise.latency_steps
+    dt = plant.control_dt_s
+    carry, step, screens_truth = loop.carry, loop.step, loop.screens_truth
     carries = np.zeros((n + 1, carry.size))
     carries[0] = carry
     screens = np.zeros((n + 1, _SCREENS + _TRUTH))
@@ -236,37 +285,44 @@ def fly(plant: Plant, estimator: Estimator, controller: Controller, reference: R
         row = carries[k]
         estimate = Estimate(t, row[e:e + 3], row[e + 3:e + 6], row[e + 6:e + 9], row[e + 9:e + 12],
                             row[e + 12:e + 14], row[e + 14:e + 16], swing_cov[k])
-        started = time.perf_counter_ns()
-        command = np.asarray(controller.act(t, estimate, reference), dtype=float)
-        step_ns[k] = time.perf_counter_ns() - started
-        if command.shape != (3,):
-            raise ValueError(f"command must have shape (3,), got {command.shape}")
-        if not all(map(math.isfinite, command.tolist())):
-            raise ValueError(f"command must be finite, got {command.tolist()}")
-        commands[k] = command
-        accel[:] = command
+        commands[k], step_ns[k] = _act(controller, t, estimate, reference)
+        loop.accel[:] = commands[k]
         steps = k + 1
         if plant._pending_events and plant._pending_events[0].t_s <= t + 1e-9:
-            plant._state, plant._step_index = carry[:n_x].copy(), k
-            plant._apply_due_events()
-            carry[:n_x] = plant._state
-            const[:len(ParamVector._fields)] = param_vector(plant.params)
+            _apply_plant_events(plant, loop, k)
         step[:_TRUTH + 8] = inputs[k]
         if latency:
             step[_TRUTH + 8:] = screens[max(0, k + 1 - latency), _SCREENS:]
-        evaluate()
-        carries[k + 1] = carry_next
+        loop.evaluate()
+        carries[k + 1] = loop.carry_next
         screens[k + 1] = screens_truth
-        carry[:] = carry_next
+        carry[:] = loop.carry_next
         total, swing_abs, box, q_z, _ = screens_truth[:_SCREENS].tolist()
         if not math.isfinite(total) or swing_abs > swing_screen_rad or box > box_screen_m or q_z >= 0.0:
             plant._state, plant._step_index = carry[:n_x].copy(), k + 1
             plant._check_divergence()
             if plant.diverged:
                 break
+    return _Flown(carries, screens, commands, swing_cov, step_ns, steps)
 
-    _leave_as_per_step_loop(plant, estimator, carries, screens, inputs, tension, steps, latency)
-    return _trace(reference, carries, screens, commands, steps, dt, n_x), swing_cov[:steps], step_ns[:steps]
+
+def _act(controller: Controller, t: float, estimate: Estimate, reference: Reference) -> tuple[np.ndarray, int]:
+    started = time.perf_counter_ns()
+    command = np.asarray(controller.act(t, estimate, reference), dtype=float)
+    elapsed_ns = time.perf_counter_ns() - started
+    if command.shape != (3,):
+        raise ValueError(f"command must have shape (3,), got {command.shape}")
+    if not all(map(math.isfinite, command.tolist())):
+        raise ValueError(f"command must be finite, got {command.tolist()}")
+    return command, elapsed_ns
+
+
+def _apply_plant_events(plant: Plant, loop: _LoopStep, k: int) -> None:
+    n_x = plant._stepper.state_size
+    plant._state, plant._step_index = loop.carry[:n_x].copy(), k
+    plant._apply_due_events()
+    loop.carry[:n_x] = plant._state
+    loop.const[:len(ParamVector._fields)] = param_vector(plant.params)
 
 
 def _leave_as_per_step_loop(plant: Plant, estimator: PassThroughEstimator, carries: np.ndarray, screens: np.ndarray,
