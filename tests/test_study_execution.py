@@ -295,8 +295,14 @@ def test_a_diverged_run_counts_as_a_failure(tmp_path):
 
 def test_a_ctrl_c_that_a_library_swallows_still_stops_the_study_and_its_run_is_not_recorded(tmp_path):
     study = tiny(controllers=["pd", "test-swallow"], seeds=1)
-    status = run_study(study, tmp_path, progress=False)
+    # A suite started as a background job inherits SIGINT ignored, and then no Ctrl-C can
+    # arrive: give this test the handler of an interactive run.
+    inherited = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        status = run_study(study, tmp_path, progress=False)
+    finally:
+        after = signal.signal(signal.SIGINT, inherited)
     rows = read_rows(tmp_path / "runs.csv")
     assert status.interrupted
     assert [r["controller"] for r in rows] == ["pd"] and rows[0]["status"] == "ok"
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    assert after is signal.default_int_handler
