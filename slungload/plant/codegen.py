@@ -1,7 +1,9 @@
 """CasADi Functions generated to C, compiled once per machine and cached on disk.
 
-The simulator's control step (`slungload.plant.integrator`) and the real-time iteration
-MPC's linearisation (`slungload.controllers.mpc.rti`) run through here. The library's
+The simulator's control step (`slungload.plant.integrator`), the closed loop's compiled
+step (`slungload.compiled_loop`), the LSPI tracker's step
+(`slungload.controllers.lspi.compiled`) and the real-time iteration MPC's linearisation
+(`slungload.controllers.mpc.rti`) run through here. The library's
 name is a hash of the generated source and the CasADi version, so a changed Function
 or CasADi builds a new one; several processes may build at once (the last rename wins
 atomically). ``SLUNGLOAD_COMPILE=0`` turns compilation off; without a writable cache
