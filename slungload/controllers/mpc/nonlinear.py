@@ -265,21 +265,21 @@ def _variable_indices(nx: int, horizon: int) -> tuple[np.ndarray, np.ndarray]:
     return x_index, u_index
 
 
-def build_problem(params: PlantParams, horizontal: AxisPrediction, vertical: AxisPrediction, config: MPCOptions,
+def build_problem(model: PlantParams, horizontal: AxisPrediction, vertical: AxisPrediction, options: MPCOptions,
                   dt_s: float) -> ShootingProblem:
-    """The `ShootingProblem` of `params` (the nominal model), the `prediction.AxisPrediction`
-    of each axis (weights, DARE terminal cost, actuator models), `config` and the
+    """The `ShootingProblem` of `model` (the nominal model), the `prediction.AxisPrediction`
+    of each axis (weights, DARE terminal cost, actuator models), `options` and the
     prediction step `dt_s` (s)."""
-    N = config.horizon
-    L, g = params.cable_length_m, params.gravity_mps2
-    tan_max = math.tan(math.radians(config.max_swing_deg))
+    N = options.horizon
+    L, g = model.cable_length_m, model.gravity_mps2
+    tan_max = math.tan(math.radians(options.max_swing_deg))
     actuators, xi_start = _state_layout(horizontal, vertical)
     nx = int(xi_start[-1])
     X = ca.SX.sym("X", nx, N + 1)
     U = ca.SX.sym("U", NU, N)
     preview = ca.SX.sym("preview", 9, N + 2)   # column k: reference pos, vel, acc at t + k dt
     reference = _reference_terms(preview, N, dt_s)
-    disturbance = ca.SX.sym("disturbance", DISTURBANCE_SIZE) if config.offset_free else None
+    disturbance = ca.SX.sym("disturbance", DISTURBANCE_SIZE) if options.offset_free else None
     step = _step_function(nx, disturbance is not None, dt_s, L, g, actuators)
 
     r_input = ca.DM([horizontal.R[0, 0], horizontal.R[0, 0], vertical.R[0, 0]])
@@ -313,8 +313,8 @@ def build_problem(params: PlantParams, horizontal: AxisPrediction, vertical: Axi
         w=w, p=p, cost=cost, g=ca.vertcat(*constraints), lbg=np.array(lbg), ubg=np.array(ubg), step=step,
         disturbance=disturbance, x_index=x_index, u_index=u_index,
         gap_rows=np.array(gap_rows), swing_rows=np.array(swing_rows), nx=nx, horizon=N,
-        horizontal_states=horizontal.states, max_accel_mps2=config.lqr.max_accel_mps2,
-        max_swing_rad=math.radians(config.max_swing_deg), dt_s=dt_s, cable_length_m=L, gravity_mps2=g)
+        horizontal_states=horizontal.states, max_accel_mps2=options.lqr.max_accel_mps2,
+        max_swing_rad=math.radians(options.max_swing_deg), dt_s=dt_s, cable_length_m=L, gravity_mps2=g)
 
 
 def initial_state(problem: ShootingProblem, state: np.ndarray) -> np.ndarray | None:
@@ -351,13 +351,13 @@ class NonlinearMPC:
     """The NLP of the module docstring solved to convergence every step (``nlp_scheme =
     "sqp"``), warm-started from the previous solution shifted by one step.
 
-    `params` the nominal model; `horizontal`, `vertical` the `prediction.AxisPrediction`
-    (weights, DARE terminal cost, actuator models); `config` the `MPCOptions`; `dt_s` the prediction step (s).
+    `model` the nominal model; `horizontal`, `vertical` the `prediction.AxisPrediction`
+    (weights, DARE terminal cost, actuator models); `options` the `MPCOptions`; `dt_s` the prediction step (s).
     """
 
-    def __init__(self, params: PlantParams, horizontal: AxisPrediction, vertical: AxisPrediction, config: MPCOptions,
+    def __init__(self, model: PlantParams, horizontal: AxisPrediction, vertical: AxisPrediction, options: MPCOptions,
                  dt_s: float) -> None:
-        self.problem = problem = build_problem(params, horizontal, vertical, config, dt_s)
+        self.problem = problem = build_problem(model, horizontal, vertical, options, dt_s)
         self.horizon = problem.horizon
         self.dt_s = dt_s
         self.length = problem.cable_length_m
@@ -366,22 +366,22 @@ class NonlinearMPC:
         self.max_swing_rad = problem.max_swing_rad
         self.nx = problem.nx
         self.horizontal_states = problem.horizontal_states
-        self.offset_free = config.offset_free
+        self.offset_free = options.offset_free
         self._u_index, self._x_index = problem.u_index, problem.x_index
-        options: dict = {"expand": True, "print_time": False, "error_on_fail": False}
-        if config.nlp_solver == "ipopt":
-            options["ipopt"] = {"print_level": 0, "max_iter": config.nlp_max_iter, "tol": 1e-6,
-                                "acceptable_tol": 1e-4, "warm_start_init_point": "yes", "mu_init": 1e-3,
-                                "sb": "yes", "linear_solver": "mumps", "max_wall_time": 0.2}
+        solver_options: dict = {"expand": True, "print_time": False, "error_on_fail": False}
+        if options.nlp_solver == "ipopt":
+            solver_options["ipopt"] = {"print_level": 0, "max_iter": options.nlp_max_iter, "tol": 1e-6,
+                                       "acceptable_tol": 1e-4, "warm_start_init_point": "yes", "mu_init": 1e-3,
+                                       "sb": "yes", "linear_solver": "mumps", "max_wall_time": 0.2}
         else:
             # qrqp's default of 1000 active-set iterations lets an infeasible QP take seconds.
             qp_options = ({"print_iter": False, "print_header": False, "print_info": False, "max_iter": 100}
-                          if config.nlp_qp_solver == "qrqp" else {})
-            options.update({"qpsol": config.nlp_qp_solver, "max_iter": config.nlp_max_iter, "print_header": False,
-                            "print_iteration": False, "print_status": False,
-                            "qpsol_options": {**qp_options, "error_on_fail": False}})
-        self.solver = ca.nlpsol("nonlinear_mpc", config.nlp_solver, {"x": problem.w, "p": problem.p,
-                                                                    "f": problem.cost, "g": problem.g}, options)
+                          if options.nlp_qp_solver == "qrqp" else {})
+            solver_options.update({"qpsol": options.nlp_qp_solver, "max_iter": options.nlp_max_iter,
+                                   "print_header": False, "print_iteration": False, "print_status": False,
+                                   "qpsol_options": {**qp_options, "error_on_fail": False}})
+        self.solver = ca.nlpsol("nonlinear_mpc", options.nlp_solver, {"x": problem.w, "p": problem.p,
+                                                                    "f": problem.cost, "g": problem.g}, solver_options)
         self._lbg = problem.lbg
         self._ubg = problem.ubg
         self._n_w = problem.w.numel()

@@ -162,15 +162,15 @@ class RealTimeIterationMPC:
     """The NLP of `slungload.controllers.mpc.nonlinear` by one SQP iteration a step (module
     docstring); `solve` as `NonlinearMPC.solve`.
 
-    `params` the nominal model; `horizontal`, `vertical` the `prediction.AxisPrediction`;
-    `config` the `MPCOptions`; `dt_s` the prediction step (s); `compiled` False keeps the
+    `model` the nominal model; `horizontal`, `vertical` the `prediction.AxisPrediction`;
+    `options` the `MPCOptions`; `dt_s` the prediction step (s); `compiled` False keeps the
     preparation in CasADi's interpreter. Attributes: `compiled` (whether the generated
     C code runs), `solve_ns`, `prepare_ns`, `feedback_ns` (per step, ns).
     """
 
-    def __init__(self, params: PlantParams, horizontal: AxisPrediction, vertical: AxisPrediction, config: MPCOptions,
+    def __init__(self, model: PlantParams, horizontal: AxisPrediction, vertical: AxisPrediction, options: MPCOptions,
                  dt_s: float, compiled: bool = True) -> None:
-        self.problem = problem = build_problem(params, horizontal, vertical, config, dt_s)
+        self.problem = problem = build_problem(model, horizontal, vertical, options, dt_s)
         self.horizon = N = problem.horizon
         self.nx = nx = problem.nx
         self.length = problem.cable_length_m
