@@ -79,7 +79,7 @@ def test_agents_see_the_reference_acceleration_and_the_integral_of_the_error_per
     reference = _Parabola()
     for _ in range(3):
         tracker.act(0.0, _estimate(), reference)
-    x = tracker._io.x
+    x = tracker.inputs
     error = reference.sample(0.0).pos - _estimate().load_position_m
     np.testing.assert_allclose(x[:, 0], error)
     np.testing.assert_allclose(x[:, 2], [1.0, 2.0, 0.0])
@@ -91,7 +91,7 @@ def test_error_integral_is_clipped_at_its_scale():
     tracker.reset(np.random.default_rng(0))
     for _ in range(10):
         tracker.act(0.0, _estimate(), _Parabola())
-    np.testing.assert_allclose(np.abs(tracker._io.x[:2, 2]), 1e-3)
+    np.testing.assert_allclose(np.abs(tracker.inputs[:2, 2]), 1e-3)
 
 
 def test_quadratic_basis_has_far_fewer_parameters_than_the_tensor_chebyshev_basis():

@@ -87,7 +87,8 @@ from slungload.controllers.base import Controller, check_estimate
 from slungload.controllers.lspi.agent import LSPIAgent, LSPIAgentOptions, decay_from_half_life, discount_from_horizon
 from slungload.controllers.lspi.agent import guarded_solve
 from slungload.controllers.lspi.basis import ChebyshevBasis
-from slungload.controllers.lspi.compiled import CompiledBuffers, compiled_step_function, compiler_available
+from slungload.controllers.lspi.compiled import compiled_step_type, compiler_available, lapack_addresses
+from slungload.controllers.lspi.compiled import reference_formula
 from slungload.controllers.lspi.quadratic import QuadraticBasis
 from slungload.controllers.pd import PDOptions
 from slungload.controllers.registry import (
@@ -113,6 +114,8 @@ _PD_KEYS = tuple(table_keys(PDOptions))
 _PAPER_GAMMA = 0.9
 _DEFAULT_EPS_DECAY = 0.015
 _STEPS = ("compiled", "interpreted", "reference")
+# What the compiled step returns instead of a command (``native_step.c``).
+_NEW_REFERENCE, _REBIND, _REBUILD, _REFUSED, _SOLVE_BACK = 1, 2, 3, 4, 5
 
 
 @dataclass(frozen=True)
@@ -460,32 +463,31 @@ class LSPITracker(Controller):
         self.agent = LSPIAgent(basis, c.agent_options(self.control_dt_s), learning=c.learning)
         self._io = _TrackerIO(self, names)
         self._may_explore = np.ones(3, dtype=bool)
-        self._compiled = self._compile()
+        self._native = self._compile()
         self.reset(np.random.default_rng(0))
 
-    def _compile(self) -> "_CompiledStep | None":
-        """The compiled whole step, or None for the options it does not cover (the agent has no
-        SX kernel: exploration "ou", a window, an exploration phase, the quadratic basis,
-        action order other than 2, grid greedy), for ``step`` "interpreted" or "reference",
-        and without a C compiler (a warning)."""
-        a = self.agent
-        if self.options.step != "compiled" or a._kernel is None:
+    def _compile(self) -> Any:
+        """The compiled whole step (`compiled_step_type`'s ``Step``), or None for the options it
+        does not cover (the agent has no SX kernel: exploration "ou", a window, an exploration
+        phase, the quadratic basis, action order other than 2, grid greedy), for ``step``
+        "interpreted" or "reference", and without a C compiler or the Python headers (a warning)."""
+        a, c = self.agent, self.options
+        if c.step != "compiled" or a._kernel is None:
             return None
-        o = a.options
-        function = compiled_step_function(self._io.function, a._kernel.function, a.basis.agents, a.basis.n,
-                                          a._groups, o.forgetting, o.beta_gamma, o.rcond_min,
-                                          float(self.command_limit_mps2))
-        if function is None:
+        step_type = compiled_step_type(self._io.function, a._kernel.function, a, float(self.command_limit_mps2),
+                                       self.base is None, c.exploration_swing_limit_rad,
+                                       c.error_integral_scale_ms if c.use_error_integral else None, self.control_dt_s)
+        if step_type is None:
             if not compiler_available() and compilation_enabled():
-                warnings.warn("no C compiler found: the LSPI tracker runs its interpreted step (slower, same numbers)",
-                              RuntimeWarning, stacklevel=3)
+                warnings.warn("no C compiler (or no Python headers) found: the LSPI tracker runs its interpreted "
+                              "step (slower, same numbers)", RuntimeWarning, stacklevel=3)
             return None
-        return _CompiledStep(self, function)
+        return step_type(a, lapack_addresses())
 
     @property
     def compiled(self) -> bool:
         """Whether `act` runs the compiled whole step (`slungload.controllers.lspi.compiled`)."""
-        return self._compiled is not None
+        return self._native is not None
 
     @property
     def learning(self) -> bool:
@@ -514,6 +516,8 @@ class LSPITracker(Controller):
         self._u = np.zeros(3)
         self._integral = np.zeros(3)
         self._first = True
+        if self._native is not None:
+            self._native.reset()
 
     def act(self, t: float, estimate: Estimate, reference: Reference) -> np.ndarray:
         """Base command plus the agents' corrections, clipped to the base's command limit.
@@ -532,10 +536,20 @@ class LSPITracker(Controller):
         numpy.ndarray
             Commanded acceleration (3,) m/s^2.
         """
+        native = self._native
+        if native is not None:
+            out = native.step(t, estimate, reference)
+            if type(out) is int:
+                out = self._native_status(out, t, estimate, reference)
+                if out is None:  # the options changed to ones the compiled step does not cover
+                    return self.act(t, estimate, reference)
+            if self.base is None:
+                return out
+            cmd = self.base.act(t, estimate, reference) + out
+            np.minimum(cmd, self.command_limit_mps2, out=cmd)
+            return np.maximum(cmd, -self.command_limit_mps2, out=cmd)
         ref = reference.sample(t)
-        if self._compiled is not None and self._compiled.options is not self.agent.options:
-            self._compiled = self._compile()  # a loaded file brought other options (they are baked in)
-        k = self._io if self._compiled is None else self._compiled.buffers
+        k = self._io
         c = self.options
         if c.use_error_integral:
             self._integral += self.control_dt_s * (ref.pos - estimate.load_position_m)
@@ -547,17 +561,6 @@ class LSPITracker(Controller):
         if c.exploration_swing_limit_rad is not None:
             self._may_explore[:2] = np.abs(estimate.swing_rad) <= c.exploration_swing_limit_rad
             may_explore = self._may_explore
-        if self._compiled is not None:
-            u = self._compiled.step(may_explore)
-            if u is None:  # the inputs were not finite; nothing was learned
-                self._not_finite(t, estimate)
-            self._first = False
-            self._u = u
-            if self.base is None:
-                return self._compiled.buffers.cmd.copy()
-            cmd = self.base.act(t, estimate, reference) + self._u
-            np.minimum(cmd, self.command_limit_mps2, out=cmd)
-            return np.maximum(cmd, -self.command_limit_mps2, out=cmd)
         if not np.isfinite(k.v).all():
             self._not_finite(t, estimate)
         k.evaluate()
@@ -571,15 +574,68 @@ class LSPITracker(Controller):
         np.minimum(cmd, self.command_limit_mps2, out=cmd)
         return np.maximum(cmd, -self.command_limit_mps2, out=cmd)
 
+    def _native_status(self, code: int, t: float, estimate: Estimate, reference: Reference) -> np.ndarray | None:
+        """What the compiled step asked for (``native_step.c``: ``SL_*``), then its result: None when the
+        agent's options changed to ones it does not cover (the caller takes the interpreted step)."""
+        for _ in range(4):
+            native = self._native
+            if code == _NEW_REFERENCE:
+                native.set_reference(reference, *reference_formula(reference))
+            elif code == _REBUILD:  # a loaded file brought other options (they are compiled in)
+                self._native = self._compile()
+                if self._native is None:
+                    return None
+            elif code == _REBIND:  # the agent was given new arrays or a new Generator
+                a = self.agent
+                a.G, a.z = (np.require(m, float, ("C", "W")) for m in (a.G, a.z))
+                if not (a._theta.flags.c_contiguous and a._theta.flags.writeable and a._theta.dtype == float):
+                    a.theta = a._theta
+                native.bind()
+            elif code == _REFUSED:
+                check_estimate(estimate)  # names the non-finite field
+                sample = reference.sample(t)
+                np.concatenate((sample.pos, sample.vel, sample.acc, estimate.quad_position_m,
+                                estimate.quad_velocity_mps, estimate.load_position_m, estimate.load_velocity_mps,
+                                estimate.swing_rad, estimate.swing_rate_radps), out=self._io.v[:25])
+                raise ValueError(f"reference at t = {t} is not finite")
+            elif code == _SOLVE_BACK:
+                self._reference_solves(native.handed_back())
+                return native.finish()
+            out = self._native.step(t, estimate, reference)
+            if type(out) is not int:
+                return out
+            code = out
+        raise RuntimeError(f"the compiled LSPI step keeps asking for {code}")
+
+    def _reference_solves(self, groups: list[int]) -> None:
+        """The solve groups the compiled step handed back: `guarded_solve` as `LSPIAgent.solve` runs it."""
+        a = self.agent
+        for index in groups:
+            group = a._groups[index]
+            matrix, rhs = (a.G[group[0]], a.z[group[0]]) if len(group) == 1 else \
+                (a.G[group].sum(axis=0), a.z[group].sum(axis=0))
+            solution, regularised = guarded_solve(matrix, rhs, a.options.rcond_min, a.options.tikhonov)
+            a.regularised_solves += int(regularised)
+            if np.isfinite(solution).all():
+                a._theta[group] = solution
+            else:
+                a.kept_theta += 1
+
     @staticmethod
     def _not_finite(t: float, estimate: Estimate) -> None:
         check_estimate(estimate)  # names the non-finite field
         raise ValueError(f"reference at t = {t} is not finite")
 
     @property
+    def inputs(self) -> np.ndarray:
+        """The agents' inputs (3, d) at the last step, one row per axis agent in the order of
+        ``input_names`` (SI units as each name says; unscaled, before the basis clips them)."""
+        return self._io.x.copy() if self._native is None else self._native.inputs()
+
+    @property
     def correction_mps2(self) -> np.ndarray:
         """The last correction (3,) m/s^2 added to the base's command."""
-        return self._u.copy()
+        return self._u.copy() if self._native is None else self._native.correction()
 
     def stats(self) -> dict[str, Any]:
         """Learning counters of the agents, and the base's statistics.
@@ -662,104 +718,6 @@ class _TrackerIO:
         self._buffer.set_arg(0, memoryview(self.v))
         for i, arr in enumerate((self.cmd, self.x.reshape(-1), self.reward)):
             self._buffer.set_res(i, memoryview(arr))
-
-
-class _CompiledStep:
-    """The agents' side of one compiled tracker step: the exploration draws and the counters,
-    as `LSPIAgent.step` does them, around one call of the compiled Function; the agent's
-    ``G``, ``z`` and ``theta`` are the current buffers after every step."""
-
-    def __init__(self, tracker: "LSPITracker", function: Any) -> None:
-        agent = tracker.agent
-        self.agent = agent
-        self.options = agent.options
-        self.buffers = CompiledBuffers(function, agent.basis.agents, agent.basis.n, len(agent._groups),
-                                       _TrackerIO.SIZE, tracker._io.x)
-        self._solve_every = agent.options.solve_every
-        self._theta3 = [theta.reshape(agent.basis.agents, agent.basis.action_order + 1, -1)
-                        for theta in self.buffers.theta]
-        self._sync()
-        self._bind()
-
-    def _bind(self) -> None:
-        k, a = self.buffers, self.agent
-        a.G = k.G[k.current]
-        a.z = k.z[k.current]
-        a._theta = k.theta[k.current]
-        a._theta3 = self._theta3[k.current]
-
-    def _sync(self) -> None:
-        """Take arrays the agent was given since the last step (`LSPIAgent.forget`, `load`, a new theta)."""
-        k, a = self.buffers, self.agent
-        side = k.current
-        if a.G is not k.G[side]:
-            k.G[side][...] = a.G
-        if a.z is not k.z[side]:
-            k.z[side][...] = a.z
-        if a._theta is not k.theta[side]:
-            k.theta[side][...] = a._theta
-
-    def step(self, may_explore: np.ndarray | None) -> np.ndarray | None:
-        """The agents' actions (B,) after one compiled call on the tracker's filled ``v``;
-        None (and nothing changed) when ``v`` is not finite."""
-        a, k = self.agent, self.buffers
-        self._sync()
-        learning = a.learning
-        learn = learning and a._has_prev
-        if learning:
-            # The draws of `LSPIAgent.step`: random(B), then uniform(U) only when some agent explores;
-            # the exploration probability after this step's transition is counted.
-            eps = a._epsilon_at(a.transitions + learn)
-            draw = a._rng.random(a.basis.agents, out=k.draw)
-            if may_explore is None:
-                explores = min(draw) < eps
-            else:
-                k.may_explore[...] = may_explore
-                explores = bool(((draw < eps) & may_explore).any())
-            if explores:
-                k.u_explore[...] = a._rng.uniform(a._a_lo, a._a_hi)
-        else:
-            eps = -1.0
-        due = learn and a._since_solve + 1 >= self._solve_every
-        k.flags[:] = (learn, a.solves > 0, due, eps)
-        k.evaluate()
-        if k.finite[0] != 0.0:
-            k.undo()
-            return None
-        if learn:
-            a.transitions += 1
-            a._since_solve += 1
-        if due:
-            a._since_solve = 0
-            a.solves += 1
-            if k.status.any():
-                self._reference_solves()
-        if learning:
-            a._has_prev = True
-        else:  # a replaying agent keeps the last learning step's features
-            k.phi[k.current][...] = k.phi[1 - k.current]
-        self._bind()
-        return k.u.copy()
-
-    def _reference_solves(self) -> None:
-        """The groups the compiled solve handed back: `guarded_solve` as `LSPIAgent.solve`
-        runs it, then the step again (learning off) for the action with the new theta."""
-        a, k = self.agent, self.buffers
-        side = k.current
-        G, z, theta = k.G[side], k.z[side], k.theta[side]
-        for group, status in zip(a._groups, k.status):
-            if not status:
-                continue
-            matrix, rhs = (G[group[0]], z[group[0]]) if len(group) == 1 else \
-                (G[group].sum(axis=0), z[group].sum(axis=0))
-            solution, regularised = guarded_solve(matrix, rhs, a.options.rcond_min, a.options.tikhonov)
-            a.regularised_solves += int(regularised)
-            if np.isfinite(solution).all():
-                theta[group] = solution
-            else:
-                a.kept_theta += 1
-        k.flags[:3] = (0.0, 1.0, 0.0)
-        k.evaluate()
 
 
 register_controller("lspi", ControllerKind(LSPITracker, LSPITrackerOptions, tracker_options_from_table))
