@@ -8,18 +8,22 @@ import pytest
 
 import slungload.controllers.lspi.compiled as compiled_module
 from slungload.controllers import LSPITracker, LSPITrackerOptions
+from slungload import simulate
 from slungload.estimate import Estimate
+from slungload.reference import ReferenceSample
 from slungload.studies import load_scenario, run_episode
 
 RTOL = 1e-9
 TRACE_KEYS = ("cmd_x", "cmd_y", "cmd_z", "load_x", "load_y", "load_z", "swing_x", "swing_y")
 
 
-def _flight(step, options, episodes=1, duration_s=40.0):
-    """Episodes of the paper's line (with the light sensor noise) flown by one tracker (one whole
-    40 s flight by default)."""
+def _flight(step, options, episodes=1, duration_s=40.0, trajectory=None):
+    """Episodes of the paper's line (with the light sensor noise; or of `trajectory`) flown by
+    one tracker (one whole 40 s flight by default)."""
     scenario = load_scenario("paper_line", {"duration_s": duration_s, "settle_s": min(5.0, duration_s / 2)})
     scenario = scenario.replace(controller_options={**options, "step": step})
+    if trajectory is not None:
+        scenario = scenario.replace(trajectory=trajectory)
     tracker = scenario.build_controller()
     results = [run_episode(scenario, controller=tracker, seed=seed) for seed in range(episodes)]
     return tracker, results
@@ -152,3 +156,73 @@ def test_a_saved_compiled_tracker_replays_in_a_reference_tracker(tmp_path):
     replay.load(path)
     for name in ("theta", "G", "z"):
         np.testing.assert_array_equal(getattr(replay.agent, name), getattr(tracker.agent, name))
+
+
+class _Wave:
+    """A reference the compiled step cannot evaluate itself: it calls ``sample``."""
+
+    def sample(self, t):
+        return ReferenceSample(np.array([0.1 * np.sin(t), 0.0, 1.0]), np.array([0.1 * np.cos(t), 0.0, 0.0]),
+                               np.array([-0.1 * np.sin(t), 0.0, 0.0]))
+
+
+@pytest.mark.parametrize("trajectory", [{"kind": "circle", "radius_m": 0.3}, {"kind": "figure8"},
+                                        {"kind": "hover", "position": [0.1, -0.2, 1.0]},
+                                        {"kind": "step", "end": [0.2, 0.1, 1.0], "t_step_s": 1.0},
+                                        {"kind": "lissajous"}],
+                         ids=["circle", "figure8", "hover", "step", "lissajous"])
+def test_compiled_step_samples_every_shipped_trajectory_as_its_sample_method_does(trajectory):
+    flights = [_flight(step, {}, duration_s=4.0, trajectory=trajectory) for step in ("compiled", "interpreted")]
+    _assert_identical_flights(*flights)
+
+
+def test_compiled_step_calls_the_sample_method_of_any_other_reference():
+    scenario = load_scenario("paper_line", {"duration_s": 4.0, "settle_s": 1.0})
+    flights = []
+    for step in ("compiled", "interpreted"):
+        flown = scenario.replace(controller_options={"step": step})
+        tracker = flown.build_controller()
+        flight = simulate(flown.build_plant(), flown.build_estimator(), tracker, _Wave(), duration_s=4.0, seed=0)
+        flights.append((tracker, [flight]))
+    _assert_identical_flights(*flights)
+    assert np.std(flights[0][1][0].trace["cmd_x"]) > 0.0
+
+
+def test_the_condition_test_decides_as_lapacks_estimate_where_it_is_close():
+    # Near the episode's typical rcond (about 5e-6) the cheap bound never settles the test:
+    # dgecon decides, some solves pass and some are handed back, as in the interpreted step.
+    flights = [_flight(step, {}, episodes=0)[0] for step in ("compiled", "interpreted")]
+    scenario = load_scenario("paper_line", {"duration_s": 20.0, "settle_s": 1.0}).replace(controller_options={})
+    runs = []
+    for tracker in flights:
+        tracker.agent.options = dataclasses.replace(tracker.agent.options, rcond_min=5e-6)
+        runs.append((tracker, [run_episode(scenario, controller=tracker, seed=0)]))
+    _assert_identical_flights(*runs)
+    stats = runs[0][0].stats()
+    assert 0 < stats["lspi_regularised_solves"] < 3 * stats["lspi_solves"]
+
+
+def test_compiled_step_replays_a_learned_policy_as_the_interpreted_step_does():
+    flights = []
+    for step in ("compiled", "interpreted"):
+        tracker, runs = _flight(step, {}, duration_s=6.0)
+        tracker.learning = False
+        scenario = load_scenario("paper_line", {"duration_s": 4.0, "settle_s": 1.0}).replace(controller_options={})
+        flights.append((tracker, runs + [run_episode(scenario, controller=tracker, seed=5)]))
+    _assert_identical_flights(*flights)
+
+
+def test_compiled_step_starts_over_after_forget_and_over_several_episodes():
+    flights = []
+    for step in ("compiled", "interpreted"):
+        tracker, runs = _flight(step, {}, episodes=2, duration_s=3.0)
+        tracker.forget()
+        scenario = load_scenario("paper_line", {"duration_s": 3.0, "settle_s": 1.0}).replace(controller_options={})
+        flights.append((tracker, runs + [run_episode(scenario, controller=tracker, seed=7)]))
+    _assert_identical_flights(*flights)
+
+
+def test_compiled_step_adds_its_corrections_to_another_base_as_the_interpreted_step_does():
+    flights = [_flight(step, {"base": "lqr"}, duration_s=4.0) for step in ("compiled", "interpreted")]
+    _assert_identical_flights(*flights)
+    assert flights[0][0].base is not None
