@@ -14,33 +14,42 @@ inputs). The window variants pay for rebuilding Lambda every K_theta steps, whic
 mean shows and the median (six steps in seven) mostly does not.
 
 The tracker's step runs compiled by default (`slungload.controllers.lspi.compiled`:
-one generated C call a step). ``lspi_compiled_*`` compares it, in one run, with the
-interpreted step (``step = "interpreted"``: the per-part SX kernels in CasADi's virtual
-machine, the statistics update in NumPy and the LAPACK solve, the tracker's step before
-the compiled one, kept selectable): both trackers replay the same estimates in
-alternating blocks of 500 calls, so both see the same load on the machine. Figures per
-path (median, mean, p99 in us), ``lspi_compiled_mean_ratio`` (compiled mean over
-interpreted mean), ``lspi_compiled_mean_over_median`` (the solve's tail: the mean over
-the median), the same for the paper scenarios' tracker (``_paper_line``), the machine's
-1-minute load average when the comparison began, and the commit of the code measured.
+one call of a compiled extension a step). ``lspi_compiled_*`` compares it, in one run,
+with the interpreted step (``step = "interpreted"``: the per-part SX kernels in CasADi's
+virtual machine, the statistics update in NumPy and the LAPACK solve, kept selectable):
+both trackers replay the same estimates in alternating blocks of 500 calls, so both see
+the same load on the machine. Figures per path (median, mean, p99 in us),
+``lspi_compiled_mean_ratio`` (compiled mean over interpreted mean),
+``lspi_compiled_mean_over_median`` (the solve's tail: the mean over the median), the
+same for the paper scenarios' tracker (``_paper_line``), the machine's 1-minute load
+average when the comparison began, and the commit of the code measured.
+
+With ``SLUNGLOAD_BENCH_BASELINE`` naming another checkout of slungload (say a worktree of
+an earlier commit), ``lspi_step_*_baseline`` time that checkout's default tracker the
+same way (`step_timing`, 10,000 calls) in a subprocess, alternating with this code's
+over three rounds; ``lspi_step_mean_ratio_baseline`` is the median over the rounds of
+this code's mean over the baseline's mean in the same round.
 """
 
 from __future__ import annotations
 
+import json
 import os
 import subprocess
+import sys
 import time
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from slungload.bench.plant import BASELINE_ENV
 from slungload.controllers.lspi import ChebyshevBasis, LSPIAgent, LSPIAgentOptions
 from slungload.studies.reproduce import step_timing, with_controller
 from slungload.studies.reproduce.experiments import _replayed_estimates
 from slungload.studies.scenario import load_scenario
 
-__all__ = ["OPTION_VARIANTS", "run"]
+__all__ = ["OPTION_VARIANTS", "against_baseline", "run"]
 
 # label -> (state orders of the two variables, action order): n = (M + 1) (N_1 + 1) (N_2 + 1).
 # M = 2 runs the SX kernel; "45_M4" is the general-M NumPy path (derivative roots).
@@ -124,6 +133,72 @@ def _tracker_timing(options: dict[str, Any], steps: int, quick: bool = False) ->
     """`step_timing` of ``paper_line`` flown by the tracker with `options` (default tracker plus them)."""
     return step_timing(with_controller(load_scenario("paper_line", _QUICK_FLIGHT if quick else None), "lspi", options),
                        steps)
+
+
+# Runs in the baseline checkout; it uses only names slungload.studies has had since step timing existed.
+_BASELINE_SCRIPT = """
+import json, sys
+import slungload
+from slungload.studies.reproduce import step_timing, with_controller
+from slungload.studies.scenario import load_scenario
+overrides, steps = json.loads(sys.argv[1]), int(sys.argv[2])
+timing = step_timing(with_controller(load_scenario("paper_line", overrides or None), "lspi", {}), steps)
+print(json.dumps({**timing, "module": slungload.__file__}))
+"""
+
+
+def _baseline_timing(folder: str, overrides: dict[str, Any] | None, steps: int) -> dict[str, Any]:
+    env = dict(os.environ, PYTHONPATH=folder)
+    out = subprocess.run([sys.executable, "-c", _BASELINE_SCRIPT, json.dumps(overrides or {}), str(steps)],
+                         cwd=folder, env=env, capture_output=True, text=True, check=True)
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def against_baseline(folder: str, steps: int, rounds: int = 3, quick: bool = False) -> dict[str, Any]:
+    """The default tracker's step times here and in the checkout `folder`, alternating round by round.
+
+    Parameters
+    ----------
+    folder : str
+        Another checkout of slungload (its code is imported in a subprocess).
+    steps : int
+        Calls timed per round and path.
+    rounds : int
+        Rounds; each times the baseline, then this code.
+    quick : bool
+        A 1 s recorded flight instead of the scenario's.
+
+    Returns
+    -------
+    dict
+        ``lspi_step_us_{mean,median,p99}_baseline`` and the same for this code
+        (``_here``; medians over the rounds, us), ``lspi_step_mean_ratio_baseline`` and
+        ``lspi_step_median_ratio_baseline`` (this code over the baseline, median over the
+        rounds of each round's ratio), ``lspi_step_mean_over_median_here`` and
+        ``lspi_baseline`` (the folder, its commit and the module imported).
+    """
+    overrides = _QUICK_FLIGHT if quick else None
+    stats: dict[str, dict[str, list[float]]] = {"baseline": {}, "here": {}}
+    module = ""
+    for _ in range(rounds):
+        baseline = _baseline_timing(folder, overrides, steps)
+        module = str(baseline["module"])
+        here = _tracker_timing({}, steps, quick)
+        for path, timing in (("baseline", baseline), ("here", here)):
+            for stat in ("mean", "median", "p99"):
+                stats[path].setdefault(stat, []).append(float(timing[f"{stat}_us"]))
+    out: dict[str, Any] = {}
+    for path, values in stats.items():
+        for stat, series in values.items():
+            out[f"lspi_step_us_{stat}_{path}"] = float(np.median(series))
+    for stat in ("mean", "median"):
+        ratios = np.divide(stats["here"][stat], stats["baseline"][stat])
+        out[f"lspi_step_{stat}_ratio_baseline"] = float(np.median(ratios))
+    out["lspi_step_mean_over_median_here"] = out["lspi_step_us_mean_here"] / out["lspi_step_us_median_here"]
+    commit = subprocess.run(["git", "-C", folder, "rev-parse", "--short=12", "HEAD"], capture_output=True,
+                            text=True).stdout.strip() or "unknown commit"
+    out["lspi_baseline"] = f"{BASELINE_ENV}={folder} ({commit}, imported {Path(module).parent}); {rounds} rounds"
+    return out
 
 
 def _commit() -> str:
@@ -217,11 +292,15 @@ def run(quick: bool = False) -> dict[str, Any]:
         "lspi_step_us": timing["median_us"],
         "lspi_step_us_mean": timing["mean_us"],
         "lspi_step_us_p99": timing["p99_us"],
+        "lspi_step_mean_over_median": timing["mean_us"] / timing["median_us"],
         "lspi_step_basis_n": timing["n"],
         "lspi_step_us_paper_line": paper["median_us"],
         "lspi_step_us_p99_paper_line": paper["p99_us"],
         "lspi_step_basis_n_paper_line": paper["n"],
     }
+    baseline_folder = os.environ.get(BASELINE_ENV)
+    if baseline_folder:
+        out.update(against_baseline(baseline_folder, steps, 1 if quick else 3, quick))
     flight = _QUICK_FLIGHT if quick else None
     out.update(_comparison_figures(compiled_against_interpreted(
         with_controller(load_scenario("paper_line", flight), "lspi", {}), steps, min(500, steps)), ""))

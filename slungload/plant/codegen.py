@@ -1,9 +1,10 @@
 """CasADi Functions generated to C, compiled once per machine and cached on disk.
 
 The simulator's control step (`slungload.plant.integrator`), the closed loop's compiled
-step (`slungload.compiled_loop`), the LSPI tracker's step
-(`slungload.controllers.lspi.compiled`) and the real-time iteration MPC's linearisation
-(`slungload.controllers.mpc.rti`) run through here. The library's
+step (`slungload.compiled_loop`) and the real-time iteration MPC's linearisation
+(`slungload.controllers.mpc.rti`) run through here; the LSPI tracker's compiled step
+(`slungload.controllers.lspi.compiled`, an extension module) is cached in the same
+folder. The library's
 name is a hash of the generated source and the CasADi version, so a changed Function
 or CasADi builds a new one; several processes may build at once (the last rename wins
 atomically). ``SLUNGLOAD_COMPILE=0`` turns compilation off; without a writable cache

@@ -218,7 +218,10 @@ static void accumulate(Step *s) {
  * Thm. 8.12), the largest entry of M(L)^-T e. dgecon's estimate of ||A^-1||_1 is a lower
  * bound (Hager's method, ibid. Sec. 15.3), so its rcond is at least 1 / (anorm * bound);
  * the factor 4 covers the rounding of both for any matrix this accepts (relative errors
- * of order n u cond <= 1e-3 there). When the bound cannot show it, dgecon decides. */
+ * of order n u cond <= 1e-3 there). When the bound cannot show it, dgecon decides.
+ * The bound's n^3 / 6 multiply-adds beat dgecon only for small n (measured: half its
+ * time at n = 27, slower at n = 108), so larger bases go straight to dgecon. */
+#define SL_BOUND_MAX_N 48
 static int surely_conditioned(const double *lu, double anorm) {
   double col[SL_N], y[SL_N], inverse[SL_N], sum, norm, bound_u = 0.0, bound_l = 0.0;
   int i, j, k;
@@ -261,7 +264,7 @@ static int solve(Step *s) {
     anorm = s->lange(&norm, &n, &n, a, &n, work);
     s->getrf(&n, &n, a, &n, ipiv, &info);
     if (info == 0) {
-      int conditioned = surely_conditioned(a, anorm);
+      int conditioned = SL_N <= SL_BOUND_MAX_N && surely_conditioned(a, anorm);
       if (!conditioned) {
         s->gecon(&norm, &n, a, &n, &anorm, &rcond, work, iwork, &info);
         conditioned = info == 0 && rcond >= SL_RCOND_MIN;

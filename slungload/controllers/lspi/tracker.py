@@ -162,11 +162,12 @@ class LSPITrackerOptions:
     (false: no exploration and no learning; with nothing learned the command is exactly
     the base's).
 
-    Step: ``step`` "compiled" (default: the whole control step as one compiled C call,
+    Step: ``step`` "compiled" (default: the whole control step, the reference sample and
+    the exploration draws included, as one call of a compiled extension,
     `slungload.controllers.lspi.compiled`; the same numbers as "interpreted", to the bit),
     "interpreted" (the per-part SX kernels in CasADi's virtual machine with the NumPy
     statistics update and the LAPACK solve; also what "compiled" runs without a C
-    compiler, with a warning, or with ``SLUNGLOAD_COMPILE=0``) or "reference" (the
+    compiler or the Python headers, with a warning, or with ``SLUNGLOAD_COMPILE=0``) or "reference" (the
     readable NumPy path of `LSPIAgent`). Options the compiled step does not express run
     the agent's own step: ``exploration`` "ou", a ``window``, ``exploration_phase_s``,
     ``basis`` "quadratic", ``action_order`` other than 2, ``greedy`` "grid".
