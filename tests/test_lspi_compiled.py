@@ -8,6 +8,7 @@ import pytest
 
 import slungload.controllers.lspi.compiled as compiled_module
 from slungload.controllers import LSPITracker, LSPITrackerOptions
+from slungload.plant import HUMMINGBIRD
 from slungload import simulate
 from slungload.estimate import Estimate
 from slungload.reference import ReferenceSample
@@ -226,3 +227,34 @@ def test_compiled_step_adds_its_corrections_to_another_base_as_the_interpreted_s
     flights = [_flight(step, {"base": "lqr"}, duration_s=4.0) for step in ("compiled", "interpreted")]
     _assert_identical_flights(*flights)
     assert flights[0][0].base is not None
+
+
+def _estimates(steps, dt=0.05):
+    """A smooth made-up flight: estimates near the line's start."""
+    out = []
+    for k in range(steps):
+        t = k * dt
+        s = np.array([np.sin(0.3 * t), np.cos(0.2 * t), np.sin(0.1 * t)])
+        out.append(Estimate(t, 0.01 * s + [0.0, 0.0, 1.62], 0.01 * s, 0.01 * s + [0.0, 0.0, 1.0], 0.005 * s,
+                            0.01 * s[:2], 0.02 * s[:2], np.zeros((2, 2))))
+    return out
+
+
+@pytest.mark.parametrize("change", [{"eps_min": 0.05}, {"forgetting": 0.999}], ids=["eps_min", "forgetting"])
+def test_options_changed_mid_episode_carry_the_episode_on_as_the_interpreted_step_does(change):
+    # The compiled step has the options compiled in: a change builds another and hands it the episode.
+    reference = load_scenario("paper_line").reference()
+    commands = {}
+    for step in ("compiled", "interpreted"):
+        tracker = LSPITracker(HUMMINGBIRD, 0.05, LSPITrackerOptions(step=step))
+        tracker.reset(np.random.default_rng(3))
+        out = []
+        for k, estimate in enumerate(_estimates(120)):
+            if k == 60:
+                tracker.agent.options = dataclasses.replace(tracker.agent.options, **change)
+            out.append(tracker.act(estimate.t_s, estimate, reference))
+        commands[step] = (np.array(out), tracker)
+    np.testing.assert_array_equal(commands["compiled"][0], commands["interpreted"][0])
+    for name in ("theta", "G", "z"):
+        np.testing.assert_array_equal(getattr(commands["compiled"][1].agent, name),
+                                      getattr(commands["interpreted"][1].agent, name))

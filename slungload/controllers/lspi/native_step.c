@@ -322,19 +322,15 @@ static PyObject *finish_step(Step *s, int due, int learning) {
   return out;
 }
 
-static PyObject *Step_step(Step *s, PyObject *const *args, Py_ssize_t nargs) {
-  if (nargs != 3) { PyErr_SetString(PyExc_TypeError, "step(t, estimate, reference)"); return NULL; }
-  PyObject *t_obj = args[0], *estimate = args[1];
-  if (args[2] != s->reference) return status(SL_NEW_REFERENCE);
-  if (PyDict_GetItem(s->dict, s_options) != s->options) return status(SL_REBUILD);
-  if (!bound_to_agent(s)) return status(SL_REBIND);
-  double t = PyFloat_AsDouble(t_obj);
-  if (t == -1.0 && PyErr_Occurred()) return NULL;
+/* v from the reference, the estimate, the last correction and the error integral:
+ * 0, -1 with a Python error set, or SL_REFUSED (a wrong size or a value not finite). */
+static int read_inputs(Step *s, PyObject *t_obj, PyObject *estimate) {
+  double t = PyFloat_AsDouble(t_obj), *v = s->v, integral[3];
+  if (t == -1.0 && PyErr_Occurred()) return -1;
   int i, rc = sample_reference(s, t_obj, t);
-  for (i = 0; i < 6 && rc == 0; ++i) rc = read_field(estimate, s_fields[i], s->v + field_offset[i], field_size[i]);
-  if (rc == -2) return NULL;
-  if (rc != 0) return status(SL_REFUSED);
-  double *v = s->v, integral[3];
+  for (i = 0; i < 6 && rc == 0; ++i) rc = read_field(estimate, s_fields[i], v + field_offset[i], field_size[i]);
+  if (rc == -2) return -1;
+  if (rc != 0) return SL_REFUSED;
   memcpy(integral, s->integral, sizeof integral);
 #if SL_USE_INTEGRAL
   for (i = 0; i < 3; ++i) {
@@ -344,37 +340,47 @@ static PyObject *Step_step(Step *s, PyObject *const *args, Py_ssize_t nargs) {
 #endif
   memcpy(v + 25, s->u_prev, sizeof s->u_prev);
   memcpy(v + 28, integral, sizeof integral);
-  for (i = 0; i < 31; ++i) if (!isfinite(v[i])) return status(SL_REFUSED);
-  memcpy(s->integral, integral, sizeof integral);
+  for (i = 0; i < 31; ++i) if (!isfinite(v[i])) return SL_REFUSED;
+  memcpy(s->integral, integral, sizeof integral); /* kept only for a step that is taken */
+  return 0;
+}
 
+/* The exploration level after this step's transition (LSPIAgent._epsilon_at) and the draws
+ * of LSPIAgent.step: B uniforms, then B uniforms in U only when some agent explores. */
+static double draw_exploration(Step *s, long long transitions, int learn) {
+  long long decayed = transitions + learn - SL_WARMUP;
+  double e = SL_EPS0 * exp(-SL_EPS_DECAY * (double)(decayed > 0 ? decayed : 0)), eps = e > SL_EPS_MIN ? e : SL_EPS_MIN;
+  int i, explores = 0;
+  for (i = 0; i < SL_B; ++i) s->may[i] = 1.0;
+#ifdef SL_SWING_LIMIT
+  for (i = 0; i < 2; ++i) s->may[i] = fabs(s->v[21 + i]) <= SL_SWING_LIMIT;
+#endif
+  for (i = 0; i < SL_B; ++i) {
+    s->draw[i] = s->bitgen->next_double(s->bitgen->state);
+    if (s->draw[i] < eps && s->may[i] != 0.0) explores = 1;
+  }
+  if (explores)
+    for (i = 0; i < SL_B; ++i) s->u_explore[i] = action_lo[i] + action_range[i] * s->bitgen->next_double(s->bitgen->state);
+  return eps;
+}
+
+static PyObject *Step_step(Step *s, PyObject *const *args, Py_ssize_t nargs) {
+  if (nargs != 3) { PyErr_SetString(PyExc_TypeError, "step(t, estimate, reference)"); return NULL; }
+  if (args[2] != s->reference) return status(SL_NEW_REFERENCE);
+  if (PyDict_GetItem(s->dict, s_options) != s->options) return status(SL_REBUILD);
+  if (!bound_to_agent(s)) return status(SL_REBIND);
+  int i, rc = read_inputs(s, args[0], args[1]);
+  if (rc != 0) return rc < 0 ? NULL : status(rc);
   int learning = get_flag(s, s_learning), has_prev = get_flag(s, s_has_prev);
   long long transitions, since_solve, solves;
   if (learning < 0 || has_prev < 0 || get_long(s, s_transitions, &transitions) || get_long(s, s_since_solve, &since_solve)
       || get_long(s, s_solves, &solves))
     return NULL;
   io(s);
-  int learn = learning && has_prev, due = learn && since_solve + 1 >= SL_SOLVE_EVERY;
-  double eps = -1.0;
-  if (learning) {
-    /* LSPIAgent._epsilon_at after this step's transition; the draws of LSPIAgent.step */
-    long long decayed = transitions + learn - SL_WARMUP;
-    double e = SL_EPS0 * exp(-SL_EPS_DECAY * (double)(decayed > 0 ? decayed : 0));
-    int explores = 0;
-    eps = e > SL_EPS_MIN ? e : SL_EPS_MIN;
-    for (i = 0; i < SL_B; ++i) s->may[i] = 1.0;
-#ifdef SL_SWING_LIMIT
-    for (i = 0; i < 2; ++i) s->may[i] = fabs(v[21 + i]) <= SL_SWING_LIMIT;
-#endif
-    for (i = 0; i < SL_B; ++i) {
-      s->draw[i] = s->bitgen->next_double(s->bitgen->state);
-      if (s->draw[i] < eps && s->may[i] != 0.0) explores = 1;
-    }
-    if (explores)
-      for (i = 0; i < SL_B; ++i) s->u_explore[i] = action_lo[i] + action_range[i] * s->bitgen->next_double(s->bitgen->state);
-  }
+  int learn = learning && has_prev, due = learn && since_solve + 1 >= SL_SOLVE_EVERY, handed_back = 0;
+  double eps = learning ? draw_exploration(s, transitions, learn) : -1.0, improved = solves > 0 ? 1.0 : 0.0;
   for (i = 0; i < SL_B; ++i) s->explore[i] = (double)(s->draw[i] < eps) * s->may[i];
-  double improved = solves > 0 ? 1.0 : 0.0;
-  if (due) {
+  if (due) { /* diff with the old theta now; the action after the solve (finish_step) */
     double u[SL_B], taken[SL_B * SL_N], none[SL_B] = {0.0};
     kernel(s, improved, none, none, u, taken, s->diff);
   } else {
@@ -385,7 +391,6 @@ static PyObject *Step_step(Step *s, PyObject *const *args, Py_ssize_t nargs) {
     transitions += 1;
     since_solve += 1;
   }
-  int handed_back = 0;
   if (due) {
     since_solve = 0;
     solves += 1;
@@ -477,6 +482,31 @@ static PyObject *Step_correction(Step *s, PyObject *unused) {
   return out;
 }
 
+/* state(): (phi_prev (B, n), u_prev (3,), integral (3,)), what a step carries to the next. */
+static PyObject *Step_state(Step *s, PyObject *unused) {
+  npy_intp shape[2] = {SL_B, SL_N}, three = 3;
+  PyObject *phi = PyArray_SimpleNew(2, shape, NPY_DOUBLE), *u = PyArray_SimpleNew(1, &three, NPY_DOUBLE),
+           *integral = PyArray_SimpleNew(1, &three, NPY_DOUBLE);
+  if (phi == NULL || u == NULL || integral == NULL) { Py_XDECREF(phi); Py_XDECREF(u); Py_XDECREF(integral); return NULL; }
+  memcpy(PyArray_DATA((PyArrayObject *)phi), s->phi_prev, sizeof s->phi_prev);
+  memcpy(PyArray_DATA((PyArrayObject *)u), s->u_prev, sizeof s->u_prev);
+  memcpy(PyArray_DATA((PyArrayObject *)integral), s->integral, sizeof s->integral);
+  return Py_BuildValue("(NNN)", phi, u, integral);
+}
+
+/* set_state(phi_prev, u_prev, integral): continue from another step's state(). */
+static PyObject *Step_set_state(Step *s, PyObject *args) {
+  PyObject *phi, *u, *integral;
+  if (!PyArg_ParseTuple(args, "OOO", &phi, &u, &integral)) return NULL;
+  double p[SL_B * SL_N], a[3], b[3];
+  if (read_vector(phi, p, SL_B * SL_N) || read_vector(u, a, 3) || read_vector(integral, b, 3)) {
+    PyErr_SetString(PyExc_ValueError, "set_state: phi_prev (B n), u_prev (3) and integral (3) flattened");
+    return NULL;
+  }
+  memcpy(s->phi_prev, p, sizeof p); memcpy(s->u_prev, a, sizeof a); memcpy(s->integral, b, sizeof b);
+  Py_RETURN_NONE;
+}
+
 static PyObject *Step_inputs(Step *s, PyObject *unused) {
   npy_intp shape[2] = {SL_B, SL_D};
   PyObject *out = PyArray_SimpleNew(2, shape, NPY_DOUBLE);
@@ -531,6 +561,8 @@ static PyMethodDef Step_methods[] = {
     {"set_reference", (PyCFunction)Step_set_reference, METH_VARARGS, "set_reference(reference, kind, parameters)"},
     {"reset", (PyCFunction)Step_reset, METH_NOARGS, "reset(): a new episode"},
     {"correction", (PyCFunction)Step_correction, METH_NOARGS, "correction(): the last correction (3,)"},
+    {"state", (PyCFunction)Step_state, METH_NOARGS, "state(): (phi_prev, u_prev, integral)"},
+    {"set_state", (PyCFunction)Step_set_state, METH_VARARGS, "set_state(phi_prev, u_prev, integral)"},
     {"inputs", (PyCFunction)Step_inputs, METH_NOARGS, "inputs(): the agents' inputs (B, d) at the last step"},
     {"handed_back", (PyCFunction)Step_handed_back, METH_NOARGS, "handed_back(): solve groups to solve in Python"},
     {NULL, NULL, 0, NULL}};

@@ -543,12 +543,16 @@ class LSPITracker(Controller):
             if type(out) is int:
                 out = self._native_status(out, t, estimate, reference)
                 if out is None:  # the options changed to ones the compiled step does not cover
-                    return self.act(t, estimate, reference)
+                    return self._act_interpreted(t, estimate, reference)
             if self.base is None:
                 return out
             cmd = self.base.act(t, estimate, reference) + out
             np.minimum(cmd, self.command_limit_mps2, out=cmd)
             return np.maximum(cmd, -self.command_limit_mps2, out=cmd)
+        return self._act_interpreted(t, estimate, reference)
+
+    def _act_interpreted(self, t: float, estimate: Estimate, reference: Reference) -> np.ndarray:
+        """`act` on the interpreted or reference path (the tracker's own arithmetic in Python)."""
         ref = reference.sample(t)
         k = self._io
         c = self.options
@@ -584,6 +588,7 @@ class LSPITracker(Controller):
                 native.set_reference(reference, *reference_formula(reference))
             elif code == _REBUILD:  # a loaded file brought other options (they are compiled in)
                 self._native = self._compile()
+                self._carry_over(*native.state())
                 if self._native is None:
                     return None
             elif code == _REBIND:  # the agent was given new arrays or a new Generator
@@ -607,6 +612,17 @@ class LSPITracker(Controller):
                 return out
             code = out
         raise RuntimeError(f"the compiled LSPI step keeps asking for {code}")
+
+    def _carry_over(self, phi_prev: np.ndarray, u_prev: np.ndarray, integral: np.ndarray) -> None:
+        """Continue the episode on the new step: the compiled one, or the interpreted path."""
+        if self._native is not None:
+            self._native.set_state(phi_prev.reshape(-1), u_prev, integral)
+            return
+        a = self.agent
+        self._u, self._integral, self._first = u_prev, integral, not a._has_prev
+        if a._kernel is not None:
+            a._kernel.phi_prev[...] = phi_prev
+        a._prev_phi = phi_prev if a._has_prev else None
 
     def _reference_solves(self, groups: list[int]) -> None:
         """The solve groups the compiled step handed back: `guarded_solve` as `LSPIAgent.solve` runs it."""
