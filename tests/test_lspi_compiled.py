@@ -258,3 +258,10 @@ def test_options_changed_mid_episode_carry_the_episode_on_as_the_interpreted_ste
     for name in ("theta", "G", "z"):
         np.testing.assert_array_equal(getattr(commands["compiled"][1].agent, name),
                                       getattr(commands["interpreted"][1].agent, name))
+
+
+def test_without_the_python_headers_the_tracker_warns_and_takes_the_interpreted_step(monkeypatch):
+    monkeypatch.setattr(compiled_module, "_python_headers", lambda: None)
+    with pytest.warns(RuntimeWarning, match="no Python headers"):
+        tracker = _flight("compiled", {}, episodes=0)[0]
+    assert not tracker.compiled and tracker.agent._kernel is not None
