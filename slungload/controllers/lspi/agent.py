@@ -543,14 +543,18 @@ class LSPIAgent:
                 self._rebuild_from_window()
             self.solves += 1
             for group in self._groups:
-                matrix, rhs = (self.G[group[0]], self.z[group[0]]) if len(group) == 1 else \
-                    (self.G[group].sum(axis=0), self.z[group].sum(axis=0))
-                theta, regularised = guarded_solve(matrix, rhs, self.options.rcond_min, self.options.tikhonov)
-                self.regularised_solves += int(regularised)
-                if np.isfinite(theta).all():
-                    self._theta[group] = theta
-                else:
-                    self.kept_theta += 1
+                self._solve_group(group)
+
+    def _solve_group(self, group: list[int]) -> None:
+        """`guarded_solve` of one solve group (pooled agents: their summed statistics) into theta."""
+        matrix, rhs = (self.G[group[0]], self.z[group[0]]) if len(group) == 1 else \
+            (self.G[group].sum(axis=0), self.z[group].sum(axis=0))
+        theta, regularised = guarded_solve(matrix, rhs, self.options.rcond_min, self.options.tikhonov)
+        self.regularised_solves += int(regularised)
+        if np.isfinite(theta).all():
+            self._theta[group] = theta
+        else:
+            self.kept_theta += 1
 
     def stats(self) -> dict[str, Any]:
         """The learning counters.

@@ -154,7 +154,8 @@ def _defines(io: ca.Function, step: ca.Function, agent: Any, limit: float, pd_in
     lo, hi = np.asarray(basis.action_lo, dtype=float), np.asarray(basis.action_hi, dtype=float)
     defines = {
         "SL_B": str(basis.agents), "SL_N": str(basis.n), "SL_D": str(basis.state_dim), "SL_GROUPS": str(len(groups)),
-        "SL_GROUP_FIRST": _c_array(g[0] for g in groups), "SL_GROUP_SECOND": _c_array(g[1] if len(g) > 1 else -1 for g in groups),
+        "SL_GROUP_OFFSET": _c_array(np.cumsum([0] + [len(g) for g in groups]).tolist()),
+        "SL_GROUP_MEMBER": _c_array(i for g in groups for i in g),
         "SL_ACTION_LO": _c_array(lo.tolist()), "SL_ACTION_RANGE": _c_array(np.subtract(hi, lo).tolist()),
         "SL_FORGET": "1" if o.forgetting < 1.0 else "0", "SL_RHO": repr(float(o.forgetting)),
         "SL_BETA_DIAG": repr(float((1.0 - o.forgetting) * o.beta_gamma)), "SL_RCOND_MIN": repr(float(o.rcond_min)),
@@ -164,8 +165,6 @@ def _defines(io: ca.Function, step: ca.Function, agent: Any, limit: float, pd_in
         "SL_INTEGRAL_SCALE": repr(float(integral_scale or 0.0)), "SL_DT": repr(float(dt_s)),
         "SL_IO": io.name(), "SL_KSTEP": step.name(),
     }
-    if len(groups) and max(len(g) for g in groups) > 2:
-        raise ValueError("the compiled step pools at most two agents")
     if swing_limit is not None:
         defines["SL_SWING_LIMIT"] = repr(float(swing_limit))
     for prefix, function in (("SL_IO", io), ("SL_KSTEP", step)):

@@ -41,8 +41,9 @@ typedef struct {
   uint64_t (*next_raw)(void *);
 } sl_bitgen_t;
 
-static const int group_first[SL_GROUPS] = SL_GROUP_FIRST;
-static const int group_second[SL_GROUPS] = SL_GROUP_SECOND; /* -1: a group of one */
+/* solve group g holds agents solve_member[solve_offset[g] .. solve_offset[g + 1] - 1] */
+static const int solve_offset[SL_GROUPS + 1] = SL_GROUP_OFFSET;
+static const int solve_member[SL_B] = SL_GROUP_MEMBER;
 static const double action_lo[SL_B] = SL_ACTION_LO;
 static const double action_range[SL_B] = SL_ACTION_RANGE; /* np.subtract(hi, lo), as Generator.uniform */
 
@@ -250,15 +251,21 @@ static int surely_conditioned(const double *lu, double anorm) {
  * or status 1 (singular, ill-conditioned, not finite) and theta kept for the caller. */
 static int solve(Step *s) {
   double a[SL_N * SL_N], x[SL_N], work[4 * SL_N], anorm, rcond;
-  int ipiv[SL_N], iwork[SL_N], n = SL_N, one = 1, info, g, i, j, handed_back = 0;
+  int ipiv[SL_N], iwork[SL_N], n = SL_N, one = 1, info, g, i, j, m, handed_back = 0;
   char norm = '1', trans = 'N';
   for (g = 0; g < SL_GROUPS; ++g) {
-    const double *g0 = s->pG + group_first[g] * SL_N * SL_N, *z0 = s->pz + group_first[g] * SL_N;
-    const int second = group_second[g];
+    const int first = solve_offset[g], last = solve_offset[g + 1];
+    const double *g0 = s->pG + solve_member[first] * SL_N * SL_N, *z0 = s->pz + solve_member[first] * SL_N;
+    /* the pooled agents' statistics summed left to right, as G[group].sum(axis=0) */
     for (i = 0; i < SL_N; ++i)
-      for (j = 0; j < SL_N; ++j)
-        a[j * SL_N + i] = second < 0 ? g0[i * SL_N + j] : g0[i * SL_N + j] + s->pG[(second * SL_N + i) * SL_N + j];
-    for (i = 0; i < SL_N; ++i) x[i] = second < 0 ? z0[i] : z0[i] + s->pz[second * SL_N + i];
+      for (j = 0; j < SL_N; ++j) a[j * SL_N + i] = g0[i * SL_N + j];
+    for (i = 0; i < SL_N; ++i) x[i] = z0[i];
+    for (m = first + 1; m < last; ++m) {
+      const double *gm = s->pG + solve_member[m] * SL_N * SL_N, *zm = s->pz + solve_member[m] * SL_N;
+      for (i = 0; i < SL_N; ++i)
+        for (j = 0; j < SL_N; ++j) a[j * SL_N + i] += gm[i * SL_N + j];
+      for (i = 0; i < SL_N; ++i) x[i] += zm[i];
+    }
     s->status[g] = 1.0;
     info = 0;
     anorm = s->lange(&norm, &n, &n, a, &n, work);
@@ -278,8 +285,7 @@ static int solve(Step *s) {
       }
     }
     if (s->status[g] == 0.0) {
-      memcpy(s->ptheta + group_first[g] * SL_N, x, sizeof x);
-      if (second >= 0) memcpy(s->ptheta + second * SL_N, x, sizeof x);
+      for (m = first; m < last; ++m) memcpy(s->ptheta + solve_member[m] * SL_N, x, sizeof x);
     } else {
       handed_back = 1;
     }

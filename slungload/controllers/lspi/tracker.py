@@ -85,7 +85,6 @@ import numpy as np
 from slungload.config import from_mapping, table_keys
 from slungload.controllers.base import Controller, check_estimate
 from slungload.controllers.lspi.agent import LSPIAgent, LSPIAgentOptions, decay_from_half_life, discount_from_horizon
-from slungload.controllers.lspi.agent import guarded_solve
 from slungload.controllers.lspi.basis import ChebyshevBasis
 from slungload.controllers.lspi.compiled import compiled_step_type, compiler_available, lapack_addresses
 from slungload.controllers.lspi.compiled import reference_formula
@@ -626,17 +625,8 @@ class LSPITracker(Controller):
 
     def _reference_solves(self, groups: list[int]) -> None:
         """The solve groups the compiled step handed back: `guarded_solve` as `LSPIAgent.solve` runs it."""
-        a = self.agent
         for index in groups:
-            group = a._groups[index]
-            matrix, rhs = (a.G[group[0]], a.z[group[0]]) if len(group) == 1 else \
-                (a.G[group].sum(axis=0), a.z[group].sum(axis=0))
-            solution, regularised = guarded_solve(matrix, rhs, a.options.rcond_min, a.options.tikhonov)
-            a.regularised_solves += int(regularised)
-            if np.isfinite(solution).all():
-                a._theta[group] = solution
-            else:
-                a.kept_theta += 1
+            self.agent._solve_group(self.agent._groups[index])
 
     @staticmethod
     def _not_finite(t: float, estimate: Estimate) -> None:
