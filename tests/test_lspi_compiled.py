@@ -265,3 +265,11 @@ def test_without_the_python_headers_the_tracker_warns_and_takes_the_interpreted_
     with pytest.warns(RuntimeWarning, match="no Python headers"):
         tracker = _flight("compiled", {}, episodes=0)[0]
     assert not tracker.compiled and tracker.agent._kernel is not None
+
+
+def test_an_estimate_of_the_wrong_size_is_refused_with_the_sizes_it_needs():
+    tracker = _flight("compiled", {}, episodes=0)[0]
+    tracker.reset(np.random.default_rng(0))
+    bad = Estimate(1.0, np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(1), np.zeros((2, 2)))
+    with pytest.raises(ValueError, match="swing_rad and swing_rate_radps 2"):
+        tracker.act(1.0, bad, load_scenario("paper_line").reference())

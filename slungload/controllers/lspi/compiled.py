@@ -12,7 +12,9 @@ and ``Generator.uniform`` give), the Chebyshev features and the exact greedy act
 transition since the last improvement arrives, the guarded solve of every solve group
 followed by the greedy action with the new theta; it returns the clipped command. The
 counters stay the `LSPIAgent`'s attributes and ``G``, ``z`` and theta its arrays, so
-everything else (``stats``, ``save``, replay) sees them as before.
+everything else (``stats``, ``save``, replay) sees them as before. The draws do not take
+the Generator's lock: do not draw from the tracker's Generator in another thread while
+it steps.
 
 The solve is the first branch of `agent.guarded_solve` on the same LAPACK routines
 (dlange, dgetrf, dgecon, dgetrs, whose addresses SciPy exports, `lapack_addresses`), so

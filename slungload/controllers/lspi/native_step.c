@@ -463,7 +463,10 @@ static PyObject *Step_set_reference(Step *s, PyObject *args) {
   int kind;
   if (!PyArg_ParseTuple(args, "OiO", &reference, &kind, &parameters)) return NULL;
   memset(s->ref, 0, sizeof s->ref);
-  if (kind != REF_CALL && read_vector(parameters, s->ref, (int)PySequence_Size(parameters)) != 0) {
+  Py_ssize_t size = kind == REF_CALL ? 0 : PySequence_Size(parameters);
+  if (size < 0 || size > (Py_ssize_t)(sizeof s->ref / sizeof s->ref[0])
+      || (kind != REF_CALL && read_vector(parameters, s->ref, (int)size) != 0)) {
+    PyErr_Clear();
     PyErr_SetString(PyExc_ValueError, "bad reference parameters");
     return NULL;
   }

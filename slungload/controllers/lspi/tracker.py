@@ -597,12 +597,7 @@ class LSPITracker(Controller):
                     a.theta = a._theta
                 native.bind()
             elif code == _REFUSED:
-                check_estimate(estimate)  # names the non-finite field
-                sample = reference.sample(t)
-                np.concatenate((sample.pos, sample.vel, sample.acc, estimate.quad_position_m,
-                                estimate.quad_velocity_mps, estimate.load_position_m, estimate.load_velocity_mps,
-                                estimate.swing_rad, estimate.swing_rate_radps), out=self._io.v[:25])
-                raise ValueError(f"reference at t = {t} is not finite")
+                self._refuse(t, estimate, reference)
             elif code == _SOLVE_BACK:
                 self._reference_solves(native.handed_back())
                 return native.finish()
@@ -611,6 +606,16 @@ class LSPITracker(Controller):
                 return out
             code = out
         raise RuntimeError(f"the compiled LSPI step keeps asking for {code}")
+
+    @staticmethod
+    def _refuse(t: float, estimate: Estimate, reference: Reference) -> None:
+        """Raise `ValueError` naming what the compiled step refused: a value not finite or a wrong size."""
+        check_estimate(estimate)  # names the non-finite field
+        sample = reference.sample(t)
+        if not all(np.isfinite(part).all() for part in (sample.pos, sample.vel, sample.acc)):
+            raise ValueError(f"reference at t = {t} is not finite")
+        raise ValueError("the estimate's positions and velocities must have 3 values, its swing_rad and "
+                         "swing_rate_radps 2, the reference sample's pos, vel and acc 3")
 
     def _carry_over(self, phi_prev: np.ndarray, u_prev: np.ndarray, integral: np.ndarray) -> None:
         """Continue the episode on the new step: the compiled one, or the interpreted path."""
