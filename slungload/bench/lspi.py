@@ -35,15 +35,13 @@ from __future__ import annotations
 
 import json
 import os
-import subprocess
-import sys
 import time
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from slungload.bench.plant import BASELINE_ENV
+from slungload.bench.baseline import BASELINE_ENV, commit_of, run_in_checkout
 from slungload.controllers.lspi import ChebyshevBasis, LSPIAgent, LSPIAgentOptions
 from slungload.studies.reproduce import step_timing, with_controller
 from slungload.studies.reproduce.experiments import _replayed_estimates
@@ -147,13 +145,6 @@ print(json.dumps({**timing, "module": slungload.__file__}))
 """
 
 
-def _baseline_timing(folder: str, overrides: dict[str, Any] | None, steps: int) -> dict[str, Any]:
-    env = dict(os.environ, PYTHONPATH=folder)
-    out = subprocess.run([sys.executable, "-c", _BASELINE_SCRIPT, json.dumps(overrides or {}), str(steps)],
-                         cwd=folder, env=env, capture_output=True, text=True, check=True)
-    return json.loads(out.stdout.strip().splitlines()[-1])
-
-
 def against_baseline(folder: str, steps: int, rounds: int = 3, quick: bool = False) -> dict[str, Any]:
     """The default tracker's step times here and in the checkout `folder`, alternating round by round.
 
@@ -181,7 +172,7 @@ def against_baseline(folder: str, steps: int, rounds: int = 3, quick: bool = Fal
     stats: dict[str, dict[str, list[float]]] = {"baseline": {}, "here": {}}
     module = ""
     for _ in range(rounds):
-        baseline = _baseline_timing(folder, overrides, steps)
+        baseline = run_in_checkout(folder, _BASELINE_SCRIPT, json.dumps(overrides or {}), str(steps))
         module = str(baseline["module"])
         here = _tracker_timing({}, steps, quick)
         for path, timing in (("baseline", baseline), ("here", here)):
@@ -195,22 +186,8 @@ def against_baseline(folder: str, steps: int, rounds: int = 3, quick: bool = Fal
         ratios = np.divide(stats["here"][stat], stats["baseline"][stat])
         out[f"lspi_step_{stat}_ratio_baseline"] = float(np.median(ratios))
     out["lspi_step_mean_over_median_here"] = out["lspi_step_us_mean_here"] / out["lspi_step_us_median_here"]
-    commit = subprocess.run(["git", "-C", folder, "rev-parse", "--short=12", "HEAD"], capture_output=True,
-                            text=True).stdout.strip() or "unknown commit"
-    out["lspi_baseline"] = f"{BASELINE_ENV}={folder} ({commit}, imported {Path(module).parent}); {rounds} rounds"
+    out["lspi_baseline"] = f"{BASELINE_ENV}={folder} ({commit_of(folder)}, imported {Path(module).parent}); {rounds} rounds"
     return out
-
-
-def _commit() -> str:
-    """The git commit of the code measured ("unknown" outside a git checkout)."""
-    try:
-        result = subprocess.run(["git", "rev-parse", "--short=12", "HEAD"], cwd=Path(__file__).parent,
-                                capture_output=True, text=True, timeout=10)
-    except (OSError, subprocess.SubprocessError):
-        return "unknown"
-    dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=Path(__file__).parent,
-                           capture_output=True, text=True, timeout=10).stdout.strip()
-    return (result.stdout.strip() + ("+uncommitted changes" if dirty else "")) if result.returncode == 0 else "unknown"
 
 
 def compiled_against_interpreted(scenario: Any, steps: int, block: int = 500) -> dict[str, float]:
@@ -306,7 +283,7 @@ def run(quick: bool = False) -> dict[str, Any]:
         with_controller(load_scenario("paper_line", flight), "lspi", {}), steps, min(500, steps)), ""))
     out.update(_comparison_figures(compiled_against_interpreted(
         load_scenario("paper_line", flight), steps, min(500, steps)), "_paper_line"))
-    out["lspi_compiled_note"] = (f"code at commit {_commit()}; compiled = the default step, interpreted = step "
+    out["lspi_compiled_note"] = (f"code at commit {commit_of(Path(__file__).parent)}; compiled = the default step, interpreted = step "
                                  "'interpreted' (the tracker's step before the compiled one); both trackers "
                                  "learning on the same replayed estimates, timed in alternating blocks of 500 calls")
     for label, options in OPTION_VARIANTS.items():

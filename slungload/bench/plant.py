@@ -16,19 +16,16 @@ import cProfile
 import json
 import os
 import pstats
-import subprocess
-import sys
 import time
 from pathlib import Path
 from typing import Any
 
+from slungload.bench.baseline import BASELINE_ENV, commit_of, run_in_checkout
 from slungload.plant.integrator import ControlStepper
 from slungload.studies import load_scenario, run_episode
 
 __all__ = ["BASELINE_ENV", "run"]
 
-BASELINE_ENV = "SLUNGLOAD_BENCH_BASELINE"
-"""Environment variable: a folder holding another checkout of slungload to time beside this one."""
 
 _PARTS = {"controller": ("pd.py", "act"), "reference": ("trajectories.py", "sample")}
 
@@ -62,19 +59,6 @@ def _best(repeats: int, fly: Any) -> float:
     return best
 
 
-def _baseline(folder: str, overrides: dict[str, Any] | None, repeats: int) -> tuple[float, str]:
-    env = dict(os.environ, PYTHONPATH=folder)
-    out = subprocess.run([sys.executable, "-c", _BASELINE_SCRIPT, json.dumps(overrides or {}), str(repeats)],
-                         cwd=folder, env=env, capture_output=True, text=True, check=True)
-    result = json.loads(out.stdout.strip().splitlines()[-1])
-    return float(result["best_s"]), str(result["module"])
-
-
-def _commit(folder: str) -> str:
-    out = subprocess.run(["git", "-C", folder, "rev-parse", "--short", "HEAD"], capture_output=True, text=True)
-    return out.stdout.strip() or "unknown commit"
-
-
 def run(quick: bool = False) -> dict[str, Any]:
     """Real-time factors and time shares of a PD episode on the ``line`` scenario.
 
@@ -102,8 +86,9 @@ def run(quick: bool = False) -> dict[str, Any]:
         compiled = min(compiled, _best(repeats, lambda: run_episode(scenario)))
         per_step = min(per_step, _best(repeats, lambda: run_episode(scenario, observers=[_ignore_step])))
         if baseline_folder:
-            seconds, baseline_module = _baseline(baseline_folder, overrides, repeats)
-            baseline = min(baseline, seconds)
+            result = run_in_checkout(baseline_folder, _BASELINE_SCRIPT, json.dumps(overrides or {}), str(repeats))
+            baseline_module = str(result["module"])
+            baseline = min(baseline, float(result["best_s"]))
     load_after = os.getloadavg()
 
     profile = cProfile.Profile()
@@ -129,7 +114,7 @@ def run(quick: bool = False) -> dict[str, Any]:
     if baseline_folder:
         figures["sim_realtime_factor_pd_baseline"] = scenario.duration_s / baseline
         figures["sim_speedup_vs_baseline"] = baseline / compiled
-        figures["sim_baseline"] = f"{BASELINE_ENV}={baseline_folder} ({_commit(baseline_folder)}, " \
+        figures["sim_baseline"] = f"{BASELINE_ENV}={baseline_folder} ({commit_of(baseline_folder)}, " \
                                   f"imported {Path(baseline_module).parent})"
     figures["sim_load_average"] = f"{load_before[0]:.2f} before, {load_after[0]:.2f} after (1 min, {os.cpu_count()} cores)"
     figures["sim_compiled"] = str(ControlStepper(10, False).compiled)
