@@ -566,7 +566,7 @@ class LSPITracker(Controller):
             self._may_explore[:2] = np.abs(estimate.swing_rad) <= c.exploration_swing_limit_rad
             may_explore = self._may_explore
         if not np.isfinite(k.v).all():
-            self._not_finite(t, estimate)
+            self._refuse(t, estimate, reference)
         k.evaluate()
         if self._first:
             reward = None
@@ -609,7 +609,7 @@ class LSPITracker(Controller):
 
     @staticmethod
     def _refuse(t: float, estimate: Estimate, reference: Reference) -> None:
-        """Raise `ValueError` naming what the compiled step refused: a value not finite or a wrong size."""
+        """Raise `ValueError` naming what a step refused: a value not finite or a wrong size."""
         check_estimate(estimate)  # names the non-finite field
         sample = reference.sample(t)
         if not all(np.isfinite(part).all() for part in (sample.pos, sample.vel, sample.acc)):
@@ -632,11 +632,6 @@ class LSPITracker(Controller):
         """The solve groups the compiled step handed back: `guarded_solve` as `LSPIAgent.solve` runs it."""
         for index in groups:
             self.agent._solve_group(self.agent._groups[index])
-
-    @staticmethod
-    def _not_finite(t: float, estimate: Estimate) -> None:
-        check_estimate(estimate)  # names the non-finite field
-        raise ValueError(f"reference at t = {t} is not finite")
 
     @property
     def inputs(self) -> np.ndarray:
