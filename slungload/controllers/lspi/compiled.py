@@ -145,6 +145,18 @@ def _python_headers() -> str | None:
     return include if include and (Path(include) / "Python.h").exists() else None
 
 
+@functools.cache
+def _c_source() -> str:
+    """``native_step.c``, read once."""
+    return _SOURCE.read_text()
+
+
+@functools.cache
+def _code_version() -> str:
+    """What the built code depends on besides its configuration: the C, this module, the versions."""
+    return "\n".join((_c_source(), Path(__file__).read_text(), ca.__version__, np.__version__, sys.version, repr(_FLAGS)))
+
+
 def _c_array(values: Any) -> str:
     return "{" + ", ".join(repr(float(v)) if isinstance(v, float) else str(v) for v in values) + "}"
 
@@ -183,7 +195,7 @@ def _source(io: ca.Function, step: ca.Function, defines: dict[str, str], module:
             "#define NPY_NO_DEPRECATED_API NPY_1_7_API_VERSION", "#include <numpy/arrayobject.h>",
             "#define CASADI_SYMBOL_EXPORT", f"#define SL_MODULE {module}"]
     head += [f"#define {name} {value}" for name, value in defines.items()]
-    return "\n".join(head) + "\n" + generator.dump() + "\n" + _SOURCE.read_text()
+    return "\n".join(head) + "\n" + generator.dump() + "\n" + _c_source()
 
 
 @functools.lru_cache(maxsize=32)
@@ -233,8 +245,7 @@ def compiled_step_type(io: ca.Function, step: ca.Function, agent: Any, limit: fl
     if compiler is None or headers is None:
         return None
     defines = _defines(io, step, agent, limit, pd_in_io, swing_limit, integral_scale, dt_s)
-    text = "\n".join((io.serialize(), step.serialize(), repr(sorted(defines.items())), _SOURCE.read_text(),
-                      Path(__file__).read_text(), ca.__version__, np.__version__, sys.version, repr(_FLAGS)))
+    text = "\n".join((io.serialize(), step.serialize(), repr(sorted(defines.items())), _code_version()))
     module = "_lspi_step_" + hashlib.sha256(text.encode()).hexdigest()[:20]
     library = cache_dir() / (module + (sysconfig.get_config_var("EXT_SUFFIX") or ".so"))
     if not library.exists():

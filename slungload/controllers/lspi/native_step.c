@@ -484,22 +484,24 @@ static PyObject *Step_reset(Step *s, PyObject *unused) {
   Py_RETURN_NONE;
 }
 
+/* A new float64 array of the given shape holding a copy of `data`. */
+static PyObject *array_of(int ndim, npy_intp *shape, const double *data) {
+  PyObject *out = PyArray_SimpleNew(ndim, shape, NPY_DOUBLE);
+  if (out != NULL) memcpy(PyArray_DATA((PyArrayObject *)out), data, sizeof(double) * PyArray_SIZE((PyArrayObject *)out));
+  return out;
+}
+
 static PyObject *Step_correction(Step *s, PyObject *unused) {
   npy_intp size = 3;
-  PyObject *out = PyArray_SimpleNew(1, &size, NPY_DOUBLE);
-  if (out != NULL) memcpy(PyArray_DATA((PyArrayObject *)out), s->u_prev, sizeof s->u_prev);
-  return out;
+  return array_of(1, &size, s->u_prev);
 }
 
 /* state(): (phi_prev (B, n), u_prev (3,), integral (3,)), what a step carries to the next. */
 static PyObject *Step_state(Step *s, PyObject *unused) {
   npy_intp shape[2] = {SL_B, SL_N}, three = 3;
-  PyObject *phi = PyArray_SimpleNew(2, shape, NPY_DOUBLE), *u = PyArray_SimpleNew(1, &three, NPY_DOUBLE),
-           *integral = PyArray_SimpleNew(1, &three, NPY_DOUBLE);
+  PyObject *phi = array_of(2, shape, s->phi_prev), *u = array_of(1, &three, s->u_prev),
+           *integral = array_of(1, &three, s->integral);
   if (phi == NULL || u == NULL || integral == NULL) { Py_XDECREF(phi); Py_XDECREF(u); Py_XDECREF(integral); return NULL; }
-  memcpy(PyArray_DATA((PyArrayObject *)phi), s->phi_prev, sizeof s->phi_prev);
-  memcpy(PyArray_DATA((PyArrayObject *)u), s->u_prev, sizeof s->u_prev);
-  memcpy(PyArray_DATA((PyArrayObject *)integral), s->integral, sizeof s->integral);
   return Py_BuildValue("(NNN)", phi, u, integral);
 }
 
@@ -518,9 +520,7 @@ static PyObject *Step_set_state(Step *s, PyObject *args) {
 
 static PyObject *Step_inputs(Step *s, PyObject *unused) {
   npy_intp shape[2] = {SL_B, SL_D};
-  PyObject *out = PyArray_SimpleNew(2, shape, NPY_DOUBLE);
-  if (out != NULL) memcpy(PyArray_DATA((PyArrayObject *)out), s->x, sizeof s->x);
-  return out;
+  return array_of(2, shape, s->x);
 }
 
 static PyObject *Step_handed_back(Step *s, PyObject *unused) {
