@@ -30,7 +30,6 @@ from __future__ import annotations
 import functools
 import math
 import time
-from collections import deque
 from dataclasses import dataclass
 from typing import Any, Callable, Sequence
 
@@ -42,9 +41,9 @@ from slungload.estimate import Estimate
 from slungload.estimation.base import Estimator
 from slungload.estimation.passthrough import PassThroughEstimator
 from slungload.plant.disturbances import WindModel
-from slungload.plant.dynamics import LAG_SIZE, STATE_SIZE, ParamVector, param_vector
+from slungload.plant.dynamics import LAG_SIZE, PARAM_NAMES, STATE_SIZE, param_vector
 from slungload.plant.codegen import compilation_enabled, compile_function, find_compiler
-from slungload.plant.integrator import ControlStepper, _control_step_function
+from slungload.plant.integrator import ControlStepper, control_step_function
 from slungload.plant.sensors import Sensors
 from slungload.plant.simulator import Plant
 from slungload.reference import Reference
@@ -78,14 +77,14 @@ def applies(plant: Plant, estimator: Estimator, observers: Sequence[Any]) -> boo
         True when nothing but the controller needs Python at each step.
     """
     return (not observers and type(estimator) is PassThroughEstimator
-            and type(plant._sensors) is Sensors and type(plant._wind_model) is WindModel
-            and getattr(plant._stepper.step, "__func__", None) is ControlStepper.step)
+            and type(plant.sensors) is Sensors and type(plant.wind_model) is WindModel
+            and getattr(plant.stepper.step, "__func__", None) is ControlStepper.step)
 
 
 @functools.lru_cache(maxsize=8)
 def _loop_step_function(n_inner: int, with_lag: bool) -> ca.Function:
     n_x = STATE_SIZE + (LAG_SIZE if with_lag else 0)
-    n_p = len(ParamVector._fields)
+    n_p = len(PARAM_NAMES)
     carry = ca.SX.sym("carry", n_x + _ESTIMATE + 2 + 3)
     accel = ca.SX.sym("accel_cmd", 3)
     step = ca.SX.sym("step", _STEP)
@@ -99,9 +98,9 @@ def _loop_step_function(n_inner: int, with_lag: bool) -> ca.Function:
     gust_draw, t_obs = step[_TRUTH + 4:_TRUTH + 7], step[_TRUTH + 7]
     delayed = step[_TRUTH + 8:]
 
-    x_next, tension = _control_step_function(n_inner, with_lag)(x, accel, wind_mean + gust, p, dt)
+    x_next, tension = control_step_function(n_inner, with_lag)(x, accel, wind_mean + gust, p, dt)
     gust_next = phi * gust + drive * gust_draw
-    length = p[ParamVector._fields.index("length")]
+    length = p[PARAM_NAMES.index("length")]
     truth = ca.vertcat(x_next[0:3] - length * x_next[6:9], x_next[3:6] - length * x_next[9:12], x_next[0:3],
                        ca.atan2(x_next[6], -x_next[8]), ca.atan2(x_next[7], -x_next[8]))
     reading = ca.if_else(use_delayed, delayed, truth) + noise
@@ -149,10 +148,10 @@ def draw_inputs(plant: Plant, n: int) -> np.ndarray:
     numpy.ndarray
         (n, 19): noise (11), dropped flags (4), gust draws (3), observation time (s).
     """
-    sensors, wind = plant._sensors, plant._wind_model
+    sensors, wind = plant.sensors, plant.wind_model
     rows = np.zeros((n, _TRUTH + 8))
-    rng = sensors._rng
-    channels = [(offset, size, std) for (offset, size), std in zip(_CHANNELS, sensors._std)]
+    rng = sensors.rng
+    channels = [(offset, size, std) for (offset, size), std in zip(_CHANNELS, sensors.channel_std)]
     dropout = sensors.noise.dropout_prob
     if dropout > 0:
         for k in range(n):
@@ -169,7 +168,7 @@ def draw_inputs(plant: Plant, n: int) -> np.ndarray:
             rows[:, offset:offset + size] = std * draws[:, column:column + size]
             column += size
     if wind.params.gust_std_mps > 0:
-        rows[:, _TRUTH + 4:_TRUTH + 7] = wind._rng.standard_normal((n, 3))
+        rows[:, _TRUTH + 4:_TRUTH + 7] = wind.rng.standard_normal((n, 3))
     rows[:, _TRUTH + 7] = np.arange(1, n + 1) * plant.control_dt_s
     return rows
 
@@ -198,10 +197,10 @@ def fly(plant: Plant, estimator: Estimator, controller: Controller, reference: R
     inputs = draw_inputs(plant, n)
     loop = _bind_loop_step(plant, first)
     flown = _run_steps(plant, controller, reference, loop, inputs, n)
-    latency = plant._sensors.noise.latency_steps
+    latency = plant.sensors.noise.latency_steps
     _leave_as_per_step_loop(plant, estimator, flown.carries, flown.screens, inputs, loop.tension, flown.steps, latency)
     trace = _trace(reference, flown.carries, flown.screens, flown.commands, flown.steps, plant.control_dt_s,
-                   plant._stepper.state_size)
+                   plant.stepper.state_size)
     return trace, flown.swing_cov[:flown.steps], flown.step_ns[:flown.steps]
 
 
@@ -241,19 +240,19 @@ def _reset(plant: Plant, estimator: Estimator, controller: Controller, plant_rng
 
 
 def _bind_loop_step(plant: Plant, first: Estimate) -> _LoopStep:
-    stepper, wind = plant._stepper, plant._wind_model
+    stepper, wind = plant.stepper, plant.wind_model
     function = _compiled_loop_step_function(stepper.n_inner, stepper.state_size > STATE_SIZE)
     n_x = stepper.state_size
     carry = np.zeros(n_x + _ESTIMATE + 5)
-    carry[:n_x] = plant._state
+    carry[:n_x] = plant.get_state()
     carry[n_x:n_x + _ESTIMATE] = np.concatenate([
         first.quad_position_m, first.quad_velocity_mps, first.load_position_m, first.load_velocity_mps,
         first.swing_rad, first.swing_rate_radps])
-    carry[n_x + _ESTIMATE + 2:] = wind._gust
+    carry[n_x + _ESTIMATE + 2:] = wind.get_state()
     accel, step, tension = np.zeros(3), np.zeros(_STEP), np.zeros(stepper.n_inner)
     const = np.concatenate([param_vector(plant.params),
-                            [plant.inner_dt_s, 1.0 if plant._sensors.noise.latency_steps else 0.0],
-                            wind._mean, [wind._phi, wind._drive]])
+                            [plant.inner_dt_s, 1.0 if plant.sensors.noise.latency_steps else 0.0],
+                            wind.mean_mps, [wind.gust_decay, wind.gust_drive_mps]])
     carry_next, screens_truth = np.zeros_like(carry), np.zeros(_SCREENS + _TRUTH)
     buffer, evaluate = function.buffer()
     for i, arr in enumerate((carry, accel, step, const)):
@@ -265,14 +264,14 @@ def _bind_loop_step(plant: Plant, first: Estimate) -> _LoopStep:
 
 def _run_steps(plant: Plant, controller: Controller, reference: Reference, loop: _LoopStep,
                inputs: np.ndarray, n: int) -> _Flown:
-    n_x = plant._stepper.state_size
-    latency = plant._sensors.noise.latency_steps
+    n_x = plant.stepper.state_size
+    latency = plant.sensors.noise.latency_steps
     dt = plant.control_dt_s
     carry, step, screens_truth = loop.carry, loop.step, loop.screens_truth
     carries = np.zeros((n + 1, carry.size))
     carries[0] = carry
     screens = np.zeros((n + 1, _SCREENS + _TRUTH))
-    screens[0, _SCREENS:] = np.concatenate(plant._truth())
+    screens[0, _SCREENS:] = np.concatenate(plant.true_readings())
     commands = np.zeros((n, 3))
     swing_cov = np.full((n, 2, 2), np.nan)
     step_ns = np.zeros(n, dtype=np.int64)
@@ -280,6 +279,7 @@ def _run_steps(plant: Plant, controller: Controller, reference: Reference, loop:
     box_screen_m = plant.limits.box_half_width_m * (1.0 - 1e-9)
     e = n_x
     steps = 0
+    pending = plant.pending_events
     for k in range(n):
         t = k * dt
         row = carries[k]
@@ -288,8 +288,9 @@ def _run_steps(plant: Plant, controller: Controller, reference: Reference, loop:
         commands[k], step_ns[k] = _act(controller, t, estimate, reference)
         loop.accel[:] = commands[k]
         steps = k + 1
-        if plant._pending_events and plant._pending_events[0].t_s <= t + 1e-9:
+        if pending and pending[0].t_s <= t + 1e-9:
             _apply_plant_events(plant, loop, k)
+            pending = plant.pending_events
         step[:_TRUTH + 8] = inputs[k]
         if latency:
             step[_TRUTH + 8:] = screens[max(0, k + 1 - latency), _SCREENS:]
@@ -299,8 +300,8 @@ def _run_steps(plant: Plant, controller: Controller, reference: Reference, loop:
         carry[:] = loop.carry_next
         total, swing_abs, box, q_z, _ = screens_truth[:_SCREENS].tolist()
         if not math.isfinite(total) or swing_abs > swing_screen_rad or box > box_screen_m or q_z >= 0.0:
-            plant._state, plant._step_index = carry[:n_x].copy(), k + 1
-            plant._check_divergence()
+            plant.set_state(carry[:n_x], k + 1)
+            plant.check_divergence()
             if plant.diverged:
                 break
     return _Flown(carries, screens, commands, swing_cov, step_ns, steps)
@@ -318,31 +319,26 @@ def _act(controller: Controller, t: float, estimate: Estimate, reference: Refere
 
 
 def _apply_plant_events(plant: Plant, loop: _LoopStep, k: int) -> None:
-    n_x = plant._stepper.state_size
-    plant._state, plant._step_index = loop.carry[:n_x].copy(), k
-    plant._apply_due_events()
-    loop.carry[:n_x] = plant._state
-    loop.const[:len(ParamVector._fields)] = param_vector(plant.params)
+    n_x = plant.stepper.state_size
+    plant.set_state(loop.carry[:n_x], k)
+    plant.apply_due_events()
+    loop.carry[:n_x] = plant.get_state()
+    loop.const[:len(PARAM_NAMES)] = param_vector(plant.params)
 
 
 def _leave_as_per_step_loop(plant: Plant, estimator: PassThroughEstimator, carries: np.ndarray, screens: np.ndarray,
                             inputs: np.ndarray, tension: np.ndarray, steps: int, latency: int) -> None:
-    n_x = plant._stepper.state_size
+    n_x = plant.stepper.state_size
     last = carries[steps]
-    plant._state = last[:n_x].copy()
-    plant._step_index = steps
-    plant.tension_N = tension.copy()
-    plant.slack_steps = int(round(float(np.sum(screens[1:steps + 1, 4]))))
-    plant.inner_steps = steps * plant._stepper.n_inner
-    plant._stepper.set_params(plant.params, plant.inner_dt_s)
-    wind = plant._wind_model
-    wind._gust = last[n_x + _ESTIMATE + 2:].copy()
-    plant.wind_mps = wind._mean + wind._gust
-    history: deque[tuple[np.ndarray, ...]] = deque(maxlen=latency + 1)
+    wind = plant.wind_model
+    wind.set_state(last[n_x + _ESTIMATE + 2:])
+    plant.set_flown_state(last[:n_x], steps, tension, int(round(float(np.sum(screens[1:steps + 1, 4])))),
+                          wind.wind_mps)
+    history = []
     for j in range(steps - latency, steps + 1):
         truth = screens[max(0, j), _SCREENS:]
         history.append(tuple(truth[offset:offset + size].copy() for offset, size in _CHANNELS))
-    plant._sensors._history = history
+    plant.sensors.set_history(history)
     # The estimator last saw the observation of the last step flown (index steps - 1);
     # a channel's reading time is that of its last observation not dropped (the first
     # one never is).

@@ -284,7 +284,7 @@ def check_controller(source: ControllerSource) -> None:
 def _observations(n: int = 6) -> list[Observation]:
     plant = Plant(HUMMINGBIRD, control_dt_s=_DT_S, noise=NOISE, initial_load_position_m=(0.0, 0.0, 1.0),
                   initial_swing_deg=(2.0, 0.0))
-    observations = [plant.reset(SEED)]
+    observations = [plant.reset(np.random.default_rng(SEED))]
     observations += [plant.step(np.array([0.5, 0.0, 0.0])) for _ in range(n - 1)]
     return observations
 

@@ -61,6 +61,12 @@ def assert_same_episode(fast, slow):
     assert (fast_plant.slack_steps, fast_plant.inner_steps) == (slow_plant.slack_steps, slow_plant.inner_steps)
     assert (fast_plant.diverged, fast_plant.divergence_reason) == (slow_plant.diverged, slow_plant.divergence_reason)
     assert fast_plant.params == slow_plant.params
+    np.testing.assert_allclose(fast_plant.wind_model.get_state(), slow_plant.wind_model.get_state(),
+                               rtol=1e-12, atol=1e-15)
+    assert len(fast_plant.sensors.history) == len(slow_plant.sensors.history)
+    for fast_reading, slow_reading in zip(fast_plant.sensors.history, slow_plant.sensors.history):
+        for fast_channel, slow_channel in zip(fast_reading, slow_reading, strict=True):
+            np.testing.assert_allclose(fast_channel, slow_channel, rtol=1e-12, atol=1e-15)
     np.testing.assert_allclose(fast_estimator.get_state(), slow_estimator.get_state(), rtol=1e-12, atol=1e-15)
 
 
@@ -100,8 +106,8 @@ def test_the_compiled_loop_stops_where_the_per_step_loop_stops_when_the_swing_pa
 def test_the_compiled_loop_draws_as_many_numbers_from_the_plants_generators(noise):
     (fast_plant, _, _), (slow_plant, _, _) = fly_both(
         reference=Figure8(), noise=noise, wind=WindParams(gust_std_mps=0.5))
-    for part in ("_sensors", "_wind_model"):
-        assert getattr(fast_plant, part)._rng.bit_generator.state == getattr(slow_plant, part)._rng.bit_generator.state
+    for part in ("sensors", "wind_model"):
+        assert getattr(fast_plant, part).rng.bit_generator.state == getattr(slow_plant, part).rng.bit_generator.state
 
 
 def test_the_per_step_loop_flies_parts_that_need_python_at_each_step():
@@ -119,7 +125,7 @@ def test_the_per_step_loop_flies_parts_that_need_python_at_each_step():
     assert not compiled_loop.applies(Plant(sensors=OwnSensors(NOISE)), estimator, ())
     assert not compiled_loop.applies(Plant(wind_model=OwnWind(WindParams(), DT_S)), estimator, ())
     patched = Plant()
-    patched._stepper.step = lambda x, accel, wind: x
+    patched.stepper.step = lambda x, accel, wind: x
     assert not compiled_loop.applies(patched, estimator, ())
 
 

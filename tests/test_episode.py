@@ -226,7 +226,7 @@ def test_plant_counts_inner_steps_with_negative_tension():
     # A 70 deg swing with the vehicle tilting 60 deg towards the load: the thrust has a component
     # along the cable, more than the load's weight can hold taut, so the cable goes slack.
     plant = Plant(HUMMINGBIRD.replace(max_tilt_deg=60.0), initial_load_position_m=(0, 0, 1), initial_swing_deg=(70, 0))
-    plant.reset(0)
+    plant.reset(np.random.default_rng(0))
     negative = inner = 0
     while not plant.diverged and plant.t < 1.0:
         plant.step(np.array([15.0, 0.0, 0.0]))

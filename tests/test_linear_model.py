@@ -78,7 +78,7 @@ def nonlinear_step_response(step_m: float) -> tuple[np.ndarray, np.ndarray]:
     reference = Step(start=(0.0, 0.0, 1.0), end=(step_m, 0.0, 1.0), t_step_s=0.0)
     plant = Plant(HUMMINGBIRD, control_dt_s=DT, initial_load_position_m=(0.0, 0.0, 1.0))
     estimator, controller = PassThroughEstimator(), PDController(HUMMINGBIRD, 0.02)
-    observation = plant.reset(0)
+    observation = plant.reset(np.random.default_rng(0))
     estimator.reset()
     controller.reset(np.random.default_rng(0))
     command, load_x, swing_x = np.zeros(3), [], []

@@ -58,7 +58,7 @@ def test_custom_box_is_used():
 def test_non_finite_state_ends_the_episode_as_diverged():
     scenario = step_scenario((0, 0, 1), (0.5, 0, 1))
     plant = scenario.build_plant()
-    healthy_step = plant._stepper.step
+    healthy_step = plant.stepper.step
     calls = []
 
     def failing_step(x, accel, wind):
@@ -66,7 +66,7 @@ def test_non_finite_state_ends_the_episode_as_diverged():
         calls.append(1)
         return healthy_step(x, accel, wind) if len(calls) <= 10 else np.full_like(x, np.nan)
 
-    plant._stepper.step = failing_step
+    plant.stepper.step = failing_step
     result = run_episode(scenario, plant=plant)
     assert result.metrics["diverged"] is True
     assert "non-finite" in result.metrics["divergence_reason"]
@@ -91,7 +91,7 @@ def test_diverged_episode_writes_its_folder(swing_episode, tmp_path):
 
 def test_step_after_divergence_raises():
     plant = Plant(HUMMINGBIRD, initial_load_position_m=(0, 0, 1), initial_swing_deg=(60.0, 0.0))
-    plant.reset(0)
+    plant.reset(np.random.default_rng(0))
     while not plant.diverged:
         plant.step(np.array([15.0, 0.0, 0.0]))
     with pytest.raises(RuntimeError, match="after divergence"):
@@ -103,14 +103,14 @@ def test_step_after_divergence_raises():
 ])
 def test_non_finite_command_raises_value_error(command):
     plant = Plant(HUMMINGBIRD)
-    plant.reset(0)
+    plant.reset(np.random.default_rng(0))
     with pytest.raises(ValueError, match="command must be finite"):
         plant.step(np.array(command))
 
 
 def test_mis_shaped_command_raises_value_error():
     plant = Plant(HUMMINGBIRD)
-    plant.reset(0)
+    plant.reset(np.random.default_rng(0))
     with pytest.raises(ValueError, match=r"shape \(3,\)"):
         plant.step(np.zeros(2))
 

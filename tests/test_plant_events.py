@@ -15,7 +15,7 @@ COMMAND = np.array([2.0, -1.5, 0.5])
 def moving_state() -> np.ndarray:
     """A state with the load swinging and the vehicle moving (after 0.6 s of a sideways command)."""
     plant = Plant(HUMMINGBIRD, initial_load_position_m=(0.0, 0.0, 1.0), initial_swing_deg=(10.0, -5.0))
-    plant.reset(0)
+    plant.reset(np.random.default_rng(0))
     for _ in range(30):
         plant.step(COMMAND)
     x = plant.true_state
@@ -78,7 +78,7 @@ def test_load_mass_event_keeps_the_configured_takeoff_mass(x_before):
 def lengths_over_steps(event: PlantEvent, n: int) -> list[tuple[float, float]]:
     """``(t at the start of a step, cable length used over that step)`` for `n` steps."""
     plant = Plant(HUMMINGBIRD, events=[event], initial_load_position_m=(0.0, 0.0, 1.0))
-    plant.reset(0)
+    plant.reset(np.random.default_rng(0))
     out = []
     for _ in range(n):
         t = plant.t
@@ -97,7 +97,7 @@ def test_event_acts_from_the_first_control_step_starting_at_or_after_t_s(t_event
 
 def test_load_mass_event_in_the_plant_at_its_time():
     plant = Plant(HUMMINGBIRD, events=[PlantEvent(t_s=0.2, load_mass_kg=0.1)], initial_load_position_m=(0, 0, 1))
-    plant.reset(0)
+    plant.reset(np.random.default_rng(0))
     for _ in range(10):
         plant.step(np.zeros(3))
     assert plant.params.load_mass_kg == HUMMINGBIRD.load_mass_kg
@@ -107,11 +107,11 @@ def test_load_mass_event_in_the_plant_at_its_time():
 
 def test_plant_event_keeps_the_load_where_it_was():
     plant = Plant(HUMMINGBIRD, events=[PlantEvent(t_s=0.3, cable_length_m=0.4)], initial_load_position_m=(0, 0, 1))
-    plant.reset(0)
+    plant.reset(np.random.default_rng(0))
     for _ in range(15):
         plant.step(COMMAND)
     before = plant.true_state
-    plant._apply_due_events()  # the event the next step() would apply first
+    plant.apply_due_events()  # the event the next step() would apply first
     after = plant.true_state
     np.testing.assert_array_equal(after[0:6], before[0:6])
     assert plant.params.cable_length_m == 0.4
@@ -119,7 +119,7 @@ def test_plant_event_keeps_the_load_where_it_was():
 
 def test_reset_restores_the_initial_plant_and_replays_events():
     def run(plant: Plant) -> np.ndarray:
-        plant.reset(3)
+        plant.reset(np.random.default_rng(3))
         return np.array([plant.step(COMMAND).load_position_m for _ in range(40)])
 
     plant = Plant(HUMMINGBIRD, events=[PlantEvent(t_s=0.4, cable_length_m=0.45, load_mass_kg=0.06)],

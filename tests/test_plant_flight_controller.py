@@ -123,7 +123,7 @@ def test_yaw_error_is_removed():
 
 def test_large_horizontal_command_tilts_the_vehicle_to_the_tilt_limit_and_no_further():
     plant = Plant(P, initial_load_position_m=(0.0, 0.0, 1.0))
-    plant.reset(0)
+    plant.reset(np.random.default_rng(0))
     tilts = []
     for _ in range(50):
         plant.step(np.array([15.0, 0.0, 0.0]))
@@ -134,7 +134,7 @@ def test_large_horizontal_command_tilts_the_vehicle_to_the_tilt_limit_and_no_fur
 
 def test_moderate_horizontal_command_tilts_by_atan_a_over_g():
     plant = Plant(P, initial_load_position_m=(0.0, 0.0, 1.0))
-    plant.reset(0)
+    plant.reset(np.random.default_rng(0))
     for _ in range(25):
         plant.step(np.array([2.0, 0.0, 0.0]))
     assert tilt_deg(plant.true_state) == pytest.approx(math.degrees(math.atan(2.0 / P.gravity_mps2)), abs=0.2)

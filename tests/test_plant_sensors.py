@@ -49,7 +49,7 @@ def test_different_seeds_give_different_noise():
 def test_plant_observations_are_deterministic_per_seed():
     def run(seed: int) -> np.ndarray:
         plant = Plant(HUMMINGBIRD, noise=NOISY, initial_load_position_m=(0.0, 0.0, 1.0))
-        obs = [plant.reset(seed)]
+        obs = [plant.reset(np.random.default_rng(seed))]
         obs += [plant.step(np.array([0.3, -0.2, 0.1])) for _ in range(30)]
         return np.concatenate([stacked(obs, c) for c in CHANNELS], axis=1)
 
@@ -109,7 +109,7 @@ def test_channels_drop_out_independently():
 @pytest.mark.parametrize("seed", range(20))
 def test_first_observation_is_never_dropped(seed):
     plant = Plant(HUMMINGBIRD, noise=SensorNoise(dropout_prob=0.99, latency_steps=2))
-    first = plant.reset(seed)
+    first = plant.reset(np.random.default_rng(seed))
     for channel in CHANNELS:
         assert np.all(np.isfinite(getattr(first, channel)))
 
@@ -146,7 +146,7 @@ class _Biased:
 
 def test_a_plant_reports_through_sensors_of_ones_own():
     plant = Plant(HUMMINGBIRD, sensors=_Biased(0.1), initial_load_position_m=(0.0, 0.0, 1.0))
-    observation = plant.reset(0)
+    observation = plant.reset(np.random.default_rng(0))
     np.testing.assert_allclose(observation.load_position_m, plant.load_position_m + 0.1)
     observation = plant.step(np.zeros(3))
     np.testing.assert_allclose(observation.load_position_m, plant.load_position_m + 0.1)

@@ -20,7 +20,7 @@ def hover_under_pd(wind: WindParams, seconds: float, seed: int = 0) -> Plant:
     reference = Hover(position=HOVER)
     plant = Plant(HUMMINGBIRD, wind=wind, initial_load_position_m=HOVER)
     estimator, controller = PassThroughEstimator(), PDController(HUMMINGBIRD, 0.02)
-    observation = plant.reset(seed)
+    observation = plant.reset(np.random.default_rng(seed))
     estimator.reset()
     controller.reset(np.random.default_rng(seed))
     command = np.zeros(3)
@@ -138,7 +138,7 @@ class _ConstantWind:
 
 def test_a_wind_model_of_ones_own_acts_like_the_built_in_one_with_the_same_wind():
     def load_after(plant: Plant) -> np.ndarray:
-        plant.reset(0)
+        plant.reset(np.random.default_rng(0))
         for _ in range(50):
             plant.step(np.zeros(3))
         return plant.load_position_m

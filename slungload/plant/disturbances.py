@@ -80,6 +80,57 @@ class WindModel:
         self._gust = np.zeros(3)
         self._rng = np.random.default_rng(0)
 
+    state_names: tuple[str, ...] = ("gust_x_mps", "gust_y_mps", "gust_z_mps")
+    """The state `get_state` and `set_state` read and write: the gust (m/s, world frame)."""
+
+    def get_state(self) -> np.ndarray:
+        """The current gust.
+
+        Returns
+        -------
+        numpy.ndarray
+            (3,) m/s, world frame; zero without gusts.
+        """
+        return self._gust.copy()
+
+    def set_state(self, state: np.ndarray) -> None:
+        """Replace the current gust, e.g. by the one a compiled flight reached.
+
+        Parameters
+        ----------
+        state : numpy.ndarray
+            The gust (3,) m/s, laid out as `state_names`.
+        """
+        gust = np.array(state, dtype=float)
+        if gust.shape != (3,):
+            raise ValueError(f"the wind's state is the gust (3,) m/s, got shape {gust.shape}")
+        self._gust = gust
+
+    @property
+    def wind_mps(self) -> np.ndarray:
+        """The air velocity now, ``mean + gust`` (3,) m/s, as `reset` and `advance` return it."""
+        return self._mean + self._gust
+
+    @property
+    def mean_mps(self) -> np.ndarray:
+        """A copy of the mean air velocity (3,) m/s."""
+        return self._mean.copy()
+
+    @property
+    def gust_decay(self) -> float:
+        """``phi = exp(-dt_s / gust_time_constant_s)``: each step's gust is ``phi gust + drive w``."""
+        return self._phi
+
+    @property
+    def gust_drive_mps(self) -> float:
+        """``drive = gust_std_mps sqrt(1 - phi^2)`` (m/s), scaling the standard normal draws ``w``."""
+        return self._drive
+
+    @property
+    def rng(self) -> np.random.Generator:
+        """The Generator the gusts are drawn from: the one given to `reset`."""
+        return self._rng
+
     def reset(self, rng: np.random.Generator) -> np.ndarray:
         """Draw the initial gust from the stationary law.
 

@@ -38,7 +38,10 @@ __all__ = [
     "BODY_RATE",
     "Ops",
     "FLOAT_OPS",
+    "STATE_NAMES",
+    "LAG_NAMES",
     "ParamVector",
+    "PARAM_NAMES",
     "param_vector",
     "dot",
     "cross",
@@ -64,6 +67,14 @@ CABLE_DIRECTION = slice(6, 9)
 CABLE_RATE = slice(9, 12)
 QUATERNION = slice(12, 16)
 BODY_RATE = slice(16, 19)
+STATE_NAMES: tuple[str, ...] = (
+    "load_x_m", "load_y_m", "load_z_m", "load_vx_mps", "load_vy_mps", "load_vz_mps",
+    "q_x", "q_y", "q_z", "q_dot_x_ps", "q_dot_y_ps", "q_dot_z_ps",
+    "quat_w", "quat_x", "quat_y", "quat_z", "omega_x_radps", "omega_y_radps", "omega_z_radps",
+)
+"""Names of the 19 state entries (docs/conventions.md, "Plant state"), units in the suffix."""
+LAG_NAMES: tuple[str, ...] = ("thrust_N", "moment_x_Nm", "moment_y_Nm", "moment_z_Nm")
+"""Names of the 4 rotor-lag entries that follow `STATE_NAMES` when ``rotor_lag_s > 0``."""
 
 
 class Ops(NamedTuple):
@@ -103,6 +114,10 @@ class ParamVector(NamedTuple):
     tau_lag: Any
     c_quad: Any
     c_load: Any
+
+
+PARAM_NAMES: tuple[str, ...] = tuple(ParamVector.__annotations__)
+"""The fields of `ParamVector` in order: the layout of the flat parameter vector."""
 
 
 def param_vector(params: PlantParams) -> ParamVector:

@@ -27,6 +27,7 @@ from slungload.plant.codegen import compilation_enabled, compile_function, find_
 from slungload.plant.dynamics import (
     FLOAT_OPS,
     LAG_SIZE,
+    PARAM_NAMES,
     STATE_SIZE,
     Ops,
     ParamVector,
@@ -40,6 +41,7 @@ __all__ = [
     "CASADI_OPS",
     "inner_step_terms",
     "rk4_step",
+    "control_step_function",
     "ControlStepper",
 ]
 
@@ -110,12 +112,29 @@ def rk4_step(
 
 
 @functools.lru_cache(maxsize=8)
-def _control_step_function(n_inner: int, with_lag: bool) -> ca.Function:
+def control_step_function(n_inner: int, with_lag: bool) -> ca.Function:
+    """The SX Function of one control step: `n_inner` inner steps, as `ControlStepper` runs them.
+
+    Parameters
+    ----------
+    n_inner : int
+        Inner RK4 steps per control step.
+    with_lag : bool
+        Whether the state carries the rotor-lag states.
+
+    Returns
+    -------
+    casadi.Function
+        ``control_step(x, accel_cmd, wind, p, dt) -> (x_next, tension)``: the state
+        (19 or 23), the command (3,) m/s^2, the wind (3,) m/s, the parameters laid out as
+        `PARAM_NAMES`, the inner step (s); the next state and the tension (N) at the start
+        of each inner step (n_inner,). Cached per arguments.
+    """
     n_x = STATE_SIZE + (LAG_SIZE if with_lag else 0)
     xs = ca.SX.sym("x", n_x)
     accel = ca.SX.sym("accel_cmd", 3)
     wind = ca.SX.sym("wind", 3)
-    pv = ca.SX.sym("p", len(ParamVector._fields))
+    pv = ca.SX.sym("p", len(PARAM_NAMES))
     dt = ca.SX.sym("dt")
     p = ParamVector(*[pv[i] for i in range(pv.shape[0])])
     step_x, tension, _, _ = inner_step_terms(
@@ -140,7 +159,7 @@ def _compiled_control_step_function(n_inner: int, with_lag: bool) -> ca.Function
     compiler = find_compiler() if compilation_enabled() else None
     if compiler is None:
         return None
-    return compile_function(_control_step_function(n_inner, with_lag), "simulator", compiler)
+    return compile_function(control_step_function(n_inner, with_lag), "simulator", compiler)
 
 
 class ControlStepper:
@@ -164,11 +183,11 @@ class ControlStepper:
         self.state_size = STATE_SIZE + (LAG_SIZE if with_lag else 0)
         native = _compiled_control_step_function(n_inner, with_lag) if compiled else None
         self.compiled = native is not None
-        self._function = native if native is not None else _control_step_function(n_inner, with_lag)
+        self._function = native if native is not None else control_step_function(n_inner, with_lag)
         self._x = np.zeros(self.state_size)
         self._accel = np.zeros(3)
         self._wind = np.zeros(3)
-        self._p = np.zeros(len(ParamVector._fields))
+        self._p = np.zeros(len(PARAM_NAMES))
         self._dt = np.zeros(1)
         self._x_next = np.zeros(self.state_size)
         self.tension_N = np.zeros(n_inner)

@@ -12,6 +12,7 @@ from __future__ import annotations
 import math
 from collections import deque
 from dataclasses import dataclass
+from typing import Sequence
 
 import numpy as np
 
@@ -101,6 +102,39 @@ class Sensors:
         self._rng = np.random.default_rng(0)
         self._history: deque[tuple[np.ndarray, ...]] = deque(maxlen=noise.latency_steps + 1)
 
+    # -- state ---------------------------------------------------------------------
+    @property
+    def rng(self) -> np.random.Generator:
+        """The Generator every draw comes from: the one given to `reset`."""
+        return self._rng
+
+    @property
+    def channel_std(self) -> tuple[float, float, float, float]:
+        """The noise std of each channel, in `Observation`'s order: quad position (m), quad
+        velocity (m/s), load position (m), swing angles (rad)."""
+        return self._std
+
+    @property
+    def history(self) -> tuple[tuple[np.ndarray, ...], ...]:
+        """The true readings held for the latency, oldest first (``latency_steps + 1`` of them
+        after `reset`): the next `measure` drops the oldest and reports the one after it.
+        Each is a tuple like `reset`'s ``truth``."""
+        return tuple(self._history)
+
+    def set_history(self, readings: Sequence[tuple[np.ndarray, ...]]) -> None:
+        """Hold `readings` as the history, as `measure` calls would have left it.
+
+        Parameters
+        ----------
+        readings : sequence of tuple of numpy.ndarray
+            ``latency_steps + 1`` true readings, oldest first, each like `reset`'s ``truth``.
+        """
+        if len(readings) != self.noise.latency_steps + 1:
+            raise ValueError(f"the sensors hold latency_steps + 1 = {self.noise.latency_steps + 1} readings, "
+                             f"got {len(readings)}")
+        self._history = deque(readings, maxlen=self.noise.latency_steps + 1)
+
+    # -- episode -------------------------------------------------------------------
     def reset(self, rng: np.random.Generator, truth: tuple[np.ndarray, ...]) -> Observation:
         """Start over and return the observation at t = 0.
 

@@ -3,10 +3,12 @@
 A small, strict contract in the style of Gymnasium's ``Env``::
 
     plant = Plant(HUMMINGBIRD, control_dt_s=0.02)
-    obs = plant.reset(seed=1)
+    obs = plant.reset(np.random.default_rng(1))
     obs = plant.step(np.array([0.0, 0.0, 0.0]))   # commanded acceleration, m/s^2
 
-All state that changes during an episode lives here.
+All state that changes during an episode lives here; `get_state`, `set_state` and
+`set_flown_state` read and write it for a flight stepped outside `step` (the compiled
+closed loop, `slungload.compiled_loop`).
 """
 
 from __future__ import annotations
@@ -18,7 +20,7 @@ from typing import Sequence
 import numpy as np
 
 from slungload.plant.disturbances import PlantEvent, WindModel, WindParams, apply_event
-from slungload.plant.dynamics import hover_state, quad_position, quad_velocity, swing_angles
+from slungload.plant.dynamics import LAG_NAMES, STATE_NAMES, hover_state, quad_position, quad_velocity, swing_angles
 from slungload.plant.integrator import ControlStepper
 from slungload.plant.params import HUMMINGBIRD, PlantParams
 from slungload.plant.sensors import Observation, SensorNoise, Sensors
@@ -140,23 +142,42 @@ class Plant:
         self._stepper = ControlStepper(n_inner, params.rotor_lag_s > 0.0)
         self._state: np.ndarray | None = None
 
+    # -- the parts -----------------------------------------------------------------
+    @property
+    def sensors(self) -> Sensors:
+        """The measurement model (`Sensors`, or the one given)."""
+        return self._sensors
+
+    @property
+    def wind_model(self) -> WindModel:
+        """The wind (`WindModel`, or the one given)."""
+        return self._wind_model
+
+    @property
+    def stepper(self) -> ControlStepper:
+        """The compiled RK4 stepper of one control step, set to the current true parameters."""
+        return self._stepper
+
     # -- episode -----------------------------------------------------------------
-    def reset(self, seed: int | np.random.Generator = 0) -> Observation:
+    def reset(self, rng: np.random.Generator) -> Observation:
         """Start an episode at t = 0.
 
         The first observation is noisy but never dropped (see `Sensors.reset`).
 
         Parameters
         ----------
-        seed : int or numpy.random.Generator
-            All noise and gusts are drawn from it.
+        rng : numpy.random.Generator
+            All noise and gusts are drawn from the two streams it spawns (sensors, then
+            wind); ``numpy.random.default_rng(seed)`` makes one from a seed.
 
         Returns
         -------
         Observation
             The observation at t = 0.
         """
-        rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
+        if not isinstance(rng, np.random.Generator):
+            raise TypeError(f"Plant.reset takes a numpy.random.Generator, got {rng!r} "
+                            "(numpy.random.default_rng(seed) makes one)")
         sensor_rng, wind_rng = rng.spawn(2)
         self.params = self.initial_params
         self._state = hover_state(self.initial_load_position_m, self.params, self.initial_swing_rad)
@@ -169,7 +190,7 @@ class Plant:
         self.inner_steps = 0
         self.diverged = False
         self.divergence_reason = ""
-        return self._sensors.reset(sensor_rng, self._truth())
+        return self._sensors.reset(sensor_rng, self.true_readings())
 
     def step(self, command: np.ndarray) -> Observation:
         """Hold the commanded world-frame acceleration for one control step.
@@ -196,15 +217,133 @@ class Plant:
             raise ValueError(f"command must have shape (3,), got {cmd.shape}")
         if not np.all(np.isfinite(cmd)):
             raise ValueError(f"command must be finite, got {cmd.tolist()}")
-        self._apply_due_events()
+        self.apply_due_events()
         self._state = self._stepper.step(self._state, cmd, self.wind_mps)
         self.tension_N = self._stepper.tension_N.copy()
         self.slack_steps += int(np.count_nonzero(self.tension_N < 0.0))
         self.inner_steps += self._stepper.n_inner
         self._step_index += 1
         self.wind_mps = self._wind_model.advance()
-        self._check_divergence()
-        return self._sensors.measure(self.t, self._truth())
+        self.check_divergence()
+        return self._sensors.measure(self.t, self.true_readings())
+
+    # -- state -------------------------------------------------------------------
+    @property
+    def state_names(self) -> tuple[str, ...]:
+        """Names of the true state's entries, as `get_state` lays them out (`STATE_NAMES`,
+        then `LAG_NAMES` with rotor lag; docs/conventions.md, "Plant state")."""
+        return STATE_NAMES + (LAG_NAMES if self._stepper.state_size > len(STATE_NAMES) else ())
+
+    def get_state(self) -> np.ndarray:
+        """A copy of the true state, laid out as `state_names`.
+
+        Returns
+        -------
+        numpy.ndarray
+            (19,), or (23,) with rotor lag; SI units as each name says.
+        """
+        return self.true_state
+
+    def set_state(self, state: np.ndarray, step_index: int | None = None) -> None:
+        """Replace the true state (after `reset`), e.g. by one a flight outside `step` reached.
+
+        Nothing else changes: call `apply_due_events` or `check_divergence` to act on it.
+
+        Parameters
+        ----------
+        state : numpy.ndarray
+            The true state, laid out as `state_names` (copied).
+        step_index : int or None
+            Control steps since `reset` at which `state` is reached (sets `t`); None keeps `t`.
+        """
+        if self._state is None:
+            raise RuntimeError("Plant.set_state called before Plant.reset")
+        x = np.array(state, dtype=float)
+        if x.shape != self._state.shape:
+            raise ValueError(f"the plant's state has shape {self._state.shape}, got {x.shape}")
+        self._state = x
+        if step_index is not None:
+            self._step_index = int(step_index)
+
+    def set_flown_state(self, state: np.ndarray, steps: int, tension_N: np.ndarray, slack_steps: int,
+                        wind_mps: np.ndarray) -> None:
+        """Leave the plant as `steps` calls of `step` since `reset` would have, after a flight
+        stepped outside it (the compiled closed loop), with the events applied through
+        `apply_due_events` and each step's state screened by `check_divergence` on the way.
+
+        Parameters
+        ----------
+        state : numpy.ndarray
+            The true state at the end (copied).
+        steps : int
+            Control steps flown since `reset`.
+        tension_N : numpy.ndarray
+            The cable tension (N) at the start of each inner step of the last step (n_inner,).
+        slack_steps : int
+            Inner steps of the flight whose start had a negative tension.
+        wind_mps : numpy.ndarray
+            The wind (3,) m/s held over the next step (the wind model's, after `steps` advances).
+        """
+        self.set_state(state, steps)
+        self.tension_N = np.array(tension_N, dtype=float)
+        self.slack_steps = int(slack_steps)
+        self.inner_steps = int(steps) * self._stepper.n_inner
+        self._stepper.set_params(self.params, self.inner_dt_s)
+        self.wind_mps = wind_mps
+
+    @property
+    def step_index(self) -> int:
+        """Control steps since `reset`."""
+        return self._step_index
+
+    @property
+    def pending_events(self) -> tuple[PlantEvent, ...]:
+        """The events not applied yet, in time order."""
+        return tuple(self._pending_events)
+
+    def true_readings(self) -> tuple[np.ndarray, ...]:
+        """What ideal sensors would read now: the input of `Sensors.measure`.
+
+        Returns
+        -------
+        tuple of numpy.ndarray
+            Quad position (3,) m, quad velocity (3,) m/s, load position (3,) m, swing
+            angles (2,) rad; new arrays.
+        """
+        x = self._state
+        if x is None:
+            raise RuntimeError("Plant.true_readings called before Plant.reset")
+        length = self.params.cable_length_m
+        return (quad_position(x, length), quad_velocity(x, length), x[0:3].copy(), swing_angles(x[6:9]))
+
+    def apply_due_events(self) -> None:
+        """Apply the events due at `t`: state and parameters jump (`apply_event`), the stepper
+        takes the new parameters. `step` calls it first; an event at ``t_s`` acts from the first
+        control step that starts at or after ``t_s``."""
+        while self._pending_events and self._pending_events[0].t_s <= self.t + 1e-9:
+            event = self._pending_events.pop(0)
+            assert self._state is not None
+            self._state, self.params = apply_event(self._state, self.params, event)
+            self._stepper.set_params(self.params, self.inner_dt_s)
+
+    def check_divergence(self) -> None:
+        """Set `diverged` and `divergence_reason` when the true state breaks `limits`
+        (not finite, a swing beyond ``max_swing_deg`` or the cable not below the vehicle, the
+        load out of its box); `step` calls it last. A state within the limits changes nothing."""
+        x = self._state
+        if x is None:
+            raise RuntimeError("Plant.check_divergence called before Plant.reset")
+        if not np.all(np.isfinite(x)):
+            self.diverged, self.divergence_reason = True, f"non-finite state at t = {self.t:.3f} s"
+            return
+        swing_deg = np.degrees(np.abs(swing_angles(x[6:9])))
+        if np.max(swing_deg) > self.limits.max_swing_deg or x[8] >= 0.0:
+            self.diverged = True
+            self.divergence_reason = f"swing {np.max(swing_deg):.1f} deg beyond {self.limits.max_swing_deg} deg at t = {self.t:.3f} s"
+            return
+        if np.max(np.abs(x[0:3])) > self.limits.box_half_width_m:
+            self.diverged = True
+            self.divergence_reason = f"load left the {self.limits.box_half_width_m} m box at t = {self.t:.3f} s"
 
     # -- read-only views ---------------------------------------------------------
     @property
@@ -235,33 +374,3 @@ class Plant:
     def slack_fraction(self) -> float:
         """Fraction of inner steps so far whose start had a negative cable tension."""
         return self.slack_steps / self.inner_steps if self.inner_steps else 0.0
-
-    # -- internals ---------------------------------------------------------------
-    def _truth(self) -> tuple[np.ndarray, ...]:
-        x = self._state
-        assert x is not None
-        length = self.params.cable_length_m
-        return (quad_position(x, length), quad_velocity(x, length), x[0:3].copy(), swing_angles(x[6:9]))
-
-    def _apply_due_events(self) -> None:
-        # An event at t_s acts from the first control step that starts at or after t_s.
-        while self._pending_events and self._pending_events[0].t_s <= self.t + 1e-9:
-            event = self._pending_events.pop(0)
-            assert self._state is not None
-            self._state, self.params = apply_event(self._state, self.params, event)
-            self._stepper.set_params(self.params, self.inner_dt_s)
-
-    def _check_divergence(self) -> None:
-        x = self._state
-        assert x is not None
-        if not np.all(np.isfinite(x)):
-            self.diverged, self.divergence_reason = True, f"non-finite state at t = {self.t:.3f} s"
-            return
-        swing_deg = np.degrees(np.abs(swing_angles(x[6:9])))
-        if np.max(swing_deg) > self.limits.max_swing_deg or x[8] >= 0.0:
-            self.diverged = True
-            self.divergence_reason = f"swing {np.max(swing_deg):.1f} deg beyond {self.limits.max_swing_deg} deg at t = {self.t:.3f} s"
-            return
-        if np.max(np.abs(x[0:3])) > self.limits.box_half_width_m:
-            self.diverged = True
-            self.divergence_reason = f"load left the {self.limits.box_half_width_m} m box at t = {self.t:.3f} s"
