@@ -148,7 +148,7 @@ def test_sx_kernel_and_numpy_paths_take_the_same_actions_and_learn_the_same_thet
     basis = ChebyshevBasis(-np.ones((3, 2)), np.ones((3, 2)), -np.ones(3), np.ones(3), 2, 2,
                            active=[[True, True], [True, True], [True, False]])
     agents = [LSPIAgent(basis, LSPIAgentOptions(eps0=0.5, eps_decay=0.01, fast_path=fast)) for fast in (True, False)]
-    assert agents[0]._kernel is not None and agents[1]._kernel is None
+    assert agents[0].kernel is not None and agents[1].kernel is None
     states = np.random.default_rng(4).normal(scale=0.5, size=(200, 3, 2))
     for agent in agents:
         agent.reset(np.random.default_rng(9))
@@ -306,7 +306,7 @@ def test_pooling_agents_with_different_scaling_is_refused():
 
 def test_during_warmup_the_agent_acts_on_h0_while_it_improves_then_greedily():
     agent = _double_integrator_agent(LSPIAgentOptions(eps0=0.0, solve_every=5, warmup=20))
-    assert agent._kernel is None
+    assert agent.kernel is None
     agent.reset(np.random.default_rng(14))
     states = np.random.default_rng(15).uniform(-1.0, 1.0, (40, 1, 2))
     reward = None

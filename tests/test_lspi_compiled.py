@@ -1,6 +1,7 @@
 """The LSPI tracker's compiled whole step against the NumPy reference path."""
 
 import dataclasses
+import sysconfig
 import warnings
 
 import numpy as np
@@ -91,8 +92,8 @@ def test_compiled_step_is_the_default_and_interpreted_and_reference_select_the_o
     assert LSPITrackerOptions().step == "compiled"
     trackers = {step: _flight(step, {}, episodes=0)[0] for step in ("compiled", "interpreted", "reference")}
     assert trackers["compiled"].compiled
-    assert not trackers["interpreted"].compiled and trackers["interpreted"].agent._kernel is not None
-    assert not trackers["reference"].compiled and trackers["reference"].agent._kernel is None
+    assert not trackers["interpreted"].compiled and trackers["interpreted"].agent.kernel is not None
+    assert not trackers["reference"].compiled and trackers["reference"].agent.kernel is None
     with pytest.raises(ValueError, match="step must be one of"):
         LSPITrackerOptions(step="fast")
 
@@ -122,10 +123,10 @@ def test_solves_the_compiled_solve_hands_back_go_through_the_reference_guarded_s
 
 
 def test_without_a_compiler_the_tracker_warns_and_takes_the_interpreted_step(monkeypatch):
-    monkeypatch.setattr(compiled_module, "_compiler", lambda: None)
+    monkeypatch.setattr(compiled_module, "find_compiler", lambda: None)
     with pytest.warns(RuntimeWarning, match="no C compiler"):
         tracker = _flight("compiled", {}, episodes=0)[0]
-    assert not tracker.compiled and tracker.agent._kernel is not None
+    assert not tracker.compiled and tracker.agent.kernel is not None
 
 
 def test_switching_compilation_off_takes_the_interpreted_step_without_a_warning(monkeypatch):
@@ -260,11 +261,12 @@ def test_options_changed_mid_episode_carry_the_episode_on_as_the_interpreted_ste
                                       getattr(commands["interpreted"][1].agent, name))
 
 
-def test_without_the_python_headers_the_tracker_warns_and_takes_the_interpreted_step(monkeypatch):
-    monkeypatch.setattr(compiled_module, "_python_headers", lambda: None)
+def test_without_the_python_headers_the_tracker_warns_and_takes_the_interpreted_step(monkeypatch, tmp_path):
+    paths = sysconfig.get_paths()
+    monkeypatch.setattr(sysconfig, "get_paths", lambda *args, **kwargs: {**paths, "include": str(tmp_path)})
     with pytest.warns(RuntimeWarning, match="no Python headers"):
         tracker = _flight("compiled", {}, episodes=0)[0]
-    assert not tracker.compiled and tracker.agent._kernel is not None
+    assert not tracker.compiled and tracker.agent.kernel is not None
 
 
 def test_an_estimate_of_the_wrong_size_is_refused_with_the_sizes_it_needs():

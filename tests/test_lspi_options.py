@@ -265,7 +265,7 @@ def test_lspi_stays_bounded_under_model_mismatch_with_noise_for_every_new_option
 
 @pytest.mark.slow
 def test_bench_times_the_tracker_with_every_option_variant():
-    from slungload.bench.lspi import OPTION_VARIANTS, _tracker_timing
+    from slungload.bench.lspi import OPTION_VARIANTS, tracker_timing
     for options in OPTION_VARIANTS.values():
-        figures = _tracker_timing(options, 5)
+        figures = tracker_timing(options, 5)
         assert figures["median_us"] > 0 and figures["n"] == make_controller("lspi", options).agent.basis.n

@@ -44,10 +44,10 @@ import numpy as np
 from slungload.bench.baseline import BASELINE_ENV, commit_of, run_in_checkout
 from slungload.controllers.lspi import ChebyshevBasis, LSPIAgent, LSPIAgentOptions
 from slungload.studies.reproduce import step_timing, with_controller
-from slungload.studies.reproduce.experiments import _replayed_estimates
+from slungload.studies.reproduce.experiments import replayed_estimates
 from slungload.studies.scenario import load_scenario
 
-__all__ = ["OPTION_VARIANTS", "against_baseline", "run"]
+__all__ = ["OPTION_VARIANTS", "against_baseline", "run", "tracker_timing"]
 
 # label -> (state orders of the two variables, action order): n = (M + 1) (N_1 + 1) (N_2 + 1).
 # M = 2 runs the SX kernel; "45_M4" is the general-M NumPy path (derivative roots).
@@ -97,29 +97,29 @@ def _agent_step_us(state_order: tuple[int, int], action_order: int, steps: int =
         times[k] = time.perf_counter_ns() - started
     us = times / 1e3
     x, r = states[0], rewards[0]
-    kernel = agent._kernel
+    kernel = agent.kernel
     if kernel is not None:
         def update(_: int) -> None:
-            agent._since_solve = 0
-            agent._accumulate(kernel.phi_prev, kernel.diff, r)
+            agent.since_solve = 0
+            agent.accumulate(kernel.phi_prev, kernel.diff, r)
 
         parts = {"SX kernel (features, argmax, phi)": _median_us(lambda _: kernel.evaluate(), calls),
                  "statistics update": _median_us(update, calls)}
     else:
         psi = agent.basis.state_features(x)
-        u = agent._greedy_from_psi(psi)
-        phi = agent._phi(psi, u)
+        u = agent.greedy_from_features(psi)
+        phi = agent.action_features(psi, u)
 
         def update(_: int) -> None:
-            agent._since_solve = 0
+            agent.since_solve = 0
             agent.update(phi, phi, r)
 
         parts = {"features": _median_us(lambda _: agent.basis.state_features(x), calls),
-                 "argmax (roots)": _median_us(lambda _: agent._greedy_from_psi(psi), calls),
-                 "phi": _median_us(lambda _: agent._phi(psi, u), calls),
+                 "argmax (roots)": _median_us(lambda _: agent.greedy_from_features(psi), calls),
+                 "phi": _median_us(lambda _: agent.action_features(psi, u), calls),
                  "statistics update": _median_us(update, calls)}
     parts["solve / K_theta"] = _median_us(lambda _: agent.solve(), max(1, calls // 5)) / agent.options.solve_every
-    parts["exploration draw"] = _median_us(lambda _: agent._rng.random(3), calls)
+    parts["exploration draw"] = _median_us(lambda _: agent.rng.random(3), calls)
     return {"median": float(np.median(us)), "mean": float(np.mean(us)), "parts": parts}
 
 
@@ -127,8 +127,23 @@ _QUICK_FLIGHT = {"duration_s": 1.0, "settle_s": 0.0}
 """With ``quick``: the recorded flight whose estimates the timed calls replay."""
 
 
-def _tracker_timing(options: dict[str, Any], steps: int, quick: bool = False) -> dict[str, float]:
-    """`step_timing` of ``paper_line`` flown by the tracker with `options` (default tracker plus them)."""
+def tracker_timing(options: dict[str, Any], steps: int, quick: bool = False) -> dict[str, float]:
+    """`step_timing` of ``paper_line`` flown by the tracker with `options` (default tracker plus them).
+
+    Parameters
+    ----------
+    options : dict
+        ``[controller.options]`` keys of the LSPI tracker, over its defaults.
+    steps : int
+        Calls of ``act`` timed.
+    quick : bool
+        Replay the estimates of a 1 s flight instead of the scenario's whole one.
+
+    Returns
+    -------
+    dict
+        `slungload.studies.reproduce.step_timing`'s figures (us per step, ``n``, ``load_average``).
+    """
     return step_timing(with_controller(load_scenario("paper_line", _QUICK_FLIGHT if quick else None), "lspi", options),
                        steps)
 
@@ -174,7 +189,7 @@ def against_baseline(folder: str, steps: int, rounds: int = 3, quick: bool = Fal
     for _ in range(rounds):
         baseline = run_in_checkout(folder, _BASELINE_SCRIPT, json.dumps(overrides or {}), str(steps))
         module = str(baseline["module"])
-        here = _tracker_timing({}, steps, quick)
+        here = tracker_timing({}, steps, quick)
         for path, timing in (("baseline", baseline), ("here", here)):
             for stat in ("mean", "median", "p99"):
                 stats[path].setdefault(stat, []).append(float(timing[f"{stat}_us"]))
@@ -209,7 +224,7 @@ def compiled_against_interpreted(scenario: Any, steps: int, block: int = 500) ->
         ``compiled`` (1.0 when the compiled step was built, else 0.0), ``n`` and
         ``load_average``.
     """
-    estimates = _replayed_estimates(scenario)
+    estimates = replayed_estimates(scenario)
     reference = scenario.reference()
     options = dict(scenario.controller_options)
     trackers = {}
@@ -263,7 +278,7 @@ def run(quick: bool = False) -> dict[str, Any]:
         Figure name to value (times in us or s as the name says) or text.
     """
     steps, variant_steps, agent_steps, calls = (50, 50, 50, 20) if quick else (10_000, 3000, 3000, 1000)
-    timing = _tracker_timing({}, steps, quick)
+    timing = tracker_timing({}, steps, quick)
     paper = step_timing(load_scenario("paper_line", _QUICK_FLIGHT if quick else None), steps)
     out: dict[str, Any] = {
         "lspi_step_us": timing["median_us"],
@@ -287,7 +302,7 @@ def run(quick: bool = False) -> dict[str, Any]:
                                  "'interpreted' (the tracker's step before the compiled one); both trackers "
                                  "learning on the same replayed estimates, timed in alternating blocks of 500 calls")
     for label, options in OPTION_VARIANTS.items():
-        figures = _tracker_timing(options, variant_steps, quick)
+        figures = tracker_timing(options, variant_steps, quick)
         out[f"lspi_step_us_{label}"] = figures["median_us"]
         out[f"lspi_step_us_mean_{label}"] = figures["mean_us"]
         out[f"lspi_step_basis_n_{label}"] = figures["n"]

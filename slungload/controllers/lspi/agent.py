@@ -227,6 +227,25 @@ class LSPIAgent:
         The learning parameters.
     learning : bool
         Whether the agents learn and explore.
+
+    Attributes
+    ----------
+    G, z : numpy.ndarray
+        The statistics ``Gamma - gamma Lambda`` (B, n, n) and ``z`` (B, n).
+    transitions, solves : int
+        Transitions learned from and policy improvements, since `forget`.
+    since_solve : int
+        Transitions since the last policy improvement; a solve is due when it reaches
+        ``solve_every``.
+    has_prev : bool
+        Whether the SX kernel's (or the compiled tracker step's) pending transition is
+        held, so the next step learns from it; `reset` clears it.
+    rng : numpy.random.Generator
+        The Generator every exploration draw comes from (`reset` sets it).
+
+    The compiled tracker step (`slungload.controllers.lspi.compiled`) reads and writes
+    ``G``, ``z``, `theta`, ``rng``, ``transitions``, ``since_solve``, ``solves`` and
+    ``has_prev`` by these names.
     """
 
     def __init__(self, basis: Basis, options: LSPIAgentOptions = LSPIAgentOptions(), *, learning: bool = True) -> None:
@@ -243,7 +262,7 @@ class LSPIAgent:
         self._u_offset = -1.0 - self._u_gain * basis.action_lo
         self._eye = np.eye(n)
         self._outer = np.empty((b, n, n))
-        self._rng = np.random.default_rng(0)
+        self.rng = np.random.default_rng(0)
         self._kernel = self._make_kernel()
         self._groups = self._solve_groups()
         self.forget()
@@ -260,6 +279,17 @@ class LSPIAgent:
             if any(not np.array_equal(values[pool[0]], values[i]) for i in pool[1:]):
                 raise ValueError(f"pooled agents {pool} must share the basis scaling ({name} differs)")
         return ([pool] if pool else []) + [[i] for i in range(b) if i not in pool]
+
+    @property
+    def solve_groups(self) -> tuple[tuple[int, ...], ...]:
+        """The agents solved together: the pooled ones (``pool``) as one group, every other on its own."""
+        return tuple(tuple(group) for group in self._groups)
+
+    @property
+    def kernel(self) -> StepKernel | None:
+        """The SX Function that runs a step's arithmetic (`LSPIAgentOptions.fast_path`), or None
+        when the options need the NumPy path."""
+        return self._kernel
 
     def _make_kernel(self) -> StepKernel | None:
         c = self.options
@@ -278,7 +308,7 @@ class LSPIAgent:
         self.solves = 0
         self.regularised_solves = 0
         self.kept_theta = 0
-        self._since_solve = 0
+        self.since_solve = 0
         w = self.options.window
         self._window_phi = np.zeros((b, w, n))
         self._window_reward = np.zeros((b, w))
@@ -300,10 +330,24 @@ class LSPIAgent:
         rng : numpy.random.Generator
             Every draw from now on comes from it.
         """
-        self._rng = rng
+        self.rng = rng
         self._prev_phi: np.ndarray | None = None
-        self._has_prev = False
+        self.has_prev = False
         self._noise = np.zeros(self.basis.agents)
+
+    def hold_transition(self, phi: np.ndarray) -> None:
+        """Take `phi` as the features of the pending transition's state and action, where the
+        agent's own step keeps them: the compiled tracker step keeps them itself and hands them
+        over here when the interpreted path takes over. Held only while `has_prev` is True.
+
+        Parameters
+        ----------
+        phi : numpy.ndarray
+            Features (B, n) of the last state and the action taken there.
+        """
+        if self._kernel is not None:
+            self._kernel.phi_prev[...] = phi
+        self._prev_phi = phi if self.has_prev else None
 
     def _epsilon_at(self, transitions: int) -> float:
         c = self.options
@@ -318,8 +362,19 @@ class LSPIAgent:
         return self._epsilon_at(self.transitions)
 
     # -- the policy ------------------------------------------------------------------
-    def _greedy_from_psi(self, psi: np.ndarray) -> np.ndarray:
-        """Greedy actions (B, ...) of state features psi (B, ..., n_state)."""
+    def greedy_from_features(self, psi: np.ndarray) -> np.ndarray:
+        """The greedy actions of state features, as `greedy` computes them.
+
+        Parameters
+        ----------
+        psi : numpy.ndarray
+            State features (B, ..., n_state), ``basis.state_features(x)``.
+
+        Returns
+        -------
+        numpy.ndarray
+            Actions (B, ...) in ``[u_lo, u_hi]``; the middle of U before the first solve.
+        """
         if self.solves == 0:  # h_0, before any policy improvement: the middle of U
             return np.broadcast_to(self._a_mid.reshape((-1,) + (1,) * (psi.ndim - 2)), psi.shape[:-1]).copy()
         if psi.ndim == 2 and isinstance(self.basis, ChebyshevBasis):
@@ -360,7 +415,7 @@ class LSPIAgent:
         numpy.ndarray
             Actions (B,) in ``[u_lo, u_hi]``.
         """
-        return self._greedy_from_psi(self.basis.state_features(np.asarray(x, dtype=float)))
+        return self.greedy_from_features(self.basis.state_features(np.asarray(x, dtype=float)))
 
     def q_values(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
         """The Q-values ``phi(x, u)^T theta``.
@@ -379,8 +434,21 @@ class LSPIAgent:
         """
         return np.einsum("bn,bn->b", self.basis.features(x, u), self.theta)
 
-    def _phi(self, psi: np.ndarray, u: np.ndarray) -> np.ndarray:
-        """``phi(x, u)`` from psi (B, ..., n_state) for actions (B, ...) already in U (no clipping needed)."""
+    def action_features(self, psi: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """The features ``phi(x, u)`` of state features and actions already in U (not clipped).
+
+        Parameters
+        ----------
+        psi : numpy.ndarray
+            State features (B, ..., n_state), ``basis.state_features(x)``.
+        u : numpy.ndarray
+            Actions (B, ...) in ``[u_lo, u_hi]``.
+
+        Returns
+        -------
+        numpy.ndarray
+            Features (B, ..., n).
+        """
         extra = (slice(None),) + (None,) * (psi.ndim - 2)
         return self.basis.combine(psi, u * self._u_gain[extra] + self._u_offset[extra])
 
@@ -409,7 +477,7 @@ class LSPIAgent:
         if self._kernel is not None:
             return self._step_kernel(x, reward, may_explore)
         psi = self.basis.state_features(np.asarray(x, dtype=float))
-        u = self._greedy_from_psi(psi)
+        u = self.greedy_from_features(psi)
         if not self.learning:
             return u
         phi_next = None
@@ -418,14 +486,14 @@ class LSPIAgent:
             if self.options.window:
                 self._remember(self._prev_phi, reward, psi)
             else:
-                phi_next = self._phi(psi, u)
+                phi_next = self.action_features(psi, u)
                 self.update(self._prev_phi, phi_next, reward)
-            if self._since_solve == 0:  # the policy just improved: act on the new theta
-                u = self._greedy_from_psi(psi)
+            if self.since_solve == 0:  # the policy just improved: act on the new theta
+                u = self.greedy_from_features(psi)
                 phi_next = None
         acting = self._a_mid.copy() if self.transitions < self.options.warmup else u
         taken = self._explore(acting, may_explore)
-        self._prev_phi = self._phi(psi, taken) if phi_next is None or taken is not u else phi_next
+        self._prev_phi = self.action_features(psi, taken) if phi_next is None or taken is not u else phi_next
         return taken
 
     def _explore(self, u: np.ndarray, may_explore: np.ndarray | None) -> np.ndarray:
@@ -435,16 +503,16 @@ class LSPIAgent:
         if self.options.exploration == "ou":
             a = self.options.ou_correlation
             self._noise *= a
-            self._noise += math.sqrt(1.0 - a * a) * self.options.ou_std * self._a_half * self._rng.standard_normal(b)
+            self._noise += math.sqrt(1.0 - a * a) * self.options.ou_std * self._a_half * self.rng.standard_normal(b)
             push = eps * self._noise
             if may_explore is not None:
                 push = np.where(may_explore, push, 0.0)
             return np.clip(u + push, self._a_lo, self._a_hi)
-        explore = self._rng.random(b) < eps
+        explore = self.rng.random(b) < eps
         if may_explore is not None:
             explore &= may_explore
         if explore.any():
-            return np.where(explore, self._rng.uniform(self._a_lo, self._a_hi), u)
+            return np.where(explore, self.rng.uniform(self._a_lo, self._a_hi), u)
         return u
 
     def _step_kernel(self, x: np.ndarray, reward: np.ndarray | None, may_explore: np.ndarray | None) -> np.ndarray:
@@ -454,28 +522,28 @@ class LSPIAgent:
         k.x[...] = x
         k.theta[...] = self._theta
         k.improved[0] = 1.0 if self.solves else 0.0
-        learn = self.learning and self._has_prev
+        learn = self.learning and self.has_prev
         if self.learning:
             # The exploration probability after this step's transition is counted, as in the NumPy path.
-            explore = self._rng.random(self.basis.agents) < self._epsilon_at(self.transitions + int(learn))
+            explore = self.rng.random(self.basis.agents) < self._epsilon_at(self.transitions + int(learn))
             if may_explore is not None:
                 explore &= may_explore
             k.explore[...] = explore
             if explore.any():
-                k.u_explore[...] = self._rng.uniform(self._a_lo, self._a_hi)
+                k.u_explore[...] = self.rng.uniform(self._a_lo, self._a_hi)
         else:
             k.explore[...] = 0.0
         k.evaluate()
         if learn:
-            self._accumulate(k.phi_prev, k.diff, np.asarray(reward, dtype=float))
-            if self._since_solve == 0:  # the policy just improved: act on the new theta
+            self.accumulate(k.phi_prev, k.diff, np.asarray(reward, dtype=float))
+            if self.since_solve == 0:  # the policy just improved: act on the new theta
                 k.theta[...] = self._theta
                 k.improved[0] = 1.0
                 k.evaluate()
         u = k.u.copy()
         if self.learning:
             k.phi_prev[...] = k.phi_taken
-            self._has_prev = True
+            self.has_prev = True
         return u
 
     def update(self, phi: np.ndarray, phi_next: np.ndarray, reward: np.ndarray) -> None:
@@ -493,10 +561,21 @@ class LSPIAgent:
         diff = self._diff
         np.multiply(phi_next, -self.options.gamma, out=diff)
         diff += phi
-        self._accumulate(phi, diff, reward)
+        self.accumulate(phi, diff, reward)
 
-    def _accumulate(self, phi: np.ndarray, diff: np.ndarray, reward: np.ndarray) -> None:
-        """``G += phi diff^T``, ``z += phi r`` (after forgetting), count, solve when due."""
+    def accumulate(self, phi: np.ndarray, diff: np.ndarray, reward: np.ndarray) -> None:
+        """Add one transition per agent given ``diff = phi - gamma phi_next``: ``G += phi diff^T``,
+        ``z += phi r`` (after forgetting); count it and solve when due (as `update` does).
+
+        Parameters
+        ----------
+        phi : numpy.ndarray
+            Features (B, n) of the state and action taken.
+        diff : numpy.ndarray
+            ``phi - gamma phi_next`` (B, n).
+        reward : numpy.ndarray
+            Rewards (B,).
+        """
         rho = self.options.forgetting
         if rho < 1.0:
             self.G *= rho
@@ -518,8 +597,8 @@ class LSPIAgent:
 
     def _count_and_solve(self) -> None:
         self.transitions += 1
-        self._since_solve += 1
-        if self._since_solve >= self.options.solve_every:
+        self.since_solve += 1
+        if self.since_solve >= self.options.solve_every:
             self.solve()
 
     def _rebuild_from_window(self) -> None:
@@ -528,7 +607,7 @@ class LSPIAgent:
         k = min(self.transitions, self.options.window)
         phi = self._window_phi[:, :k]
         psi_next = self._window_psi_next[:, :k]
-        phi_next = self._phi(psi_next, self._greedy_from_psi(psi_next))
+        phi_next = self.action_features(psi_next, self.greedy_from_features(psi_next))
         self.G = np.matmul(phi.transpose(0, 2, 1), phi - self.options.gamma * phi_next)
         diagonal = self._diag
         diagonal += self.options.beta_gamma
@@ -537,13 +616,25 @@ class LSPIAgent:
     def solve(self) -> None:
         """Policy improvement: ``theta = (Gamma - gamma Lambda)^{-1} z``, guarded per agent
         (with a window: Gamma, Lambda and z rebuilt first, `window_iterations` times)."""
-        self._since_solve = 0
+        self.since_solve = 0
         for _ in range(self.options.window_iterations if self.options.window else 1):
             if self.options.window:
                 self._rebuild_from_window()
             self.solves += 1
             for group in self._groups:
                 self._solve_group(group)
+
+    def solve_group(self, index: int) -> None:
+        """`guarded_solve` of one solve group into theta, as `solve` runs it for each group
+        (without counting a solve); the compiled tracker step hands back the groups it could
+        not solve on the guarded solve's first branch.
+
+        Parameters
+        ----------
+        index : int
+            The group's index in `solve_groups`.
+        """
+        self._solve_group(self._groups[index])
 
     def _solve_group(self, group: list[int]) -> None:
         """`guarded_solve` of one solve group (pooled agents: their summed statistics) into theta."""
@@ -615,7 +706,7 @@ class LSPIAgent:
             self._window_psi_next = arrays["window_psi_next"].copy()
         self.transitions = int(header["transitions"])
         self.solves = int(header["solves"])
-        self._since_solve = 0
+        self.since_solve = 0
 
     @classmethod
     def from_file(cls, path: str | Path, *, learning: bool = False) -> "LSPIAgent":

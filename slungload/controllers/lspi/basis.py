@@ -23,16 +23,32 @@ from dataclasses import dataclass
 import numpy as np
 
 __all__ = [
+    "affine_clip",
     "chebyshev_values",
     "tensor_product",
     "ChebyshevBasis",
 ]
 
 
-def _affine_clip(values: np.ndarray, gain: np.ndarray, offset: np.ndarray) -> np.ndarray:
-    """``-1 + 2 (values - lo) / (hi - lo)`` clipped to ``[-1, 1]``, with ``gain = 2 / (hi - lo)``
-    and ``offset = -1 - gain lo`` precomputed (np.minimum/np.maximum in place: np.clip's
-    dispatch costs several us a call)."""
+def affine_clip(values: np.ndarray, gain: np.ndarray, offset: np.ndarray) -> np.ndarray:
+    """Values scaled to ``[-1, 1]``: ``-1 + 2 (values - lo) / (hi - lo)``, clipped.
+
+    np.minimum and np.maximum in place: np.clip's dispatch costs several us a call.
+
+    Parameters
+    ----------
+    values : numpy.ndarray
+        The values (units of ``lo`` and ``hi``).
+    gain : numpy.ndarray
+        ``2 / (hi - lo)``, broadcast against `values`.
+    offset : numpy.ndarray
+        ``-1 - gain lo``, broadcast against `values`.
+
+    Returns
+    -------
+    numpy.ndarray
+        The scaled values in ``[-1, 1]`` (a new array).
+    """
     out = values * gain
     out += offset
     np.minimum(out, 1.0, out=out)
@@ -200,7 +216,7 @@ class ChebyshevBasis:
         numpy.ndarray
             (B, n_state).
         """
-        xi = _affine_clip(x, self._state_gain, self._state_offset)
+        xi = affine_clip(x, self._state_gain, self._state_offset)
         orders = self.state_orders
         values = chebyshev_values(xi, max(orders))
         if self._mask is not None:
@@ -220,7 +236,7 @@ class ChebyshevBasis:
         numpy.ndarray
             (B,) in ``[-1, 1]``.
         """
-        return _affine_clip(u, self._action_gain, self._action_offset)
+        return affine_clip(u, self._action_gain, self._action_offset)
 
     def unscale_action(self, u_bar: np.ndarray) -> np.ndarray:
         """Inverse of `scale_action` on ``[-1, 1]``.

@@ -164,7 +164,7 @@ def _c_array(values: Any) -> str:
 def _defines(io: ca.Function, step: ca.Function, agent: Any, limit: float, pd_in_io: bool,
              swing_limit: float | None, integral_scale: float | None, dt_s: float) -> dict[str, str]:
     """The configuration the C is compiled for (``SL_*`` in ``native_step.c``)."""
-    o, basis, groups = agent.options, agent.basis, agent._groups
+    o, basis, groups = agent.options, agent.basis, agent.solve_groups
     lo, hi = np.asarray(basis.action_lo, dtype=float), np.asarray(basis.action_hi, dtype=float)
     defines = {
         "SL_B": str(basis.agents), "SL_N": str(basis.n), "SL_D": str(basis.state_dim), "SL_GROUPS": str(len(groups)),

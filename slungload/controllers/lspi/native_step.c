@@ -9,10 +9,12 @@
  *   - the reference sample (the shipped trajectories' formulas, or the object's `sample`),
  *   - the exploration draws, straight from the NumPy Generator's bit generator
  *     (Generator.random and Generator.uniform draw next_double the same way),
- *   - the statistics update in place (LSPIAgent._accumulate),
+ *   - the statistics update in place (LSPIAgent.accumulate),
  *   - every K_theta transitions the guarded solve's first branch (agent.guarded_solve) on
  *     SciPy's own LAPACK routines (their addresses come from scipy.linalg.cython_lapack),
  *   - the counters, which stay the LSPIAgent's own attributes.
+ * It reads and writes the agent only through the public names its docstring lists: the plain
+ * attributes in the instance dict, theta through its property.
  */
 #include <math.h>
 #include <string.h>
@@ -186,7 +188,7 @@ static void kernel(Step *s, double improved, const double *explore, const double
   SL_KSTEP(arg, res, iw, w, 0);
 }
 
-/* G <- rho G + (1 - rho) beta I + phi diff^T, z <- rho z + phi r (LSPIAgent._accumulate's order). */
+/* G <- rho G + (1 - rho) beta I + phi diff^T, z <- rho z + phi r (LSPIAgent.accumulate's order). */
 static void accumulate(Step *s) {
   int a, i, j;
   for (a = 0; a < SL_B; ++a) {
@@ -297,8 +299,11 @@ static int solve(Step *s) {
 
 static int bound_to_agent(Step *s) {
   PyObject *d = s->dict;
-  return PyDict_GetItem(d, s_G) == s->G && PyDict_GetItem(d, s_z) == s->z && PyDict_GetItem(d, s_theta) == s->theta
-         && PyDict_GetItem(d, s_rng) == s->rng;
+  if (PyDict_GetItem(d, s_G) != s->G || PyDict_GetItem(d, s_z) != s->z || PyDict_GetItem(d, s_rng) != s->rng) return 0;
+  PyObject *theta = PyObject_GetAttr(s->agent, s_theta); /* a property: the array it returns is the one bound */
+  if (theta == NULL) { PyErr_Clear(); return 0; }          /* bind() then raises the error */
+  Py_DECREF(theta);
+  return theta == s->theta;
 }
 
 static PyObject *status(int code) { return PyLong_FromLong(code); }
@@ -351,7 +356,7 @@ static int read_inputs(Step *s, PyObject *t_obj, PyObject *estimate) {
   return 0;
 }
 
-/* The exploration level after this step's transition (LSPIAgent._epsilon_at) and the draws
+/* The exploration level after this step's transition (LSPIAgent.epsilon's schedule) and the draws
  * of LSPIAgent.step: B uniforms, then B uniforms in U only when some agent explores. */
 static double draw_exploration(Step *s, long long transitions, int learn) {
   long long decayed = transitions + learn - SL_WARMUP;
@@ -433,25 +438,28 @@ static int take_array(PyObject *obj, Py_ssize_t size, double **out, const char *
 
 /* bind(): take the agent's current G, z, theta and Generator (after forget, load or reset). */
 static PyObject *Step_bind(Step *s, PyObject *unused) {
-  PyObject *G = PyDict_GetItem(s->dict, s_G), *z = PyDict_GetItem(s->dict, s_z),
-           *theta = PyDict_GetItem(s->dict, s_theta), *rng = PyDict_GetItem(s->dict, s_rng);
-  if (G == NULL || z == NULL || theta == NULL || rng == NULL) {
-    PyErr_SetString(PyExc_AttributeError, "the LSPI agent lacks G, z, _theta or _rng");
+  PyObject *G = PyDict_GetItem(s->dict, s_G), *z = PyDict_GetItem(s->dict, s_z), *rng = PyDict_GetItem(s->dict, s_rng);
+  if (G == NULL || z == NULL || rng == NULL) {
+    PyErr_SetString(PyExc_AttributeError, "the LSPI agent lacks G, z or rng");
     return NULL;
   }
+  PyObject *theta = PyObject_GetAttr(s->agent, s_theta); /* a new reference, kept below */
+  if (theta == NULL) return NULL;
   double *pG, *pz, *ptheta;
   if (take_array(G, SL_B * SL_N * SL_N, &pG, "G") || take_array(z, SL_B * SL_N, &pz, "z")
-      || take_array(theta, SL_B * SL_N, &ptheta, "theta"))
+      || take_array(theta, SL_B * SL_N, &ptheta, "theta")) {
+    Py_DECREF(theta);
     return NULL;
+  }
   PyObject *bit_generator = PyObject_GetAttr(rng, s_bit_generator);
-  if (bit_generator == NULL) return NULL;
+  if (bit_generator == NULL) { Py_DECREF(theta); return NULL; }
   PyObject *capsule = PyObject_GetAttr(bit_generator, s_capsule);
   Py_DECREF(bit_generator);
-  if (capsule == NULL) return NULL;
+  if (capsule == NULL) { Py_DECREF(theta); return NULL; }
   sl_bitgen_t *bitgen = (sl_bitgen_t *)PyCapsule_GetPointer(capsule, "BitGenerator");
   Py_DECREF(capsule);
-  if (bitgen == NULL) return NULL;
-  Py_INCREF(G); Py_INCREF(z); Py_INCREF(theta); Py_INCREF(rng);
+  if (bitgen == NULL) { Py_DECREF(theta); return NULL; }
+  Py_INCREF(G); Py_INCREF(z); Py_INCREF(rng);
   Py_XSETREF(s->G, G); Py_XSETREF(s->z, z); Py_XSETREF(s->theta, theta); Py_XSETREF(s->rng, rng);
   s->pG = pG; s->pz = pz; s->ptheta = ptheta; s->bitgen = bitgen; /* the Generator held keeps the state alive */
   Py_RETURN_NONE;
@@ -596,10 +604,10 @@ PyMODINIT_FUNC SL_CAT(PyInit_, SL_MODULE)(void) {
                                   "swing_rad", "swing_rate_radps"};
   for (int i = 0; i < 6; ++i) s_fields[i] = PyUnicode_InternFromString(fields[i]);
   s_G = PyUnicode_InternFromString("G"); s_z = PyUnicode_InternFromString("z");
-  s_theta = PyUnicode_InternFromString("_theta"); s_rng = PyUnicode_InternFromString("_rng");
+  s_theta = PyUnicode_InternFromString("theta"); s_rng = PyUnicode_InternFromString("rng");
   s_options = PyUnicode_InternFromString("options"); s_learning = PyUnicode_InternFromString("learning");
-  s_has_prev = PyUnicode_InternFromString("_has_prev"); s_transitions = PyUnicode_InternFromString("transitions");
-  s_since_solve = PyUnicode_InternFromString("_since_solve"); s_solves = PyUnicode_InternFromString("solves");
+  s_has_prev = PyUnicode_InternFromString("has_prev"); s_transitions = PyUnicode_InternFromString("transitions");
+  s_since_solve = PyUnicode_InternFromString("since_solve"); s_solves = PyUnicode_InternFromString("solves");
   s_sample = PyUnicode_InternFromString("sample"); s_pos = PyUnicode_InternFromString("pos");
   s_vel = PyUnicode_InternFromString("vel"); s_acc = PyUnicode_InternFromString("acc");
   s_bit_generator = PyUnicode_InternFromString("bit_generator"); s_capsule = PyUnicode_InternFromString("capsule");

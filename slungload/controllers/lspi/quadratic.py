@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from slungload.controllers.lspi.basis import _affine_clip
+from slungload.controllers.lspi.basis import affine_clip
 
 __all__ = [
     "QuadraticBasis",
@@ -119,7 +119,7 @@ class QuadraticBasis:
         """
         x = np.asarray(x, dtype=float)
         extra = (slice(None),) + (None,) * (x.ndim - 2) + (slice(None),)
-        xi = _affine_clip(x, self._state_gain[extra], self._state_offset[extra])
+        xi = affine_clip(x, self._state_gain[extra], self._state_offset[extra])
         rows, cols = self._pairs
         ones = np.ones(xi.shape[:-1] + (1,))
         return np.concatenate((ones, xi, xi[..., rows] * xi[..., cols]), axis=-1)
@@ -137,7 +137,7 @@ class QuadraticBasis:
         numpy.ndarray
             (B,) in ``[-1, 1]``.
         """
-        return _affine_clip(u, self._action_gain, self._action_offset)
+        return affine_clip(u, self._action_gain, self._action_offset)
 
     def coefficients(self, theta: np.ndarray, psi: np.ndarray) -> np.ndarray:
         """Chebyshev coefficients of ``u_bar -> Q(x, u)``.

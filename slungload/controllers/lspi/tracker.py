@@ -472,9 +472,9 @@ class LSPITracker(Controller):
         phase, the quadratic basis, action order other than 2, grid greedy), for ``step``
         "interpreted" or "reference", and without a C compiler or the Python headers (a warning)."""
         a, c = self.agent, self.options
-        if c.step != "compiled" or a._kernel is None:
+        if c.step != "compiled" or a.kernel is None:
             return None
-        step_type = compiled_step_type(self._io.function, a._kernel.function, a, float(self.command_limit_mps2),
+        step_type = compiled_step_type(self._io.function, a.kernel.function, a, float(self.command_limit_mps2),
                                        self.base is None, c.exploration_swing_limit_rad,
                                        c.error_integral_scale_ms if c.use_error_integral else None, self.control_dt_s)
         if step_type is None:
@@ -593,8 +593,8 @@ class LSPITracker(Controller):
             elif code == _REBIND:  # the agent was given new arrays or a new Generator
                 a = self.agent
                 a.G, a.z = (np.require(m, float, ("C", "W")) for m in (a.G, a.z))
-                if not (a._theta.flags.c_contiguous and a._theta.flags.writeable and a._theta.dtype == float):
-                    a.theta = a._theta
+                if not (a.theta.flags.c_contiguous and a.theta.flags.writeable and a.theta.dtype == float):
+                    a.theta = a.theta  # the setter stores a writable C-contiguous float64 copy
                 native.bind()
             elif code == _REFUSED:
                 self._refuse(t, estimate, reference)
@@ -622,16 +622,13 @@ class LSPITracker(Controller):
         if self._native is not None:
             self._native.set_state(phi_prev.reshape(-1), u_prev, integral)
             return
-        a = self.agent
-        self._u, self._integral, self._first = u_prev, integral, not a._has_prev
-        if a._kernel is not None:
-            a._kernel.phi_prev[...] = phi_prev
-        a._prev_phi = phi_prev if a._has_prev else None
+        self._u, self._integral, self._first = u_prev, integral, not self.agent.has_prev
+        self.agent.hold_transition(phi_prev)
 
     def _reference_solves(self, groups: list[int]) -> None:
         """The solve groups the compiled step handed back: `guarded_solve` as `LSPIAgent.solve` runs it."""
         for index in groups:
-            self.agent._solve_group(self.agent._groups[index])
+            self.agent.solve_group(index)
 
     @property
     def inputs(self) -> np.ndarray:

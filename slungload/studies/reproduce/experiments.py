@@ -28,7 +28,7 @@ from slungload.studies.scenario import Scenario, load_scenario
 
 __all__ = [
     "CLAIM_TESTS_SEED_BASE", "Trial", "TrialResult", "TrialRunner", "base_trials", "comparison_numbers",
-    "learned_trials", "learning_comparison", "line_trials", "run_trial", "step_timing",
+    "learned_trials", "learning_comparison", "line_trials", "replayed_estimates", "run_trial", "step_timing",
 ]
 
 
@@ -367,8 +367,22 @@ def learning_comparison(seeds: Sequence[int], scenario: str | Scenario = "paper_
     return comparison_numbers(learner, runner.run(base_trials(flown, seeds)))
 
 
-def _replayed_estimates(scenario: Scenario) -> list[Estimate]:
-    """Estimates built from the true states of one flight of `scenario`'s base (seed 0)."""
+def replayed_estimates(scenario: Scenario) -> list[Estimate]:
+    """Estimates built from the true states of one flight of `scenario` with learning off (seed 0).
+
+    The replayed input of `step_timing` and the LSPI benchmark: every step's true vehicle
+    and load positions and swing angles, zero rates, no covariance.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The scenario flown.
+
+    Returns
+    -------
+    list of Estimate
+        One per control step (positions m, swing rad, rates zero, covariance NaN).
+    """
     trace = run_episode(learning_off(scenario), seed=0).trace
     out = []
     for k in range(len(trace["t"])):
@@ -405,7 +419,7 @@ def step_timing(scenario: str | Scenario = "paper_line", steps: int = 10_000) ->
     if steps < 1:
         raise ValueError(f"timing steps must be >= 1, got {steps}")
     flown = _scenario(scenario)
-    estimates = _replayed_estimates(flown)
+    estimates = replayed_estimates(flown)
     reference = flown.reference()
     out: dict[str, float] = {"load_average": float(os.getloadavg()[0])}
     for prefix, controller_scenario in (("", flown), ("base_", learning_off(flown))):
