@@ -10,11 +10,11 @@ import argparse
 import os
 import sys
 from pathlib import Path
-from typing import Any, Callable, NoReturn, Sequence
+from typing import Any, Callable, NoReturn, Protocol, Sequence
 
 from slungload.errors import ConfigError
 
-__all__ = ["DEMO_SEEDS", "PARSER_BUILDERS", "build_parser", "main"]
+__all__ = ["DEMO_SEEDS", "PARSER_BUILDERS", "Subcommands", "build_parser", "main"]
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
@@ -59,7 +59,15 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     return _run_study(study, args)
 
 
-def _add_demo(sub: argparse._SubParsersAction) -> None:
+class Subcommands(Protocol):
+    """What each of `PARSER_BUILDERS` is given: the object ``ArgumentParser.add_subparsers()`` returns."""
+
+    def add_parser(self, name: str, **kwargs: Any) -> argparse.ArgumentParser:
+        """Add the parser of subcommand `name` (keywords as ``argparse.ArgumentParser``'s) and return it."""
+        ...
+
+
+def _add_demo(sub: Subcommands) -> None:
     p = sub.add_parser("demo", help="the headline study on all cores, first 3 seeds (what `make demo` runs)")
     p.add_argument("--out", type=Path, default=Path("results"), help="output folder (the study goes in OUT/headline)")
     p.add_argument("--seeds", type=int, default=DEMO_SEEDS,
@@ -68,7 +76,7 @@ def _add_demo(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=_cmd_demo)
 
 
-def _add_run(sub: argparse._SubParsersAction) -> None:
+def _add_run(sub: Subcommands) -> None:
     p = sub.add_parser("run", help="run one episode and write its folder")
     p.add_argument("scenario", help="scenario TOML file, or the name of a shipped scenario")
     p.add_argument("--out", required=True, type=Path, help="episode output folder")
@@ -78,7 +86,7 @@ def _add_run(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=_cmd_run)
 
 
-def _add_bench(sub: argparse._SubParsersAction) -> None:
+def _add_bench(sub: Subcommands) -> None:
     p = sub.add_parser("bench", help="measure speed on this machine")
     p.add_argument("--json", type=Path, help="also write the figures as one JSON object")
     p.add_argument("--only", action="append", help="run only the named group (repeatable)")
@@ -115,7 +123,7 @@ def _run_study(study: Any, args: argparse.Namespace) -> int:
     return 0
 
 
-def _add_study(sub: argparse._SubParsersAction) -> None:
+def _add_study(sub: Subcommands) -> None:
     p = sub.add_parser("study", help="run a comparison/robustness study and write its report",
                        description="Run a study and write its report. Each process runs BLAS single-threaded "
                                    "(OPENBLAS_NUM_THREADS=1) unless that variable is set.")
@@ -136,7 +144,7 @@ def _cmd_report(args: argparse.Namespace) -> int:
     return 0
 
 
-def _add_report(sub: argparse._SubParsersAction) -> None:
+def _add_report(sub: Subcommands) -> None:
     p = sub.add_parser("report", help="rebuild a study folder's report from its runs.csv and traces")
     p.add_argument("dir", type=Path, help="study folder")
     p.set_defaults(func=_cmd_report)
@@ -157,7 +165,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     return 0
 
 
-def _add_reproduce(sub: argparse._SubParsersAction) -> None:
+def _add_reproduce(sub: Subcommands) -> None:
     p = sub.add_parser("reproduce", help="rerun the LSPI paper's simulation results; figures and claims.md",
                        description="Rerun the simulation results of Palunko et al. (ICRA 2013) with the online-LSPI "
                                    "tracker beside its base with learning off, on seeds 0-9 with sensor noise and on "
@@ -170,7 +178,7 @@ def _add_reproduce(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=_cmd_reproduce)
 
 
-PARSER_BUILDERS: list[Callable[[argparse._SubParsersAction], None]] = [_add_run, _add_demo, _add_bench, _add_study,
+PARSER_BUILDERS: list[Callable[[Subcommands], None]] = [_add_run, _add_demo, _add_bench, _add_study,
                                                                        _add_report, _add_reproduce]
 """One function per subcommand (``run``, ``demo``, ``bench``, ``study``, ``report``,
 ``reproduce``), each adding its parser to the subparsers."""

@@ -62,7 +62,7 @@ def test_one_iteration_from_a_shifted_converged_solution_is_the_uncondensed_sqp_
     state = _state(rng)
     _, ok = sqp.solve(state, _preview(0.0), np.zeros(3))
     assert ok
-    converged = sqp._w.copy()
+    converged = sqp.plan.copy()
     # One step later: the plant went elsewhere than planned, the reference moved on.
     state_next = _state(rng)
     preview_next = _preview(DT)
@@ -81,9 +81,9 @@ def test_a_converged_solution_is_a_fixed_point_of_the_iteration():
     state, preview = _state(np.random.default_rng(4)), _preview(0.0)
     u_sqp, ok = sqp.solve(state, preview, np.zeros(3))
     assert ok
-    u, ok = rti.iterate(initial_state(rti.problem, state), preview, w_bar=sqp._w.copy())
+    u, ok = rti.iterate(initial_state(rti.problem, state), preview, w_bar=sqp.plan.copy())
     assert ok
-    np.testing.assert_allclose(rti.plan, sqp._w, atol=1e-6)
+    np.testing.assert_allclose(rti.plan, sqp.plan, atol=1e-6)
     np.testing.assert_allclose(u, u_sqp, atol=1e-6)
 
 
@@ -97,7 +97,7 @@ def test_iterations_on_a_fixed_problem_converge_to_the_converged_sqp_solution():
     for _ in range(20):
         u, ok = rti.iterate(x0, preview)
         assert ok
-        gaps.append(np.abs(rti.plan - sqp._w).max())
+        gaps.append(np.abs(rti.plan - sqp.plan).max())
     assert gaps[0] > 1e-3                 # the first iteration from the cold start is not there yet
     assert gaps[-1] < 1e-6                # the SQP's own tolerance
     assert gaps[3] < 0.1 * gaps[0]        # contracting (Gauss-Newton: linearly, about 0.37 a step here)

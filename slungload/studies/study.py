@@ -261,10 +261,30 @@ class Study:
                 randomness = () if self.protocol == "sim-to-real" else condition
                 seed = derive_seed(self.seed, condition_key(randomness, seed_value))
                 for controller in self.controllers:
-                    yield self._run(controller, condition, seed_value, seed, nominal)
+                    yield self.run_spec(controller, condition, seed_value, seed, nominal)
 
-    def _run(self, controller: ControllerSpec, condition: tuple[tuple[str, Any], ...], seed_value: int, seed: int,
-             nominal: bool) -> RunSpec:
+    def run_spec(self, controller: ControllerSpec, condition: tuple[tuple[str, Any], ...], seed_value: int, seed: int,
+                 nominal: bool) -> RunSpec:
+        """The run of `controller` under `condition` with one seed, as `runs` yields it.
+
+        Parameters
+        ----------
+        controller : ControllerSpec
+            One of `controllers`.
+        condition : tuple of (str, value)
+            The swept keys and their values (empty: the base).
+        seed_value : int
+            The episode seed.
+        seed : int
+            Its index in `seeds`.
+        nominal : bool
+            Whether `condition` is the nominal one.
+
+        Returns
+        -------
+        RunSpec
+            The run's key and its scenario tables (and replay under sim-to-real).
+        """
         with_controller = _with_controller(self.base, controller)
         replay = None
         if self.protocol == "sim-to-real":
@@ -582,7 +602,7 @@ def _check_every_condition_builds(study: Study) -> None:
     for condition in study.conditions():
         label = ", ".join(f"{k} = {format_value(v)}" for k, v in condition) or "base"
         for controller in study.controllers:
-            run = study._run(controller, condition, study.seeds[0], 0, False)
+            run = study.run_spec(controller, condition, study.seeds[0], 0, False)
             _scenario(run.scenario, {}, f"sweep {label}")
             if run.replay is not None:
                 _scenario(run.replay, {}, f"replay with {label}")

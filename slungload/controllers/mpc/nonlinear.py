@@ -391,6 +391,12 @@ class NonlinearMPC:
         self._ubx[self._u_index] = self.max_accel
         self.reset()
 
+    @property
+    def plan(self) -> np.ndarray | None:
+        """The last solution ``w`` (x_0, u_0, ..., x_N stage by stage), the next solve's warm
+        start; None before the first solve or after a failed one."""
+        return self._w
+
     def reset(self) -> None:
         """Forget the warm start and the solve times."""
         self._w: np.ndarray | None = None
