@@ -52,8 +52,9 @@ class Simulation:
     metrics: dict[str, Any]
 
 
-def episode_seeds(seed: int) -> tuple[np.random.Generator, np.random.Generator]:
-    """Independent Generators for the plant (sensors, gusts) and the controller, from one seed.
+def episode_seeds(seed: int) -> tuple[np.random.Generator, np.random.Generator, np.random.Generator]:
+    """Independent Generators for the plant (sensors, gusts), the controller and the
+    estimator, from one seed.
 
     Parameters
     ----------
@@ -63,10 +64,13 @@ def episode_seeds(seed: int) -> tuple[np.random.Generator, np.random.Generator]:
     Returns
     -------
     tuple of numpy.random.Generator
-        The plant's and the controller's generators (two spawned `numpy.random.SeedSequence` children).
+        The plant's, the controller's and the estimator's generators (spawned
+        `numpy.random.SeedSequence` children 0, 1, 2: a child depends on its index only, so
+        the first two are the streams of the plant and the controller before the
+        estimator's was added).
     """
-    plant_seq, controller_seq = np.random.SeedSequence(seed).spawn(2)
-    return np.random.default_rng(plant_seq), np.random.default_rng(controller_seq)
+    plant_seq, controller_seq, estimator_seq = np.random.SeedSequence(seed).spawn(3)
+    return np.random.default_rng(plant_seq), np.random.default_rng(controller_seq), np.random.default_rng(estimator_seq)
 
 
 class ClosedLoop:
@@ -95,14 +99,14 @@ class ClosedLoop:
         """Control steps flown since `reset`."""
 
     def reset(self) -> None:
-        """Reset the plant, estimator and controller from the two streams of the seed (`episode_seeds`)."""
+        """Reset the plant, estimator and controller from the streams of the seed (`episode_seeds`)."""
         n = self.total_steps
         self._data = np.full((n, len(TRACE_COLUMNS)), np.nan)
         self._swing_cov = np.full((n, 2, 2), np.nan)
         self._step_ns = np.zeros(n, dtype=np.int64)
-        plant_rng, controller_rng = episode_seeds(self.seed)
+        plant_rng, controller_rng, estimator_rng = episode_seeds(self.seed)
         self._observation = self.plant.reset(plant_rng)
-        self.estimator.reset()
+        self.estimator.reset(estimator_rng)
         self.controller.reset(controller_rng)
         self.command = np.zeros(3)
         """The command held over the last step flown (m/s^2; zeros before the first)."""
@@ -178,8 +182,8 @@ def simulate(plant: Plant, estimator: Estimator, controller: Controller, referen
     """Fly `controller` with `estimator` on `plant` along `reference`.
 
     The flight lasts `duration_s`, or until the plant diverges (then
-    ``metrics["diverged"]`` is true). The plant draws its noise and gusts, and the
-    controller its random numbers, from two independent streams of `seed`
+    ``metrics["diverged"]`` is true). The plant draws its noise and gusts, the controller
+    and the estimator their random numbers, from three independent streams of `seed`
     (`episode_seeds`). The parts are reset first; a controller keeps what it learned in
     earlier episodes (pass one with ``learning = False`` to replay a policy).
 

@@ -175,8 +175,8 @@ def draw_inputs(plant: Plant, n: int) -> np.ndarray:
 
 
 def fly(plant: Plant, estimator: Estimator, controller: Controller, reference: Reference,
-        n: int, plant_rng: np.random.Generator, controller_rng: np.random.Generator
-        ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        n: int, plant_rng: np.random.Generator, controller_rng: np.random.Generator,
+        estimator_rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Fly up to `n` control steps; the parts are reset first, as in `slungload.simulate`.
 
     Parameters
@@ -185,7 +185,7 @@ def fly(plant: Plant, estimator: Estimator, controller: Controller, reference: R
         The parts, for which `applies` holds.
     n : int
         Control steps, >= 1.
-    plant_rng, controller_rng : numpy.random.Generator
+    plant_rng, controller_rng, estimator_rng : numpy.random.Generator
         The streams of `slungload.closed_loop.episode_seeds`.
 
     Returns
@@ -194,7 +194,7 @@ def fly(plant: Plant, estimator: Estimator, controller: Controller, reference: R
         The trace rows (steps, len(`TRACE_COLUMNS`)), the swing covariance per step
         (steps, 2, 2; NaN) and each ``Controller.act``'s wall time (steps,) ns.
     """
-    first = _reset(plant, estimator, controller, plant_rng, controller_rng)
+    first = _reset(plant, estimator, controller, plant_rng, controller_rng, estimator_rng)
     inputs = draw_inputs(plant, n)
     loop = _bind_loop_step(plant, first)
     flown = _run_steps(plant, controller, reference, loop, inputs, n)
@@ -233,9 +233,9 @@ class _Flown:
 
 
 def _reset(plant: Plant, estimator: Estimator, controller: Controller, plant_rng: np.random.Generator,
-           controller_rng: np.random.Generator) -> Estimate:
+           controller_rng: np.random.Generator, estimator_rng: np.random.Generator) -> Estimate:
     observation = plant.reset(plant_rng)
-    estimator.reset()
+    estimator.reset(estimator_rng)
     controller.reset(controller_rng)
     return estimator.update(observation, np.zeros(3))
 

@@ -24,9 +24,9 @@ system computes exactly what the part computes, and the part handed in is never 
 Its output at step ``k`` and its state at ``k + 1`` come from the same call, so the
 update and output functions are pure functions of ``(t, x, u)``.
 
-How a part exposes its state: `Controller.state_names` (and the `Estimator` property of
-the same name) names a vector of floats that ``get_state`` returns and ``set_state``
-writes back. ``()`` declares a stateless controller (``pd``, ``lqr``, ``geometric``); ``pid``
+How a part exposes its state: ``state_names`` (one convention for controllers and
+estimators, `slungload.state_interface`) names a vector of floats that ``get_state``
+returns and ``set_state`` writes back. ``()`` declares a stateless controller (``pd``, ``lqr``, ``geometric``); ``pid``
 and ``lqi`` expose their integrals ``xi`` (m s, ``integral_x_ms`` ...); the Kalman filter
 and the UKF expose ``started``, the previous observation time and each filter's mean and
 covariance; the pass-through estimator its last readings and rates. A part whose
@@ -177,7 +177,7 @@ class _SampledReference:
 
 
 def _control_step(part: Any, control_dt_s: float | None) -> float:
-    dt = control_dt_s if control_dt_s is not None else getattr(part, "control_dt_s", getattr(part, "dt_s", None))
+    dt = control_dt_s if control_dt_s is not None else getattr(part, "control_dt_s", None)
     if dt is None:
         raise TypeError(f"{type(part).__name__} keeps no control step: pass control_dt_s")
     if not dt > 0:

@@ -2,7 +2,10 @@
 
 A registry maps a kind name (a scenario's ``kind = "..."``) to a factory
 ``factory(options, context)``; `Registry.make` checks the kind and builds the part, and
-every unknown kind is the same one-line `ConfigError` naming the scenario table.
+every unknown kind is the same one-line `ConfigError` naming the scenario table. A kind
+is registered once (a second registration is an error unless it says ``replace=True``),
+and may have aliases: other names that build the same part (estimator ``"none"`` for
+``"finite-difference"``).
 """
 
 from __future__ import annotations
@@ -33,9 +36,11 @@ class Registry(Generic[PartT, ContextT]):
         self.table = table
         self._default_context = default_context
         self._factories: dict[str, Callable[[Mapping[str, Any], ContextT], PartT]] = {}
+        self._aliases: dict[str, str] = {}
 
-    def register(self, kind: str, factory: Callable[[Mapping[str, Any], ContextT], PartT]) -> None:
-        """Make `kind` buildable (a later registration of the same kind replaces the earlier).
+    def register(self, kind: str, factory: Callable[[Mapping[str, Any], ContextT], PartT], *,
+                 replace: bool = False, aliases: tuple[str, ...] = ()) -> None:
+        """Make `kind` buildable, and each of `aliases` another name for it.
 
         Parameters
         ----------
@@ -43,11 +48,29 @@ class Registry(Generic[PartT, ContextT]):
             The name a scenario's ``kind = "..."`` uses.
         factory : callable
             ``factory(options, context)`` builds one part.
+        replace : bool
+            Replace an earlier registration of `kind` (or of a name given in `aliases`);
+            without it a name already registered is a `ValueError`.
+        aliases : tuple of str
+            Other names that build the same part.
+
+        Raises
+        ------
+        ValueError
+            When a name is registered already and `replace` is false.
         """
+        names = (kind, *aliases)
+        taken = [name for name in names if name in self._factories or name in self._aliases]
+        if taken and not replace:
+            raise ValueError(f"{self.table} kind {taken[0]!r} is registered already (pass replace=True to replace it)")
+        for name in names:
+            self._factories.pop(name, None)
+            self._aliases.pop(name, None)
         self._factories[kind] = factory
+        self._aliases.update(dict.fromkeys(aliases, kind))
 
     def kinds(self) -> tuple[str, ...]:
-        """The registered kinds.
+        """The registered kinds, without their aliases.
 
         Returns
         -------
@@ -55,6 +78,32 @@ class Registry(Generic[PartT, ContextT]):
             The kinds, sorted.
         """
         return tuple(sorted(self._factories))
+
+    def aliases(self) -> dict[str, str]:
+        """The aliases and the kind each names.
+
+        Returns
+        -------
+        dict
+            Alias to kind.
+        """
+        return dict(self._aliases)
+
+    def canonical(self, kind: str) -> str:
+        """The kind `kind` names: itself, or the kind an alias stands for.
+
+        Parameters
+        ----------
+        kind : str
+            A registered kind or alias (`ConfigError` if it is neither).
+
+        Returns
+        -------
+        str
+            The registered kind.
+        """
+        self.check(kind)
+        return self._aliases.get(kind, kind)
 
     def factory(self, kind: str) -> Callable[[Mapping[str, Any], ContextT], PartT]:
         """The factory registered for a kind.
@@ -69,8 +118,7 @@ class Registry(Generic[PartT, ContextT]):
         callable
             ``factory(options, context)``.
         """
-        self.check(kind)
-        return self._factories[kind]
+        return self._factories[self.canonical(kind)]
 
     def check(self, kind: str) -> None:
         """Raise `ConfigError` naming ``[table]`` unless `kind` is registered.
@@ -80,8 +128,9 @@ class Registry(Generic[PartT, ContextT]):
         kind : str
             The kind to check.
         """
-        if kind not in self._factories:
-            raise ConfigError(f"[{self.table}] unknown kind {kind!r} (known: {', '.join(self.kinds())})")
+        if kind not in self._factories and kind not in self._aliases:
+            aliases = f"; aliases: {', '.join(sorted(self._aliases))}" if self._aliases else ""
+            raise ConfigError(f"[{self.table}] unknown kind {kind!r} (known: {', '.join(self.kinds())}{aliases})")
 
     def make(self, kind: str, options: Mapping[str, Any] | None = None, context: ContextT | None = None) -> PartT:
         """Build a part; unknown kinds and options raise `ConfigError`.
@@ -89,7 +138,7 @@ class Registry(Generic[PartT, ContextT]):
         Parameters
         ----------
         kind : str
-            A registered kind.
+            A registered kind or alias.
         options : mapping, optional
             The part's options (the scenario table without ``kind``).
         context : object, optional

@@ -2,7 +2,9 @@
 
 slungload's own suite runs these checks on every registered kind
 (``tests/test_conformance.py``); a user who writes a controller or an estimator of their
-own runs the same ones on it::
+own, on the skeleton every shipped kind uses (`slungload.controllers.ControllerBase`,
+`slungload.estimation.EstimatorBase`) or directly on the interface (`Controller`,
+`Estimator`), runs the same ones on it::
 
     from slungload.testing import check_controller
     check_controller(lambda: MyController(...))
@@ -398,7 +400,7 @@ def check_estimator_tolerates_missing_channels(source: EstimatorSource) -> None:
     """
     for missing in _CHANNELS + ("all",):
         estimator = _new(source, Estimator)
-        estimator.reset()
+        estimator.reset(np.random.default_rng(SEED))
         observations = _observations()
         for obs in observations[:3]:
             estimator.update(obs, np.zeros(3))
@@ -426,7 +428,7 @@ def check_estimator_refuses_bad_input(source: EstimatorSource) -> None:
     first, second = _observations(2)
     for channel in _CHANNELS:
         estimator = _new(source, Estimator)
-        estimator.reset()
+        estimator.reset(np.random.default_rng(SEED))
         estimator.update(first, np.zeros(3))
         try:
             estimator.update(_with_channel(second, channel, np.inf), np.zeros(3))
@@ -435,7 +437,7 @@ def check_estimator_refuses_bad_input(source: EstimatorSource) -> None:
         raise AssertionError(f"update accepted an infinite {channel} (must raise ValueError)")
     for command in ([np.nan, 0.0, 0.0], [0.0, 0.0, np.inf], [0.0, 0.0]):
         estimator = _new(source, Estimator)
-        estimator.reset()
+        estimator.reset(np.random.default_rng(SEED))
         try:
             estimator.update(first, np.array(command))
         except ValueError:
@@ -450,7 +452,7 @@ def check_estimator_state_is_complete(source: EstimatorSource) -> None:
     estimator = _new(source, Estimator)
     if estimator.state_names is None:
         return
-    estimator.reset()
+    estimator.reset(np.random.default_rng(SEED))
     observations = _observations()
     for obs in observations[:-1]:
         estimator.update(obs, np.array([0.5, 0.0, 0.0]))

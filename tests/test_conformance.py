@@ -18,7 +18,7 @@ import pytest
 
 import slungload.controllers
 import slungload.estimation
-from slungload.controllers import CONTROLLERS, Controller, ControllerContext, PDController, check_estimate, make_controller
+from slungload.controllers import ControllerBase, CONTROLLERS, Controller, ControllerContext, PDController, check_estimate, make_controller
 from slungload.estimation import ESTIMATORS, EstimatorContext, PassThroughEstimator, make_estimator
 from slungload.plant import HUMMINGBIRD
 from slungload.registry import Registry
@@ -41,7 +41,7 @@ ESTIMATOR_KINDS = _own(ESTIMATORS)
 
 
 def test_the_baselines_are_covered():
-    assert {"pd"} <= set(CONTROLLER_KINDS) and {"none"} <= set(ESTIMATOR_KINDS)
+    assert {"pd"} <= set(CONTROLLER_KINDS) and {"finite-difference"} <= set(ESTIMATOR_KINDS)
 
 
 @pytest.mark.parametrize("check", [c for _, c in CONTROLLER_CHECKS], ids=[n for n, _ in CONTROLLER_CHECKS])
@@ -145,8 +145,9 @@ def test_the_readmes_controller_of_ones_own_passes_check_controller():
     section = readme.split("\n## A controller of your own\n", 1)[1].split("\n## ", 1)[0]
     (block,) = re.findall(r"^```python\n(.*?)^```", section, flags=re.S | re.M)
     namespace: dict = {"__name__": "readme_example"}
-    exec(compile(block, "README.md", "exec"), namespace)  # ends with check_controller(HoldAbove)
-    assert issubclass(namespace["HoldAbove"], Controller)
+    # dont_inherit: the snippet runs as a reader runs it, without this module's __future__ import.
+    exec(compile(block, "README.md", "exec", dont_inherit=True), namespace)  # ends with check_controller(...)
+    assert issubclass(namespace["HoldAbove"], ControllerBase)
 
 
 class _ReturnsAList(PDController):

@@ -57,7 +57,7 @@ def test_trace_columns_are_those_of_design_section_6():
 
 def test_episode_metrics_hold_every_key(episode):
     assert set(METRIC_KEYS) <= set(episode.metrics)
-    assert episode.metrics["estimator"] == "none" and episode.metrics["controller"] == "pd"
+    assert episode.metrics["estimator"] == "finite-difference" and episode.metrics["controller"] == "pd"
     assert episode.metrics["seed"] == 4 and episode.metrics["steps"] == 100
 
 
@@ -104,10 +104,18 @@ def test_seed_argument_overrides_the_scenario_seed(episode):
 
 
 def test_episode_seeds_are_independent_streams():
-    plant_rng, controller_rng = episode_seeds(3)
-    assert plant_rng.random() != controller_rng.random()
-    again, _ = episode_seeds(3)
+    plant_rng, controller_rng, estimator_rng = episode_seeds(3)
+    assert len({plant_rng.random(), controller_rng.random(), estimator_rng.random()}) == 3
+    again, _, _ = episode_seeds(3)
     assert again.random() == episode_seeds(3)[0].random()
+
+
+def test_episode_seeds_keep_the_plant_and_controller_streams_of_two_children():
+    # The estimator's stream was added as a third child; the first two must not move.
+    plant_seq, controller_seq = np.random.SeedSequence(3).spawn(2)
+    plant_rng, controller_rng, _ = episode_seeds(3)
+    assert plant_rng.random() == np.random.default_rng(plant_seq).random()
+    assert controller_rng.random() == np.random.default_rng(controller_seq).random()
 
 
 def test_given_controller_is_the_one_used():

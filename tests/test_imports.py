@@ -24,6 +24,7 @@ def loaded_after_import(module: str, prelude: str = "", watched: tuple[str, ...]
 
 @pytest.mark.parametrize("module, allowed", [
     ("slungload.estimate", ()),
+    ("slungload.state_interface", ()),
     ("slungload.metrics", ()),
     ("slungload.trace", ()),
     ("slungload.reference", ()),

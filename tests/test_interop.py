@@ -74,8 +74,8 @@ def test_lqi_on_the_linear_plant_has_the_poles_of_its_augmented_designs():
     loop, names = closed_loop(lqi)
     poles = control.linearize(loop, hover_equilibrium(loop.nstates), np.zeros(len(names))).poles()
     expected = []
-    for axis, k_state, k_int in ((lqi.horizontal, lqi.k_xy, lqi.k_int[0]), (lqi.horizontal, lqi.k_xy, lqi.k_int[1]),
-                                 (lqi.vertical, lqi.k_z, lqi.k_int[2])):
+    for axis, k_state, k_int in ((lqi.horizontal, lqi.gains["k_xy"], lqi.gains["k_int"][0]), (lqi.horizontal, lqi.gains["k_xy"], lqi.gains["k_int"][1]),
+                                 (lqi.vertical, lqi.gains["k_z"], lqi.gains["k_int"][2])):
         A, B = augmented_model(axis)
         expected.extend(np.linalg.eigvals(A - B @ np.append(k_state, k_int)[None, :]))
     assert loop.nstates == 13
@@ -229,7 +229,7 @@ def observation_inputs(steps, rng, dropouts=False):
 
 def direct_estimates(estimator, observations, commands):
     """What `update` returns along the sequence, each with the previous step's command."""
-    estimator.reset()
+    estimator.reset(np.random.default_rng(0))
     previous = np.zeros(3)
     out = []
     for k in range(observations.shape[1]):
@@ -243,7 +243,7 @@ def direct_estimates(estimator, observations, commands):
 @pytest.mark.parametrize("kind", ["none", "kalman", "ukf"])
 def test_estimator_system_response_is_its_update_sequence(kind):
     estimator = make_estimator(kind, {}, EstimatorContext(HUMMINGBIRD, DT, NOISE))
-    estimator.reset()
+    estimator.reset(np.random.default_rng(0))
     steps = 200
     rng = np.random.default_rng(11)
     observations, commands = observation_inputs(steps, rng), rng.standard_normal((3, steps))
@@ -257,7 +257,7 @@ def test_estimator_system_response_is_its_update_sequence(kind):
 @pytest.mark.parametrize("kind", ["none", "kalman", "ukf"])
 def test_estimator_system_stepped_by_hand_follows_dropped_channels(kind):
     estimator = make_estimator(kind, {}, EstimatorContext(HUMMINGBIRD, DT, NOISE))
-    estimator.reset()
+    estimator.reset(np.random.default_rng(0))
     steps = 150
     rng = np.random.default_rng(12)
     observations, commands = observation_inputs(steps, rng, dropouts=True), rng.standard_normal((3, steps))

@@ -79,7 +79,7 @@ def nonlinear_step_response(step_m: float) -> tuple[np.ndarray, np.ndarray]:
     plant = Plant(HUMMINGBIRD, control_dt_s=DT, initial_load_position_m=(0.0, 0.0, 1.0))
     estimator, controller = PassThroughEstimator(), PDController(HUMMINGBIRD, 0.02)
     observation = plant.reset(0)
-    estimator.reset()
+    estimator.reset(np.random.default_rng(0))
     controller.reset(np.random.default_rng(0))
     command, load_x, swing_x = np.zeros(3), [], []
     for _ in range(N_STEPS):

@@ -55,8 +55,8 @@ def test_gains_solve_the_dare_of_the_augmented_model(axis, index):
     Q = scipy.linalg.block_diag(design.Q, [[q_int]])
     P = scipy.linalg.solve_discrete_are(A, B, Q, design.R)
     K = np.linalg.solve(design.R + B.T @ P @ B, B.T @ P @ A)[0]
-    state_gain = lqi.k_xy if axis == "horizontal" else lqi.k_z
-    np.testing.assert_allclose(np.append(state_gain, lqi.k_int[index]), K, rtol=1e-8, atol=1e-10)
+    state_gain = lqi.gains["k_xy"] if axis == "horizontal" else lqi.gains["k_z"]
+    np.testing.assert_allclose(np.append(state_gain, lqi.gains["k_int"][index]), K, rtol=1e-8, atol=1e-10)
 
 
 def test_augmented_model_integrates_minus_the_load_output():
@@ -72,7 +72,7 @@ def test_augmented_closed_loop_is_stable_with_the_integral_pole_near_1_rad_per_s
     lqi = LQIController(HUMMINGBIRD, DT)
     design = getattr(lqi, axis)
     A, B = augmented_model(design)
-    k = np.append(lqi.k_xy if axis == "horizontal" else lqi.k_z, lqi.k_int[0 if axis == "horizontal" else 2])
+    k = np.append(lqi.gains["k_xy"] if axis == "horizontal" else lqi.gains["k_z"], lqi.gains["k_int"][0 if axis == "horizontal" else 2])
     poles = np.log(np.linalg.eigvals(A - B @ k[None]).astype(complex)) / DT
     assert np.max(poles.real) < 0
     slowest = poles[np.argmin(np.abs(poles))]
@@ -92,8 +92,8 @@ def test_zero_integral_weights_give_exactly_the_lqr_on_a_closed_loop():
 def test_one_zero_integral_weight_keeps_the_lqr_on_that_axis_only():
     lqi = LQIController(HUMMINGBIRD, DT, LQIOptions(q_int_xy=0.0))
     lqr = LQRController(HUMMINGBIRD, DT)
-    np.testing.assert_array_equal(lqi.k_xy, lqr.horizontal.K[0])
-    assert lqi.k_int[0] == lqi.k_int[1] == 0.0 and lqi.k_int[2] < 0.0
+    np.testing.assert_array_equal(lqi.gains["k_xy"], lqr.horizontal.K[0])
+    assert lqi.gains["k_int"][0] == lqi.gains["k_int"][1] == 0.0 and lqi.gains["k_int"][2] < 0.0
 
 
 def test_integral_acts_on_the_measured_load_error():
@@ -104,7 +104,7 @@ def test_integral_acts_on_the_measured_load_error():
     estimate = hover_estimate([0.0, 0.0, 0.8], [0.0, 0.0, 1.0 + L])
     commands = np.array([lqi.act(k * DT, estimate, HOVER) for k in range(10)])
     assert commands[0] == pytest.approx(np.zeros(3), abs=1e-12)
-    assert commands[9][2] == pytest.approx(-lqi.k_int[2] * 9 * DT * 0.2, rel=1e-9)
+    assert commands[9][2] == pytest.approx(-lqi.gains["k_int"][2] * 9 * DT * 0.2, rel=1e-9)
     lqi.reset(np.random.default_rng(0))
     assert lqi.act(0.0, estimate, HOVER) == pytest.approx(np.zeros(3), abs=1e-12)
 
@@ -137,8 +137,8 @@ def test_registry_builds_lqi_from_the_model():
     model = HUMMINGBIRD.replace(cable_length_m=0.8)
     lqi = make_controller("lqi", {"q_int_z": 10.0}, ControllerContext(model=model, control_dt_s=0.01))
     reference = LQIController(model, 0.01, LQIOptions(q_int_z=10.0))
-    np.testing.assert_array_equal(lqi.k_int, reference.k_int)
-    np.testing.assert_array_equal(lqi.k_xy, reference.k_xy)
+    np.testing.assert_array_equal(lqi.gains["k_int"], reference.gains["k_int"])
+    np.testing.assert_array_equal(lqi.gains["k_xy"], reference.gains["k_xy"])
 
 
 @pytest.mark.parametrize("options, message", [

@@ -68,7 +68,7 @@ def test_swing_covariance_is_unknown():
 def test_reset_forgets_the_last_readings():
     estimator = PassThroughEstimator()
     estimator.update(obs(0.0, 1.0), np.zeros(3))
-    estimator.reset()
+    estimator.reset(np.random.default_rng(0))
     with pytest.raises(ValueError, match="no earlier reading"):
         estimator.update(obs(0.02, 2.0, swing_rad=True), np.zeros(3))
 

@@ -21,7 +21,7 @@ def hover_under_pd(wind: WindParams, seconds: float, seed: int = 0) -> Plant:
     plant = Plant(HUMMINGBIRD, wind=wind, initial_load_position_m=HOVER)
     estimator, controller = PassThroughEstimator(), PDController(HUMMINGBIRD, 0.02)
     observation = plant.reset(seed)
-    estimator.reset()
+    estimator.reset(np.random.default_rng(0))
     controller.reset(np.random.default_rng(seed))
     command = np.zeros(3)
     for _ in range(int(round(seconds / plant.control_dt_s))):

@@ -9,7 +9,7 @@ on another nests that kind's options (``PIDOptions.pd``, ``LQIOptions.lqr``,
 so `make_controller(kind)` and scenario files (``[controller] kind``, flat keys) find it.
 """
 
-from slungload.controllers.base import Controller, check_estimate
+from slungload.controllers.base import Controller, ControllerBase, check_estimate
 from slungload.controllers.geometric import GeometricController, GeometricOptions
 from slungload.controllers.lqi import LQIController, LQIOptions
 from slungload.controllers.lqr import LQRController, LQROptions
@@ -31,7 +31,7 @@ from slungload.controllers.registry import (
 
 __all__ = [
     "CONTROLLERS",
-    "Controller", "ControllerContext", "ControllerKind", "GeometricController", "GeometricOptions", "LQIController",
+    "Controller", "ControllerBase", "ControllerContext", "ControllerKind", "GeometricController", "GeometricOptions", "LQIController",
     "LQIOptions", "LQRController", "LQROptions", "LSPIAgent", "LSPIAgentOptions",
     "LSPITracker", "LSPITrackerOptions", "MPCController", "MPCOptions",
     "PDController", "PDOptions", "PIDController", "PIDOptions", "PolicyController", "PolicyOptions",

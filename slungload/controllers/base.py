@@ -1,52 +1,44 @@
-"""The controller interface every controller (PD, LSPI, LQR, MPC) implements."""
+"""The controller interface every controller (PD, LSPI, LQR, MPC) implements, and its skeleton."""
 
 from __future__ import annotations
 
 import abc
 import math
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from slungload.estimate import Estimate
 from slungload.reference import Reference
+from slungload.state_interface import DeclaredState
+
+if TYPE_CHECKING:
+    from slungload.plant.params import PlantParams
 
 __all__ = [
     "Controller",
+    "ControllerBase",
     "check_estimate",
 ]
 
 
-class Controller(abc.ABC):
+class Controller(DeclaredState, abc.ABC):
     """Maps ``(t, Estimate, Reference)`` to a commanded world-frame acceleration.
 
     The command is a ``(3,)`` array in m/s^2, each entry within
     ``[-command_limit_mps2, command_limit_mps2]``; the plant's flight controller turns it
-    into thrust and moments. A non-finite estimate is refused with `ValueError`.
+    into thrust and moments. A non-finite estimate is refused with `ValueError`. The
+    interface alone: every shipped kind is built on its skeleton, `ControllerBase`.
     """
 
     name: str = "controller"
+    _PART = "controller"
     command_limit_mps2: float = 15.0
-    state_names: tuple[str, ...] | None = None
-    """Names of the controller's internal state as a vector of numbers, read and written
-    by `get_state` and `set_state`; ``()`` for a controller whose command depends on
-    ``(t, estimate, reference)`` alone; None (the default) when the state is not declared
-    or is not a fixed vector (a learner's statistics, a solver's warm start). A state
-    space form of the controller (`slungload.interop`) exists only when it is not None."""
+    """The bound (m/s^2) on each command entry."""
     reference_preview_steps: int = 0
     """How many control steps ahead of ``t`` `act` samples the reference: 0 when it reads
     the reference at ``t`` only, 1 when also at ``t + control_dt_s`` (a jerk by forward
     difference), and so on."""
-
-    @abc.abstractmethod
-    def reset(self, rng: np.random.Generator) -> None:
-        """Start a new episode.
-
-        Parameters
-        ----------
-        rng : numpy.random.Generator
-            Every random draw of the episode comes from it.
-        """
 
     @abc.abstractmethod
     def act(self, t: float, estimate: Estimate, reference: Reference) -> np.ndarray:
@@ -67,40 +59,21 @@ class Controller(abc.ABC):
             Commanded acceleration (3,) m/s^2 within ``command_limit_mps2`` per axis.
         """
 
-    def get_state(self) -> np.ndarray:
-        """The internal state, one float per entry of `state_names`.
+    def bounded(self, command: np.ndarray) -> np.ndarray:
+        """`command` clipped to ``[-command_limit_mps2, command_limit_mps2]`` per entry.
+
+        Parameters
+        ----------
+        command : numpy.ndarray
+            Command (3,) m/s^2.
 
         Returns
         -------
         numpy.ndarray
-            ``(len(state_names),)``; empty for a controller without state.
-
-        Raises
-        ------
-        NotImplementedError
-            When `state_names` is None (the state is not a declared vector).
+            A new array; NaN stays NaN.
         """
-        if self.state_names != ():
-            raise _undeclared_state(self)
-        return np.zeros(0)
-
-    def set_state(self, state: np.ndarray) -> None:
-        """Replace the internal state by `state`, laid out as `get_state` returns it.
-
-        Parameters
-        ----------
-        state : numpy.ndarray
-            ``(len(state_names),)``.
-
-        Raises
-        ------
-        NotImplementedError
-            When `state_names` is None (the state is not a declared vector).
-        """
-        if self.state_names != ():
-            raise _undeclared_state(self)
-        if np.size(state) != 0:
-            raise ValueError(f"controller {self.name!r} has no state, got {np.size(state)} numbers")
+        # np.minimum/np.maximum are np.clip's arithmetic without its dispatch (a few us a step).
+        return np.minimum(np.maximum(command, -self.command_limit_mps2), self.command_limit_mps2)
 
     def stats(self) -> dict[str, Any]:
         """Extra per-episode metrics.
@@ -113,9 +86,75 @@ class Controller(abc.ABC):
         return {}
 
 
-def _undeclared_state(controller: Controller) -> NotImplementedError:
-    return NotImplementedError(f"controller {controller.name!r} ({type(controller).__name__}) does not declare its "
-                               "internal state as a vector (state_names is None)")
+class ControllerBase(Controller):
+    """The skeleton of a controller kind (docs/conventions.md, "The part skeleton").
+
+    ``__init__(model, control_dt_s, options)`` checks the step, keeps the three and takes
+    the command bound from ``options.command_limit_mps2``; `act` checks the estimate
+    (`check_estimate`), calls the kind's law `unclipped_command` and bounds its result
+    (`bounded`); `reset` does nothing. A kind implements `unclipped_command` and, when it
+    has state or draws, `reset` and the state interface.
+
+    Parameters
+    ----------
+    model : PlantParams
+        The nominal parameters (``[model]``; never the true plant).
+    control_dt_s : float
+        The control period (s), > 0.
+    options : object
+        The kind's frozen options; ``options.command_limit_mps2`` (m/s^2) bounds each
+        command entry.
+
+    Attributes
+    ----------
+    model, control_dt_s, options
+        As given.
+    """
+
+    def __init__(self, model: PlantParams, control_dt_s: float, options: Any) -> None:
+        if not control_dt_s > 0:
+            raise ValueError(f"control_dt_s must be positive, got {control_dt_s!r}")
+        if not hasattr(options, "command_limit_mps2"):
+            raise TypeError(f"{type(options).__name__} has no command_limit_mps2 (the bound of controller "
+                            f"{self.name!r} on each command entry, m/s^2)")
+        self.model = model
+        self.control_dt_s = float(control_dt_s)
+        self.options = options
+        self.command_limit_mps2 = float(options.command_limit_mps2)
+
+    def reset(self, rng: np.random.Generator) -> None:
+        """Start a new episode: nothing to forget or draw (a kind with state overrides it).
+
+        Parameters
+        ----------
+        rng : numpy.random.Generator
+            Every random draw of the episode comes from it.
+        """
+
+    def act(self, t: float, estimate: Estimate, reference: Reference) -> np.ndarray:
+        """`check_estimate`, then the kind's `unclipped_command`, `bounded` (`Controller.act`)."""
+        check_estimate(estimate)
+        return self.bounded(self.unclipped_command(t, estimate, reference))
+
+    @abc.abstractmethod
+    def unclipped_command(self, t: float, estimate: Estimate, reference: Reference) -> np.ndarray:
+        """The kind's law: the command at `t` before the bound. A kind with state advances
+        it here, from the unbounded command (an integral's anti-windup needs it).
+
+        Parameters
+        ----------
+        t : float
+            Time (s).
+        estimate : Estimate
+            The estimator's output, finite (`act` checked it).
+        reference : Reference
+            The load trajectory.
+
+        Returns
+        -------
+        numpy.ndarray
+            Command (3,) m/s^2, not yet bounded.
+        """
 
 
 _ESTIMATE_FIELDS = ("quad_position_m", "quad_velocity_mps", "load_position_m",
@@ -131,8 +170,15 @@ def check_estimate(estimate: Estimate) -> None:
         The estimate a controller is about to act on.
     """
     # The sum of finite values is finite (unless it overflows: then the loop below
-    # finds nothing to refuse); one non-finite value makes it non-finite.
-    if math.isfinite(np.concatenate([getattr(estimate, name) for name in _ESTIMATE_FIELDS]).sum()):
+    # finds nothing to refuse); one non-finite value makes it non-finite. Python's sum of
+    # the listed values costs a third of NumPy's concatenate and sum of six small arrays.
+    try:
+        total = sum(estimate.quad_position_m.tolist() + estimate.quad_velocity_mps.tolist()
+                    + estimate.load_position_m.tolist() + estimate.load_velocity_mps.tolist()
+                    + estimate.swing_rad.tolist() + estimate.swing_rate_radps.tolist())
+    except (AttributeError, TypeError):  # not 1-d arrays: NumPy's general path
+        total = np.concatenate([np.ravel(getattr(estimate, name)) for name in _ESTIMATE_FIELDS]).sum()
+    if math.isfinite(total):
         return
     for name in _ESTIMATE_FIELDS:
         if not np.all(np.isfinite(getattr(estimate, name))):

@@ -56,7 +56,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 import numpy as np
 
-from slungload.controllers.base import Controller, check_estimate
+from slungload.controllers.base import ControllerBase
 from slungload.controllers.registry import ControllerKind, register_controller
 from slungload.estimate import Estimate
 from slungload.plant.swing_geometry import cable_and_rate
@@ -105,6 +105,11 @@ class GeometricOptions:
         for name in ("kp_load", "kd_load", "kp_cable", "kd_cable", "max_accel_mps2"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"GeometricOptions.{name} must be positive, got {getattr(self, name)!r}")
+
+    @property
+    def command_limit_mps2(self) -> float:
+        """The controller's bound on each command entry (m/s^2): ``max_accel_mps2``."""
+        return self.max_accel_mps2
 
 
 def desired_cable(force_n: np.ndarray) -> np.ndarray:
@@ -156,7 +161,7 @@ def cable_force(q: np.ndarray, q_dot: np.ndarray, q_c: np.ndarray, q_c_dot: np.n
     return f_n - f_pd - f_ff
 
 
-class GeometricController(Controller):
+class GeometricController(ControllerBase):
     """Geometric load-position and cable-attitude control (module docstring).
 
     Parameters
@@ -174,12 +179,7 @@ class GeometricController(Controller):
     state_names = ()
 
     def __init__(self, model: PlantParams, control_dt_s: float, options: GeometricOptions = GeometricOptions()) -> None:
-        if not control_dt_s > 0:
-            raise ValueError(f"control_dt_s must be positive, got {control_dt_s!r}")
-        self.model = model
-        self.control_dt_s = float(control_dt_s)
-        self.options = options
-        self.command_limit_mps2 = options.max_accel_mps2
+        super().__init__(model, control_dt_s, options)
         # The cable feedforward differentiates the reference acceleration at t, t + h, t + 2h.
         self.reference_preview_steps = 2 if options.cable_feedforward else 0
         self._total_mass_kg = model.total_mass_kg
@@ -190,14 +190,13 @@ class GeometricController(Controller):
         self._k_w = self._quad_cable_mass_m * options.kd_cable
         self._gravity = model.gravity_mps2 * _E3
 
-    def reset(self, rng: np.random.Generator) -> None:
-        """The controller has no state and draws nothing.
-
-        Parameters
-        ----------
-        rng : numpy.random.Generator
-            Unused.
-        """
+    @property
+    def gains(self) -> dict[str, np.ndarray]:
+        """The paper's gains from the per-unit-mass options (module docstring), each a 0-d
+        array (they act on vectors, not per axis): ``k_x`` (N/m), ``k_v`` (N s/m) of the
+        load loop, ``k_q`` (N), ``k_w`` (N s) of the cable loop."""
+        return {name: np.array(value) for name, value in
+                (("k_x", self._k_x), ("k_v", self._k_v), ("k_q", self._k_q), ("k_w", self._k_w))}
 
     def reference_cable(self, reference: Reference, t: float) -> tuple[np.ndarray, np.ndarray]:
         """Derivatives of the reference part of ``q_c`` by one-sided second-order
@@ -220,23 +219,8 @@ class GeometricController(Controller):
                       for k in range(3))
         return (-3.0 * q0 + 4.0 * q1 - q2) / (2.0 * h), (q0 - 2.0 * q1 + q2) / (h * h)
 
-    def unclipped_action(self, t: float, estimate: Estimate, reference: Reference) -> np.ndarray:
-        """``a_cmd = F / m_v - g e3`` before the per-axis clip.
-
-        Parameters
-        ----------
-        t : float
-            Time (s).
-        estimate : Estimate
-            The estimator's output.
-        reference : Reference
-            The load trajectory.
-
-        Returns
-        -------
-        numpy.ndarray
-            Command (3,) m/s^2.
-        """
+    def unclipped_command(self, t: float, estimate: Estimate, reference: Reference) -> np.ndarray:
+        """``a_cmd = F / m_v - g e3`` (module docstring; `ControllerBase.unclipped_command`)."""
         ref = reference.sample(t)
         qx, qy, qz, dqx, dqy, dqz = cable_and_rate(float(estimate.swing_rad[0]), float(estimate.swing_rad[1]),
                                                    float(estimate.swing_rate_radps[0]),
@@ -251,26 +235,6 @@ class GeometricController(Controller):
         force = cable_force(q, q_dot, desired_cable(load_force), q_c_dot, q_c_ddot, load_force, self._k_q, self._k_w,
                             self._quad_cable_mass_m)
         return force / self.model.vehicle_mass_kg - self._gravity
-
-    def act(self, t: float, estimate: Estimate, reference: Reference) -> np.ndarray:
-        """The command at `t`, clipped to ``max_accel_mps2`` per axis.
-
-        Parameters
-        ----------
-        t : float
-            Time (s).
-        estimate : Estimate
-            The estimator's output.
-        reference : Reference
-            The load trajectory.
-
-        Returns
-        -------
-        numpy.ndarray
-            Commanded acceleration (3,) m/s^2.
-        """
-        check_estimate(estimate)
-        return np.clip(self.unclipped_action(t, estimate, reference), -self.command_limit_mps2, self.command_limit_mps2)
 
 
 register_controller("geometric", ControllerKind(GeometricController, GeometricOptions))

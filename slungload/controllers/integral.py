@@ -24,6 +24,7 @@ import numpy as np
 __all__ = [
     "STATE_NAMES",
     "ClampedIntegral",
+    "IntegralState",
 ]
 
 
@@ -100,3 +101,57 @@ class ClampedIntegral:
         winding_up = np.sign(self.gain * error_m) == np.sign(command_mps2)
         step = np.where(saturated & winding_up, 0.0, self.dt_s * np.asarray(error_m, dtype=float))
         self.state_ms = np.clip(self.state_ms + step, -self._xi_bound, self._xi_bound)
+
+
+class IntegralState:
+    """The state of a controller whose only state is a `ClampedIntegral` of the load error
+    (`pid`, `lqi`): `state_names` are `STATE_NAMES`, `reset` empties it, `get_state` and
+    `set_state` read and replace ``xi`` (3,) m s. Listed before `Controller` among the bases.
+
+    Attributes
+    ----------
+    integral : ClampedIntegral
+        The integral state; the kind builds it in its ``__init__``.
+    """
+
+    state_names = STATE_NAMES
+    integral: ClampedIntegral
+    command_limit_mps2: float
+
+    def reset(self, rng: np.random.Generator) -> None:
+        """Empty the integral; nothing is drawn.
+
+        Parameters
+        ----------
+        rng : numpy.random.Generator
+            Unused.
+        """
+        self.integral.reset()
+
+    def get_state(self) -> np.ndarray:
+        """The integral ``xi`` (3,) m s of the load error, per axis (`STATE_NAMES`)."""
+        return self.integral.state_ms.copy()
+
+    def set_state(self, state: np.ndarray) -> None:
+        """Replace the integral ``xi`` by `state` (3,) m s (`ClampedIntegral.set`)."""
+        self.integral.set(state)
+
+    def with_integral(self, command_mps2: np.ndarray, error_m: np.ndarray) -> np.ndarray:
+        """`command_mps2` plus the integral's contribution; then this step's load error
+        `error_m` (3,) m is integrated, with anti-windup against the axes the sum saturates.
+
+        Parameters
+        ----------
+        command_mps2 : numpy.ndarray
+            The law's command (3,) m/s^2 without the integral.
+        error_m : numpy.ndarray
+            The load error ``p_ref - p_L`` (3,) m.
+
+        Returns
+        -------
+        numpy.ndarray
+            The command (3,) m/s^2 with the integral, before the bound.
+        """
+        cmd = command_mps2 + self.integral.contribution_mps2()
+        self.integral.update(error_m, cmd, self.command_limit_mps2)
+        return cmd

@@ -37,8 +37,8 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 
-from slungload.controllers.base import Controller, check_estimate
-from slungload.controllers.integral import STATE_NAMES, ClampedIntegral
+from slungload.controllers.base import ControllerBase
+from slungload.controllers.integral import ClampedIntegral, IntegralState
 from slungload.controllers.lqr import (
     AxisLQR,
     LQROptions,
@@ -89,6 +89,11 @@ class LQIOptions:
         if not self.max_integral_mps2 > 0:
             raise ValueError(f"LQIOptions.max_integral_mps2 must be positive, got {self.max_integral_mps2!r}")
 
+    @property
+    def command_limit_mps2(self) -> float:
+        """The controller's bound on each command entry (m/s^2): the LQR's."""
+        return self.lqr.command_limit_mps2
+
 
 def augmented_model(axis: AxisLQR) -> tuple[np.ndarray, np.ndarray]:
     """The axis model with the integral of ``-C_load x`` appended (module docstring).
@@ -134,7 +139,7 @@ def integral_gains(axis: AxisLQR, q_int: float) -> tuple[np.ndarray, float]:
     return K[:-1], float(K[-1])
 
 
-class LQIController(Controller):
+class LQIController(IntegralState, ControllerBase):
     """Per-axis discrete LQR with integral of the measured load error (module docstring).
 
     Parameters
@@ -150,75 +155,35 @@ class LQIController(Controller):
     ----------
     horizontal, vertical : AxisLQR
         The LQR's axes.
-    k_xy, k_z : numpy.ndarray
-        State gains (4,) and (2,).
-    k_int : numpy.ndarray
-        Integral gains per axis (3,).
     integral : ClampedIntegral
         The integral state.
     """
 
     name = "lqi"
-    state_names = STATE_NAMES
     reference_preview_steps = 1
 
     def __init__(self, model: PlantParams, control_dt_s: float, options: LQIOptions = LQIOptions()) -> None:
-        if not control_dt_s > 0:
-            raise ValueError(f"control_dt_s must be positive, got {control_dt_s!r}")
-        self.model = model
-        self.control_dt_s = float(control_dt_s)
-        self.options = options
-        self.command_limit_mps2 = options.lqr.max_accel_mps2
+        super().__init__(model, control_dt_s, options)
         self.horizontal, self.vertical = design_axes(model, self.control_dt_s, options.lqr)
-        self.k_xy, k_int_xy = integral_gains(self.horizontal, options.q_int_xy)
-        self.k_z, k_int_z = integral_gains(self.vertical, options.q_int_z)
-        self.k_int = np.array([k_int_xy, k_int_xy, k_int_z])
+        self._k_xy, k_int_xy = integral_gains(self.horizontal, options.q_int_xy)
+        self._k_z, k_int_z = integral_gains(self.vertical, options.q_int_z)
+        self._k_int = np.array([k_int_xy, k_int_xy, k_int_z])
         # u = ... - k_xi xi, so the integral's gain on xi is -k_xi.
-        self.integral = ClampedIntegral(-self.k_int, options.max_integral_mps2, self.control_dt_s)
+        self.integral = ClampedIntegral(-self._k_int, options.max_integral_mps2, self.control_dt_s)
 
-    def reset(self, rng: np.random.Generator) -> None:
-        """Empty the integral; LQI draws nothing.
+    @property
+    def gains(self) -> dict[str, np.ndarray]:
+        """The LQR's rows (`LQRController.gains`: ``k_xy`` (4,), ``k_z`` (2,)) with the
+        integral states, and ``k_int`` (3,) per axis (m/s^2 per m s) in ``u = ... - k_int xi``; copies."""
+        return {"k_xy": self._k_xy.copy(), "k_z": self._k_z.copy(), "k_int": self._k_int.copy()}
 
-        Parameters
-        ----------
-        rng : numpy.random.Generator
-            Unused.
-        """
-        self.integral.reset()
-
-    def get_state(self) -> np.ndarray:
-        """The integral ``xi`` (3,) m s of the load error, per axis (`STATE_NAMES`)."""
-        return self.integral.state_ms.copy()
-
-    def set_state(self, state: np.ndarray) -> None:
-        """Replace the integral ``xi`` by `state` (3,) m s (`ClampedIntegral.set`)."""
-        self.integral.set(state)
-
-    def act(self, t: float, estimate: Estimate, reference: Reference) -> np.ndarray:
-        """The command at `t`; then integrates this step's load error (anti-windup
-        against the clipped axes).
-
-        Parameters
-        ----------
-        t : float
-            Time (s).
-        estimate : Estimate
-            The estimator's output.
-        reference : Reference
-            The load trajectory.
-
-        Returns
-        -------
-        numpy.ndarray
-            Commanded acceleration (3,) m/s^2, clipped to ``max_accel_mps2`` per axis.
-        """
-        check_estimate(estimate)
+    def unclipped_command(self, t: float, estimate: Estimate, reference: Reference) -> np.ndarray:
+        """The LQR law with the integral at `t`, then integrates this step's load error
+        (`IntegralState.with_integral`; `ControllerBase.unclipped_command`)."""
         now, jerk = sample_with_jerk(reference, t, self.control_dt_s)
-        cmd = state_feedback(now.pos, now.vel, now.acc, jerk, *estimate_states(estimate), self.k_xy, self.k_z,
+        cmd = state_feedback(now.pos, now.vel, now.acc, jerk, *estimate_states(estimate), self._k_xy, self._k_z,
                              self.model)
-        cmd = cmd + self.integral.contribution_mps2()
-        self.integral.update(now.pos - estimate.load_position_m, cmd, self.command_limit_mps2)
-        return np.clip(cmd, -self.command_limit_mps2, self.command_limit_mps2)
+        return self.with_integral(cmd, now.pos - estimate.load_position_m)
 
 
 register_controller("lqi", ControllerKind(LQIController, LQIOptions))

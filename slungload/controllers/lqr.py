@@ -39,7 +39,7 @@ from typing import Any
 
 import numpy as np
 
-from slungload.controllers.base import Controller, check_estimate
+from slungload.controllers.base import ControllerBase
 from slungload.controllers.registry import ControllerKind, register_controller
 from slungload.estimate import Estimate
 from slungload.plant.linear_model import LinearModel, horizontal_axis_model, vertical_axis_model
@@ -97,6 +97,11 @@ class LQROptions:
         for name in ("q_swing", "q_swing_rate", "q_z_rate"):
             if not getattr(self, name) >= 0:
                 raise ValueError(f"{name} must be >= 0, got {getattr(self, name)!r}")
+
+    @property
+    def command_limit_mps2(self) -> float:
+        """The controller's bound on each command entry (m/s^2): ``max_accel_mps2``."""
+        return self.max_accel_mps2
 
 
 @dataclass(frozen=True)
@@ -323,7 +328,7 @@ def sample_with_jerk(reference: Reference, t: float, dt_s: float) -> tuple[Refer
     return now, (reference.sample(t + dt_s).acc - now.acc) / dt_s
 
 
-class LQRController(Controller):
+class LQRController(ControllerBase):
     """Per-axis discrete LQR with reference feedforward (see module docstring).
 
     Parameters
@@ -346,24 +351,17 @@ class LQRController(Controller):
     reference_preview_steps = 1
 
     def __init__(self, model: PlantParams, control_dt_s: float, options: LQROptions = LQROptions()) -> None:
-        if not control_dt_s > 0:
-            raise ValueError(f"control_dt_s must be positive, got {control_dt_s!r}")
-        self.model = model
-        self.control_dt_s = float(control_dt_s)
-        self.options = options
-        self.command_limit_mps2 = options.max_accel_mps2
+        super().__init__(model, control_dt_s, options)
         self.horizontal, self.vertical = design_axes(model, self.control_dt_s, options)
         self._k_xy = self.horizontal.K[0]
         self._k_z = self.vertical.K[0]
 
-    def reset(self, rng: np.random.Generator) -> None:
-        """LQR has no state and draws nothing.
-
-        Parameters
-        ----------
-        rng : numpy.random.Generator
-            Unused.
-        """
+    @property
+    def gains(self) -> dict[str, np.ndarray]:
+        """The state-feedback rows (``u = a_ref - K (x - x_ref)``), copies: ``k_xy`` (4,) on
+        ``[x_Q, x_Q_dot, swing, swing_dot]`` of each horizontal axis (1/s^2, 1/s, m/s^2 per
+        rad, m/s per rad) and ``k_z`` (2,) on ``[z_Q, z_Q_dot]`` (1/s^2, 1/s)."""
+        return {"k_xy": self._k_xy.copy(), "k_z": self._k_z.copy()}
 
     def feedback_action(self, ref_pos: np.ndarray, ref_vel: np.ndarray, ref_acc: np.ndarray, ref_jerk: np.ndarray,
                         x_xy: np.ndarray, x_z: np.ndarray) -> np.ndarray:
@@ -383,45 +381,11 @@ class LQRController(Controller):
         """
         return state_feedback(ref_pos, ref_vel, ref_acc, ref_jerk, x_xy, x_z, self._k_xy, self._k_z, self.model)
 
-    def unclipped_action(self, t: float, estimate: Estimate, reference: Reference) -> np.ndarray:
-        """`feedback_action` for the reference at `t` (jerk by forward difference over one step).
-
-        Parameters
-        ----------
-        t : float
-            Time (s).
-        estimate : Estimate
-            The estimator's output.
-        reference : Reference
-            The load trajectory.
-
-        Returns
-        -------
-        numpy.ndarray
-            Command (3,) m/s^2 before the command bound.
-        """
+    def unclipped_command(self, t: float, estimate: Estimate, reference: Reference) -> np.ndarray:
+        """`feedback_action` for the reference at `t`, its jerk by forward difference over
+        one step (`ControllerBase.unclipped_command`)."""
         now, jerk = sample_with_jerk(reference, t, self.control_dt_s)
         return self.feedback_action(now.pos, now.vel, now.acc, jerk, *estimate_states(estimate))
-
-    def act(self, t: float, estimate: Estimate, reference: Reference) -> np.ndarray:
-        """The command at `t`, clipped to ``max_accel_mps2`` per axis.
-
-        Parameters
-        ----------
-        t : float
-            Time (s).
-        estimate : Estimate
-            The estimator's output.
-        reference : Reference
-            The load trajectory.
-
-        Returns
-        -------
-        numpy.ndarray
-            Commanded acceleration (3,) m/s^2.
-        """
-        check_estimate(estimate)
-        return np.clip(self.unclipped_action(t, estimate, reference), -self.command_limit_mps2, self.command_limit_mps2)
 
 
 register_controller("lqr", ControllerKind(LQRController, LQROptions))

@@ -15,14 +15,15 @@ from __future__ import annotations
 from dataclasses import dataclass
 import numpy as np
 
-from slungload.controllers.base import Controller, check_estimate
+from slungload.controllers.base import ControllerBase
 from slungload.controllers.registry import ControllerKind, register_controller
 from slungload.estimate import Estimate
 from slungload.plant.params import PlantParams
-from slungload.reference import Reference
+from slungload.reference import Reference, ReferenceSample
 
 __all__ = [
     "PDOptions",
+    "PDLaw",
     "PDController",
 ]
 
@@ -55,8 +56,56 @@ class PDOptions:
             if not getattr(self, name) > 0:
                 raise ValueError(f"PDOptions.{name} must be positive, got {getattr(self, name)!r}")
 
+    @property
+    def command_limit_mps2(self) -> float:
+        """The controller's bound on each command entry (m/s^2): ``max_accel_mps2``."""
+        return self.max_accel_mps2
 
-class PDController(Controller):
+
+class PDLaw:
+    """The PD command of the module docstring, shared by `pd` and `pid`.
+
+    Parameters
+    ----------
+    options : PDOptions
+        Gains and feedforward.
+    cable_length_m : float
+        The nominal cable length (m), > 0: the vehicle tracks the load reference raised by it.
+    """
+
+    def __init__(self, options: PDOptions, cable_length_m: float) -> None:
+        if not cable_length_m > 0:
+            raise ValueError(f"cable_length_m must be positive, got {cable_length_m!r}")
+        self.kp = np.array([options.kp_xy, options.kp_xy, options.kp_z])
+        self.kd = np.array([options.kd_xy, options.kd_xy, options.kd_z])
+        self._lift = np.array([0.0, 0.0, float(cable_length_m)])
+        self._feedforward = options.feedforward
+
+    def command(self, ref: ReferenceSample, estimate: Estimate) -> np.ndarray:
+        """``[a_ref] + K_p (p_ref + L e3 - p_Q) + K_d (v_ref - v_Q)``.
+
+        Parameters
+        ----------
+        ref : ReferenceSample
+            The load reference at the estimate's time.
+        estimate : Estimate
+            The estimator's output.
+
+        Returns
+        -------
+        numpy.ndarray
+            Command (3,) m/s^2 before the bound.
+        """
+        cmd = self.kp * (ref.pos + self._lift - estimate.quad_position_m) + self.kd * (ref.vel - estimate.quad_velocity_mps)
+        return cmd + ref.acc if self._feedforward else cmd
+
+    @property
+    def gains(self) -> dict[str, np.ndarray]:
+        """``kp`` (3,) 1/s^2 and ``kd`` (3,) 1/s per axis (x, y, z); copies."""
+        return {"kp": self.kp.copy(), "kd": self.kd.copy()}
+
+
+class PDController(ControllerBase):
     """Reference feedforward plus PD feedback on the vehicle position (module docstring).
 
     Parameters
@@ -73,51 +122,17 @@ class PDController(Controller):
     state_names = ()
 
     def __init__(self, model: PlantParams, control_dt_s: float, options: PDOptions = PDOptions()) -> None:
-        if not control_dt_s > 0:
-            raise ValueError(f"control_dt_s must be positive, got {control_dt_s!r}")
-        if not model.cable_length_m > 0:
-            raise ValueError(f"cable_length_m must be positive, got {model.cable_length_m!r}")
-        self.model = model
-        self.control_dt_s = float(control_dt_s)
-        self.options = options
-        self.command_limit_mps2 = options.max_accel_mps2
-        self._kp = np.array([options.kp_xy, options.kp_xy, options.kp_z])
-        self._kd = np.array([options.kd_xy, options.kd_xy, options.kd_z])
-        self._lift = np.array([0.0, 0.0, float(model.cable_length_m)])
+        super().__init__(model, control_dt_s, options)
+        self._law = PDLaw(options, model.cable_length_m)
 
-    def reset(self, rng: np.random.Generator) -> None:
-        """PD has no state and draws nothing.
+    @property
+    def gains(self) -> dict[str, np.ndarray]:
+        """``kp`` (3,) 1/s^2 and ``kd`` (3,) 1/s per axis (x, y, z)."""
+        return self._law.gains
 
-        Parameters
-        ----------
-        rng : numpy.random.Generator
-            Unused.
-        """
-
-    def act(self, t: float, estimate: Estimate, reference: Reference) -> np.ndarray:
-        """The command at `t`, clipped to ``max_accel_mps2`` per axis.
-
-        Parameters
-        ----------
-        t : float
-            Time (s).
-        estimate : Estimate
-            The estimator's output.
-        reference : Reference
-            The load trajectory.
-
-        Returns
-        -------
-        numpy.ndarray
-            Commanded acceleration (3,) m/s^2.
-        """
-        check_estimate(estimate)
-        ref = reference.sample(t)
-        cmd = self._kp * (ref.pos + self._lift - estimate.quad_position_m) + self._kd * (ref.vel - estimate.quad_velocity_mps)
-        if self.options.feedforward:
-            cmd = cmd + ref.acc
-        # np.minimum/np.maximum are np.clip's arithmetic without its dispatch (a few us a step).
-        return np.minimum(np.maximum(cmd, -self.command_limit_mps2), self.command_limit_mps2)
+    def unclipped_command(self, t: float, estimate: Estimate, reference: Reference) -> np.ndarray:
+        """The PD law at `t` (module docstring; `ControllerBase.unclipped_command`)."""
+        return self._law.command(reference.sample(t), estimate)
 
 
 register_controller("pd", ControllerKind(PDController, PDOptions))

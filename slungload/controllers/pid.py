@@ -33,9 +33,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 import numpy as np
 
-from slungload.controllers.base import Controller, check_estimate
-from slungload.controllers.integral import STATE_NAMES, ClampedIntegral
-from slungload.controllers.pd import PDOptions
+from slungload.controllers.base import ControllerBase
+from slungload.controllers.integral import ClampedIntegral, IntegralState
+from slungload.controllers.pd import PDLaw, PDOptions
 from slungload.controllers.registry import ControllerKind, register_controller
 from slungload.estimate import Estimate
 from slungload.plant.params import PlantParams
@@ -74,8 +74,13 @@ class PIDOptions:
         if not self.max_integral_mps2 > 0:
             raise ValueError(f"PIDOptions.max_integral_mps2 must be positive, got {self.max_integral_mps2!r}")
 
+    @property
+    def command_limit_mps2(self) -> float:
+        """The controller's bound on each command entry (m/s^2): the PD part's."""
+        return self.pd.command_limit_mps2
 
-class PIDController(Controller):
+
+class PIDController(IntegralState, ControllerBase):
     """PD on the raised vehicle reference plus clamped integral of the load error.
 
     Parameters
@@ -94,66 +99,23 @@ class PIDController(Controller):
     """
 
     name = "pid"
-    state_names = STATE_NAMES
 
     def __init__(self, model: PlantParams, control_dt_s: float, options: PIDOptions = PIDOptions()) -> None:
-        if not control_dt_s > 0:
-            raise ValueError(f"control_dt_s must be positive, got {control_dt_s!r}")
-        self.model = model
-        self.control_dt_s = float(control_dt_s)
-        self.options = options
-        pd = options.pd
-        self.command_limit_mps2 = pd.max_accel_mps2
-        self._kp = np.array([pd.kp_xy, pd.kp_xy, pd.kp_z])
-        self._kd = np.array([pd.kd_xy, pd.kd_xy, pd.kd_z])
-        self._lift = np.array([0.0, 0.0, model.cable_length_m])
+        super().__init__(model, control_dt_s, options)
+        self._law = PDLaw(options.pd, model.cable_length_m)
         self.integral = ClampedIntegral(np.array([options.ki_xy, options.ki_xy, options.ki_z]),
                                         options.max_integral_mps2, control_dt_s)
 
-    def reset(self, rng: np.random.Generator) -> None:
-        """Empty the integral; PID draws nothing.
+    @property
+    def gains(self) -> dict[str, np.ndarray]:
+        """``kp`` (3,) 1/s^2, ``kd`` (3,) 1/s and ``ki`` (3,) 1/s^3 per axis (x, y, z); copies."""
+        return {**self._law.gains, "ki": self.integral.gain.copy()}
 
-        Parameters
-        ----------
-        rng : numpy.random.Generator
-            Unused.
-        """
-        self.integral.reset()
-
-    def get_state(self) -> np.ndarray:
-        """The integral ``xi`` (3,) m s of the load error, per axis (`STATE_NAMES`)."""
-        return self.integral.state_ms.copy()
-
-    def set_state(self, state: np.ndarray) -> None:
-        """Replace the integral ``xi`` by `state` (3,) m s (`ClampedIntegral.set`)."""
-        self.integral.set(state)
-
-    def act(self, t: float, estimate: Estimate, reference: Reference) -> np.ndarray:
-        """The command at `t`; then integrates this step's load error (anti-windup
-        against the clipped axes).
-
-        Parameters
-        ----------
-        t : float
-            Time (s).
-        estimate : Estimate
-            The estimator's output.
-        reference : Reference
-            The load trajectory.
-
-        Returns
-        -------
-        numpy.ndarray
-            Commanded acceleration (3,) m/s^2, clipped to ``max_accel_mps2`` per axis.
-        """
-        check_estimate(estimate)
+    def unclipped_command(self, t: float, estimate: Estimate, reference: Reference) -> np.ndarray:
+        """The PD law plus the integral at `t`, then integrates this step's load error
+        (`IntegralState.with_integral`; `ControllerBase.unclipped_command`)."""
         ref = reference.sample(t)
-        cmd = self._kp * (ref.pos + self._lift - estimate.quad_position_m) + self._kd * (ref.vel - estimate.quad_velocity_mps)
-        if self.options.pd.feedforward:
-            cmd = cmd + ref.acc
-        cmd = cmd + self.integral.contribution_mps2()
-        self.integral.update(ref.pos - estimate.load_position_m, cmd, self.command_limit_mps2)
-        return np.clip(cmd, -self.command_limit_mps2, self.command_limit_mps2)
+        return self.with_integral(self._law.command(ref, estimate), ref.pos - estimate.load_position_m)
 
 
 register_controller("pid", ControllerKind(PIDController, PIDOptions))

@@ -24,7 +24,7 @@ from typing import Any, Callable, Mapping
 import numpy as np
 
 from slungload.config import from_mapping
-from slungload.controllers.base import Controller, check_estimate
+from slungload.controllers.base import Controller, ControllerBase
 from slungload.controllers.registry import (CONTROLLERS, ControllerKind, controller_kind_of, controller_kinds,
                                             register_controller)
 from slungload.errors import ConfigError
@@ -151,6 +151,12 @@ class PolicyOptions:
                 raise ValueError("base must be 'none' or another controller kind than 'policy'")
 
     @property
+    def command_limit_mps2(self) -> float:
+        """The controller's bound on each command entry (m/s^2): ``max_accel_mps2`` without a
+        base, the base's with one."""
+        return self.max_accel_mps2 if self.base is None else self.base.command_limit_mps2
+
+    @property
     def action_bound_mps2(self) -> float:
         """The bound (m/s^2) of each axis of the action: the residual's with a base, else the command's."""
         return self.max_accel_mps2 if self.base is None else self.residual_limit_mps2
@@ -242,7 +248,7 @@ def load_policy(spec: str) -> Policy:
     return obj
 
 
-class PolicyController(Controller):
+class PolicyController(ControllerBase):
     """A controller whose command comes from a policy's action (module docstring).
 
     Parameters
@@ -259,16 +265,10 @@ class PolicyController(Controller):
 
     def __init__(self, model: PlantParams, control_dt_s: float, options: PolicyOptions = PolicyOptions(),
                  policy: Policy | None = None) -> None:
-        if not control_dt_s > 0:
-            raise ValueError(f"control_dt_s must be positive, got {control_dt_s!r}")
-        self.options = options
-        self.model = model
-        if options.base is None:
-            self.base: Controller | None = None
-            self.command_limit_mps2 = options.max_accel_mps2
-        else:
-            self.base = controller_kind_of(options.base)[1].controller(model, control_dt_s, options.base)  # type: ignore[call-arg]
-            self.command_limit_mps2 = self.base.command_limit_mps2
+        super().__init__(model, control_dt_s, options)
+        self.base: Controller | None = None
+        if options.base is not None:
+            self.base = controller_kind_of(options.base)[1].controller(model, control_dt_s, options.base)
         self._scale = options.action_bound_mps2 if options.normalize_action else 1.0
         self.action_limit = 1.0 if options.normalize_action else options.action_bound_mps2
         """Each axis of the action lies in ``[-action_limit, action_limit]`` (1, or m/s^2)."""
@@ -308,56 +308,20 @@ class PolicyController(Controller):
             raise ValueError(f"{self._source} returned a non-finite action {a.tolist()}")
         return a
 
-    def command(self, action: Any, t: float, estimate: Estimate, reference: Reference) -> np.ndarray:
-        """The command for an action.
-
-        Parameters
-        ----------
-        action : array_like
-            3 numbers in the action space (clipped to its box).
-        t : float
-            Time, s.
-        estimate : Estimate
-            What the base acts on.
-        reference : Reference
-            The load trajectory.
-
-        Returns
-        -------
-        numpy.ndarray
-            The command (3,) m/s^2 within the command limit.
+    def unclipped_command(self, t: float, estimate: Estimate, reference: Reference) -> np.ndarray:
+        """The policy's action on the observation of `estimate`, clipped to its box and mapped
+        to m/s^2, plus the base's command if there is one (`ControllerBase.unclipped_command`).
 
         Raises
         ------
         ValueError
             For an action that is not 3 finite numbers.
         """
-        a = np.clip(self._checked(action), -self.action_limit, self.action_limit)
-        self.action_mps2 = a * self._scale
+        action = self.policy(observation_vector(estimate, reference.sample(t)))
+        self.action_mps2 = np.clip(self._checked(action), -self.action_limit, self.action_limit) * self._scale
         if self.base is None:
-            return np.clip(self.action_mps2, -self.command_limit_mps2, self.command_limit_mps2)
-        cmd = np.asarray(self.base.act(t, estimate, reference), dtype=float) + self.action_mps2
-        return np.clip(cmd, -self.command_limit_mps2, self.command_limit_mps2)
-
-    def act(self, t: float, estimate: Estimate, reference: Reference) -> np.ndarray:
-        """The policy's action on the observation of `estimate`, mapped to a command.
-
-        Parameters
-        ----------
-        t : float
-            Time, s.
-        estimate : Estimate
-            The estimator's output.
-        reference : Reference
-            The load trajectory.
-
-        Returns
-        -------
-        numpy.ndarray
-            The command (3,) m/s^2.
-        """
-        check_estimate(estimate)
-        return self.command(self.policy(observation_vector(estimate, reference.sample(t))), t, estimate, reference)
+            return self.action_mps2
+        return np.asarray(self.base.act(t, estimate, reference), dtype=float) + self.action_mps2
 
     def stats(self) -> dict[str, Any]:
         """The base's metrics (none without a base)."""

@@ -97,10 +97,10 @@ class ControllerKind:
         Controller
             The built controller.
         """
-        return self.controller(context.model, context.control_dt_s, self.options_from_table(table))  # type: ignore[call-arg]
+        return self.controller(context.model, context.control_dt_s, self.options_from_table(table))
 
 
-def register_controller(kind: str, factory: ControllerFactory) -> None:
+def register_controller(kind: str, factory: ControllerFactory, *, replace: bool = False) -> None:
     """Make `kind` buildable by `make_controller`.
 
     Parameters
@@ -110,8 +110,10 @@ def register_controller(kind: str, factory: ControllerFactory) -> None:
     factory : callable
         ``factory(options, context)`` builds one; a `ControllerKind` also lets an options
         object name its kind (`controller_kind_of`).
+    replace : bool
+        Replace an earlier registration of `kind`; without it that is a `ValueError`.
     """
-    CONTROLLERS.register(kind, factory)
+    CONTROLLERS.register(kind, factory, replace=replace)
 
 
 def controller_kinds() -> tuple[str, ...]:

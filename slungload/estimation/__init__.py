@@ -5,7 +5,7 @@ nominal `PlantParams`, the control period (s), the `SensorNoise` it is tuned for
 frozen ``<Kind>Options``; ``UKFOptions.kalman`` nests the Kalman filter's options.
 """
 
-from slungload.estimation.base import Estimate, Estimator
+from slungload.estimation.base import Estimate, Estimator, EstimatorBase
 from slungload.estimation.kalman import KalmanEstimator, KalmanOptions
 from slungload.estimation.ukf import UKFEstimator, UKFOptions
 from slungload.estimation.passthrough import PassThroughEstimator, PassThroughOptions
@@ -20,6 +20,6 @@ from slungload.estimation.registry import (
 
 __all__ = [
     "ESTIMATORS",
-    "Estimate", "Estimator", "EstimatorContext", "KalmanEstimator", "KalmanOptions", "PassThroughEstimator", "PassThroughOptions",
+    "Estimate", "Estimator", "EstimatorBase", "EstimatorContext", "KalmanEstimator", "KalmanOptions", "PassThroughEstimator", "PassThroughOptions",
     "UKFEstimator", "UKFOptions", "check_estimator_kind", "estimator_kinds", "make_estimator", "register_estimator",
 ]

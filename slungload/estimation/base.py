@@ -1,71 +1,32 @@
-"""The estimator interface; what it produces, `Estimate`, lives in `slungload.estimate`."""
+"""The estimator interface and its skeleton; what it produces, `Estimate`, lives in `slungload.estimate`."""
 
 from __future__ import annotations
 
 import abc
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from slungload.estimate import Estimate
-from slungload.plant.sensors import Observation
+from slungload.state_interface import DeclaredState
 
-__all__ = ["Estimate", "Estimator", "check_inputs", "check_state"]
+if TYPE_CHECKING:
+    from slungload.plant.params import PlantParams
+    from slungload.plant.sensors import Observation, SensorNoise
+
+__all__ = ["Estimate", "Estimator", "EstimatorBase", "check_inputs", "check_state"]
 
 
-class Estimator(abc.ABC):
+class Estimator(DeclaredState, abc.ABC):
     """Turns each `Observation` (and the command applied before it) into an `Estimate`.
 
     A NaN channel in an observation means "missing" (predict only); an infinite value,
-    or a non-finite command, is refused with `ValueError`.
+    or a non-finite command, is refused with `ValueError`. The interface alone: every
+    shipped kind is built on its skeleton, `EstimatorBase`.
     """
 
     name: str = "estimator"
-
-    @property
-    def state_names(self) -> tuple[str, ...] | None:
-        """Names of the estimator's internal state as a vector of numbers (read and written
-        by `get_state` and `set_state`), or None (the default) when it is not declared. A
-        state space form of the estimator (`slungload.interop`) exists only when it is not None."""
-        return None
-
-    def get_state(self) -> np.ndarray:
-        """The internal state, one float per entry of `state_names`.
-
-        Returns
-        -------
-        numpy.ndarray
-            ``(len(state_names),)``.
-
-        Raises
-        ------
-        NotImplementedError
-            When `state_names` is None.
-        """
-        raise _undeclared_state(self)
-
-    def set_state(self, state: np.ndarray) -> None:
-        """Replace the internal state by `state`, laid out as `get_state` returns it.
-
-        Parameters
-        ----------
-        state : numpy.ndarray
-            ``(len(state_names),)``.
-
-        Raises
-        ------
-        NotImplementedError
-            When `state_names` is None.
-        """
-        raise _undeclared_state(self)
-
-
-def _undeclared_state(estimator: Estimator) -> NotImplementedError:
-    return NotImplementedError(f"estimator {estimator.name!r} ({type(estimator).__name__}) does not declare its "
-                               "internal state as a vector (state_names is None)")
-
-    @abc.abstractmethod
-    def reset(self) -> None:
-        """Forget everything; the next `update` starts a new episode."""
+    _PART = "estimator"
 
     @abc.abstractmethod
     def update(self, observation: Observation, command: np.ndarray) -> Estimate:
@@ -78,6 +39,57 @@ def _undeclared_state(estimator: Estimator) -> NotImplementedError:
         command : numpy.ndarray
             The acceleration command (3,) m/s^2 applied since the previous observation
             (zeros at the first one).
+
+        Returns
+        -------
+        Estimate
+            The estimate at ``observation.t_s``.
+        """
+
+
+class EstimatorBase(Estimator):
+    """The skeleton of an estimator kind (docs/conventions.md, "The part skeleton"):
+    ``__init__(model, control_dt_s, noise, options)`` checks the step and keeps the four;
+    `update` checks its inputs (`check_inputs`) and calls the kind's `update_checked`. The
+    kind implements `reset` and `update_checked` and declares its state.
+
+    Parameters
+    ----------
+    model : PlantParams
+        The nominal parameters (``[model]``; never the true plant).
+    control_dt_s : float
+        The control period (s), > 0: the expected time between observations.
+    noise : SensorNoise
+        The sensor noise the estimator is tuned for.
+    options : object
+        The kind's frozen options.
+
+    Attributes
+    ----------
+    model, control_dt_s, noise, options
+        As given.
+    """
+
+    def __init__(self, model: PlantParams, control_dt_s: float, noise: SensorNoise, options: Any) -> None:
+        if not control_dt_s > 0:
+            raise ValueError(f"control_dt_s must be positive, got {control_dt_s!r}")
+        self.model, self.noise, self.options = model, noise, options
+        self.control_dt_s = float(control_dt_s)
+
+    def update(self, observation: Observation, command: np.ndarray) -> Estimate:
+        """`check_inputs`, then the kind's `update_checked` (`Estimator.update`)."""
+        return self.update_checked(observation, check_inputs(observation, command))
+
+    @abc.abstractmethod
+    def update_checked(self, observation: Observation, command: np.ndarray) -> Estimate:
+        """The kind's update: the estimate after `observation`.
+
+        Parameters
+        ----------
+        observation : Observation
+            This step's sensor readings, none infinite (NaN: missing).
+        command : numpy.ndarray
+            The finite float command (3,) m/s^2 applied since the previous observation.
 
         Returns
         -------

@@ -10,6 +10,7 @@ scored by `slungload.studies.shadow_episode`.
 
 from __future__ import annotations
 
+import copy
 import time
 from dataclasses import dataclass
 from typing import Sequence
@@ -115,9 +116,15 @@ class TimedEstimator(Estimator):
         self.name = inner.name
         self.update_ns: list[int] = []
 
-    def reset(self) -> None:
-        """Reset the wrapped estimator and forget the recorded times."""
-        self.inner.reset()
+    def reset(self, rng: np.random.Generator) -> None:
+        """Reset the wrapped estimator and forget the recorded times.
+
+        Parameters
+        ----------
+        rng : numpy.random.Generator
+            Passed to the wrapped estimator.
+        """
+        self.inner.reset(rng)
         self.update_ns = []
 
     def update(self, observation: Observation, command: np.ndarray) -> Estimate:
@@ -154,16 +161,20 @@ class ShadowRecorder:
         The estimator whose estimate the controller acts on.
     shadows : sequence of Estimator
         Estimators that watch; they are reset at the first step.
+    rng : numpy.random.Generator
+        The loop estimator's stream (`slungload.closed_loop.episode_seeds`): each shadow is
+        reset with a copy of it, so it draws what it would draw in the loop.
     """
 
-    def __init__(self, loop: Estimator, shadows: Sequence[Estimator] = ()) -> None:
+    def __init__(self, loop: Estimator, shadows: Sequence[Estimator], rng: np.random.Generator) -> None:
         self.loop = TimedEstimator(loop)
         self.shadows = tuple(TimedEstimator(s) for s in shadows)
+        self._rng = copy.deepcopy(rng)
         self._start()
 
     def _start(self) -> None:
         for shadow in self.shadows:
-            shadow.reset()
+            shadow.reset(copy.deepcopy(self._rng))
         self._previous_command = np.zeros(3)
         self._truth: list[np.ndarray] = []
         self._estimates: list[list[np.ndarray]] = [[] for _ in range(1 + len(self.shadows))]

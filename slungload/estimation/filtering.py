@@ -9,11 +9,13 @@ missing: predict only).
 from __future__ import annotations
 
 import abc
+from typing import Any
 
 import numpy as np
 
-from slungload.estimation.base import Estimate, Estimator, check_inputs, check_state
-from slungload.plant.sensors import Observation
+from slungload.estimation.base import Estimate, EstimatorBase, check_state
+from slungload.plant.params import PlantParams
+from slungload.plant.sensors import Observation, SensorNoise
 
 __all__ = [
     "channel_present",
@@ -37,10 +39,10 @@ def channel_present(reading: np.ndarray) -> bool:
     return not np.isnan(reading).any()
 
 
-class RecursiveFilterEstimator(Estimator):
-    """An `Estimator` that predicts between observations and updates with what arrived.
+class RecursiveFilterEstimator(EstimatorBase):
+    """An estimator that predicts between observations and updates with what arrived.
 
-    Subclasses implement `_start` (initialise from the first observation), `_advance`
+    Subclasses call this ``__init__`` first (`Estimator`'s skeleton), then implement `_start` (initialise from the first observation), `_advance`
     (predict over ``dt_s`` with the command, update with the present channels),
     `_estimate` (the `Estimate` of the current filter state) and `_filters` (the filterpy
     filters whose mean ``x`` and covariance ``P`` are the state).
@@ -50,9 +52,19 @@ class RecursiveFilterEstimator(Estimator):
     `_filters` its mean and its covariance row by row: everything the next `update` reads.
     """
 
-    def reset(self) -> None:
-        """Forget the filter state; the next `update` starts a new episode."""
+    def __init__(self, model: PlantParams, control_dt_s: float, noise: SensorNoise, options: Any) -> None:
+        super().__init__(model, control_dt_s, noise, options)
         self._t_s: float | None = None
+
+    def reset(self, rng: np.random.Generator) -> None:
+        """Forget the filter state; the next `update` starts a new episode.
+
+        Parameters
+        ----------
+        rng : numpy.random.Generator
+            Unused: nothing is drawn.
+        """
+        self._t_s = None
 
     @property
     def state_names(self) -> tuple[str, ...]:
@@ -83,23 +95,9 @@ class RecursiveFilterEstimator(Estimator):
             kf.P = values[offset + n:offset + n + n * n].reshape(n, n).copy()
             offset += n + n * n
 
-    def update(self, observation: Observation, command: np.ndarray) -> Estimate:
-        """Predict to the observation's time, update with the channels present.
-
-        Parameters
-        ----------
-        observation : Observation
-            This step's sensor readings (NaN: missing).
-        command : numpy.ndarray
-            The acceleration command (3,) m/s^2 applied since the previous observation
-            (zeros at the first one).
-
-        Returns
-        -------
-        Estimate
-            The estimate at ``observation.t_s``.
-        """
-        cmd = check_inputs(observation, command)
+    def update_checked(self, observation: Observation, command: np.ndarray) -> Estimate:
+        """Predict to the observation's time, update with the channels present
+        (`EstimatorBase.update_checked`)."""
         pos, swing = observation.quad_position_m, observation.swing_rad
         has_pos, has_swing = channel_present(pos), channel_present(swing)
         if self._t_s is None:
@@ -111,7 +109,7 @@ class RecursiveFilterEstimator(Estimator):
             dt_s = observation.t_s - self._t_s
             if not dt_s > 0:
                 raise ValueError(f"observation t_s must increase, got {observation.t_s} after {self._t_s}")
-            self._advance(dt_s, cmd, pos if has_pos else None, swing if has_swing else None)
+            self._advance(dt_s, command, pos if has_pos else None, swing if has_swing else None)
         self._t_s = observation.t_s
         return self._estimate(observation.t_s)
 

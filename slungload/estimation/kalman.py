@@ -215,15 +215,12 @@ class KalmanEstimator(RecursiveFilterEstimator):
 
     def __init__(self, model: PlantParams = HUMMINGBIRD, control_dt_s: float = 0.02,
                  noise: SensorNoise = SensorNoise(), options: KalmanOptions = KalmanOptions()) -> None:
-        if not control_dt_s > 0:
-            raise ValueError(f"control_dt_s must be positive, got {control_dt_s!r}")
-        self.model, self.noise, self.options = model, noise, options
-        self.dt_s = float(control_dt_s)
+        super().__init__(model, control_dt_s, noise, options)
         self.cable_length_m = model.cable_length_m
         self._matrices: dict[float, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
         self._measurements = measurement_models(noise, options.min_measurement_std)
         self._vertical = VerticalFilter(model, control_dt_s, noise, options)
-        F, B, Q = self.matrices(self.dt_s)
+        F, B, Q = self.matrices(self.control_dt_s)
         self._axes = []
         for _ in range(2):
             kf = KalmanFilter(dim_x=4, dim_z=2, dim_u=1)
@@ -231,7 +228,6 @@ class KalmanEstimator(RecursiveFilterEstimator):
             kf.H, kf.R = self._measurements[(True, True)]
             self._axes.append(kf)
         self.filters: tuple[KalmanFilter, KalmanFilter, KalmanFilter] = (self._axes[0], self._axes[1], self._vertical.kf)
-        self.reset()
 
     def matrices(self, dt_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The discrete model of a horizontal axis (cached).

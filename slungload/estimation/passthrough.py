@@ -1,6 +1,7 @@
-"""`kind = "none"`: measurements passed through, rates by finite difference.
+"""`kind = "finite-difference"` (alias ``"none"``): measurements passed through, rates by finite difference.
 
-This is what a controller sees without a filter. A missing channel holds its last
+This is what a controller sees without a filter; the alias ``"none"`` (no filter) is
+the name scenarios used first and the default of ``[estimator] kind``. A missing channel holds its last
 valid reading; a rate is the difference over the time since the previous valid
 reading of its channel, and holds its last value while the channel is missing.
 """
@@ -13,7 +14,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from slungload.errors import ConfigError
-from slungload.estimation.base import Estimate, Estimator, check_inputs, check_state
+from slungload.estimation.base import Estimate, EstimatorBase, check_state
 from slungload.estimation.registry import EstimatorContext, register_estimator
 from slungload.plant.params import HUMMINGBIRD, PlantParams
 from slungload.plant.sensors import Observation, SensorNoise
@@ -29,11 +30,11 @@ _SIZES = {"quad_position_m": 3, "quad_velocity_mps": 3, "load_position_m": 3, "s
 
 @dataclass(frozen=True)
 class PassThroughOptions:
-    """Options of `PassThroughEstimator`: it has none (kind "none" takes no keys); the
-    class keeps its constructor the one every estimator has."""
+    """Options of `PassThroughEstimator`: it has none (kind "finite-difference" takes no
+    keys); the class keeps its constructor the one every estimator has."""
 
 
-class PassThroughEstimator(Estimator):
+class PassThroughEstimator(EstimatorBase):
     """Last valid measurement of each channel; load velocity and swing rate by finite difference.
 
     The state vector (`state_names`): per channel of the `Observation` (vehicle position,
@@ -54,18 +55,24 @@ class PassThroughEstimator(Estimator):
         None to give.
     """
 
-    name = "none"
+    name = "finite-difference"
 
     def __init__(self, model: PlantParams = HUMMINGBIRD, control_dt_s: float = 0.02,
                  noise: SensorNoise = SensorNoise(), options: PassThroughOptions = PassThroughOptions()) -> None:
-        if not control_dt_s > 0:
-            raise ValueError(f"control_dt_s must be positive, got {control_dt_s!r}")
-        self.model, self.noise, self.options = model, noise, options
-        self.dt_s = float(control_dt_s)
-        self.reset()
+        super().__init__(model, control_dt_s, noise, options)
+        self._forget()
 
-    def reset(self) -> None:
-        """Forget every reading; the next `update` starts a new episode."""
+    def reset(self, rng: np.random.Generator) -> None:
+        """Forget every reading; the next `update` starts a new episode.
+
+        Parameters
+        ----------
+        rng : numpy.random.Generator
+            Unused: nothing is drawn.
+        """
+        self._forget()
+
+    def _forget(self) -> None:
         self._value: dict[str, np.ndarray] = {}
         self._t_valid: dict[str, float] = {}
         self._rate = {"load_position_m": np.zeros(3), "swing_rad": np.zeros(2)}
@@ -93,7 +100,7 @@ class PassThroughEstimator(Estimator):
     def set_state(self, state: np.ndarray) -> None:
         """Replace the state by `state`, laid out as `get_state` returns it."""
         values = check_state(self, state)
-        self.reset()
+        self._forget()
         offset = 0
         for name in _CHANNELS:
             size = _SIZES[name]
@@ -105,22 +112,9 @@ class PassThroughEstimator(Estimator):
             self._rate[name] = values[offset:offset + _SIZES[name]].copy()
             offset += _SIZES[name]
 
-    def update(self, observation: Observation, command: np.ndarray) -> Estimate:
-        """The latest readings and their finite-difference rates.
-
-        Parameters
-        ----------
-        observation : Observation
-            This step's sensor readings (NaN: missing).
-        command : numpy.ndarray
-            The command (3,) m/s^2 applied since the previous observation (checked, unused).
-
-        Returns
-        -------
-        Estimate
-            The estimate; its swing covariance is NaN (unknown).
-        """
-        check_inputs(observation, command)
+    def update_checked(self, observation: Observation, command: np.ndarray) -> Estimate:
+        """The latest readings and their finite-difference rates; the command is unused and
+        the swing covariance NaN (unknown) (`EstimatorBase.update_checked`)."""
         for name in _CHANNELS:
             reading = np.asarray(getattr(observation, name), dtype=float)
             if np.any(np.isnan(reading)):
@@ -143,10 +137,10 @@ class PassThroughEstimator(Estimator):
         )
 
 
-def _make_none(options: Mapping[str, Any], context: EstimatorContext) -> PassThroughEstimator:
+def _make_finite_difference(options: Mapping[str, Any], context: EstimatorContext) -> PassThroughEstimator:
     if options:
-        raise ConfigError(f"[estimator] kind 'none' takes no options, got {sorted(options)[0]!r}")
+        raise ConfigError(f"[estimator] kind 'finite-difference' (or 'none') takes no options, got {sorted(options)[0]!r}")
     return PassThroughEstimator(context.model, context.control_dt_s, context.noise)
 
 
-register_estimator("none", _make_none)
+register_estimator("finite-difference", _make_finite_difference, aliases=("none",))

@@ -45,7 +45,8 @@ ESTIMATORS: Registry[Estimator, EstimatorContext] = Registry("estimator", Estima
 """Every estimator kind; the functions below are its methods under their public names."""
 
 
-def register_estimator(kind: str, factory: EstimatorFactory) -> None:
+def register_estimator(kind: str, factory: EstimatorFactory, *, replace: bool = False,
+                       aliases: tuple[str, ...] = ()) -> None:
     """Make `kind` buildable by `make_estimator`.
 
     Parameters
@@ -54,12 +55,16 @@ def register_estimator(kind: str, factory: EstimatorFactory) -> None:
         The name a scenario's ``[estimator] kind`` gives.
     factory : callable
         ``factory(options, context)`` builds one.
+    replace : bool
+        Replace an earlier registration of `kind`; without it that is a `ValueError`.
+    aliases : tuple of str
+        Other names for `kind` (``"none"`` for ``"finite-difference"``).
     """
-    ESTIMATORS.register(kind, factory)
+    ESTIMATORS.register(kind, factory, replace=replace, aliases=aliases)
 
 
 def estimator_kinds() -> tuple[str, ...]:
-    """The registered estimator kinds.
+    """The registered estimator kinds, without their aliases (`ESTIMATORS.aliases`).
 
     Returns
     -------
@@ -87,7 +92,7 @@ def make_estimator(kind: str, options: Mapping[str, Any] | None = None,
     Parameters
     ----------
     kind : str
-        A registered kind.
+        A registered kind or alias.
     options : Mapping, optional
         Its scenario table without ``kind`` (flat keys).
     context : EstimatorContext, optional

@@ -111,10 +111,7 @@ class UKFEstimator(RecursiveFilterEstimator):
 
     def __init__(self, model: PlantParams = HUMMINGBIRD, control_dt_s: float = 0.02,
                  noise: SensorNoise = SensorNoise(), options: UKFOptions = UKFOptions()) -> None:
-        if not control_dt_s > 0:
-            raise ValueError(f"control_dt_s must be positive, got {control_dt_s!r}")
-        self.model, self.noise, self.options = model, noise, options
-        self.dt_s = float(control_dt_s)
+        super().__init__(model, control_dt_s, noise, options)
         self.cable_length_m = model.cable_length_m
         self._pendulum = PendulumParams.from_plant(model)
         self._Q: dict[float, np.ndarray] = {}
@@ -127,13 +124,12 @@ class UKFEstimator(RecursiveFilterEstimator):
         }
         self._hx = {key: (lambda x, idx=np.array(idx): x[idx]) for key, (idx, _) in self._measurements.items()}
         points = MerweScaledSigmaPoints(8, alpha=options.alpha, beta=options.beta, kappa=options.kappa)
-        self.ukf = _BatchedUKF(dim_x=8, dim_z=4, dt=self.dt_s, hx=self._hx[(True, True)],
+        self.ukf = _BatchedUKF(dim_x=8, dim_z=4, dt=self.control_dt_s, hx=self._hx[(True, True)],
                                          fx=self._fx, points=points)
-        self.ukf.Q = self.process_noise(self.dt_s)
+        self.ukf.Q = self.process_noise(self.control_dt_s)
         self.ukf.R = self._measurements[(True, True)][1]
         self._vertical = VerticalFilter(model, control_dt_s, noise, options.kalman)
         self.vertical = self._vertical.kf
-        self.reset()
 
     def process_noise(self, dt_s: float) -> np.ndarray:
         """The process noise: the linear model's per-axis Q on both axis blocks (cached).

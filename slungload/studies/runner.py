@@ -115,6 +115,7 @@ def shadow_episode(scenario: Scenario, loop: Estimator, shadows: Sequence[Estima
         Swing errors per estimator (loop first; rad, rad/s), the true swing and whether
         the plant diverged.
     """
-    recorder = ShadowRecorder(loop, shadows)
+    seed = scenario.seed if seed is None else seed
+    recorder = ShadowRecorder(loop, shadows, episode_seeds(seed)[2])
     result = run_episode(scenario, estimator=recorder.loop, seed=seed, observers=[recorder])
     return recorder.result(diverged=bool(result.metrics["diverged"]))

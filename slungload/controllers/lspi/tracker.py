@@ -83,7 +83,7 @@ import casadi as ca
 import numpy as np
 
 from slungload.config import from_mapping, table_keys
-from slungload.controllers.base import Controller, check_estimate
+from slungload.controllers.base import Controller, ControllerBase, check_estimate
 from slungload.controllers.lspi.agent import LSPIAgent, LSPIAgentOptions, decay_from_half_life, discount_from_horizon
 from slungload.controllers.lspi.basis import ChebyshevBasis
 from slungload.controllers.lspi.compiled import compiled_step_type, compiler_available, lapack_addresses
@@ -321,6 +321,11 @@ class LSPITrackerOptions:
                           window_iterations=self.window_iterations, forgetting=self.forgetting, greedy=self.greedy,
                           pool=(0, 1) if self.share_xy else (), fast_path=self.step != "reference")
 
+    @property
+    def command_limit_mps2(self) -> float:
+        """The controller's bound on each command entry (m/s^2): the base's."""
+        return self.base.command_limit_mps2
+
 
 def tracker_options_from_table(table: Mapping[str, Any], where: str = "controller") -> LSPITrackerOptions:
     """The `LSPITrackerOptions` of a scenario's ``[controller]`` table (kind "lspi").
@@ -389,7 +394,7 @@ def tracker_options_from_table(table: Mapping[str, Any], where: str = "controlle
         raise ConfigError(f"[{where}] {exc}") from None
 
 
-class LSPITracker(Controller):
+class LSPITracker(ControllerBase):
     """A base controller plus three online-LSPI corrections, one per axis (module docstring).
 
     Learned statistics survive `reset`, so passing the same tracker to several episodes
@@ -419,17 +424,11 @@ class LSPITracker(Controller):
 
     def __init__(self, model: PlantParams, control_dt_s: float,
                  options: LSPITrackerOptions = LSPITrackerOptions()) -> None:
-        if not control_dt_s > 0:
-            raise ValueError(f"control_dt_s must be positive, got {control_dt_s!r}")
-        self.model = model
-        self.control_dt_s = float(control_dt_s)
-        self.options = c = options
-        if type(c.base) is PDOptions:
-            self.base: Controller | None = None
-            self.command_limit_mps2 = c.base.max_accel_mps2
-        else:
-            self.base = controller_kind_of(c.base)[1].controller(model, self.control_dt_s, c.base)  # type: ignore[call-arg]
-            self.command_limit_mps2 = self.base.command_limit_mps2
+        super().__init__(model, control_dt_s, options)
+        c = options
+        self.base: Controller | None = None
+        if type(c.base) is not PDOptions:
+            self.base = controller_kind_of(c.base)[1].controller(model, self.control_dt_s, c.base)
         # One stacked batch of three agents. Variables: (e, swing[, e_dot, swing_rate][, a_ref][, int e]);
         # z has no swing, so its swing variables are inactive (zero features).
         names = ["error", "swing"] + (["error_rate", "swing_rate"] if c.use_rates else []) + \
@@ -520,38 +519,30 @@ class LSPITracker(Controller):
             self._native.reset()
 
     def act(self, t: float, estimate: Estimate, reference: Reference) -> np.ndarray:
-        """Base command plus the agents' corrections, clipped to the base's command limit.
+        """`ControllerBase.act`, but the compiled step with the PD base checks the estimate and
+        bounds the command inside its one C call: the template's NumPy check and bound would
+        add about a quarter to its time (4.6 of 16 us on ``paper_line``)."""
+        if self._native is not None and self.base is None:
+            out = self._native_command(t, estimate, reference)
+            return self.bounded(self._interpreted_command(t, estimate, reference)) if out is None else out
+        return super().act(t, estimate, reference)
 
-        Parameters
-        ----------
-        t : float
-            Time (s).
-        estimate : Estimate
-            The estimator's output.
-        reference : Reference
-            The load trajectory.
+    def unclipped_command(self, t: float, estimate: Estimate, reference: Reference) -> np.ndarray:
+        """Base command plus the agents' corrections (`ControllerBase.unclipped_command`)."""
+        if self._native is not None:
+            out = self._native_command(t, estimate, reference)
+            if out is not None:
+                return out if self.base is None else self.base.act(t, estimate, reference) + out
+        return self._interpreted_command(t, estimate, reference)
 
-        Returns
-        -------
-        numpy.ndarray
-            Commanded acceleration (3,) m/s^2.
-        """
-        native = self._native
-        if native is not None:
-            out = native.step(t, estimate, reference)
-            if type(out) is int:
-                out = self._native_status(out, t, estimate, reference)
-                if out is None:  # the options changed to ones the compiled step does not cover
-                    return self._act_interpreted(t, estimate, reference)
-            if self.base is None:
-                return out
-            cmd = self.base.act(t, estimate, reference) + out
-            np.minimum(cmd, self.command_limit_mps2, out=cmd)
-            return np.maximum(cmd, -self.command_limit_mps2, out=cmd)
-        return self._act_interpreted(t, estimate, reference)
+    def _native_command(self, t: float, estimate: Estimate, reference: Reference) -> np.ndarray | None:
+        """The compiled step's correction (with the PD base: its bounded command); None when the
+        agent's options changed to ones it does not cover (the caller takes the interpreted step)."""
+        out = self._native.step(t, estimate, reference)
+        return self._native_status(out, t, estimate, reference) if type(out) is int else out
 
-    def _act_interpreted(self, t: float, estimate: Estimate, reference: Reference) -> np.ndarray:
-        """`act` on the interpreted or reference path (the tracker's own arithmetic in Python)."""
+    def _interpreted_command(self, t: float, estimate: Estimate, reference: Reference) -> np.ndarray:
+        """`unclipped_command` on the interpreted or reference path (the tracker's own arithmetic in Python)."""
         ref = reference.sample(t)
         k = self._io
         c = self.options
@@ -574,9 +565,7 @@ class LSPITracker(Controller):
         else:
             reward = k.reward
         self._u = self.agent.step(k.x, reward, may_explore)
-        cmd = (k.cmd if self.base is None else self.base.act(t, estimate, reference)) + self._u
-        np.minimum(cmd, self.command_limit_mps2, out=cmd)
-        return np.maximum(cmd, -self.command_limit_mps2, out=cmd)
+        return (k.cmd if self.base is None else self.base.act(t, estimate, reference)) + self._u
 
     def _native_status(self, code: int, t: float, estimate: Estimate, reference: Reference) -> np.ndarray | None:
         """What the compiled step asked for (``native_step.c``: ``SL_*``), then its result: None when the

@@ -161,3 +161,8 @@ class MPCOptions:
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not (math.isfinite(value)
                                                                                      and value > 0):
                 raise ValueError(f"{name} must be a positive finite number, got {value!r}")
+
+    @property
+    def command_limit_mps2(self) -> float:
+        """The controller's bound on each command entry (m/s^2): the LQR's ``max_accel_mps2``."""
+        return self.lqr.command_limit_mps2

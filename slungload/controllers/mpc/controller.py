@@ -48,7 +48,7 @@ from typing import Any
 
 import numpy as np
 
-from slungload.controllers.base import Controller, check_estimate
+from slungload.controllers.base import ControllerBase, check_estimate
 from slungload.controllers.lqr import LQRController
 from slungload.controllers.mpc.actuator import ActuatorStates, identify_actuator
 from slungload.controllers.mpc.config import MPCOptions
@@ -66,7 +66,7 @@ __all__ = [
 ]
 
 
-class MPCController(Controller):
+class MPCController(ControllerBase):
     """Constrained MPC with reference preview (see module docstring).
 
     Parameters
@@ -89,10 +89,7 @@ class MPCController(Controller):
     name = "mpc"
 
     def __init__(self, model: PlantParams, control_dt_s: float, options: MPCOptions = MPCOptions()) -> None:
-        self.model = model
-        self.options = options
-        self.control_dt_s = float(control_dt_s)
-        self.command_limit_mps2 = options.lqr.max_accel_mps2
+        super().__init__(model, control_dt_s, options)
         self.lqr = LQRController(model, control_dt_s, options.lqr)
         self._step_change = step_change = (None if options.max_jerk_mps3 is None
                                            else options.max_jerk_mps3 * self.control_dt_s)
@@ -145,24 +142,22 @@ class MPCController(Controller):
         self.solver_failures = 0
         self.backend.reset()
 
+    @property
+    def gains(self) -> dict[str, np.ndarray]:
+        """The gains of the LQR that gives the terminal cost and the fallback (`LQRController.gains`)."""
+        return self.lqr.gains
+
     def act(self, t: float, estimate: Estimate, reference: Reference) -> np.ndarray:
-        """The command at `t`: the plan's first step, or the fallback on a solver failure.
-
-        Parameters
-        ----------
-        t : float
-            Time (s).
-        estimate : Estimate
-            The estimator's output.
-        reference : Reference
-            The load trajectory (previewed over the horizon).
-
-        Returns
-        -------
-        numpy.ndarray
-            Commanded acceleration (3,) m/s^2 within ``max_accel_mps2`` per axis.
-        """
+        """`ControllerBase.act` without its bound: the plan holds ``max_accel_mps2`` as a
+        constraint, to the solver's tolerance (``FEASIBILITY_TOL`` of the backends), and the
+        fallback is bounded. The plan's step is sent as planned: the previous command the
+        next plan starts from and the actuator states follow it."""
         check_estimate(estimate)
+        return self.unclipped_command(t, estimate, reference)
+
+    def unclipped_command(self, t: float, estimate: Estimate, reference: Reference) -> np.ndarray:
+        """The plan's first step at `t`, or the fallback on a solver failure
+        (`ControllerBase.unclipped_command`)."""
         self._preview.update(t, reference)
         state = self._state
         (x, y, z), n_h = self._plant_index, self.horizontal.states
@@ -208,7 +203,7 @@ class MPCController(Controller):
                                        state[z])
         if self._step_change is not None:
             cmd = np.clip(cmd, self._u_prev - self._step_change, self._u_prev + self._step_change)
-        return np.clip(cmd, -self.command_limit_mps2, self.command_limit_mps2)
+        return self.bounded(cmd)
 
     def stats(self) -> dict[str, Any]:
         """The episode's solver statistics.
