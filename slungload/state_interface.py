@@ -29,10 +29,13 @@ class DeclaredState:
 
     name: str = "part"
     _PART = "part"  # what the messages call it: "controller", "estimator"
-    state_names: tuple[str, ...] | None = None
-    """Names of the internal state as a vector of numbers, read and written by `get_state`
-    and `set_state`; ``()`` for no state; None (the default) when it is not declared. A
-    python-control form of the part (`slungload.interop`) exists only when it is not None."""
+    @property
+    def state_names(self) -> tuple[str, ...] | None:
+        """Names of the internal state as a vector of numbers, read and written by
+        `get_state` and `set_state`; ``()`` for no state; None (the default) when it is not
+        declared. A python-control form of the part (`slungload.interop`) exists only when
+        it is not None. A part overrides it by a class attribute or a property."""
+        return None
 
     @abc.abstractmethod
     def reset(self, rng: np.random.Generator) -> None:

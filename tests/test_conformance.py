@@ -18,7 +18,15 @@ import pytest
 
 import slungload.controllers
 import slungload.estimation
-from slungload.controllers import ControllerBase, CONTROLLERS, Controller, ControllerContext, PDController, check_estimate, make_controller
+from slungload.controllers import (
+    CONTROLLERS,
+    Controller,
+    ControllerBase,
+    ControllerContext,
+    PDController,
+    check_estimate,
+    make_controller,
+)
 from slungload.estimation import ESTIMATORS, EstimatorContext, PassThroughEstimator, make_estimator
 from slungload.plant import HUMMINGBIRD
 from slungload.registry import Registry

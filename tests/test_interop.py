@@ -74,8 +74,10 @@ def test_lqi_on_the_linear_plant_has_the_poles_of_its_augmented_designs():
     loop, names = closed_loop(lqi)
     poles = control.linearize(loop, hover_equilibrium(loop.nstates), np.zeros(len(names))).poles()
     expected = []
-    for axis, k_state, k_int in ((lqi.horizontal, lqi.gains["k_xy"], lqi.gains["k_int"][0]), (lqi.horizontal, lqi.gains["k_xy"], lqi.gains["k_int"][1]),
-                                 (lqi.vertical, lqi.gains["k_z"], lqi.gains["k_int"][2])):
+    gains = lqi.gains
+    for axis, k_state, k_int in ((lqi.horizontal, gains["k_xy"], gains["k_int"][0]),
+                                 (lqi.horizontal, gains["k_xy"], gains["k_int"][1]),
+                                 (lqi.vertical, gains["k_z"], gains["k_int"][2])):
         A, B = augmented_model(axis)
         expected.extend(np.linalg.eigvals(A - B @ np.append(k_state, k_int)[None, :]))
     assert loop.nstates == 13

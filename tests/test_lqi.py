@@ -72,7 +72,8 @@ def test_augmented_closed_loop_is_stable_with_the_integral_pole_near_1_rad_per_s
     lqi = LQIController(HUMMINGBIRD, DT)
     design = getattr(lqi, axis)
     A, B = augmented_model(design)
-    k = np.append(lqi.gains["k_xy"] if axis == "horizontal" else lqi.gains["k_z"], lqi.gains["k_int"][0 if axis == "horizontal" else 2])
+    gains = lqi.gains
+    k = np.append(gains["k_xy"] if axis == "horizontal" else gains["k_z"], gains["k_int"][0 if axis == "horizontal" else 2])
     poles = np.log(np.linalg.eigvals(A - B @ k[None]).astype(complex)) / DT
     assert np.max(poles.real) < 0
     slowest = poles[np.argmin(np.abs(poles))]

@@ -117,8 +117,8 @@ def test_a_controller_of_ones_own_may_skip_the_skeleton():
 
 
 def test_state_names_mean_the_same_on_both_interfaces():
-    assert Controller.state_names is None and Estimator.state_names is None
     assert Controller.get_state is Estimator.get_state and Controller.set_state is Estimator.set_state
+    assert Controller.state_names is Estimator.state_names
 
     class Stateless(Estimator):
         name = "stateless"
@@ -142,6 +142,19 @@ def test_state_names_mean_the_same_on_both_interfaces():
 
     with pytest.raises(NotImplementedError, match=r"^estimator 'undeclared' \(Undeclared\) does not declare"):
         Undeclared().get_state()
+
+    class Default(Controller):
+        name = "default"
+
+        def reset(self, rng):
+            pass
+
+        def act(self, t, estimate, reference):
+            return np.zeros(3)
+
+    assert Default().state_names is None
+    with pytest.raises(NotImplementedError, match=r"^controller 'default' \(Default\) does not declare"):
+        Default().set_state(np.zeros(0))
 
 
 def test_reset_takes_a_generator_on_both_interfaces():

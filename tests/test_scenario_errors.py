@@ -118,7 +118,8 @@ def test_bad_controller_options_are_named_when_the_controller_is_built(options, 
 
 def test_pass_through_estimator_refuses_options():
     scenario = scenario_from_dict({**VALID, "estimator": {"kind": "none", "q": 3.0}})
-    with pytest.raises(ConfigError, match=re.escape("[estimator] kind 'finite-difference' (or 'none') takes no options, got 'q'")):
+    message = "[estimator] kind 'finite-difference' (or 'none') takes no options, got 'q'"
+    with pytest.raises(ConfigError, match=re.escape(message)):
         scenario.build_estimator()
 
 

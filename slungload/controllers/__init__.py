@@ -31,7 +31,8 @@ from slungload.controllers.registry import (
 
 __all__ = [
     "CONTROLLERS",
-    "Controller", "ControllerBase", "ControllerContext", "ControllerKind", "GeometricController", "GeometricOptions", "LQIController",
+    "Controller", "ControllerBase", "ControllerContext", "ControllerKind", "GeometricController", "GeometricOptions",
+    "LQIController",
     "LQIOptions", "LQRController", "LQROptions", "LSPIAgent", "LSPIAgentOptions",
     "LSPITracker", "LSPITrackerOptions", "MPCController", "MPCOptions",
     "PDController", "PDOptions", "PIDController", "PIDOptions", "PolicyController", "PolicyOptions",

@@ -114,7 +114,7 @@ class IntegralState:
         The integral state; the kind builds it in its ``__init__``.
     """
 
-    state_names = STATE_NAMES
+    state_names: tuple[str, ...] = STATE_NAMES
     integral: ClampedIntegral
     command_limit_mps2: float
 

@@ -96,7 +96,8 @@ class PDLaw:
         numpy.ndarray
             Command (3,) m/s^2 before the bound.
         """
-        cmd = self.kp * (ref.pos + self._lift - estimate.quad_position_m) + self.kd * (ref.vel - estimate.quad_velocity_mps)
+        cmd = (self.kp * (ref.pos + self._lift - estimate.quad_position_m)
+               + self.kd * (ref.vel - estimate.quad_velocity_mps))
         return cmd + ref.acc if self._feedforward else cmd
 
     @property

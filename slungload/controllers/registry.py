@@ -6,7 +6,7 @@ from dataclasses import dataclass
 from typing import Any, Callable, Mapping
 
 from slungload.config import from_mapping
-from slungload.controllers.base import Controller
+from slungload.controllers.base import Controller, ControllerBase
 from slungload.plant.params import HUMMINGBIRD, PlantParams
 from slungload.registry import Registry
 
@@ -52,7 +52,7 @@ class ControllerKind:
     Parameters
     ----------
     controller : type
-        The `Controller` subclass.
+        The `ControllerBase` subclass.
     options : type
         Its options dataclass.
     parse : callable, optional
@@ -61,7 +61,7 @@ class ControllerKind:
         keys flat).
     """
 
-    controller: type[Controller]
+    controller: type[ControllerBase]
     options: type
     parse: Callable[[Mapping[str, Any], str], Any] | None = None
 

@@ -20,6 +20,7 @@ from slungload.estimation.registry import (
 
 __all__ = [
     "ESTIMATORS",
-    "Estimate", "Estimator", "EstimatorBase", "EstimatorContext", "KalmanEstimator", "KalmanOptions", "PassThroughEstimator", "PassThroughOptions",
+    "Estimate", "Estimator", "EstimatorBase", "EstimatorContext", "KalmanEstimator", "KalmanOptions",
+    "PassThroughEstimator", "PassThroughOptions",
     "UKFEstimator", "UKFOptions", "check_estimator_kind", "estimator_kinds", "make_estimator", "register_estimator",
 ]

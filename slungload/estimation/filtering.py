@@ -42,10 +42,11 @@ def channel_present(reading: np.ndarray) -> bool:
 class RecursiveFilterEstimator(EstimatorBase):
     """An estimator that predicts between observations and updates with what arrived.
 
-    Subclasses call this ``__init__`` first (`Estimator`'s skeleton), then implement `_start` (initialise from the first observation), `_advance`
-    (predict over ``dt_s`` with the command, update with the present channels),
-    `_estimate` (the `Estimate` of the current filter state) and `_filters` (the filterpy
-    filters whose mean ``x`` and covariance ``P`` are the state).
+    Subclasses call this ``__init__`` first (`EstimatorBase`'s skeleton), then implement
+    `_start` (initialise from the first observation), `_advance` (predict over ``dt_s``
+    with the command, update with the present channels), `_estimate` (the `Estimate` of
+    the current filter state) and `_filters` (the filterpy filters whose mean ``x`` and
+    covariance ``P`` are the state).
 
     The state vector (`state_names`) is ``started`` (1 after the first observation, else
     0), ``t_prev_s`` (the previous observation's time, s), then for each filter of

@@ -139,7 +139,8 @@ class PassThroughEstimator(EstimatorBase):
 
 def _make_finite_difference(options: Mapping[str, Any], context: EstimatorContext) -> PassThroughEstimator:
     if options:
-        raise ConfigError(f"[estimator] kind 'finite-difference' (or 'none') takes no options, got {sorted(options)[0]!r}")
+        raise ConfigError(f"[estimator] kind 'finite-difference' (or 'none') takes no options, "
+                          f"got {sorted(options)[0]!r}")
     return PassThroughEstimator(context.model, context.control_dt_s, context.noise)
 
 
