@@ -29,6 +29,7 @@ class DeclaredState:
 
     name: str = "part"
     _PART = "part"  # what the messages call it: "controller", "estimator"
+
     @property
     def state_names(self) -> tuple[str, ...] | None:
         """Names of the internal state as a vector of numbers, read and written by
