@@ -6,7 +6,7 @@ from dataclasses import dataclass
 from typing import Any, Callable, Mapping
 
 from slungload.config import from_mapping
-from slungload.controllers.base import Controller
+from slungload.controllers.base import Controller, ControllerBase
 from slungload.plant.params import HUMMINGBIRD, PlantParams
 from slungload.registry import Registry
 
@@ -52,7 +52,7 @@ class ControllerKind:
     Parameters
     ----------
     controller : type
-        The `Controller` subclass.
+        The `ControllerBase` subclass.
     options : type
         Its options dataclass.
     parse : callable, optional
@@ -61,7 +61,7 @@ class ControllerKind:
         keys flat).
     """
 
-    controller: type[Controller]
+    controller: type[ControllerBase]
     options: type
     parse: Callable[[Mapping[str, Any], str], Any] | None = None
 
@@ -97,10 +97,10 @@ class ControllerKind:
         Controller
             The built controller.
         """
-        return self.controller(context.model, context.control_dt_s, self.options_from_table(table))  # type: ignore[call-arg]
+        return self.controller(context.model, context.control_dt_s, self.options_from_table(table))
 
 
-def register_controller(kind: str, factory: ControllerFactory) -> None:
+def register_controller(kind: str, factory: ControllerFactory, *, replace: bool = False) -> None:
     """Make `kind` buildable by `make_controller`.
 
     Parameters
@@ -110,8 +110,10 @@ def register_controller(kind: str, factory: ControllerFactory) -> None:
     factory : callable
         ``factory(options, context)`` builds one; a `ControllerKind` also lets an options
         object name its kind (`controller_kind_of`).
+    replace : bool
+        Replace an earlier registration of `kind`; without it that is a `ValueError`.
     """
-    CONTROLLERS.register(kind, factory)
+    CONTROLLERS.register(kind, factory, replace=replace)
 
 
 def controller_kinds() -> tuple[str, ...]:
