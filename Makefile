@@ -3,9 +3,10 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 DOCS_STAMP := $(VENV)/.docs-installed
+LINT_STAMP := $(VENV)/.lint-installed
 MIN_VENV := .venv-min
 
-.PHONY: demo test test-min bench docs clean
+.PHONY: demo test test-min bench docs lint clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -45,8 +46,22 @@ docs: $(DOCS_STAMP)
 	rm -rf docs/_build docs/api/generated
 	$(BIN)/sphinx-build -W --keep-going -q -b html docs docs/_build/html
 
+$(LINT_STAMP): pyproject.toml | $(BIN)/python
+	$(BIN)/python -m pip install --quiet -e ".[test,dask,lint]"
+	touch $(LINT_STAMP)
+
+# ruff (pyflakes, pycodestyle, import order, bugbear, ...: [tool.ruff] in pyproject.toml) over
+# the package, the tests and the examples; mypy ([tool.mypy]) over the package, with the
+# dependencies installed so their types are checked too. A `# type: ignore[code]` must be
+# followed on its line by `# why`: the grep lists every one that is not.
+lint: $(LINT_STAMP)
+	$(BIN)/ruff check slungload tests examples
+	$(BIN)/mypy
+	@! grep -rnE '# type: ignore(\[[^]]*\])?[[:space:]]*$$' slungload || \
+		{ echo 'each "# type: ignore[code]" above needs "  # why" after it on its line'; exit 1; }
+
 bench: $(STAMP)
 	OPENBLAS_NUM_THREADS=1 $(BIN)/slungload bench --json results/bench.json
 
 clean:
-	rm -rf $(VENV) $(MIN_VENV) results docs/_build docs/api/generated
+	rm -rf $(VENV) $(MIN_VENV) results docs/_build docs/api/generated .mypy_cache .ruff_cache
