@@ -16,4 +16,5 @@ while not done:
     done = terminated or truncated
 metrics = info["metrics"]  # what `slungload run` writes to metrics.json
 print(f"random residuals: return {episode_return:.4f}, {metrics['steps']} steps, "
-      f"rms error after settle {metrics['rms_error_after_settle_m']:.4f} m, rms swing {metrics['rms_swing_deg']:.2f} deg")
+      f"rms error after settle {metrics['rms_error_after_settle_m']:.4f} m, "
+      f"rms swing {metrics['rms_swing_deg']:.2f} deg")

@@ -7,8 +7,10 @@ Scenario ``[trajectory]`` tables name one by ``kind`` with the keys of its const
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any, Mapping, Sequence
+from functools import cached_property
+from typing import Any
 
 import numpy as np
 
@@ -28,13 +30,6 @@ def _vec3(name: str, value: Sequence[float]) -> np.ndarray:
     if arr.shape != (3,) or not np.all(np.isfinite(arr)):
         raise ValueError(f"{name} must be 3 finite numbers, got {list(value)!r}")
     return arr
-
-
-def _keep(owner: object, **arrays: np.ndarray) -> None:
-    # Arrays `sample` needs at every step, made once: a frozen dataclass keeps them
-    # beside its fields (they take no part in comparison, repr or replace).
-    for name, value in arrays.items():
-        object.__setattr__(owner, name, value)
 
 
 def _positive(name: str, value: float) -> None:
@@ -69,7 +64,17 @@ class Line:
         _vec3("start", self.start)
         _vec3("end", self.end)
         _positive("period_s", self.period_s)
-        _keep(self, _start=np.asarray(self.start), _delta=np.subtract(self.end, self.start))
+
+    # Arrays `sample` needs at every step, made once, beside the fields (cached_property
+    # writes the instance's __dict__, which a frozen dataclass allows; they take no part in
+    # comparison, repr or replace).
+    @cached_property
+    def _start(self) -> np.ndarray:
+        return np.asarray(self.start)
+
+    @cached_property
+    def _delta(self) -> np.ndarray:
+        return np.subtract(self.end, self.start)
 
     def sample(self, t: float) -> ReferenceSample:
         """The reference at one time.
@@ -115,7 +120,11 @@ class Circle:
         _vec3("center", self.center)
         _positive("radius_m", self.radius_m)
         _positive("period_s", self.period_s)
-        _keep(self, _center=np.asarray(self.center))
+
+    @cached_property
+    def _center(self) -> np.ndarray:
+        # Made once, as Line's arrays.
+        return np.asarray(self.center)
 
     def sample(self, t: float) -> ReferenceSample:
         """The reference at one time.
@@ -214,7 +223,11 @@ class Figure8:
         _vec3("center", self.center)
         _positive("amplitude_m", self.amplitude_m)
         _positive("period_s", self.period_s)
-        _keep(self, _center=np.asarray(self.center))
+
+    @cached_property
+    def _center(self) -> np.ndarray:
+        # Made once, as Line's arrays.
+        return np.asarray(self.center)
 
     def sample(self, t: float) -> ReferenceSample:
         """The reference at one time.
@@ -312,9 +325,17 @@ class Step:
 TRAJECTORIES: Registry[Reference, None] = Registry("trajectory", lambda: None)
 """Every trajectory kind (the shipped ones, and any a user registers); a factory takes the
 ``[trajectory]`` keys other than ``kind`` and no context (None)."""
+
+
+def _factory(cls: type[Reference]) -> Callable[[Mapping[str, Any], None], Reference]:
+    def factory(options: Mapping[str, Any], _context: None) -> Reference:
+        return from_mapping(cls, options, "trajectory")
+    return factory
+
+
 for _kind, _cls in (("line", Line), ("circle", Circle), ("figure8", Figure8), ("lissajous", Lissajous),
                     ("hover", Hover), ("step", Step)):
-    TRAJECTORIES.register(_kind, lambda options, _, cls=_cls: from_mapping(cls, options, "trajectory"))
+    TRAJECTORIES.register(_kind, _factory(_cls))
 
 
 def make_trajectory(table: Mapping[str, Any]) -> Reference:

@@ -16,6 +16,7 @@ from slungload.plant.dynamics import (
 )
 from slungload.plant.flight_controller import flight_controller
 from slungload.plant.integrator import ControlStepper, rk4_step
+from slungload.plant.linear_model import LinearModel, horizontal_axis_model, vertical_axis_model, zero_order_hold
 from slungload.plant.linear_plant import (
     COMMAND_SIGNALS,
     LINEAR_STATES,
@@ -28,7 +29,6 @@ from slungload.plant.linear_plant import (
     simulate_linear,
     vertical_axis_statespace,
 )
-from slungload.plant.linear_model import LinearModel, horizontal_axis_model, vertical_axis_model, zero_order_hold
 from slungload.plant.params import HUMMINGBIRD, PRESETS, PlantParams
 from slungload.plant.sensors import Observation, SensorNoise, Sensors
 from slungload.plant.simulator import DivergenceLimits, Plant, inner_steps_per_control_step

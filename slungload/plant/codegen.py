@@ -9,6 +9,7 @@ name is a hash of the generated source and the CasADi version, so a changed Func
 or CasADi builds a new one; several processes may build at once (the last rename wins
 atomically). ``SLUNGLOAD_COMPILE=0`` turns compilation off; without a writable cache
 folder or a working compiler the caller gets None and uses CasADi's interpreter.
+`bind_buffer` runs a Function, compiled or not, on arrays bound once, without copies.
 """
 
 from __future__ import annotations
@@ -19,11 +20,13 @@ import shutil
 import subprocess
 import tempfile
 import warnings
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import casadi as ca
+import numpy as np
 
-__all__ = ["cache_dir", "compilation_enabled", "compile_function", "find_compiler"]
+__all__ = ["bind_buffer", "cache_dir", "compilation_enabled", "compile_function", "find_compiler"]
 
 
 def cache_dir() -> Path:
@@ -81,7 +84,8 @@ def compile_function(function: ca.Function, what: str, compiler: str) -> ca.Func
     generator = ca.CodeGenerator(f"{name}.c")
     generator.add(function)
     source = generator.dump()
-    key = hashlib.sha256((source + ca.__version__).encode()).hexdigest()[:20]
+    casadi_version = ca.__version__  # type: ignore[attr-defined]  # casadi's stubs leave out its __version__
+    key = hashlib.sha256((source + casadi_version).encode()).hexdigest()[:20]
     library = cache_dir() / f"{name}_{key}.so"
     if not library.exists():
         try:
@@ -102,3 +106,31 @@ def compile_function(function: ca.Function, what: str, compiler: str) -> ca.Func
                           "interpreter (set SLUNGLOAD_CACHE_DIR to a writable folder)", RuntimeWarning, stacklevel=3)
             return None
     return ca.external(name, str(library))
+
+
+def bind_buffer(function: ca.Function, arguments: Sequence[np.ndarray], results: Sequence[np.ndarray],
+                ) -> tuple[ca.FunctionBuffer, Callable[[], None]]:
+    """A buffer that evaluates `function` from `arguments` into `results`, in place.
+
+    Parameters
+    ----------
+    function : casadi.Function
+        The Function, compiled or not.
+    arguments, results : sequence of numpy.ndarray
+        One float64 array per input and per output, in order, each holding the entries in
+        the order CasADi stores them (column-major). Their memory is bound, not copied: the
+        caller writes the inputs into these arrays and reads the outputs from them.
+
+    Returns
+    -------
+    buffer : casadi.FunctionBuffer
+        The buffer; the caller keeps it alive as long as it calls `evaluate`.
+    evaluate : callable
+        Evaluates the Function once, without arguments.
+    """
+    buffer, evaluate = function.buffer()
+    for i, array in enumerate(arguments):
+        buffer.set_arg(i, array.data)  # type: ignore[call-arg]  # the stubs ask for a size the binding reads off the buffer
+    for i, array in enumerate(results):
+        buffer.set_res(i, array.data)  # type: ignore[call-arg]  # as set_arg
+    return buffer, evaluate

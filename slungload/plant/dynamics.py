@@ -21,7 +21,8 @@ floats (the public functions here) and on CasADi symbols (the compiled simulator
 from __future__ import annotations
 
 import math
-from typing import Any, Callable, NamedTuple, Sequence
+from collections.abc import Callable, Sequence
+from typing import Any, NamedTuple
 
 import numpy as np
 

@@ -18,7 +18,8 @@ Part of the plant, as on a real vehicle, and blind to the load's state:
 
 from __future__ import annotations
 
-from typing import Any, Sequence
+from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 

@@ -17,8 +17,9 @@ with all 16 outputs as a python-control system).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 import scipy.linalg

@@ -29,7 +29,7 @@ _MODULE_OF = {name: module for module, names in _SOURCES.items() for name in nam
 __all__ = sorted(_MODULE_OF)
 
 
-def __getattr__(name: str) -> Any:  # noqa: ANN401 (PEP 562 module attribute)
+def __getattr__(name: str) -> Any:
     module = _MODULE_OF.get(name)
     if module is None:
         raise AttributeError(f"module 'slungload.studies' has no attribute {name!r}")

@@ -1,10 +1,12 @@
-"""The episode output folder (docs/conventions.md "Episode output folder"): metrics.json, trace.csv, scenario.toml, figures/."""
+"""The episode output folder (docs/conventions.md "Episode output folder"): metrics.json,
+trace.csv, scenario.toml, figures/."""
 
 from __future__ import annotations
 
 import json
+from collections.abc import Mapping
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
 from slungload.studies.figures import plot_error_swing, plot_path
 from slungload.studies.files import atomic_write, write_trace

@@ -18,16 +18,17 @@ import sys
 import threading
 import time
 import traceback
+from collections.abc import Callable, Iterator
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Iterator
+from typing import Any
 
 import numpy as np
 
 from slungload.errors import ConfigError
-from slungload.studies.files import trace_text
 from slungload.metrics import failure, swing_violation, vehicle_path_gap_m
+from slungload.studies.files import trace_text
 from slungload.studies.results_store import (
     EXTRA_COLUMN,
     RUN_METRICS,
@@ -216,8 +217,8 @@ def _sim_to_real(spec: RunSpec, scenario: Any, started: float) -> tuple[dict[str
     row = _metrics_row(real)
     row["failure"] = max(r.metrics["failure"] for r in (learn, sim, real))
     path_max, path_rms = _path_difference(real.trace, sim.trace)
-    row.update(dict(zip(SIM_TO_REAL_METRICS, (learn.metrics["rms_error_after_settle_m"],
-                                              sim.metrics["rms_error_after_settle_m"], path_max, path_rms))))
+    extra = (learn.metrics["rms_error_after_settle_m"], sim.metrics["rms_error_after_settle_m"], path_max, path_rms)
+    row.update(dict(zip(SIM_TO_REAL_METRICS, extra, strict=True)))
     if learn.metrics["diverged"] or sim.metrics["diverged"]:
         phase = "learning" if learn.metrics["diverged"] else "simulated replay"
         reason = (learn if learn.metrics["diverged"] else sim).metrics.get("divergence_reason", "")
@@ -243,7 +244,7 @@ class _CtrlC:
         self.seen = False
         self._previous: Any = None
 
-    def __enter__(self) -> "_CtrlC":
+    def __enter__(self) -> _CtrlC:
         if threading.current_thread() is threading.main_thread() and \
                 signal.getsignal(signal.SIGINT) is signal.default_int_handler:
             self._previous = signal.signal(signal.SIGINT, self._handle)
@@ -280,7 +281,8 @@ class _Backend:
             try:
                 import distributed
             except ImportError:
-                raise ConfigError("--scheduler/--dask-local need dask: pip install 'slungload[dask]' (or '.[dask]' in a checkout)") from None
+                raise ConfigError("--scheduler/--dask-local need dask: pip install 'slungload[dask]' "
+                                  "(or '.[dask]' in a checkout)") from None
             self._distributed = distributed
             if scheduler:
                 try:

@@ -6,8 +6,8 @@ changed, so importing slungload leaves the user's matplotlib backend as it was.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from pathlib import Path
-from typing import Mapping
 
 import numpy as np
 from matplotlib.figure import Figure

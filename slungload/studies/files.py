@@ -1,10 +1,11 @@
-"""Files every output folder uses: atomic text writes and ``trace.csv`` (docs/conventions.md "Episode output folder")."""
+"""Files every output folder uses: atomic text writes and ``trace.csv`` (docs/conventions.md
+"Episode output folder")."""
 
 from __future__ import annotations
 
 import os
+from collections.abc import Mapping
 from pathlib import Path
-from typing import Mapping
 
 import numpy as np
 

@@ -1,20 +1,20 @@
 """Figures of a study report (PNG, Agg): the metrics that vary against each sweep axis
-with 95% CI bands (oracles dashed, learning-off companions dotted), box plots per condition, the nominal condition's time histories, and the LSPI
-learning curve across seeds. Each reads only ``runs.csv`` (via `StudyResults`) and the
-runs' traces."""
+with 95% CI bands (oracles dashed, learning-off companions dotted), box plots per
+condition, the nominal condition's time histories, and the LSPI learning curve across
+seeds. Each reads only ``runs.csv`` (via `StudyResults`) and the runs' traces."""
 
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Sequence
 
 import numpy as np
 from matplotlib.figure import Figure
 from scipy import stats
 
-from slungload.studies.files import read_trace
 from slungload.metrics import vehicle_path_gap_m
+from slungload.studies.files import read_trace
 from slungload.studies.study_results import (
     HEADLINE_METRIC,
     HORIZONTAL_METRIC,
@@ -175,13 +175,13 @@ def plot_boxes(results: StudyResults, metric: str, path: Path) -> None:
     _save(fig, path)
 
 
-def _first_ok(results: StudyResults, controller: str, condition: Condition):
+def _first_ok(results: StudyResults, controller: str, condition: Condition) -> tuple[dict[str, str], Path] | None:
     rows = sorted(results.cell(controller, condition), key=lambda r: int(r["seed_value"]))
     for row in rows:
         trace = results.run_dir(row) / "trace.csv"
         if trace.is_file():
             return row, trace
-    return None, None
+    return None
 
 
 def plot_nominal_histories(results: StudyResults, path: Path) -> bool:
@@ -206,21 +206,23 @@ def plot_nominal_histories(results: StudyResults, path: Path) -> bool:
     axes = [fig.add_subplot(4, 1, i + 1) for i in range(4)]
     drawn = False
     for n, controller in enumerate(results.controllers):
-        row, trace_path = _first_ok(results, controller, condition)
-        if trace_path is None:
+        first = _first_ok(results, controller, condition)
+        if first is None:
             continue
+        row, trace_path = first
         tr = read_trace(trace_path)
         if not drawn:
             axes[0].plot(tr["t"], tr["ref_x"], "k--", lw=1.0, label="reference")
             axes[1].plot(tr["t"], tr["ref_y"], "k--", lw=1.0)
-        axes[0].plot(tr["t"], tr["load_x"], color=f"C{n % 10}", lw=1.0, label=f"{controller} (seed {row['seed_value']})")
+        axes[0].plot(tr["t"], tr["load_x"], color=f"C{n % 10}", lw=1.0,
+                     label=f"{controller} (seed {row['seed_value']})")
         axes[1].plot(tr["t"], tr["load_y"], color=f"C{n % 10}", lw=1.0)
         axes[2].plot(tr["t"], tr["err"], color=f"C{n % 10}", lw=1.0)
         axes[3].plot(tr["t"], np.degrees(np.hypot(tr["swing_x"], tr["swing_y"])), color=f"C{n % 10}", lw=1.0)
         drawn = True
     if not drawn:
         return False
-    for ax, label in zip(axes, ("load x (m)", "load y (m)", "|p_ref - p_L| (m)", "swing (deg)")):
+    for ax, label in zip(axes, ("load x (m)", "load y (m)", "|p_ref - p_L| (m)", "swing (deg)"), strict=True):
         ax.set_ylabel(label, fontsize=8)
         ax.grid(alpha=0.3)
         ax.tick_params(labelsize=7)
@@ -349,8 +351,11 @@ def plot_sim_to_real_paths(results: StudyResults, path: Path) -> bool:
     condition = results.nominal or results.conditions[0]
     pairs = []
     for controller in results.controllers:
-        row, trace_path = _first_ok(results, controller, condition)
-        if trace_path is not None and (trace_path.parent / "sim_trace.csv").is_file():
+        first = _first_ok(results, controller, condition)
+        if first is None:
+            continue
+        trace_path = first[1]
+        if (trace_path.parent / "sim_trace.csv").is_file():
             pairs.append((controller, read_trace(trace_path), read_trace(trace_path.parent / "sim_trace.csv")))
     if not pairs:
         return False

@@ -6,8 +6,8 @@ versions, each section rendered from `slungload.studies.study_results`."""
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable, Sequence
 from pathlib import Path
-from typing import Iterable, Sequence
 
 from slungload.studies.study_results import (
     CVAR_ALPHA,

@@ -17,8 +17,9 @@ import json
 import os
 import platform
 import re
+from collections.abc import Iterator, Mapping, Sequence
 from pathlib import Path
-from typing import Any, Iterator, Mapping, Sequence
+from typing import Any
 
 from slungload.errors import ConfigError
 from slungload.studies.files import atomic_write

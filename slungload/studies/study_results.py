@@ -22,9 +22,10 @@ from __future__ import annotations
 import json
 import math
 import re
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Iterable, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -126,12 +127,12 @@ class Interval:
         return f"{self.mean * scale:.{digits}g} [{self.lo * scale:.{digits}g}, {self.hi * scale:.{digits}g}]"
 
 
-def ci95(values: Iterable[float]) -> Interval:
+def ci95(values: Iterable[float | None]) -> Interval:
     """Mean and two-sided 95% Student-t confidence interval of the finite `values`.
 
     Parameters
     ----------
-    values : iterable of float
+    values : iterable of float or None
         The sample (None and non-finite values are skipped).
 
     Returns
@@ -177,7 +178,7 @@ def verdict(ratio: Interval) -> str:
     return "no significant difference"
 
 
-def cvar(values: Iterable[float], alpha: float = CVAR_ALPHA) -> float:
+def cvar(values: Iterable[float | None], alpha: float = CVAR_ALPHA) -> float:
     """Conditional value at risk of the finite `values` (lower is better).
 
     The mean of the worst fraction `alpha` of the empirical distribution (Rockafellar and
@@ -186,7 +187,7 @@ def cvar(values: Iterable[float], alpha: float = CVAR_ALPHA) -> float:
 
     Parameters
     ----------
-    values : iterable of float
+    values : iterable of float or None
         The sample (None and non-finite values are skipped).
     alpha : float
         The worst fraction, in (0, 1] (`ValueError` otherwise).

@@ -200,15 +200,15 @@ def _fit(kind: str, t: np.ndarray, response: np.ndarray) -> ActuatorModel:
         return float(np.mean((response - model(parameters).predicted_response(t)) ** 2))
 
     if kind == "first_order":
-        best = scipy.optimize.minimize_scalar(lambda tau: residual(np.array([tau])), bounds=(1e-4, DURATION_S),
-                                              method="bounded", options={"xatol": 1e-7})
-        parameters = np.array([best.x])
+        scalar_fit = scipy.optimize.minimize_scalar(lambda tau: residual(np.array([tau])), bounds=(1e-4, DURATION_S),
+                                                    method="bounded", options={"xatol": 1e-7})
+        parameters = np.array([scalar_fit.x])
     else:
         # Start from the step's rise: a critically damped pair reaching 63 % at the same time.
         t63 = float(t[np.argmax(response >= 1.0 - math.exp(-1.0))])
-        best = scipy.optimize.minimize(residual, np.array([2.15 / t63, 1.0]), method="Nelder-Mead",
-                                       options={"xatol": 1e-6, "fatol": 1e-14, "maxiter": 2000})
-        parameters = best.x
+        fit = scipy.optimize.minimize(residual, np.array([2.15 / t63, 1.0]), method="Nelder-Mead",
+                                      options={"xatol": 1e-6, "fatol": 1e-14, "maxiter": 2000})
+        parameters = fit.x
     fitted = model(parameters)
     return ActuatorModel(kind, fitted.time_constant_s, fitted.natural_frequency_radps, fitted.damping,
                          math.sqrt(residual(parameters)), t, response)

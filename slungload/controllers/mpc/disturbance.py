@@ -119,7 +119,7 @@ class DisturbanceObserver:
         self.filters = (augmented_filter(horizontal, *noise), augmented_filter(horizontal, *noise),
                         augmented_filter(vertical, *noise))
         self._initial_p = []
-        for axis, kf in zip((horizontal, horizontal, vertical), self.filters):
+        for axis, kf in zip((horizontal, horizontal, vertical), self.filters, strict=True):
             rates = [INITIAL_RATE_STD, INITIAL_RATE_STD] if axis is horizontal else [INITIAL_RATE_STD]
             measured = np.sqrt(np.diag(kf.R))
             plant = ([measured[0], rates[0], measured[1], rates[1]] if axis is horizontal
@@ -187,7 +187,7 @@ class DisturbanceObserver:
                     y = [estimate.quad_position_m[2], estimate.load_position_m[2] + self.cable_length_m]
                 kf.update(np.array(y).reshape(-1, 1))
         disturbance = np.empty(DISTURBANCE_SIZE)
-        for kf, where in zip(self.filters, DISTURBANCE_SLICES):
+        for kf, where in zip(self.filters, DISTURBANCE_SLICES, strict=True):
             n = kf.dim_x - (where.stop - where.start)
             disturbance[where] = kf.x[n:, 0]
         return disturbance

@@ -27,6 +27,7 @@ also costs about 11 us a QP).
 from __future__ import annotations
 
 import time
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -40,6 +41,7 @@ from slungload.controllers.mpc.prediction import (
     horizontal_reference_rows,
     vertical_reference_rows,
 )
+from slungload.plant.codegen import bind_buffer
 
 __all__ = [
     "FEASIBILITY_TOL",
@@ -59,7 +61,7 @@ penalty (the plan keeps the hard bound whenever it can; Kerrigan and Maciejowski
 SOFT_SWING_WEIGHT_QUADRATIC = 1e5
 """Quadratic weight of the slack (per rad^2), which keeps the QP strictly convex."""
 
-PLUGIN_OPTIONS = {
+PLUGIN_OPTIONS: dict[str, dict[str, Any]] = {
     "daqp": {},
     "osqp": {"osqp": {"verbose": False, "eps_abs": 1e-8, "eps_rel": 1e-8, "polish": False}},
     "proxqp": {"proxqp": {"eps_abs": 1e-9}},
@@ -131,14 +133,9 @@ class LinearMPC:
         self.plan = np.zeros((3, N), order="F")
         self._violation = np.zeros(1)
         self._slack = np.zeros(1)
-        self._buffer, self._trigger = self.function.buffer()
         arguments = [self._state, self._preview, self._u_prev] + ([self._disturbance] if offset_free else [])
-        for i, array in enumerate(arguments):
-            self._buffer.set_arg(i, memoryview(array.reshape(-1)))
-        self._buffer.set_res(0, memoryview(self.plan.reshape(-1, order="F")))
-        self._buffer.set_res(1, memoryview(self._violation))
-        if soft_swing:
-            self._buffer.set_res(2, memoryview(self._slack))
+        results = [self.plan.reshape(-1, order="F"), self._violation] + ([self._slack] if soft_swing else [])
+        self._buffer, self._trigger = bind_buffer(self.function, [a.reshape(-1) for a in arguments], results)
         self.reset()
 
     def _step_function(self, length: float, gravity: float, dt: float, max_accel: float, max_swing: float,
@@ -201,15 +198,18 @@ class LinearMPC:
 
     def _axis_constraints(self, axis: int, cond: CondensedAxis, x0: ca.MX, phi_d: np.ndarray | None,
                           d: ca.MX | None, u_prev: ca.MX, max_swing: float, step_change: float | None,
-                          ) -> tuple[np.ndarray, ca.MX, ca.MX, list[np.ndarray]]:
+                          ) -> tuple[np.ndarray, ca.MX | ca.DM, ca.MX | ca.DM, list[np.ndarray]]:
         """Rows ``lba <= A u <= uba`` of one axis (swing bound on x and y, command step
         change) and the slack's column of each block."""
         N = self.horizon
         n_h = self.horizontal.states
-        rows, slack_column, lower, upper = [], [], [], []
+        rows: list[np.ndarray] = []
+        slack_column: list[np.ndarray] = []
+        lower: list[ca.MX | ca.DM] = []
+        upper: list[ca.MX | ca.DM] = []
         if axis < 2:
             free = ca.mtimes(cond.Phi[2::n_h], x0)   # swing_k with u = 0
-            if phi_d is not None:
+            if phi_d is not None and d is not None:   # both or neither (`_axis_gradient`)
                 free = free + ca.mtimes(ca.DM(phi_d[2::n_h]), d)
             swing_rows = cond.Gamma[2::n_h]
             if self.soft_swing:
@@ -234,8 +234,8 @@ class LinearMPC:
         uba = ca.vertcat(*upper) if upper else ca.DM(0, 1)
         return A, lba, uba, slack_column
 
-    def _axis_solve(self, axis: int, cond: CondensedAxis, g: ca.MX, A: np.ndarray, lba: ca.MX, uba: ca.MX,
-                    slack_column: list[np.ndarray], max_accel: float, plugin: str,
+    def _axis_solve(self, axis: int, cond: CondensedAxis, g: ca.MX, A: np.ndarray, lba: ca.MX | ca.DM,
+                    uba: ca.MX | ca.DM, slack_column: list[np.ndarray], max_accel: float, plugin: str,
                     ) -> tuple[np.ndarray, ca.MX, ca.MX, ca.MX | None]:
         """One axis's QP as a CasADi expression: its constraint rows over the solution (with
         the slack's column when the swing bound is soft), the solution (slack last), its input
@@ -244,7 +244,7 @@ class LinearMPC:
         bound = max_accel * ca.DM.ones(N, 1)
         if self.soft_swing and axis < 2:
             A = np.hstack([A, np.concatenate(slack_column)[:, None]])
-            H = scipy.linalg.block_diag(cond.H, 2.0 * SOFT_SWING_WEIGHT_QUADRATIC)
+            H = scipy.linalg.block_diag(cond.H, [[2.0 * SOFT_SWING_WEIGHT_QUADRATIC]])
             solution = _conic(plugin, N + 1, A.shape[0])(
                 h=ca.DM(H), g=ca.vertcat(g, SOFT_SWING_WEIGHT_LINEAR), a=ca.DM(A), lba=lba, uba=uba,
                 lbx=ca.vertcat(-bound, 0.0), ubx=ca.vertcat(bound, ca.inf))["x"]

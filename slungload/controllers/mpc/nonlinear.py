@@ -41,8 +41,8 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 import casadi as ca
 import numpy as np
@@ -236,7 +236,7 @@ def _add_stage_cost(cost: ca.SX, errors: list[ca.SX], weights: list[np.ndarray],
                     u_ref: ca.SX, r_input: ca.DM) -> ca.SX:
     """`cost` plus the stage's state terms ``e' W e`` per axis, then (unless `uk` is None,
     the terminal stage) the input term ``R (u - u_ref)^2``, added term by term."""
-    for e, weight in zip(errors, weights):
+    for e, weight in zip(errors, weights, strict=True):
         cost += ca.bilin(ca.DM(weight), e, e)
     if uk is not None:
         du = uk - u_ref
@@ -283,7 +283,7 @@ def build_problem(model: PlantParams, horizontal: AxisPrediction, vertical: Axis
     step = _step_function(nx, disturbance is not None, dt_s, L, g, actuators)
 
     r_input = ca.DM([horizontal.R[0, 0], horizontal.R[0, 0], vertical.R[0, 0]])
-    cost = 0
+    cost = ca.SX(0)
     constraints: list = []
     lbg: list[float] = []
     ubg: list[float] = []
@@ -428,7 +428,7 @@ class NonlinearMPC:
         p = preview.ravel() if disturbance is None else np.concatenate([preview.ravel(), disturbance])
         args = {"x0": self._warm_start(x0), "p": p,
                 "lbg": self._lbg, "ubg": self._ubg, "lbx": self._lbx, "ubx": self._ubx}
-        if self._lam_g is not None:
+        if self._lam_g is not None and self._lam_x is not None:   # set and cleared together
             args["lam_g0"] = self._lam_g
             args["lam_x0"] = self._lam_x
         result = self.solver(**args)

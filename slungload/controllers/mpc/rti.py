@@ -59,7 +59,7 @@ from slungload.controllers.mpc.nonlinear import (
     shifted,
 )
 from slungload.controllers.mpc.prediction import DISTURBANCE_SIZE, AxisPrediction
-from slungload.plant.codegen import compilation_enabled, compile_function, find_compiler
+from slungload.plant.codegen import bind_buffer, compilation_enabled, compile_function, find_compiler
 from slungload.plant.params import PlantParams
 
 __all__ = ["RealTimeIterationMPC", "preparation_function"]
@@ -109,9 +109,12 @@ def preparation_function(problem: ShootingProblem, Hx: np.ndarray, Hu: np.ndarra
         placed = ca.horzcat(ca.MX(nx, k * NU), B[k], ca.MX(nx, n_u - (k + 1) * NU + nx), gaps[:, k])
         m.append(ca.mtimes(A[k], m[k]) + placed)
     Hx_dm = [ca.DM(ca.sparsify(ca.DM(block))) for block in Hx]   # Hx[k - 1] weighs x_k
-    P = Hx_dm[N - 1]
+    P: ca.DM | ca.MX = Hx_dm[N - 1]
     lam = ca.mtimes(Hx_dm[N - 1], m[N][:, -1]) + gx[N]
-    h_rows, g0, g_x0 = [None] * N, [None] * N, [None] * N
+    # Every entry is set below, the last stage first.
+    h_rows: list[ca.MX] = [ca.MX()] * N
+    g0: list[ca.MX] = [ca.MX()] * N
+    g_x0: list[ca.MX] = [ca.MX()] * N
     for i in range(N - 1, -1, -1):
         BP = ca.mtimes(B[i].T, P)
         h_rows[i] = ca.mtimes(BP, m[i + 1][:, :n_u])
@@ -206,11 +209,9 @@ class RealTimeIterationMPC:
         self._uba0 = np.zeros(rows)
         self._uba_x0 = np.zeros((nx, rows))
         self._m = np.zeros((cols, N * nx))
-        self._prep_buffer, self._prep_eval = self._prepare_function.buffer()
-        self._prep_buffer.set_arg(0, memoryview(self._w_in))
-        self._prep_buffer.set_arg(1, memoryview(self._p_in))
-        for i, array in enumerate((self._h, self._g0, self._g_x0, self._a, self._uba0, self._uba_x0, self._m)):
-            self._prep_buffer.set_res(i, memoryview(array.reshape(-1)))
+        self._prep_buffer, self._prep_eval = bind_buffer(
+            self._prepare_function, [self._w_in, self._p_in],
+            [a.reshape(-1) for a in (self._h, self._g0, self._g_x0, self._a, self._uba0, self._uba_x0, self._m)])
         self._g = np.zeros(n_u)
         self._lba = np.full(rows, -np.inf)
         self._uba = np.zeros(rows)
@@ -219,12 +220,9 @@ class RealTimeIterationMPC:
         self._du = np.zeros(n_u)
         self._qp_out = [np.zeros(1), np.zeros(rows), np.zeros(n_u)]
         self._qp_zero = [np.zeros(n_u), np.zeros(n_u), np.zeros(rows), np.zeros(0), np.zeros(0)]
-        self._qp_buffer, self._qp_eval = self._qp.buffer()
-        for i, array in enumerate((self._h, self._g, self._a, self._lba, self._uba, self._lbx, self._ubx,
-                                   *self._qp_zero)):
-            self._qp_buffer.set_arg(i, memoryview(array.reshape(-1)))
-        for i, array in enumerate([self._du] + self._qp_out):
-            self._qp_buffer.set_res(i, memoryview(array))
+        self._qp_buffer, self._qp_eval = bind_buffer(
+            self._qp, [a.reshape(-1) for a in (self._h, self._g, self._a, self._lba, self._uba, self._lbx, self._ubx,
+                                               *self._qp_zero)], [self._du] + self._qp_out)
         self._step = np.zeros(cols)
         self._step[-1] = 1.0
         self.reset()

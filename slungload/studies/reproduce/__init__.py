@@ -16,16 +16,44 @@ steps in 0.562 s (56 us a step, a mean). The tracker options are read from the s
 ``paper_*.toml`` scenarios, tuned by the catalog study ``lspi-tuning``.
 """
 
-from slungload.studies.reproduce.claims import (DOES_NOT_HOLD, HOLDS_AND_SO_DOES_THE_BASE, HOLDS_BECAUSE_OF_LEARNING,
-                                                VERDICTS, Claim, improvement_claim, verdict, within_claim)
-from slungload.studies.reproduce.experiments import (Trial, TrialResult, TrialRunner, comparison_numbers,
-                                                     learning_comparison, line_trials, run_trial, step_timing)
-from slungload.studies.reproduce.pipeline import Reproduction, ReproduceOptions, reproduce
-from slungload.studies.reproduce.protocol import (FEEDFORWARD_BASE, HELD_OUT_SCENARIOS, JUDGING_SEEDS,
-                                                  LEARNING_EPISODES, LIGHT_NOISE, PAPER_SEEDS, PAPER_STEP_US,
-                                                  SETTLE_S, TUNING_SCENARIOS, TUNING_SEEDS, base_controller,
-                                                  learning_off, learning_seeds, with_controller,
-                                                  with_judging_noise)
+from slungload.studies.reproduce.claims import (
+    DOES_NOT_HOLD,
+    HOLDS_AND_SO_DOES_THE_BASE,
+    HOLDS_BECAUSE_OF_LEARNING,
+    VERDICTS,
+    Claim,
+    improvement_claim,
+    verdict,
+    within_claim,
+)
+from slungload.studies.reproduce.experiments import (
+    Trial,
+    TrialResult,
+    TrialRunner,
+    comparison_numbers,
+    learning_comparison,
+    line_trials,
+    run_trial,
+    step_timing,
+)
+from slungload.studies.reproduce.pipeline import ReproduceOptions, Reproduction, reproduce
+from slungload.studies.reproduce.protocol import (
+    FEEDFORWARD_BASE,
+    HELD_OUT_SCENARIOS,
+    JUDGING_SEEDS,
+    LEARNING_EPISODES,
+    LIGHT_NOISE,
+    PAPER_SEEDS,
+    PAPER_STEP_US,
+    SETTLE_S,
+    TUNING_SCENARIOS,
+    TUNING_SEEDS,
+    base_controller,
+    learning_off,
+    learning_seeds,
+    with_controller,
+    with_judging_noise,
+)
 from slungload.studies.reproduce.statistics import Interval, Paired, paired, t_interval
 
 __all__ = [

@@ -10,8 +10,8 @@ and the 95 % interval of the per-seed difference to lie below zero.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Sequence
 
 import numpy as np
 

@@ -5,8 +5,13 @@ from __future__ import annotations
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from slungload.studies.reproduce.protocol import (HELD_OUT_SCENARIOS, LEARNING_SEED_BASE, LIGHT_NOISE,
-                                                  TUNING_SCENARIOS, TUNING_STUDY)
+from slungload.studies.reproduce.protocol import (
+    HELD_OUT_SCENARIOS,
+    LEARNING_SEED_BASE,
+    LIGHT_NOISE,
+    TUNING_SCENARIOS,
+    TUNING_STUDY,
+)
 from slungload.studies.study import load_study
 
 if TYPE_CHECKING:
@@ -29,7 +34,7 @@ def _tuning_text() -> str:
             "tuned on.")
 
 
-def _protocol_lines(rep: "Reproduction") -> list[str]:
+def _protocol_lines(rep: Reproduction) -> list[str]:
     o = rep.options
     seeds = o.judged_seeds
     noise = (f"quad and load position {LIGHT_NOISE.quad_position_std_m * 1000:.0f} mm, swing angle "
@@ -67,7 +72,7 @@ def _per_seed_lines(name: str, protocol: str, rows: list[dict[str, Any]]) -> lis
     return lines
 
 
-def write_claims(rep: "Reproduction", path: Path) -> None:
+def write_claims(rep: Reproduction, path: Path) -> None:
     """Write ``claims.md`` of a reproduction.
 
     Parameters

@@ -8,8 +8,8 @@ Traces are `run_episode` traces (SI units, world frame, angles in rad); errors a
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Mapping, Sequence
 
 import numpy as np
 from matplotlib.figure import Figure
@@ -92,7 +92,7 @@ def trials_figure(learner: Sequence[Trace], base: Sequence[Trace], seeds: Sequen
     """
     fig = Figure(figsize=(7.5, 4.2))
     ax = fig.subplots()
-    for i, (a, b, seed) in enumerate(zip(learner, base, seeds)):
+    for i, (a, b, seed) in enumerate(zip(learner, base, seeds, strict=True)):
         colour = f"C{i}"
         after = a["err"][a["t"] >= settle_s]
         worst = f"{after.max() * 100:.1f} cm" if after.size else "diverged"
@@ -100,8 +100,11 @@ def trials_figure(learner: Sequence[Trace], base: Sequence[Trace], seeds: Sequen
                                                                 f"{worst}")
         ax.plot(b["t"], b["err"], color=colour, ls="--", lw=0.8, alpha=0.7, label=f"seed {seed}: base")
     ax.axvline(settle_s, color="grey", ls=":", lw=1)
-    ax.set_xlabel("t (s)"), ax.set_ylabel("|p_ref - p_L| (m)"), ax.grid(alpha=0.3)
-    ax.legend(loc="best", fontsize=7), ax.set_title(title, fontsize=10)
+    ax.set_xlabel("t (s)")
+    ax.set_ylabel("|p_ref - p_L| (m)")
+    ax.grid(alpha=0.3)
+    ax.legend(loc="best", fontsize=7)
+    ax.set_title(title, fontsize=10)
     _save(fig, path)
 
 

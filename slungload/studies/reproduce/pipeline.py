@@ -22,10 +22,22 @@ from slungload.studies.reproduce import claims as judge
 from slungload.studies.reproduce import figures
 from slungload.studies.reproduce.claims import Claim
 from slungload.studies.reproduce.claims_table import write_claims
-from slungload.studies.reproduce.experiments import (TrialResult, TrialRunner, Trial, base_trials, learned_trials,
-                                                     step_timing)
-from slungload.studies.reproduce.protocol import (HELD_OUT_SCENARIOS, JUDGING_SEEDS, LEARNING_EPISODES,
-                                                  PAPER_STEP_US, TUNING_SCENARIOS, with_judging_noise)
+from slungload.studies.reproduce.experiments import (
+    Trial,
+    TrialResult,
+    TrialRunner,
+    base_trials,
+    learned_trials,
+    step_timing,
+)
+from slungload.studies.reproduce.protocol import (
+    HELD_OUT_SCENARIOS,
+    JUDGING_SEEDS,
+    LEARNING_EPISODES,
+    PAPER_STEP_US,
+    TUNING_SCENARIOS,
+    with_judging_noise,
+)
 from slungload.studies.scenario import Scenario, load_scenario
 
 __all__ = [
@@ -82,7 +94,7 @@ class ReproduceOptions:
             raise ValueError(f"duration_s must be a number >= 30 s, got {self.duration_s!r}")
 
     @classmethod
-    def quick(cls, workers: int = 1, progress: bool = False) -> "ReproduceOptions":
+    def quick(cls, workers: int = 1, progress: bool = False) -> ReproduceOptions:
         """A reduced check of the whole protocol (2 seeds, 1 learning episode, 30 s, 1,000
         timed steps): its verdicts are not the paper's claims.
 
@@ -160,7 +172,7 @@ def _values(results: list[TrialResult], key: str) -> list[float | None]:
 def _per_seed(learner: list[TrialResult], base: list[TrialResult]) -> list[dict[str, Any]]:
     keys = ("rms_error_after_settle_m", "max_error_after_settle_m", "rms_swing_deg", "diverged")
     return [{"seed": a.metrics["seed"], **{f"learner_{k}": a.metrics[k] for k in keys},
-             **{f"base_{k}": b.metrics[k] for k in keys}} for a, b in zip(learner, base)]
+             **{f"base_{k}": b.metrics[k] for k in keys}} for a, b in zip(learner, base, strict=True)]
 
 
 def _noise_cable_measures(trace: dict[str, np.ndarray], scenario: Scenario) -> dict[str, float]:

@@ -15,7 +15,8 @@ controller alone.
 from __future__ import annotations
 
 import dataclasses
-from typing import Any, Mapping
+from collections.abc import Mapping
+from typing import Any
 
 from slungload.controllers.pd import PDOptions
 from slungload.plant import SensorNoise

@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Sequence
 
 import numpy as np
 from scipy import stats
@@ -52,12 +52,12 @@ class Interval:
                 f"{self.high * scale:.{digits}f}]")
 
 
-def t_interval(values: Sequence[float], confidence: float = CONFIDENCE) -> Interval:
+def t_interval(values: Sequence[float] | np.ndarray, confidence: float = CONFIDENCE) -> Interval:
     """The mean of `values` with its Student-t interval, ``mean +- t_(n-1) s / sqrt(n)``.
 
     Parameters
     ----------
-    values : sequence of float
+    values : sequence of float or numpy.ndarray
         At least two finite values (`ValueError` otherwise).
     confidence : float
         The interval's confidence level, in (0, 1).
@@ -110,12 +110,12 @@ class Paired:
         return self.difference.high < 0.0
 
 
-def paired(learner: Sequence[float], base: Sequence[float]) -> Paired:
+def paired(learner: Sequence[float] | np.ndarray, base: Sequence[float] | np.ndarray) -> Paired:
     """Compare a metric of the learner with its base, seed by seed.
 
     Parameters
     ----------
-    learner, base : sequence of float
+    learner, base : sequence of float or numpy.ndarray
         The metric per seed, same length and seed order.
 
     Returns
