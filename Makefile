@@ -52,13 +52,17 @@ $(LINT_STAMP): pyproject.toml | $(BIN)/python
 
 # ruff (pyflakes, pycodestyle, import order, bugbear, ...: [tool.ruff] in pyproject.toml) over
 # the package, the tests and the examples; mypy ([tool.mypy]) over the package, with the
-# dependencies installed so their types are checked too. A `# type: ignore[code]` must be
-# followed on its line by `# why`: the grep lists every one that is not.
+# dependencies installed so their types are checked too; then the grep lists every
+# `# type: ignore[code]` not followed on its line by `  # why`. All three run, so one
+# call shows every finding; any finding fails the target.
 lint: $(LINT_STAMP)
-	$(BIN)/ruff check slungload tests examples
-	$(BIN)/mypy
-	@! grep -rnE '# type: ignore(\[[^]]*\])?[[:space:]]*$$' slungload || \
-		{ echo 'each "# type: ignore[code]" above needs "  # why" after it on its line'; exit 1; }
+	@status=0; \
+	$(BIN)/ruff check slungload tests examples || status=1; \
+	$(BIN)/mypy || status=1; \
+	if grep -rnE '# type: ignore(\[[^]]*\])?[[:space:]]*$$' slungload; then \
+		echo 'each "# type: ignore[code]" above needs "  # why" after it on its line'; status=1; \
+	fi; \
+	exit $$status
 
 bench: $(STAMP)
 	OPENBLAS_NUM_THREADS=1 $(BIN)/slungload bench --json results/bench.json
