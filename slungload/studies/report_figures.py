@@ -253,7 +253,7 @@ def rolling_rms(t: np.ndarray, err: np.ndarray, window_s: float) -> np.ndarray:
         The RMS at each sample, in `err`'s unit.
     """
     dt = float(t[1] - t[0]) if len(t) > 1 else 1.0
-    k = max(1, int(round(window_s / dt)))
+    k = max(1, round(window_s / dt))
     c = np.concatenate([[0.0], np.cumsum(err * err)])
     idx = np.arange(1, len(err) + 1)
     lo = np.maximum(0, idx - k)

@@ -203,7 +203,7 @@ def cvar(values: Iterable[float | None], alpha: float = CVAR_ALPHA) -> float:
     if x.size == 0:
         return math.nan
     mass = alpha * x.size
-    full = int(math.floor(mass + 1e-12))
+    full = math.floor(mass + 1e-12)
     total = float(np.sum(x[:full]))
     if full < x.size and mass - full > 1e-12:
         total += (mass - full) * float(x[full])

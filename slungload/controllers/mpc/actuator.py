@@ -173,7 +173,7 @@ def step_response(params: PlantParams, axis: int) -> tuple[np.ndarray, np.ndarra
     state = np.zeros(14)
     state[3] = 1.0
     state[10] = params.total_mass_kg * params.gravity_mps2
-    steps = int(round(DURATION_S / DT_S))
+    steps = round(DURATION_S / DT_S)
     times, response = [0.0], [_vehicle_derivative(state, command, params)[axis] / STEP_MPS2]
     for k in range(steps):
         k1 = _vehicle_derivative(state, command, params)
