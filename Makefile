@@ -3,9 +3,10 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 DOCS_STAMP := $(VENV)/.docs-installed
+LINT_STAMP := $(VENV)/.lint-installed
 MIN_VENV := .venv-min
 
-.PHONY: demo test test-min bench docs clean
+.PHONY: demo test test-min bench docs lint clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -45,8 +46,26 @@ docs: $(DOCS_STAMP)
 	rm -rf docs/_build docs/api/generated
 	$(BIN)/sphinx-build -W --keep-going -q -b html docs docs/_build/html
 
+$(LINT_STAMP): pyproject.toml | $(BIN)/python
+	$(BIN)/python -m pip install --quiet -e ".[test,dask,lint]"
+	touch $(LINT_STAMP)
+
+# ruff (pyflakes, pycodestyle, import order, bugbear, ...: [tool.ruff] in pyproject.toml) over
+# the package, the tests and the examples; mypy ([tool.mypy]) over the package, with the
+# dependencies installed so their types are checked too; then the grep lists every
+# `# type: ignore[code]` not followed on its line by `  # why`. All three run, so one
+# call shows every finding; any finding fails the target.
+lint: $(LINT_STAMP)
+	@status=0; \
+	$(BIN)/ruff check slungload tests examples || status=1; \
+	$(BIN)/mypy || status=1; \
+	if grep -rnE '# type: ignore(\[[^]]*\])?[[:space:]]*$$' slungload; then \
+		echo 'each "# type: ignore[code]" above needs "  # why" after it on its line'; status=1; \
+	fi; \
+	exit $$status
+
 bench: $(STAMP)
 	OPENBLAS_NUM_THREADS=1 $(BIN)/slungload bench --json results/bench.json
 
 clean:
-	rm -rf $(VENV) $(MIN_VENV) results docs/_build docs/api/generated
+	rm -rf $(VENV) $(MIN_VENV) results docs/_build docs/api/generated .mypy_cache .ruff_cache
