@@ -8,11 +8,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any, Mapping, Sequence
+from typing import Annotated, Any, Mapping
 
 import numpy as np
 
 from slungload.config import from_mapping
+from slungload.constraints import Checked, nonnegative, positive
 from slungload.errors import ConfigError
 from slungload.reference import Reference, ReferenceSample
 from slungload.registry import Registry
@@ -23,13 +24,6 @@ __all__ = [
 ]
 
 
-def _vec3(name: str, value: Sequence[float]) -> np.ndarray:
-    arr = np.asarray(value, dtype=float)
-    if arr.shape != (3,) or not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name} must be 3 finite numbers, got {list(value)!r}")
-    return arr
-
-
 def _keep(owner: object, **arrays: np.ndarray) -> None:
     # Arrays `sample` needs at every step, made once: a frozen dataclass keeps them
     # beside its fields (they take no part in comparison, repr or replace).
@@ -37,13 +31,8 @@ def _keep(owner: object, **arrays: np.ndarray) -> None:
         object.__setattr__(owner, name, value)
 
 
-def _positive(name: str, value: float) -> None:
-    if not (math.isfinite(value) and value > 0):
-        raise ValueError(f"{name} must be positive, got {value!r}")
-
-
 @dataclass(frozen=True)
-class Line:
+class Line(Checked):
     """Back and forth between `start` and `end`: ``p = start + s(t) (end - start)`` with
     ``s = (1 - cos(2 pi t / period_s)) / 2``, at `end` at half period, back at a period.
     Position, velocity and acceleration are smooth for all t >= 0; the velocity is zero at
@@ -63,12 +52,10 @@ class Line:
 
     start: tuple[float, float, float] = (0.0, 0.0, 1.0)
     end: tuple[float, float, float] = (1.0, 1.0, 1.0)
-    period_s: float = 40.0
+    period_s: Annotated[float, positive()] = 40.0
 
     def __post_init__(self) -> None:
-        _vec3("start", self.start)
-        _vec3("end", self.end)
-        _positive("period_s", self.period_s)
+        super().__post_init__()
         _keep(self, _start=np.asarray(self.start), _delta=np.subtract(self.end, self.start))
 
     def sample(self, t: float) -> ReferenceSample:
@@ -94,7 +81,7 @@ class Line:
 
 
 @dataclass(frozen=True)
-class Circle:
+class Circle(Checked):
     """Horizontal circle of `radius_m` about `center`, one lap per `period_s`, counter-clockwise.
 
     Attributes
@@ -108,13 +95,11 @@ class Circle:
     """
 
     center: tuple[float, float, float] = (0.0, 0.0, 1.0)
-    radius_m: float = 0.5
-    period_s: float = 10.0
+    radius_m: Annotated[float, positive()] = 0.5
+    period_s: Annotated[float, positive()] = 10.0
 
     def __post_init__(self) -> None:
-        _vec3("center", self.center)
-        _positive("radius_m", self.radius_m)
-        _positive("period_s", self.period_s)
+        super().__post_init__()
         _keep(self, _center=np.asarray(self.center))
 
     def sample(self, t: float) -> ReferenceSample:
@@ -140,7 +125,7 @@ class Circle:
 
 
 @dataclass(frozen=True)
-class Lissajous:
+class Lissajous(Checked):
     """``p_i = center_i + amplitude_m_i sin(2 pi frequency_hz_i t + phase_rad_i)`` per axis.
 
     Attributes
@@ -156,17 +141,9 @@ class Lissajous:
     """
 
     center: tuple[float, float, float] = (0.0, 0.0, 1.0)
-    amplitude_m: tuple[float, float, float] = (1.0, 0.5, 0.0)
-    frequency_hz: tuple[float, float, float] = (0.025, 0.05, 0.0)
+    amplitude_m: Annotated[tuple[float, float, float], nonnegative()] = (1.0, 0.5, 0.0)
+    frequency_hz: Annotated[tuple[float, float, float], nonnegative()] = (0.025, 0.05, 0.0)
     phase_rad: tuple[float, float, float] = (0.0, 0.0, 0.0)
-
-    def __post_init__(self) -> None:
-        _vec3("center", self.center)
-        amp = _vec3("amplitude_m", self.amplitude_m)
-        freq = _vec3("frequency_hz", self.frequency_hz)
-        _vec3("phase_rad", self.phase_rad)
-        if np.any(amp < 0) or np.any(freq < 0):
-            raise ValueError("amplitude_m and frequency_hz must be >= 0")
 
     def sample(self, t: float) -> ReferenceSample:
         """The reference at one time.
@@ -192,7 +169,7 @@ class Lissajous:
 
 
 @dataclass(frozen=True)
-class Figure8:
+class Figure8(Checked):
     """Horizontal figure eight (Gerono lemniscate): ``x = A sin(w t)``, ``y = A sin(2 w t) / 2``,
     ``w = 2 pi / period_s``, about `center`.
 
@@ -207,13 +184,11 @@ class Figure8:
     """
 
     center: tuple[float, float, float] = (0.0, 0.0, 1.0)
-    amplitude_m: float = 1.0
-    period_s: float = 20.0
+    amplitude_m: Annotated[float, positive()] = 1.0
+    period_s: Annotated[float, positive()] = 20.0
 
     def __post_init__(self) -> None:
-        _vec3("center", self.center)
-        _positive("amplitude_m", self.amplitude_m)
-        _positive("period_s", self.period_s)
+        super().__post_init__()
         _keep(self, _center=np.asarray(self.center))
 
     def sample(self, t: float) -> ReferenceSample:
@@ -238,7 +213,7 @@ class Figure8:
 
 
 @dataclass(frozen=True)
-class Hover:
+class Hover(Checked):
     """Stay at `position`.
 
     Attributes
@@ -248,9 +223,6 @@ class Hover:
     """
 
     position: tuple[float, float, float] = (0.0, 0.0, 1.0)
-
-    def __post_init__(self) -> None:
-        _vec3("position", self.position)
 
     def sample(self, t: float) -> ReferenceSample:
         """The reference at one time.
@@ -269,7 +241,7 @@ class Hover:
 
 
 @dataclass(frozen=True)
-class Step:
+class Step(Checked):
     """At `start` until `t_step_s`, then at `end` (a discontinuous reference; zero velocity).
 
     Attributes
@@ -284,13 +256,7 @@ class Step:
 
     start: tuple[float, float, float] = (0.0, 0.0, 1.0)
     end: tuple[float, float, float] = (0.5, 0.0, 1.0)
-    t_step_s: float = 1.0
-
-    def __post_init__(self) -> None:
-        _vec3("start", self.start)
-        _vec3("end", self.end)
-        if not (math.isfinite(self.t_step_s) and self.t_step_s >= 0):
-            raise ValueError(f"t_step_s must be >= 0, got {self.t_step_s!r}")
+    t_step_s: Annotated[float, nonnegative()] = 1.0
 
     def sample(self, t: float) -> ReferenceSample:
         """The reference at one time.

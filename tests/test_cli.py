@@ -10,6 +10,7 @@ from pathlib import Path
 import pytest
 
 from slungload.cli import main
+from slungload.controllers import PDOptions
 from slungload.studies import METRIC_KEYS, TRACE_COLUMNS, load_scenario, read_trace
 
 SCENARIO = """\
@@ -92,7 +93,7 @@ def test_seed_and_controller_options_override_the_file(scenario_file, tmp_path, 
     assert metrics["seed"] == 7 and metrics["controller"] == "pd"
     resolved = load_scenario(tmp_path / "scenario.toml")
     # --controller replaces the whole [controller] table, options included.
-    assert resolved.seed == 7 and resolved.controller_kind == "pd" and resolved.controller_options == {}
+    assert resolved.seed == 7 and resolved.controller_kind == "pd" and resolved.controller_options == PDOptions()
 
 
 def test_unknown_controller_kind_on_the_command_line_is_reported(scenario_file, tmp_path, capsys):

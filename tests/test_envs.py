@@ -203,7 +203,7 @@ def test_a_bad_randomize_table_is_a_one_line_error(randomize, message):
 @pytest.mark.parametrize("options, message", [
     ({"base": "nope"}, r"^\[env\] base: unknown controller kind 'nope'"),
     ({"residual_limit_mps2": -1.0}, r"^\[env\] residual_limit_mps2 must be positive"),
-    ({"error_weight": "big"}, r"^\[env\] error_weight must be a number"),
+    ({"error_weight": "big"}, r"^\[env\] error_weight must be a finite number, got 'big'$"),
 ])
 def test_a_bad_option_is_a_one_line_error(options, message):
     with pytest.raises(ConfigError, match=message):

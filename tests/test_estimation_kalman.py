@@ -180,5 +180,5 @@ def test_load_position_and_velocity_follow_from_vehicle_and_swing():
 def test_unknown_option_is_a_config_error_naming_the_table():
     with pytest.raises(ConfigError, match=r"\[estimator\] unknown key 'gain'"):
         make_estimator("kalman", {"gain": 1.0})
-    with pytest.raises(ConfigError, match=r"\[estimator\] accel_psd_m2ps3 must be a positive"):
+    with pytest.raises(ConfigError, match=r"\[estimator\] accel_psd_m2ps3 must be positive, got -1.0"):
         make_estimator("kalman", {"accel_psd_m2ps3": -1.0})

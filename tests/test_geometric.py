@@ -100,9 +100,9 @@ def test_registry_builds_from_the_model():
 
 
 @pytest.mark.parametrize("options, message", [
-    ({"kp_load": 0.0}, r"\[controller\] GeometricOptions.kp_load must be positive"),
-    ({"kd_cable": -1.0}, r"\[controller\] GeometricOptions.kd_cable must be positive"),
-    ({"kp_cable": float("nan")}, r"\[controller\] kp_cable must be finite"),
+    ({"kp_load": 0.0}, r"\[controller\] kp_load must be positive"),
+    ({"kd_cable": -1.0}, r"\[controller\] kd_cable must be positive"),
+    ({"kp_cable": float("nan")}, r"\[controller\] kp_cable must be a finite number"),
     ({"cable_feedforward": 1}, r"\[controller\] cable_feedforward must be true or false"),
     ({"k_x": 1.0}, r"\[controller\] unknown key 'k_x'"),
 ])

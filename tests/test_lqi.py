@@ -142,9 +142,9 @@ def test_registry_builds_lqi_from_the_model():
 
 
 @pytest.mark.parametrize("options, message", [
-    ({"q_int_xy": -1.0}, r"\[controller\] LQIOptions.q_int_xy must be >= 0"),
-    ({"q_int_z": float("nan")}, r"\[controller\] q_int_z must be finite"),
-    ({"max_integral_mps2": -2.0}, r"\[controller\] LQIOptions.max_integral_mps2 must be positive"),
+    ({"q_int_xy": -1.0}, r"\[controller\] q_int_xy must be >= 0, got -1.0"),
+    ({"q_int_z": float("nan")}, r"\[controller\] q_int_z must be a finite number, got nan"),
+    ({"max_integral_mps2": -2.0}, r"\[controller\] max_integral_mps2 must be positive, got -2.0"),
     ({"r_z": 0.0}, r"\[controller\] r_z must be positive"),
     ({"q_int": 1.0}, r"\[controller\] unknown key 'q_int'"),
 ])

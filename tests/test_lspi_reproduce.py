@@ -7,6 +7,9 @@ import numpy as np
 import pytest
 
 from slungload.cli import main
+from slungload.config import from_mapping
+from slungload.controllers import LQROptions, PDOptions
+from slungload.controllers.lspi import tracker_options_from_table
 from slungload.estimate import Estimate
 from slungload.studies import load_scenario, run_episode
 from slungload.studies.reproduce import (JUDGING_SEEDS, TUNING_SEEDS, VERDICTS, ReproduceOptions, Trial,
@@ -51,16 +54,16 @@ def test_tuning_study_ships_paper_lines_tracker_and_its_base():
     # If paper_line's [controller] changes, catalog/lspi-tuning.toml's "shipped" and "base" must follow.
     line = load_scenario("paper_line")
     controllers = {c.label: c for c in load_study("lspi-tuning").controllers}
-    assert dict(controllers["shipped"].options) == dict(line.controller_options)
+    assert tracker_options_from_table(controllers["shipped"].options) == line.controller_options
     base_kind, base_options = base_controller(line.controller_options)
-    assert (controllers["base"].kind, dict(controllers["base"].options)) == (base_kind, base_options)
+    assert controllers["base"].kind == base_kind
+    assert from_mapping(PDOptions, controllers["base"].options, "controller") == base_options
 
 
 def test_held_out_figure8_flies_paper_lines_tracker_at_its_rate():
     line, held_out = load_scenario("paper_line"), load_scenario("paper_figure8")
     assert held_out.trajectory["kind"] == "figure8"
-    assert (held_out.controller_kind, dict(held_out.controller_options)) == (line.controller_kind,
-                                                                             dict(line.controller_options))
+    assert (held_out.controller_kind, held_out.controller_options) == (line.controller_kind, line.controller_options)
     assert (held_out.control_dt_s, held_out.duration_s, held_out.settle_s) == (line.control_dt_s, line.duration_s,
                                                                                line.settle_s)
 
@@ -82,24 +85,25 @@ def test_learning_off_flies_the_trackers_pd_base_with_its_gains():
     line = load_scenario("paper_line")
     base = learning_off(line)
     assert base.controller_kind == "pd"
-    assert dict(base.controller_options) == {"feedforward": False}
+    assert base.controller_options == PDOptions(feedforward=False)
     assert (base.noise, base.trajectory) == (line.noise, line.trajectory)
 
 
 def test_base_controller_reads_a_base_table_with_its_kind():
-    assert base_controller({"base": {"kind": "lqr", "q_pos": 2.0}, "gamma": 0.9}) == ("lqr", {"q_pos": 2.0})
-    assert base_controller({"base": "lqr", "base_options": {"q_pos": 2.0}}) == ("lqr", {"q_pos": 2.0})
+    options = tracker_options_from_table({"base": {"kind": "lqr", "q_load": 2.0}, "gamma": 0.9})
+    assert base_controller(options) == ("lqr", LQROptions(q_load=2.0))
+    options = tracker_options_from_table({"base": "lqr", "base_options": {"q_load": 2.0}})
+    assert base_controller(options) == ("lqr", LQROptions(q_load=2.0))
 
 
 def test_base_controller_of_a_pd_base_joins_top_level_gains_and_base_options():
     options = {"feedforward": False, "base": "pd", "base_options": {"kp_xy": 3.0}, "gamma": 0.9}
-    assert base_controller(options) == ("pd", {"feedforward": False, "kp_xy": 3.0})
+    assert base_controller(tracker_options_from_table(options)) == ("pd", PDOptions(feedforward=False, kp_xy=3.0))
 
 
 def _tracker_scenario(base):
     line = load_scenario("paper_line").replace(duration_s=1.0, settle_s=0.5)
-    options = {k: v for k, v in line.controller_options.items() if k != "feedforward"}
-    return line.replace(controller_options={**options, "base": base})
+    return line.replace(controller_options={**line.controller_table(), "base": base})
 
 
 def test_learning_off_of_a_pd_base_has_the_trackers_pd_gains():

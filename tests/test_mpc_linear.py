@@ -144,7 +144,7 @@ def test_tracks_the_line_on_the_nominal_nonlinear_plant_within_2_mm():
     ({"horizn": 10}, r"\[controller\] unknown key 'horizn'"),
     ({"model": "quadratic"}, r"\[controller\] model must be one of linear, nonlinear"),
     ({"max_swing_deg": -1.0}, r"\[controller\] max_swing_deg must lie in"),
-    ({"max_jerk_mps3": "fast"}, r"\[controller\] max_jerk_mps3 must be a positive number"),
+    ({"max_jerk_mps3": "fast"}, r"\[controller\] max_jerk_mps3 must be a finite number, got 'fast'"),
 ])
 def test_bad_options_are_config_errors_naming_the_controller_table(options, message):
     with pytest.raises(ConfigError, match=message):

@@ -102,8 +102,8 @@ def test_nonlinear_model_removes_the_cable_mismatch_offset_too(cable_length_m):
 def test_offset_free_options_are_validated_naming_the_key():
     for options, message in [
         ({"offset_free": "yes"}, r"\[controller\] offset_free"),
-        ({"observer_position_std_m": -0.1}, r"\[controller\] observer_position_std_m must be a positive"),
-        ({"observer_offset_psd_m2ps": float("nan")}, r"\[controller\] observer_offset_psd_m2ps must be finite"),
+        ({"observer_position_std_m": -0.1}, r"\[controller\] observer_position_std_m must be positive, got -0.1"),
+        ({"observer_offset_psd_m2ps": float("nan")}, r"\[controller\] observer_offset_psd_m2ps must be a finite number, got nan"),
         ({"observer_disturbance_psd_m2ps5": 0.0}, r"\[controller\] observer_disturbance_psd_m2ps5 must be"),
     ]:
         with pytest.raises(ConfigError, match=message):

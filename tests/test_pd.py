@@ -65,8 +65,8 @@ def test_registry_builds_pd_on_the_nominal_cable_length():
 
 
 @pytest.mark.parametrize("options, message", [
-    ({"kd_xy": 0.0}, "PDOptions.kd_xy must be positive"),
-    ({"max_accel_mps2": -1.0}, "PDOptions.max_accel_mps2 must be positive"),
+    ({"kd_xy": 0.0}, r"\[controller\] kd_xy must be positive, got 0.0"),
+    ({"max_accel_mps2": -1.0}, r"\[controller\] max_accel_mps2 must be positive, got -1.0"),
     ({"gain": 1.0}, "unknown key 'gain'"),
 ])
 def test_bad_gains_are_refused(options, message):

@@ -133,10 +133,10 @@ def test_registry_builds_pid_from_the_model_not_the_plant():
 
 
 @pytest.mark.parametrize("options, message", [
-    ({"ki_z": -1.0}, r"\[controller\] PIDOptions.ki_z must be >= 0"),
-    ({"ki_xy": float("nan")}, r"\[controller\] ki_xy must be finite"),
-    ({"max_integral_mps2": 0.0}, r"\[controller\] PIDOptions.max_integral_mps2 must be positive"),
-    ({"kd_z": -2.0}, r"\[controller\] PDOptions.kd_z must be positive"),
+    ({"ki_z": -1.0}, r"\[controller\] ki_z must be >= 0, got -1.0"),
+    ({"ki_xy": float("nan")}, r"\[controller\] ki_xy must be a finite number, got nan"),
+    ({"max_integral_mps2": 0.0}, r"\[controller\] max_integral_mps2 must be positive, got 0.0"),
+    ({"kd_z": -2.0}, r"\[controller\] kd_z must be positive, got -2.0"),
     ({"ki": 1.0}, r"\[controller\] unknown key 'ki'"),
 ])
 def test_bad_options_are_refused_in_one_line(options, message):

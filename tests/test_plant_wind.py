@@ -113,10 +113,10 @@ def test_gust_free_wind_is_the_mean():
 
 
 @pytest.mark.parametrize("kwargs, message", [
-    ({"mean_mps": (1.0, 2.0)}, "mean_mps must have 3 entries"),
+    ({"mean_mps": (1.0, 2.0)}, r"WindParams.mean_mps must be a list of 3 numbers, got \(1.0, 2.0\)"),
     ({"gust_std_mps": -0.1}, "gust_std_mps must be >= 0"),
     ({"gust_time_constant_s": 0.0}, "gust_time_constant_s must be positive"),
-    ({"mean_mps": (0.0, float("nan"), 0.0)}, "mean_mps must be a finite number"),
+    ({"mean_mps": (0.0, float("nan"), 0.0)}, "WindParams.mean_mps must be a list of 3 finite numbers"),
 ])
 def test_bad_wind_is_refused(kwargs, message):
     with pytest.raises(ValueError, match=message):

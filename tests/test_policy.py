@@ -162,5 +162,5 @@ def test_a_policy_that_goes_non_finite_in_flight_is_a_one_line_error(tmp_path, c
 def test_a_bad_base_is_a_one_line_error():
     with pytest.raises(ConfigError, match=r"^\[controller\] base must be 'none' or another controller kind than 'policy'$"):
         make_controller("policy", {"base": "policy"})
-    with pytest.raises(ConfigError, match=r"^\[controller.base\] PD\w*\.kp_xy must be positive"):
+    with pytest.raises(ConfigError, match=r"^\[controller.base\] kp_xy must be positive, got -1.0$"):
         make_controller("policy", {"base": {"kind": "pd", "kp_xy": -1.0}})

@@ -50,22 +50,22 @@ MALFORMED = [
     ("unknown trajectory key", {"trajectory": {"kind": "circle", "radius": 1.0}},
      "[trajectory] unknown key 'radius' (known: center, period_s, radius_m)"),
     ("negative radius", {"trajectory": {"kind": "circle", "radius_m": -1.0}}, "[trajectory] radius_m must be positive, got -1.0"),
-    ("short trajectory point", {"trajectory": {"kind": "line", "start": [0.0, 0.0]}}, "[trajectory] start must have 3 entries, got 2"),
+    ("short trajectory point", {"trajectory": {"kind": "line", "start": [0.0, 0.0]}}, "[trajectory] start must be a list of 3 numbers, got [0.0, 0.0]"),
     ("events not an array", {"events": {"t_s": 1.0}}, "events must be an array of tables ([[events]])"),
     ("event without time", {"events": [{"cable_length_m": 0.5}]}, "[events #1] missing key 't_s'"),
     ("event changing nothing", {"events": [{"t_s": 1.0}]}, "[events #1] PlantEvent needs cable_length_m or load_mass_kg"),
     ("negative event cable", {"events": [{"t_s": 1.0, "load_mass_kg": 0.05}, {"t_s": 1.5, "cable_length_m": -0.5}]},
-     "[events #2] PlantEvent.cable_length_m must be positive, got -0.5"),
+     "[events #2] cable_length_m must be positive, got -0.5"),
     ("unknown event key", {"events": [{"t_s": 1.0, "rope_m": 0.5}]}, "[events #1] unknown key 'rope_m'"),
     ("event after the end", {"events": [{"t_s": 5.0, "cable_length_m": 0.5}]},
      "[events #1] t_s = 5.0 is after the end of the episode (2.0 s)"),
     ("unknown noise key", {"noise": {"gps_std": 0.1}}, "[noise] unknown key 'gps_std' (known: dropout_prob,"),
     ("negative noise", {"noise": {"swing_angle_std_rad": -0.01}},
-     "[noise] SensorNoise.swing_angle_std_rad must be a finite number >= 0, got -0.01"),
-    ("certain dropout", {"noise": {"dropout_prob": 1.0}}, "[noise] SensorNoise.dropout_prob must be below 1, got 1.0"),
-    ("fractional latency", {"noise": {"latency_steps": 1.5}}, "[noise] latency_steps must be an integer, got 1.5"),
-    ("noise as a word", {"noise": {"quad_position_std_m": "small"}}, "[noise] quad_position_std_m must be a number, got 'small'"),
-    ("infinite noise", {"noise": {"quad_position_std_m": float("inf")}}, "[noise] quad_position_std_m must be finite, got inf"),
+     "[noise] swing_angle_std_rad must be >= 0, got -0.01"),
+    ("certain dropout", {"noise": {"dropout_prob": 1.0}}, "[noise] dropout_prob must lie in [0, 1), got 1.0"),
+    ("fractional latency", {"noise": {"latency_steps": 1.5}}, "[noise] latency_steps must be an integer >= 0, got 1.5"),
+    ("noise as a word", {"noise": {"quad_position_std_m": "small"}}, "[noise] quad_position_std_m must be a finite number, got 'small'"),
+    ("infinite noise", {"noise": {"quad_position_std_m": float("inf")}}, "[noise] quad_position_std_m must be a finite number, got inf"),
     ("unknown wind key", {"wind": {"speed": 1.0}}, "[wind] unknown key 'speed' (known: gust_std_mps,"),
     ("short wind vector", {"wind": {"mean_mps": [1.0, 2.0]}}, "[wind] mean_mps must be a list of 3 numbers, got [1.0, 2.0]"),
 ]
@@ -106,20 +106,18 @@ def test_override_through_a_value_that_is_not_a_table():
 
 @pytest.mark.parametrize("options, message", [
     ({"kind": "pd", "kp": 3.0}, "[controller] unknown key 'kp' (known: feedforward,"),
-    ({"kind": "pd", "kp_xy": -3.0}, "[controller] PDOptions.kp_xy must be positive, got -3.0"),
+    ({"kind": "pd", "kp_xy": -3.0}, "[controller] kp_xy must be positive, got -3.0"),
     ({"kind": "pd", "feedforward": 1}, "[controller] feedforward must be true or false, got 1"),
 ])
-def test_bad_controller_options_are_named_when_the_controller_is_built(options, message):
-    scenario = scenario_from_dict({**VALID, "controller": options})
+def test_bad_controller_options_are_named_when_the_scenario_is_read(options, message):
     with pytest.raises(ConfigError) as info:
-        scenario.build_controller()
+        scenario_from_dict({**VALID, "controller": options})
     assert str(info.value).startswith(message), str(info.value)
 
 
 def test_pass_through_estimator_refuses_options():
-    scenario = scenario_from_dict({**VALID, "estimator": {"kind": "none", "q": 3.0}})
     with pytest.raises(ConfigError, match=re.escape("[estimator] kind 'none' takes no options, got 'q'")):
-        scenario.build_estimator()
+        scenario_from_dict({**VALID, "estimator": {"kind": "none", "q": 3.0}})
 
 
 def test_invalid_toml_names_the_file(tmp_path):

@@ -9,7 +9,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from slungload.controllers import PDController
+from slungload.controllers import PDController, PDOptions
 from slungload.plant import HUMMINGBIRD, PlantEvent, SensorNoise, WindParams
 from slungload.studies import load_scenario, scenario_from_dict, shipped_scenarios
 from slungload.studies.scenario import set_dotted
@@ -55,7 +55,7 @@ def test_controller_is_told_the_model_not_the_plant():
 
 def test_controller_options_may_sit_in_a_kind_subtable():
     s = scenario_from_dict({**MINIMAL, "controller": {"kind": "pd", "pd": {"kp_xy": 6.0}}})
-    assert s.controller_options == {"kp_xy": 6.0}
+    assert s.controller_options == PDOptions(kp_xy=6.0)
     assert s.build_controller().options.kp_xy == 6.0
 
 
@@ -74,7 +74,7 @@ def test_dotted_overrides_replace_values_before_validation():
     s = scenario_from_dict(RICH, {"plant.cable_length_m": 0.4, "seed": 3, "controller.kp_xy": 2.0,
                                   "noise.dropout_prob": 0.0})
     assert s.plant.cable_length_m == 0.4 and s.seed == 3
-    assert s.controller_options["kp_xy"] == 2.0 and s.noise.dropout_prob == 0.0
+    assert s.controller_options.kp_xy == 2.0 and s.noise.dropout_prob == 0.0
     assert s.model.cable_length_m == 0.62  # overriding the plant leaves the model alone
 
 
@@ -114,7 +114,9 @@ def test_resolved_dict_holds_every_default():
     assert names <= set(d["plant"]) and names <= set(d["model"])
     assert set(d["noise"]) == {f.name for f in dataclasses.fields(SensorNoise)}
     assert set(d["wind"]) == {f.name for f in dataclasses.fields(WindParams)}
-    assert d["plant"]["preset"] == "hummingbird" and d["controller"] == {"kind": "pd"}
+    assert d["plant"]["preset"] == "hummingbird"
+    assert d["controller"] == {"kind": "pd", **dataclasses.asdict(PDOptions())} and d["estimator"] == {"kind": "none"}
+    assert d["schema"] == 1
 
 
 def test_shipped_line_scenario_is_the_papers_line():

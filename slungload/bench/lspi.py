@@ -33,6 +33,7 @@ this code's mean over the baseline's mean in the same round.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import time
@@ -211,10 +212,10 @@ def compiled_against_interpreted(scenario: Any, steps: int, block: int = 500) ->
     """
     estimates = _replayed_estimates(scenario)
     reference = scenario.reference()
-    options = dict(scenario.controller_options)
     trackers = {}
     for path in ("compiled", "interpreted"):
-        tracker = with_controller(scenario, "lspi", {**options, "step": path}).build_controller()
+        options = dataclasses.replace(scenario.controller_options, step=path)
+        tracker = with_controller(scenario, "lspi", options).build_controller()
         tracker.reset(np.random.default_rng(0))
         trackers[path] = tracker
     times = {path: np.empty(steps) for path in trackers}

@@ -54,8 +54,11 @@ headline noise 190 mm of z error (29 mm xy), against 0.79 mm (1.57 mm) with ``ka
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Annotated
+
 import numpy as np
 
+from slungload.constraints import Checked, positive
 from slungload.controllers.base import Controller, check_estimate
 from slungload.controllers.registry import ControllerKind, register_controller
 from slungload.estimate import Estimate
@@ -79,7 +82,7 @@ def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 @dataclass(frozen=True)
-class GeometricOptions:
+class GeometricOptions(Checked):
     """Gains of `GeometricController` per unit mass (module docstring) and the command bound.
 
     Parameters
@@ -94,17 +97,12 @@ class GeometricOptions:
         Bound on each command entry (m/s^2), > 0.
     """
 
-    kp_load: float = 4.0
-    kd_load: float = 3.6
-    kp_cable: float = 64.0
-    kd_cable: float = 16.0
+    kp_load: Annotated[float, positive()] = 4.0
+    kd_load: Annotated[float, positive()] = 3.6
+    kp_cable: Annotated[float, positive()] = 64.0
+    kd_cable: Annotated[float, positive()] = 16.0
     cable_feedforward: bool = True
-    max_accel_mps2: float = 15.0
-
-    def __post_init__(self) -> None:
-        for name in ("kp_load", "kd_load", "kp_cable", "kd_cable", "max_accel_mps2"):
-            if not getattr(self, name) > 0:
-                raise ValueError(f"GeometricOptions.{name} must be positive, got {getattr(self, name)!r}")
+    max_accel_mps2: Annotated[float, positive()] = 15.0
 
 
 def desired_cable(force_n: np.ndarray) -> np.ndarray:

@@ -34,9 +34,12 @@ the z error measured at 0.4 m was 101 mm instead of 0.5 mm).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Annotated
+
 import numpy as np
 import scipy.linalg
 
+from slungload.constraints import Checked, nonnegative, positive
 from slungload.controllers.base import Controller, check_estimate
 from slungload.controllers.integral import STATE_NAMES, ClampedIntegral
 from slungload.controllers.lqr import (
@@ -62,7 +65,7 @@ __all__ = [
 
 
 @dataclass(frozen=True)
-class LQIOptions:
+class LQIOptions(Checked):
     """Options of `LQIController`: the LQR's `LQROptions` and the integral states.
 
     Parameters
@@ -78,16 +81,9 @@ class LQIOptions:
     """
 
     lqr: LQROptions = LQROptions()
-    q_int_xy: float = 100.0
-    q_int_z: float = 100.0
-    max_integral_mps2: float = 8.0
-
-    def __post_init__(self) -> None:
-        for name in ("q_int_xy", "q_int_z"):
-            if not getattr(self, name) >= 0:
-                raise ValueError(f"LQIOptions.{name} must be >= 0, got {getattr(self, name)!r}")
-        if not self.max_integral_mps2 > 0:
-            raise ValueError(f"LQIOptions.max_integral_mps2 must be positive, got {self.max_integral_mps2!r}")
+    q_int_xy: Annotated[float, nonnegative()] = 100.0
+    q_int_z: Annotated[float, nonnegative()] = 100.0
+    max_integral_mps2: Annotated[float, positive()] = 8.0
 
 
 def augmented_model(axis: AxisLQR) -> tuple[np.ndarray, np.ndarray]:

@@ -35,10 +35,11 @@ never from the true plant.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import Annotated, Any
 
 import numpy as np
 
+from slungload.constraints import Checked, nonnegative, positive
 from slungload.controllers.base import Controller, check_estimate
 from slungload.controllers.registry import ControllerKind, register_controller
 from slungload.estimate import Estimate
@@ -63,7 +64,7 @@ __all__ = [
 
 
 @dataclass(frozen=True)
-class LQROptions:
+class LQROptions(Checked):
     """LQR weights (see the module docstring for the reasoning) and the command bound.
 
     Parameters
@@ -81,22 +82,14 @@ class LQROptions:
         Bound on each command entry (m/s^2), > 0.
     """
 
-    q_load: float = 100.0
-    q_swing: float = 100.0
-    q_swing_rate: float = 4.0
-    r_accel: float = 0.25
-    q_z: float = 100.0
-    q_z_rate: float = 4.0
-    r_z: float = 0.25
-    max_accel_mps2: float = 15.0
-
-    def __post_init__(self) -> None:
-        for name in ("q_load", "r_accel", "q_z", "r_z", "max_accel_mps2"):
-            if not getattr(self, name) > 0:
-                raise ValueError(f"{name} must be positive, got {getattr(self, name)!r}")
-        for name in ("q_swing", "q_swing_rate", "q_z_rate"):
-            if not getattr(self, name) >= 0:
-                raise ValueError(f"{name} must be >= 0, got {getattr(self, name)!r}")
+    q_load: Annotated[float, positive()] = 100.0
+    q_swing: Annotated[float, nonnegative()] = 100.0
+    q_swing_rate: Annotated[float, nonnegative()] = 4.0
+    r_accel: Annotated[float, positive()] = 0.25
+    q_z: Annotated[float, positive()] = 100.0
+    q_z_rate: Annotated[float, nonnegative()] = 4.0
+    r_z: Annotated[float, positive()] = 0.25
+    max_accel_mps2: Annotated[float, positive()] = 15.0
 
 
 @dataclass(frozen=True)

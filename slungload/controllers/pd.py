@@ -13,8 +13,11 @@ correction on top of exactly this controller.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Annotated
+
 import numpy as np
 
+from slungload.constraints import Checked, positive
 from slungload.controllers.base import Controller, check_estimate
 from slungload.controllers.registry import ControllerKind, register_controller
 from slungload.estimate import Estimate
@@ -28,7 +31,7 @@ __all__ = [
 
 
 @dataclass(frozen=True)
-class PDOptions:
+class PDOptions(Checked):
     """Gains and the command bound of `PDController` (scenario ``[controller]`` keys).
 
     Parameters
@@ -43,17 +46,12 @@ class PDOptions:
         Bound on each command entry (m/s^2), > 0.
     """
 
-    kp_xy: float = 4.0
-    kd_xy: float = 3.6
-    kp_z: float = 9.0
-    kd_z: float = 6.0
+    kp_xy: Annotated[float, positive()] = 4.0
+    kd_xy: Annotated[float, positive()] = 3.6
+    kp_z: Annotated[float, positive()] = 9.0
+    kd_z: Annotated[float, positive()] = 6.0
     feedforward: bool = True
-    max_accel_mps2: float = 15.0
-
-    def __post_init__(self) -> None:
-        for name in ("kp_xy", "kd_xy", "kp_z", "kd_z", "max_accel_mps2"):
-            if not getattr(self, name) > 0:
-                raise ValueError(f"PDOptions.{name} must be positive, got {getattr(self, name)!r}")
+    max_accel_mps2: Annotated[float, positive()] = 15.0
 
 
 class PDController(Controller):

@@ -31,8 +31,11 @@ the vehicle, ``s^3 + K_d s^2 + K_p s + K_i`` (Routh: stable for ``K_i < K_p K_d`
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Annotated
+
 import numpy as np
 
+from slungload.constraints import Checked, nonnegative, positive
 from slungload.controllers.base import Controller, check_estimate
 from slungload.controllers.integral import STATE_NAMES, ClampedIntegral
 from slungload.controllers.pd import PDOptions
@@ -48,7 +51,7 @@ __all__ = [
 
 
 @dataclass(frozen=True)
-class PIDOptions:
+class PIDOptions(Checked):
     """Options of `PIDController`: the PD part's `PDOptions` and the integral action.
 
     Parameters
@@ -63,16 +66,9 @@ class PIDOptions:
     """
 
     pd: PDOptions = PDOptions()
-    ki_xy: float = 0.2
-    ki_z: float = 3.0
-    max_integral_mps2: float = 3.0
-
-    def __post_init__(self) -> None:
-        for name in ("ki_xy", "ki_z"):
-            if not getattr(self, name) >= 0:
-                raise ValueError(f"PIDOptions.{name} must be >= 0, got {getattr(self, name)!r}")
-        if not self.max_integral_mps2 > 0:
-            raise ValueError(f"PIDOptions.max_integral_mps2 must be positive, got {self.max_integral_mps2!r}")
+    ki_xy: Annotated[float, nonnegative()] = 0.2
+    ki_z: Annotated[float, nonnegative()] = 3.0
+    max_integral_mps2: Annotated[float, positive()] = 3.0
 
 
 class PIDController(Controller):

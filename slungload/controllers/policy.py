@@ -19,14 +19,15 @@ import importlib.util
 import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable, Mapping
+from typing import Annotated, Any, Callable, Mapping
 
 import numpy as np
 
 from slungload.config import from_mapping
+from slungload.constraints import Checked, Constraint, positive
 from slungload.controllers.base import Controller, check_estimate
-from slungload.controllers.registry import (CONTROLLERS, ControllerKind, controller_kind_of, controller_kinds,
-                                            register_controller)
+from slungload.controllers.registry import (CONTROLLERS, ControllerKind, base_options, controller_kind_of,
+                                            controller_kinds, register_controller)
 from slungload.errors import ConfigError
 from slungload.estimate import Estimate
 from slungload.plant.params import PlantParams
@@ -99,10 +100,11 @@ def zero_policy(observation: np.ndarray) -> np.ndarray:
 
 
 _ZERO_POLICY = f"{__name__}:zero_policy"
+_FUNCTION_SPEC = Constraint("be 'module:function' or 'path/to/file.py:function'", lambda v: ":" in v)
 
 
 @dataclass(frozen=True)
-class PolicyOptions:
+class PolicyOptions(Checked):
     """Options of `PolicyController` (scenario ``[controller]`` keys of kind "policy"), which
     the Gymnasium environment's action takes as well. SI units.
 
@@ -130,25 +132,11 @@ class PolicyOptions:
     far.
     """
 
-    function: str = _ZERO_POLICY
-    base: Any = None
-    max_accel_mps2: float = 15.0
-    residual_limit_mps2: float = 1.0
+    function: Annotated[str, _FUNCTION_SPEC] = _ZERO_POLICY
+    base: Annotated[Any, base_options("policy", none=True)] = None
+    max_accel_mps2: Annotated[float, positive()] = 15.0
+    residual_limit_mps2: Annotated[float, positive()] = 1.0
     normalize_action: bool = True
-
-    def __post_init__(self) -> None:
-        for name in ("max_accel_mps2", "residual_limit_mps2"):
-            if not getattr(self, name) > 0:
-                raise ValueError(f"{name} must be positive, got {getattr(self, name)!r}")
-        if not isinstance(self.function, str) or ":" not in self.function:
-            raise ValueError(f"function must be 'module:function' or 'path/to/file.py:function', got {self.function!r}")
-        if self.base is not None:
-            try:
-                kind, _ = controller_kind_of(self.base)
-            except ValueError as exc:
-                raise ValueError(f"base: {exc}") from None
-            if kind == "policy":
-                raise ValueError("base must be 'none' or another controller kind than 'policy'")
 
     @property
     def action_bound_mps2(self) -> float:

@@ -6,6 +6,7 @@ from dataclasses import dataclass
 from typing import Any, Callable, Mapping
 
 from slungload.config import from_mapping
+from slungload.constraints import Constraint
 from slungload.controllers.base import Controller
 from slungload.plant.params import HUMMINGBIRD, PlantParams
 from slungload.registry import Registry
@@ -19,6 +20,7 @@ __all__ = [
     "controller_kinds",
     "check_controller_kind",
     "controller_kind_of",
+    "base_options",
     "make_controller",
 ]
 
@@ -82,6 +84,23 @@ class ControllerKind:
         """
         return self.parse(table, where) if self.parse is not None else from_mapping(self.options, table, where)
 
+    def build(self, options: Any, context: ControllerContext) -> Controller:
+        """The controller of built `options` in `context`.
+
+        Parameters
+        ----------
+        options : object
+            An instance of `options`.
+        context : ControllerContext
+            Nominal model and control period.
+
+        Returns
+        -------
+        Controller
+            The built controller.
+        """
+        return self.controller(context.model, context.control_dt_s, options)  # type: ignore[call-arg]
+
     def __call__(self, table: Mapping[str, Any], context: ControllerContext) -> Controller:
         """The controller a scenario table and `context` describe.
 
@@ -97,7 +116,7 @@ class ControllerKind:
         Controller
             The built controller.
         """
-        return self.controller(context.model, context.control_dt_s, self.options_from_table(table))  # type: ignore[call-arg]
+        return self.build(self.options_from_table(table), context)
 
 
 def register_controller(kind: str, factory: ControllerFactory) -> None:
@@ -154,6 +173,33 @@ def controller_kind_of(options: Any) -> tuple[str, ControllerKind]:
         if isinstance(factory, ControllerKind) and type(options) is factory.options:
             return kind, factory
     raise ValueError(f"{type(options).__name__} are not the options of a controller kind")
+
+
+def base_options(other_than: str, *, none: bool = False) -> Constraint:
+    """The constraint of a field holding a base controller's options (an ``Any`` field).
+
+    Parameters
+    ----------
+    other_than : str
+        The kind that may not be its own base.
+    none : bool
+        Whether None (no base) is allowed.
+
+    Returns
+    -------
+    Constraint
+        The options of a registered kind other than `other_than` (`controller_kind_of`).
+    """
+    def test(value: Any) -> bool:
+        if value is None:
+            return none
+        try:
+            return controller_kind_of(value)[0] != other_than
+        except ValueError:
+            return False
+
+    nothing = "None or " if none else ""
+    return Constraint(f"be {nothing}the options of a controller kind other than {other_than!r}", test)
 
 
 def make_controller(kind: str, options: Mapping[str, Any] | None = None,

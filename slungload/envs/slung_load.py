@@ -13,7 +13,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Annotated, Any, Mapping
 
 import gymnasium as gym
 import numpy as np
@@ -21,6 +21,7 @@ from gymnasium import spaces
 
 from slungload.closed_loop import ClosedLoop
 from slungload.config import from_mapping
+from slungload.constraints import Checked, nonnegative
 from slungload.controllers.lspi import LSPITrackerOptions, tracking_reward
 from slungload.controllers.policy import OBSERVATION_BOUNDS, PolicyController, observation_vector, policy_options
 from slungload.errors import ConfigError
@@ -31,7 +32,7 @@ __all__ = ["RewardOptions", "SlungLoadEnv"]
 
 
 @dataclass(frozen=True)
-class RewardOptions:
+class RewardOptions(Checked):
     """Weights of the reward, the LSPI tracker's per axis summed over x, y and z
     (`slungload.controllers.lspi.tracking_reward`, defaults those of `LSPITrackerOptions`)::
 
@@ -46,15 +47,10 @@ class RewardOptions:
     steps in 40 s at 50 Hz: 20).
     """
 
-    error_weight: float = LSPITrackerOptions.error_weight
-    swing_weight: float = LSPITrackerOptions.swing_weight
-    action_weight: float = LSPITrackerOptions.action_weight
-    divergence_penalty: float = 100.0
-
-    def __post_init__(self) -> None:
-        for name in ("error_weight", "swing_weight", "action_weight", "divergence_penalty"):
-            if not getattr(self, name) >= 0:
-                raise ValueError(f"{name} must be >= 0, got {getattr(self, name)!r}")
+    error_weight: Annotated[float, nonnegative()] = LSPITrackerOptions.error_weight
+    swing_weight: Annotated[float, nonnegative()] = LSPITrackerOptions.swing_weight
+    action_weight: Annotated[float, nonnegative()] = LSPITrackerOptions.action_weight
+    divergence_penalty: Annotated[float, nonnegative()] = 100.0
 
 
 class SlungLoadEnv(gym.Env[np.ndarray, np.ndarray]):
@@ -120,7 +116,7 @@ class SlungLoadEnv(gym.Env[np.ndarray, np.ndarray]):
         elif not randomize:
             self.scenario = self.scenario.replace(randomize={})
         if base_options is None:
-            base_options = dict(self.scenario.controller_options) if base == self.scenario.controller_kind else {}
+            base_options = self.scenario.controller_table() if base == self.scenario.controller_kind else {}
         self.options = policy_options({"base": base, "base_options": dict(base_options) if base != "none" else {},
                                        "max_accel_mps2": max_accel_mps2, "residual_limit_mps2": residual_limit_mps2,
                                        "normalize_action": normalize_action}, "env")

@@ -12,6 +12,7 @@ from slungload.estimation.passthrough import PassThroughEstimator, PassThroughOp
 from slungload.estimation.registry import (
     ESTIMATORS,
     EstimatorContext,
+    EstimatorKind,
     check_estimator_kind,
     estimator_kinds,
     make_estimator,
@@ -20,6 +21,6 @@ from slungload.estimation.registry import (
 
 __all__ = [
     "ESTIMATORS",
-    "Estimate", "Estimator", "EstimatorContext", "KalmanEstimator", "KalmanOptions", "PassThroughEstimator", "PassThroughOptions",
+    "Estimate", "Estimator", "EstimatorContext", "EstimatorKind", "KalmanEstimator", "KalmanOptions", "PassThroughEstimator", "PassThroughOptions",
     "UKFEstimator", "UKFOptions", "check_estimator_kind", "estimator_kinds", "make_estimator", "register_estimator",
 ]

@@ -25,19 +25,18 @@ position and swing with zero rates.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
-from typing import Any, Mapping
+from typing import Annotated
 
 import numpy as np
 from filterpy.kalman import KalmanFilter
 
-from slungload.config import from_mapping
+from slungload.constraints import Checked, positive
 from slungload.estimate import Estimate
 from slungload.estimation.filtering import RecursiveFilterEstimator
 from slungload.plant.swing_geometry import load_from_quad
 from slungload.plant.process_noise import horizontal_process_noise, vertical_process_noise
-from slungload.estimation.registry import EstimatorContext, register_estimator
+from slungload.estimation.registry import EstimatorKind, register_estimator
 from slungload.plant.linear_model import horizontal_axis_model, vertical_axis_model
 from slungload.plant.params import HUMMINGBIRD, PlantParams
 from slungload.plant.sensors import Observation, SensorNoise
@@ -51,7 +50,7 @@ __all__ = [
 
 
 @dataclass(frozen=True)
-class KalmanOptions:
+class KalmanOptions(Checked):
     """Tuning of `KalmanEstimator`, and of `UKFEstimator` as ``UKFOptions.kalman``
     (scenario table ``[estimator]``).
 
@@ -77,18 +76,11 @@ class KalmanOptions:
     (0.074 against 0.042 rad/s) and a 24% larger swing error.
     """
 
-    accel_psd_m2ps3: float = 0.01
-    swing_psd_rad2ps3: float = 0.001
-    initial_velocity_std_mps: float = 0.5
-    initial_swing_rate_std_radps: float = 0.5
-    min_measurement_std: float = 1e-4
-
-    def __post_init__(self) -> None:
-        for name in ("accel_psd_m2ps3", "swing_psd_rad2ps3", "initial_velocity_std_mps",
-                     "initial_swing_rate_std_radps", "min_measurement_std"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not (math.isfinite(value) and value > 0):
-                raise ValueError(f"{name} must be a positive finite number, got {value!r}")
+    accel_psd_m2ps3: Annotated[float, positive()] = 0.01
+    swing_psd_rad2ps3: Annotated[float, positive()] = 0.001
+    initial_velocity_std_mps: Annotated[float, positive()] = 0.5
+    initial_swing_rate_std_radps: Annotated[float, positive()] = 0.5
+    min_measurement_std: Annotated[float, positive()] = 1e-4
 
 
 _POS_ROW = np.array([[1.0, 0.0, 0.0, 0.0]])
@@ -293,9 +285,4 @@ class KalmanEstimator(RecursiveFilterEstimator):
         )
 
 
-def _make_kalman(options: Mapping[str, Any], context: EstimatorContext) -> KalmanEstimator:
-    return KalmanEstimator(context.model, context.control_dt_s, context.noise,
-                           from_mapping(KalmanOptions, options, "estimator"))
-
-
-register_estimator("kalman", _make_kalman)
+register_estimator("kalman", EstimatorKind(KalmanEstimator, KalmanOptions))

@@ -12,9 +12,10 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from slungload.constraints import Checked
 from slungload.errors import ConfigError
 from slungload.estimation.base import Estimate, Estimator, check_inputs, check_state
-from slungload.estimation.registry import EstimatorContext, register_estimator
+from slungload.estimation.registry import EstimatorKind, register_estimator
 from slungload.plant.params import HUMMINGBIRD, PlantParams
 from slungload.plant.sensors import Observation, SensorNoise
 
@@ -28,7 +29,7 @@ _SIZES = {"quad_position_m": 3, "quad_velocity_mps": 3, "load_position_m": 3, "s
 
 
 @dataclass(frozen=True)
-class PassThroughOptions:
+class PassThroughOptions(Checked):
     """Options of `PassThroughEstimator`: it has none (kind "none" takes no keys); the
     class keeps its constructor the one every estimator has."""
 
@@ -143,10 +144,10 @@ class PassThroughEstimator(Estimator):
         )
 
 
-def _make_none(options: Mapping[str, Any], context: EstimatorContext) -> PassThroughEstimator:
-    if options:
-        raise ConfigError(f"[estimator] kind 'none' takes no options, got {sorted(options)[0]!r}")
-    return PassThroughEstimator(context.model, context.control_dt_s, context.noise)
+def _options(table: Mapping[str, Any], where: str) -> PassThroughOptions:
+    if table:
+        raise ConfigError(f"[{where}] kind 'none' takes no options, got {sorted(table)[0]!r}")
+    return PassThroughOptions()
 
 
-register_estimator("none", _make_none)
+register_estimator("none", EstimatorKind(PassThroughEstimator, PassThroughOptions, _options))

@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any, Callable, Mapping
 
+from slungload.config import from_mapping
 from slungload.estimation.base import Estimator
 from slungload.plant.params import HUMMINGBIRD, PlantParams
 from slungload.plant.sensors import SensorNoise
@@ -14,6 +15,7 @@ __all__ = [
     "EstimatorContext",
     "EstimatorFactory",
     "ESTIMATORS",
+    "EstimatorKind",
     "register_estimator",
     "estimator_kinds",
     "check_estimator_kind",
@@ -43,6 +45,78 @@ class EstimatorContext:
 EstimatorFactory = Callable[[Mapping[str, Any], EstimatorContext], Estimator]
 ESTIMATORS: Registry[Estimator, EstimatorContext] = Registry("estimator", EstimatorContext)
 """Every estimator kind; the functions below are its methods under their public names."""
+
+
+@dataclass(frozen=True)
+class EstimatorKind:
+    """An estimator kind built the one way every shipped kind is:
+    ``estimator(model, control_dt_s, noise, options)``; it is the factory `register_estimator` takes.
+
+    Parameters
+    ----------
+    estimator : type
+        The `Estimator` subclass.
+    options : type
+        Its options dataclass.
+    parse : callable, optional
+        ``parse(table, where)`` builds the options from a scenario table named ``[where]``
+        in messages; by default `slungload.config.from_mapping`.
+    """
+
+    estimator: type[Estimator]
+    options: type
+    parse: Callable[[Mapping[str, Any], str], Any] | None = None
+
+    def options_from_table(self, table: Mapping[str, Any], where: str = "estimator") -> Any:
+        """The options a scenario table gives.
+
+        Parameters
+        ----------
+        table : Mapping
+            The table's keys and values (without ``kind``).
+        where : str
+            The table's name in error messages.
+
+        Returns
+        -------
+        object
+            An instance of `options`; bad keys or values raise `ConfigError`.
+        """
+        return self.parse(table, where) if self.parse is not None else from_mapping(self.options, table, where)
+
+    def build(self, options: Any, context: EstimatorContext) -> Estimator:
+        """The estimator of built `options` in `context`.
+
+        Parameters
+        ----------
+        options : object
+            An instance of `options`.
+        context : EstimatorContext
+            Nominal model, control period and sensor noise.
+
+        Returns
+        -------
+        Estimator
+            The built estimator.
+        """
+        return self.estimator(context.model, context.control_dt_s, context.noise, options)  # type: ignore[call-arg]
+
+    def __call__(self, table: Mapping[str, Any], context: EstimatorContext) -> Estimator:
+        """The estimator a scenario table and `context` describe.
+
+        Parameters
+        ----------
+        table : Mapping
+            The ``[estimator]`` table without ``kind``.
+        context : EstimatorContext
+            Nominal model, control period and sensor noise.
+
+        Returns
+        -------
+        Estimator
+            The built estimator.
+        """
+        return self.build(self.options_from_table(table), context)
 
 
 def register_estimator(kind: str, factory: EstimatorFactory) -> None:

@@ -17,22 +17,21 @@ channels, latency and the first observation are handled as in kind "kalman".
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
-from typing import Any, Mapping
+from typing import Annotated
 
 import numpy as np
 import scipy.linalg
 from filterpy.kalman import MerweScaledSigmaPoints, UnscentedKalmanFilter
 
-from slungload.config import from_mapping
+from slungload.constraints import Checked, between, nonnegative
 from slungload.estimate import Estimate
 from slungload.estimation.filtering import RecursiveFilterEstimator
 from slungload.plant.swing_geometry import load_from_quad
 from slungload.estimation.kalman import KalmanOptions, VerticalFilter
 from slungload.estimation.pendulum_model import PendulumParams, pendulum_step
 from slungload.plant.process_noise import horizontal_process_noise
-from slungload.estimation.registry import EstimatorContext, register_estimator
+from slungload.estimation.registry import EstimatorKind, register_estimator
 from slungload.plant.linear_model import horizontal_axis_model
 from slungload.plant.params import HUMMINGBIRD, PlantParams
 from slungload.plant.sensors import Observation, SensorNoise
@@ -46,7 +45,7 @@ _POSITION, _SWING, _RATE, _VELOCITY = [0, 4], [2, 6], [3, 7], [1, 5]
 
 
 @dataclass(frozen=True)
-class UKFOptions:
+class UKFOptions(Checked):
     """Options of `UKFEstimator` (scenario table ``[estimator]``, kind "ukf").
 
     Parameters
@@ -63,17 +62,9 @@ class UKFOptions:
     """
 
     kalman: KalmanOptions = KalmanOptions()
-    alpha: float = 0.5
-    beta: float = 2.0
-    kappa: float = 0.0
-
-    def __post_init__(self) -> None:
-        if not (isinstance(self.alpha, (int, float)) and 0.0 < self.alpha <= 1.0):
-            raise ValueError(f"alpha must lie in (0, 1], got {self.alpha!r}")
-        for name in ("beta", "kappa"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not (math.isfinite(value) and value >= 0):
-                raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
+    alpha: Annotated[float, between(0.0, 1.0, high_open=False)] = 0.5
+    beta: Annotated[float, nonnegative()] = 2.0
+    kappa: Annotated[float, nonnegative()] = 0.0
 
 
 class _BatchedUKF(UnscentedKalmanFilter):
@@ -196,8 +187,4 @@ class UKFEstimator(RecursiveFilterEstimator):
         )
 
 
-def _make_ukf(options: Mapping[str, Any], context: EstimatorContext) -> UKFEstimator:
-    return UKFEstimator(context.model, context.control_dt_s, context.noise, from_mapping(UKFOptions, options, "estimator"))
-
-
-register_estimator("ukf", _make_ukf)
+register_estimator("ukf", EstimatorKind(UKFEstimator, UKFOptions))

@@ -4,9 +4,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Annotated
 
 import numpy as np
 
+from slungload.constraints import Checked, nonnegative, positive
 from slungload.plant.dynamics import CABLE_RATE, quad_velocity
 from slungload.plant.params import PlantParams
 
@@ -18,14 +20,8 @@ __all__ = [
 ]
 
 
-def _finite(owner: str, name: str, value: object) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise ValueError(f"{owner}.{name} must be a finite number, got {value!r}")
-    return float(value)
-
-
 @dataclass(frozen=True)
-class WindParams:
+class WindParams(Checked):
     """Wind in the world frame (scenario table ``[wind]``).
 
     The air velocity is ``mean_mps + g(t)``, with each gust component ``g`` a
@@ -45,20 +41,8 @@ class WindParams:
     """
 
     mean_mps: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    gust_std_mps: float = 0.0
-    gust_time_constant_s: float = 2.0
-
-    def __post_init__(self) -> None:
-        mean = tuple(self.mean_mps)
-        if len(mean) != 3:
-            raise ValueError(f"WindParams.mean_mps must have 3 entries, got {len(mean)}")
-        object.__setattr__(self, "mean_mps", tuple(_finite("WindParams", "mean_mps", v) for v in mean))
-        if _finite("WindParams", "gust_std_mps", self.gust_std_mps) < 0:
-            raise ValueError(f"WindParams.gust_std_mps must be >= 0, got {self.gust_std_mps!r}")
-        if _finite("WindParams", "gust_time_constant_s", self.gust_time_constant_s) <= 0:
-            raise ValueError(f"WindParams.gust_time_constant_s must be positive, got {self.gust_time_constant_s!r}")
-        object.__setattr__(self, "gust_std_mps", float(self.gust_std_mps))
-        object.__setattr__(self, "gust_time_constant_s", float(self.gust_time_constant_s))
+    gust_std_mps: Annotated[float, nonnegative()] = 0.0
+    gust_time_constant_s: Annotated[float, positive()] = 2.0
 
 
 class WindModel:
@@ -111,7 +95,7 @@ class WindModel:
 
 
 @dataclass(frozen=True)
-class PlantEvent:
+class PlantEvent(Checked):
     """A change of the true plant (scenario ``[[events]]``); ``None`` keeps a value.
 
     Parameters
@@ -124,17 +108,12 @@ class PlantEvent:
         The new load mass (kg).
     """
 
-    t_s: float
-    cable_length_m: float | None = None
-    load_mass_kg: float | None = None
+    t_s: Annotated[float, nonnegative()]
+    cable_length_m: Annotated[float | None, positive()] = None
+    load_mass_kg: Annotated[float | None, positive()] = None
 
     def __post_init__(self) -> None:
-        if _finite("PlantEvent", "t_s", self.t_s) < 0:
-            raise ValueError(f"PlantEvent.t_s must be >= 0, got {self.t_s!r}")
-        for name in ("cable_length_m", "load_mass_kg"):
-            value = getattr(self, name)
-            if value is not None and _finite("PlantEvent", name, value) <= 0:
-                raise ValueError(f"PlantEvent.{name} must be positive, got {value!r}")
+        super().__post_init__()
         if self.cable_length_m is None and self.load_mass_kg is None:
             raise ValueError("PlantEvent needs cable_length_m or load_mass_kg")
 

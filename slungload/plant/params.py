@@ -1,14 +1,17 @@
 """Physical parameters of the quadrotor, its cable-suspended load and its flight controller.
 
-All quantities are SI. `PlantParams` is frozen and validated on construction, so a
-parameter set that exists is one the simulator can use.
+All quantities are SI. `PlantParams` is frozen and checked on construction against the
+constraint each field declares (`slungload.constraints`), so a parameter set that exists
+is one the simulator can use.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import math
 from dataclasses import dataclass
+from typing import Annotated
+
+from slungload.constraints import Checked, between, nonnegative, positive
 
 __all__ = [
     "PlantParams",
@@ -17,23 +20,9 @@ __all__ = [
     "PRESETS",
 ]
 
-_POSITIVE = (
-    "quad_mass_kg",
-    "load_mass_kg",
-    "cable_length_m",
-    "arm_length_m",
-    "gravity_mps2",
-    "rotor_thrust_max_N",
-    "yaw_moment_coeff_m",
-    "attitude_bandwidth_radps",
-    "attitude_damping",
-    "yaw_bandwidth_radps",
-)
-_NON_NEGATIVE = ("rotor_lag_s", "quad_drag_coeff_kgpm", "load_drag_coeff_kgpm", "thrust_min_N")
-
 
 @dataclass(frozen=True)
-class PlantParams:
+class PlantParams(Checked):
     """Quadrotor + cable-suspended point-mass load, with its onboard flight controller.
 
     Attributes
@@ -89,46 +78,29 @@ class PlantParams:
     with Cd A = 0.03 m^2 for the vehicle and a 2 cm sphere (Cd = 0.47) for the load.
     """
 
-    quad_mass_kg: float = 0.5
-    load_mass_kg: float = 0.045
-    cable_length_m: float = 0.62
-    inertia_kgm2: tuple[float, float, float] = (3.65e-3, 3.68e-3, 7.03e-3)
-    arm_length_m: float = 0.17
-    gravity_mps2: float = 9.81
-    takeoff_mass_kg: float | None = None
-    max_tilt_deg: float = 35.0
-    thrust_min_N: float = 0.5
-    rotor_thrust_max_N: float = 3.5
-    yaw_moment_coeff_m: float = 0.0244
-    attitude_bandwidth_radps: float = 30.0
-    attitude_damping: float = 0.9
-    yaw_bandwidth_radps: float = 10.0
-    rotor_lag_s: float = 0.0
-    quad_drag_coeff_kgpm: float = 0.0184
-    load_drag_coeff_kgpm: float = 3.6e-4
+    quad_mass_kg: Annotated[float, positive()] = 0.5
+    load_mass_kg: Annotated[float, positive()] = 0.045
+    cable_length_m: Annotated[float, positive()] = 0.62
+    inertia_kgm2: Annotated[tuple[float, float, float], positive()] = (3.65e-3, 3.68e-3, 7.03e-3)
+    arm_length_m: Annotated[float, positive()] = 0.17
+    gravity_mps2: Annotated[float, positive()] = 9.81
+    takeoff_mass_kg: Annotated[float | None, positive()] = None
+    max_tilt_deg: Annotated[float, between(0.0, 90.0)] = 35.0
+    thrust_min_N: Annotated[float, nonnegative()] = 0.5
+    rotor_thrust_max_N: Annotated[float, positive()] = 3.5
+    yaw_moment_coeff_m: Annotated[float, positive()] = 0.0244
+    attitude_bandwidth_radps: Annotated[float, positive()] = 30.0
+    attitude_damping: Annotated[float, positive()] = 0.9
+    yaw_bandwidth_radps: Annotated[float, positive()] = 10.0
+    rotor_lag_s: Annotated[float, nonnegative()] = 0.0
+    quad_drag_coeff_kgpm: Annotated[float, nonnegative()] = 0.0184
+    load_drag_coeff_kgpm: Annotated[float, nonnegative()] = 3.6e-4
 
     def __post_init__(self) -> None:
-        for f in dataclasses.fields(self):
-            value = getattr(self, f.name)
-            if f.name == "inertia_kgm2":
-                object.__setattr__(self, f.name, _inertia_tuple(value))
-                continue
-            if f.name == "takeoff_mass_kg" and value is None:
-                continue
-            number = _real(f.name, value)
-            object.__setattr__(self, f.name, number)
-        for name in _POSITIVE + ("takeoff_mass_kg",):
-            value = getattr(self, name)
-            if value is not None and value <= 0.0:
-                raise ValueError(f"PlantParams.{name} must be positive, got {value!r}")
-        for name in _NON_NEGATIVE:
-            if getattr(self, name) < 0.0:
-                raise ValueError(f"PlantParams.{name} must be >= 0, got {getattr(self, name)!r}")
-        if not 0.0 < self.max_tilt_deg < 90.0:
-            raise ValueError(f"PlantParams.max_tilt_deg must lie in (0, 90), got {self.max_tilt_deg!r}")
+        super().__post_init__()
         if self.thrust_min_N >= self.thrust_max_N:
             raise ValueError(
-                f"PlantParams.thrust_min_N ({self.thrust_min_N}) must be below the thrust limit "
+                f"thrust_min_N ({self.thrust_min_N}) must be below the thrust limit "
                 f"4 * rotor_thrust_max_N = {self.thrust_max_N}"
             )
 
@@ -192,28 +164,6 @@ def field_names() -> tuple[str, ...]:
         Scenario ``[plant]`` and ``[model]`` keys.
     """
     return tuple(f.name for f in dataclasses.fields(PlantParams))
-
-
-def _real(name: str, value: object) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ValueError(f"PlantParams.{name} must be a number, got {value!r}")
-    number = float(value)
-    if not math.isfinite(number):
-        raise ValueError(f"PlantParams.{name} must be finite, got {value!r}")
-    return number
-
-
-def _inertia_tuple(value: object) -> tuple[float, float, float]:
-    try:
-        items = list(value)  # type: ignore[call-overload]
-    except TypeError:
-        raise ValueError(f"PlantParams.inertia_kgm2 must be 3 numbers, got {value!r}") from None
-    if len(items) != 3:
-        raise ValueError(f"PlantParams.inertia_kgm2 must have 3 entries, got {len(items)}")
-    numbers = tuple(_real("inertia_kgm2", v) for v in items)
-    if min(numbers) <= 0.0:
-        raise ValueError(f"PlantParams.inertia_kgm2 entries must be positive, got {numbers!r}")
-    return numbers  # type: ignore[return-value]
 
 
 HUMMINGBIRD = PlantParams()

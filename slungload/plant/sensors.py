@@ -9,11 +9,13 @@ plant seeds in `Plant.reset`.
 
 from __future__ import annotations
 
-import math
 from collections import deque
 from dataclasses import dataclass
+from typing import Annotated
 
 import numpy as np
+
+from slungload.constraints import Checked, at_least, between, nonnegative
 
 __all__ = [
     "SensorNoise",
@@ -23,7 +25,7 @@ __all__ = [
 
 
 @dataclass(frozen=True)
-class SensorNoise:
+class SensorNoise(Checked):
     """Noise of each sensor channel (scenario table ``[noise]``).
 
     Parameters
@@ -40,24 +42,12 @@ class SensorNoise:
         Probability that a channel is missing in an observation, in [0, 1).
     """
 
-    quad_position_std_m: float = 0.0
-    quad_velocity_std_mps: float = 0.0
-    load_position_std_m: float = 0.0
-    swing_angle_std_rad: float = 0.0
-    latency_steps: int = 0
-    dropout_prob: float = 0.0
-
-    def __post_init__(self) -> None:
-        for name in ("quad_position_std_m", "quad_velocity_std_mps", "load_position_std_m",
-                     "swing_angle_std_rad", "dropout_prob"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
-                raise ValueError(f"SensorNoise.{name} must be a finite number >= 0, got {value!r}")
-            object.__setattr__(self, name, float(value))
-        if self.dropout_prob >= 1.0:
-            raise ValueError(f"SensorNoise.dropout_prob must be below 1, got {self.dropout_prob!r}")
-        if isinstance(self.latency_steps, bool) or not isinstance(self.latency_steps, int) or self.latency_steps < 0:
-            raise ValueError(f"SensorNoise.latency_steps must be an integer >= 0, got {self.latency_steps!r}")
+    quad_position_std_m: Annotated[float, nonnegative()] = 0.0
+    quad_velocity_std_mps: Annotated[float, nonnegative()] = 0.0
+    load_position_std_m: Annotated[float, nonnegative()] = 0.0
+    swing_angle_std_rad: Annotated[float, nonnegative()] = 0.0
+    latency_steps: Annotated[int, at_least(0)] = 0
+    dropout_prob: Annotated[float, between(0.0, 1.0, low_open=False)] = 0.0
 
 
 @dataclass(frozen=True)

@@ -13,10 +13,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Sequence
+from typing import Annotated, Sequence
 
 import numpy as np
 
+from slungload.constraints import Checked, between, positive
 from slungload.plant.disturbances import PlantEvent, WindModel, WindParams, apply_event
 from slungload.plant.dynamics import hover_state, quad_position, quad_velocity, swing_angles
 from slungload.plant.integrator import ControlStepper
@@ -31,7 +32,7 @@ __all__ = [
 
 
 @dataclass(frozen=True)
-class DivergenceLimits:
+class DivergenceLimits(Checked):
     """When an episode has diverged: the state is not finite, a swing angle exceeds
     ``max_swing_deg``, or the load leaves the box ``|x_L,i| <= box_half_width_m``.
 
@@ -43,14 +44,8 @@ class DivergenceLimits:
         Half-width of the box the load must stay in (m).
     """
 
-    max_swing_deg: float = 80.0
-    box_half_width_m: float = 100.0
-
-    def __post_init__(self) -> None:
-        if not 0 < self.max_swing_deg < 90:
-            raise ValueError(f"DivergenceLimits.max_swing_deg must lie in (0, 90), got {self.max_swing_deg!r}")
-        if not self.box_half_width_m > 0:
-            raise ValueError(f"DivergenceLimits.box_half_width_m must be positive, got {self.box_half_width_m!r}")
+    max_swing_deg: Annotated[float, between(0.0, 90.0)] = 80.0
+    box_half_width_m: Annotated[float, positive()] = 100.0
 
 
 def inner_steps_per_control_step(control_dt_s: float, inner_dt_s: float) -> int:

@@ -7,20 +7,20 @@ from __future__ import annotations
 
 import copy
 import dataclasses
-import math
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Annotated, Any, Mapping
 
 import numpy as np
 import tomli_w
 
-from slungload.config import from_mapping
-from slungload.controllers import Controller, ControllerContext, check_controller_kind, make_controller
+from slungload.config import SCHEMA, check_schema, did_you_mean, from_mapping, table_error, to_table, unknown_key
+from slungload.constraints import Checked, FieldError, at_least, check_value, nonnegative, positive, within
+from slungload.controllers import CONTROLLERS, Controller, ControllerContext, ControllerKind, controller_kind_of
 from slungload.errors import ConfigError
-from slungload.estimation import Estimator, EstimatorContext, check_estimator_kind, make_estimator
-from slungload.plant import PRESETS, Plant, PlantEvent, PlantParams, SensorNoise, WindParams
+from slungload.estimation import ESTIMATORS, Estimator, EstimatorContext, EstimatorKind
+from slungload.plant import PRESETS, DivergenceLimits, Plant, PlantEvent, PlantParams, SensorNoise, WindParams
 from slungload.plant.params import field_names
 from slungload.plant.simulator import inner_steps_per_control_step
 from slungload.reference import Reference
@@ -29,9 +29,39 @@ from slungload.trajectories import make_trajectory
 
 __all__ = ["Scenario", "load_scenario", "scenario_from_dict", "scenario_path", "set_dotted", "shipped_scenarios"]
 
-_TOP_LEVEL = {"name", "duration_s", "control_dt_s", "inner_dt_s", "seed", "settle_s"}
+_TOP_LEVEL = {"schema", "name", "duration_s", "control_dt_s", "inner_dt_s", "seed", "settle_s"}
 _TABLES = {"trajectory", "plant", "model", "noise", "wind", "events", "controller", "estimator", "randomize"}
 _PLANT_EXTRA = {"preset", "initial_swing_deg", "initial_offset_m"}
+
+
+@dataclass(frozen=True)
+class _Episode(Checked):
+    """The top-level keys of a scenario (docs/conventions.md, "Scenario files (TOML)")."""
+
+    duration_s: Annotated[float, positive()]
+    name: str = "scenario"
+    control_dt_s: Annotated[float, positive()] = 0.02
+    inner_dt_s: Annotated[float, positive()] = 0.002
+    seed: Annotated[int, at_least(0)] = 0
+    settle_s: Annotated[float, nonnegative()] = 0.0
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        # Relations: whole inner steps per control step, and the settle time inside the episode.
+        inner_steps_per_control_step(self.control_dt_s, self.inner_dt_s)
+        if self.duration_s < self.control_dt_s:
+            raise ValueError(f"duration_s ({self.duration_s}) must be at least control_dt_s ({self.control_dt_s})")
+        if self.settle_s >= self.duration_s:
+            raise ValueError(f"settle_s ({self.settle_s}) must be below duration_s ({self.duration_s})")
+
+
+@dataclass(frozen=True)
+class _InitialConditions(Checked):
+    """The ``[plant]`` keys that are not `PlantParams`: where the episode starts; a swing
+    at or beyond the divergence limit would end it at the first step."""
+
+    initial_swing_deg: Annotated[tuple[float, float], within(DivergenceLimits.max_swing_deg, "deg")] = (0.0, 0.0)
+    initial_offset_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
 
 @dataclass(frozen=True)
@@ -71,8 +101,11 @@ class Scenario:
         Mid-flight changes of the plant.
     controller_kind, estimator_kind : str
         The registered kinds.
-    controller_options, estimator_options : mapping
-        Their options.
+    controller_options, estimator_options : object
+        Their built options (e.g. `PDOptions`, `KalmanOptions`), every default filled
+        in; a mapping given here (to the constructor or `replace`) is read as the kind's
+        table. A kind registered with a plain factory, not a `ControllerKind` /
+        `EstimatorKind`, has no options type: its options stay the table given.
     randomize : mapping
         ``[randomize]``: ``[plant]`` field to its ``(low, high)`` range, drawn per episode
         by the Gymnasium environment (`draw_plant`).
@@ -95,10 +128,16 @@ class Scenario:
     wind: WindParams
     events: tuple[PlantEvent, ...]
     controller_kind: str
-    controller_options: Mapping[str, Any]
+    controller_options: Any
     estimator_kind: str
-    estimator_options: Mapping[str, Any] = field(default_factory=dict)
+    estimator_options: Any = field(default_factory=dict)
     randomize: Mapping[str, tuple[float, float]] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "controller_options",
+                           _resolved(CONTROLLERS.factory(self.controller_kind), self.controller_options, "controller"))
+        object.__setattr__(self, "estimator_options",
+                           _resolved(ESTIMATORS.factory(self.estimator_kind), self.estimator_options, "estimator"))
 
     @property
     def steps(self) -> int:
@@ -138,8 +177,11 @@ class Scenario:
         Controller
             A new controller of ``[controller]``'s kind and options.
         """
-        return make_controller(self.controller_kind, self.controller_options,
-                               ControllerContext(model=self.model, control_dt_s=self.control_dt_s))
+        factory = CONTROLLERS.factory(self.controller_kind)
+        context = ControllerContext(model=self.model, control_dt_s=self.control_dt_s)
+        if isinstance(factory, ControllerKind):
+            return factory.build(self.controller_options, context)
+        return factory(dict(self.controller_options), context)
 
     def build_estimator(self) -> Estimator:
         """The estimator, told the nominal `model` and the sensor noise settings.
@@ -149,8 +191,11 @@ class Scenario:
         Estimator
             A new estimator of ``[estimator]``'s kind and options.
         """
-        return make_estimator(self.estimator_kind, self.estimator_options,
-                              EstimatorContext(model=self.model, control_dt_s=self.control_dt_s, noise=self.noise))
+        factory = ESTIMATORS.factory(self.estimator_kind)
+        context = EstimatorContext(model=self.model, control_dt_s=self.control_dt_s, noise=self.noise)
+        if isinstance(factory, EstimatorKind):
+            return factory.build(self.estimator_options, context)
+        return factory(dict(self.estimator_options), context)
 
     def draw_plant(self, rng: np.random.Generator) -> PlantParams:
         """The true plant with each ``[randomize]`` key drawn uniformly from its range.
@@ -171,8 +216,7 @@ class Scenario:
         try:
             return self.plant.replace(**drawn)
         except ValueError as exc:
-            raise ConfigError(f"[randomize] the drawn plant {drawn} is not valid: "
-                              f"{str(exc).replace('PlantParams.', '')}") from None
+            raise ConfigError(f"[randomize] the drawn plant {drawn} is not valid: {table_error('', exc)}") from None
 
     def replace(self, **changes: Any) -> "Scenario":
         """A copy with some fields changed.
@@ -198,7 +242,7 @@ class Scenario:
             Every table and key, defaults filled in.
         """
         out: dict[str, Any] = {
-            "name": self.name, "duration_s": self.duration_s, "control_dt_s": self.control_dt_s,
+            "schema": SCHEMA, "name": self.name, "duration_s": self.duration_s, "control_dt_s": self.control_dt_s,
             "inner_dt_s": self.inner_dt_s, "seed": self.seed, "settle_s": self.settle_s,
             "trajectory": _plain(dict(self.trajectory)),
             "plant": {"preset": self.plant_preset, **_params_table(self.plant),
@@ -207,14 +251,35 @@ class Scenario:
             "model": {"preset": self.model_preset, **_params_table(self.model)},
             "noise": dataclasses.asdict(self.noise),
             "wind": _plain(dataclasses.asdict(self.wind)),
-            "controller": {"kind": self.controller_kind, **_plain(dict(self.controller_options))},
-            "estimator": {"kind": self.estimator_kind, **_plain(dict(self.estimator_options))},
+            "controller": {"kind": self.controller_kind, **self.controller_table()},
+            "estimator": {"kind": self.estimator_kind, **self.estimator_table()},
         }
         if self.randomize:
             out["randomize"] = {k: list(v) for k, v in self.randomize.items()}
         if self.events:
             out["events"] = [{k: v for k, v in dataclasses.asdict(e).items() if v is not None} for e in self.events]
         return out
+
+    def controller_table(self) -> dict[str, Any]:
+        """The ``[controller]`` keys (without ``kind``) that give `controller_options`.
+
+        Returns
+        -------
+        dict
+            Every key of the kind, at its resolved value (`slungload.config.to_table`; a
+            base controller's options as a ``base`` table with its ``kind``).
+        """
+        return _options_table(self.controller_options)
+
+    def estimator_table(self) -> dict[str, Any]:
+        """The ``[estimator]`` keys (without ``kind``) that give `estimator_options`.
+
+        Returns
+        -------
+        dict
+            Every key of the kind, at its resolved value.
+        """
+        return _options_table(self.estimator_options)
 
     def write(self, path: str | Path) -> None:
         """Write the resolved scenario as TOML.
@@ -225,6 +290,19 @@ class Scenario:
             The file to write.
         """
         Path(path).write_text(tomli_w.dumps(self.to_dict()))
+
+
+def _resolved(factory: Any, options: Any, table: str) -> Any:
+    """`options` built by the kind's options type when given as a table (and the kind has one)."""
+    if isinstance(options, Mapping) and isinstance(factory, (ControllerKind, EstimatorKind)):
+        return factory.options_from_table(options, table)
+    return options
+
+
+def _options_table(options: Any) -> dict[str, Any]:
+    if isinstance(options, Mapping):
+        return _plain(dict(options))
+    return to_table(options, kind_of=lambda base: controller_kind_of(base)[0])
 
 
 def _plain(value: Any) -> Any:
@@ -313,17 +391,6 @@ def set_dotted(data: dict[str, Any], dotted_key: str, value: Any) -> None:
     node[last] = value
 
 
-def _number(table: str, key: str, value: Any, *, positive: bool = False, non_negative: bool = False) -> float:
-    where = f"[{table}] {key}" if table else key
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise ConfigError(f"{where} must be a finite number, got {value!r}")
-    if positive and value <= 0:
-        raise ConfigError(f"{where} must be positive, got {value!r}")
-    if non_negative and value < 0:
-        raise ConfigError(f"{where} must be >= 0, got {value!r}")
-    return float(value)
-
-
 def _table(data: Mapping[str, Any], name: str) -> dict[str, Any]:
     value = data.get(name, {})
     if not isinstance(value, dict):
@@ -338,26 +405,11 @@ def _params(table_name: str, table: dict[str, Any]) -> tuple[PlantParams, str]:
     known = set(field_names())
     for key in table:
         if key not in known:
-            extra = sorted(known | (_PLANT_EXTRA if table_name == "plant" else {"preset"}))
-            raise ConfigError(f"[{table_name}] unknown key {key!r} (known: {', '.join(extra)})")
-    changes: dict[str, Any] = {}
-    for key, value in table.items():
-        if key == "inertia_kgm2":
-            if not isinstance(value, list) or len(value) != 3:
-                raise ConfigError(f"[{table_name}] inertia_kgm2 must be a list of 3 numbers, got {value!r}")
-            changes[key] = tuple(_number(table_name, key, v, positive=True) for v in value)
-        else:
-            changes[key] = _number(table_name, key, value)
+            raise unknown_key(table_name, key, known | (_PLANT_EXTRA if table_name == "plant" else {"preset"}))
     try:
-        return PRESETS[preset].replace(**changes), preset
+        return PRESETS[preset].replace(**table), preset
     except ValueError as exc:
-        raise ConfigError(f"[{table_name}] {str(exc).replace('PlantParams.', '')}") from None
-
-
-def _vector(table: str, key: str, value: Any, n: int) -> tuple[float, ...]:
-    if not isinstance(value, list) or len(value) != n:
-        raise ConfigError(f"[{table}] {key} must be a list of {n} numbers, got {value!r}")
-    return tuple(_number(table, key, v) for v in value)
+        raise table_error(table_name, exc) from None
 
 
 def _randomize(data: Mapping[str, Any], plant: PlantParams) -> dict[str, tuple[float, float]]:
@@ -367,15 +419,19 @@ def _randomize(data: Mapping[str, Any], plant: PlantParams) -> dict[str, tuple[f
     out: dict[str, tuple[float, float]] = {}
     for key, value in _table(data, "randomize").items():
         if key not in scalar:
-            raise ConfigError(f"[randomize] unknown key {key!r} (known: the [plant] numbers {', '.join(scalar)})")
-        low, high = _vector("randomize", key, value, 2)
+            raise ConfigError(f"[randomize] unknown key {key!r} (known: the [plant] numbers {', '.join(scalar)})"
+                              f"{did_you_mean(key, scalar)}")
+        try:
+            low, high = check_value("randomize", key, tuple[float, float], value)
+        except FieldError as exc:
+            raise table_error("randomize", exc) from None
         if low > high:
             raise ConfigError(f"[randomize] {key} = [{low}, {high}]: low must not exceed high")
         for end in (low, high):
             try:
                 plant.replace(**{key: end})
             except ValueError as exc:
-                raise ConfigError(f"[randomize] {key} = [{low}, {high}]: {str(exc).replace('PlantParams.', '')}") from None
+                raise ConfigError(f"[randomize] {key} = [{low}, {high}]: {table_error('', exc)}") from None
         out[key] = (low, high)
     return out
 
@@ -393,26 +449,11 @@ def _kind_and_options(data: Mapping[str, Any], table: str, default_kind: str) ->
     return kind, options
 
 
-def _timing(data: Mapping[str, Any]) -> tuple[float, float, float, int, float]:
-    """``duration_s, control_dt_s, inner_dt_s, seed, settle_s`` from the top-level keys, checked."""
+def _episode(data: Mapping[str, Any]) -> _Episode:
+    """The top-level keys, checked (`_Episode`)."""
     if "duration_s" not in data:
         raise ConfigError("missing top-level key 'duration_s'")
-    duration_s = _number("", "duration_s", data["duration_s"], positive=True)
-    control_dt_s = _number("", "control_dt_s", data.get("control_dt_s", 0.02), positive=True)
-    inner_dt_s = _number("", "inner_dt_s", data.get("inner_dt_s", 0.002), positive=True)
-    try:
-        inner_steps_per_control_step(control_dt_s, inner_dt_s)
-    except ValueError as exc:
-        raise ConfigError(str(exc)) from None
-    if duration_s < control_dt_s:
-        raise ConfigError(f"duration_s ({duration_s}) must be at least control_dt_s ({control_dt_s})")
-    seed = data.get("seed", 0)
-    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-        raise ConfigError(f"seed must be an integer >= 0, got {seed!r}")
-    settle_s = _number("", "settle_s", data.get("settle_s", 0.0), non_negative=True)
-    if settle_s >= duration_s:
-        raise ConfigError(f"settle_s ({settle_s}) must be below duration_s ({duration_s})")
-    return duration_s, control_dt_s, inner_dt_s, seed, settle_s
+    return from_mapping(_Episode, {k: v for k, v in data.items() if k in _TOP_LEVEL and k != "schema"}, "")
 
 
 def _events(data: Mapping[str, Any], duration_s: float) -> tuple[PlantEvent, ...]:
@@ -441,20 +482,17 @@ def _trajectory(data: Mapping[str, Any]) -> dict[str, Any]:
     return {"kind": trajectory["kind"], **_plain(dataclasses.asdict(make_trajectory(trajectory)))}
 
 
-def _initial_conditions(plant_table: dict[str, Any]) -> tuple[tuple[float, ...], tuple[float, ...]]:
-    """``initial_swing_deg`` (2,) and ``initial_offset_m`` (3,), taken out of `plant_table`."""
-    initial_swing = _vector("plant", "initial_swing_deg", plant_table.pop("initial_swing_deg", [0.0, 0.0]), 2)
-    if max(abs(s) for s in initial_swing) >= 80.0:
-        raise ConfigError(f"[plant] initial_swing_deg must be within +-80 deg, got {list(initial_swing)}")
-    initial_offset = _vector("plant", "initial_offset_m", plant_table.pop("initial_offset_m", [0.0, 0.0, 0.0]), 3)
-    return initial_swing, initial_offset
+def _initial_conditions(plant_table: dict[str, Any]) -> _InitialConditions:
+    """``initial_swing_deg`` and ``initial_offset_m``, taken out of `plant_table`."""
+    given = {key: plant_table.pop(key) for key in ("initial_swing_deg", "initial_offset_m") if key in plant_table}
+    return from_mapping(_InitialConditions, given, "plant")
 
 
-def _wind(data: Mapping[str, Any]) -> WindParams:
-    wind_table = _table(data, "wind")
-    if "mean_mps" in wind_table:
-        wind_table["mean_mps"] = _vector("wind", "mean_mps", wind_table["mean_mps"], 3)
-    return from_mapping(WindParams, wind_table, "wind")
+def _part_options(data: Mapping[str, Any], table: str, default_kind: str) -> tuple[str, Any]:
+    """A part's kind and its built options (the table itself for a kind without an options type)."""
+    kind, options = _kind_and_options(data, table, default_kind)
+    registry = CONTROLLERS if table == "controller" else ESTIMATORS
+    return kind, _resolved(registry.factory(kind), options, table)
 
 
 def scenario_from_dict(data: Mapping[str, Any], overrides: Mapping[str, Any] | None = None) -> Scenario:
@@ -476,35 +514,30 @@ def scenario_from_dict(data: Mapping[str, Any], overrides: Mapping[str, Any] | N
     data = copy.deepcopy(dict(data))
     for key, value in (overrides or {}).items():
         set_dotted(data, key, value)
+    check_schema(data)
     for key in data:
         if key not in _TOP_LEVEL | _TABLES:
-            raise ConfigError(f"unknown top-level key {key!r} (known: {', '.join(sorted(_TOP_LEVEL | _TABLES))})")
-    name = data.get("name", "scenario")
-    if not isinstance(name, str):
-        raise ConfigError(f"name must be a string, got {name!r}")
-    duration_s, control_dt_s, inner_dt_s, seed, settle_s = _timing(data)
+            raise unknown_key("", key, _TOP_LEVEL | _TABLES)
+    episode = _episode(data)
 
     resolved_trajectory = _trajectory(data)
     plant_table = _table(data, "plant")
-    initial_swing, initial_offset = _initial_conditions(plant_table)
+    initial = _initial_conditions(plant_table)
     plant, plant_preset = _params("plant", plant_table)
     model, model_preset = _params("model", _table(data, "model"))
     randomize = _randomize(data, plant)
     noise = from_mapping(SensorNoise, _table(data, "noise"), "noise")
-    wind = _wind(data)
-    events = _events(data, duration_s)
-
-    controller_kind, controller_options = _kind_and_options(data, "controller", "pd")
-    estimator_kind, estimator_options = _kind_and_options(data, "estimator", "none")
-    # Kinds are checked here so a study fails on loading, not in its first run; options are
-    # checked by each kind's factory when the part is built.
-    check_controller_kind(controller_kind)
-    check_estimator_kind(estimator_kind)
+    wind = from_mapping(WindParams, _table(data, "wind"), "wind")
+    events = _events(data, episode.duration_s)
+    # The parts' options are built here, so a study fails on loading, not in its first run.
+    controller_kind, controller_options = _part_options(data, "controller", "pd")
+    estimator_kind, estimator_options = _part_options(data, "estimator", "none")
 
     return Scenario(
-        name=name, duration_s=duration_s, control_dt_s=control_dt_s, inner_dt_s=inner_dt_s, seed=seed,
-        settle_s=settle_s, trajectory=resolved_trajectory, plant=plant, plant_preset=plant_preset,
-        initial_swing_deg=initial_swing, initial_offset_m=initial_offset,  # type: ignore[arg-type]
+        name=episode.name, duration_s=episode.duration_s, control_dt_s=episode.control_dt_s,
+        inner_dt_s=episode.inner_dt_s, seed=episode.seed, settle_s=episode.settle_s,
+        trajectory=resolved_trajectory, plant=plant, plant_preset=plant_preset,
+        initial_swing_deg=initial.initial_swing_deg, initial_offset_m=initial.initial_offset_m,
         model=model, model_preset=model_preset, noise=noise, wind=wind, events=events,
         controller_kind=controller_kind, controller_options=controller_options,
         estimator_kind=estimator_kind, estimator_options=estimator_options, randomize=randomize,

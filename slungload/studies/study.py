@@ -30,6 +30,7 @@ import numpy as np
 
 from slungload.controllers import controller_kinds
 from slungload.controllers.policy import resolve_function_path
+from slungload.config import check_schema, unknown_key
 from slungload.errors import ConfigError
 from slungload.studies.results_store import run_folder
 from slungload.studies.scenario import Scenario, scenario_from_dict, scenario_path, set_dotted
@@ -47,7 +48,7 @@ on the base scenario (the simulation), is frozen, and is replayed on the base sc
 (what simulation predicts) and on the base plus ``[replay]`` plus the run's condition
 (the "real", higher-fidelity plant); the run's metrics are those of the real replay."""
 
-_TOP_LEVEL = {"name", "description", "seed", "base", "controllers", "seeds", "sweep", "protocol", "replay", "nominal",
+_TOP_LEVEL = {"schema", "name", "description", "seed", "base", "controllers", "seeds", "sweep", "protocol", "replay", "nominal",
               "swing_bound_deg"}
 _ENTRY_FLAGS = ("oracle", "off_row")  # study-level keys of a controller entry, not controller options
 
@@ -513,9 +514,10 @@ def study_from_dict(data: Mapping[str, Any], *, base_dir: str | Path = ".", sour
 
 def _parse_header(data: Mapping[str, Any], source: str) -> tuple[str, str, int, str, float]:
     """The top-level scalars: name, description, seed, protocol and swing bound (deg)."""
+    check_schema(data)
     for key in data:
         if key not in _TOP_LEVEL:
-            raise ConfigError(f"unknown top-level key {key!r} (known: {', '.join(sorted(_TOP_LEVEL))})")
+            raise unknown_key("", key, _TOP_LEVEL)
     name = data.get("name", Path(source).stem)
     if not isinstance(name, str) or not name:
         raise ConfigError(f"name must be a non-empty string, got {name!r}")

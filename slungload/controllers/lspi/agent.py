@@ -37,11 +37,12 @@ import dataclasses
 import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any
 
 import numpy as np
 from scipy.linalg import lapack
 
+from slungload.constraints import Checked, at_least, between, nonnegative, one_of, positive
 from slungload.controllers.lspi.basis import ChebyshevBasis
 from slungload.controllers.lspi.greedy import exact_maximum, grid_maximum
 from slungload.controllers.lspi.kernel import StepKernel
@@ -57,7 +58,7 @@ __all__ = [
 ]
 
 @dataclass(frozen=True)
-class LSPIAgentOptions:
+class LSPIAgentOptions(Checked):
     """Learning parameters of `LSPIAgent`, per control step (dimensionless unless stated).
 
     Parameters
@@ -117,59 +118,32 @@ class LSPIAgentOptions:
         option, `slungload.controllers.lspi.compiled`).
     """
 
-    gamma: float = 0.9
-    beta_gamma: float = 1e-3
-    eps0: float = 0.1
-    eps_decay: float = 0.005
-    eps_min: float = 0.0
-    exploration: str = "uniform"
-    ou_correlation: float = 0.9
-    ou_std: float = 0.5
-    solve_every: int = 7
-    warmup: int = 0
-    window: int = 0
-    window_iterations: int = 1
-    greedy: str = "exact"
-    grid_points: int = 1001
-    rcond_min: float = 1e-12
-    tikhonov: float = 1e-6
-    forgetting: float = 1.0
-    pool: tuple[int, ...] = ()
+    gamma: Annotated[float, between(0.0, 1.0)] = 0.9
+    beta_gamma: Annotated[float, positive()] = 1e-3
+    eps0: Annotated[float, between(0.0, 1.0, low_open=False, high_open=False)] = 0.1
+    eps_decay: Annotated[float, nonnegative()] = 0.005
+    eps_min: Annotated[float, between(0.0, 1.0, low_open=False, high_open=False)] = 0.0
+    exploration: Annotated[str, one_of("uniform", "ou")] = "uniform"
+    ou_correlation: Annotated[float, between(0.0, 1.0, low_open=False)] = 0.9
+    ou_std: Annotated[float, positive()] = 0.5
+    solve_every: Annotated[int, at_least(1)] = 7
+    warmup: Annotated[int, at_least(0)] = 0
+    window: Annotated[int, at_least(0)] = 0
+    window_iterations: Annotated[int, at_least(1)] = 1
+    greedy: Annotated[str, one_of("exact", "grid")] = "exact"
+    grid_points: Annotated[int, at_least(2)] = 1001
+    rcond_min: Annotated[float, nonnegative()] = 1e-12
+    tikhonov: Annotated[float, positive()] = 1e-6
+    forgetting: Annotated[float, between(0.0, 1.0, high_open=False)] = 1.0
+    pool: Annotated[tuple[int, ...], at_least(0)] = ()
     fast_path: bool = True
 
     def __post_init__(self) -> None:
-        if not 0.0 < self.gamma < 1.0:
-            raise ValueError(f"gamma must lie in (0, 1), got {self.gamma!r}")
-        if not self.beta_gamma > 0.0:
-            raise ValueError(f"beta_gamma must be positive, got {self.beta_gamma!r}")
-        if not 0.0 <= self.eps0 <= 1.0:
-            raise ValueError(f"eps0 must lie in [0, 1], got {self.eps0!r}")
-        if not self.eps_decay >= 0.0:
-            raise ValueError(f"eps_decay must be >= 0, got {self.eps_decay!r}")
-        if not 0.0 <= self.eps_min <= 1.0:
-            raise ValueError(f"eps_min must lie in [0, 1], got {self.eps_min!r}")
-        if self.exploration not in ("uniform", "ou"):
-            raise ValueError(f"exploration must be 'uniform' or 'ou', got {self.exploration!r}")
-        if not 0.0 <= self.ou_correlation < 1.0:
-            raise ValueError(f"ou_correlation must lie in [0, 1), got {self.ou_correlation!r}")
-        if not self.ou_std > 0.0:
-            raise ValueError(f"ou_std must be positive, got {self.ou_std!r}")
-        for name, low in (("solve_every", 1), ("warmup", 0), ("window", 0), ("window_iterations", 1), ("grid_points", 2)):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int) or value < low:
-                raise ValueError(f"{name} must be an integer >= {low}, got {value!r}")
-        if self.greedy not in ("exact", "grid"):
-            raise ValueError(f"greedy must be 'exact' or 'grid', got {self.greedy!r}")
-        if not 0.0 < self.forgetting <= 1.0:
-            raise ValueError(f"forgetting must lie in (0, 1], got {self.forgetting!r}")
+        super().__post_init__()  # a saved file's list pool becomes a tuple here
         if self.window and self.forgetting < 1.0:
             raise ValueError("forgetting and window are alternatives: give forgetting = 1 with a window")
-        if not self.rcond_min >= 0.0 or not self.tikhonov > 0.0:
-            raise ValueError("rcond_min must be >= 0 and tikhonov positive")
-        object.__setattr__(self, "pool", tuple(self.pool))  # a saved file gives a list
-        if len(set(self.pool)) != len(self.pool) or any(isinstance(i, bool) or not isinstance(i, int) or i < 0
-                                                        for i in self.pool):
-            raise ValueError(f"pool must list distinct agent indices >= 0, got {self.pool!r}")
+        if len(set(self.pool)) != len(self.pool):
+            raise ValueError(f"pool must list distinct agent indices, got {self.pool!r}")
 
 
 def discount_from_horizon(horizon_s: float, dt_s: float) -> float:

@@ -77,12 +77,13 @@ import dataclasses
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Annotated, Any, Mapping
 
 import casadi as ca
 import numpy as np
 
-from slungload.config import from_mapping, table_keys
+from slungload.config import from_mapping, table_error, table_keys, unknown_key, warn_legacy
+from slungload.constraints import Checked, at_least, between, nonnegative, one_of, positive
 from slungload.controllers.base import Controller, check_estimate
 from slungload.controllers.lspi.agent import LSPIAgent, LSPIAgentOptions, decay_from_half_life, discount_from_horizon
 from slungload.controllers.lspi.basis import ChebyshevBasis
@@ -93,6 +94,7 @@ from slungload.controllers.pd import PDOptions
 from slungload.controllers.registry import (
     CONTROLLERS,
     ControllerKind,
+    base_options,
     controller_kind_of,
     controller_kinds,
     register_controller,
@@ -118,7 +120,7 @@ _NEW_REFERENCE, _REBIND, _REBUILD, _REFUSED, _SOLVE_BACK = 1, 2, 3, 4, 5
 
 
 @dataclass(frozen=True)
-class LSPITrackerOptions:
+class LSPITrackerOptions(Checked):
     """Options of `LSPITracker` (scenario ``[controller]`` keys of kind "lspi"). SI units.
 
     Basis: ``basis`` "chebyshev" (the paper: tensor product, ``state_order`` N and
@@ -175,9 +177,9 @@ class LSPITrackerOptions:
     type names its kind (`controller_kind_of`), and the base is built with the tracker's
     model and control step. In a scenario: ``base`` a controller kind (default "pd") with
     its keys in ``base_options``, or a ``[controller.base]`` table with ``kind`` and that
-    kind's keys; for base "pd" the `PDOptions` keys may also stand at top level (the
-    historical form); for another base they must keep their defaults
-    (`tracker_options_from_table`).
+    kind's keys. The `PDOptions` keys at top level are the legacy form (a `FutureWarning`
+    once per process): for base "pd" they set the base's options, for another base they
+    must keep their defaults (`tracker_options_from_table`).
 
     Why these defaults (measured on ``paper_line``, 20 Hz, with PD's default gains):
     N = M = 2 is the lowest order that holds a quadratic Q(x, u), enough for a greedy
@@ -213,87 +215,60 @@ class LSPITrackerOptions:
     exploration has died out (about 6 s), wherever it then is.
     """
 
-    basis: str = "chebyshev"
-    state_order: int = 2
-    action_order: int = 2
+    basis: Annotated[str, one_of("chebyshev", "quadratic")] = "chebyshev"
+    state_order: Annotated[int, at_least(0)] = 2
+    action_order: Annotated[int, at_least(0)] = 2
     use_error: bool = True
     use_swing: bool = True
     use_rates: bool = False
-    rate_order: int = 2
+    rate_order: Annotated[int, at_least(0)] = 2
     use_reference_acceleration: bool = False
     use_error_integral: bool = False
-    extra_order: int = 1
-    error_scale_m: float = 0.02
-    error_scale_z_m: float | None = None
-    error_rate_scale_z_mps: float | None = None
-    swing_scale_rad: float = 0.03
-    error_rate_scale_mps: float = 0.05
-    swing_rate_scale_radps: float = 0.1
-    reference_acceleration_scale_mps2: float = 0.1
-    error_integral_scale_ms: float = 0.1
-    max_correction_mps2: float = 0.05
-    max_correction_z_mps2: float = 0.05
-    error_weight: float = 1.0
-    swing_weight: float = 0.1
-    action_weight: float = 0.005
-    action_weight_z: float | None = None
-    gamma: float | None = None
-    horizon_s: float | None = None
-    beta_gamma: float = 1e-3
-    eps0: float = 1.0
-    eps_decay: float | None = None
-    exploration_half_life_s: float | None = None
-    eps_min: float = 0.0
-    exploration: str = "uniform"
-    exploration_correlation_s: float = 0.5
-    exploration_std: float = 0.5
-    exploration_swing_limit_rad: float | None = None
-    solve_every: int = 7
-    exploration_phase_s: float = 0.0
-    window: int = 0
-    window_iterations: int = 1
+    extra_order: Annotated[int, at_least(1)] = 1
+    error_scale_m: Annotated[float, positive()] = 0.02
+    error_scale_z_m: Annotated[float | None, positive()] = None
+    error_rate_scale_z_mps: Annotated[float | None, positive()] = None
+    swing_scale_rad: Annotated[float, positive()] = 0.03
+    error_rate_scale_mps: Annotated[float, positive()] = 0.05
+    swing_rate_scale_radps: Annotated[float, positive()] = 0.1
+    reference_acceleration_scale_mps2: Annotated[float, positive()] = 0.1
+    error_integral_scale_ms: Annotated[float, positive()] = 0.1
+    max_correction_mps2: Annotated[float, positive()] = 0.05
+    max_correction_z_mps2: Annotated[float, positive()] = 0.05
+    error_weight: Annotated[float, nonnegative()] = 1.0
+    swing_weight: Annotated[float, nonnegative()] = 0.1
+    action_weight: Annotated[float, nonnegative()] = 0.005
+    action_weight_z: Annotated[float | None, nonnegative()] = None
+    gamma: Annotated[float | None, between(0.0, 1.0)] = None
+    horizon_s: Annotated[float | None, positive()] = None
+    beta_gamma: Annotated[float, positive()] = 1e-3
+    eps0: Annotated[float, between(0.0, 1.0, low_open=False, high_open=False)] = 1.0
+    eps_decay: Annotated[float | None, nonnegative()] = None
+    exploration_half_life_s: Annotated[float | None, positive()] = None
+    eps_min: Annotated[float, between(0.0, 1.0, low_open=False, high_open=False)] = 0.0
+    exploration: Annotated[str, one_of("uniform", "ou")] = "uniform"
+    exploration_correlation_s: Annotated[float, positive()] = 0.5
+    exploration_std: Annotated[float, positive()] = 0.5
+    exploration_swing_limit_rad: Annotated[float | None, positive()] = None
+    solve_every: Annotated[int, at_least(1)] = 7
+    exploration_phase_s: Annotated[float, nonnegative()] = 0.0
+    window: Annotated[int, at_least(0)] = 0
+    window_iterations: Annotated[int, at_least(1)] = 1
     share_xy: bool = False
-    forgetting: float = 1.0
-    greedy: str = "exact"
+    forgetting: Annotated[float, between(0.0, 1.0, high_open=False)] = 1.0
+    greedy: Annotated[str, one_of("exact", "grid")] = "exact"
     learning: bool = True
-    step: str = "compiled"
-    base: Any = PDOptions()
+    step: Annotated[str, one_of(*_STEPS)] = "compiled"
+    base: Annotated[Any, base_options("lspi")] = PDOptions()
 
     def __post_init__(self) -> None:
-        optional = ("error_scale_z_m", "error_rate_scale_z_mps", "action_weight_z", "gamma", "horizon_s", "eps_decay",
-                    "exploration_half_life_s", "exploration_swing_limit_rad")
-        for name in optional:
-            value = getattr(self, name)
-            if value is not None and (isinstance(value, bool) or not isinstance(value, (int, float))):
-                raise ValueError(f"{name} must be a number, got {value!r}")
-        for name in ("error_scale_m", "swing_scale_rad", "error_rate_scale_mps", "swing_rate_scale_radps",
-                     "reference_acceleration_scale_mps2", "error_integral_scale_ms", "max_correction_mps2",
-                     "max_correction_z_mps2", "error_scale_z_m", "error_rate_scale_z_mps", "horizon_s",
-                     "exploration_half_life_s", "exploration_correlation_s", "exploration_std",
-                     "exploration_swing_limit_rad"):
-            if getattr(self, name) is not None and not getattr(self, name) > 0:
-                raise ValueError(f"{name} must be positive, got {getattr(self, name)!r}")
-        if not self.exploration_phase_s >= 0:
-            raise ValueError(f"exploration_phase_s must be >= 0, got {self.exploration_phase_s!r}")
-        for name in ("error_weight", "swing_weight", "action_weight", "action_weight_z"):
-            if getattr(self, name) is not None and not getattr(self, name) >= 0:
-                raise ValueError(f"{name} must be >= 0, got {getattr(self, name)!r}")
+        super().__post_init__()
+        # Relations between fields: one form of each learning rate, and what the agents
+        # combine (a window with forgetting).
         for per_step, per_time in (("gamma", "horizon_s"), ("eps_decay", "exploration_half_life_s")):
             if getattr(self, per_step) is not None and getattr(self, per_time) is not None:
                 raise ValueError(f"give {per_step} (per step) or {per_time} (seconds), not both")
-        if self.basis not in ("chebyshev", "quadratic"):
-            raise ValueError(f"basis must be 'chebyshev' or 'quadratic', got {self.basis!r}")
-        if self.step not in _STEPS:
-            raise ValueError(f"step must be one of {', '.join(repr(k) for k in _STEPS)}, got {self.step!r}")
-        if isinstance(self.extra_order, bool) or not isinstance(self.extra_order, int) or self.extra_order < 1:
-            raise ValueError(f"extra_order must be an integer >= 1, got {self.extra_order!r}")
-        try:
-            kind, _ = controller_kind_of(self.base)
-        except ValueError as exc:
-            raise ValueError(f"base: {exc}") from None
-        if kind == "lspi":
-            raise ValueError("base must be another controller kind than 'lspi'")
-        self.agent_options(0.05)  # validates the learning parameters (any control step would do)
+        self.agent_options(0.05)
 
     def agent_options(self, control_dt_s: float) -> LSPIAgentOptions:
         """The options every axis agent uses.
@@ -326,9 +301,10 @@ def tracker_options_from_table(table: Mapping[str, Any], where: str = "controlle
     """The `LSPITrackerOptions` of a scenario's ``[controller]`` table (kind "lspi").
 
     The base is ``base`` (a kind, default "pd") with ``base_options``, or a ``base``
-    table (``[controller.base]``) with ``kind`` and that kind's keys; the `PDOptions`
-    keys may stand at top level for base "pd" and must keep their defaults there for
-    another base.
+    table (``[controller.base]``) with ``kind`` and that kind's keys. The `PDOptions`
+    keys may still stand at top level (the legacy form, which warns once per process
+    naming ``[controller.base]``): for base "pd" they set its options, for another base
+    they must keep their defaults.
 
     Parameters
     ----------
@@ -343,10 +319,10 @@ def tracker_options_from_table(table: Mapping[str, Any], where: str = "controlle
         The options; a bad key or value raises `ConfigError` naming it.
     """
     table = dict(table)
-    known = set(table_keys(LSPITrackerOptions)) | {"base", "base_options"}
+    known = set(table_keys(LSPITrackerOptions)) | {"base_options", *_PD_KEYS}
     for key in table:
         if key not in known:
-            raise ConfigError(f"[{where}] unknown key {key!r} (known: {', '.join(sorted(known))})")
+            raise unknown_key(where, key, known)
     given_base_options = "base_options" in table
     base = table.pop("base", "pd")
     base_options = table.pop("base_options", {})
@@ -364,6 +340,8 @@ def tracker_options_from_table(table: Mapping[str, Any], where: str = "controlle
     if not isinstance(base_options, Mapping):
         raise ConfigError(f"[{where}] base_options must be a table, got {base_options!r}")
     top_pd = {key: table.pop(key) for key in _PD_KEYS if key in table}
+    for key in top_pd:
+        warn_legacy(where, key, f"give the base's options in [{where}.base] (kind = \"pd\", {key} = ...)")
     options = from_mapping(LSPITrackerOptions, table, where)
     given = from_mapping(PDOptions, top_pd, where)
     if base == "pd":
@@ -386,7 +364,7 @@ def tracker_options_from_table(table: Mapping[str, Any], where: str = "controlle
     try:
         return dataclasses.replace(options, base=base_value)
     except ValueError as exc:
-        raise ConfigError(f"[{where}] {exc}") from None
+        raise table_error(where, exc) from None
 
 
 class LSPITracker(Controller):

@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
+from typing import Annotated
 
+from slungload.constraints import Checked, at_least, between, one_of, positive
 from slungload.controllers.lqr import LQROptions
 from slungload.controllers.mpc.actuator import ACTUATOR_MODELS
+from slungload.plant.simulator import DivergenceLimits
 
 __all__ = [
     "MODELS",
@@ -27,7 +29,7 @@ SWING_CONSTRAINTS = ("hard", "soft")
 
 
 @dataclass(frozen=True)
-class MPCOptions:
+class MPCOptions(Checked):
     """Options of `MPCController`.
 
     Parameters
@@ -43,7 +45,8 @@ class MPCOptions:
     model : str
         ``"linear"`` or ``"nonlinear"``.
     max_swing_deg : float
-        Bound on each swing angle over the horizon (deg), in (0, 80).
+        Bound on each swing angle over the horizon (deg), in (0, 80) (below
+        `DivergenceLimits.max_swing_deg`).
     max_jerk_mps3 : float or None
         Bound on the change of each command entry per second (m/s^3); None: off.
     qp_solver, nlp_solver, nlp_qp_solver : str
@@ -105,59 +108,28 @@ class MPCOptions:
     """
 
     lqr: LQROptions = LQROptions(max_accel_mps2=6.0)
-    horizon: int = 20
-    model: str = "linear"
-    max_swing_deg: float = 15.0
-    max_jerk_mps3: float | None = None
-    qp_solver: str = "daqp"
-    nlp_scheme: str = "rti"
-    nlp_solver: str = "sqpmethod"
-    nlp_qp_solver: str = "qrqp"
-    nlp_max_iter: int = 10
-    actuator_model: str = "none"
-    swing_constraint: str = "hard"
+    horizon: Annotated[int, between(1, 200, low_open=False, high_open=False)] = 20
+    model: Annotated[str, one_of(*MODELS)] = "linear"
+    max_swing_deg: Annotated[float, between(0.0, DivergenceLimits.max_swing_deg)] = 15.0
+    max_jerk_mps3: Annotated[float | None, positive()] = None
+    qp_solver: Annotated[str, one_of(*QP_SOLVERS)] = "daqp"
+    nlp_scheme: Annotated[str, one_of(*NLP_SCHEMES)] = "rti"
+    nlp_solver: Annotated[str, one_of(*NLP_SOLVERS)] = "sqpmethod"
+    nlp_qp_solver: Annotated[str, one_of(*NLP_QP_SOLVERS)] = "qrqp"
+    nlp_max_iter: Annotated[int, at_least(1)] = 10
+    actuator_model: Annotated[str, one_of(*ACTUATOR_MODELS)] = "none"
+    swing_constraint: Annotated[str, one_of(*SWING_CONSTRAINTS)] = "hard"
     offset_free: bool = False
-    observer_position_std_m: float = 0.002
-    observer_swing_std_rad: float = 0.005
-    observer_accel_psd_m2ps3: float = 0.01
-    observer_disturbance_psd_m2ps5: float = 0.01
-    observer_offset_psd_m2ps: float = 1e-4
+    observer_position_std_m: Annotated[float, positive()] = 0.002
+    observer_swing_std_rad: Annotated[float, positive()] = 0.005
+    observer_accel_psd_m2ps3: Annotated[float, positive()] = 0.01
+    observer_disturbance_psd_m2ps5: Annotated[float, positive()] = 0.01
+    observer_offset_psd_m2ps: Annotated[float, positive()] = 1e-4
 
     def __post_init__(self) -> None:
-        if not 1 <= self.horizon <= 200:
-            raise ValueError(f"horizon must be an integer in [1, 200], got {self.horizon!r}")
-        if self.model not in MODELS:
-            raise ValueError(f"model must be one of {', '.join(MODELS)}, got {self.model!r}")
-        if self.qp_solver not in QP_SOLVERS:
-            raise ValueError(f"qp_solver must be one of {', '.join(QP_SOLVERS)}, got {self.qp_solver!r}")
-        if self.nlp_scheme not in NLP_SCHEMES:
-            raise ValueError(f"nlp_scheme must be one of {', '.join(NLP_SCHEMES)}, got {self.nlp_scheme!r}")
-        if self.nlp_solver not in NLP_SOLVERS:
-            raise ValueError(f"nlp_solver must be one of {', '.join(NLP_SOLVERS)}, got {self.nlp_solver!r}")
-        if self.nlp_qp_solver not in NLP_QP_SOLVERS:
-            raise ValueError(f"nlp_qp_solver must be one of {', '.join(NLP_QP_SOLVERS)}, got {self.nlp_qp_solver!r}")
+        super().__post_init__()
+        # Relations: what the nonlinear model does not offer.
         if self.model == "nonlinear" and self.swing_constraint == "soft":
             raise ValueError("swing_constraint 'soft' is supported by model 'linear' only")
         if self.model == "nonlinear" and self.max_jerk_mps3 is not None:
             raise ValueError("max_jerk_mps3 is supported by model 'linear' only")
-        if not 0 < self.max_swing_deg < 80:
-            raise ValueError(f"max_swing_deg must lie in (0, 80), got {self.max_swing_deg!r}")
-        if self.max_jerk_mps3 is not None and not (
-                isinstance(self.max_jerk_mps3, (int, float)) and math.isfinite(self.max_jerk_mps3)
-                and self.max_jerk_mps3 > 0):
-            raise ValueError(f"max_jerk_mps3 must be a positive number, got {self.max_jerk_mps3!r}")
-        if not self.nlp_max_iter >= 1:
-            raise ValueError(f"nlp_max_iter must be >= 1, got {self.nlp_max_iter!r}")
-        if self.actuator_model not in ACTUATOR_MODELS:
-            raise ValueError(f"actuator_model must be one of {', '.join(ACTUATOR_MODELS)}, got {self.actuator_model!r}")
-        if self.swing_constraint not in SWING_CONSTRAINTS:
-            raise ValueError(f"swing_constraint must be one of {', '.join(SWING_CONSTRAINTS)}, "
-                             f"got {self.swing_constraint!r}")
-        if not isinstance(self.offset_free, bool):
-            raise ValueError(f"offset_free must be true or false, got {self.offset_free!r}")
-        for name in ("observer_position_std_m", "observer_swing_std_rad", "observer_accel_psd_m2ps3",
-                     "observer_disturbance_psd_m2ps5", "observer_offset_psd_m2ps"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not (math.isfinite(value)
-                                                                                     and value > 0):
-                raise ValueError(f"{name} must be a positive finite number, got {value!r}")

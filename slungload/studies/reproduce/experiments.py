@@ -299,7 +299,7 @@ def line_trials(seeds: Sequence[int], kind: str = "lspi", scenario: str | Scenar
     """
     base = _scenario(scenario)
     if options is None and kind == base.controller_kind:
-        options = dict(base.controller_options)
+        options = base.controller_options
     flown = with_controller(base, kind, options)
     episodes = learn_episodes if kind == "lspi" else 0
     return TrialRunner().run(learned_trials(flown, seeds, episodes, seed_base=seed_base))
@@ -361,7 +361,7 @@ def learning_comparison(seeds: Sequence[int], scenario: str | Scenario = "paper_
         `comparison_numbers` of the two.
     """
     base = _scenario(scenario)
-    flown = with_controller(base, "lspi", dict(base.controller_options) if options is None else options)
+    flown = with_controller(base, "lspi", base.controller_options if options is None else options)
     runner = TrialRunner()
     learner = runner.run(learned_trials(flown, seeds, learn_episodes, seed_base=seed_base))
     return comparison_numbers(learner, runner.run(base_trials(flown, seeds)))

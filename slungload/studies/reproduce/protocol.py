@@ -15,9 +15,10 @@ controller alone.
 from __future__ import annotations
 
 import dataclasses
-from typing import Any, Mapping
+from typing import Any
 
-from slungload.controllers.pd import PDOptions
+from slungload.controllers.lspi import LSPITrackerOptions
+from slungload.controllers.registry import controller_kind_of
 from slungload.plant import SensorNoise
 from slungload.studies.scenario import Scenario
 
@@ -54,7 +55,6 @@ LIGHT_NOISE = SensorNoise(quad_position_std_m=0.002, load_position_std_m=0.002, 
 positions, 0.005 rad on the swing angles (the `sim-to-real` catalog study's levels),
 half of ``paper_noise_cable``'s (the paper's Fig. 6)."""
 
-_PD_KEYS = tuple(f.name for f in dataclasses.fields(PDOptions))
 
 
 def learning_seeds(seed: int, episodes: int, seed_base: int = LEARNING_SEED_BASE) -> tuple[int, ...]:
@@ -114,38 +114,23 @@ def with_judging_noise(scenario: Scenario) -> tuple[Scenario, bool]:
     return scenario.replace(noise=noise), True
 
 
-def base_controller(tracker_options: Mapping[str, Any]) -> tuple[str, dict[str, Any]]:
+def base_controller(tracker_options: LSPITrackerOptions) -> tuple[str, Any]:
     """The kind and options of the base inside LSPI tracker options (its learning off).
-
-    Read as `slungload.controllers.lspi.tracker_options_from_table` reads them: ``base``
-    names the base's kind (default ``"pd"``) and ``base_options`` holds its options; a
-    ``base`` table (``[controller.base]``) names it by its ``kind`` key and holds its
-    options. A PD base also takes the PD gain keys at the top level.
 
     Parameters
     ----------
-    tracker_options : mapping
-        The ``[controller]`` options of an ``lspi`` scenario.
+    tracker_options : LSPITrackerOptions
+        The built ``[controller]`` options of an ``lspi`` scenario.
 
     Returns
     -------
-    tuple of (str, dict)
-        The base's kind and options.
+    tuple of (str, object)
+        The base's kind and its built options.
     """
-    base = tracker_options.get("base", "pd")
-    if isinstance(base, Mapping):
-        options = dict(base)
-        kind = options.pop("kind", "pd")
-    else:
-        kind, options = base, dict(tracker_options.get("base_options", {}))
-    if not isinstance(kind, str):
-        raise ValueError(f"controller base must be a controller kind, got {kind!r}")
-    if kind == "pd":
-        options = {**{key: value for key, value in tracker_options.items() if key in _PD_KEYS}, **options}
-    return kind, options
+    return controller_kind_of(tracker_options.base)[0], tracker_options.base
 
 
-def with_controller(scenario: Scenario, kind: str, options: Mapping[str, Any] | None = None) -> Scenario:
+def with_controller(scenario: Scenario, kind: str, options: Any = None) -> Scenario:
     """The scenario with its controller replaced.
 
     Parameters
@@ -154,15 +139,15 @@ def with_controller(scenario: Scenario, kind: str, options: Mapping[str, Any] | 
         The scenario.
     kind : str
         The new controller kind.
-    options : mapping, optional
-        Its options (empty unless given).
+    options : object, optional
+        Its built options, or its table (every key at its default unless given).
 
     Returns
     -------
     Scenario
         The changed copy.
     """
-    return scenario.replace(controller_kind=kind, controller_options=dict(options or {}))
+    return scenario.replace(controller_kind=kind, controller_options={} if options is None else options)
 
 
 def learning_off(scenario: Scenario) -> Scenario:
@@ -181,5 +166,4 @@ def learning_off(scenario: Scenario) -> Scenario:
     """
     if scenario.controller_kind != "lspi":
         return scenario
-    kind, options = base_controller(scenario.controller_options)
-    return with_controller(scenario, kind, options)
+    return with_controller(scenario, *base_controller(scenario.controller_options))
