@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
-
 import pytest
 
 from slungload.studies import load_scenario, run_episode
@@ -15,7 +13,7 @@ LEVELS = ("low", "mid", "high")
 def test_each_noise_level_is_a_pair_that_differs_only_in_the_estimator(level):
     filtered, raw = load_scenario(f"noise_{level}"), load_scenario(f"noise_{level}_nofilter")
     assert (filtered.estimator_kind, raw.estimator_kind) == ("kalman", "none")
-    assert dataclasses.replace(raw, name=filtered.name, estimator_kind="kalman") == filtered
+    assert raw.replace(name=filtered.name, estimator_kind="kalman") == filtered
 
 
 def test_noise_levels_increase():

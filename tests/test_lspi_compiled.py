@@ -22,7 +22,7 @@ def _flight(step, options, episodes=1, duration_s=40.0, trajectory=None):
     """Episodes of the paper's line (with the light sensor noise; or of `trajectory`) flown by
     one tracker (one whole 40 s flight by default)."""
     scenario = load_scenario("paper_line", {"duration_s": duration_s, "settle_s": min(5.0, duration_s / 2)})
-    scenario = scenario.replace(controller_options={**scenario.controller_table(), **options, "step": step})
+    scenario = scenario.replace(controller_options={**options, "step": step})
     if trajectory is not None:
         scenario = scenario.replace(trajectory=trajectory)
     tracker = scenario.build_controller()

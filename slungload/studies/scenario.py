@@ -224,13 +224,18 @@ class Scenario:
         Parameters
         ----------
         **changes
-            Field names and their new values (`dataclasses.replace`).
+            Field names and their new values (`dataclasses.replace`). A new
+            ``controller_kind`` or ``estimator_kind`` without its options takes that
+            kind's defaults; options given as a mapping are read as the kind's table.
 
         Returns
         -------
         Scenario
             The changed copy.
         """
+        for part in ("controller", "estimator"):
+            if f"{part}_kind" in changes and f"{part}_options" not in changes:
+                changes[f"{part}_options"] = {}
         return dataclasses.replace(self, **changes)
 
     def to_dict(self) -> dict[str, Any]:
@@ -294,8 +299,12 @@ class Scenario:
 
 def _resolved(factory: Any, options: Any, table: str) -> Any:
     """`options` built by the kind's options type when given as a table (and the kind has one)."""
-    if isinstance(options, Mapping) and isinstance(factory, (ControllerKind, EstimatorKind)):
+    if not isinstance(factory, (ControllerKind, EstimatorKind)):
+        return options
+    if isinstance(options, Mapping):
         return factory.options_from_table(options, table)
+    if type(options) is not factory.options:
+        raise ConfigError(f"[{table}] options must be {factory.options.__name__} for this kind, got {options!r}")
     return options
 
 
