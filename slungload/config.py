@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
+import typing
 import warnings
 from typing import Annotated, Any, Callable, Iterable, Mapping, TypeVar
 
@@ -149,10 +150,10 @@ def check_schema(data: Mapping[str, Any]) -> None:
 
 
 def _nested(hint: Any) -> type | None:
-    base = hint
-    while hasattr(base, "__metadata__"):  # Annotated
-        base = base.__origin__
-    return base if isinstance(base, type) and dataclasses.is_dataclass(base) else None
+    """The dataclass a field's annotation names (nested options), or None."""
+    if typing.get_origin(hint) is Annotated:
+        hint = typing.get_args(hint)[0]
+    return hint if isinstance(hint, type) and dataclasses.is_dataclass(hint) else None
 
 
 def table_keys(cls: type) -> dict[str, tuple[str, ...]]:

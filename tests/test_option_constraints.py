@@ -5,6 +5,8 @@ once, and a file of a newer schema is refused."""
 from __future__ import annotations
 
 import dataclasses
+import subprocess
+import sys
 import types
 import typing
 import warnings
@@ -167,16 +169,30 @@ def test_an_unknown_key_names_the_closest_known_one():
 
 
 def test_a_legacy_key_warns_once_per_process_naming_its_replacement():
-    table = {"kind": "lspi", "kp_z": 8.0}
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        first = scenario_from_dict({**VALID, "controller": table})
-        scenario_from_dict({**VALID, "controller": table})
-    legacy = [w for w in caught if issubclass(w.category, FutureWarning) and "kp_z" in str(w.message)]
-    assert len(legacy) <= 1  # once per process: an earlier test may already have seen it
-    if legacy:
-        assert "[controller.base]" in str(legacy[0].message)
-    assert first.controller_options.base.kp_z == 8.0
+    # A fresh interpreter: "once per process" counts from its start.
+    code = (
+        "import warnings\n"
+        "from slungload.studies import scenario_from_dict\n"
+        f"valid = {VALID!r}\n"
+        "with warnings.catch_warnings(record=True) as caught:\n"
+        "    warnings.simplefilter('always')\n"
+        "    for _ in range(3):\n"
+        "        s = scenario_from_dict({**valid, 'controller': {'kind': 'lspi', 'kp_z': 8.0}})\n"
+        "legacy = [w for w in caught if issubclass(w.category, FutureWarning)]\n"
+        "print(len(legacy), s.controller_options.base.kp_z)\n"
+        "print(legacy[0].message)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.splitlines()
+    assert out[0] == "1 8.0"
+    assert out[1] == ('[controller] kp_z is a legacy key: give the base\'s options in [controller.base] '
+                      '(kind = "pd", kp_z = ...)')
+
+
+def test_the_new_form_of_a_legacy_key_does_not_warn():
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", FutureWarning)
+        s = scenario_from_dict({**VALID, "controller": {"kind": "lspi", "base": {"kind": "pd", "kp_z": 8.0}}})
+    assert s.controller_options.base.kp_z == 8.0
 
 
 @pytest.mark.parametrize("schema, message", [
