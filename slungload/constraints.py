@@ -161,7 +161,7 @@ def requirement_of_type(hint: Any) -> str:
         if len(args) == 2 and args[1] is Ellipsis:
             return f"be a list of {noun}"
         return f"be a list of {len(args)} {noun}"
-    if dataclasses.is_dataclass(hint):
+    if isinstance(hint, type):
         return f"be {hint.__name__}"
     return f"be {hint}"
 

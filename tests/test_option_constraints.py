@@ -71,7 +71,7 @@ def _cases():
         cases += [("trajectory", f"trajectory:{kind}", k, h) for k, h in _leaf_fields(cls)]
     for table, cls in (("plant", PlantParams), ("model", PlantParams), ("noise", SensorNoise), ("wind", WindParams)):
         cases += [(table, table, k, h) for k, h in _leaf_fields(cls)]
-    cases += [("events #1", "events #1", k, h) for k, h in _leaf_fields(PlantEvent) if k != "t_s"]
+    cases += [("events #1", "events #1", k, h) for k, h in _leaf_fields(PlantEvent)]
     return cases
 
 
@@ -151,6 +151,17 @@ def test_the_top_level_keys_are_checked_by_their_declarations():
                                 ("settle_s", -1.0, "settle_s must be >= 0, got -1.0")]:
         with pytest.raises(ConfigError, match=f"^{message}$"):
             scenario_from_dict({**VALID, key: value})
+
+
+def test_the_initial_conditions_are_checked_by_their_declarations():
+    for key, value, message in [
+            ("initial_swing_deg", [0.0, 80.0], "[plant] initial_swing_deg must be within +-80 deg, got [0.0, 80.0]"),
+            ("initial_swing_deg", "big", "[plant] initial_swing_deg must be a list of 2 numbers, got 'big'"),
+            ("initial_offset_m", [0.0, "x", 0.0],
+             "[plant] initial_offset_m must be a list of 3 finite numbers, got [0.0, 'x', 0.0]")]:
+        with pytest.raises(ConfigError) as info:
+            scenario_from_dict({**VALID, "plant": {key: value}})
+        assert str(info.value) == message
 
 
 def test_a_value_given_in_python_is_checked_by_the_same_declaration():

@@ -497,13 +497,6 @@ def _initial_conditions(plant_table: dict[str, Any]) -> _InitialConditions:
     return from_mapping(_InitialConditions, given, "plant")
 
 
-def _part_options(data: Mapping[str, Any], table: str, default_kind: str) -> tuple[str, Any]:
-    """A part's kind and its built options (the table itself for a kind without an options type)."""
-    kind, options = _kind_and_options(data, table, default_kind)
-    registry = CONTROLLERS if table == "controller" else ESTIMATORS
-    return kind, _resolved(registry.factory(kind), options, table)
-
-
 def scenario_from_dict(data: Mapping[str, Any], overrides: Mapping[str, Any] | None = None) -> Scenario:
     """Validate scenario tables (as `tomllib` returns them) into a `Scenario`.
 
@@ -538,9 +531,9 @@ def scenario_from_dict(data: Mapping[str, Any], overrides: Mapping[str, Any] | N
     noise = from_mapping(SensorNoise, _table(data, "noise"), "noise")
     wind = from_mapping(WindParams, _table(data, "wind"), "wind")
     events = _events(data, episode.duration_s)
-    # The parts' options are built here, so a study fails on loading, not in its first run.
-    controller_kind, controller_options = _part_options(data, "controller", "pd")
-    estimator_kind, estimator_options = _part_options(data, "estimator", "none")
+    # The parts' options are built with the Scenario, so a study fails on loading, not in its first run.
+    controller_kind, controller_options = _kind_and_options(data, "controller", "pd")
+    estimator_kind, estimator_options = _kind_and_options(data, "estimator", "none")
 
     return Scenario(
         name=episode.name, duration_s=episode.duration_s, control_dt_s=episode.control_dt_s,
