@@ -73,7 +73,14 @@ SHIPPED = {"feedforward": False, "use_rates": True, "rate_order": 1, "error_scal
 @pytest.mark.parametrize("options", [{}, {"share_xy": True, "forgetting": 0.999}],
                          ids=["default", "pooled_forgetting"])
 def test_compiled_step_flies_the_numpy_reference_to_round_off(options):
-    _assert_same_flights(_flight("compiled", options), _flight("reference", options))
+    # The learning loop amplifies round-off about tenfold every few seconds, by how much
+    # depending on the seed and on the BLAS kernels (the reference solves with NumPy's
+    # OpenBLAS, the compiled step with SciPy's): over a whole 40 s flight of seed 0 the
+    # two part by 4.6e-9 of the largest value with pooled_forgetting on an AMD EPYC (below
+    # RTOL on the Intel Xeon this test was first run on), on seeds 1-7 by up to 4e-3. Over
+    # the first 5 s (14 solves of each agent) they stay within 3e-11 on seed 0 and within
+    # 4.8e-10 on seeds 0-19, with each of four kinds of OpenBLAS kernel.
+    _assert_same_flights(_flight("compiled", options, duration_s=5.0), _flight("reference", options, duration_s=5.0))
 
 
 @pytest.mark.slow

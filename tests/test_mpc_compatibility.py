@@ -20,13 +20,21 @@ CASES = {
                        "trajectory": {**STEP, "t_step_s": 0.2}},
 }
 RECORDED = np.load(__file__.replace("test_mpc_compatibility.py", "data/mpc_commands_ff1f48c.npz"))
+# The recording was made on an Intel Xeon. NumPy's and SciPy's bundled OpenBLAS choose their
+# kernels by processor, so another machine can match it to round-off, not bit for bit.
+# Measured on an AMD EPYC (OpenBLAS's Haswell kernels): at most 1.8e-11 m/s^2 (figure eight;
+# 7.6e-13 linear step, 4.8e-13 nonlinear step), from the first command on; made to load
+# OpenBLAS's Sandybridge kernels instead, the same machine gives up to 9.4e-11. A change of
+# behaviour moves commands by far more: max_jerk_mps3 20.01 for 20 by 0.31 m/s^2,
+# offset_free on by 4.3 m/s^2 (linear step).
+COMMAND_ATOL_MPS2 = 1e-9
 
 
 @pytest.mark.bitwise
 @pytest.mark.parametrize("case", sorted(CASES))
-def test_offset_free_off_and_no_actuator_model_reproduce_the_recorded_commands_exactly(case):
+def test_offset_free_off_and_no_actuator_model_reproduce_the_recorded_commands_to_round_off(case):
     scenario = load_scenario("line", {"controller.kind": "mpc", "controller.offset_free": False,
                                       "controller.actuator_model": "none", **CASES[case]})
     result = run_episode(scenario)
     commands = np.stack([result.trace[f"cmd_{a}"] for a in "xyz"], axis=1)
-    np.testing.assert_array_equal(commands, RECORDED[case])
+    np.testing.assert_allclose(commands, RECORDED[case], rtol=0.0, atol=COMMAND_ATOL_MPS2)

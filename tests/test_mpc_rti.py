@@ -131,13 +131,22 @@ def test_tracks_the_figure_eight_within_10_percent_of_the_converged_sqp():
 
 
 @pytest.mark.slow
-def test_tracks_the_step_within_10_percent_of_the_converged_sqp_and_exceeds_the_swing_bound_no_more():
-    # Measured: rms after settle 1.19 mm (RTI) against 1.85 mm (SQP); swing at most 7.72 deg
-    # on 12 steps against 7.82 deg on 13 (bound 5 deg; the flight controller's unmodelled
-    # lag carries the load past it on both, and the fallback flies those steps).
-    (sqp, sqp_beyond_deg, sqp_steps), (rti, rti_beyond_deg, rti_steps) = (_flight(s, STEP) for s in ("sqp", "rti"))
+@pytest.mark.parametrize("end", [[0.5, 0.0, 1.0], [0.0, 0.5, 1.0]], ids=["along_x", "along_y"])
+def test_tracks_the_step_within_10_percent_of_the_converged_sqp_and_overshoots_the_swing_bound_by_under_3_deg(end):
+    # Measured, the same on an Intel Xeon and an AMD EPYC and along x and y: RTI rms after
+    # settle 1.19 mm, swing at most 7.72 deg on 12 steps (bound 5 deg; the flight
+    # controller's unmodelled lag carries the load past it, and the fallback flies those
+    # steps). The converged SQP's flight depends on which steps its solver fails on, and
+    # that on round-off: along x 1.33 mm, 6.36 deg on 9 steps (22 failures) on the AMD
+    # EPYC, 1.85 mm, 7.82 deg on 13 on the Intel Xeon; along y 1.85 mm, 7.80 deg on 13 (31
+    # failures); one ULP more or less in the measured swing's tangent gives 6.49 deg and 23
+    # failures, and leaves the RTI's flight as it was. So the RTI's swing is not specified
+    # against the SQP's: on the steps of 0.3, 0.4 and 0.6 m along x its peak is the higher
+    # one (6.31 / 6.98 / 8.36 deg against 6.06 / 5.56 / 7.78), on 0.7 m the lower.
+    step = {**STEP, "trajectory": {**STEP["trajectory"], "end": end}}
+    (sqp, _, _), (rti, rti_beyond_deg, _) = (_flight(s, step) for s in ("sqp", "rti"))
     assert rti["rms_error_after_settle_m"] <= 1.1 * sqp["rms_error_after_settle_m"]
-    assert rti_beyond_deg <= sqp_beyond_deg and rti_steps <= sqp_steps
+    assert 0.0 < rti_beyond_deg < 3.0
     assert not rti["diverged"]
 
 
