@@ -59,6 +59,7 @@ def test_online_correction_improves_by_20_percent_over_the_pd_base_with_feedforw
 
 
 @pytest.mark.xfail(strict=True, reason="measured: learning online in one 40 s episode from scratch the correction "
-                                       "gains 2 % in rms error after 15 s on the base without feedforward")
+                                       "gains 2 % in rms error after 15 s on the base without feedforward on an "
+                                       "Intel Xeon, loses 6 % on an AMD EPYC")
 def test_online_correction_from_scratch_improves_by_20_percent_over_the_pd_base_without_feedforward():
     assert _best_improvement(learning_comparison(PAPER_SEEDS)) >= 0.20
