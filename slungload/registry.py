@@ -10,14 +10,86 @@ and may have aliases: other names that build the same part (estimator ``"none"``
 
 from __future__ import annotations
 
-from typing import Any, Callable, Generic, Mapping, TypeVar
+import abc
+from typing import Any, Callable, ClassVar, Generic, Mapping, TypeVar
 
+from slungload.config import from_mapping
 from slungload.errors import ConfigError
 
-__all__ = ["Registry"]
+__all__ = ["PartKind", "Registry"]
 
 PartT = TypeVar("PartT")
 ContextT = TypeVar("ContextT")
+
+
+class PartKind(abc.ABC, Generic[PartT, ContextT]):
+    """A kind of part built from an options dataclass: the factory every shipped controller
+    and estimator registers (`slungload.controllers.ControllerKind`,
+    `slungload.estimation.EstimatorKind`, each a frozen dataclass naming its part type).
+
+    A subclass has the attributes ``options`` (the options dataclass) and ``parse`` (None,
+    or ``parse(table, where)`` building the options from a scenario table named
+    ``[where]`` in messages), the class attribute ``table`` (the scenario table's name), and
+    builds its part in `build`. Called as a factory, ``kind(table, context)``, it is
+    ``build(options_from_table(table), context)``.
+    """
+
+    options: type
+    parse: Callable[[Mapping[str, Any], str], Any] | None
+    table: ClassVar[str]
+
+    def options_from_table(self, table: Mapping[str, Any], where: str | None = None) -> Any:
+        """The options a scenario table gives.
+
+        Parameters
+        ----------
+        table : Mapping
+            The table's keys and values (without ``kind``).
+        where : str, optional
+            The table's name in error messages (default: the kind's ``table``).
+
+        Returns
+        -------
+        object
+            An instance of `options`; bad keys or values raise `ConfigError`. By default
+            `slungload.config.from_mapping` builds it (nested options take their keys flat).
+        """
+        where = self.table if where is None else where
+        return self.parse(table, where) if self.parse is not None else from_mapping(self.options, table, where)
+
+    @abc.abstractmethod
+    def build(self, options: Any, context: ContextT) -> PartT:
+        """The part of built `options` in `context`.
+
+        Parameters
+        ----------
+        options : object
+            An instance of `options`.
+        context : object
+            What the part is told when it is built (nominal model, control period, ...).
+
+        Returns
+        -------
+        object
+            The built part.
+        """
+
+    def __call__(self, table: Mapping[str, Any], context: ContextT) -> PartT:
+        """The part a scenario table and `context` describe.
+
+        Parameters
+        ----------
+        table : Mapping
+            The scenario table without ``kind``.
+        context : object
+            What the part is told when it is built.
+
+        Returns
+        -------
+        object
+            The built part.
+        """
+        return self.build(self.options_from_table(table), context)
 
 
 class Registry(Generic[PartT, ContextT]):
@@ -131,6 +203,30 @@ class Registry(Generic[PartT, ContextT]):
         if kind not in self._factories and kind not in self._aliases:
             aliases = f"; aliases: {', '.join(sorted(self._aliases))}" if self._aliases else ""
             raise ConfigError(f"[{self.table}] unknown kind {kind!r} (known: {', '.join(self.kinds())}{aliases})")
+
+    def build(self, kind: str, options: Any, context: ContextT | None = None) -> PartT:
+        """Build a part from options already resolved (`Scenario` holds them so).
+
+        Parameters
+        ----------
+        kind : str
+            A registered kind or alias.
+        options : object
+            For a `PartKind`, an instance of its options dataclass; for a plain factory,
+            its table (a mapping).
+        context : object, optional
+            What the factory needs beyond the options (default: the registry's default context).
+
+        Returns
+        -------
+        object
+            The part.
+        """
+        factory = self.factory(kind)
+        context = self._default_context() if context is None else context
+        if isinstance(factory, PartKind):
+            return factory.build(options, context)
+        return factory(dict(options), context)
 
     def make(self, kind: str, options: Mapping[str, Any] | None = None, context: ContextT | None = None) -> PartT:
         """Build a part; unknown kinds and options raise `ConfigError`.

@@ -3,13 +3,12 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, Callable, Mapping
+from typing import Any, Callable, ClassVar, Mapping
 
-from slungload.config import from_mapping
 from slungload.constraints import Constraint
 from slungload.controllers.base import Controller, ControllerBase
 from slungload.plant.params import HUMMINGBIRD, PlantParams
-from slungload.registry import Registry
+from slungload.registry import PartKind, Registry
 
 __all__ = [
     "ControllerContext",
@@ -47,9 +46,10 @@ CONTROLLERS: Registry[Controller, ControllerContext] = Registry("controller", Co
 
 
 @dataclass(frozen=True)
-class ControllerKind:
+class ControllerKind(PartKind[Controller, ControllerContext]):
     """A controller kind built the one way every shipped kind is:
-    ``controller(model, control_dt_s, options)``; it is the factory `register_controller` takes.
+    ``controller(model, control_dt_s, options)``; it is the factory `register_controller` takes
+    (`slungload.registry.PartKind`: ``options_from_table``, ``build``, and called as a factory).
 
     Parameters
     ----------
@@ -66,26 +66,10 @@ class ControllerKind:
     controller: type[ControllerBase]
     options: type
     parse: Callable[[Mapping[str, Any], str], Any] | None = None
-
-    def options_from_table(self, table: Mapping[str, Any], where: str = "controller") -> Any:
-        """The options a scenario table gives.
-
-        Parameters
-        ----------
-        table : Mapping
-            The table's keys and values (without ``kind``).
-        where : str
-            The table's name in error messages.
-
-        Returns
-        -------
-        object
-            An instance of `options`; bad keys or values raise `ConfigError`.
-        """
-        return self.parse(table, where) if self.parse is not None else from_mapping(self.options, table, where)
+    table: ClassVar[str] = "controller"
 
     def build(self, options: Any, context: ControllerContext) -> Controller:
-        """The controller of built `options` in `context`.
+        """The controller of built `options`, told ``context.model`` and ``context.control_dt_s``.
 
         Parameters
         ----------
@@ -99,24 +83,7 @@ class ControllerKind:
         Controller
             The built controller.
         """
-        return self.controller(context.model, context.control_dt_s, options)  # type: ignore[call-arg]
-
-    def __call__(self, table: Mapping[str, Any], context: ControllerContext) -> Controller:
-        """The controller a scenario table and `context` describe.
-
-        Parameters
-        ----------
-        table : Mapping
-            The ``[controller]`` table without ``kind``.
-        context : ControllerContext
-            Nominal model and control period.
-
-        Returns
-        -------
-        Controller
-            The built controller.
-        """
-        return self.build(self.options_from_table(table), context)
+        return self.controller(context.model, context.control_dt_s, options)
 
 
 def register_controller(kind: str, factory: ControllerFactory, *, replace: bool = False) -> None:

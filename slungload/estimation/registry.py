@@ -3,13 +3,12 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any, Callable, Mapping
+from typing import Any, Callable, ClassVar, Mapping
 
-from slungload.config import from_mapping
-from slungload.estimation.base import Estimator
+from slungload.estimation.base import Estimator, EstimatorBase
 from slungload.plant.params import HUMMINGBIRD, PlantParams
 from slungload.plant.sensors import SensorNoise
-from slungload.registry import Registry
+from slungload.registry import PartKind, Registry
 
 __all__ = [
     "EstimatorContext",
@@ -48,14 +47,16 @@ ESTIMATORS: Registry[Estimator, EstimatorContext] = Registry("estimator", Estima
 
 
 @dataclass(frozen=True)
-class EstimatorKind:
+class EstimatorKind(PartKind[Estimator, EstimatorContext]):
     """An estimator kind built the one way every shipped kind is:
-    ``estimator(model, control_dt_s, noise, options)``; it is the factory `register_estimator` takes.
+    ``estimator(model, control_dt_s, noise, options)``; it is the factory `register_estimator`
+    takes (`slungload.registry.PartKind`: ``options_from_table``, ``build``, and called as a
+    factory).
 
     Parameters
     ----------
     estimator : type
-        The `Estimator` subclass.
+        The `EstimatorBase` subclass.
     options : type
         Its options dataclass.
     parse : callable, optional
@@ -63,29 +64,13 @@ class EstimatorKind:
         in messages; by default `slungload.config.from_mapping`.
     """
 
-    estimator: type[Estimator]
+    estimator: type[EstimatorBase]
     options: type
     parse: Callable[[Mapping[str, Any], str], Any] | None = None
-
-    def options_from_table(self, table: Mapping[str, Any], where: str = "estimator") -> Any:
-        """The options a scenario table gives.
-
-        Parameters
-        ----------
-        table : Mapping
-            The table's keys and values (without ``kind``).
-        where : str
-            The table's name in error messages.
-
-        Returns
-        -------
-        object
-            An instance of `options`; bad keys or values raise `ConfigError`.
-        """
-        return self.parse(table, where) if self.parse is not None else from_mapping(self.options, table, where)
+    table: ClassVar[str] = "estimator"
 
     def build(self, options: Any, context: EstimatorContext) -> Estimator:
-        """The estimator of built `options` in `context`.
+        """The estimator of built `options`, told the context's model, control period and noise.
 
         Parameters
         ----------
@@ -99,24 +84,7 @@ class EstimatorKind:
         Estimator
             The built estimator.
         """
-        return self.estimator(context.model, context.control_dt_s, context.noise, options)  # type: ignore[call-arg]
-
-    def __call__(self, table: Mapping[str, Any], context: EstimatorContext) -> Estimator:
-        """The estimator a scenario table and `context` describe.
-
-        Parameters
-        ----------
-        table : Mapping
-            The ``[estimator]`` table without ``kind``.
-        context : EstimatorContext
-            Nominal model, control period and sensor noise.
-
-        Returns
-        -------
-        Estimator
-            The built estimator.
-        """
-        return self.build(self.options_from_table(table), context)
+        return self.estimator(context.model, context.control_dt_s, context.noise, options)
 
 
 def register_estimator(kind: str, factory: EstimatorFactory, *, replace: bool = False,

@@ -17,13 +17,14 @@ import tomli_w
 
 from slungload.config import SCHEMA, check_schema, did_you_mean, from_mapping, table_error, to_table, unknown_key
 from slungload.constraints import Checked, FieldError, at_least, check_value, nonnegative, positive, within
-from slungload.controllers import CONTROLLERS, Controller, ControllerContext, ControllerKind, controller_kind_of
+from slungload.controllers import CONTROLLERS, Controller, ControllerContext, controller_kind_of
 from slungload.errors import ConfigError
-from slungload.estimation import ESTIMATORS, Estimator, EstimatorContext, EstimatorKind
+from slungload.estimation import ESTIMATORS, Estimator, EstimatorContext
 from slungload.plant import PRESETS, DivergenceLimits, Plant, PlantEvent, PlantParams, SensorNoise, WindParams
 from slungload.plant.params import field_names
 from slungload.plant.simulator import inner_steps_per_control_step
 from slungload.reference import Reference
+from slungload.registry import PartKind
 from slungload.studies.shipped_files import resolve_toml, shipped_names
 from slungload.trajectories import make_trajectory
 
@@ -104,8 +105,8 @@ class Scenario:
     controller_options, estimator_options : object
         Their built options (e.g. `PDOptions`, `KalmanOptions`), every default filled
         in; a mapping given here (to the constructor or `replace`) is read as the kind's
-        table. A kind registered with a plain factory, not a `ControllerKind` /
-        `EstimatorKind`, has no options type: its options stay the table given.
+        table. A kind registered with a plain factory, not a `slungload.registry.PartKind`
+        (`ControllerKind`, `EstimatorKind`), has no options type: its options stay the table given.
     randomize : mapping
         ``[randomize]``: ``[plant]`` field to its ``(low, high)`` range, drawn per episode
         by the Gymnasium environment (`draw_plant`).
@@ -177,11 +178,8 @@ class Scenario:
         Controller
             A new controller of ``[controller]``'s kind and options.
         """
-        factory = CONTROLLERS.factory(self.controller_kind)
         context = ControllerContext(model=self.model, control_dt_s=self.control_dt_s)
-        if isinstance(factory, ControllerKind):
-            return factory.build(self.controller_options, context)
-        return factory(dict(self.controller_options), context)
+        return CONTROLLERS.build(self.controller_kind, self.controller_options, context)
 
     def build_estimator(self) -> Estimator:
         """The estimator, told the nominal `model` and the sensor noise settings.
@@ -191,11 +189,8 @@ class Scenario:
         Estimator
             A new estimator of ``[estimator]``'s kind and options.
         """
-        factory = ESTIMATORS.factory(self.estimator_kind)
         context = EstimatorContext(model=self.model, control_dt_s=self.control_dt_s, noise=self.noise)
-        if isinstance(factory, EstimatorKind):
-            return factory.build(self.estimator_options, context)
-        return factory(dict(self.estimator_options), context)
+        return ESTIMATORS.build(self.estimator_kind, self.estimator_options, context)
 
     def draw_plant(self, rng: np.random.Generator) -> PlantParams:
         """The true plant with each ``[randomize]`` key drawn uniformly from its range.
@@ -299,7 +294,7 @@ class Scenario:
 
 def _resolved(factory: Any, options: Any, table: str) -> Any:
     """`options` built by the kind's options type when given as a table (and the kind has one)."""
-    if not isinstance(factory, (ControllerKind, EstimatorKind)):
+    if not isinstance(factory, PartKind):
         return options
     if isinstance(options, Mapping):
         return factory.options_from_table(options, table)
