@@ -26,7 +26,8 @@ import numpy as np
 from slungload.config import from_mapping
 from slungload.constraints import Checked, Constraint, positive
 from slungload.controllers.base import Controller, ControllerBase
-from slungload.controllers.registry import (CONTROLLERS, ControllerKind, base_options, controller_kind_of,
+from slungload.controllers.registry import (ControllerKind, base_from_table, base_options,
+                                            base_options_from_table, controller_kind_of,
                                             controller_kinds, register_controller)
 from slungload.errors import ConfigError
 from slungload.estimate import Estimate
@@ -354,18 +355,7 @@ def policy_options(table: Mapping[str, Any], where: str = "controller") -> Polic
         The checked options (`ConfigError` naming ``[where] key`` otherwise).
     """
     table = dict(table)
-    given_base_options = "base_options" in table
-    base = table.pop("base", "none")
-    base_options = table.pop("base_options", {})
-    if isinstance(base, Mapping):
-        if given_base_options:
-            raise ConfigError(f"[{where}] give the base's options in [{where}.base] or base_options, not both")
-        base_options = dict(base)
-        base = base_options.pop("kind", "none")
-    if not isinstance(base, str):
-        raise ConfigError(f"[{where}] base must be 'none' or a controller kind, got {base!r}")
-    if not isinstance(base_options, Mapping):
-        raise ConfigError(f"[{where}] base_options must be a table, got {base_options!r}")
+    base, base_options = base_from_table(table, where, "none")
     if base == "policy":
         raise ConfigError(f"[{where}] base must be 'none' or another controller kind than 'policy'")
     if base == "none":
@@ -376,10 +366,7 @@ def policy_options(table: Mapping[str, Any], where: str = "controller") -> Polic
         if base not in controller_kinds():
             raise ConfigError(f"[{where}] base: unknown controller kind {base!r} (known: none, "
                               f"{', '.join(k for k in controller_kinds() if k != 'policy')})")
-        factory = CONTROLLERS.factory(base)
-        if not isinstance(factory, ControllerKind):
-            raise ConfigError(f"[{where}] base: kind {base!r} has no options type (it is not a ControllerKind)")
-        base_value = factory.options_from_table(base_options, f"{where}.base")
+        base_value = base_options_from_table(base, base_options, where)
     options = from_mapping(PolicyOptions, table, where)
     return dataclasses.replace(options, base=base_value)
 

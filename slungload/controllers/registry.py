@@ -7,6 +7,7 @@ from typing import Any, Callable, ClassVar, Mapping
 
 from slungload.constraints import Constraint
 from slungload.controllers.base import Controller, ControllerBase
+from slungload.errors import ConfigError
 from slungload.plant.params import HUMMINGBIRD, PlantParams
 from slungload.registry import PartKind, Registry
 
@@ -21,6 +22,8 @@ __all__ = [
     "controller_kind_of",
     "base_options",
     "make_controller",
+    "base_from_table",
+    "base_options_from_table",
 ]
 
 
@@ -169,6 +172,64 @@ def base_options(other_than: str, *, none: bool = False) -> Constraint:
 
     nothing = "None or " if none else ""
     return Constraint(f"be {nothing}the options of a controller kind other than {other_than!r}", test)
+
+
+def base_from_table(table: dict[str, Any], where: str, default: str) -> tuple[str, dict[str, Any]]:
+    """Take a controller's base (the part a learner or a residual policy corrects) out of its
+    table: ``base = "kind"`` with an optional ``base_options`` table, or a ``base`` table
+    (``[where.base]``: ``kind`` and that kind's keys).
+
+    Parameters
+    ----------
+    table : dict
+        The controller's table; ``base`` and ``base_options`` are removed from it.
+    where : str
+        The table's name in error messages.
+    default : str
+        The base kind when the table names none.
+
+    Returns
+    -------
+    tuple of (str, dict)
+        The base's kind (not checked against the registry) and its table.
+    """
+    given_base_options = "base_options" in table
+    base = table.pop("base", default)
+    base_options = table.pop("base_options", {})
+    if isinstance(base, Mapping):
+        if given_base_options:
+            raise ConfigError(f"[{where}] give the base's options in [{where}.base] or base_options, not both")
+        base_options = dict(base)
+        base = base_options.pop("kind", default)
+    if not isinstance(base, str):
+        raise ConfigError(f"[{where}] base must be a controller kind, got {base!r}")
+    if not isinstance(base_options, Mapping):
+        raise ConfigError(f"[{where}] base_options must be a table, got {base_options!r}")
+    return base, dict(base_options)
+
+
+def base_options_from_table(base: str, table: Mapping[str, Any], where: str) -> Any:
+    """The built options of a base of kind `base` from its table (named ``[where.base]``).
+
+    Parameters
+    ----------
+    base : str
+        A registered controller kind.
+    table : Mapping
+        The base's keys and values.
+    where : str
+        The controller's table name in error messages.
+
+    Returns
+    -------
+    object
+        The base kind's options; a kind registered with a plain factory has none, and is
+        refused with `ConfigError`.
+    """
+    factory = CONTROLLERS.factory(base)
+    if not isinstance(factory, ControllerKind):
+        raise ConfigError(f"[{where}] base: kind {base!r} is not built from options (register a ControllerKind)")
+    return factory.options_from_table(table, f"{where}.base")
 
 
 def make_controller(kind: str, options: Mapping[str, Any] | None = None,

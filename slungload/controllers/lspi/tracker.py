@@ -92,9 +92,10 @@ from slungload.controllers.lspi.compiled import reference_formula
 from slungload.controllers.lspi.quadratic import QuadraticBasis
 from slungload.controllers.pd import PDOptions
 from slungload.controllers.registry import (
-    CONTROLLERS,
     ControllerKind,
+    base_from_table,
     base_options,
+    base_options_from_table,
     controller_kind_of,
     controller_kinds,
     register_controller,
@@ -328,22 +329,11 @@ def tracker_options_from_table(table: Mapping[str, Any], where: str = "controlle
     for key in table:
         if key not in known:
             raise unknown_key(where, key, known)
-    given_base_options = "base_options" in table
-    base = table.pop("base", "pd")
-    base_options = table.pop("base_options", {})
-    if isinstance(base, Mapping):  # a [controller.base] table: kind plus that kind's options
-        if given_base_options:
-            raise ConfigError(f"[{where}] give the base's options in [{where}.base] or base_options, not both")
-        base_options = dict(base)
-        base = base_options.pop("kind", "pd")
-    if not isinstance(base, str):
-        raise ConfigError(f"[{where}] base must be a string, got {base!r}")
+    base, base_options = base_from_table(table, where, "pd")
     if base == "lspi":
         raise ConfigError(f"[{where}] base must be another controller kind than 'lspi'")
     if base not in controller_kinds():
         raise ConfigError(f"[{where}] base: unknown controller kind {base!r} (known: {', '.join(controller_kinds())})")
-    if not isinstance(base_options, Mapping):
-        raise ConfigError(f"[{where}] base_options must be a table, got {base_options!r}")
     top_pd = {key: table.pop(key) for key in _PD_KEYS if key in table}
     for key in top_pd:
         warn_legacy(where, key, f"give the base's options in [{where}.base] (kind = \"pd\", {key} = ...)")
@@ -362,10 +352,7 @@ def tracker_options_from_table(table: Mapping[str, Any], where: str = "controlle
             if getattr(given, name) != getattr(PDOptions, name):
                 raise ConfigError(f"[{where}] {name} applies to base 'pd' only; give base '{base}' its options "
                                   f"in [{where}.base]")
-        factory = CONTROLLERS.factory(base)
-        if not isinstance(factory, ControllerKind):
-            raise ConfigError(f"[{where}] base: kind {base!r} is not built from options (register a ControllerKind)")
-        base_value = factory.options_from_table(base_options, f"{where}.base")
+        base_value = base_options_from_table(base, base_options, where)
     try:
         return dataclasses.replace(options, base=base_value)
     except ValueError as exc:
