@@ -10,7 +10,31 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Estimate"]
+__all__ = ["Estimate", "IdentifiedModel"]
+
+
+@dataclass(frozen=True)
+class IdentifiedModel:
+    """What an identifying estimator has identified of the model it was told, with the
+    variance of each figure (its filter's marginal variance).
+
+    Attributes
+    ----------
+    cable_length_m : float
+        The cable length, m.
+    cable_length_var_m2 : float
+        Its variance, m^2.
+    load_mass_kg : float
+        The load mass that explains the vertical force the vehicle needs (an unknown load
+        mass and a thrust error look alike: both are a vertical force bias), kg.
+    load_mass_var_kg2 : float
+        Its variance, kg^2.
+    """
+
+    cable_length_m: float
+    cable_length_var_m2: float
+    load_mass_kg: float
+    load_mass_var_kg2: float
 
 
 @dataclass(frozen=True)
@@ -32,6 +56,9 @@ class Estimate:
     swing_cov : numpy.ndarray
         (2, 2) covariance of the swing-angle estimate, rad^2 (NaN where the estimator
         has none).
+    identified : IdentifiedModel or None
+        What the estimator identified of the model (cable length, load mass), for
+        estimators that identify it (`Estimator.identifies`); None for the others.
     """
 
     t_s: float
@@ -42,3 +69,4 @@ class Estimate:
     swing_rad: np.ndarray
     swing_rate_radps: np.ndarray
     swing_cov: np.ndarray
+    identified: IdentifiedModel | None = None

@@ -27,6 +27,10 @@ class Estimator(DeclaredState, abc.ABC):
 
     name: str = "estimator"
     _PART = "estimator"
+    identifies: tuple[str, ...] = ()
+    """What the estimator identifies of the model and reports in ``Estimate.identified``
+    (names of `slungload.estimate.IdentifiedModel` fields, e.g. ``("cable_length_m",
+    "load_mass_kg")``); empty for an estimator that identifies nothing."""
 
     @abc.abstractmethod
     def update(self, observation: Observation, command: np.ndarray) -> Estimate:
