@@ -9,8 +9,9 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Any, Callable, NoReturn, Protocol, Sequence
+from typing import Any, NoReturn, Protocol
 
 from slungload.errors import ConfigError
 
@@ -31,8 +32,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
     out = write_episode(result, args.out)
     m = result.metrics
     status = "DIVERGED" if m["diverged"] else "ok"
+    settle_error = m["max_error_after_settle_m"]
     print(f"{scenario.name}: {m['controller']} seed {m['seed']}: {status}, rms error {m['rms_error_m']:.4f} m, "
-          f"max error after settle {m['max_error_after_settle_m'] if m['max_error_after_settle_m'] is None else round(m['max_error_after_settle_m'], 4)} m, "
+          f"max error after settle {settle_error if settle_error is None else round(settle_error, 4)} m, "
           f"rms swing {m['rms_swing_deg']:.2f} deg -> {out}")
     return 0
 
@@ -81,7 +83,8 @@ def _add_run(sub: Subcommands) -> None:
     p.add_argument("scenario", help="scenario TOML file, or the name of a shipped scenario")
     p.add_argument("--out", required=True, type=Path, help="episode output folder")
     p.add_argument("--controller",
-                   help="replace the scenario's controller (pd, pid, lspi, lqr, lqi, mpc, geometric) with that kind on its default options")
+                   help="replace the scenario's controller (pd, pid, lspi, lqr, lqi, mpc, geometric) with that kind "
+                        "on its default options")
     p.add_argument("--seed", type=int, help="replace the scenario's seed")
     p.set_defaults(func=_cmd_run)
 

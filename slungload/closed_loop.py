@@ -9,8 +9,9 @@ calls it.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Any, Callable, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -93,7 +94,7 @@ class ClosedLoop:
                  duration_s: float, seed: int, settle_s: float = 0.0, observers: Sequence[Observer] = ()) -> None:
         self.plant, self.estimator, self.controller, self.reference = plant, estimator, controller, reference
         self.seed, self.settle_s, self.observers = seed, settle_s, tuple(observers)
-        self.total_steps = int(round(duration_s / plant.control_dt_s))
+        self.total_steps = round(duration_s / plant.control_dt_s)
         """Control steps in a full episode."""
         self.steps = 0
         """Control steps flown since `reset`."""
@@ -158,7 +159,7 @@ class ClosedLoop:
             Each of `TRACE_COLUMNS` (SI, angles in rad): the state at the step's start, the
             command held over it.
         """
-        return dict(zip(TRACE_COLUMNS, self._data[self.steps - 1].tolist()))
+        return dict(zip(TRACE_COLUMNS, self._data[self.steps - 1].tolist(), strict=True))
 
     def result(self) -> Simulation:
         """The trace and metrics of the steps flown so far.
@@ -216,7 +217,7 @@ def simulate(plant: Plant, estimator: Estimator, controller: Controller, referen
     Simulation
         The trace (SI, angles in rad), the swing covariance per step (rad^2) and the metrics.
     """
-    n = int(round(duration_s / plant.control_dt_s))
+    n = round(duration_s / plant.control_dt_s)
     if n > 0 and compiled_loop.applies(plant, estimator, observers):
         data, swing_cov, step_ns = compiled_loop.fly(plant, estimator, controller, reference, n, *episode_seeds(seed))
         trace = {name: data[:, i].copy() for i, name in enumerate(TRACE_COLUMNS)}

@@ -30,8 +30,9 @@ from __future__ import annotations
 import functools
 import math
 import time
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Any, Callable, Sequence
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -40,9 +41,9 @@ from slungload.controllers.base import Controller
 from slungload.estimate import Estimate
 from slungload.estimation.base import Estimator
 from slungload.estimation.passthrough import PassThroughEstimator
+from slungload.plant.codegen import compilation_enabled, compile_function, find_compiler
 from slungload.plant.disturbances import WindModel
 from slungload.plant.dynamics import LAG_SIZE, PARAM_NAMES, STATE_SIZE, param_vector
-from slungload.plant.codegen import compilation_enabled, compile_function, find_compiler
 from slungload.plant.integrator import ControlStepper, control_step_function
 from slungload.plant.sensors import Sensors
 from slungload.plant.simulator import Plant
@@ -151,7 +152,7 @@ def draw_inputs(plant: Plant, n: int) -> np.ndarray:
     sensors, wind = plant.sensors, plant.wind_model
     rows = np.zeros((n, _TRUTH + 8))
     rng = sensors.rng
-    channels = [(offset, size, std) for (offset, size), std in zip(_CHANNELS, sensors.channel_std)]
+    channels = [(offset, size, std) for (offset, size), std in zip(_CHANNELS, sensors.channel_std, strict=True)]
     dropout = sensors.noise.dropout_prob
     if dropout > 0:
         for k in range(n):
@@ -332,7 +333,7 @@ def _leave_as_per_step_loop(plant: Plant, estimator: PassThroughEstimator, carri
     last = carries[steps]
     wind = plant.wind_model
     wind.set_state(last[n_x + _ESTIMATE + 2:])
-    plant.set_flown_state(last[:n_x], steps, tension, int(round(float(np.sum(screens[1:steps + 1, 4])))),
+    plant.set_flown_state(last[:n_x], steps, tension, round(float(np.sum(screens[1:steps + 1, 4]))),
                           wind.wind_mps)
     history = []
     for j in range(steps - latency, steps + 1):
@@ -348,7 +349,8 @@ def _leave_as_per_step_loop(plant: Plant, estimator: PassThroughEstimator, carri
     t_valid = [float(np.flatnonzero(valid[:, c])[-1]) * plant.control_dt_s for c in range(4)]
     last = [est[0:3], est[3:6], est[6:9], est[12:14]]
     estimator.set_state(np.concatenate(
-        [np.concatenate([[1.0], value, [t]]) for value, t in zip(last, t_valid)] + [est[9:12], est[14:16]]))
+        [np.concatenate([[1.0], value, [t]]) for value, t in zip(last, t_valid, strict=True)]
+        + [est[9:12], est[14:16]]))
 
 
 def _trace(reference: Reference, carries: np.ndarray, screens: np.ndarray, commands: np.ndarray, steps: int,

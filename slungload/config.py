@@ -14,7 +14,8 @@ import dataclasses
 import difflib
 import typing
 import warnings
-from typing import Annotated, Any, Callable, Iterable, Mapping, TypeVar
+from collections.abc import Callable, Iterable, Mapping
+from typing import Annotated, Any, TypeVar
 
 from slungload.constraints import FieldError, at_least, check_value, declared_fields
 from slungload.errors import ConfigError

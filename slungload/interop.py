@@ -166,7 +166,7 @@ class _SampledReference:
 
     def sample(self, t: float) -> ReferenceSample:
         steps = (t - self._t_s) / self._dt_s
-        k = int(round(steps))
+        k = round(steps)
         if not (0 <= k < len(self._samples) and abs(steps - k) <= _TIME_TOLERANCE):
             raise ValueError(
                 f"the controller sampled the reference at t = {self._t_s:g} s + {t - self._t_s:g} s; its system's "

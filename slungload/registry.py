@@ -10,7 +10,8 @@ and may have aliases: other names that build the same part (estimator ``"none"``
 
 from __future__ import annotations
 
-from typing import Any, Callable, Generic, Mapping, TypeVar
+from collections.abc import Callable, Mapping
+from typing import Any, Generic, TypeVar
 
 from slungload.errors import ConfigError
 

@@ -23,8 +23,8 @@ from __future__ import annotations
 
 import dataclasses
 import json
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable, Union
 
 import numpy as np
 
@@ -42,10 +42,10 @@ __all__ = [
     "check_estimator",
 ]
 
-ControllerSource = Union[Controller, Callable[[], Controller]]
+ControllerSource = Controller | Callable[[], Controller]
 """A controller, or a function of no arguments that builds a new one. Determinism across
 instances is checked only for a function (an instance cannot be built twice)."""
-EstimatorSource = Union[Estimator, Callable[[], Estimator]]
+EstimatorSource = Estimator | Callable[[], Estimator]
 """An estimator, or a function of no arguments that builds a new one."""
 
 NOISE = SensorNoise(quad_position_std_m=0.002, quad_velocity_std_mps=0.01, load_position_std_m=0.002,
@@ -107,7 +107,8 @@ def check_controller_name_and_limit(source: ControllerSource) -> None:
         Naming the rule the controller breaks.
     """
     controller = _new(source, Controller)
-    assert isinstance(controller.name, str) and controller.name, f"name must be a non-empty string, got {controller.name!r}"
+    assert isinstance(controller.name, str) and controller.name, \
+        f"name must be a non-empty string, got {controller.name!r}"
     limit = controller.command_limit_mps2
     assert np.isfinite(limit) and limit > 0, f"command_limit_mps2 must be positive and finite, got {limit!r}"
 
@@ -127,7 +128,8 @@ def check_controller_commands(source: ControllerSource) -> None:
     """
     controller = _new(source, Controller)
     # One call outside the loop, because the closed loop turns every command into a float array.
-    raw = controller.act(0.0, _fly(_new(source, Controller), PassThroughEstimator(HUMMINGBIRD, _DT_S, NOISE), steps=1).estimates[0], REFERENCE)
+    first = _fly(_new(source, Controller), PassThroughEstimator(HUMMINGBIRD, _DT_S, NOISE), steps=1).estimates[0]
+    raw = controller.act(0.0, first, REFERENCE)
     assert isinstance(raw, np.ndarray) and raw.shape == (3,) and raw.dtype == float, \
         f"act must return a float (3,) numpy array, got {type(raw).__name__} {np.shape(raw)} of {np.asarray(raw).dtype}"
     commands = _fly(controller, PassThroughEstimator(HUMMINGBIRD, _DT_S, NOISE)).commands
@@ -313,7 +315,8 @@ def check_estimator_name(source: EstimatorSource) -> None:
         Naming the rule the estimator breaks.
     """
     estimator = _new(source, Estimator)
-    assert isinstance(estimator.name, str) and estimator.name, f"name must be a non-empty string, got {estimator.name!r}"
+    assert isinstance(estimator.name, str) and estimator.name, \
+        f"name must be a non-empty string, got {estimator.name!r}"
 
 
 def check_estimate_shapes_and_stamps(source: EstimatorSource) -> None:
@@ -332,7 +335,8 @@ def check_estimate_shapes_and_stamps(source: EstimatorSource) -> None:
     """
     for k, estimate in enumerate(_fly(_pd(), _new(source, Estimator)).estimates):
         for name, shape in _SHAPES.items():
-            assert np.shape(getattr(estimate, name)) == shape, f"estimate.{name} has shape {np.shape(getattr(estimate, name))}, not {shape}"
+            assert np.shape(getattr(estimate, name)) == shape, \
+                f"estimate.{name} has shape {np.shape(getattr(estimate, name))}, not {shape}"
         for name in _ESTIMATE_VECTORS:
             assert np.all(np.isfinite(getattr(estimate, name))), f"estimate.{name} is not finite at step {k}"
         assert abs(estimate.t_s - _DT_S * k) < 1e-9, f"estimate.t_s = {estimate.t_s} at step {k}, expected {_DT_S * k}"
@@ -357,7 +361,7 @@ def check_estimator_determinism(source: EstimatorSource) -> None:
     if not isinstance(source, Estimator):
         runs.append(_fly(_pd(), source()).estimates)
     for other in runs[1:]:
-        for a, b in zip(runs[0], other):
+        for a, b in zip(runs[0], other, strict=True):
             for name in _SHAPES:
                 assert np.array_equal(getattr(a, name), getattr(b, name), equal_nan=True), \
                     f"estimate.{name} differs between identical flights"
@@ -378,7 +382,7 @@ def check_estimate_is_close_to_the_truth(source: EstimatorSource) -> None:
         Naming the rule the estimator breaks.
     """
     flight = _fly(_pd(), _new(source, Estimator))
-    for estimate, (quad_position, swing) in list(zip(flight.estimates, flight.truths))[5:]:
+    for estimate, (quad_position, swing) in list(zip(flight.estimates, flight.truths, strict=True))[5:]:
         gap = float(np.max(np.abs(estimate.quad_position_m - quad_position)))
         assert gap < 0.02, f"vehicle position estimate {gap:.3g} m from the truth"
         swing_gap = float(np.degrees(np.max(np.abs(estimate.swing_rad - swing))))
@@ -409,7 +413,8 @@ def check_estimator_tolerates_missing_channels(source: EstimatorSource) -> None:
                 obs = _with_channel(obs, channel, np.nan)
             estimate = estimator.update(obs, np.array([0.5, 0.0, 0.0]))
             for name in _ESTIMATE_VECTORS:
-                assert np.all(np.isfinite(getattr(estimate, name))), f"estimate.{name} not finite with {missing} missing"
+                assert np.all(np.isfinite(getattr(estimate, name))), \
+                    f"estimate.{name} not finite with {missing} missing"
 
 
 def check_estimator_refuses_bad_input(source: EstimatorSource) -> None:
@@ -464,7 +469,7 @@ def check_estimator_state_is_complete(source: EstimatorSource) -> None:
         estimator.set_state(state)
         estimate = estimator.update(observations[-1], np.array([0.5, 0.0, 0.0]))
         outcomes.append([getattr(estimate, name) for name in _ESTIMATE_VECTORS] + [estimator.get_state()])
-    assert all(np.array_equal(a, b) for a, b in zip(*outcomes)), \
+    assert all(np.array_equal(a, b) for a, b in zip(*outcomes, strict=True)), \
         "update after set_state(get_state()) differs between repeats: state_names leaves some state out"
 
 

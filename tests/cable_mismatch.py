@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from slungload.studies import load_scenario, run_episode
 from slungload.metrics import axis_errors
+from slungload.studies import load_scenario, run_episode
 
 # The headline study's light sensor noise (slungload/studies/catalog/headline.toml).
 HEADLINE_NOISE = {"noise.quad_position_std_m": 0.002, "noise.load_position_std_m": 0.002,

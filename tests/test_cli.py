@@ -104,7 +104,8 @@ def test_unknown_controller_kind_on_the_command_line_is_reported(scenario_file, 
 
 BAD_INPUT = [
     ("unknown key", "[plant]\ncable_lenght_m = 0.5\n", "slungload: error: [plant] unknown key 'cable_lenght_m'"),
-    ("negative mass", "[plant]\nload_mass_kg = -0.1\n", "slungload: error: [plant] load_mass_kg must be positive, got -0.1"),
+    ("negative mass", "[plant]\nload_mass_kg = -0.1\n",
+     "slungload: error: [plant] load_mass_kg must be positive, got -0.1"),
     ("broken TOML", "[plant\n", "slungload: error: "),
 ]
 

@@ -11,7 +11,14 @@ from slungload import compiled_loop, simulate
 from slungload.controllers import PDController
 from slungload.estimation import KalmanEstimator, PassThroughEstimator
 from slungload.plant import (
-    HUMMINGBIRD, DivergenceLimits, Plant, PlantEvent, SensorNoise, Sensors, WindModel, WindParams,
+    HUMMINGBIRD,
+    DivergenceLimits,
+    Plant,
+    PlantEvent,
+    SensorNoise,
+    Sensors,
+    WindModel,
+    WindParams,
 )
 from slungload.trajectories import Figure8, Line, Step
 
@@ -64,7 +71,7 @@ def assert_same_episode(fast, slow):
     np.testing.assert_allclose(fast_plant.wind_model.get_state(), slow_plant.wind_model.get_state(),
                                rtol=1e-12, atol=1e-15)
     assert len(fast_plant.sensors.history) == len(slow_plant.sensors.history)
-    for fast_reading, slow_reading in zip(fast_plant.sensors.history, slow_plant.sensors.history):
+    for fast_reading, slow_reading in zip(fast_plant.sensors.history, slow_plant.sensors.history, strict=True):
         for fast_channel, slow_channel in zip(fast_reading, slow_reading, strict=True):
             np.testing.assert_allclose(fast_channel, slow_channel, rtol=1e-12, atol=1e-15)
     np.testing.assert_allclose(fast_estimator.get_state(), slow_estimator.get_state(), rtol=1e-12, atol=1e-15)

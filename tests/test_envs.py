@@ -190,7 +190,8 @@ def test_randomize_false_flies_the_plant_as_given_and_a_table_replaces_the_scena
 @pytest.mark.parametrize("randomize, message", [
     ({"cable": [0.4, 0.9]}, r"^\[randomize\] unknown key 'cable' \(known: the \[plant\] numbers"),
     ({"cable_length_m": [0.9, 0.4]}, r"^\[randomize\] cable_length_m = \[0.9, 0.4\]: low must not exceed high$"),
-    ({"cable_length_m": [-1.0, 0.4]}, r"^\[randomize\] cable_length_m = \[-1.0, 0.4\]: cable_length_m must be positive"),
+    ({"cable_length_m": [-1.0, 0.4]},
+     r"^\[randomize\] cable_length_m = \[-1.0, 0.4\]: cable_length_m must be positive"),
     ({"load_mass_kg": 0.1}, r"^\[randomize\] load_mass_kg must be a list of 2 numbers, got 0.1$"),
 ])
 def test_a_bad_randomize_table_is_a_one_line_error(randomize, message):
@@ -232,7 +233,7 @@ def test_vector_environments_take_the_first_steps_of_single_ones_with_the_same_s
         obs, _ = envs.reset(seed=20)  # sub-environment i gets seed 20 + i
         got = [(obs, np.zeros(2))]
         for action in actions:
-            obs, reward, terminated, truncated, _ = envs.step(action)
+            obs, reward, _, _, _ = envs.step(action)
             got.append((obs, reward))
     finally:
         envs.close()

@@ -11,11 +11,10 @@ from scipy.stats import chi2
 
 from slungload.errors import ConfigError
 from slungload.estimation import KalmanEstimator, KalmanOptions, PassThroughEstimator, make_estimator
-from slungload.studies import shadow_episode
-from slungload.plant.swing_geometry import cable_and_rate
-from slungload.plant.process_noise import horizontal_process_noise, vertical_process_noise
 from slungload.plant import HUMMINGBIRD, Observation, SensorNoise, horizontal_axis_model, vertical_axis_model
-from slungload.studies import load_scenario, run_episode
+from slungload.plant.process_noise import horizontal_process_noise, vertical_process_noise
+from slungload.plant.swing_geometry import cable_and_rate
+from slungload.studies import load_scenario, run_episode, shadow_episode
 
 NOISE = SensorNoise(quad_position_std_m=0.01, swing_angle_std_rad=0.02)
 DT = 0.02
@@ -67,7 +66,8 @@ def _simulate_linear_runs(runs: int, steps: int, filter_options: KalmanOptions, 
         for k in range(steps):
             if k > 0:
                 command_prev = command
-                xh = [lin_h.Ad @ x + lin_h.Bd[:, 0] * command_prev[i] + Lh @ rng.standard_normal(4) for i, x in enumerate(xh)]
+                xh = [lin_h.Ad @ x + lin_h.Bd[:, 0] * command_prev[i] + Lh @ rng.standard_normal(4)
+                      for i, x in enumerate(xh)]
                 xv = lin_v.Ad @ xv + lin_v.Bd[:, 0] * command_prev[2] + Lv @ rng.standard_normal(2)
             observation = Observation(
                 k * DT,
@@ -99,7 +99,8 @@ def test_time_averaged_nees_over_50_linear_plant_runs_lies_in_the_95_percent_chi
 
 def test_filter_with_a_tenth_of_the_true_process_noise_fails_the_nees_band():
     # The consistency check has teeth: Q ten times too small is overconfident (measured NEES 29).
-    nees = _simulate_linear_runs(runs=50, steps=150, filter_options=KalmanOptions(accel_psd_m2ps3=0.001, swing_psd_rad2ps3=0.0001))
+    nees = _simulate_linear_runs(runs=50, steps=150,
+                                 filter_options=KalmanOptions(accel_psd_m2ps3=0.001, swing_psd_rad2ps3=0.0001))
     assert nees.mean(axis=0).mean() > _nees_band(50, 8)[1]
 
 
@@ -135,7 +136,8 @@ def test_thirty_percent_dropped_measurements_keep_the_estimate_bounded_and_the_e
 
 def test_all_channels_missing_means_predict_only():
     estimator = KalmanEstimator(HUMMINGBIRD, DT, NOISE)
-    estimator.update(Observation(0.0, np.array([0.0, 0.0, 1.0]), np.zeros(3), np.zeros(3), np.array([0.1, 0.0])), np.zeros(3))
+    estimator.update(Observation(0.0, np.array([0.0, 0.0, 1.0]), np.zeros(3), np.zeros(3), np.array([0.1, 0.0])),
+                     np.zeros(3))
     x0, P0 = estimator.filters[0].x.copy(), estimator.filters[0].P.copy()
     command = np.array([1.0, 0.0, 0.0])
     missing = Observation(DT, np.full(3, np.nan), np.full(3, np.nan), np.full(3, np.nan), np.full(2, np.nan))
@@ -149,8 +151,8 @@ def test_all_channels_missing_means_predict_only():
 def test_swing_alone_missing_still_updates_from_the_position():
     estimator = KalmanEstimator(HUMMINGBIRD, DT, NOISE)
     estimator.update(Observation(0.0, np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(2)), np.zeros(3))
-    estimate = estimator.update(Observation(DT, np.array([0.05, 0.0, 0.0]), np.zeros(3), np.zeros(3), np.full(2, np.nan)),
-                                np.zeros(3))
+    estimate = estimator.update(
+        Observation(DT, np.array([0.05, 0.0, 0.0]), np.zeros(3), np.zeros(3), np.full(2, np.nan)), np.zeros(3))
     assert estimate.quad_position_m[0] > 0.01
     assert estimate.swing_cov[0, 0] > NOISE.swing_angle_std_rad ** 2 / 4
 
@@ -170,8 +172,8 @@ def test_first_observation_without_swing_is_refused():
 
 def test_load_position_and_velocity_follow_from_vehicle_and_swing():
     estimator = KalmanEstimator(HUMMINGBIRD, DT, NOISE)
-    estimate = estimator.update(Observation(0.0, np.array([0.2, -0.1, 1.5]), np.zeros(3), np.zeros(3), np.array([0.3, -0.2])),
-                                np.zeros(3))
+    estimate = estimator.update(
+        Observation(0.0, np.array([0.2, -0.1, 1.5]), np.zeros(3), np.zeros(3), np.array([0.3, -0.2])), np.zeros(3))
     q = np.array(cable_and_rate(0.3, -0.2, 0.0, 0.0)[:3])
     np.testing.assert_allclose(estimate.load_position_m, estimate.quad_position_m + HUMMINGBIRD.cable_length_m * q)
     np.testing.assert_allclose(estimate.load_velocity_mps, estimate.quad_velocity_mps)

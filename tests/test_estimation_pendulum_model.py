@@ -7,9 +7,9 @@ import math
 import numpy as np
 import pytest
 
-from slungload.plant.swing_geometry import cable_and_rate, swing_rates_from_cable
 from slungload.estimation.pendulum_model import PendulumParams, accelerations, pendulum_step
 from slungload.plant import HUMMINGBIRD, horizontal_axis_model, state_derivative, swing_angles
+from slungload.plant.swing_geometry import cable_and_rate, swing_rates_from_cable
 
 STATE = np.array([0.1, 0.3, 0.6, 0.8, -0.2, -0.1, 0.4, -0.5])  # about 40 deg of swing, moving
 COMMAND = (1.2, -0.7, 0.5)
@@ -28,7 +28,8 @@ def test_linearised_at_hover_with_a_massless_load_it_is_the_per_axis_linear_mode
     p = PendulumParams.from_plant(params)
     lin = horizontal_axis_model(params, 0.02)
     h = 1e-6
-    jac_x = np.column_stack([(accelerations(h * e, (0.0, 0.0, 0.0), p) - accelerations(-h * e, (0.0, 0.0, 0.0), p))[:4] / (2 * h)
+    jac_x = np.column_stack([(accelerations(h * e, (0.0, 0.0, 0.0), p)
+                              - accelerations(-h * e, (0.0, 0.0, 0.0), p))[:4] / (2 * h)
                              for e in np.eye(8)[:4]])
     jac_u = (accelerations(np.zeros(8), (h, 0.0, 0.0), p) - accelerations(np.zeros(8), (-h, 0.0, 0.0), p))[:4] / (2 * h)
     np.testing.assert_allclose(jac_x, lin.A, atol=1e-6)
@@ -79,5 +80,5 @@ def test_a_batch_of_states_steps_like_each_state_alone():
     p = PendulumParams.from_plant(HUMMINGBIRD)
     batch = np.stack([STATE, 0.5 * STATE, -STATE])
     stepped = pendulum_step(batch, COMMAND, 0.02, p)
-    for row, state in zip(stepped, batch):
+    for row, state in zip(stepped, batch, strict=True):
         np.testing.assert_allclose(row, pendulum_step(state, COMMAND, 0.02, p))

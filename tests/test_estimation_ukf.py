@@ -7,9 +7,8 @@ import pytest
 
 from slungload.errors import ConfigError
 from slungload.estimation import KalmanEstimator, UKFEstimator, make_estimator
-from slungload.studies import shadow_episode
 from slungload.plant import HUMMINGBIRD, Observation, SensorNoise
-from slungload.studies import load_scenario, run_episode
+from slungload.studies import load_scenario, run_episode, shadow_episode
 
 NOISE = SensorNoise(quad_position_std_m=0.01, swing_angle_std_rad=0.02)
 DT = 0.02
@@ -44,10 +43,12 @@ def test_thirty_percent_dropped_measurements_keep_the_ukf_bounded_and_the_episod
 def test_swing_covariance_is_symmetric_positive_definite_and_couples_the_axes():
     estimator = UKFEstimator(HUMMINGBIRD, DT, NOISE)
     rng = np.random.default_rng(3)
-    estimate = estimator.update(Observation(0.0, np.zeros(3), np.zeros(3), np.zeros(3), np.array([0.5, 0.4])), np.zeros(3))
+    estimate = estimator.update(Observation(0.0, np.zeros(3), np.zeros(3), np.zeros(3), np.array([0.5, 0.4])),
+                                np.zeros(3))
     for k in range(1, 50):
         swing = np.array([0.5, 0.4]) + NOISE.swing_angle_std_rad * rng.standard_normal(2)
-        estimate = estimator.update(Observation(k * DT, np.zeros(3), np.zeros(3), np.zeros(3), swing), np.array([0.5, 0.0, 0.0]))
+        estimate = estimator.update(Observation(k * DT, np.zeros(3), np.zeros(3), np.zeros(3), swing),
+                                    np.array([0.5, 0.0, 0.0]))
     cov = estimate.swing_cov
     assert cov.shape == (2, 2) and np.allclose(cov, cov.T)
     assert np.all(np.linalg.eigvalsh(cov) > 0) and cov[0, 1] != 0.0
@@ -68,7 +69,8 @@ def test_all_channels_missing_means_predict_only():
 def test_infinite_command_is_refused():
     estimator = UKFEstimator(HUMMINGBIRD, DT, NOISE)
     with pytest.raises(ValueError, match="command must be finite"):
-        estimator.update(Observation(0.0, np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(2)), np.array([np.inf, 0.0, 0.0]))
+        estimator.update(Observation(0.0, np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(2)),
+                         np.array([np.inf, 0.0, 0.0]))
 
 
 def test_bad_sigma_point_option_is_a_config_error():

@@ -11,7 +11,7 @@ import pytest
 
 pytest.importorskip("gymnasium")
 
-from slungload.studies import load_scenario, run_episode  # noqa: E402
+from slungload.studies import load_scenario, run_episode
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 

@@ -9,8 +9,8 @@ from slungload.controllers import ControllerContext, GeometricController, Geomet
 from slungload.controllers.geometric import cable_force, desired_cable
 from slungload.errors import ConfigError
 from slungload.estimation import Estimate
-from slungload.plant.swing_geometry import cable_and_rate
 from slungload.plant import HUMMINGBIRD
+from slungload.plant.swing_geometry import cable_and_rate
 from slungload.studies import Figure8, Hover, Step, run_episode, scenario_from_dict
 
 L = HUMMINGBIRD.cable_length_m
@@ -23,10 +23,12 @@ def estimate(load_position_m=(0.0, 0.0, 1.0), load_velocity_mps=(0.0, 0.0, 0.0),
     q = np.array(cable_and_rate(*swing_rad, *swing_rate_radps)[:3])
     load = np.asarray(load_position_m, dtype=float)
     return Estimate(0.0, load - L * q, np.zeros(3), load, np.asarray(load_velocity_mps, dtype=float),
-                    np.asarray(swing_rad, dtype=float), np.asarray(swing_rate_radps, dtype=float), np.full((2, 2), np.nan))
+                    np.asarray(swing_rad, dtype=float), np.asarray(swing_rate_radps, dtype=float),
+                    np.full((2, 2), np.nan))
 
 
-def episode(trajectory: dict, duration_s: float, settle_s: float, plant: dict | None = None, options: dict | None = None):
+def episode(trajectory: dict, duration_s: float, settle_s: float, plant: dict | None = None,
+            options: dict | None = None):
     return run_episode(scenario_from_dict({
         "name": "geometric", "duration_s": duration_s, "settle_s": settle_s, "trajectory": trajectory,
         "plant": plant or {}, "controller": {"kind": "geometric", **(options or {})}, "estimator": {"kind": "none"}}))
@@ -115,7 +117,8 @@ def test_bad_options_are_refused_in_one_line(options, message):
 def test_stabilises_hover_from_a_30_degree_swing():
     # Measured: swing below 0.14 deg after 5 s, load error 0.35 mm rms and 1.6 mm max
     # after 5 s (PD: swing still 15 deg after 5 s, 64 mm rms).
-    result = episode({"kind": "hover", "position": [0.0, 0.0, 1.0]}, 15.0, 5.0, plant={"initial_swing_deg": [30.0, 0.0]})
+    result = episode({"kind": "hover", "position": [0.0, 0.0, 1.0]}, 15.0, 5.0,
+                     plant={"initial_swing_deg": [30.0, 0.0]})
     trace = result.trace
     swing_deg = np.degrees(np.hypot(trace["swing_x"], trace["swing_y"]))
     assert not result.metrics["diverged"]

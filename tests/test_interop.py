@@ -99,7 +99,10 @@ def lqr_responses(request):
     response = control.input_output_response(loop, times, U, x0)
 
     plant = linear_plant(HUMMINGBIRD, DT)
-    policy = lambda t, x: lqr.act(t, interop.estimate_from_signals(t, linear_outputs(plant, x)), reference)
+
+    def policy(t, x):
+        return lqr.act(t, interop.estimate_from_signals(t, linear_outputs(plant, x)), reference)
+
     states, commands = simulate_linear(plant, x0, policy, steps)
     return response, states, commands
 

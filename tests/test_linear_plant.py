@@ -35,7 +35,7 @@ def test_each_axis_block_is_its_per_axis_zero_order_hold():
 def test_outputs_put_the_load_L_below_the_vehicle_and_displaced_by_L_swing():
     state = np.zeros(len(LINEAR_STATES))
     state[[0, 2, 3, 8]] = [0.5, 0.1, -0.2, 2.0]
-    y = dict(zip(MOTION_SIGNALS, linear_outputs(linear_plant(HUMMINGBIRD, DT), state)))
+    y = dict(zip(MOTION_SIGNALS, linear_outputs(linear_plant(HUMMINGBIRD, DT), state), strict=True))
     assert y["load_x"] == pytest.approx(0.5 + L * 0.1)
     assert y["load_vx"] == pytest.approx(L * -0.2)
     assert y["load_z"] == pytest.approx(2.0 - L)
@@ -69,7 +69,7 @@ def test_simulate_linear_matches_python_controls_forced_response():
     t = np.arange(steps + 1) * DT
     commands = np.vstack([np.sin(t), 0.5 * np.cos(2 * t), 0.2 + 0 * t])
     x0 = np.linspace(-0.1, 0.1, len(LINEAR_STATES))
-    states, applied = simulate_linear(plant, x0, lambda time, x: commands[:, int(round(time / DT))], steps)
+    states, applied = simulate_linear(plant, x0, lambda time, x: commands[:, round(time / DT)], steps)
     response = control.forced_response(linear_plant_statespace(HUMMINGBIRD, DT), t, commands, x0)
     np.testing.assert_allclose(states, response.states.T, rtol=0, atol=1e-12)
     np.testing.assert_array_equal(applied, commands[:, :-1].T)

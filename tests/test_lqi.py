@@ -2,17 +2,23 @@
 
 from __future__ import annotations
 
-
 import numpy as np
 import pytest
 import scipy.linalg
+from cable_mismatch import HEADLINE_NOISE, mean_errors_after_settle
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from cable_mismatch import HEADLINE_NOISE, mean_errors_after_settle
-from slungload.controllers import ControllerContext, LQIController, LQIOptions, LQRController, LQROptions, make_controller
-from slungload.controllers.lqi import augmented_model
 from slungload.config import table_keys
+from slungload.controllers import (
+    ControllerContext,
+    LQIController,
+    LQIOptions,
+    LQRController,
+    LQROptions,
+    make_controller,
+)
+from slungload.controllers.lqi import augmented_model
 from slungload.errors import ConfigError
 from slungload.estimation import Estimate
 from slungload.plant import HUMMINGBIRD
@@ -35,8 +41,9 @@ def table_defaults(cls) -> dict:
 
 
 def hover_estimate(load_position_m, quad_position_m) -> Estimate:
-    return Estimate(0.0, np.asarray(quad_position_m, dtype=float), np.zeros(3), np.asarray(load_position_m, dtype=float),
-                    np.zeros(3), np.zeros(2), np.zeros(2), np.full((2, 2), np.nan))
+    return Estimate(0.0, np.asarray(quad_position_m, dtype=float), np.zeros(3),
+                    np.asarray(load_position_m, dtype=float), np.zeros(3), np.zeros(2), np.zeros(2),
+                    np.full((2, 2), np.nan))
 
 
 def test_lqi_has_the_lqr_keys_and_defaults():
@@ -72,7 +79,8 @@ def test_augmented_closed_loop_is_stable_with_the_integral_pole_near_1_rad_per_s
     design = getattr(lqi, axis)
     A, B = augmented_model(design)
     gains = lqi.gains
-    k = np.append(gains["k_xy"] if axis == "horizontal" else gains["k_z"], gains["k_int"][0 if axis == "horizontal" else 2])
+    k = np.append(gains["k_xy"] if axis == "horizontal" else gains["k_z"],
+                  gains["k_int"][0 if axis == "horizontal" else 2])
     poles = np.log(np.linalg.eigvals(A - B @ k[None]).astype(complex)) / DT
     assert np.max(poles.real) < 0
     slowest = poles[np.argmin(np.abs(poles))]

@@ -7,8 +7,14 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from slungload.controllers.lspi import (ChebyshevBasis, LSPIAgent, LSPIAgentOptions, QuadraticBasis, discount_from_horizon,
-                                       guarded_solve)
+from slungload.controllers.lspi import (
+    ChebyshevBasis,
+    LSPIAgent,
+    LSPIAgentOptions,
+    QuadraticBasis,
+    discount_from_horizon,
+    guarded_solve,
+)
 from slungload.controllers.lspi.greedy import exact_maximum
 
 DT = 0.1
@@ -310,7 +316,7 @@ def test_during_warmup_the_agent_acts_on_h0_while_it_improves_then_greedily():
     agent.reset(np.random.default_rng(14))
     states = np.random.default_rng(15).uniform(-1.0, 1.0, (40, 1, 2))
     reward = None
-    for k, x in enumerate(states):
+    for x in states:
         u = agent.step(x, reward)
         reward = np.array([-(x[0] @ Q @ x[0])])
         if agent.transitions < 20:

@@ -7,8 +7,13 @@ reference acceleration forward. Both are specified here as measured.
 
 import pytest
 
-from slungload.studies.reproduce import (FEEDFORWARD_BASE, LEARNING_EPISODES, PAPER_SEEDS, learning_comparison,
-                                         line_trials)
+from slungload.studies.reproduce import (
+    FEEDFORWARD_BASE,
+    LEARNING_EPISODES,
+    PAPER_SEEDS,
+    learning_comparison,
+    line_trials,
+)
 
 
 @pytest.fixture(scope="module")

@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 
 import slungload.controllers.lspi.compiled as compiled_module
-from slungload.controllers import LSPITracker, LSPITrackerOptions
-from slungload.plant import HUMMINGBIRD
 from slungload import simulate
+from slungload.controllers import LSPITracker, LSPITrackerOptions
 from slungload.estimate import Estimate
+from slungload.plant import HUMMINGBIRD
 from slungload.reference import ReferenceSample
 from slungload.studies import load_scenario, run_episode
 
@@ -40,7 +40,7 @@ def _assert_close(actual, expected, what):
 def _assert_same_flights(compiled, reference):
     (tracker_c, runs_c), (tracker_r, runs_r) = compiled, reference
     assert tracker_c.compiled and not tracker_r.compiled
-    for run_c, run_r in zip(runs_c, runs_r):
+    for run_c, run_r in zip(runs_c, runs_r, strict=True):
         for key in TRACE_KEYS:
             _assert_close(run_c.trace[key], run_r.trace[key], key)
         for key, value in run_r.metrics.items():
@@ -58,7 +58,7 @@ def _assert_same_flights(compiled, reference):
 def _assert_identical_flights(compiled, interpreted):
     (tracker_c, runs_c), (tracker_i, runs_i) = compiled, interpreted
     assert tracker_c.compiled and not tracker_i.compiled
-    for run_c, run_i in zip(runs_c, runs_i):
+    for run_c, run_i in zip(runs_c, runs_i, strict=True):
         for key in TRACE_KEYS:
             np.testing.assert_array_equal(run_c.trace[key], run_i.trace[key], key)
     for name in ("theta", "G", "z"):
@@ -138,7 +138,7 @@ def test_switching_compilation_off_takes_the_interpreted_step_without_a_warning(
 
 
 def test_a_non_finite_estimate_is_refused_and_nothing_is_learned_from_it():
-    tracker, (run,) = _flight("compiled", {}, episodes=1, duration_s=2.0)
+    tracker, (_run,) = _flight("compiled", {}, episodes=1, duration_s=2.0)
     before = {name: getattr(tracker.agent, name).copy() for name in ("theta", "G", "z")}
     counters = tracker.stats()
     scenario = load_scenario("paper_line")

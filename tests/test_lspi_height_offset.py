@@ -6,9 +6,9 @@ import pytest
 
 from slungload.controllers import ControllerContext, LSPITracker, LSPITrackerOptions, make_controller
 from slungload.errors import ConfigError
+from slungload.metrics import axis_errors
 from slungload.plant import HUMMINGBIRD
 from slungload.studies import run_episode
-from slungload.metrics import axis_errors
 from slungload.studies.scenario import scenario_from_dict
 from slungload.studies.study import load_study
 

@@ -12,9 +12,18 @@ from slungload.controllers import LQROptions, PDOptions
 from slungload.controllers.lspi import tracker_options_from_table
 from slungload.estimate import Estimate
 from slungload.studies import load_scenario, run_episode
-from slungload.studies.reproduce import (JUDGING_SEEDS, TUNING_SEEDS, VERDICTS, ReproduceOptions, Trial,
-                                         TrialRunner, base_controller, learning_off, learning_seeds,
-                                         with_judging_noise)
+from slungload.studies.reproduce import (
+    JUDGING_SEEDS,
+    TUNING_SEEDS,
+    VERDICTS,
+    ReproduceOptions,
+    Trial,
+    TrialRunner,
+    base_controller,
+    learning_off,
+    learning_seeds,
+    with_judging_noise,
+)
 from slungload.studies.study import load_study
 
 

@@ -41,7 +41,7 @@ def _simulate_linear(controller, reference, seconds):
     x[:, 0] = reference.sample(0.0).pos[:2]
     z = np.array([reference.sample(0.0).pos[2] + L, 0.0])
     swings, commands = [], []
-    for k in range(int(round(seconds / 0.02))):
+    for k in range(round(seconds / 0.02)):
         u = controller.act(k * 0.02, _estimate(k * 0.02, [x[0, 0], x[1, 0], z[0]], [x[0, 1], x[1, 1], z[1]],
                                                 x[:, 2], x[:, 3]), reference)
         swings.append(x[:, 2].copy())
@@ -71,7 +71,8 @@ def test_osqp_plugin_agrees_with_daqp_on_a_constrained_step():
     config = MPCOptions(LQROptions(max_accel_mps2=3.0), max_swing_deg=5.0)
     estimate = _estimate(0.0, [0.0, 0.0, 1.62], np.zeros(3), np.zeros(2), np.zeros(2))
     daqp = MPCController(HUMMINGBIRD, 0.02, config)
-    osqp = MPCController(HUMMINGBIRD, 0.02, MPCOptions(LQROptions(max_accel_mps2=3.0), max_swing_deg=5.0, qp_solver="osqp"))
+    osqp = MPCController(HUMMINGBIRD, 0.02,
+                         MPCOptions(LQROptions(max_accel_mps2=3.0), max_swing_deg=5.0, qp_solver="osqp"))
     np.testing.assert_allclose(osqp.act(0.0, estimate, reference), daqp.act(0.0, estimate, reference), atol=1e-4)
     assert daqp.backend.plan[0].max() == pytest.approx(3.0)   # the bound is active in this plan
 

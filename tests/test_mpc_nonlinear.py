@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from slungload.controllers import MPCOptions, MPCController, make_controller
+from slungload.controllers import MPCController, MPCOptions, make_controller
 from slungload.controllers.mpc.nonlinear import cable_state
 from slungload.errors import ConfigError
 from slungload.estimate import Estimate

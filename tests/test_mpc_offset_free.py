@@ -9,9 +9,9 @@ from slungload.controllers.mpc.actuator import identify_actuator
 from slungload.controllers.mpc.prediction import detectability_rank
 from slungload.errors import ConfigError
 from slungload.estimate import Estimate
+from slungload.metrics import axis_errors
 from slungload.plant import HUMMINGBIRD
 from slungload.studies import Hover, load_scenario, run_episode
-from slungload.metrics import axis_errors
 
 HEADLINE_NOISE = {"quad_position_std_m": 0.002, "load_position_std_m": 0.002, "swing_angle_std_rad": 0.005}
 HOVER = {"trajectory": {"kind": "hover", "position": [0.0, 0.0, 1.0]}, "duration_s": 5.0, "settle_s": 3.0}
@@ -103,7 +103,8 @@ def test_offset_free_options_are_validated_naming_the_key():
     for options, message in [
         ({"offset_free": "yes"}, r"\[controller\] offset_free"),
         ({"observer_position_std_m": -0.1}, r"\[controller\] observer_position_std_m must be positive, got -0.1"),
-        ({"observer_offset_psd_m2ps": float("nan")}, r"\[controller\] observer_offset_psd_m2ps must be a finite number, got nan"),
+        ({"observer_offset_psd_m2ps": float("nan")},
+         r"\[controller\] observer_offset_psd_m2ps must be a finite number, got nan"),
         ({"observer_disturbance_psd_m2ps5": 0.0}, r"\[controller\] observer_disturbance_psd_m2ps5 must be"),
     ]:
         with pytest.raises(ConfigError, match=message):
@@ -111,8 +112,11 @@ def test_offset_free_options_are_validated_naming_the_key():
 
 
 def test_the_actuator_fit_and_the_observer_come_from_the_model_not_the_plant():
-    build = lambda **o: load_scenario("line", {**_mpc("linear", True, **{"controller.actuator_model": "second_order"}),
-                                                **o}).build_controller()
+    def build(**o):
+        return load_scenario("line", {**_mpc("linear", True, **{"controller.actuator_model": "second_order"}),
+                                      **o}).build_controller()
+
     base, mismatched = build(), build(**{"plant.cable_length_m": 0.4, "plant.attitude_bandwidth_radps": 20.0})
     np.testing.assert_array_equal(base.observer.filters[0].F, mismatched.observer.filters[0].F)
-    assert base.horizontal.actuator is mismatched.horizontal.actuator is identify_actuator(HUMMINGBIRD, "second_order", 0)
+    assert (base.horizontal.actuator is mismatched.horizontal.actuator
+            is identify_actuator(HUMMINGBIRD, "second_order", 0))

@@ -7,7 +7,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from slungload.controllers import MPCOptions, MPCController, make_controller
+from slungload.controllers import MPCController, MPCOptions, make_controller
 from slungload.controllers.mpc.nonlinear import NonlinearMPC, initial_state, shifted
 from slungload.controllers.mpc.preview import PreviewWindow
 from slungload.controllers.mpc.rti import RealTimeIterationMPC

@@ -47,7 +47,7 @@ def _scenario_with(table, key, value):
         data["trajectory"] = {"kind": table.split(":")[1], key: value}
     elif table == "events #1":
         data["events"] = [{"t_s": 1.0, "cable_length_m": 0.5, key: value}]
-    elif table.startswith("controller:") or table.startswith("estimator:"):
+    elif table.startswith(("controller:", "estimator:")):
         part, kind = table.split(":")
         data[part] = {"kind": kind, key: value}
     else:
@@ -87,7 +87,7 @@ def _out_of_range(hint):
     """A value of the field's type that its constraint refuses, or None when none is found."""
     base = typing.get_args(hint)[0]
     union = typing.get_origin(base) in (typing.Union, types.UnionType)
-    entry_type = [a for a in typing.get_args(base) if a is not type(None)][0] if union else base
+    entry_type = next(a for a in typing.get_args(base) if a is not type(None)) if union else base
     is_tuple = typing.get_origin(entry_type) is tuple
     scalar = typing.get_args(entry_type)[0] if is_tuple else entry_type
     candidates = {float: [-1.0, 0.0, 1e9, 2.0, 85.0, 95.0, -1e9], int: [-1, 0, 1000, -5],
@@ -171,7 +171,8 @@ def test_a_value_given_in_python_is_checked_by_the_same_declaration():
 
 
 def test_an_unknown_key_names_the_closest_known_one():
-    with pytest.raises(ConfigError, match=r"^\[controller\] unknown key 'kp_yx' \(known: .*\); did you mean 'kp_xy'\?$"):
+    with pytest.raises(ConfigError,
+                       match=r"^\[controller\] unknown key 'kp_yx' \(known: .*\); did you mean 'kp_xy'\?$"):
         scenario_from_dict({**VALID, "controller": {"kind": "pd", "kp_yx": 1.0}})
     with pytest.raises(ConfigError, match=r"^unknown top-level key 'durration_s' .*; did you mean 'duration_s'\?$"):
         scenario_from_dict({**VALID, "durration_s": 2.0})
@@ -228,7 +229,8 @@ def test_a_study_of_a_newer_schema_is_refused_in_one_line(tmp_path):
     study = {"schema": 2, "name": "s", "controllers": ["pd"], "seeds": 1, "base": VALID}
     with pytest.raises(ConfigError) as info:
         study_from_dict(study, base_dir=tmp_path, source="s.toml")
-    assert str(info.value) == "s.toml: schema = 2 is newer than this slungload reads (schema 1); upgrade slungload to read this file"
+    assert str(info.value) == ("s.toml: schema = 2 is newer than this slungload reads (schema 1); "
+                               "upgrade slungload to read this file")
     assert study_from_dict({**study, "schema": 1}, base_dir=tmp_path, source="s.toml").name == "s"
 
 

@@ -5,10 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from slungload.estimation import PassThroughEstimator, make_estimator
 from slungload.errors import ConfigError
+from slungload.estimation import PassThroughEstimator, make_estimator
 from slungload.plant import Observation
-
 
 
 def obs(t: float, k: float, **missing: bool) -> Observation:

@@ -29,7 +29,8 @@ def test_command_is_feedforward_plus_pd_on_the_raised_vehicle_reference():
     ref = REFERENCE.sample(1.3)
     kp = np.array([gains.kp_xy, gains.kp_xy, gains.kp_z])
     kd = np.array([gains.kd_xy, gains.kd_xy, gains.kd_z])
-    expected = ref.acc + kp * (ref.pos + [0.0, 0.0, L] - ESTIMATE.quad_position_m) + kd * (ref.vel - ESTIMATE.quad_velocity_mps)
+    expected = (ref.acc + kp * (ref.pos + [0.0, 0.0, L] - ESTIMATE.quad_position_m)
+                + kd * (ref.vel - ESTIMATE.quad_velocity_mps))
     np.testing.assert_allclose(controller.act(1.3, ESTIMATE, REFERENCE), expected, rtol=1e-12)
 
 
@@ -41,7 +42,8 @@ def test_feedforward_off_drops_the_reference_acceleration():
 
 def test_pd_ignores_the_swing():
     other = dataclasses.replace(ESTIMATE, swing_rad=np.array([0.4, 0.3]), swing_rate_radps=np.array([2.0, -1.0]))
-    np.testing.assert_array_equal(PDController(HUMMINGBIRD, DT).act(1.3, other, REFERENCE), PDController(HUMMINGBIRD, DT).act(1.3, ESTIMATE, REFERENCE))
+    np.testing.assert_array_equal(PDController(HUMMINGBIRD, DT).act(1.3, other, REFERENCE),
+                                  PDController(HUMMINGBIRD, DT).act(1.3, ESTIMATE, REFERENCE))
 
 
 def test_command_is_clipped_per_axis():

@@ -6,12 +6,12 @@ import dataclasses
 
 import numpy as np
 import pytest
+from cable_mismatch import mean_errors_after_settle
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from cable_mismatch import mean_errors_after_settle
-from slungload.controllers import ControllerContext, PDController, PDOptions, PIDController, PIDOptions, make_controller
 from slungload.config import table_keys
+from slungload.controllers import ControllerContext, PDController, PDOptions, PIDController, PIDOptions, make_controller
 from slungload.errors import ConfigError
 from slungload.estimation import Estimate
 from slungload.plant import HUMMINGBIRD

@@ -116,13 +116,13 @@ def test_mis_shaped_command_raises_value_error():
 
 
 def test_step_before_reset_raises():
-    with pytest.raises(RuntimeError, match="before Plant.reset"):
+    with pytest.raises(RuntimeError, match=r"before Plant\.reset"):
         Plant(HUMMINGBIRD).step(np.zeros(3))
 
 
 def test_true_state_before_reset_raises():
-    with pytest.raises(RuntimeError, match="before Plant.reset"):
-        Plant(HUMMINGBIRD).true_state
+    with pytest.raises(RuntimeError, match=r"before Plant\.reset"):
+        _ = Plant(HUMMINGBIRD).true_state
 
 
 def test_initial_swing_beyond_the_limit_is_refused():

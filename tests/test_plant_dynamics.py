@@ -42,7 +42,7 @@ def drag(c: float, wind: np.ndarray, v: np.ndarray) -> np.ndarray:
     return c * np.linalg.norm(rel) * rel
 
 
-def newton_euler_derivative(x, thrust, moment, p: PlantParams, wind=np.zeros(3)):
+def newton_euler_derivative(x, thrust, moment, p: PlantParams, wind=None):
     """Reference derivative and tension from Newton-Euler with the constraint force.
 
     Unknowns a_Q (3), a_L (3), T::
@@ -54,6 +54,7 @@ def newton_euler_derivative(x, thrust, moment, p: PlantParams, wind=np.zeros(3))
     then q_ddot = (a_L - a_Q) / L; attitude from q_dot = q (x) (0, Omega) / 2 and Euler's
     equation with numpy's own cross product.
     """
+    wind = np.zeros(3) if wind is None else wind
     m_q, m_l, length, g = p.quad_mass_kg, p.load_mass_kg, p.cable_length_m, p.gravity_mps2
     v_l, q, qd, quat, omega = x[3:6], x[6:9], x[9:12], x[12:16], x[16:19]
     w, xq, yq, zq = quat

@@ -102,7 +102,7 @@ def test_flight_controller_never_sees_the_load():
 
 def fly(x: np.ndarray, command, seconds: float) -> list[np.ndarray]:
     states = [x]
-    for _ in range(int(round(seconds / 0.002))):
+    for _ in range(round(seconds / 0.002)):
         x, _ = rk4_step(x, command, P, 0.002)
         states.append(x)
     return states

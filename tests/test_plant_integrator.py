@@ -173,8 +173,8 @@ def energy_residual(dt: float, duration_s: float = 2.0) -> tuple[float, float]:
     x = hover_state([0.0, 0.0, 1.0], p, swing_rad=(0.2, -0.1))
     e0 = mechanical_energy_J(x, p)
     work = gross = 0.0
-    steps_per_command = int(round(0.02 / dt))
-    for k in range(int(round(duration_s / dt))):
+    steps_per_command = round(0.02 / dt)
+    for k in range(round(duration_s / dt)):
         if k % steps_per_command == 0:
             cmd = rng.uniform(-5.0, 5.0, 3)
         thrust, moment = flight_controller(x, cmd, p)

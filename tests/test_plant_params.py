@@ -63,7 +63,7 @@ def test_non_finite_value_raises_naming_the_field(field, value):
 
 @pytest.mark.parametrize("value", ["0.5", None, True])
 def test_non_number_raises_naming_the_field(value):
-    with pytest.raises(ValueError, match="PlantParams.quad_mass_kg"):
+    with pytest.raises(ValueError, match=r"PlantParams\.quad_mass_kg"):
         PlantParams(quad_mass_kg=value)  # type: ignore[arg-type]
 
 
@@ -91,7 +91,7 @@ def test_minimum_thrust_must_be_below_the_thrust_limit():
 
 
 def test_replace_validates_the_new_values():
-    with pytest.raises(ValueError, match="PlantParams.cable_length_m"):
+    with pytest.raises(ValueError, match=r"PlantParams\.cable_length_m"):
         HUMMINGBIRD.replace(cable_length_m=-1.0)
 
 

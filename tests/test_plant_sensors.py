@@ -57,7 +57,7 @@ def test_plant_observations_are_deterministic_per_seed():
     assert not np.array_equal(np.nan_to_num(run(3)), np.nan_to_num(run(4)))
 
 
-@pytest.mark.parametrize("channel, std_field", list(zip(CHANNELS, STD_FIELDS)))
+@pytest.mark.parametrize("channel, std_field", list(zip(CHANNELS, STD_FIELDS, strict=True)))
 def test_noise_std_matches_configured_value(channel, std_field):
     std = 0.04
     noise = SensorNoise(**{std_field: std})
@@ -69,7 +69,7 @@ def test_noise_std_matches_configured_value(channel, std_field):
     # 4% is more than 6 of those.
     assert np.std(errors) == pytest.approx(std, rel=0.04)
     assert abs(np.mean(errors)) < 5 * std / math.sqrt(samples)
-    for other_channel, other_field in zip(CHANNELS, STD_FIELDS):
+    for other_channel, other_field in zip(CHANNELS, STD_FIELDS, strict=True):
         if other_field != std_field:
             np.testing.assert_array_equal(
                 stacked(obs, other_channel), [truth_at(k)[CHANNELS.index(other_channel)] for k in range(n)])
@@ -80,7 +80,7 @@ def test_latency_delays_readings_by_whole_control_steps(latency):
     obs = observe(SensorNoise(latency_steps=latency), 0, 20)
     for k, o in enumerate(obs):
         delayed = truth_at(max(k - latency, 0))
-        for channel, expected in zip(CHANNELS, delayed):
+        for channel, expected in zip(CHANNELS, delayed, strict=True):
             np.testing.assert_array_equal(getattr(o, channel), expected)
 
 
@@ -117,7 +117,7 @@ def test_first_observation_is_never_dropped(seed):
 def test_zero_noise_reports_the_truth():
     obs = observe(SensorNoise(), 0, 5)
     for k, o in enumerate(obs):
-        for channel, expected in zip(CHANNELS, truth_at(k)):
+        for channel, expected in zip(CHANNELS, truth_at(k), strict=True):
             np.testing.assert_array_equal(getattr(o, channel), expected)
 
 

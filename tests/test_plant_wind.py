@@ -24,7 +24,7 @@ def hover_under_pd(wind: WindParams, seconds: float, seed: int = 0) -> Plant:
     estimator.reset(np.random.default_rng(0))
     controller.reset(np.random.default_rng(seed))
     command = np.zeros(3)
-    for _ in range(int(round(seconds / plant.control_dt_s))):
+    for _ in range(round(seconds / plant.control_dt_s)):
         command = controller.act(plant.t, estimator.update(observation, command), reference)
         observation = plant.step(command)
     return plant

@@ -43,7 +43,7 @@ def test_a_policy_controller_keeps_the_controller_contract(name, options):
 def test_the_observation_holds_the_estimate_and_the_reference_in_the_documented_order():
     obs = probe_observation(HUMMINGBIRD)
     assert obs.shape == (len(OBSERVATION_NAMES),) == (25,)
-    named = dict(zip(OBSERVATION_NAMES, obs))
+    named = dict(zip(OBSERVATION_NAMES, obs, strict=True))
     assert named["quad_z_m"] == pytest.approx(1.62) and named["load_z_m"] == 1.0 and named["ref_z_m"] == 1.0
 
 
@@ -88,8 +88,11 @@ def test_without_a_base_the_action_is_the_command_within_max_accel():
 STUDY = """
 name = "external"
 seed = 3
-controllers = ["pd", "lqr", {kind = "policy", label = "pd-policy", function = "policies.py:pd_act", normalize_action = false},
-               {kind = "policy", label = "nudged", function = "policies.py:nudge", base = "pd", residual_limit_mps2 = 0.05}]
+controllers = [
+    "pd", "lqr",
+    {kind = "policy", label = "pd-policy", function = "policies.py:pd_act", normalize_action = false},
+    {kind = "policy", label = "nudged", function = "policies.py:nudge", base = "pd", residual_limit_mps2 = 0.05},
+]
 seeds = 2
 
 [base]
@@ -140,13 +143,18 @@ def _run(tmp_path, capsys, **controller):
 
 @pytest.mark.parametrize("function, message", [
     ("no/such/file.py:act", "[controller] function: no file 'no/such/file.py'"),
-    ("no_such_module_xyz:act", "[controller] function: no module named 'no_such_module_xyz' (for 'no_such_module_xyz:act')"),
+    ("no_such_module_xyz:act",
+     "[controller] function: no module named 'no_such_module_xyz' (for 'no_such_module_xyz:act')"),
     (f"{POLICIES}:missing", f"[controller] function: '{POLICIES}' has no attribute 'missing'"),
     (f"{POLICIES}:KP", f"[controller] function: '{POLICIES}:KP' is not callable"),
     ("act", "[controller] function must be 'module:function' or 'path/to/file.py:function', got 'act'"),
-    (f"{POLICIES}:two_numbers", f"[controller] policy '{POLICIES}:two_numbers' returned shape (2,), expected (3,) (on a hover observation)"),
-    (f"{POLICIES}:not_finite", f"[controller] policy '{POLICIES}:not_finite' returned a non-finite action [0.0, nan, 0.0] (on a hover observation)"),
-    (f"{POLICIES}:raises", f"[controller] policy '{POLICIES}:raises' failed on a hover observation: KeyError: 'weights'"),
+    (f"{POLICIES}:two_numbers",
+     f"[controller] policy '{POLICIES}:two_numbers' returned shape (2,), expected (3,) (on a hover observation)"),
+    (f"{POLICIES}:not_finite",
+     f"[controller] policy '{POLICIES}:not_finite' returned a non-finite action [0.0, nan, 0.0] "
+     "(on a hover observation)"),
+    (f"{POLICIES}:raises",
+     f"[controller] policy '{POLICIES}:raises' failed on a hover observation: KeyError: 'weights'"),
 ])
 def test_a_bad_policy_is_a_one_line_error_at_the_command_line(function, message, tmp_path, capsys):
     code, err = _run(tmp_path, capsys, function=function)
@@ -160,7 +168,8 @@ def test_a_policy_that_goes_non_finite_in_flight_is_a_one_line_error(tmp_path, c
 
 
 def test_a_bad_base_is_a_one_line_error():
-    with pytest.raises(ConfigError, match=r"^\[controller\] base must be 'none' or another controller kind than 'policy'$"):
+    with pytest.raises(ConfigError,
+                       match=r"^\[controller\] base must be 'none' or another controller kind than 'policy'$"):
         make_controller("policy", {"base": "policy"})
     with pytest.raises(ConfigError, match=r"^\[controller.base\] kp_xy must be positive, got -1.0$"):
         make_controller("policy", {"base": {"kind": "pd", "kp_xy": -1.0}})

@@ -16,7 +16,10 @@ from scipy import stats
 
 from slungload.studies.executor import run_study
 from slungload.studies.report import build_report
+from slungload.studies.report_figures import varying_metrics
 from slungload.studies.report_markdown import render_markdown
+from slungload.studies.results_store import run_columns
+from slungload.studies.study import study_from_dict
 from slungload.studies.study_results import (
     Interval,
     advantage_matrix,
@@ -30,9 +33,6 @@ from slungload.studies.study_results import (
     value_names,
     verdict,
 )
-from slungload.studies.report_figures import varying_metrics
-from slungload.studies.results_store import run_columns
-from slungload.studies.study import study_from_dict
 
 STUDY = """
 name = "report-test"
@@ -197,7 +197,7 @@ def test_runs_with_a_slack_cable_are_flagged(tmp_path):
 
 def test_metrics_that_do_not_vary_are_left_out_of_the_figures(tmp_path):
     write_rows(tmp_path, [{"controller": "pd", "seed_value": s, "rms_error_after_settle_m": 1.0 + s,
-                           "rms_swing_deg": 2.0, "extra": '{"solver_failures": 0, "updates": %d}' % s}
+                           "rms_swing_deg": 2.0, "extra": f'{{"solver_failures": 0, "updates": {s}}}'}
                           for s in range(3)])
     metrics = varying_metrics(load_results(tmp_path))
     assert "rms_error_after_settle_m" in metrics and "updates" in metrics
@@ -236,7 +236,7 @@ def test_report_rebuilds_from_runs_csv_and_traces_alone(folder, tmp_path):
 
 
 def test_report_of_a_folder_without_runs_csv_is_refused(tmp_path):
-    with pytest.raises(FileNotFoundError, match="no runs.csv"):
+    with pytest.raises(FileNotFoundError, match=r"no runs\.csv"):
         build_report(tmp_path)
 
 

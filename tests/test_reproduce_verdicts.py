@@ -3,8 +3,15 @@ where the base alone fails; holds, and so does the base; or does not hold."""
 
 import pytest
 
-from slungload.studies.reproduce import (DOES_NOT_HOLD, HOLDS_AND_SO_DOES_THE_BASE, HOLDS_BECAUSE_OF_LEARNING,
-                                         VERDICTS, improvement_claim, verdict, within_claim)
+from slungload.studies.reproduce import (
+    DOES_NOT_HOLD,
+    HOLDS_AND_SO_DOES_THE_BASE,
+    HOLDS_BECAUSE_OF_LEARNING,
+    VERDICTS,
+    improvement_claim,
+    verdict,
+    within_claim,
+)
 from slungload.studies.reproduce.claims import timing_claim
 
 

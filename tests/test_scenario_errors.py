@@ -28,10 +28,12 @@ MALFORMED = [
     ("non-integer seed", {"seed": 1.5}, "seed must be an integer >= 0, got 1.5"),
     ("name not a string", {"name": 3}, "name must be a string, got 3"),
     ("table not a table", {"plant": 3}, "[plant] must be a table, got 3"),
-    ("unknown plant key", {"plant": {"cable_lenght_m": 0.5}}, "[plant] unknown key 'cable_lenght_m' (known: arm_length_m,"),
+    ("unknown plant key", {"plant": {"cable_lenght_m": 0.5}},
+     "[plant] unknown key 'cable_lenght_m' (known: arm_length_m,"),
     ("initial swing in model", {"model": {"initial_swing_deg": [1.0, 0.0]}}, "[model] unknown key 'initial_swing_deg'"),
     ("wrong type", {"plant": {"cable_length_m": "long"}}, "[plant] cable_length_m must be a finite number, got 'long'"),
-    ("boolean for a number", {"plant": {"cable_length_m": True}}, "[plant] cable_length_m must be a finite number, got True"),
+    ("boolean for a number", {"plant": {"cable_length_m": True}},
+     "[plant] cable_length_m must be a finite number, got True"),
     ("negative mass", {"plant": {"load_mass_kg": -0.1}}, "[plant] load_mass_kg must be positive, got -0.1"),
     ("zero cable in model", {"model": {"cable_length_m": 0.0}}, "[model] cable_length_m must be positive, got 0.0"),
     ("NaN", {"plant": {"quad_mass_kg": NAN}}, "[plant] quad_mass_kg must be a finite number, got nan"),
@@ -39,21 +41,27 @@ MALFORMED = [
     ("short inertia", {"plant": {"inertia_kgm2": [1e-3, 1e-3]}}, "[plant] inertia_kgm2 must be a list of 3 numbers"),
     ("initial swing too large", {"plant": {"initial_swing_deg": [85.0, 0.0]}},
      "[plant] initial_swing_deg must be within +-80 deg, got [85.0, 0.0]"),
-    ("short initial offset", {"plant": {"initial_offset_m": [0.0, 0.0]}}, "[plant] initial_offset_m must be a list of 3 numbers"),
-    ("bad preset", {"plant": {"preset": "crazyflie"}}, "[plant] preset: unknown preset 'crazyflie' (known: hummingbird)"),
+    ("short initial offset", {"plant": {"initial_offset_m": [0.0, 0.0]}},
+     "[plant] initial_offset_m must be a list of 3 numbers"),
+    ("bad preset", {"plant": {"preset": "crazyflie"}},
+     "[plant] preset: unknown preset 'crazyflie' (known: hummingbird)"),
     ("unknown controller kind", {"controller": {"kind": "bangbang"}}, "[controller] unknown kind 'bangbang' (known: "),
     ("controller kind not a string", {"controller": {"kind": 3}}, "[controller] kind must be a string, got 3"),
-    ("controller subtable not a table", {"controller": {"kind": "pd", "pd": 3}}, "[controller.pd] must be a table, got 3"),
+    ("controller subtable not a table", {"controller": {"kind": "pd", "pd": 3}},
+     "[controller.pd] must be a table, got 3"),
     ("unknown estimator kind", {"estimator": {"kind": "particle"}}, "[estimator] unknown kind 'particle' (known: "),
     ("bad trajectory kind", {"trajectory": {"kind": "spiral"}}, "[trajectory] unknown kind 'spiral' (known: circle,"),
     ("trajectory without kind", {"trajectory": {"start": [0.0, 0.0, 1.0]}}, "[trajectory] missing key 'kind'"),
     ("unknown trajectory key", {"trajectory": {"kind": "circle", "radius": 1.0}},
      "[trajectory] unknown key 'radius' (known: center, period_s, radius_m)"),
-    ("negative radius", {"trajectory": {"kind": "circle", "radius_m": -1.0}}, "[trajectory] radius_m must be positive, got -1.0"),
-    ("short trajectory point", {"trajectory": {"kind": "line", "start": [0.0, 0.0]}}, "[trajectory] start must be a list of 3 numbers, got [0.0, 0.0]"),
+    ("negative radius", {"trajectory": {"kind": "circle", "radius_m": -1.0}},
+     "[trajectory] radius_m must be positive, got -1.0"),
+    ("short trajectory point", {"trajectory": {"kind": "line", "start": [0.0, 0.0]}},
+     "[trajectory] start must be a list of 3 numbers, got [0.0, 0.0]"),
     ("events not an array", {"events": {"t_s": 1.0}}, "events must be an array of tables ([[events]])"),
     ("event without time", {"events": [{"cable_length_m": 0.5}]}, "[events #1] missing key 't_s'"),
-    ("event changing nothing", {"events": [{"t_s": 1.0}]}, "[events #1] PlantEvent needs cable_length_m or load_mass_kg"),
+    ("event changing nothing", {"events": [{"t_s": 1.0}]},
+     "[events #1] PlantEvent needs cable_length_m or load_mass_kg"),
     ("negative event cable", {"events": [{"t_s": 1.0, "load_mass_kg": 0.05}, {"t_s": 1.5, "cable_length_m": -0.5}]},
      "[events #2] cable_length_m must be positive, got -0.5"),
     ("unknown event key", {"events": [{"t_s": 1.0, "rope_m": 0.5}]}, "[events #1] unknown key 'rope_m'"),
@@ -64,10 +72,13 @@ MALFORMED = [
      "[noise] swing_angle_std_rad must be >= 0, got -0.01"),
     ("certain dropout", {"noise": {"dropout_prob": 1.0}}, "[noise] dropout_prob must lie in [0, 1), got 1.0"),
     ("fractional latency", {"noise": {"latency_steps": 1.5}}, "[noise] latency_steps must be an integer >= 0, got 1.5"),
-    ("noise as a word", {"noise": {"quad_position_std_m": "small"}}, "[noise] quad_position_std_m must be a finite number, got 'small'"),
-    ("infinite noise", {"noise": {"quad_position_std_m": float("inf")}}, "[noise] quad_position_std_m must be a finite number, got inf"),
+    ("noise as a word", {"noise": {"quad_position_std_m": "small"}},
+     "[noise] quad_position_std_m must be a finite number, got 'small'"),
+    ("infinite noise", {"noise": {"quad_position_std_m": float("inf")}},
+     "[noise] quad_position_std_m must be a finite number, got inf"),
     ("unknown wind key", {"wind": {"speed": 1.0}}, "[wind] unknown key 'speed' (known: gust_std_mps,"),
-    ("short wind vector", {"wind": {"mean_mps": [1.0, 2.0]}}, "[wind] mean_mps must be a list of 3 numbers, got [1.0, 2.0]"),
+    ("short wind vector", {"wind": {"mean_mps": [1.0, 2.0]}},
+     "[wind] mean_mps must be a list of 3 numbers, got [1.0, 2.0]"),
 ]
 
 
@@ -124,7 +135,7 @@ def test_pass_through_estimator_refuses_options():
 def test_invalid_toml_names_the_file(tmp_path):
     path = tmp_path / "broken.toml"
     path.write_text("duration_s = = 2\n")
-    with pytest.raises(ConfigError, match="broken.toml: not valid TOML"):
+    with pytest.raises(ConfigError, match=r"broken\.toml: not valid TOML"):
         load_scenario(path)
 
 

@@ -133,9 +133,9 @@ small = st.floats(min_value=0.0, max_value=0.5, allow_nan=False)
 
 
 @settings(max_examples=40, deadline=None)
-@given(cable=positive, mass=positive, std=small, dropout=st.floats(min_value=0.0, max_value=0.99), latency=st.integers(0, 5),
-       wind=st.lists(st.floats(min_value=-20, max_value=20), min_size=3, max_size=3), event_t=st.floats(0.0, 6.0),
-       seed=st.integers(0, 2**32))
+@given(cable=positive, mass=positive, std=small, dropout=st.floats(min_value=0.0, max_value=0.99),
+       latency=st.integers(0, 5), wind=st.lists(st.floats(min_value=-20, max_value=20), min_size=3, max_size=3),
+       event_t=st.floats(0.0, 6.0), seed=st.integers(0, 2**32))
 def test_any_valid_scenario_survives_the_toml_round_trip(tmp_path_factory, cable, mass, std, dropout, latency, wind,
                                                          event_t, seed):
     s = scenario_from_dict({

@@ -32,9 +32,11 @@ def test_headline_sweeps_two_trajectories_cable_length_and_load_mass_with_at_lea
     axes = {a.key: a.values for a in study.sweeps}
     assert [t["kind"] for t in axes["trajectory"]] == ["line", "figure8"]
     model = study.base["model"]
-    assert model["cable_length_m"] == 0.62 and (min(axes["plant.cable_length_m"]), max(axes["plant.cable_length_m"])) == (0.4, 0.9)
+    cables = axes["plant.cable_length_m"]
+    assert model["cable_length_m"] == 0.62 and (min(cables), max(cables)) == (0.4, 0.9)
     masses = axes["plant.load_mass_kg"]
-    assert (min(masses), max(masses)) == (pytest.approx(0.5 * model["load_mass_kg"]), pytest.approx(2 * model["load_mass_kg"]))
+    assert (min(masses), max(masses)) == (pytest.approx(0.5 * model["load_mass_kg"]),
+                                          pytest.approx(2 * model["load_mass_kg"]))
     assert len(study.seeds) >= 10
     assert study.nominal["plant.cable_length_m"] == 0.62 and study.nominal["trajectory"]["kind"] == "line"
 

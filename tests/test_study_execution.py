@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 
 from slungload.controllers import Controller, register_controller
-from slungload.studies.executor import execute_run, freeze, run_study
 from slungload.metrics import axis_errors
+from slungload.studies.executor import execute_run, freeze, run_study
 from slungload.studies.results_store import ResultsStore, read_rows, run_columns
 from slungload.studies.study import study_from_dict
 

@@ -103,7 +103,8 @@ def test_unknown_sweep_key_is_named():
 
 
 def test_sweep_of_an_unknown_table_is_named():
-    assert "'plnt' is not a scenario table" in parse_error(tiny(sweep=[{"key": "plnt.cable_length_m", "values": [1.0]}]))
+    assert "'plnt' is not a scenario table" in parse_error(
+        tiny(sweep=[{"key": "plnt.cable_length_m", "values": [1.0]}]))
 
 
 def test_bad_sweep_value_names_condition_and_key():
@@ -159,7 +160,7 @@ def test_base_path_is_relative_to_the_study_file(tmp_path):
 
 def test_not_valid_toml_is_one_line(tmp_path):
     (tmp_path / "bad.toml").write_text("controllers = [\n")
-    with pytest.raises(ConfigError, match="bad.toml: not valid TOML"):
+    with pytest.raises(ConfigError, match=r"bad\.toml: not valid TOML"):
         load_study(tmp_path / "bad.toml")
 
 

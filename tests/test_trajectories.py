@@ -120,11 +120,13 @@ def test_make_trajectory_builds_the_named_kind():
 
 @pytest.mark.parametrize("table, message", [
     ({"kind": "line", "period_s": 0.0}, "[trajectory] period_s must be positive, got 0.0"),
-    ({"kind": "line", "start": [0.0, float("nan"), 1.0]}, "[trajectory] start must be a list of 3 finite numbers, got [0.0, nan, 1.0]"),
+    ({"kind": "line", "start": [0.0, float("nan"), 1.0]},
+     "[trajectory] start must be a list of 3 finite numbers, got [0.0, nan, 1.0]"),
     ({"kind": "line", "end": [0.0, 1.0]}, "[trajectory] end must be a list of 3 numbers, got [0.0, 1.0]"),
     ({"kind": "circle", "radius_m": -0.5}, "[trajectory] radius_m must be positive, got -0.5"),
     ({"kind": "figure8", "amplitude_m": "big"}, "[trajectory] amplitude_m must be a finite number, got 'big'"),
-    ({"kind": "lissajous", "frequency_hz": [0.1, -0.1, 0.0]}, "[trajectory] frequency_hz must be >= 0, got [0.1, -0.1, 0.0]"),
+    ({"kind": "lissajous", "frequency_hz": [0.1, -0.1, 0.0]},
+     "[trajectory] frequency_hz must be >= 0, got [0.1, -0.1, 0.0]"),
     ({"kind": "step", "t_step_s": -1.0}, "[trajectory] t_step_s must be >= 0, got -1.0"),
     ({"kind": "hover", "position": 1.0}, "[trajectory] position must be a list of 3 numbers, got 1.0"),
     ({"kind": "hover", "radius_m": 1.0}, "[trajectory] unknown key 'radius_m' (known: position)"),

@@ -3,8 +3,8 @@
 Each group is a module here with ``run(quick=False) -> dict[str, float | str]``;
 `GROUPS` lists them. ``quick=True`` (``slungload bench --quick``) measures the same
 figures on far fewer steps, runs and repeats: a check that every group runs, not a
-measurement (the JSON then says ``"quick": true``). Set ``OPENBLAS_NUM_THREADS=1`` in the environment for stable small-matrix timings;
-this module never changes threads behind a user's back.
+measurement (the JSON then says ``"quick": true``). Set ``OPENBLAS_NUM_THREADS=1`` in the
+environment for stable small-matrix timings; this module never changes threads behind a user's back.
 """
 
 from __future__ import annotations
@@ -13,8 +13,9 @@ import importlib
 import json
 import os
 import platform
+from collections.abc import Iterable
 from pathlib import Path
-from typing import Any, Iterable
+from typing import Any
 
 __all__ = ["GROUPS", "machine", "run_benchmarks"]
 

@@ -10,8 +10,9 @@ alone, so they include the reference sampling each controller does, not the plan
 from __future__ import annotations
 
 import time
+from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 

@@ -202,7 +202,8 @@ def against_baseline(folder: str, steps: int, rounds: int = 3, quick: bool = Fal
         ratios = np.divide(stats["here"][stat], stats["baseline"][stat])
         out[f"lspi_step_{stat}_ratio_baseline"] = float(np.median(ratios))
     out["lspi_step_mean_over_median_here"] = out["lspi_step_us_mean_here"] / out["lspi_step_us_median_here"]
-    out["lspi_baseline"] = f"{BASELINE_ENV}={folder} ({commit_of(folder)}, imported {Path(module).parent}); {rounds} rounds"
+    out["lspi_baseline"] = (f"{BASELINE_ENV}={folder} ({commit_of(folder)}, imported {Path(module).parent}); "
+                            f"{rounds} rounds")
     return out
 
 
@@ -299,9 +300,10 @@ def run(quick: bool = False) -> dict[str, Any]:
         with_controller(load_scenario("paper_line", flight), "lspi", {}), steps, min(500, steps)), ""))
     out.update(_comparison_figures(compiled_against_interpreted(
         load_scenario("paper_line", flight), steps, min(500, steps)), "_paper_line"))
-    out["lspi_compiled_note"] = (f"code at commit {commit_of(Path(__file__).parent)}; compiled = the default step, interpreted = step "
-                                 "'interpreted' (the tracker's step before the compiled one); both trackers "
-                                 "learning on the same replayed estimates, timed in alternating blocks of 500 calls")
+    out["lspi_compiled_note"] = (f"code at commit {commit_of(Path(__file__).parent)}; compiled = the default step, "
+                                 "interpreted = step 'interpreted' (the tracker's step before the compiled one); "
+                                 "both trackers learning on the same replayed estimates, timed in alternating blocks "
+                                 "of 500 calls")
     for label, options in OPTION_VARIANTS.items():
         figures = tracker_timing(options, variant_steps, quick)
         out[f"lspi_step_us_{label}"] = figures["median_us"]

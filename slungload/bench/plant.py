@@ -116,7 +116,8 @@ def run(quick: bool = False) -> dict[str, Any]:
         figures["sim_speedup_vs_baseline"] = baseline / compiled
         figures["sim_baseline"] = f"{BASELINE_ENV}={baseline_folder} ({commit_of(baseline_folder)}, " \
                                   f"imported {Path(baseline_module).parent})"
-    figures["sim_load_average"] = f"{load_before[0]:.2f} before, {load_after[0]:.2f} after (1 min, {os.cpu_count()} cores)"
+    figures["sim_load_average"] = (f"{load_before[0]:.2f} before, {load_after[0]:.2f} after "
+                                   f"(1 min, {os.cpu_count()} cores)")
     figures["sim_compiled"] = str(ControlStepper(10, False).compiled)
     figures["sim_time_share_cprofile"] = shares + " (rest: the compiled step, the loop, the trace)"
     return figures

@@ -15,8 +15,9 @@ import sys
 import tempfile
 import time
 import tomllib
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, Callable
+from typing import Any
 
 from slungload.controllers import controller_kinds
 from slungload.studies.executor import execute_run, run_study

@@ -62,8 +62,8 @@ from slungload.constraints import Checked, positive
 from slungload.controllers.base import ControllerBase
 from slungload.controllers.registry import ControllerKind, register_controller
 from slungload.estimate import Estimate
-from slungload.plant.swing_geometry import cable_and_rate
 from slungload.plant.params import PlantParams
+from slungload.plant.swing_geometry import cable_and_rate
 from slungload.reference import Reference
 
 __all__ = [
@@ -224,7 +224,8 @@ class GeometricController(ControllerBase):
                                                    float(estimate.swing_rate_radps[0]),
                                                    float(estimate.swing_rate_radps[1]))
         q, q_dot = np.array([qx, qy, qz]), np.array([dqx, dqy, dqz])
-        load_force = (-self._k_x * (estimate.load_position_m - ref.pos) - self._k_v * (estimate.load_velocity_mps - ref.vel)
+        load_force = (-self._k_x * (estimate.load_position_m - ref.pos)
+                      - self._k_v * (estimate.load_velocity_mps - ref.vel)
                       + self._total_mass_kg * (ref.acc + self._gravity) + self._quad_cable_mass_m * (q_dot @ q_dot) * q)
         if self.options.cable_feedforward:
             q_c_dot, q_c_ddot = self.reference_cable(reference, t)

@@ -17,17 +17,24 @@ import hashlib
 import importlib
 import importlib.util
 import math
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Annotated, Any, Callable, Mapping
+from typing import Annotated, Any
 
 import numpy as np
 
 from slungload.config import from_mapping
 from slungload.constraints import Checked, Constraint, positive
 from slungload.controllers.base import Controller, ControllerBase
-from slungload.controllers.registry import (CONTROLLERS, ControllerKind, base_options, controller_kind_of,
-                                            controller_kinds, register_controller)
+from slungload.controllers.registry import (
+    CONTROLLERS,
+    ControllerKind,
+    base_options,
+    controller_kind_of,
+    controller_kinds,
+    register_controller,
+)
 from slungload.errors import ConfigError
 from slungload.estimate import Estimate
 from slungload.plant.params import PlantParams
@@ -213,7 +220,8 @@ def load_policy(spec: str) -> Policy:
     """
     target, _, attribute = spec.rpartition(":")
     if not target or not attribute:
-        raise ConfigError(f"[controller] function must be 'module:function' or 'path/to/file.py:function', got {spec!r}")
+        raise ConfigError("[controller] function must be 'module:function' or 'path/to/file.py:function', "
+                          f"got {spec!r}")
     if _is_file(target):
         path = Path(target).expanduser()
         if not path.is_file():

@@ -11,9 +11,10 @@ and filters all apply.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Annotated, Any, Mapping
+from typing import Annotated, Any
 
 import gymnasium as gym
 import numpy as np
@@ -96,7 +97,7 @@ class SlungLoadEnv(gym.Env[np.ndarray, np.ndarray]):
     draws the episode's seed from ``np_random``.
     """
 
-    metadata: dict[str, Any] = {"render_modes": []}
+    metadata: dict[str, Any] = {"render_modes": []}  # noqa: RUF012  # typed as in gymnasium.Env, so not a ClassVar
 
     def __init__(self, scenario: str | Path | Scenario = "line", *, render_mode: str | None = None,
                  base: str = "none", base_options: Mapping[str, Any] | None = None, max_accel_mps2: float = 15.0,
@@ -144,7 +145,8 @@ class SlungLoadEnv(gym.Env[np.ndarray, np.ndarray]):
         self._observation = observation_vector(self._estimate, self.reference.sample(self.loop.plant.t))
         return self._observation.copy()
 
-    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
+    def reset(self, *, seed: int | None = None,
+              options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
         """Start an episode.
 
         Parameters

@@ -7,7 +7,6 @@ frozen ``<Kind>Options``; ``UKFOptions.kalman`` nests the Kalman filter's option
 
 from slungload.estimation.base import Estimate, Estimator, EstimatorBase
 from slungload.estimation.kalman import KalmanEstimator, KalmanOptions
-from slungload.estimation.ukf import UKFEstimator, UKFOptions
 from slungload.estimation.passthrough import PassThroughEstimator, PassThroughOptions
 from slungload.estimation.registry import (
     ESTIMATORS,
@@ -18,6 +17,7 @@ from slungload.estimation.registry import (
     make_estimator,
     register_estimator,
 )
+from slungload.estimation.ukf import UKFEstimator, UKFOptions
 
 __all__ = [
     "ESTIMATORS",

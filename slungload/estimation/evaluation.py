@@ -12,8 +12,8 @@ from __future__ import annotations
 
 import copy
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Sequence
 
 import numpy as np
 
@@ -201,7 +201,7 @@ class ShadowRecorder:
         state = plant.true_state
         self._truth.append(np.concatenate([plant.swing_rad, swing_rates_from_cable(state[6:9], state[9:12])]))
         estimates = [estimate, *(s.update(observation, self._previous_command) for s in self.shadows)]
-        for record, made in zip(self._estimates, estimates):
+        for record, made in zip(self._estimates, estimates, strict=True):
             record.append(np.concatenate([made.swing_rad, made.swing_rate_radps]))
         self._previous_command = np.array(command, dtype=float)
 
@@ -220,7 +220,7 @@ class ShadowRecorder:
         """
         truth = np.array(self._truth).reshape(-1, 4)
         errors = []
-        for timed, record in zip((self.loop, *self.shadows), self._estimates):
+        for timed, record in zip((self.loop, *self.shadows), self._estimates, strict=True):
             error = np.array(record).reshape(-1, 4) - truth
             errors.append(SwingErrors(timed.name, error[:, :2], error[:, 2:],
                                       float(np.median(timed.update_ns) / 1e3)))

@@ -34,12 +34,12 @@ from filterpy.kalman import KalmanFilter
 from slungload.constraints import Checked, positive
 from slungload.estimate import Estimate
 from slungload.estimation.filtering import RecursiveFilterEstimator
-from slungload.plant.swing_geometry import load_from_quad
-from slungload.plant.process_noise import horizontal_process_noise, vertical_process_noise
 from slungload.estimation.registry import EstimatorKind, register_estimator
 from slungload.plant.linear_model import horizontal_axis_model, vertical_axis_model
 from slungload.plant.params import HUMMINGBIRD, PlantParams
+from slungload.plant.process_noise import horizontal_process_noise, vertical_process_noise
 from slungload.plant.sensors import Observation, SensorNoise
+from slungload.plant.swing_geometry import load_from_quad
 
 __all__ = [
     "KalmanOptions",
@@ -219,7 +219,8 @@ class KalmanEstimator(RecursiveFilterEstimator):
             kf.F, kf.B, kf.Q = F, B, Q
             kf.H, kf.R = self._measurements[(True, True)]
             self._axes.append(kf)
-        self.filters: tuple[KalmanFilter, KalmanFilter, KalmanFilter] = (self._axes[0], self._axes[1], self._vertical.kf)
+        self.filters: tuple[KalmanFilter, KalmanFilter, KalmanFilter] = (self._axes[0], self._axes[1],
+                                                                         self._vertical.kf)
 
     def matrices(self, dt_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The discrete model of a horizontal axis (cached).
@@ -263,7 +264,7 @@ class KalmanEstimator(RecursiveFilterEstimator):
         self._vertical.start(float(observation.quad_position_m[2]))
 
     def _filters(self) -> tuple:
-        return tuple(zip(("kf_x", "kf_y", "kf_z"), self.filters))
+        return tuple(zip(("kf_x", "kf_y", "kf_z"), self.filters, strict=True))
 
     def _estimate(self, t_s: float) -> Estimate:
         fx, fy, fz = self._axes[0], self._axes[1], self._vertical.kf
@@ -271,7 +272,8 @@ class KalmanEstimator(RecursiveFilterEstimator):
         quad_velocity = np.array([fx.x[1, 0], fy.x[1, 0], fz.x[1, 0]])
         swing = np.array([fx.x[2, 0], fy.x[2, 0]])
         swing_rate = np.array([fx.x[3, 0], fy.x[3, 0]])
-        load_position, load_velocity = load_from_quad(quad_position, quad_velocity, swing, swing_rate, self.cable_length_m)
+        load_position, load_velocity = load_from_quad(quad_position, quad_velocity, swing, swing_rate,
+                                                      self.cable_length_m)
         return Estimate(
             t_s=t_s, quad_position_m=quad_position, quad_velocity_mps=quad_velocity,
             load_position_m=load_position, load_velocity_mps=load_velocity, swing_rad=swing,

@@ -8,8 +8,9 @@ reading of its channel, and holds its last value while the channel is missing.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 

@@ -24,7 +24,8 @@ docs/conventions.md, "The per-axis linear model", x then y):
 
 from __future__ import annotations
 
-from typing import NamedTuple, Sequence
+from collections.abc import Sequence
+from typing import NamedTuple
 
 import numpy as np
 
@@ -59,7 +60,7 @@ class PendulumParams(NamedTuple):
     gravity_mps2: float
 
     @classmethod
-    def from_plant(cls, params: PlantParams) -> "PendulumParams":
+    def from_plant(cls, params: PlantParams) -> PendulumParams:
         """The numbers of a parameter set.
 
         Parameters

@@ -17,6 +17,7 @@ channels, latency and the first observation are handled as in kind "kalman".
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Annotated
 
@@ -27,14 +28,14 @@ from filterpy.kalman import MerweScaledSigmaPoints, UnscentedKalmanFilter
 from slungload.constraints import Checked, between, nonnegative
 from slungload.estimate import Estimate
 from slungload.estimation.filtering import RecursiveFilterEstimator
-from slungload.plant.swing_geometry import load_from_quad
 from slungload.estimation.kalman import KalmanOptions, VerticalFilter
 from slungload.estimation.pendulum_model import PendulumParams, pendulum_step
-from slungload.plant.process_noise import horizontal_process_noise
 from slungload.estimation.registry import EstimatorKind, register_estimator
 from slungload.plant.linear_model import horizontal_axis_model
 from slungload.plant.params import HUMMINGBIRD, PlantParams
+from slungload.plant.process_noise import horizontal_process_noise
 from slungload.plant.sensors import Observation, SensorNoise
+from slungload.plant.swing_geometry import load_from_quad
 
 __all__ = [
     "UKFOptions",
@@ -65,6 +66,12 @@ class UKFOptions(Checked):
     alpha: Annotated[float, between(0.0, 1.0, high_open=False)] = 0.5
     beta: Annotated[float, nonnegative()] = 2.0
     kappa: Annotated[float, nonnegative()] = 0.0
+
+
+def _picking(indices: list[int]) -> Callable[[np.ndarray], np.ndarray]:
+    """The measurement function ``h(x) = x[indices]``."""
+    rows = np.array(indices)
+    return lambda x: x[rows]
 
 
 class _BatchedUKF(UnscentedKalmanFilter):
@@ -113,7 +120,7 @@ class UKFEstimator(RecursiveFilterEstimator):
             (True, False): (_POSITION, np.diag([pos_var, pos_var])),
             (False, True): (_SWING, np.diag([swing_var, swing_var])),
         }
-        self._hx = {key: (lambda x, idx=np.array(idx): x[idx]) for key, (idx, _) in self._measurements.items()}
+        self._hx = {key: _picking(idx) for key, (idx, _) in self._measurements.items()}
         points = MerweScaledSigmaPoints(8, alpha=options.alpha, beta=options.beta, kappa=options.kappa)
         self.ukf = _BatchedUKF(dim_x=8, dim_z=4, dt=self.control_dt_s, hx=self._hx[(True, True)],
                                          fx=self._fx, points=points)
@@ -137,8 +144,8 @@ class UKFEstimator(RecursiveFilterEstimator):
         """
         key = round(dt_s, 12)
         if key not in self._Q:
-            axis = horizontal_process_noise(horizontal_axis_model(self.model, dt_s), self.options.kalman.accel_psd_m2ps3,
-                                            self.options.kalman.swing_psd_rad2ps3)
+            axis = horizontal_process_noise(horizontal_axis_model(self.model, dt_s),
+                                            self.options.kalman.accel_psd_m2ps3, self.options.kalman.swing_psd_rad2ps3)
             self._Q[key] = scipy.linalg.block_diag(axis, axis)
         return self._Q[key]
 
@@ -161,7 +168,8 @@ class UKFEstimator(RecursiveFilterEstimator):
 
     def _start(self, observation: Observation) -> None:
         R = self._measurements[(True, True)][1]
-        axis_var = [R[0, 0], self.options.kalman.initial_velocity_std_mps ** 2, R[2, 2], self.options.kalman.initial_swing_rate_std_radps ** 2]
+        axis_var = [R[0, 0], self.options.kalman.initial_velocity_std_mps ** 2, R[2, 2],
+                    self.options.kalman.initial_swing_rate_std_radps ** 2]
         pos, swing = observation.quad_position_m, observation.swing_rad
         self.ukf.x = np.array([pos[0], 0.0, swing[0], 0.0, pos[1], 0.0, swing[1], 0.0])
         self.ukf.P = np.diag(axis_var + axis_var)
@@ -175,7 +183,8 @@ class UKFEstimator(RecursiveFilterEstimator):
         quad_position = np.array([x[0], x[4], z[0, 0]])
         quad_velocity = np.array([x[1], x[5], z[1, 0]])
         swing, swing_rate = x[_SWING], x[_RATE]
-        load_position, load_velocity = load_from_quad(quad_position, quad_velocity, swing, swing_rate, self.cable_length_m)
+        load_position, load_velocity = load_from_quad(quad_position, quad_velocity, swing, swing_rate,
+                                                      self.cable_length_m)
         return Estimate(
             t_s=t_s, quad_position_m=quad_position, quad_velocity_mps=quad_velocity,
             load_position_m=load_position, load_velocity_mps=load_velocity, swing_rad=swing,

@@ -18,7 +18,8 @@ compilation off.
 from __future__ import annotations
 
 import functools
-from typing import Any, Sequence
+from collections.abc import Sequence
+from typing import Any
 
 import casadi as ca
 import numpy as np

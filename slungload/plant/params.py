@@ -132,11 +132,11 @@ class PlantParams(Checked):
     def attitude_gains(self) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
         """``(k_R, k_Omega)`` per body axis of the SO(3) controller (N m/rad, N m s/rad)."""
         bw = (self.attitude_bandwidth_radps, self.attitude_bandwidth_radps, self.yaw_bandwidth_radps)
-        k_r = tuple(j * w * w for j, w in zip(self.inertia_kgm2, bw))
-        k_w = tuple(2.0 * self.attitude_damping * j * w for j, w in zip(self.inertia_kgm2, bw))
+        k_r = tuple(j * w * w for j, w in zip(self.inertia_kgm2, bw, strict=True))
+        k_w = tuple(2.0 * self.attitude_damping * j * w for j, w in zip(self.inertia_kgm2, bw, strict=True))
         return k_r, k_w  # type: ignore[return-value]
 
-    def replace(self, **changes: object) -> "PlantParams":
+    def replace(self, **changes: object) -> PlantParams:
         """A copy with some fields changed (validated again).
 
         Parameters

@@ -10,8 +10,8 @@ plant seeds in `Plant.reset`.
 from __future__ import annotations
 
 from collections import deque
-from dataclasses import dataclass
 from collections.abc import Sequence
+from dataclasses import dataclass
 from typing import Annotated
 
 import numpy as np
@@ -170,7 +170,7 @@ class Sensors:
 
     def _observe(self, t_s: float, truth: tuple[np.ndarray, ...], allow_dropout: bool) -> Observation:
         values = []
-        for true_value, std in zip(truth, self._std):
+        for true_value, std in zip(truth, self._std, strict=True):
             value = true_value + std * self._rng.standard_normal(true_value.shape) if std > 0 else true_value.copy()
             if allow_dropout and self.noise.dropout_prob > 0 and self._rng.random() < self.noise.dropout_prob:
                 value = np.full(true_value.shape, np.nan)

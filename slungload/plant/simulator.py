@@ -14,8 +14,9 @@ closed loop, `slungload.compiled_loop`).
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Annotated, Sequence
+from typing import Annotated
 
 import numpy as np
 
@@ -334,7 +335,8 @@ class Plant:
         swing_deg = np.degrees(np.abs(swing_angles(x[6:9])))
         if np.max(swing_deg) > self.limits.max_swing_deg or x[8] >= 0.0:
             self.diverged = True
-            self.divergence_reason = f"swing {np.max(swing_deg):.1f} deg beyond {self.limits.max_swing_deg} deg at t = {self.t:.3f} s"
+            self.divergence_reason = (f"swing {np.max(swing_deg):.1f} deg beyond {self.limits.max_swing_deg} deg "
+                                      f"at t = {self.t:.3f} s")
             return
         if np.max(np.abs(x[0:3])) > self.limits.box_half_width_m:
             self.diverged = True

@@ -8,9 +8,10 @@ from __future__ import annotations
 import copy
 import dataclasses
 import tomllib
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Annotated, Any, Mapping
+from typing import Annotated, Any
 
 import numpy as np
 import tomli_w
@@ -142,7 +143,7 @@ class Scenario:
     @property
     def steps(self) -> int:
         """Number of control steps in the episode."""
-        return int(round(self.duration_s / self.control_dt_s))
+        return round(self.duration_s / self.control_dt_s)
 
     def reference(self) -> Reference:
         """The load reference trajectory.
@@ -218,7 +219,7 @@ class Scenario:
         except ValueError as exc:
             raise ConfigError(f"[randomize] the drawn plant {drawn} is not valid: {table_error('', exc)}") from None
 
-    def replace(self, **changes: Any) -> "Scenario":
+    def replace(self, **changes: Any) -> Scenario:
         """A copy with some fields changed.
 
         Parameters

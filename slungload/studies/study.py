@@ -22,15 +22,16 @@ import json
 import math
 import re
 import tomllib
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Iterator, Mapping
+from typing import Any
 
 import numpy as np
 
+from slungload.config import check_schema, unknown_key
 from slungload.controllers import controller_kinds
 from slungload.controllers.policy import resolve_function_path
-from slungload.config import check_schema, unknown_key
 from slungload.errors import ConfigError
 from slungload.studies.results_store import run_folder
 from slungload.studies.scenario import Scenario, scenario_from_dict, scenario_path, set_dotted
@@ -48,8 +49,8 @@ on the base scenario (the simulation), is frozen, and is replayed on the base sc
 (what simulation predicts) and on the base plus ``[replay]`` plus the run's condition
 (the "real", higher-fidelity plant); the run's metrics are those of the real replay."""
 
-_TOP_LEVEL = {"schema", "name", "description", "seed", "base", "controllers", "seeds", "sweep", "protocol", "replay", "nominal",
-              "swing_bound_deg"}
+_TOP_LEVEL = {"schema", "name", "description", "seed", "base", "controllers", "seeds", "sweep", "protocol", "replay",
+              "nominal", "swing_bound_deg"}
 _ENTRY_FLAGS = ("oracle", "off_row")  # study-level keys of a controller entry, not controller options
 
 SWING_BOUND_DEG = 15.0
@@ -239,7 +240,7 @@ class Study:
             ``((key, value), ...)`` in sweep order.
         """
         for values in itertools.product(*(axis.values for axis in self.sweeps)):
-            yield tuple(zip(self.sweep_keys, values))
+            yield tuple(zip(self.sweep_keys, values, strict=True))
 
     @property
     def n_runs(self) -> int:
@@ -396,7 +397,7 @@ def _same(a: Any, b: Any) -> bool:
     if isinstance(a, (int, float)) and isinstance(b, (int, float)) and not isinstance(a, bool):
         return math.isclose(float(a), float(b), rel_tol=1e-12, abs_tol=1e-12)
     if isinstance(a, (list, tuple)) and isinstance(b, (list, tuple)):
-        return len(a) == len(b) and all(_same(x, y) for x, y in zip(a, b))
+        return len(a) == len(b) and all(_same(x, y) for x, y in zip(a, b, strict=True))
     return a == b
 
 
@@ -645,7 +646,8 @@ def _with_off_rows(base: Mapping[str, Any], entries: list[tuple[ControllerSpec, 
         label = spec.label + OFF_SUFFIX
         if not (learns and off_row) or label in given:
             continue
-        off = ControllerSpec(label, spec.kind, {**spec.options, "learning": False}, oracle=spec.oracle, off_of=spec.label)
+        off = ControllerSpec(label, spec.kind, {**spec.options, "learning": False}, oracle=spec.oracle,
+                             off_of=spec.label)
         if getattr(_build(base, off), "learning", None) is not False:
             raise ConfigError(f"controller {spec.label!r} learns, but 'learning = false' does not turn it off: "
                               "give it off_row = false")

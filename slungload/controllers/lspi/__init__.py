@@ -1,8 +1,13 @@
 """Online LSPI (Palunko et al., ICRA 2013): Chebyshev and quadratic bases, the generic agent
 and its files, the load tracker (controller kind "lspi", registered on import) and its reward."""
 
-from slungload.controllers.lspi.agent import (LSPIAgent, LSPIAgentOptions, decay_from_half_life, discount_from_horizon,
-                                              guarded_solve)
+from slungload.controllers.lspi.agent import (
+    LSPIAgent,
+    LSPIAgentOptions,
+    decay_from_half_life,
+    discount_from_horizon,
+    guarded_solve,
+)
 from slungload.controllers.lspi.basis import ChebyshevBasis
 from slungload.controllers.lspi.persistence import basis_from_dict, read_agent_file, write_agent_file
 from slungload.controllers.lspi.quadratic import QuadraticBasis

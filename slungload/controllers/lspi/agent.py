@@ -4,8 +4,8 @@ Algorithm 1 of Palunko, Faust, Cruz, Tapia, Fierro (ICRA 2013), which is the onl
 LSPI of Busoniu, Ernst, De Schutter, Babuska (ADPRL 2010) with Chebyshev features.
 The agent knows nothing about quadrotors: it sees a state vector, a reward and picks a
 scalar action in ``[u_lo, u_hi]``. The initial policy ``h_0`` (before the first solve)
-is the middle of ``[u_lo, u_hi]``, a zero correction for a symmetric action range. B independent agents are batched as stacked arrays
-(the tracker runs three, one per axis); a single agent is B = 1.
+is the middle of ``[u_lo, u_hi]``, a zero correction for a symmetric action range. B independent
+agents are batched as stacked arrays (the tracker runs three, one per axis); a single agent is B = 1.
 
 Statistics (the paper's ``Gamma``, ``Lambda``, ``z``): ``Gamma_0 = beta_Gamma I``,
 ``Lambda_0 = 0``, ``z_0 = 0``; each transition ``(x_k, u_k, r_{k+1}, x_{k+1})`` adds
@@ -355,10 +355,7 @@ class LSPIAgent:
         else:
             coeffs = self.basis.coefficients(self._theta, psi)
         flat = coeffs.reshape(-1, coeffs.shape[-1])
-        if self.options.greedy == "exact":
-            u_bar = exact_maximum(flat)
-        else:
-            u_bar = grid_maximum(flat, self.options.grid_points)
+        u_bar = exact_maximum(flat) if self.options.greedy == "exact" else grid_maximum(flat, self.options.grid_points)
         u_bar = u_bar.reshape(coeffs.shape[:-1])
         extra = (slice(None),) + (None,) * (psi.ndim - 2)
         u = self._a_lo[extra] + (u_bar + 1.0) * self._a_half[extra]
@@ -662,7 +659,8 @@ class LSPIAgent:
         header, arrays = read_agent_file(path)
         basis = basis_from_dict(header["basis"])
         if not basis.same_as(self.basis):
-            raise ValueError(f"{path}: saved basis {header['basis']} does not match this agent's {self.basis.to_dict()}")
+            raise ValueError(f"{path}: saved basis {header['basis']} does not match this agent's "
+                             f"{self.basis.to_dict()}")
         options = LSPIAgentOptions(**header["config"])
         if options != self.options:
             # The kernel bakes gamma in, and the window's size follows the options.
@@ -682,7 +680,7 @@ class LSPIAgent:
         self.since_solve = 0
 
     @classmethod
-    def from_file(cls, path: str | Path, *, learning: bool = False) -> "LSPIAgent":
+    def from_file(cls, path: str | Path, *, learning: bool = False) -> LSPIAgent:
         """A new agent with the basis, options and theta saved in `path`.
 
         Parameters

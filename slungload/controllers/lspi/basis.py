@@ -174,7 +174,8 @@ class ChebyshevBasis:
             object.__setattr__(self, prefix + "_offset", -1.0 - gain * lo)
         object.__setattr__(self, "_uniform_orders", isinstance(self.state_order, int))
         if self.action_order < 1:
-            raise ValueError("ChebyshevBasis.action_order must be >= 1 (a Q-function constant in u has no greedy action)")
+            raise ValueError("ChebyshevBasis.action_order must be >= 1 "
+                             "(a Q-function constant in u has no greedy action)")
 
     @property
     def agents(self) -> int:
@@ -349,7 +350,8 @@ class ChebyshevBasis:
         bool
             True when they do.
         """
-        return (isinstance(other, ChebyshevBasis) and self.state_order == other.state_order and self.action_order == other.action_order
+        return (isinstance(other, ChebyshevBasis) and self.state_order == other.state_order
+                and self.action_order == other.action_order
                 and self.state_lo.shape == other.state_lo.shape
                 and all(np.array_equal(getattr(self, k), getattr(other, k))
                         for k in ("state_lo", "state_hi", "action_lo", "action_hi", "active")))

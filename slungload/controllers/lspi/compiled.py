@@ -154,7 +154,8 @@ def _c_source() -> str:
 @functools.cache
 def _code_version() -> str:
     """What the built code depends on besides its configuration: the C, this module, the versions."""
-    return "\n".join((_c_source(), Path(__file__).read_text(), ca.__version__, np.__version__, sys.version, repr(_FLAGS)))
+    return "\n".join((_c_source(), Path(__file__).read_text(), ca.__version__, np.__version__, sys.version,
+                      repr(_FLAGS)))
 
 
 def _c_array(values: Any) -> str:

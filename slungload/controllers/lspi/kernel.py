@@ -35,6 +35,12 @@ def _kron(left: list[ca.SX], right: list[ca.SX]) -> list[ca.SX]:
     return [a * b for a in left for b in right]
 
 
+def _features(action: ca.SX, lo: float, hi: float, psi: list[ca.SX]) -> list[ca.SX]:
+    """phi(x, u): the action's Chebyshev terms (order 2, ``u`` scaled from [lo, hi] to [-1, 1]) times psi(x)."""
+    a_bar = -1.0 + 2.0 * (action - lo) / (hi - lo)
+    return _kron(_chebyshev(a_bar, 2), psi)
+
+
 def build_step_function(basis: ChebyshevBasis, gamma: float) -> ca.Function:
     """``step(x, theta, improved, explore, u_explore, phi_prev) -> (u, phi_taken, diff)``.
 
@@ -81,13 +87,8 @@ def build_step_function(basis: ChebyshevBasis, gamma: float) -> ca.Function:
         lo_u, hi_u = basis.action_lo[i], basis.action_hi[i]
         u_greedy = ca.fmin(lo_u + (u_bar + 1.0) * (0.5 * (hi_u - lo_u)), hi_u)
         u = ca.if_else(explore[i] > 0.0, u_explore[i], u_greedy)
-
-        def phi_of(action: ca.SX) -> list[ca.SX]:
-            a_bar = -1.0 + 2.0 * (action - lo_u) / (hi_u - lo_u)
-            return _kron(_chebyshev(a_bar, 2), psi)
-
-        phi_next = phi_of(u_greedy)
-        taken = phi_of(u)
+        phi_next = _features(u_greedy, lo_u, hi_u, psi)
+        taken = _features(u, lo_u, hi_u, psi)
         u_out.append(u)
         taken_out += taken
         diff_out += [phi_prev[i * n + k] - gamma * phi_next[k] for k in range(n)]

@@ -8,8 +8,9 @@ The format is versioned: a file of another format or version is refused with a o
 from __future__ import annotations
 
 import json
+from collections.abc import Mapping
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 
@@ -110,5 +111,6 @@ def read_agent_file(path: str | Path) -> tuple[dict[str, Any], dict[str, np.ndar
     if header.get("format") != FILE_FORMAT:
         raise ValueError(f"{path}: format {header.get('format')!r} is not {FILE_FORMAT!r}")
     if header.get("version") != FILE_VERSION:
-        raise ValueError(f"{path}: LSPI agent file version {header.get('version')!r}, this slungload reads {FILE_VERSION}")
+        raise ValueError(f"{path}: LSPI agent file version {header.get('version')!r}, "
+                         f"this slungload reads {FILE_VERSION}")
     return header, arrays

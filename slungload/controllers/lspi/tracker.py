@@ -11,7 +11,8 @@ Agent states: x and y see ``(e_i, swing_i)`` (plus ``(e_dot_i, swing_rate_i)`` w
 ``use_rates``), z sees ``e_z`` (plus ``e_dot_z``), where ``e = p_ref - p_L`` (m) and
 the swing angles are those of docs/conventions.md ("Frames and units", rad), all from the estimate. The three
 agents are one stacked batch (B = 3); z's swing variables are inactive basis
-variables, so its features are those of its own inputs. Reward per axis, computed from the estimate after the action was held:
+variables, so its features are those of its own inputs. Reward per axis, computed from the estimate
+after the action was held:
 
     r = -(c_e e^2 + c_a swing^2 + c_u u^2)     (z: no swing term)
 
@@ -75,9 +76,10 @@ from __future__ import annotations
 
 import dataclasses
 import warnings
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Annotated, Any, Mapping
+from typing import Annotated, Any
 
 import casadi as ca
 import numpy as np
@@ -87,8 +89,12 @@ from slungload.constraints import Checked, at_least, between, nonnegative, one_o
 from slungload.controllers.base import Controller, ControllerBase, check_estimate
 from slungload.controllers.lspi.agent import LSPIAgent, LSPIAgentOptions, decay_from_half_life, discount_from_horizon
 from slungload.controllers.lspi.basis import ChebyshevBasis
-from slungload.controllers.lspi.compiled import compiled_step_type, compiler_available, lapack_addresses
-from slungload.controllers.lspi.compiled import reference_formula
+from slungload.controllers.lspi.compiled import (
+    compiled_step_type,
+    compiler_available,
+    lapack_addresses,
+    reference_formula,
+)
 from slungload.controllers.lspi.quadratic import QuadraticBasis
 from slungload.controllers.pd import PDOptions
 from slungload.controllers.registry import (
@@ -100,8 +106,8 @@ from slungload.controllers.registry import (
     register_controller,
 )
 from slungload.errors import ConfigError
-from slungload.plant.codegen import compilation_enabled
 from slungload.estimate import Estimate
+from slungload.plant.codegen import compilation_enabled
 from slungload.plant.params import PlantParams
 from slungload.reference import Reference
 
@@ -292,7 +298,7 @@ class LSPITrackerOptions(Checked):
         return LSPIAgentOptions(gamma=gamma, beta_gamma=self.beta_gamma, eps0=self.eps0, eps_decay=eps_decay,
                           eps_min=self.eps_min, exploration=self.exploration, ou_correlation=correlation,
                           ou_std=self.exploration_std, solve_every=self.solve_every,
-                          warmup=int(round(self.exploration_phase_s / control_dt_s)), window=self.window,
+                          warmup=round(self.exploration_phase_s / control_dt_s), window=self.window,
                           window_iterations=self.window_iterations, forgetting=self.forgetting, greedy=self.greedy,
                           pool=(0, 1) if self.share_xy else (), fast_path=self.step != "reference")
 
@@ -414,7 +420,8 @@ class LSPITracker(ControllerBase):
             (["error_integral"] if c.use_error_integral else [])
         self.input_names = tuple(names)
         order_of = {"error": c.state_order, "swing": c.state_order, "error_rate": c.rate_order,
-                    "swing_rate": c.rate_order, "reference_acceleration": c.extra_order, "error_integral": c.extra_order}
+                    "swing_rate": c.rate_order, "reference_acceleration": c.extra_order,
+                    "error_integral": c.extra_order}
         scale_of = {"error": c.error_scale_m, "swing": c.swing_scale_rad, "error_rate": c.error_rate_scale_mps,
                     "swing_rate": c.swing_rate_scale_radps,
                     "reference_acceleration": c.reference_acceleration_scale_mps2,
@@ -652,7 +659,7 @@ class _TrackerIO:
 
     SIZE = 31  # ref pos, vel, acc; quad pos, vel; load pos, vel (3 each); swing, swing rate (2 each); u, int e (3)
 
-    def __init__(self, tracker: "LSPITracker", names: list[str]) -> None:
+    def __init__(self, tracker: LSPITracker, names: list[str]) -> None:
         c = tracker.options
         v = ca.SX.sym("v", self.SIZE)
         pos, vel, acc, qp, qv, lp, lv = (v[3 * i: 3 * i + 3] for i in range(7))

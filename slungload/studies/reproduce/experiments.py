@@ -14,15 +14,16 @@ import os
 import signal
 import sys
 import time
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 
 from slungload.controllers.lspi import LSPITracker
 from slungload.estimate import Estimate
-from slungload.studies.reproduce.protocol import LEARNING_SEED_BASE, learning_off, learning_seeds, with_controller
 from slungload.studies.executor import freeze
+from slungload.studies.reproduce.protocol import LEARNING_SEED_BASE, learning_off, learning_seeds, with_controller
 from slungload.studies.runner import run_episode
 from slungload.studies.scenario import Scenario, load_scenario
 
@@ -142,7 +143,7 @@ class TrialRunner:
         if isinstance(self.workers, bool) or not isinstance(self.workers, int) or self.workers < 1:
             raise ValueError(f"--workers must be an integer >= 1, got {self.workers!r}")
 
-    def __enter__(self) -> "TrialRunner":
+    def __enter__(self) -> TrialRunner:
         from tqdm import tqdm
 
         self._bar = tqdm(total=self.total or None, unit="run", file=sys.stderr, disable=not self.progress,
