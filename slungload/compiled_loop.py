@@ -41,7 +41,7 @@ from slungload.controllers.base import Controller
 from slungload.estimate import Estimate
 from slungload.estimation.base import Estimator
 from slungload.estimation.passthrough import PassThroughEstimator
-from slungload.plant.codegen import compilation_enabled, compile_function, find_compiler
+from slungload.plant.codegen import bind_buffer, compilation_enabled, compile_function, find_compiler
 from slungload.plant.disturbances import WindModel
 from slungload.plant.dynamics import LAG_SIZE, PARAM_NAMES, STATE_SIZE, param_vector
 from slungload.plant.integrator import ControlStepper, control_step_function
@@ -194,6 +194,7 @@ def fly(plant: Plant, estimator: Estimator, controller: Controller, reference: R
         The trace rows (steps, len(`TRACE_COLUMNS`)), the swing covariance per step
         (steps, 2, 2; NaN) and each ``Controller.act``'s wall time (steps,) ns.
     """
+    assert isinstance(estimator, PassThroughEstimator), "fly needs parts for which applies() holds"
     first = _reset(plant, estimator, controller, plant_rng, controller_rng, estimator_rng)
     inputs = draw_inputs(plant, n)
     loop = _bind_loop_step(plant, first)
@@ -255,11 +256,7 @@ def _bind_loop_step(plant: Plant, first: Estimate) -> _LoopStep:
                             [plant.inner_dt_s, 1.0 if plant.sensors.noise.latency_steps else 0.0],
                             wind.mean_mps, [wind.gust_decay, wind.gust_drive_mps]])
     carry_next, screens_truth = np.zeros_like(carry), np.zeros(_SCREENS + _TRUTH)
-    buffer, evaluate = function.buffer()
-    for i, arr in enumerate((carry, accel, step, const)):
-        buffer.set_arg(i, memoryview(arr))
-    for i, arr in enumerate((carry_next, tension, screens_truth)):
-        buffer.set_res(i, memoryview(arr))
+    buffer, evaluate = bind_buffer(function, (carry, accel, step, const), (carry_next, tension, screens_truth))
     return _LoopStep(evaluate, buffer, carry, accel, step, const, carry_next, tension, screens_truth)
 
 

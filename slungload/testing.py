@@ -25,6 +25,7 @@ import dataclasses
 import json
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -88,8 +89,12 @@ def _fly(controller: Controller, estimator: Estimator, seed: int = SEED, steps: 
     return _Flight(np.array(commands), estimates, truths)
 
 
-def _new(source: Callable[[], object] | object, kind: type) -> object:
-    return source if isinstance(source, kind) else source()  # type: ignore[operator]
+def _controller(source: ControllerSource) -> Controller:
+    return source if isinstance(source, Controller) else source()
+
+
+def _estimator(source: EstimatorSource) -> Estimator:
+    return source if isinstance(source, Estimator) else source()
 
 
 # -- controllers ----------------------------------------------------------------------------
@@ -106,7 +111,7 @@ def check_controller_name_and_limit(source: ControllerSource) -> None:
     AssertionError
         Naming the rule the controller breaks.
     """
-    controller = _new(source, Controller)
+    controller = _controller(source)
     assert isinstance(controller.name, str) and controller.name, \
         f"name must be a non-empty string, got {controller.name!r}"
     limit = controller.command_limit_mps2
@@ -126,9 +131,9 @@ def check_controller_commands(source: ControllerSource) -> None:
     AssertionError
         Naming the rule the controller breaks.
     """
-    controller = _new(source, Controller)
+    controller = _controller(source)
     # One call outside the loop, because the closed loop turns every command into a float array.
-    first = _fly(_new(source, Controller), PassThroughEstimator(HUMMINGBIRD, _DT_S, NOISE), steps=1).estimates[0]
+    first = _fly(_controller(source), PassThroughEstimator(HUMMINGBIRD, _DT_S, NOISE), steps=1).estimates[0]
     raw = controller.act(0.0, first, REFERENCE)
     assert isinstance(raw, np.ndarray) and raw.shape == (3,) and raw.dtype == float, \
         f"act must return a float (3,) numpy array, got {type(raw).__name__} {np.shape(raw)} of {np.asarray(raw).dtype}"
@@ -173,7 +178,7 @@ def check_controller_stats(source: ControllerSource) -> None:
     AssertionError
         Naming the rule the controller breaks.
     """
-    controller = _new(source, Controller)
+    controller = _controller(source)
     _fly(controller, PassThroughEstimator(HUMMINGBIRD, _DT_S, NOISE))
     stats = controller.stats()
     assert isinstance(stats, dict) and all(isinstance(k, str) for k in stats), \
@@ -199,7 +204,7 @@ def check_controller_command_excludes_gravity(source: ControllerSource) -> None:
     AssertionError
         Naming the rule the controller breaks.
     """
-    controller = _new(source, Controller)
+    controller = _controller(source)
     controller.reset(np.random.default_rng(0))
     length = HUMMINGBIRD.cable_length_m
     estimate = Estimate(0.0, np.array([0.0, 0.0, 1.0 + length]), np.zeros(3), np.array([0.0, 0.0, 1.0]), np.zeros(3),
@@ -221,14 +226,15 @@ def check_controller_refuses_non_finite_estimates(source: ControllerSource) -> N
     AssertionError
         Naming the rule the controller breaks.
     """
-    controller = _new(source, Controller)
-    estimates = _fly(_new(source, Controller), PassThroughEstimator(HUMMINGBIRD, _DT_S, NOISE), steps=2).estimates
+    controller = _controller(source)
+    estimates = _fly(_controller(source), PassThroughEstimator(HUMMINGBIRD, _DT_S, NOISE), steps=2).estimates
     for bad in (np.nan, np.inf):
         for name in _ESTIMATE_VECTORS:
             value = np.array(getattr(estimates[-1], name), dtype=float)
             value[0] = bad
+            changed: dict[str, Any] = {name: value}  # a field chosen at run time, so typed as any field
             try:
-                controller.act(0.04, dataclasses.replace(estimates[-1], **{name: value}), REFERENCE)
+                controller.act(0.04, dataclasses.replace(estimates[-1], **changed), REFERENCE)
             except ValueError:
                 continue
             raise AssertionError(f"act accepted estimate.{name} = {value.tolist()} (must raise ValueError)")
@@ -239,7 +245,7 @@ def check_controller_state_is_complete(source: ControllerSource) -> None:
     from step to step: `get_state` has one number per name, and `act` after
     ``set_state(s)`` commands the same and leaves the same state, however often it is
     repeated (what `slungload.interop`'s systems rely on). Parts that declare none pass."""
-    controller = _new(source, Controller)
+    controller = _controller(source)
     if controller.state_names is None:
         return
     flight = _fly(controller, PassThroughEstimator(HUMMINGBIRD, _DT_S, NOISE), steps=6)
@@ -294,7 +300,8 @@ def _observations(n: int = 6) -> list[Observation]:
 
 
 def _with_channel(observation: Observation, channel: str, value: float) -> Observation:
-    return dataclasses.replace(observation, **{channel: np.full(np.shape(getattr(observation, channel)), value)})
+    changed: dict[str, Any] = {channel: np.full(np.shape(getattr(observation, channel)), value)}  # a run-time field
+    return dataclasses.replace(observation, **changed)
 
 
 def _pd() -> Controller:
@@ -314,7 +321,7 @@ def check_estimator_name(source: EstimatorSource) -> None:
     AssertionError
         Naming the rule the estimator breaks.
     """
-    estimator = _new(source, Estimator)
+    estimator = _estimator(source)
     assert isinstance(estimator.name, str) and estimator.name, \
         f"name must be a non-empty string, got {estimator.name!r}"
 
@@ -333,7 +340,7 @@ def check_estimate_shapes_and_stamps(source: EstimatorSource) -> None:
     AssertionError
         Naming the rule the estimator breaks.
     """
-    for k, estimate in enumerate(_fly(_pd(), _new(source, Estimator)).estimates):
+    for k, estimate in enumerate(_fly(_pd(), _estimator(source)).estimates):
         for name, shape in _SHAPES.items():
             assert np.shape(getattr(estimate, name)) == shape, \
                 f"estimate.{name} has shape {np.shape(getattr(estimate, name))}, not {shape}"
@@ -356,7 +363,7 @@ def check_estimator_determinism(source: EstimatorSource) -> None:
     AssertionError
         Naming the rule the estimator breaks.
     """
-    estimator = _new(source, Estimator)
+    estimator = _estimator(source)
     runs = [_fly(_pd(), estimator).estimates, _fly(_pd(), estimator).estimates]
     if not isinstance(source, Estimator):
         runs.append(_fly(_pd(), source()).estimates)
@@ -381,7 +388,7 @@ def check_estimate_is_close_to_the_truth(source: EstimatorSource) -> None:
     AssertionError
         Naming the rule the estimator breaks.
     """
-    flight = _fly(_pd(), _new(source, Estimator))
+    flight = _fly(_pd(), _estimator(source))
     for estimate, (quad_position, swing) in list(zip(flight.estimates, flight.truths, strict=True))[5:]:
         gap = float(np.max(np.abs(estimate.quad_position_m - quad_position)))
         assert gap < 0.02, f"vehicle position estimate {gap:.3g} m from the truth"
@@ -403,7 +410,7 @@ def check_estimator_tolerates_missing_channels(source: EstimatorSource) -> None:
         Naming the rule the estimator breaks.
     """
     for missing in _CHANNELS + ("all",):
-        estimator = _new(source, Estimator)
+        estimator = _estimator(source)
         estimator.reset(np.random.default_rng(SEED))
         observations = _observations()
         for obs in observations[:3]:
@@ -432,7 +439,7 @@ def check_estimator_refuses_bad_input(source: EstimatorSource) -> None:
     """
     first, second = _observations(2)
     for channel in _CHANNELS:
-        estimator = _new(source, Estimator)
+        estimator = _estimator(source)
         estimator.reset(np.random.default_rng(SEED))
         estimator.update(first, np.zeros(3))
         try:
@@ -441,7 +448,7 @@ def check_estimator_refuses_bad_input(source: EstimatorSource) -> None:
             continue
         raise AssertionError(f"update accepted an infinite {channel} (must raise ValueError)")
     for command in ([np.nan, 0.0, 0.0], [0.0, 0.0, np.inf], [0.0, 0.0]):
-        estimator = _new(source, Estimator)
+        estimator = _estimator(source)
         estimator.reset(np.random.default_rng(SEED))
         try:
             estimator.update(first, np.array(command))
@@ -454,7 +461,7 @@ def check_estimator_state_is_complete(source: EstimatorSource) -> None:
     """A declared state (`Estimator.state_names` not None) is everything `update` carries
     from step to step: after ``set_state(s)`` the same observation gives the same estimate
     and the same state, however often it is repeated. Parts that declare none pass."""
-    estimator = _new(source, Estimator)
+    estimator = _estimator(source)
     if estimator.state_names is None:
         return
     estimator.reset(np.random.default_rng(SEED))

@@ -37,13 +37,14 @@ import dataclasses
 import json
 import os
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from slungload.bench.baseline import BASELINE_ENV, commit_of, run_in_checkout
-from slungload.controllers.lspi import ChebyshevBasis, LSPIAgent, LSPIAgentOptions
+from slungload.controllers.lspi import ChebyshevBasis, LSPIAgent, LSPIAgentOptions, LSPITracker
 from slungload.studies.reproduce import step_timing, with_controller
 from slungload.studies.reproduce.experiments import replayed_estimates
 from slungload.studies.scenario import load_scenario
@@ -76,7 +77,7 @@ def _agent(state_order: tuple[int, int], action_order: int) -> LSPIAgent:
     return agent
 
 
-def _median_us(fn, calls: int) -> float:
+def _median_us(fn: Callable[[int], object], calls: int) -> float:
     times = np.empty(calls)
     for k in range(calls):
         started = time.perf_counter_ns()
@@ -228,10 +229,11 @@ def compiled_against_interpreted(scenario: Any, steps: int, block: int = 500) ->
     """
     estimates = replayed_estimates(scenario)
     reference = scenario.reference()
-    trackers = {}
+    trackers: dict[str, LSPITracker] = {}
     for path in ("compiled", "interpreted"):
         options = dataclasses.replace(scenario.controller_options, step=path)
         tracker = with_controller(scenario, "lspi", options).build_controller()
+        assert isinstance(tracker, LSPITracker)  # the kind "lspi" just asked for
         tracker.reset(np.random.default_rng(0))
         trackers[path] = tracker
     times = {path: np.empty(steps) for path in trackers}
@@ -310,10 +312,10 @@ def run(quick: bool = False) -> dict[str, Any]:
         out[f"lspi_step_us_mean_{label}"] = figures["mean_us"]
         out[f"lspi_step_basis_n_{label}"] = figures["n"]
     for n, (state_order, action_order) in _SIZES.items():
-        figures = _agent_step_us(state_order, action_order, agent_steps, calls)
-        out[f"lspi_agent_step_us_n{n}"] = figures["median"]
-        out[f"lspi_agent_step_us_mean_n{n}"] = figures["mean"]
-        out[f"lspi_time_share_n{n}"] = ", ".join(f"{k} {v:.1f} us" for k, v in figures["parts"].items())
+        agent_figures = _agent_step_us(state_order, action_order, agent_steps, calls)
+        out[f"lspi_agent_step_us_n{n}"] = agent_figures["median"]
+        out[f"lspi_agent_step_us_mean_n{n}"] = agent_figures["mean"]
+        out[f"lspi_time_share_n{n}"] = ", ".join(f"{k} {v:.1f} us" for k, v in agent_figures["parts"].items())
     out["lspi_time_share_note"] = ("medians of each part of one step of three batched agents; n = 27, 45 and 126 "
                                    "use the SX kernel (M = 2); n45_M4 is the NumPy path with derivative roots (M = 4); "
                                    "lspi_step_us adds the PD base, the reference sample and the tracker's bookkeeping")

@@ -30,7 +30,7 @@ from typing import Any
 import numpy as np
 
 from slungload.bench.controllers import TimedController
-from slungload.controllers import MPCOptions
+from slungload.controllers import MPCController, MPCOptions
 from slungload.studies import load_scenario, run_episode
 
 __all__ = ["LINEAR_SECONDS", "NONLINEAR_SECONDS", "QUICK_SECONDS", "SCHEMES", "SCHEME_ROUNDS", "run", "scheme_figures",
@@ -160,6 +160,7 @@ def scheme_figures(seconds: float = NONLINEAR_SECONDS, rounds: int = SCHEME_ROUN
             cpu[name].append(np.asarray(timed.cpu_ns[1:], dtype=float) / 1e3)
             failures[name] += metrics["solver_failures"]
             if name == "rti":
+                assert isinstance(timed.inner, MPCController)  # _episode built the scenario's "mpc" kind
                 feedback.append(np.asarray(timed.inner.backend.feedback_ns[1:], dtype=float) / 1e3)
     figures: dict[str, Any] = {}
     for name in SCHEMES:

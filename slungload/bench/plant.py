@@ -97,7 +97,7 @@ def run(quick: bool = False) -> dict[str, Any]:
     profile.disable()
     cumulative: dict[str, float] = {}
     total = 0.0
-    for (path, _, func), (_, _, _, cumtime, _) in pstats.Stats(profile).stats.items():  # type: ignore[attr-defined]
+    for (path, _, func), (_, _, _, cumtime, _) in pstats.Stats(profile).stats.items():  # type: ignore[attr-defined]  # typeshed omits Stats.stats
         if func == "run_episode":
             total = cumtime
         for label, (file_name, name) in _PARTS.items():

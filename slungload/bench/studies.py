@@ -19,7 +19,8 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
-from slungload.controllers import controller_kinds
+from slungload.controllers import Controller, controller_kinds
+from slungload.estimation import Estimator
 from slungload.studies.executor import execute_run, run_study
 from slungload.studies.report import build_report
 from slungload.studies.results_store import ResultsStore, run_columns
@@ -147,26 +148,30 @@ def _time_split(study: Study) -> str:
     watch = _Stopwatch("plant", "controller", "estimator", "trace formatting")
     saved = (Plant.step, Scenario.build_controller, Scenario.build_estimator, executor.trace_text)
 
-    def build_controller(scenario: Scenario) -> Any:
+    # The timers are patched in, on the built instances and on the classes, and restored below.
+    def build_controller(scenario: Scenario) -> Controller:
         controller = saved[1](scenario)
-        controller.act = watch.wrap("controller", controller.act)  # type: ignore[method-assign]
+        controller.act = watch.wrap("controller", controller.act)  # type: ignore[method-assign]  # timer, on purpose
         return controller
 
-    def build_estimator(scenario: Scenario) -> Any:
+    def build_estimator(scenario: Scenario) -> Estimator:
         estimator = saved[2](scenario)
-        estimator.update = watch.wrap("estimator", estimator.update)  # type: ignore[method-assign]
+        estimator.update = watch.wrap("estimator", estimator.update)  # type: ignore[method-assign]  # timer, on purpose
         return estimator
 
-    Plant.step = watch.wrap("plant", saved[0])  # type: ignore[method-assign]
-    Scenario.build_controller = build_controller  # type: ignore[method-assign]
-    Scenario.build_estimator = build_estimator  # type: ignore[method-assign]
+    Plant.step = watch.wrap("plant", saved[0])  # type: ignore[method-assign]  # timer, on purpose
+    # mypy takes a function set on a class for one with two selves, hence [assignment] too.
+    Scenario.build_controller = build_controller  # type: ignore[method-assign, assignment]  # timer, on purpose
+    Scenario.build_estimator = build_estimator  # type: ignore[method-assign, assignment]  # timer, on purpose
     executor.trace_text = watch.wrap("trace formatting", saved[3])
     try:
         started = time.perf_counter()
         outcomes = [execute_run(spec) for spec in specs]
         compute_s = time.perf_counter() - started
     finally:
-        Plant.step, Scenario.build_controller, Scenario.build_estimator, executor.trace_text = saved  # type: ignore[method-assign]
+        Plant.step = saved[0]  # type: ignore[method-assign]  # the original, restored
+        Scenario.build_controller, Scenario.build_estimator = saved[1], saved[2]  # type: ignore[method-assign]  # restored
+        executor.trace_text = saved[3]
     with tempfile.TemporaryDirectory() as out:
         store = ResultsStore(out, run_columns(study.sweep_keys, study.protocol))
         started = time.perf_counter()

@@ -100,7 +100,7 @@ class ControllerKind:
         Controller
             The built controller.
         """
-        return self.controller(context.model, context.control_dt_s, options)  # type: ignore[call-arg]
+        return self.controller(context.model, context.control_dt_s, options)
 
     def __call__(self, table: Mapping[str, Any], context: ControllerContext) -> Controller:
         """The controller a scenario table and `context` describe.

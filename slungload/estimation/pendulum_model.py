@@ -77,7 +77,7 @@ class PendulumParams(NamedTuple):
                    params.gravity_mps2)
 
 
-def accelerations(states: np.ndarray, command_mps2: Sequence[float], p: PendulumParams) -> np.ndarray:
+def accelerations(states: np.ndarray, command_mps2: Sequence[float] | np.ndarray, p: PendulumParams) -> np.ndarray:
     """Time derivative of the 8-state(s) ``states`` (..., 8) under the command ``(ax, ay, az)`` m/s^2.
 
     Works on a batch of states at once (the UKF's sigma points).
@@ -86,7 +86,7 @@ def accelerations(states: np.ndarray, command_mps2: Sequence[float], p: Pendulum
     ----------
     states : numpy.ndarray
         (..., 8) ``[x_Q, x_Q_dot, s_x, s_x_dot, y_Q, y_Q_dot, s_y, s_y_dot]`` (m, m/s, rad, rad/s).
-    command_mps2 : sequence of float
+    command_mps2 : sequence of float or numpy.ndarray
         The command ``(ax, ay, az)`` (m/s^2).
     p : PendulumParams
         The model's numbers.
@@ -125,7 +125,7 @@ def accelerations(states: np.ndarray, command_mps2: Sequence[float], p: Pendulum
     return out
 
 
-def pendulum_step(states: np.ndarray, command_mps2: Sequence[float], dt_s: float, p: PendulumParams,
+def pendulum_step(states: np.ndarray, command_mps2: Sequence[float] | np.ndarray, dt_s: float, p: PendulumParams,
                   substeps: int = 1) -> np.ndarray:
     """The state(s) after ``dt_s`` with the command held: classical RK4.
 
@@ -133,7 +133,7 @@ def pendulum_step(states: np.ndarray, command_mps2: Sequence[float], dt_s: float
     ----------
     states : numpy.ndarray
         (..., 8) as in `accelerations`.
-    command_mps2 : sequence of float
+    command_mps2 : sequence of float or numpy.ndarray
         The command ``(ax, ay, az)`` (m/s^2).
     dt_s : float
         The step (s).

@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from slungload.config import from_mapping
-from slungload.estimation.base import Estimator
+from slungload.estimation.base import Estimator, EstimatorBase
 from slungload.plant.params import HUMMINGBIRD, PlantParams
 from slungload.plant.sensors import SensorNoise
 from slungload.registry import Registry
@@ -56,7 +56,7 @@ class EstimatorKind:
     Parameters
     ----------
     estimator : type
-        The `Estimator` subclass.
+        The `EstimatorBase` subclass.
     options : type
         Its options dataclass.
     parse : callable, optional
@@ -64,7 +64,7 @@ class EstimatorKind:
         in messages; by default `slungload.config.from_mapping`.
     """
 
-    estimator: type[Estimator]
+    estimator: type[EstimatorBase]
     options: type
     parse: Callable[[Mapping[str, Any], str], Any] | None = None
 
@@ -100,7 +100,7 @@ class EstimatorKind:
         Estimator
             The built estimator.
         """
-        return self.estimator(context.model, context.control_dt_s, context.noise, options)  # type: ignore[call-arg]
+        return self.estimator(context.model, context.control_dt_s, context.noise, options)
 
     def __call__(self, table: Mapping[str, Any], context: EstimatorContext) -> Estimator:
         """The estimator a scenario table and `context` describe.

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Annotated
+from typing import Annotated, Any
 
 import numpy as np
 import scipy.linalg
@@ -78,7 +78,7 @@ class _BatchedUKF(UnscentedKalmanFilter):
     """filterpy's UKF with the process model applied to all sigma points in one array call
     (filterpy loops over them in Python; the batch is about 5x faster here)."""
 
-    def compute_process_sigmas(self, dt, fx=None, **fx_args):  # type: ignore[no-untyped-def]
+    def compute_process_sigmas(self, dt: float, fx: Callable[..., np.ndarray] | None = None, **fx_args: Any) -> None:
         sigmas = self.points_fn.sigma_points(self.x, self.P)
         self.sigmas_f = (fx or self.fx)(sigmas, dt, **fx_args)
 

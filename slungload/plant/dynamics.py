@@ -388,7 +388,7 @@ def quad_velocity(x: np.ndarray, cable_length_m: float) -> np.ndarray:
 
 
 def hover_state(
-    load_position_m: Sequence[float],
+    load_position_m: Sequence[float] | np.ndarray,
     params: PlantParams,
     swing_rad: Sequence[float] = (0.0, 0.0),
 ) -> np.ndarray:
@@ -398,7 +398,7 @@ def hover_state(
 
     Parameters
     ----------
-    load_position_m : sequence of float
+    load_position_m : sequence of float or numpy.ndarray
         Load position (3,) m.
     params : PlantParams
         Plant parameters.

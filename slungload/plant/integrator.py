@@ -24,7 +24,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from slungload.plant.codegen import compilation_enabled, compile_function, find_compiler
+from slungload.plant.codegen import bind_buffer, compilation_enabled, compile_function, find_compiler
 from slungload.plant.dynamics import (
     FLOAT_OPS,
     LAG_SIZE,
@@ -193,11 +193,8 @@ class ControlStepper:
         self._x_next = np.zeros(self.state_size)
         self.tension_N = np.zeros(n_inner)
         # The buffer object must stay alive as long as the arrays are used with it.
-        self._buffer, self._evaluate = self._function.buffer()
-        for i, arr in enumerate((self._x, self._accel, self._wind, self._p, self._dt)):
-            self._buffer.set_arg(i, memoryview(arr))
-        self._buffer.set_res(0, memoryview(self._x_next))
-        self._buffer.set_res(1, memoryview(self.tension_N))
+        self._buffer, self._evaluate = bind_buffer(
+            self._function, (self._x, self._accel, self._wind, self._p, self._dt), (self._x_next, self.tension_N))
 
     def set_params(self, params: PlantParams, inner_dt_s: float) -> None:
         """Use these true parameters and inner step from the next call on.

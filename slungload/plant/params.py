@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
-from typing import Annotated
+from typing import Annotated, Any
 
 from slungload.constraints import Checked, between, nonnegative, positive
 
@@ -132,11 +132,10 @@ class PlantParams(Checked):
     def attitude_gains(self) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
         """``(k_R, k_Omega)`` per body axis of the SO(3) controller (N m/rad, N m s/rad)."""
         bw = (self.attitude_bandwidth_radps, self.attitude_bandwidth_radps, self.yaw_bandwidth_radps)
-        k_r = tuple(j * w * w for j, w in zip(self.inertia_kgm2, bw, strict=True))
-        k_w = tuple(2.0 * self.attitude_damping * j * w for j, w in zip(self.inertia_kgm2, bw, strict=True))
-        return k_r, k_w  # type: ignore[return-value]
+        (jx, jy, jz), (wx, wy, wz), c = self.inertia_kgm2, bw, 2.0 * self.attitude_damping
+        return (jx * wx * wx, jy * wy * wy, jz * wz * wz), (c * jx * wx, c * jy * wy, c * jz * wz)
 
-    def replace(self, **changes: object) -> PlantParams:
+    def replace(self, **changes: Any) -> PlantParams:
         """A copy with some fields changed (validated again).
 
         Parameters

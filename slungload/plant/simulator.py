@@ -109,7 +109,7 @@ class Plant:
         noise: SensorNoise | None = None,
         wind: WindParams | None = None,
         events: Sequence[PlantEvent] = (),
-        initial_load_position_m: Sequence[float] = (0.0, 0.0, 0.0),
+        initial_load_position_m: Sequence[float] | np.ndarray = (0.0, 0.0, 0.0),
         initial_swing_deg: Sequence[float] = (0.0, 0.0),
         limits: DivergenceLimits = DivergenceLimits(),
         sensors: Sensors | None = None,

@@ -489,12 +489,17 @@ def _trajectory(data: Mapping[str, Any]) -> dict[str, Any]:
     trajectory = _table(data, "trajectory")
     if "kind" not in trajectory:
         raise ConfigError("[trajectory] missing key 'kind'")
-    return {"kind": trajectory["kind"], **_plain(dataclasses.asdict(make_trajectory(trajectory)))}
+    reference = make_trajectory(trajectory)
+    if not dataclasses.is_dataclass(reference) or isinstance(reference, type):  # its fields are the resolved keys
+        raise TypeError(f"trajectory kind {trajectory['kind']!r} made a {type(reference).__name__}, "
+                        "not a dataclass instance")
+    return {"kind": trajectory["kind"], **_plain(dataclasses.asdict(reference))}
 
 
 def _initial_conditions(plant_table: dict[str, Any]) -> _InitialConditions:
     """``initial_swing_deg`` and ``initial_offset_m``, taken out of `plant_table`."""
-    given = {key: plant_table.pop(key) for key in ("initial_swing_deg", "initial_offset_m") if key in plant_table}
+    given: dict[str, Any] = {key: plant_table.pop(key) for key in ("initial_swing_deg", "initial_offset_m")
+                             if key in plant_table}
     return from_mapping(_InitialConditions, given, "plant")
 
 
@@ -514,27 +519,27 @@ def scenario_from_dict(data: Mapping[str, Any], overrides: Mapping[str, Any] | N
     Scenario
         The validated scenario; bad input raises `ConfigError` naming the key.
     """
-    data = copy.deepcopy(dict(data))
+    tables: dict[str, Any] = copy.deepcopy(dict(data))
     for key, value in (overrides or {}).items():
-        set_dotted(data, key, value)
-    check_schema(data)
-    for key in data:
+        set_dotted(tables, key, value)
+    check_schema(tables)
+    for key in tables:
         if key not in _TOP_LEVEL | _TABLES:
             raise unknown_key("", key, _TOP_LEVEL | _TABLES)
-    episode = _episode(data)
+    episode = _episode(tables)
 
-    resolved_trajectory = _trajectory(data)
-    plant_table = _table(data, "plant")
+    resolved_trajectory = _trajectory(tables)
+    plant_table = _table(tables, "plant")
     initial = _initial_conditions(plant_table)
     plant, plant_preset = _params("plant", plant_table)
-    model, model_preset = _params("model", _table(data, "model"))
-    randomize = _randomize(data, plant)
-    noise = from_mapping(SensorNoise, _table(data, "noise"), "noise")
-    wind = from_mapping(WindParams, _table(data, "wind"), "wind")
-    events = _events(data, episode.duration_s)
+    model, model_preset = _params("model", _table(tables, "model"))
+    randomize = _randomize(tables, plant)
+    noise = from_mapping(SensorNoise, _table(tables, "noise"), "noise")
+    wind = from_mapping(WindParams, _table(tables, "wind"), "wind")
+    events = _events(tables, episode.duration_s)
     # The parts' options are built with the Scenario, so a study fails on loading, not in its first run.
-    controller_kind, controller_options = _kind_and_options(data, "controller", "pd")
-    estimator_kind, estimator_options = _kind_and_options(data, "estimator", "none")
+    controller_kind, controller_options = _kind_and_options(tables, "controller", "pd")
+    estimator_kind, estimator_options = _kind_and_options(tables, "estimator", "none")
 
     return Scenario(
         name=episode.name, duration_s=episode.duration_s, control_dt_s=episode.control_dt_s,

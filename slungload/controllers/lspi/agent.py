@@ -265,10 +265,11 @@ class LSPIAgent:
         return self._kernel
 
     def _make_kernel(self) -> StepKernel | None:
-        c = self.options
-        fast = (c.fast_path and c.greedy == "exact" and c.exploration == "uniform" and c.window == 0 and c.warmup == 0
-                and isinstance(self.basis, ChebyshevBasis) and self.basis.action_order == 2)
-        return StepKernel(self.basis, c.gamma) if fast else None
+        c, basis = self.options, self.basis
+        if not (c.fast_path and c.greedy == "exact" and c.exploration == "uniform" and c.window == 0 and c.warmup == 0
+                and isinstance(basis, ChebyshevBasis) and basis.action_order == 2):
+            return None
+        return StepKernel(basis, c.gamma)
 
     # -- lifecycle ------------------------------------------------------------------
     def forget(self) -> None:
@@ -725,7 +726,7 @@ def guarded_solve(matrix: np.ndarray, rhs: np.ndarray, rcond_min: float, tikhono
     """
     # Non-finite entries need no check of their own: they give a NaN norm, hence a
     # failed condition test, and the fallback below then returns NaN.
-    anorm = float(lapack.dlange("1", matrix))
+    anorm = float(lapack.dlange("1", matrix))  # type: ignore[call-arg]  # scipy-stubs give it 1 parameter of its 2
     lu, piv, info = lapack.dgetrf(matrix)
     if info == 0:
         rcond, cinfo = lapack.dgecon(lu, anorm, norm="1")

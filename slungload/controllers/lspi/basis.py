@@ -18,7 +18,7 @@ exactly zero and that agent's features are the tensor product over its own varia
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -132,6 +132,14 @@ class ChebyshevBasis:
     state_order: int | tuple[int, ...]
     action_order: int
     active: np.ndarray | None = None
+    # Derived from the above by __post_init__ (the affine scalings to [-1, 1], the mask of
+    # inactive variables); not arguments, and left out of repr and ==.
+    _state_gain: np.ndarray = field(init=False, repr=False, compare=False)
+    _state_offset: np.ndarray = field(init=False, repr=False, compare=False)
+    _action_gain: np.ndarray = field(init=False, repr=False, compare=False)
+    _action_offset: np.ndarray = field(init=False, repr=False, compare=False)
+    _mask: np.ndarray | None = field(init=False, repr=False, compare=False)
+    _uniform_orders: bool = field(init=False, repr=False, compare=False)
 
     kind = "chebyshev"
 
@@ -157,9 +165,9 @@ class ChebyshevBasis:
             if len(set(orders)) == 1:
                 orders = orders[0]
         object.__setattr__(self, "state_order", orders)
-        for value in (self.state_orders + (self.action_order,)):
-            if isinstance(value, bool) or not isinstance(value, int) or value < 0:
-                raise ValueError(f"ChebyshevBasis orders must be integers >= 0, got {value!r}")
+        for order in (self.state_orders + (self.action_order,)):
+            if isinstance(order, bool) or not isinstance(order, int) or order < 0:
+                raise ValueError(f"ChebyshevBasis orders must be integers >= 0, got {order!r}")
         active = np.ones(self.state_lo.shape, dtype=bool) if self.active is None else np.array(self.active, dtype=bool)
         if active.shape != self.state_lo.shape:
             raise ValueError(f"ChebyshevBasis.active must have shape {self.state_lo.shape}, got {active.shape}")
@@ -332,6 +340,7 @@ class ChebyshevBasis:
         dict
             Keys as the constructor's.
         """
+        assert self.active is not None  # __post_init__ turned None into the all-true mask
         return {"state_lo": self.state_lo.tolist(), "state_hi": self.state_hi.tolist(),
                 "action_lo": self.action_lo.tolist(), "action_hi": self.action_hi.tolist(),
                 "state_order": list(self.state_orders), "action_order": self.action_order,

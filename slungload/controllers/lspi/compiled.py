@@ -81,11 +81,12 @@ def lapack_addresses() -> tuple[int, int, int, int]:
     get_name.restype, get_name.argtypes = ctypes.c_char_p, [ctypes.py_object]
     get_pointer = ctypes.pythonapi.PyCapsule_GetPointer
     get_pointer.restype, get_pointer.argtypes = ctypes.c_void_p, [ctypes.py_object, ctypes.c_char_p]
-    addresses = []
-    for name in ("dgetrf", "dgetrs", "dgecon", "dlange"):
-        capsule = cython_lapack.__pyx_capi__[name]
-        addresses.append(int(get_pointer(capsule, get_name(capsule))))
-    return tuple(addresses)  # type: ignore[return-value]
+    capi = cython_lapack.__pyx_capi__
+
+    def address(capsule: object) -> int:
+        return int(get_pointer(capsule, get_name(capsule)))
+
+    return address(capi["dgetrf"]), address(capi["dgetrs"]), address(capi["dgecon"]), address(capi["dlange"])
 
 
 def reference_formula(reference: Any) -> tuple[int, tuple[float, ...]]:
@@ -154,7 +155,8 @@ def _c_source() -> str:
 @functools.cache
 def _code_version() -> str:
     """What the built code depends on besides its configuration: the C, this module, the versions."""
-    return "\n".join((_c_source(), Path(__file__).read_text(), ca.__version__, np.__version__, sys.version,
+    casadi_version: str = ca.__version__  # type: ignore[attr-defined]  # set at import; casadi's stubs omit it
+    return "\n".join((_c_source(), Path(__file__).read_text(), casadi_version, np.__version__, sys.version,
                       repr(_FLAGS)))
 
 

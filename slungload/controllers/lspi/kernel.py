@@ -17,6 +17,7 @@ import casadi as ca
 import numpy as np
 
 from slungload.controllers.lspi.basis import ChebyshevBasis
+from slungload.plant.codegen import bind_buffer
 
 __all__ = [
     "build_step_function",
@@ -69,14 +70,15 @@ def build_step_function(basis: ChebyshevBasis, gamma: float) -> ca.Function:
     explore = ca.SX.sym("explore", b)
     u_explore = ca.SX.sym("u_explore", b)
     phi_prev = ca.SX.sym("phi_prev", b * n)
-    orders = basis.state_orders
+    orders, active = basis.state_orders, basis.active
+    assert active is not None  # the basis turned None into the all-true mask
     u_out, taken_out, diff_out = [], [], []
     for i in range(b):
         psi: list[ca.SX] = [ca.SX(1.0)]
         for j in range(d):
             lo, hi = basis.state_lo[i, j], basis.state_hi[i, j]
             xi = ca.fmax(ca.fmin(-1.0 + 2.0 * (x[i * d + j] - lo) / (hi - lo), 1.0), -1.0)
-            values = _chebyshev(xi, orders[j]) if basis.active[i, j] else [ca.SX(1.0)] + [ca.SX(0.0)] * orders[j]
+            values = _chebyshev(xi, orders[j]) if active[i, j] else [ca.SX(1.0)] + [ca.SX(0.0)] * orders[j]
             psi = _kron(psi, values)
         assert len(psi) == ns
         c = [sum(theta[i * n + a * ns + s] * psi[s] for s in range(ns)) for a in range(3)]
@@ -122,8 +124,7 @@ class StepKernel:
         self.u = np.zeros(b)
         self.phi_taken = np.zeros((b, n))
         self.diff = np.zeros((b, n))
-        self._buffer, self.evaluate = self.function.buffer()
-        for k, arr in enumerate((self.x, self.theta, self.improved, self.explore, self.u_explore, self.phi_prev)):
-            self._buffer.set_arg(k, memoryview(arr.reshape(-1)))
-        for k, arr in enumerate((self.u, self.phi_taken, self.diff)):
-            self._buffer.set_res(k, memoryview(arr.reshape(-1)))
+        self._buffer, self.evaluate = bind_buffer(
+            self.function, [a.reshape(-1) for a in (self.x, self.theta, self.improved, self.explore, self.u_explore,
+                                                    self.phi_prev)],
+            [a.reshape(-1) for a in (self.u, self.phi_taken, self.diff)])

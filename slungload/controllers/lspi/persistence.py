@@ -60,7 +60,7 @@ def write_agent_file(path: str | Path, basis: Mapping[str, Any], options: Mappin
     header = {"format": FILE_FORMAT, "version": FILE_VERSION, "basis": dict(basis), "config": dict(options),
               "transitions": transitions, "solves": solves}
     with path.open("wb") as f:
-        np.savez(f, header=np.array(json.dumps(header)), **arrays)
+        np.savez(f, allow_pickle=False, header=np.array(json.dumps(header)), **arrays)  # read back without pickle
     return path
 
 

@@ -20,7 +20,7 @@ Inactive variables (`active`) are set to 0, so every feature that involves them 
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -52,6 +52,14 @@ class QuadraticBasis:
     action_lo: np.ndarray
     action_hi: np.ndarray
     active: np.ndarray | None = None
+    # Derived from the above by __post_init__ (the affine scalings to [-1, 1], inactive
+    # inputs scaled to 0; the index pairs of the products); not arguments, and left out of
+    # repr and ==.
+    _state_gain: np.ndarray = field(init=False, repr=False, compare=False)
+    _state_offset: np.ndarray = field(init=False, repr=False, compare=False)
+    _action_gain: np.ndarray = field(init=False, repr=False, compare=False)
+    _action_offset: np.ndarray = field(init=False, repr=False, compare=False)
+    _pairs: tuple[np.ndarray, np.ndarray] = field(init=False, repr=False, compare=False)
 
     action_order = 2
     kind = "quadratic"
@@ -205,6 +213,7 @@ class QuadraticBasis:
         dict
             ``kind`` and the constructor's keys.
         """
+        assert self.active is not None  # __post_init__ turned None into the all-true mask
         return {"kind": self.kind, "state_lo": self.state_lo.tolist(), "state_hi": self.state_hi.tolist(),
                 "action_lo": self.action_lo.tolist(), "action_hi": self.action_hi.tolist(),
                 "active": self.active.tolist()}

@@ -107,7 +107,7 @@ from slungload.controllers.registry import (
 )
 from slungload.errors import ConfigError
 from slungload.estimate import Estimate
-from slungload.plant.codegen import compilation_enabled
+from slungload.plant.codegen import bind_buffer, compilation_enabled
 from slungload.plant.params import PlantParams
 from slungload.reference import Reference
 
@@ -692,10 +692,7 @@ class _TrackerIO:
         self.x = np.zeros((3, len(names)))
         self.reward = np.zeros(3)
         # The buffer object must outlive its use: it lives as long as this object.
-        self._buffer, self.evaluate = self.function.buffer()
-        self._buffer.set_arg(0, memoryview(self.v))
-        for i, arr in enumerate((self.cmd, self.x.reshape(-1), self.reward)):
-            self._buffer.set_res(i, memoryview(arr))
+        self._buffer, self.evaluate = bind_buffer(self.function, (self.v,), (self.cmd, self.x.reshape(-1), self.reward))
 
 
 register_controller("lspi", ControllerKind(LSPITracker, LSPITrackerOptions, tracker_options_from_table))
