@@ -11,7 +11,8 @@ and may have aliases: other names that build the same part (estimator ``"none"``
 from __future__ import annotations
 
 import abc
-from typing import Any, Callable, ClassVar, Generic, Mapping, TypeVar
+from collections.abc import Callable, Mapping
+from typing import Any, ClassVar, Generic, TypeVar
 
 from slungload.config import from_mapping
 from slungload.errors import ConfigError

@@ -37,13 +37,14 @@ import dataclasses
 import json
 import os
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from slungload.bench.baseline import BASELINE_ENV, commit_of, run_in_checkout
-from slungload.controllers.lspi import ChebyshevBasis, LSPIAgent, LSPIAgentOptions
+from slungload.controllers.lspi import ChebyshevBasis, LSPIAgent, LSPIAgentOptions, LSPITracker
 from slungload.studies.reproduce import step_timing, with_controller
 from slungload.studies.reproduce.experiments import replayed_estimates
 from slungload.studies.scenario import load_scenario
@@ -76,7 +77,7 @@ def _agent(state_order: tuple[int, int], action_order: int) -> LSPIAgent:
     return agent
 
 
-def _median_us(fn, calls: int) -> float:
+def _median_us(fn: Callable[[int], object], calls: int) -> float:
     times = np.empty(calls)
     for k in range(calls):
         started = time.perf_counter_ns()
@@ -202,7 +203,8 @@ def against_baseline(folder: str, steps: int, rounds: int = 3, quick: bool = Fal
         ratios = np.divide(stats["here"][stat], stats["baseline"][stat])
         out[f"lspi_step_{stat}_ratio_baseline"] = float(np.median(ratios))
     out["lspi_step_mean_over_median_here"] = out["lspi_step_us_mean_here"] / out["lspi_step_us_median_here"]
-    out["lspi_baseline"] = f"{BASELINE_ENV}={folder} ({commit_of(folder)}, imported {Path(module).parent}); {rounds} rounds"
+    out["lspi_baseline"] = (f"{BASELINE_ENV}={folder} ({commit_of(folder)}, imported {Path(module).parent}); "
+                            f"{rounds} rounds")
     return out
 
 
@@ -227,10 +229,11 @@ def compiled_against_interpreted(scenario: Any, steps: int, block: int = 500) ->
     """
     estimates = replayed_estimates(scenario)
     reference = scenario.reference()
-    trackers = {}
+    trackers: dict[str, LSPITracker] = {}
     for path in ("compiled", "interpreted"):
         options = dataclasses.replace(scenario.controller_options, step=path)
         tracker = with_controller(scenario, "lspi", options).build_controller()
+        assert isinstance(tracker, LSPITracker)  # the kind "lspi" just asked for
         tracker.reset(np.random.default_rng(0))
         trackers[path] = tracker
     times = {path: np.empty(steps) for path in trackers}
@@ -299,19 +302,20 @@ def run(quick: bool = False) -> dict[str, Any]:
         with_controller(load_scenario("paper_line", flight), "lspi", {}), steps, min(500, steps)), ""))
     out.update(_comparison_figures(compiled_against_interpreted(
         load_scenario("paper_line", flight), steps, min(500, steps)), "_paper_line"))
-    out["lspi_compiled_note"] = (f"code at commit {commit_of(Path(__file__).parent)}; compiled = the default step, interpreted = step "
-                                 "'interpreted' (the tracker's step before the compiled one); both trackers "
-                                 "learning on the same replayed estimates, timed in alternating blocks of 500 calls")
+    out["lspi_compiled_note"] = (f"code at commit {commit_of(Path(__file__).parent)}; compiled = the default step, "
+                                 "interpreted = step 'interpreted' (the tracker's step before the compiled one); "
+                                 "both trackers learning on the same replayed estimates, timed in alternating blocks "
+                                 "of 500 calls")
     for label, options in OPTION_VARIANTS.items():
         figures = tracker_timing(options, variant_steps, quick)
         out[f"lspi_step_us_{label}"] = figures["median_us"]
         out[f"lspi_step_us_mean_{label}"] = figures["mean_us"]
         out[f"lspi_step_basis_n_{label}"] = figures["n"]
     for n, (state_order, action_order) in _SIZES.items():
-        figures = _agent_step_us(state_order, action_order, agent_steps, calls)
-        out[f"lspi_agent_step_us_n{n}"] = figures["median"]
-        out[f"lspi_agent_step_us_mean_n{n}"] = figures["mean"]
-        out[f"lspi_time_share_n{n}"] = ", ".join(f"{k} {v:.1f} us" for k, v in figures["parts"].items())
+        agent_figures = _agent_step_us(state_order, action_order, agent_steps, calls)
+        out[f"lspi_agent_step_us_n{n}"] = agent_figures["median"]
+        out[f"lspi_agent_step_us_mean_n{n}"] = agent_figures["mean"]
+        out[f"lspi_time_share_n{n}"] = ", ".join(f"{k} {v:.1f} us" for k, v in agent_figures["parts"].items())
     out["lspi_time_share_note"] = ("medians of each part of one step of three batched agents; n = 27, 45 and 126 "
                                    "use the SX kernel (M = 2); n45_M4 is the NumPy path with derivative roots (M = 4); "
                                    "lspi_step_us adds the PD base, the reference sample and the tracker's bookkeeping")

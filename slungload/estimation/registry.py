@@ -2,8 +2,9 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
-from typing import Any, Callable, ClassVar, Mapping
+from typing import Any, ClassVar
 
 from slungload.estimation.base import Estimator, EstimatorBase
 from slungload.plant.params import HUMMINGBIRD, PlantParams
