@@ -22,7 +22,7 @@ from slungload.metrics import episode_metrics
 from slungload.plant.sensors import Observation
 from slungload.plant.simulator import Plant
 from slungload.reference import Reference
-from slungload.trace import TRACE_COLUMNS
+from slungload.trace import TRACE_COLUMNS, trace_columns
 
 __all__ = ["TRACE_COLUMNS", "ClosedLoop", "Observer", "Simulation", "episode_seeds", "simulate"]
 
@@ -39,7 +39,8 @@ class Simulation:
     ----------
     trace : dict
         Each of `TRACE_COLUMNS` as an array with one entry per control step (the state
-        at ``t`` and the command held over ``[t, t + dt)``).
+        at ``t`` and the command held over ``[t, t + dt)``), then the
+        `slungload.trace.IDENTIFICATION_COLUMNS` when the estimator identifies the model.
     swing_cov : numpy.ndarray
         The estimate's (2, 2) swing covariance per step (rad^2).
     metrics : dict
@@ -93,6 +94,8 @@ class ClosedLoop:
                  duration_s: float, seed: int, settle_s: float = 0.0, observers: Sequence[Observer] = ()) -> None:
         self.plant, self.estimator, self.controller, self.reference = plant, estimator, controller, reference
         self.seed, self.settle_s, self.observers = seed, settle_s, tuple(observers)
+        self.columns = trace_columns(bool(estimator.identifies))
+        """The trace's columns (`slungload.trace.trace_columns`)."""
         self.total_steps = int(round(duration_s / plant.control_dt_s))
         """Control steps in a full episode."""
         self.steps = 0
@@ -101,7 +104,7 @@ class ClosedLoop:
     def reset(self) -> None:
         """Reset the plant, estimator and controller from the streams of the seed (`episode_seeds`)."""
         n = self.total_steps
-        self._data = np.full((n, len(TRACE_COLUMNS)), np.nan)
+        self._data = np.full((n, len(self.columns)), np.nan)
         self._swing_cov = np.full((n, 2, 2), np.nan)
         self._step_ns = np.zeros(n, dtype=np.int64)
         plant_rng, controller_rng, estimator_rng = episode_seeds(self.seed)
@@ -155,10 +158,10 @@ class ClosedLoop:
         Returns
         -------
         dict
-            Each of `TRACE_COLUMNS` (SI, angles in rad): the state at the step's start, the
+            Each of `columns` (SI, angles in rad): the state at the step's start, the
             command held over it.
         """
-        return dict(zip(TRACE_COLUMNS, self._data[self.steps - 1].tolist()))
+        return dict(zip(self.columns, self._data[self.steps - 1].tolist()))
 
     def result(self) -> Simulation:
         """The trace and metrics of the steps flown so far.
@@ -170,7 +173,7 @@ class ClosedLoop:
         """
         steps, plant = self.steps, self.plant
         data = self._data[:steps]
-        trace = {name: data[:, i].copy() for i, name in enumerate(TRACE_COLUMNS)}
+        trace = {name: data[:, i].copy() for i, name in enumerate(self.columns)}
         metrics = _metrics(trace, self._step_ns[:steps] / 1e3, plant, self.estimator, self.controller,
                            settle_s=self.settle_s, seed=self.seed)
         return Simulation(trace, self._swing_cov[:steps].copy(), metrics)
@@ -232,7 +235,8 @@ def simulate(plant: Plant, estimator: Estimator, controller: Controller, referen
 
 def _fill_row(row: np.ndarray, t: float, ref_pos: np.ndarray, plant: Plant, estimate: Estimate,
               command: np.ndarray) -> None:
-    """One `TRACE_COLUMNS` row: the state at ``t`` and the command held over the step."""
+    """One trace row: the state at ``t`` and the command held over the step, then what the
+    estimate identified when the row has the identification columns."""
     state = plant.true_state
     row[0] = t
     row[1:4] = ref_pos
@@ -242,6 +246,10 @@ def _fill_row(row: np.ndarray, t: float, ref_pos: np.ndarray, plant: Plant, esti
     row[12:14] = estimate.swing_rad
     row[14:17] = command
     row[17] = float(np.linalg.norm(ref_pos - state[0:3]))
+    if row.size > len(TRACE_COLUMNS):
+        found = estimate.identified
+        row[len(TRACE_COLUMNS):] = np.nan if found is None else (
+            found.cable_length_m, found.cable_length_var_m2, found.load_mass_kg, found.load_mass_var_kg2)
 
 
 def _metrics(trace: dict[str, np.ndarray], step_us: np.ndarray, plant: Plant, estimator: Estimator,

@@ -64,8 +64,9 @@ def applies(plant: Plant, estimator: Estimator, observers: Sequence[Any]) -> boo
     Parameters
     ----------
     plant : Plant
-        The plant; its sensors and wind model must be the stock `Sensors` and `WindModel`,
-        and it must step with the stock `ControlStepper.step` (not one patched in).
+        The plant; its sensors and wind model must be the stock `Sensors` (with the
+        load-position sensor) and `WindModel`, and it must step with the stock
+        `ControlStepper.step` (not one patched in).
     estimator : Estimator
         Must be a `PassThroughEstimator` (exactly that class).
     observers : sequence
@@ -77,7 +78,8 @@ def applies(plant: Plant, estimator: Estimator, observers: Sequence[Any]) -> boo
         True when nothing but the controller needs Python at each step.
     """
     return (not observers and type(estimator) is PassThroughEstimator
-            and type(plant.sensors) is Sensors and type(plant.wind_model) is WindModel
+            and type(plant.sensors) is Sensors and plant.sensors.noise.load_position_sensor
+            and type(plant.wind_model) is WindModel
             and getattr(plant.stepper.step, "__func__", None) is ControlStepper.step)
 
 

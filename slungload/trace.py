@@ -5,10 +5,32 @@ does not import the closed loop."""
 
 from __future__ import annotations
 
-__all__ = ["TRACE_COLUMNS"]
+__all__ = ["IDENTIFICATION_COLUMNS", "TRACE_COLUMNS", "trace_columns"]
 
 TRACE_COLUMNS = (
     "t", "ref_x", "ref_y", "ref_z", "load_x", "load_y", "load_z", "quad_x", "quad_y", "quad_z",
     "swing_x", "swing_y", "est_swing_x", "est_swing_y", "cmd_x", "cmd_y", "cmd_z", "err",
 )
 """Columns of ``trace.csv``: SI, angles in rad; ``err = |p_ref - p_L|`` (m)."""
+
+IDENTIFICATION_COLUMNS = ("est_cable_length_m", "est_cable_length_var_m2", "est_load_mass_kg", "est_load_mass_var_kg2")
+"""Columns that follow `TRACE_COLUMNS` when the estimator identifies the model
+(`slungload.estimate.IdentifiedModel`: the figures and their variances, m, m^2, kg, kg^2;
+NaN where a step's estimate carries none)."""
+
+
+def trace_columns(identifies: bool) -> tuple[str, ...]:
+    """The columns of a trace.
+
+    Parameters
+    ----------
+    identifies : bool
+        Whether the estimator identifies anything (a non-empty `Estimator.identifies`).
+
+    Returns
+    -------
+    tuple of str
+        `TRACE_COLUMNS`, then `IDENTIFICATION_COLUMNS` when `identifies`: a trace of an
+        estimator that identifies nothing keeps the columns it always had.
+    """
+    return TRACE_COLUMNS + (IDENTIFICATION_COLUMNS if identifies else ())

@@ -19,6 +19,7 @@ from slungload.plant.sensors import Observation, SensorNoise
 
 __all__ = [
     "channel_present",
+    "present",
     "RecursiveFilterEstimator",
 ]
 
@@ -37,6 +38,22 @@ def channel_present(reading: np.ndarray) -> bool:
         False when the channel is dropped (any NaN).
     """
     return not np.isnan(reading).any()
+
+
+def present(reading: np.ndarray) -> np.ndarray | None:
+    """A channel's reading, or None when it is dropped (`channel_present`).
+
+    Parameters
+    ----------
+    reading : numpy.ndarray
+        One channel of an observation.
+
+    Returns
+    -------
+    numpy.ndarray or None
+        `reading`, or None when any entry is NaN.
+    """
+    return reading if channel_present(reading) else None
 
 
 class RecursiveFilterEstimator(EstimatorBase):
@@ -110,7 +127,7 @@ class RecursiveFilterEstimator(EstimatorBase):
             dt_s = observation.t_s - self._t_s
             if not dt_s > 0:
                 raise ValueError(f"observation t_s must increase, got {observation.t_s} after {self._t_s}")
-            self._advance(dt_s, command, pos if has_pos else None, swing if has_swing else None)
+            self._advance(dt_s, command, observation)
         self._t_s = observation.t_s
         return self._estimate(observation.t_s)
 
@@ -119,10 +136,9 @@ class RecursiveFilterEstimator(EstimatorBase):
         """Initialise the filter state from the first observation (all channels present)."""
 
     @abc.abstractmethod
-    def _advance(self, dt_s: float, command: np.ndarray, position_m: np.ndarray | None,
-                 swing_rad: np.ndarray | None) -> None:
-        """Predict over `dt_s` (s) with `command` (3,) m/s^2, then update with the vehicle
-        position (3,) m and swing angles (2,) rad, each None when missing."""
+    def _advance(self, dt_s: float, command: np.ndarray, observation: Observation) -> None:
+        """Predict over `dt_s` (s) with `command` (3,) m/s^2, then update with the channels
+        of `observation` that arrived (`present`)."""
 
     @abc.abstractmethod
     def _estimate(self, t_s: float) -> Estimate:

@@ -33,7 +33,7 @@ from filterpy.kalman import KalmanFilter
 
 from slungload.constraints import Checked, positive
 from slungload.estimate import Estimate
-from slungload.estimation.filtering import RecursiveFilterEstimator
+from slungload.estimation.filtering import RecursiveFilterEstimator, present
 from slungload.plant.swing_geometry import load_from_quad
 from slungload.plant.process_noise import horizontal_process_noise, vertical_process_noise
 from slungload.estimation.registry import EstimatorKind, register_estimator
@@ -241,8 +241,8 @@ class KalmanEstimator(RecursiveFilterEstimator):
             self._matrices[key] = (lin.Ad, lin.Bd, Q)
         return self._matrices[key]
 
-    def _advance(self, dt_s: float, command: np.ndarray, position_m: np.ndarray | None,
-                 swing_rad: np.ndarray | None) -> None:
+    def _advance(self, dt_s: float, command: np.ndarray, observation: Observation) -> None:
+        position_m, swing_rad = present(observation.quad_position_m), present(observation.swing_rad)
         F, B, Q = self.matrices(dt_s)
         measurement = self._measurements.get((position_m is not None, swing_rad is not None))
         for axis, kf in enumerate(self._axes):

@@ -62,12 +62,31 @@ class EstimatorKind(PartKind[Estimator, EstimatorContext]):
     parse : callable, optional
         ``parse(table, where)`` builds the options from a scenario table named ``[where]``
         in messages; by default `slungload.config.from_mapping`.
+    sensors : callable, optional
+        ``sensors(options, noise)`` raises `ValueError` when the options ask for what
+        the sensors do not give (kind "ekf": the cable without a load-position sensor);
+        see `check_sensors`.
     """
 
     estimator: type[EstimatorBase]
     options: type
     parse: Callable[[Mapping[str, Any], str], Any] | None = None
+    sensors: Callable[[Any, SensorNoise], None] | None = None
     table: ClassVar[str] = "estimator"
+
+    def check_sensors(self, options: Any, noise: SensorNoise) -> None:
+        """Refuse options that ask for what the sensors do not give (`ValueError`), so that
+        a scenario fails when it is resolved, not in its first step.
+
+        Parameters
+        ----------
+        options : object
+            An instance of `options`.
+        noise : SensorNoise
+            The sensors (``[noise]``).
+        """
+        if self.sensors is not None:
+            self.sensors(options, noise)
 
     def build(self, options: Any, context: EstimatorContext) -> Estimator:
         """The estimator of built `options`, told the context's model, control period and noise.

@@ -26,7 +26,7 @@ from filterpy.kalman import MerweScaledSigmaPoints, UnscentedKalmanFilter
 
 from slungload.constraints import Checked, between, nonnegative
 from slungload.estimate import Estimate
-from slungload.estimation.filtering import RecursiveFilterEstimator
+from slungload.estimation.filtering import RecursiveFilterEstimator, present
 from slungload.plant.swing_geometry import load_from_quad
 from slungload.estimation.kalman import KalmanOptions, VerticalFilter
 from slungload.estimation.pendulum_model import PendulumParams, pendulum_step
@@ -145,8 +145,8 @@ class UKFEstimator(RecursiveFilterEstimator):
     def _fx(self, x: np.ndarray, dt: float, u: np.ndarray) -> np.ndarray:
         return pendulum_step(x, u, dt, self._pendulum)
 
-    def _advance(self, dt_s: float, command: np.ndarray, position_m: np.ndarray | None,
-                 swing_rad: np.ndarray | None) -> None:
+    def _advance(self, dt_s: float, command: np.ndarray, observation: Observation) -> None:
+        position_m, swing_rad = present(observation.quad_position_m), present(observation.swing_rad)
         ukf = self.ukf
         ukf.Q = self.process_noise(dt_s)
         ukf.predict(dt=dt_s, u=command)

@@ -41,6 +41,10 @@ class SensorNoise(Checked):
         Control steps by which every reading is late, >= 0.
     dropout_prob : float
         Probability that a channel is missing in an observation, in [0, 1).
+    load_position_sensor : bool
+        Whether the load's position is measured at all; without the sensor that channel
+        reads NaN in every observation (its noise is still drawn, so the other channels'
+        draws stay those of the episode with the sensor).
     """
 
     quad_position_std_m: Annotated[float, nonnegative()] = 0.0
@@ -49,6 +53,7 @@ class SensorNoise(Checked):
     swing_angle_std_rad: Annotated[float, nonnegative()] = 0.0
     latency_steps: Annotated[int, at_least(0)] = 0
     dropout_prob: Annotated[float, between(0.0, 1.0, low_open=False)] = 0.0
+    load_position_sensor: bool = True
 
 
 @dataclass(frozen=True)
@@ -175,4 +180,6 @@ class Sensors:
             if allow_dropout and self.noise.dropout_prob > 0 and self._rng.random() < self.noise.dropout_prob:
                 value = np.full(true_value.shape, np.nan)
             values.append(value)
+        if not self.noise.load_position_sensor:
+            values[2] = np.full(3, np.nan)
         return Observation(t_s, *values)

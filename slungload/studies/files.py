@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from slungload.trace import TRACE_COLUMNS
+from slungload.trace import IDENTIFICATION_COLUMNS, TRACE_COLUMNS, trace_columns
 
 __all__ = ["atomic_write", "read_trace", "trace_text", "write_trace"]
 
@@ -38,27 +38,29 @@ def trace_text(trace: Mapping[str, np.ndarray], significant_digits: int = 9) -> 
     Parameters
     ----------
     trace : mapping of str to numpy.ndarray
-        Each of `TRACE_COLUMNS` (SI, angles in rad), one entry per control step.
+        Each of `TRACE_COLUMNS` (SI, angles in rad), one entry per control step, and the
+        `IDENTIFICATION_COLUMNS` when the estimator identified the model.
     significant_digits : int
         Digits of each number.
 
     Returns
     -------
     str
-        The `TRACE_COLUMNS` header, then one row per control step.
+        The header (`slungload.trace.trace_columns`), then one row per control step.
     """
-    row = ",".join([f"%.{significant_digits}g"] * len(TRACE_COLUMNS)) + "\n"
-    data = np.column_stack([trace[c] for c in TRACE_COLUMNS]) if len(trace["t"]) else np.empty((0, len(TRACE_COLUMNS)))
-    return ",".join(TRACE_COLUMNS) + "\n" + "".join(row % tuple(values) for values in data.tolist())
+    columns = trace_columns(IDENTIFICATION_COLUMNS[0] in trace)
+    row = ",".join([f"%.{significant_digits}g"] * len(columns)) + "\n"
+    data = np.column_stack([trace[c] for c in columns]) if len(trace["t"]) else np.empty((0, len(columns)))
+    return ",".join(columns) + "\n" + "".join(row % tuple(values) for values in data.tolist())
 
 
 def write_trace(trace: Mapping[str, np.ndarray], path: Path) -> None:
-    """Write a trace as CSV with the `TRACE_COLUMNS` header (9 significant digits).
+    """Write a trace as CSV with the header of `trace_text` (9 significant digits).
 
     Parameters
     ----------
     trace : mapping of str to numpy.ndarray
-        Each of `TRACE_COLUMNS`, one entry per control step.
+        Each of `TRACE_COLUMNS` (and the identification columns, if any), one entry per control step.
     path : pathlib.Path
         The file to write (atomically).
     """

@@ -19,7 +19,7 @@ from slungload.config import SCHEMA, check_schema, did_you_mean, from_mapping, t
 from slungload.constraints import Checked, FieldError, at_least, check_value, nonnegative, positive, within
 from slungload.controllers import CONTROLLERS, Controller, ControllerContext, controller_kind_of
 from slungload.errors import ConfigError
-from slungload.estimation import ESTIMATORS, Estimator, EstimatorContext
+from slungload.estimation import ESTIMATORS, Estimator, EstimatorContext, EstimatorKind
 from slungload.plant import PRESETS, DivergenceLimits, Plant, PlantEvent, PlantParams, SensorNoise, WindParams
 from slungload.plant.params import field_names
 from slungload.plant.simulator import inner_steps_per_control_step
@@ -139,6 +139,12 @@ class Scenario:
                            _resolved(CONTROLLERS.factory(self.controller_kind), self.controller_options, "controller"))
         object.__setattr__(self, "estimator_options",
                            _resolved(ESTIMATORS.factory(self.estimator_kind), self.estimator_options, "estimator"))
+        estimator_kind = ESTIMATORS.factory(self.estimator_kind)
+        if isinstance(estimator_kind, EstimatorKind):
+            try:
+                estimator_kind.check_sensors(self.estimator_options, self.noise)
+            except ValueError as exc:
+                raise ConfigError(f"[estimator] {exc}") from None
 
     @property
     def steps(self) -> int:
