@@ -18,7 +18,8 @@ from slungload.cli import main
 EXPECTED = {
     "plant": ["sim_realtime_factor_pd", "sim_episode_s_pd", "sim_control_steps_per_s_pd",
               "sim_realtime_factor_pd_per_step", "sim_speedup_compiled_loop"],
-    "estimation": [f"estimator_{kind}_update_us_median" for kind in ("none", "kalman", "ukf")],
+    "estimation": [f"estimator_{kind}_update_us_{stat}" for kind in ("none", "kalman", "ukf", "ekf")
+                   for stat in ("median", "mean")],
     "studies": ["study_headline_runs", "study_headline_wall_s", "study_headline_report_s", "study_workers2_speedup",
                 "study_workers1_s_per_run", *(f"study_peak_rss_mb_{n}_runs" for n in QUICK.rss_runs)],
     "lspi": ["lspi_step_us", "lspi_step_us_paper_line", "lspi_agent_step_us_n27",
