@@ -10,6 +10,7 @@ and 0.045 kg. The fast tests take a few seeds; ``-m slow`` runs all ten.
 
 from __future__ import annotations
 
+import dataclasses
 import tomllib
 from importlib import resources
 
@@ -87,7 +88,7 @@ def swing_rate_ratio(seed: int) -> float:
     (PD on the ekf, the finite difference watching the same observations), after settle."""
     scenario = load_scenario("noise").replace(estimator_kind="ekf")
     run = shadow_episode(scenario, scenario.build_estimator(), [make_estimator("finite-difference")], seed=seed)
-    skip = int(round(scenario.settle_s / scenario.control_dt_s))
+    skip = round(scenario.settle_s / scenario.control_dt_s)
     ekf, finite_difference = run.errors
     return finite_difference.rate_rms_radps(skip) / ekf.rate_rms_radps(skip)
 
@@ -139,9 +140,7 @@ def test_a_dropped_channel_only_predicts_and_the_next_reading_corrects():
     before = ekf.ekf.P[10, 10]
     ekf.update(dropped, np.zeros(3))
     assert ekf.ekf.P[10, 10] > before
-    estimate = ekf.update(Observation(0.04, *[getattr(hanging, f) for f in
-                                              ("quad_position_m", "quad_velocity_mps", "load_position_m", "swing_rad")]),
-                          np.zeros(3))
+    estimate = ekf.update(dataclasses.replace(hanging, t_s=0.04), np.zeros(3))
     assert abs(estimate.identified.cable_length_m - 0.55) < 0.01
 
 
@@ -153,7 +152,7 @@ def test_the_trace_carries_the_identification_only_for_an_estimator_that_identif
     assert ekf.trace["est_cable_length_m"][-1] == pytest.approx(0.5, rel=0.02)
     assert np.all(ekf.trace["est_cable_length_var_m2"] > 0) and np.all(ekf.trace["est_load_mass_var_kg2"] > 0)
     kalman = run_episode(headline_scenario("line", duration_s=1.0, estimator={"kind": "kalman"}))
-    assert not any(name.startswith("est_cable") or name.startswith("est_load") for name in kalman.trace)
+    assert not any(name.startswith(("est_cable", "est_load")) for name in kalman.trace)
 
 
 # -- identification -------------------------------------------------------------------------

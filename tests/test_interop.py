@@ -242,7 +242,7 @@ def direct_estimates(estimator, observations, commands):
     return np.array(out)
 
 
-@pytest.mark.parametrize("kind", ["none", "kalman", "ukf"])
+@pytest.mark.parametrize("kind", ["none", "kalman", "ukf", "ekf"])
 def test_estimator_system_response_is_its_update_sequence(kind):
     estimator = make_estimator(kind, {}, EstimatorContext(HUMMINGBIRD, DT, NOISE))
     estimator.reset(np.random.default_rng(0))
@@ -256,7 +256,7 @@ def test_estimator_system_response_is_its_update_sequence(kind):
                                atol=1e-12)
 
 
-@pytest.mark.parametrize("kind", ["none", "kalman", "ukf"])
+@pytest.mark.parametrize("kind", ["none", "kalman", "ukf", "ekf"])
 def test_estimator_system_stepped_by_hand_follows_dropped_channels(kind):
     estimator = make_estimator(kind, {}, EstimatorContext(HUMMINGBIRD, DT, NOISE))
     estimator.reset(np.random.default_rng(0))

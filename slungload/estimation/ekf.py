@@ -233,13 +233,16 @@ class _ModelEKF(ExtendedKalmanFilter):
     """filterpy's EKF whose prediction is the model's RK4 step; ``u`` is ``(command, dt_s)``.
     filterpy's `predict` calls `predict_x` and then forms ``F P F^T + Q`` with the ``F`` set here."""
 
+    x: np.ndarray
+    F: np.ndarray
+
     def __init__(self, step: ca.Function) -> None:
         super().__init__(dim_x=_N, dim_z=8)
         self.model_step = step
 
-    def predict_x(self, u: tuple[np.ndarray, float] = (np.zeros(3), 0.0)) -> None:  # type: ignore[override]
+    def predict_x(self, u: tuple[np.ndarray, float] = (np.zeros(3), 0.0)) -> None:
         command, dt_s = u
-        x_next, F = self.model_step(self.x, command, dt_s)
+        x_next, F = self.model_step(np.asarray(self.x), command, dt_s)
         self.x, self.F = np.asarray(x_next), np.asarray(F)
 
 
