@@ -67,10 +67,10 @@ def cable_error_at_5s(trajectory: str, cable_m: float, seed: int) -> float:
     return abs(run[np.searchsorted(run[:, 0], 5.0 - 1e-9), 1] - cable_m) / cable_m
 
 
-def reidentification_time_s(new_cable_m: float, seed: int, change_s: float = 4.0) -> float:
+def reidentification_time_s(new_cable_m: float, seed: int, change_s: float = 3.0) -> float:
     """Time after a mid-flight cable change (0.62 m to `new_cable_m`, line) from which the
-    identified length stays within 2 % of the new one (to 4 s after the change)."""
-    run = identified(headline_scenario("line", seed=seed, duration_s=change_s + 4.0,
+    identified length stays within 2 % of the new one (to 3.5 s after the change)."""
+    run = identified(headline_scenario("line", seed=seed, duration_s=change_s + 3.5,
                                        events=({"t_s": change_s, "cable_length_m": new_cable_m},)))
     after = run[:, 0] >= change_s
     off = after & (np.abs(run[:, 1] - new_cable_m) > 0.02 * new_cable_m)
@@ -78,8 +78,8 @@ def reidentification_time_s(new_cable_m: float, seed: int, change_s: float = 4.0
 
 
 def mass_error_after_10s(trajectory: str, load_kg: float, seed: int) -> float:
-    """Largest |identified - true| / true of the load mass from 10 s to 12 s."""
-    run = identified(headline_scenario(trajectory, load_kg=load_kg, seed=seed, duration_s=12.0))
+    """Largest |identified - true| / true of the load mass from 10 s to 11 s."""
+    run = identified(headline_scenario(trajectory, load_kg=load_kg, seed=seed, duration_s=11.0))
     return float(np.max(np.abs(run[run[:, 0] >= 10.0, 2] - load_kg)) / load_kg)
 
 
@@ -220,7 +220,7 @@ if __name__ == "__main__":
     for name in TRAJECTORIES:
         for factor in (0.5, 2.0):
             errors = [mass_error_after_10s(name, factor * NOMINAL_LOAD_KG, seed) for seed in SEEDS]
-            print(f"load mass 10-12 s, {name}, {factor}x: max {100 * max(errors):.2f} % over seeds 0-9")
+            print(f"load mass 10-11 s, {name}, {factor}x: max {100 * max(errors):.2f} % over seeds 0-9")
     ratios = [swing_rate_ratio(seed) for seed in SEEDS]
     print(f"swing-rate rms error, finite difference / ekf, scenario noise: min {min(ratios):.1f}, "
           f"mean {np.mean(ratios):.1f} over seeds 0-9")

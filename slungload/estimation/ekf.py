@@ -7,8 +7,8 @@ State (14, `STATE_LAYOUT`): the vehicle's position ``p_Q`` (3, m) and velocity `
 force biases ``b_x, b_y`` (N, wind) on the vehicle.
 
 Process model: the vehicle and point-mass load of docs/conventions.md, "Plant dynamics",
-in swing angles: the flight controller's thrust ``F = m_v (a_cmd + g e3) + (b_x, b_y, 0)``
-after the flight controller's tilt and collective limits (attitude taken to follow at
+in swing angles: the flight controller's thrust ``F = m_v (a_cmd + g e3)`` after its tilt
+and collective limits (attitude taken to follow at
 once, as kind "ukf" does), plus ``(b_x, b_y, 0)``; the nominal quadratic drag of vehicle
 and load in still air; the model's masses; ``L`` from the state. The flight controller is
 calibrated with the take-off mass, so a load heavier than the model's ``m_L0`` is a
@@ -114,17 +114,19 @@ class EKFOptions(Checked):
 
     Notes
     -----
-    Tuned on seeds 100-109 of the headline's line and figure eight (true cables 0.45 and
-    0.8 m, loads 0.03 and 0.07 kg), never on the seeds or cells tests/test_estimation_ekf.py
-    judges. The cable random walk sets how fast a new length is followed against how much
-    the estimate wanders: at ``1e-6 m^2/s`` with 2 mm position noise the filter's time
-    constant on the length is about 0.4 s and its steady std well under a millimetre. The
-    load-mass intensity ``1e-5 kg^2/s`` follows the mass within a few seconds on the
-    vehicle's height alone. The accelerations' PSDs are kind "kalman"'s, ten times larger
-    for the vehicle: the attitude loop's lag, which the model leaves out, is an
-    acceleration error. ``restart_nis = 200`` for up to 6 readings is beyond any chance
-    reading (the 1e-9 quantile of chi-square with 6 degrees of freedom is 58) and below
-    what a 0.1 m jump of the vehicle gives under millimetre noise.
+    Tuned on seeds 100-102 of cells tests/test_estimation_ekf.py does not judge: the
+    headline's line and figure eight with true cables 0.45 and 0.8 m and loads 0.03 and
+    0.07 kg, flown by LQR. The vertical bias intensity: ``1e-4 N^2/s`` left the load mass
+    within 2.5-5.5 % of the truth from 10 to 14 s, ``1e-3`` within 1.2-5.8 % (wider on
+    the light load). The cable's ``1e-6 m^2/s`` is not tuned but set: with 2 mm position
+    noise it gives the length a time constant of about 0.4 s and a steady std well under
+    a millimetre. The vehicle's acceleration PSD is ten times kind "kalman"'s, since the
+    attitude loop's lag, which the model leaves out, is an acceleration error; the
+    swing's is kind "kalman"'s. ``restart_nis = 200`` for up to 6 readings is beyond any
+    chance reading (the 1e-9 quantile of chi-square with 6 degrees of freedom is about
+    53) and far below what a 0.1 m jump of the vehicle gives under millimetre noise; on
+    those seeds a cable change from 0.62 to 0.45 or 0.8 m was re-identified (within 2 %)
+    in one step with it, in 0.96-1.16 s without it.
     """
 
     accel_psd_m2ps3: Annotated[float, positive()] = 0.1
