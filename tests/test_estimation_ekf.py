@@ -1,6 +1,6 @@
 """Kind "ekf": what the load-aware extended Kalman filter identifies, and how well.
 
-The figures are judged on seeds 0-9; the filter's defaults were tuned on seeds 100-109 of
+The figures are judged on seeds 0-9; the filter's defaults were tuned on seeds 100-102 of
 other cells (true cables 0.45 and 0.8 m, loads 0.03 and 0.07 kg; `EKFOptions`). Every
 episode flies the headline's trajectories and sensor noise (slungload/studies/catalog/
 headline.toml) with LQR, which never reads the identification, told the nominal 0.62 m
