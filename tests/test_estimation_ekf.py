@@ -144,6 +144,22 @@ def test_a_dropped_channel_only_predicts_and_the_next_reading_corrects():
     assert abs(estimate.identified.cable_length_m - 0.55) < 0.01
 
 
+def test_with_force_biases_on_a_steady_wind_shows_as_a_downwind_force_of_the_vehicles_drag():
+    scenario = scenario_from_dict({
+        "duration_s": 10.0, "trajectory": {"kind": "hover", "position": [0.0, 0.0, 1.0]},
+        "noise": HEADLINE["base"]["noise"], "wind": {"mean_mps": [1.0, 0.0, 0.0]}, "controller": {"kind": "lqr"},
+        "estimator": {"kind": "ekf", "estimate_force_bias": True}})
+    ekf = scenario.build_estimator()
+    loop = ClosedLoop(scenario.build_plant(), ekf, scenario.build_controller(), scenario.reference(),
+                      duration_s=scenario.duration_s, seed=0)
+    loop.reset()
+    while not loop.done:
+        loop.advance(loop.estimate())
+    drag_N = (scenario.plant.quad_drag_coeff_kgpm + scenario.plant.load_drag_coeff_kgpm) * 1.0 ** 2
+    bias_x, bias_y = ekf.ekf.x[12:14, 0]
+    assert abs(bias_x - drag_N) < 0.01 and abs(bias_y) < 0.01
+
+
 # -- the trace --------------------------------------------------------------------------------
 
 def test_the_trace_carries_the_identification_only_for_an_estimator_that_identifies():
