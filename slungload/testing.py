@@ -31,15 +31,15 @@ import numpy as np
 from slungload.closed_loop import simulate
 from slungload.controllers.base import Controller
 from slungload.controllers.pd import PDController
-from slungload.estimate import Estimate
+from slungload.estimate import Estimate, IdentifiedModel
 from slungload.estimation.base import Estimator
 from slungload.estimation.passthrough import PassThroughEstimator
-from slungload.plant import HUMMINGBIRD, Observation, Plant, SensorNoise
+from slungload.plant import HUMMINGBIRD, Observation, Plant, PlantParams, SensorNoise
 from slungload.trajectories import Hover, Line
 
 __all__ = [
-    "CONTROLLER_CHECKS", "ESTIMATOR_CHECKS", "ControllerSource", "EstimatorSource", "check_controller",
-    "check_estimator",
+    "CONTROLLER_CHECKS", "ESTIMATOR_CHECKS", "ControllerSource", "EstimatorSource", "OracleIdentifier",
+    "check_controller", "check_estimator",
 ]
 
 ControllerSource = Union[Controller, Callable[[], Controller]]
@@ -495,3 +495,84 @@ def check_estimator(source: EstimatorSource) -> None:
     """
     for _, check in ESTIMATOR_CHECKS:
         check(source)
+
+
+# -- test doubles ---------------------------------------------------------------------------
+class OracleIdentifier(Estimator):
+    """A stand-in for an identifying estimator: `inner`'s estimate with the cable length
+    and load mass of `truth` in ``Estimate.identified`` (variances 0) from the first step,
+    what a perfect identifier would report. For testing and timing the adaptive
+    controllers (`slungload.controllers.adaptation`) apart from any filter; it reports
+    `truth` throughout, so a mid-flight change of the plant goes unseen.
+
+    `inner` is given the acceleration the command gives the true total mass ``M``, not
+    the command: the flight controller calibrated with ``m_v`` turns ``a_cmd`` into
+    ``F = m_v (a_cmd + g e3)``, so the vehicle accelerates by ``(m_v / M)(a_cmd + g e3) -
+    g e3``, and an adaptive controller sends the command that makes this its wanted
+    acceleration. A filter that takes the command as the acceleration (`kalman`, `ukf`)
+    would otherwise read the mass compensation as a climb and bias its heights (50 mm
+    of height error for the adaptive geometric controller on `line` with a 2x load), as a
+    load-aware filter that identifies the mass does not.
+
+    Parameters
+    ----------
+    inner : Estimator
+        Gives the state estimate (e.g. the pass-through estimator, or a Kalman filter
+        told the true cable, so that its rebuilt load position is the true one).
+    truth : PlantParams
+        The plant flown; its ``cable_length_m`` and ``load_mass_kg`` are reported.
+    """
+
+    identifies = ("cable_length_m", "load_mass_kg")
+
+    def __init__(self, inner: Estimator, truth: PlantParams) -> None:
+        self.inner = inner
+        self.name = f"oracle-{inner.name}"
+        self.identified = IdentifiedModel(cable_length_m=truth.cable_length_m, cable_length_var_m2=0.0,
+                                          load_mass_kg=truth.load_mass_kg, load_mass_var_kg2=0.0)
+        self._thrust_ratio = truth.vehicle_mass_kg / truth.total_mass_kg
+        self._gravity_mps2 = truth.gravity_mps2
+
+    @property
+    def state_names(self) -> tuple[str, ...] | None:
+        """`inner`'s (the identification is constant)."""
+        return self.inner.state_names
+
+    def get_state(self) -> np.ndarray:
+        """`inner`'s state."""
+        return self.inner.get_state()
+
+    def set_state(self, state: np.ndarray) -> None:
+        """Replace `inner`'s state by `state`."""
+        self.inner.set_state(state)
+
+    def reset(self, rng: np.random.Generator) -> None:
+        """Reset `inner`.
+
+        Parameters
+        ----------
+        rng : numpy.random.Generator
+            Passed to `inner`.
+        """
+        self.inner.reset(rng)
+
+    def update(self, observation: Observation, command: np.ndarray) -> Estimate:
+        """`inner`'s estimate, given the acceleration `command` gives the true mass (class
+        docstring), with ``identified`` set (`Estimator.update`).
+
+        Parameters
+        ----------
+        observation : Observation
+            This step's readings.
+        command : numpy.ndarray
+            The previous command (3,) m/s^2.
+
+        Returns
+        -------
+        Estimate
+        """
+        accel = np.array(command, dtype=float)
+        if self._thrust_ratio != 1.0:
+            accel = self._thrust_ratio * accel
+            accel[2] += (self._thrust_ratio - 1.0) * self._gravity_mps2
+        return dataclasses.replace(self.inner.update(observation, accel), identified=self.identified)

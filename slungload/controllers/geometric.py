@@ -59,6 +59,7 @@ from typing import Annotated
 import numpy as np
 
 from slungload.constraints import Checked, positive
+from slungload.controllers.adaptation import AdaptationOptions, CertaintyEquivalence
 from slungload.controllers.base import ControllerBase
 from slungload.controllers.registry import ControllerKind, register_controller
 from slungload.estimate import Estimate
@@ -95,6 +96,10 @@ class GeometricOptions(Checked):
         Include ``F_ff`` and the ``q_c_dot`` term of ``e_q_dot``.
     max_accel_mps2 : float
         Bound on each command entry (m/s^2), > 0.
+    adaptation : AdaptationOptions
+        ``adaptive`` (masses and cable length from the identified model, default false),
+        ``adapt_tolerance_m``, ``adapt_tolerance_kg``; keys flat beside the gains
+        (`slungload.controllers.adaptation`).
     """
 
     kp_load: Annotated[float, positive()] = 4.0
@@ -103,6 +108,7 @@ class GeometricOptions(Checked):
     kd_cable: Annotated[float, positive()] = 16.0
     cable_feedforward: bool = True
     max_accel_mps2: Annotated[float, positive()] = 15.0
+    adaptation: AdaptationOptions = AdaptationOptions()
 
     @property
     def command_limit_mps2(self) -> float:
@@ -159,8 +165,13 @@ def cable_force(q: np.ndarray, q_dot: np.ndarray, q_c: np.ndarray, q_c_dot: np.n
     return f_n - f_pd - f_ff
 
 
-class GeometricController(ControllerBase):
+class GeometricController(CertaintyEquivalence, ControllerBase):
     """Geometric load-position and cable-attitude control (module docstring).
+
+    With ``adaptive = true`` (`slungload.controllers.adaptation`) ``m_L`` and ``l`` are
+    the identified ones (re-set when they leave the dead band): the force ``F`` carries
+    the identified total mass and the division by the calibrated ``m_v`` turns it into
+    the command the flight controller needs.
 
     Parameters
     ----------
@@ -174,13 +185,29 @@ class GeometricController(ControllerBase):
     """
 
     name = "geometric"
-    state_names = ()
 
     def __init__(self, model: PlantParams, control_dt_s: float, options: GeometricOptions = GeometricOptions()) -> None:
         super().__init__(model, control_dt_s, options)
         # The cable feedforward differentiates the reference acceleration at t, t + h, t + 2h.
         self.reference_preview_steps = 2 if options.cable_feedforward else 0
+        self.start_design(options.adaptation)
+
+    @property
+    def state_names(self) -> tuple[str, ...] | None:
+        """``()`` (no state); None when adaptive (`CertaintyEquivalence.adaptive_state_names`)."""
+        return self.adaptive_state_names(())
+
+    def design(self, model: PlantParams) -> None:
+        """The paper's gains and masses of `model` (module docstring).
+
+        Parameters
+        ----------
+        model : PlantParams
+            The nominal or the identified model.
+        """
+        options = self.options
         self._total_mass_kg = model.total_mass_kg
+        self._vehicle_mass_kg = model.vehicle_mass_kg
         self._quad_cable_mass_m = model.quad_mass_kg * model.cable_length_m
         self._k_x = self._total_mass_kg * options.kp_load
         self._k_v = self._total_mass_kg * options.kd_load
@@ -218,7 +245,9 @@ class GeometricController(ControllerBase):
         return (-3.0 * q0 + 4.0 * q1 - q2) / (2.0 * h), (q0 - 2.0 * q1 + q2) / (h * h)
 
     def unclipped_command(self, t: float, estimate: Estimate, reference: Reference) -> np.ndarray:
-        """``a_cmd = F / m_v - g e3`` (module docstring; `ControllerBase.unclipped_command`)."""
+        """``a_cmd = F / m_v - g e3`` (module docstring; `ControllerBase.unclipped_command`);
+        adaptive: after `adapt`."""
+        self.adapt(estimate)
         ref = reference.sample(t)
         qx, qy, qz, dqx, dqy, dqz = cable_and_rate(float(estimate.swing_rad[0]), float(estimate.swing_rad[1]),
                                                    float(estimate.swing_rate_radps[0]),
@@ -232,7 +261,7 @@ class GeometricController(ControllerBase):
             q_c_dot = q_c_ddot = np.zeros(3)
         force = cable_force(q, q_dot, desired_cable(load_force), q_c_dot, q_c_ddot, load_force, self._k_q, self._k_w,
                             self._quad_cable_mass_m)
-        return force / self.model.vehicle_mass_kg - self._gravity
+        return force / self._vehicle_mass_kg - self._gravity
 
 
 register_controller("geometric", ControllerKind(GeometricController, GeometricOptions))

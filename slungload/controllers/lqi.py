@@ -40,8 +40,9 @@ import numpy as np
 import scipy.linalg
 
 from slungload.constraints import Checked, nonnegative, positive
+from slungload.controllers.adaptation import CertaintyEquivalence
 from slungload.controllers.base import ControllerBase
-from slungload.controllers.integral import ClampedIntegral, IntegralState
+from slungload.controllers.integral import STATE_NAMES, ClampedIntegral, IntegralState
 from slungload.controllers.lqr import (
     AxisLQR,
     LQROptions,
@@ -135,8 +136,13 @@ def integral_gains(axis: AxisLQR, q_int: float) -> tuple[np.ndarray, float]:
     return K[:-1], float(K[-1])
 
 
-class LQIController(IntegralState, ControllerBase):
+class LQIController(CertaintyEquivalence, IntegralState, ControllerBase):
     """Per-axis discrete LQR with integral of the measured load error (module docstring).
+
+    With ``adaptive = true`` (`slungload.controllers.adaptation`) the gains and the
+    reference states come from the identified model, re-solved when it leaves the dead
+    band (the integral keeps its value across a re-design), and the command with the
+    integral is compensated for the identified load mass.
 
     Parameters
     ----------
@@ -160,12 +166,32 @@ class LQIController(IntegralState, ControllerBase):
 
     def __init__(self, model: PlantParams, control_dt_s: float, options: LQIOptions = LQIOptions()) -> None:
         super().__init__(model, control_dt_s, options)
+        self.start_design(options.lqr.adaptation)
+
+    @property
+    def state_names(self) -> tuple[str, ...] | None:
+        """The integral's `STATE_NAMES`; None when adaptive (`CertaintyEquivalence.adaptive_state_names`)."""
+        return self.adaptive_state_names(STATE_NAMES)
+
+    def design(self, model: PlantParams) -> None:
+        """Solve the four DAREs of `model` (the LQR's and the augmented ones) and build the
+        integral with its gains, keeping the value of the integral it replaces.
+
+        Parameters
+        ----------
+        model : PlantParams
+            The nominal or the identified model.
+        """
+        options = self.options
         self.horizontal, self.vertical = design_axes(model, self.control_dt_s, options.lqr)
         self._k_xy, k_int_xy = integral_gains(self.horizontal, options.q_int_xy)
         self._k_z, k_int_z = integral_gains(self.vertical, options.q_int_z)
         self._k_int = np.array([k_int_xy, k_int_xy, k_int_z])
         # u = ... - k_xi xi, so the integral's gain on xi is -k_xi.
-        self.integral = ClampedIntegral(-self._k_int, options.max_integral_mps2, self.control_dt_s)
+        integral = ClampedIntegral(-self._k_int, options.max_integral_mps2, self.control_dt_s)
+        if hasattr(self, "integral"):
+            integral.set(self.integral.state_ms)
+        self.integral = integral
 
     @property
     def gains(self) -> dict[str, np.ndarray]:
@@ -175,11 +201,13 @@ class LQIController(IntegralState, ControllerBase):
 
     def unclipped_command(self, t: float, estimate: Estimate, reference: Reference) -> np.ndarray:
         """The LQR law with the integral at `t`, then integrates this step's load error
-        (`IntegralState.with_integral`; `ControllerBase.unclipped_command`)."""
+        (`IntegralState.with_integral`; `ControllerBase.unclipped_command`); adaptive: after
+        `adapt`, compensated for the identified mass."""
+        self.adapt(estimate)
         now, jerk = sample_with_jerk(reference, t, self.control_dt_s)
         cmd = state_feedback(now.pos, now.vel, now.acc, jerk, *estimate_states(estimate), self._k_xy, self._k_z,
-                             self.model)
-        return self.with_integral(cmd, now.pos - estimate.load_position_m)
+                             self.design_model)
+        return self.thrust_compensated(self.with_integral(cmd, now.pos - estimate.load_position_m))
 
 
 register_controller("lqi", ControllerKind(LQIController, LQIOptions))

@@ -40,6 +40,7 @@ from typing import Annotated, Any
 import numpy as np
 
 from slungload.constraints import Checked, nonnegative, positive
+from slungload.controllers.adaptation import AdaptationOptions, CertaintyEquivalence
 from slungload.controllers.base import ControllerBase
 from slungload.controllers.registry import ControllerKind, register_controller
 from slungload.estimate import Estimate
@@ -80,6 +81,10 @@ class LQROptions(Checked):
         command (s^4/m^2, > 0).
     max_accel_mps2 : float
         Bound on each command entry (m/s^2), > 0.
+    adaptation : AdaptationOptions
+        ``adaptive`` (design from the identified model, default false),
+        ``adapt_tolerance_m``, ``adapt_tolerance_kg`` (its dead band); in a scenario the
+        keys stand flat beside the weights (`slungload.controllers.adaptation`).
     """
 
     q_load: Annotated[float, positive()] = 100.0
@@ -90,6 +95,7 @@ class LQROptions(Checked):
     q_z_rate: Annotated[float, nonnegative()] = 4.0
     r_z: Annotated[float, positive()] = 0.25
     max_accel_mps2: Annotated[float, positive()] = 15.0
+    adaptation: AdaptationOptions = AdaptationOptions()
 
     @property
     def command_limit_mps2(self) -> float:
@@ -321,8 +327,12 @@ def sample_with_jerk(reference: Reference, t: float, dt_s: float) -> tuple[Refer
     return now, (reference.sample(t + dt_s).acc - now.acc) / dt_s
 
 
-class LQRController(ControllerBase):
+class LQRController(CertaintyEquivalence, ControllerBase):
     """Per-axis discrete LQR with reference feedforward (see module docstring).
+
+    With ``adaptive = true`` (`slungload.controllers.adaptation`) the gains and the
+    reference states come from the identified model, re-solved when it leaves the dead
+    band, and the command is compensated for the identified load mass.
 
     Parameters
     ----------
@@ -336,16 +346,30 @@ class LQRController(ControllerBase):
     Attributes
     ----------
     horizontal, vertical : AxisLQR
-        The models, weights, gains and DARE solutions.
+        The models, weights, gains and DARE solutions of the design model.
     """
 
     name = "lqr"
-    state_names = ()
     reference_preview_steps = 1
 
     def __init__(self, model: PlantParams, control_dt_s: float, options: LQROptions = LQROptions()) -> None:
         super().__init__(model, control_dt_s, options)
-        self.horizontal, self.vertical = design_axes(model, self.control_dt_s, options)
+        self.start_design(options.adaptation)
+
+    @property
+    def state_names(self) -> tuple[str, ...] | None:
+        """``()`` (no state); None when adaptive (`CertaintyEquivalence.adaptive_state_names`)."""
+        return self.adaptive_state_names(())
+
+    def design(self, model: PlantParams) -> None:
+        """Solve the two DAREs of `model` (`design_axes`).
+
+        Parameters
+        ----------
+        model : PlantParams
+            The nominal or the identified model.
+        """
+        self.horizontal, self.vertical = design_axes(model, self.control_dt_s, self.options)
         self._k_xy = self.horizontal.K[0]
         self._k_z = self.vertical.K[0]
 
@@ -372,13 +396,17 @@ class LQRController(ControllerBase):
         numpy.ndarray
             Command (3,) m/s^2.
         """
-        return state_feedback(ref_pos, ref_vel, ref_acc, ref_jerk, x_xy, x_z, self._k_xy, self._k_z, self.model)
+        return state_feedback(ref_pos, ref_vel, ref_acc, ref_jerk, x_xy, x_z, self._k_xy, self._k_z,
+                              self.design_model)
 
     def unclipped_command(self, t: float, estimate: Estimate, reference: Reference) -> np.ndarray:
         """`feedback_action` for the reference at `t`, its jerk by forward difference over
-        one step (`ControllerBase.unclipped_command`)."""
+        one step (`ControllerBase.unclipped_command`); adaptive: after `adapt`, compensated
+        for the identified mass."""
+        self.adapt(estimate)
         now, jerk = sample_with_jerk(reference, t, self.control_dt_s)
-        return self.feedback_action(now.pos, now.vel, now.acc, jerk, *estimate_states(estimate))
+        return self.thrust_compensated(self.feedback_action(now.pos, now.vel, now.acc, jerk,
+                                                            *estimate_states(estimate)))
 
 
 register_controller("lqr", ControllerKind(LQRController, LQROptions))

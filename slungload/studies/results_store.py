@@ -341,7 +341,9 @@ def write_manifest(study: Any, out_dir: str | Path) -> dict[str, Any]:
         "study_seed": study.seed,
         "seeds": list(study.seeds),
         "controllers": [{"label": c.label, "kind": c.kind, "options": dict(c.options), "oracle": c.oracle,
-                         "learns": c.learns, "off_of": c.off_of} for c in study.controllers],
+                         "learns": c.learns, "off_of": c.off_of,
+                         **({} if c.estimator is None else {"estimator": dict(c.estimator)})}
+                        for c in study.controllers],
         "swing_bound_deg": study.swing_bound_deg,
         "sweeps": [{"key": a.key, "values": list(a.values)} for a in study.sweeps],
         "nominal": dict(study.nominal),

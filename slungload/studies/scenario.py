@@ -18,6 +18,7 @@ import tomli_w
 from slungload.config import SCHEMA, check_schema, did_you_mean, from_mapping, table_error, to_table, unknown_key
 from slungload.constraints import Checked, FieldError, at_least, check_value, nonnegative, positive, within
 from slungload.controllers import CONTROLLERS, Controller, ControllerContext, controller_kind_of
+from slungload.controllers.adaptation import wants_identification
 from slungload.errors import ConfigError
 from slungload.estimation import ESTIMATORS, Estimator, EstimatorContext
 from slungload.plant import PRESETS, DivergenceLimits, Plant, PlantEvent, PlantParams, SensorNoise, WindParams
@@ -139,6 +140,16 @@ class Scenario:
                            _resolved(CONTROLLERS.factory(self.controller_kind), self.controller_options, "controller"))
         object.__setattr__(self, "estimator_options",
                            _resolved(ESTIMATORS.factory(self.estimator_kind), self.estimator_options, "estimator"))
+        if wants_identification(self.controller_options) and not self._estimator_identifies():
+            raise ConfigError(f"[controller] adaptive = true needs an estimator that identifies the model, but "
+                              f"[estimator] kind {self.estimator_kind!r} identifies nothing (Estimator.identifies)")
+
+    def _estimator_identifies(self) -> tuple[str, ...]:
+        """What ``[estimator]``'s kind identifies, read from its class when it is a
+        `PartKind`, else from an estimator built for the purpose."""
+        factory = ESTIMATORS.factory(self.estimator_kind)
+        part = getattr(factory, "estimator", None) if isinstance(factory, PartKind) else None
+        return tuple((part or self.build_estimator()).identifies)
 
     @property
     def steps(self) -> int:

@@ -51,6 +51,7 @@ on the base scenario (the simulation), is frozen, and is replayed on the base sc
 _TOP_LEVEL = {"schema", "name", "description", "seed", "base", "controllers", "seeds", "sweep", "protocol", "replay", "nominal",
               "swing_bound_deg"}
 _ENTRY_FLAGS = ("oracle", "off_row")  # study-level keys of a controller entry, not controller options
+_ENTRY_ESTIMATOR = "estimator"  # a controller entry's own [estimator] table, not a controller option
 
 SWING_BOUND_DEG = 15.0
 """Default ``swing_bound_deg``: the swing magnitude (deg) above which a run counts as
@@ -72,7 +73,9 @@ class ControllerSpec:
 
     `oracle`: built from each run's true plant instead of ``[model]``. `learns`: the
     built controller learns (its ``learning`` attribute is True). `off_of`: for a
-    learning-off companion, the label of the learning entry it mirrors.
+    learning-off companion, the label of the learning entry it mirrors. `estimator`: the
+    entry's own ``[estimator]`` table (with its ``kind``), which replaces the base's in
+    this entry's runs; None: the base's.
 
     Attributes
     ----------
@@ -88,6 +91,8 @@ class ControllerSpec:
         The built controller learns.
     off_of : str or None
         For a learning-off companion, the learner's label.
+    estimator : mapping or None
+        The entry's own ``[estimator]`` table, ``kind`` included; None: the base's.
     """
 
     label: str
@@ -96,6 +101,7 @@ class ControllerSpec:
     oracle: bool = False
     learns: bool = False
     off_of: str | None = None
+    estimator: Mapping[str, Any] | None = None
 
     @property
     def baseline(self) -> bool:
@@ -410,6 +416,8 @@ def _apply(tables: Mapping[str, Any], overrides: Mapping[str, Any]) -> dict[str,
 def _with_controller(base: Mapping[str, Any], controller: ControllerSpec) -> dict[str, Any]:
     data = copy.deepcopy(dict(base))
     data["controller"] = {"kind": controller.kind, **copy.deepcopy(dict(controller.options))}
+    if controller.estimator is not None:
+        data["estimator"] = copy.deepcopy(dict(controller.estimator))
     return data
 
 
@@ -616,6 +624,7 @@ def _parse(data: Mapping[str, Any], base_dir: Path, source: str, source_text: st
     controllers = _parse_controllers(data.get("controllers"), base_dir)
     seeds = _parse_seeds(data.get("seeds"))
     sweeps = _parse_sweeps(data.get("sweep", []))
+    _check_own_estimators(controllers, sweeps)
     replay = _parse_replay(data, protocol)
     nominal = _parse_nominal(data, base, replay, sweeps)
     study = Study(name=name, seed=seed, base=base, controllers=_with_off_rows(base, controllers), seeds=seeds,
@@ -640,12 +649,14 @@ def _with_off_rows(base: Mapping[str, Any], entries: list[tuple[ControllerSpec, 
     given = {spec.label for spec, _ in entries}
     for spec, off_row in entries:
         learns = getattr(_build(base, spec), "learning", False) is True
-        spec = ControllerSpec(spec.label, spec.kind, spec.options, oracle=spec.oracle, learns=learns)
+        spec = ControllerSpec(spec.label, spec.kind, spec.options, oracle=spec.oracle, learns=learns,
+                              estimator=spec.estimator)
         out.append(spec)
         label = spec.label + OFF_SUFFIX
         if not (learns and off_row) or label in given:
             continue
-        off = ControllerSpec(label, spec.kind, {**spec.options, "learning": False}, oracle=spec.oracle, off_of=spec.label)
+        off = ControllerSpec(label, spec.kind, {**spec.options, "learning": False}, oracle=spec.oracle, off_of=spec.label,
+                             estimator=spec.estimator)
         if getattr(_build(base, off), "learning", None) is not False:
             raise ConfigError(f"controller {spec.label!r} learns, but 'learning = false' does not turn it off: "
                               "give it off_row = false")
@@ -686,10 +697,13 @@ def _parse_controllers(raw: Any, base_dir: Path) -> list[tuple[ControllerSpec, b
     specs: list[tuple[ControllerSpec, bool]] = []
     for i, entry in enumerate(raw):
         flags = {"oracle": False, "off_row": True}
+        estimator = None
         if isinstance(entry, str):
             kind, label, options = entry, entry, {}
         elif isinstance(entry, dict):
             options = dict(entry)
+            if _ENTRY_ESTIMATOR in options:
+                estimator = _entry_estimator(i, options.pop(_ENTRY_ESTIMATOR))
             for flag in _ENTRY_FLAGS:
                 value = options.pop(flag, flags[flag])
                 if not isinstance(value, bool):
@@ -709,9 +723,29 @@ def _parse_controllers(raw: Any, base_dir: Path) -> list[tuple[ControllerSpec, b
             raise ConfigError(f"controllers #{i + 1}: label {label!r} is used twice (give a table a distinct label)")
         if kind == "policy" and isinstance(options.get("function"), str):
             options["function"] = resolve_function_path(options["function"], base_dir)
-        specs.append((ControllerSpec(label=label, kind=kind, options=options, oracle=flags["oracle"]),
-                      flags["off_row"]))
+        specs.append((ControllerSpec(label=label, kind=kind, options=options, oracle=flags["oracle"],
+                                     estimator=estimator), flags["off_row"]))
     return specs
+
+
+def _entry_estimator(i: int, raw: Any) -> dict[str, Any]:
+    """A controller entry's ``estimator``: a kind, or a table with its ``kind`` and options
+    (checked when the entry's scenarios are built)."""
+    if isinstance(raw, str):
+        return {"kind": raw}
+    if isinstance(raw, dict) and isinstance(raw.get("kind"), str):
+        return copy.deepcopy(raw)
+    raise ConfigError(f"controllers #{i + 1} estimator must be an estimator kind or a table with kind = \"...\", "
+                      f"got {raw!r}")
+
+
+def _check_own_estimators(controllers: list[tuple[ControllerSpec, bool]], sweeps: tuple[SweepAxis, ...]) -> None:
+    """A sweep of the ``[estimator]`` table would override an entry's own estimator: refused."""
+    swept = [axis.key for axis in sweeps if axis.key.split(".", 1)[0] == "estimator"]
+    own = [spec.label for spec, _ in controllers if spec.estimator is not None]
+    if swept and own:
+        raise ConfigError(f"controller {own[0]!r} names its own estimator, which the sweep of {swept[0]!r} "
+                          "would override: sweep the estimator or name it per entry, not both")
 
 
 def _parse_seeds(raw: Any) -> tuple[int, ...]:

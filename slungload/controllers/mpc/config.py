@@ -38,8 +38,10 @@ class MPCOptions(Checked):
         The LQR's weights, which are the stage cost (the terminal cost is the DARE
         solution of the same weights) and the fallback action's, and the command bound
         ``max_accel_mps2`` (m/s^2; the default 6 stays inside the 35 deg tilt limit, g tan
-        35 deg = 6.9 m/s^2), which bounds every planned command. In a scenario its keys
-        stand flat beside the others.
+        35 deg = 6.9 m/s^2), which bounds every planned command, and its ``adaptive``,
+        ``adapt_tolerance_m``, ``adapt_tolerance_kg`` (`slungload.controllers.adaptation`;
+        model ``"linear"`` without ``offset_free`` only). In a scenario its keys stand
+        flat beside the others.
     horizon : int
         Prediction steps of ``control_dt_s``, in [1, 200].
     model : str
@@ -133,6 +135,12 @@ class MPCOptions(Checked):
             raise ValueError("swing_constraint 'soft' is supported by model 'linear' only")
         if self.model == "nonlinear" and self.max_jerk_mps3 is not None:
             raise ValueError("max_jerk_mps3 is supported by model 'linear' only")
+        if self.lqr.adaptation.adaptive and self.model == "nonlinear":
+            raise ValueError("adaptive = true is supported by model 'linear' only (the nonlinear NLP holds the "
+                             "cable length as a constant, not a parameter)")
+        if self.lqr.adaptation.adaptive and self.offset_free:
+            raise ValueError("adaptive = true and offset_free = true do not combine (the disturbance observer's "
+                             "pendulum keeps the nominal cable)")
 
     @property
     def command_limit_mps2(self) -> float:

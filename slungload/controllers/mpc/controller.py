@@ -43,11 +43,13 @@ failure: the fallback acts until a feasible plan exists again.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from typing import Any
 
 import numpy as np
 
+from slungload.controllers.adaptation import AdaptationOptions, CertaintyEquivalence
 from slungload.controllers.base import ControllerBase, check_estimate
 from slungload.controllers.lqr import LQRController
 from slungload.controllers.mpc.actuator import ActuatorStates, identify_actuator
@@ -66,7 +68,7 @@ __all__ = [
 ]
 
 
-class MPCController(ControllerBase):
+class MPCController(CertaintyEquivalence, ControllerBase):
     """Constrained MPC with reference preview (see module docstring).
 
     Parameters
@@ -90,31 +92,17 @@ class MPCController(ControllerBase):
 
     def __init__(self, model: PlantParams, control_dt_s: float, options: MPCOptions = MPCOptions()) -> None:
         super().__init__(model, control_dt_s, options)
-        self.lqr = LQRController(model, control_dt_s, options.lqr)
-        self._step_change = step_change = (None if options.max_jerk_mps3 is None
-                                           else options.max_jerk_mps3 * self.control_dt_s)
-        max_swing_rad = math.radians(options.max_swing_deg)
-        actuators = [None, None] if options.actuator_model == "none" else [
+        self._step_change = (None if options.max_jerk_mps3 is None else options.max_jerk_mps3 * self.control_dt_s)
+        # The flight controller's response depends on the vehicle alone: identified once, kept by every design.
+        self._actuators = [None, None] if options.actuator_model == "none" else [
             identify_actuator(model, options.actuator_model, axis) for axis in (0, 2)]
-        self.horizontal = horizontal_prediction(model, self.control_dt_s, options.lqr, self.lqr.horizontal,
-                                                actuators[0])
-        self.vertical = vertical_prediction(model, self.control_dt_s, options.lqr, self.lqr.vertical, actuators[1])
-        if options.model == "linear":
-            self.backend: Any = LinearMPC(self.horizontal, self.vertical, model.cable_length_m,
-                                          model.gravity_mps2, self.control_dt_s, options.horizon,
-                                          options.lqr.max_accel_mps2, max_swing_rad, step_change, options.qp_solver,
-                                          options.offset_free, options.swing_constraint == "soft")
-        elif options.nlp_scheme == "rti":
-            from slungload.controllers.mpc.rti import RealTimeIterationMPC
-            self.backend = RealTimeIterationMPC(model, self.horizontal, self.vertical, options, self.control_dt_s)
-        else:
-            from slungload.controllers.mpc.nonlinear import NonlinearMPC
-            self.backend = NonlinearMPC(model, self.horizontal, self.vertical, options, self.control_dt_s)
+        self.start_design(options.lqr.adaptation)
         self.observer = (DisturbanceObserver(self.horizontal, self.vertical, model.cable_length_m,
                                              options.observer_position_std_m, options.observer_swing_std_rad,
                                              options.observer_accel_psd_m2ps3, options.observer_disturbance_psd_m2ps5,
                                              options.observer_offset_psd_m2ps)
                          if options.offset_free else None)
+        actuators = self._actuators
         self.actuator_states = ActuatorStates((actuators[0], actuators[0], actuators[1]), self.control_dt_s)
         n_h = self.horizontal.states
         # Where the four (two) plant states of each axis sit in the backend's state.
@@ -123,6 +111,39 @@ class MPCController(ControllerBase):
         self._state = np.zeros(2 * n_h + self.vertical.states)
         self.disturbance = np.zeros(8)
         self.reset(np.random.default_rng(0))
+
+    def design(self, model: PlantParams) -> None:
+        """The LQR (terminal cost, fallback), the prediction models and the optimiser of
+        `model`; a re-design keeps the solver statistics of the episode.
+
+        Parameters
+        ----------
+        model : PlantParams
+            The nominal or the identified model.
+        """
+        options = self.options
+        lqr_options = options.lqr if self.adapter is None else dataclasses.replace(options.lqr,
+                                                                                   adaptation=AdaptationOptions())
+        self.lqr = LQRController(model, self.control_dt_s, lqr_options)
+        self.horizontal = horizontal_prediction(model, self.control_dt_s, options.lqr, self.lqr.horizontal,
+                                                self._actuators[0])
+        self.vertical = vertical_prediction(model, self.control_dt_s, options.lqr, self.lqr.vertical,
+                                            self._actuators[1])
+        previous = getattr(self, "backend", None)
+        if options.model == "linear":
+            self.backend: Any = LinearMPC(self.horizontal, self.vertical, model.cable_length_m,
+                                          model.gravity_mps2, self.control_dt_s, options.horizon,
+                                          options.lqr.max_accel_mps2, math.radians(options.max_swing_deg),
+                                          self._step_change, options.qp_solver, options.offset_free,
+                                          options.swing_constraint == "soft")
+        elif options.nlp_scheme == "rti":
+            from slungload.controllers.mpc.rti import RealTimeIterationMPC
+            self.backend = RealTimeIterationMPC(model, self.horizontal, self.vertical, options, self.control_dt_s)
+        else:
+            from slungload.controllers.mpc.nonlinear import NonlinearMPC
+            self.backend = NonlinearMPC(model, self.horizontal, self.vertical, options, self.control_dt_s)
+        if previous is not None:
+            self.backend.continue_statistics(previous)
 
     def reset(self, rng: np.random.Generator) -> None:
         """Forget the previous command, the preview, the observer or actuator states and the
@@ -133,6 +154,7 @@ class MPCController(ControllerBase):
         rng : numpy.random.Generator
             Unused.
         """
+        self.restart_design()
         self._preview.clear()
         self._u_prev = np.zeros(3)
         self.disturbance[:] = 0.0
@@ -157,7 +179,10 @@ class MPCController(ControllerBase):
 
     def unclipped_command(self, t: float, estimate: Estimate, reference: Reference) -> np.ndarray:
         """The plan's first step at `t`, or the fallback on a solver failure
-        (`ControllerBase.unclipped_command`)."""
+        (`ControllerBase.unclipped_command`); adaptive: after `adapt`, compensated for the
+        identified mass and bounded (the plan and the next step's ``u_prev`` stay the
+        vehicle acceleration planned)."""
+        self.adapt(estimate)
         self._preview.update(t, reference)
         state = self._state
         (x, y, z), n_h = self._plant_index, self.horizontal.states
@@ -181,7 +206,7 @@ class MPCController(ControllerBase):
             u = self.fallback_action(state)
         self._u_prev = u
         self.actuator_states.advance(u)
-        return u
+        return u if self.adapter is None else self.bounded(self.thrust_compensated(u))
 
     def fallback_action(self, state: np.ndarray) -> np.ndarray:
         """The LQR action ``a - K (x - x_ref)`` for the current preview sample.

@@ -258,6 +258,18 @@ class LinearMPC:
         self.solve_ns: list[int] = []
         self.relaxed_steps = 0
 
+    def continue_statistics(self, previous: "LinearMPC") -> None:
+        """Carry on the solve times and relaxed steps of `previous`, the optimiser this one
+        replaces in the middle of an episode (an adaptive MPC's re-design).
+
+        Parameters
+        ----------
+        previous : LinearMPC
+            The replaced optimiser.
+        """
+        self.solve_ns = previous.solve_ns
+        self.relaxed_steps = previous.relaxed_steps
+
     def solve(self, state: np.ndarray, preview: np.ndarray, u_prev: np.ndarray,
               disturbance: np.ndarray | None = None) -> tuple[np.ndarray, bool]:
         """Solve one control step.
