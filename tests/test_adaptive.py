@@ -158,7 +158,7 @@ def test_a_heavier_identified_load_asks_for_the_thrust_it_needs():
 
 def test_a_non_finite_identification_is_refused():
     adapter = ModelAdapter(HUMMINGBIRD, AdaptationOptions(adaptive=True))
-    with pytest.raises(ValueError, match="estimate.identified is not finite"):
+    with pytest.raises(ValueError, match=r"estimate\.identified is not finite"):
         adapter.update(identified(float("nan"), 0.045))
 
 

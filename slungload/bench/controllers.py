@@ -5,6 +5,12 @@ Each entry of `ENTRIES` is one ``(label, kind, options)`` row flown on the shipp
 flight; a variant of a kind (e.g. ``mpc`` with other options) is one more row. The first
 step is left out of the figures (first-call imports and caches). Timings are of ``act``
 alone, so they include the reference sampling each controller does, not the plant.
+
+An entry with ``identified`` flies its kind with ``adaptive = true`` on the pass-through
+estimate with the true cable (0.4 m, the model told 0.62 m) and load mass identified
+(`slungload.testing.OracleIdentifier`): its step figures are those of the steps after the
+first re-design, and ``controller_<label>_redesign_us_{median,mean}`` time the re-design
+itself (`CertaintyEquivalence.design` of the identified model, `REDESIGNS` times).
 """
 
 from __future__ import annotations
@@ -15,12 +21,15 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from slungload.controllers import Controller
+from slungload.controllers import CONTROLLERS, Controller, ControllerContext
 from slungload.estimate import Estimate
+from slungload.estimation import PassThroughEstimator
 from slungload.reference import Reference
-from slungload.studies import load_scenario, run_episode
+from slungload.studies import Scenario, load_scenario, run_episode
+from slungload.testing import OracleIdentifier
 
-__all__ = ["ENTRIES", "QUICK_SECONDS", "SECONDS", "Entry", "TimedController", "run", "step_times_us"]
+__all__ = ["ENTRIES", "IDENTIFIED_CABLE_M", "QUICK_REDESIGNS", "QUICK_SECONDS", "REDESIGNS", "SECONDS", "Entry",
+           "TimedController", "identified_flight", "redesign_times_us", "run", "step_times_us"]
 
 
 @dataclass(frozen=True)
@@ -35,11 +44,14 @@ class Entry:
         The registered controller kind.
     options : mapping
         Its ``[controller]`` options.
+    identified : bool
+        Fly it with ``adaptive = true`` on the oracle identifier (module docstring).
     """
 
     label: str
     kind: str
     options: Mapping[str, Any] = field(default_factory=dict)
+    identified: bool = False
 
 
 ENTRIES: tuple[Entry, ...] = (
@@ -56,7 +68,17 @@ ENTRIES: tuple[Entry, ...] = (
     Entry("mpc_actuator", "mpc", {"actuator_model": "second_order", "swing_constraint": "soft"}),
     # The zero policy on the PD base: what the observation vector and the action mapping add to PD.
     Entry("policy", "policy", {"base": "pd"}),
+    Entry("lqr_adaptive", "lqr", {"adaptive": True}, identified=True),
+    Entry("lqi_adaptive", "lqi", {"adaptive": True}, identified=True),
+    Entry("mpc_adaptive", "mpc", {"adaptive": True}, identified=True),
+    Entry("geometric_adaptive", "geometric", {"adaptive": True}, identified=True),
 )
+
+IDENTIFIED_CABLE_M = 0.4
+"""The true cable of the ``identified`` entries' flights (m; the model is told 0.62 m)."""
+REDESIGNS = 10
+"""Re-designs timed per ``identified`` entry (``QUICK_REDESIGNS`` with ``quick``)."""
+QUICK_REDESIGNS = 2
 
 SECONDS = 10.0
 """Flight time per entry (s): 500 steps at 50 Hz, so p99 is not just the slowest step."""
@@ -141,12 +163,67 @@ def step_times_us(entry: Entry, seconds: float) -> np.ndarray:
     numpy.ndarray
         One time per step after the first, us.
     """
+    if entry.identified:
+        scenario, controller = identified_flight(entry, seconds)
+        timed = TimedController(controller)
+        run_episode(scenario, controller=timed, estimator=OracleIdentifier(PassThroughEstimator(), scenario.plant))
+        return np.asarray(timed.ns[1:], dtype=float) / 1e3
     overrides: dict[str, Any] = {"controller.kind": entry.kind, "duration_s": seconds, "settle_s": 0.0}
     overrides.update({f"controller.{key}": value for key, value in entry.options.items()})
     scenario = load_scenario("line", overrides)
     timed = TimedController(scenario.build_controller())
     run_episode(scenario, controller=timed)
     return np.asarray(timed.ns[1:], dtype=float) / 1e3
+
+
+def identified_flight(entry: Entry, seconds: float) -> tuple[Scenario, Controller]:
+    """The ``line`` scenario with the true cable `IDENTIFIED_CABLE_M` and the entry's
+    controller built from its options (``adaptive = true``), told the nominal model.
+
+    Parameters
+    ----------
+    entry : Entry
+        An ``identified`` entry.
+    seconds : float
+        Flight time, s.
+
+    Returns
+    -------
+    tuple
+        The scenario (its own controller the kind without adaptation, which needs no
+        identifying estimator) and the adaptive controller.
+    """
+    scenario = load_scenario("line", {"controller.kind": entry.kind, "duration_s": seconds, "settle_s": 0.0,
+                                      "plant.cable_length_m": IDENTIFIED_CABLE_M})
+    factory = CONTROLLERS.factory(entry.kind)
+    controller = factory(dict(entry.options), ControllerContext(scenario.model, scenario.control_dt_s))
+    return scenario, controller
+
+
+def redesign_times_us(entry: Entry, repeats: int) -> np.ndarray:
+    """The time of `repeats` re-designs of an ``identified`` entry's controller, alternating
+    between the identified and the nominal model.
+
+    Parameters
+    ----------
+    entry : Entry
+        An ``identified`` entry.
+    repeats : int
+        Re-designs timed.
+
+    Returns
+    -------
+    numpy.ndarray
+        One time per re-design, us.
+    """
+    scenario, controller = identified_flight(entry, QUICK_SECONDS)
+    models = (scenario.model.replace(cable_length_m=IDENTIFIED_CABLE_M), scenario.model)
+    times = []
+    for k in range(repeats):
+        started = time.perf_counter_ns()
+        controller.design(models[k % 2])  # type: ignore[attr-defined]
+        times.append(time.perf_counter_ns() - started)
+    return np.asarray(times, dtype=float) / 1e3
 
 
 QUICK_SECONDS = 0.1
@@ -177,4 +254,8 @@ def run(seconds: float | None = None, quick: bool = False) -> dict[str, Any]:
         figures[f"{prefix}_median"] = float(np.median(us))
         figures[f"{prefix}_mean"] = float(np.mean(us))
         figures[f"{prefix}_p99"] = float(np.percentile(us, 99))
+        if entry.identified:
+            redesign = redesign_times_us(entry, QUICK_REDESIGNS if quick else REDESIGNS)
+            figures[f"controller_{entry.label}_redesign_us_median"] = float(np.median(redesign))
+            figures[f"controller_{entry.label}_redesign_us_mean"] = float(np.mean(redesign))
     return figures

@@ -114,9 +114,13 @@ class IntegralState:
         The integral state; the kind builds it in its ``__init__``.
     """
 
-    state_names: tuple[str, ...] = STATE_NAMES
     integral: ClampedIntegral
     command_limit_mps2: float
+
+    @property
+    def state_names(self) -> tuple[str, ...] | None:
+        """`STATE_NAMES`, the integral's (a kind may declare none, e.g. an adaptive `lqi`)."""
+        return STATE_NAMES
 
     def reset(self, rng: np.random.Generator) -> None:
         """Empty the integral; nothing is drawn.

@@ -29,7 +29,8 @@ comes from ``estimate.swing_rate_radps``: the pass-through estimator finite-diff
 it, a Kalman filter estimates it (``[estimator] kind`` swaps one for the other).
 
 Everything is built from the nominal ``[model]`` parameters (`ControllerContext.model`),
-never from the true plant.
+never from the true plant; with ``adaptive = true`` from the model the estimator
+identified (`slungload.controllers.adaptation`).
 """
 
 from __future__ import annotations

@@ -655,8 +655,8 @@ def _with_off_rows(base: Mapping[str, Any], entries: list[tuple[ControllerSpec, 
         label = spec.label + OFF_SUFFIX
         if not (learns and off_row) or label in given:
             continue
-        off = ControllerSpec(label, spec.kind, {**spec.options, "learning": False}, oracle=spec.oracle, off_of=spec.label,
-                             estimator=spec.estimator)
+        off = ControllerSpec(label, spec.kind, {**spec.options, "learning": False}, oracle=spec.oracle,
+                             off_of=spec.label, estimator=spec.estimator)
         if getattr(_build(base, off), "learning", None) is not False:
             raise ConfigError(f"controller {spec.label!r} learns, but 'learning = false' does not turn it off: "
                               "give it off_row = false")

@@ -10,7 +10,9 @@ now, the MPC sees where the reference is going: it starts accelerating before th
 reference does and keeps the swing within its bound along the way. That preview, not
 a better model, is most of its tracking advantage on a known trajectory.
 
-Both formulations are built from the nominal ``[model]`` parameters, never the true plant.
+Both formulations are built from the nominal ``[model]`` parameters, never the true plant;
+the linear one with ``adaptive = true`` from the model the estimator identified,
+re-designed when it moves (`slungload.controllers.adaptation`).
 
 Options beyond the LQR's (`MPCOptions`): ``actuator_model`` appends the identified
 response of the flight controller to every axis that has one

@@ -258,7 +258,7 @@ class LinearMPC:
         self.solve_ns: list[int] = []
         self.relaxed_steps = 0
 
-    def continue_statistics(self, previous: "LinearMPC") -> None:
+    def continue_statistics(self, previous: LinearMPC) -> None:
         """Carry on the solve times and relaxed steps of `previous`, the optimiser this one
         replaces in the middle of an episode (an adaptive MPC's re-design).
 
