@@ -160,9 +160,10 @@ class ModelAdapter:
 
 class CertaintyEquivalence:
     """The adaptive part of a model-based kind, listed before `ControllerBase` among its
-    bases: the kind implements `design` (build everything that depends on the model) and
-    calls `start_design` in its ``__init__``, `adapt` at the start of its law and, if it
-    commands the vehicle's acceleration, `thrust_compensated` on its result. `reset`
+    bases: the kind implements `design` (build everything that depends on the model),
+    sets `nominal_state_names` unless it has no state, and calls `start_design` in its
+    ``__init__``, `adapt` at the start of its law and, if it commands the vehicle's
+    acceleration, `thrust_compensated` on its result. `reset`
     returns to the nominal design. A kind with ``adaptive = false`` has no adapter: it
     designs once from the nominal model and `adapt` and `thrust_compensated` do nothing.
 
@@ -174,6 +175,15 @@ class CertaintyEquivalence:
 
     model: PlantParams
     adapter: ModelAdapter | None
+    nominal_state_names: tuple[str, ...] | None = ()
+    """The kind's `state_names` when it does not adapt (None: not declared, e.g. `mpc`)."""
+
+    @property
+    def state_names(self) -> tuple[str, ...] | None:
+        """`nominal_state_names`; None when the kind adapts: its design follows
+        ``Estimate.identified``, which a state vector read back by `set_state` and the
+        python-control form's estimate inputs do not carry (`slungload.interop` refuses it)."""
+        return self.nominal_state_names if self.adapter is None else None
 
     def start_design(self, options: AdaptationOptions) -> None:
         """Keep an adapter if `options` ask for it, and design from the nominal model.
@@ -248,22 +258,6 @@ class CertaintyEquivalence:
             The command (3,) m/s^2 to send.
         """
         return command_mps2 if self.adapter is None else self.adapter.compensated(command_mps2)
-
-    def adaptive_state_names(self, names: tuple[str, ...]) -> tuple[str, ...] | None:
-        """The kind's `names` when it does not adapt; None when it does: its design follows
-        ``Estimate.identified``, which a state vector read back by `set_state` and the
-        python-control form's estimate inputs do not carry (`slungload.interop` refuses it).
-
-        Parameters
-        ----------
-        names : tuple of str
-            The state names of the kind without adaptation.
-
-        Returns
-        -------
-        tuple of str or None
-        """
-        return names if self.adapter is None else None
 
 
 def wants_identification(options: Any) -> bool:

@@ -94,12 +94,12 @@ class GeometricOptions(Checked):
         Cable attitude loop (1/s^2, 1/s), > 0.
     cable_feedforward : bool
         Include ``F_ff`` and the ``q_c_dot`` term of ``e_q_dot``.
-    max_accel_mps2 : float
-        Bound on each command entry (m/s^2), > 0.
     adaptation : AdaptationOptions
         ``adaptive`` (masses and cable length from the identified model, default false),
         ``adapt_tolerance_m``, ``adapt_tolerance_kg``; keys flat beside the gains
         (`slungload.controllers.adaptation`).
+    max_accel_mps2 : float
+        Bound on each command entry (m/s^2), > 0.
     """
 
     kp_load: Annotated[float, positive()] = 4.0
@@ -107,8 +107,8 @@ class GeometricOptions(Checked):
     kp_cable: Annotated[float, positive()] = 64.0
     kd_cable: Annotated[float, positive()] = 16.0
     cable_feedforward: bool = True
-    max_accel_mps2: Annotated[float, positive()] = 15.0
     adaptation: AdaptationOptions = AdaptationOptions()
+    max_accel_mps2: Annotated[float, positive()] = 15.0
 
     @property
     def command_limit_mps2(self) -> float:
@@ -188,14 +188,9 @@ class GeometricController(CertaintyEquivalence, ControllerBase):
 
     def __init__(self, model: PlantParams, control_dt_s: float, options: GeometricOptions = GeometricOptions()) -> None:
         super().__init__(model, control_dt_s, options)
+        self.start_design(options.adaptation)
         # The cable feedforward differentiates the reference acceleration at t, t + h, t + 2h.
         self.reference_preview_steps = 2 if options.cable_feedforward else 0
-        self.start_design(options.adaptation)
-
-    @property
-    def state_names(self) -> tuple[str, ...] | None:
-        """``()`` (no state); None when adaptive (`CertaintyEquivalence.adaptive_state_names`)."""
-        return self.adaptive_state_names(())
 
     def design(self, model: PlantParams) -> None:
         """The paper's gains and masses of `model` (module docstring).
@@ -203,7 +198,7 @@ class GeometricController(CertaintyEquivalence, ControllerBase):
         Parameters
         ----------
         model : PlantParams
-            The nominal or the identified model.
+            The masses and cable length to take.
         """
         options = self.options
         self._total_mass_kg = model.total_mass_kg

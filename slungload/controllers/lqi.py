@@ -163,15 +163,11 @@ class LQIController(CertaintyEquivalence, IntegralState, ControllerBase):
 
     name = "lqi"
     reference_preview_steps = 1
+    nominal_state_names = STATE_NAMES
 
     def __init__(self, model: PlantParams, control_dt_s: float, options: LQIOptions = LQIOptions()) -> None:
         super().__init__(model, control_dt_s, options)
         self.start_design(options.lqr.adaptation)
-
-    @property
-    def state_names(self) -> tuple[str, ...] | None:
-        """The integral's `STATE_NAMES`; None when adaptive (`CertaintyEquivalence.adaptive_state_names`)."""
-        return self.adaptive_state_names(STATE_NAMES)
 
     def design(self, model: PlantParams) -> None:
         """Solve the four DAREs of `model` (the LQR's and the augmented ones) and build the
@@ -180,7 +176,7 @@ class LQIController(CertaintyEquivalence, IntegralState, ControllerBase):
         Parameters
         ----------
         model : PlantParams
-            The nominal or the identified model.
+            The model of the LQR and of its integral augmentation.
         """
         options = self.options
         self.horizontal, self.vertical = design_axes(model, self.control_dt_s, options.lqr)

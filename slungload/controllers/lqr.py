@@ -357,18 +357,13 @@ class LQRController(CertaintyEquivalence, ControllerBase):
         super().__init__(model, control_dt_s, options)
         self.start_design(options.adaptation)
 
-    @property
-    def state_names(self) -> tuple[str, ...] | None:
-        """``()`` (no state); None when adaptive (`CertaintyEquivalence.adaptive_state_names`)."""
-        return self.adaptive_state_names(())
-
     def design(self, model: PlantParams) -> None:
         """Solve the two DAREs of `model` (`design_axes`).
 
         Parameters
         ----------
         model : PlantParams
-            The nominal or the identified model.
+            What to design from: ``[model]`` or the identified model.
         """
         self.horizontal, self.vertical = design_axes(model, self.control_dt_s, self.options)
         self._k_xy = self.horizontal.K[0]

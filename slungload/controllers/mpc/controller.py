@@ -91,6 +91,7 @@ class MPCController(CertaintyEquivalence, ControllerBase):
     """
 
     name = "mpc"
+    nominal_state_names = None  # a solver's warm start and an observer: no declared vector
 
     def __init__(self, model: PlantParams, control_dt_s: float, options: MPCOptions = MPCOptions()) -> None:
         super().__init__(model, control_dt_s, options)
@@ -121,7 +122,7 @@ class MPCController(CertaintyEquivalence, ControllerBase):
         Parameters
         ----------
         model : PlantParams
-            The nominal or the identified model.
+            The model to predict with (nominal or identified).
         """
         options = self.options
         lqr_options = options.lqr if self.adapter is None else dataclasses.replace(options.lqr,
