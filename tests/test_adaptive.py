@@ -226,3 +226,16 @@ def test_figure_eight_under_cable_error_comes_within_1_5x_of_the_oracle(kind, ca
     assert not adaptive["diverged"]
     assert adaptive["rms_error_after_settle_m"] <= 1.5 * oracle["rms_error_after_settle_m"]
     assert adaptive["rms_error_after_settle_m"] < plain["rms_error_after_settle_m"]
+
+
+# LQR to the bit; the MPC to round-off (its QPs, solved in another CasADi Function than
+# the oracle's, differ by up to 3e-13 m/s^2).
+@pytest.mark.parametrize("kind, atol", [("lqr", 0.0), ("mpc", 1e-9)])
+def test_with_a_perfect_identification_from_the_first_step_it_flies_as_the_oracle(kind, atol):
+    oracle = headline_scenario(FIGURE8, 0.4, kind=kind, oracle=True).replace(duration_s=6.0)
+    told = headline_scenario(FIGURE8, 0.4).replace(duration_s=6.0)
+    adaptive = run_episode(told, controller=adaptive_controller(kind, told), estimator=oracle_identifier(told))
+    flown = run_episode(oracle, estimator=PassThroughEstimator())
+    assert adaptive.controller.redesigns == 1
+    for column in ("cmd_x", "cmd_y", "cmd_z", "load_z"):
+        np.testing.assert_allclose(adaptive.trace[column], flown.trace[column], rtol=0.0, atol=atol)
