@@ -156,6 +156,23 @@ def test_a_heavier_identified_load_asks_for_the_thrust_it_needs():
     assert command[2] > 0.5
 
 
+def test_an_identification_outside_the_known_ranges_is_projected_onto_them_before_a_design():
+    # A light load's identified mass dips below zero in the figure eight's start-up transient
+    # (measured in the headline); the design takes the range's end, never a negative mass.
+    adapter = ModelAdapter(HUMMINGBIRD, AdaptationOptions(adaptive=True, cable_length_range_m=(0.3, 1.2),
+                                                          load_mass_range_kg=(0.005, 0.5)))
+    assert adapter.update(identified(0.1, -0.004))
+    assert (adapter.model.cable_length_m, adapter.model.load_mass_kg) == (0.3, 0.005)
+    assert adapter.update(identified(7.0, 3.0))
+    assert (adapter.model.cable_length_m, adapter.model.load_mass_kg) == (1.2, 0.5)
+    assert not adapter.update(identified(9.0, 4.0))  # still the ends: no re-design
+
+
+def test_a_range_whose_ends_are_out_of_order_is_refused():
+    with pytest.raises(ValueError, match=r"load_mass_range_kg must be \(low, high\) with low < high, got \[0\.5, 0\.1\]"):
+        AdaptationOptions(load_mass_range_kg=(0.5, 0.1))
+
+
 def test_a_non_finite_identification_is_refused():
     adapter = ModelAdapter(HUMMINGBIRD, AdaptationOptions(adaptive=True))
     with pytest.raises(ValueError, match=r"estimate\.identified is not finite"):

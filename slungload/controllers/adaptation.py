@@ -30,6 +30,13 @@ condensed QPs and a new CasADi step function with its three QP solvers (19 ms); 
 a lift error of at most ``adapt_tolerance_m`` and a vertical force error of at most
 ``adapt_tolerance_kg g``; with the defaults (2 mm, 1 g) that is 2 mm and, against the
 LQR's vertical gain, under 1 mm of height. `reset` returns to the nominal design.
+
+Projection: before it is designed from, each identified value is clipped to the range the
+designer knows it lies in (``cable_length_range_m``, ``load_mass_range_kg``), the
+parameter projection of adaptive control (Ioannou and Sun, "Robust Adaptive Control",
+1996, Sec. 4.4.2). A filter's estimate may leave the physical set in a transient (a light
+load's identified mass dips below zero while the figure eight starts at full speed), and a
+design from a negative mass or cable has no meaning.
 """
 
 from __future__ import annotations
@@ -70,11 +77,27 @@ class AdaptationOptions(Checked):
     adapt_tolerance_kg : float
         Re-design when the identified load mass moves by more than this (kg), > 0.
         Default 0.001 kg: at most 9.8 mN of vertical force error.
+    cable_length_range_m : tuple of 2 float
+        ``(low, high)``, m: the identified cable length is clipped to it before a design
+        (projection, module docstring). Default (0.05, 5.0).
+    load_mass_range_kg : tuple of 2 float
+        ``(low, high)``, kg: the identified load mass is clipped to it. Default (0.001, 5.0).
     """
 
     adaptive: bool = False
     adapt_tolerance_m: Annotated[float, positive()] = 0.002
     adapt_tolerance_kg: Annotated[float, positive()] = 0.001
+    cable_length_range_m: Annotated[tuple[float, float], positive()] = (0.05, 5.0)
+    load_mass_range_kg: Annotated[tuple[float, float], positive()] = (0.001, 5.0)
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        # Relation: each range is (low, high) with low < high.
+        for name in ("cable_length_range_m", "load_mass_range_kg"):
+            low, high = getattr(self, name)
+            if not low < high:
+                raise ValueError(f"{type(self).__name__}.{name} must be (low, high) with low < high, "
+                                 f"got {list(getattr(self, name))!r}")
 
 
 class ModelAdapter:
@@ -108,7 +131,8 @@ class ModelAdapter:
         self.redesigns = 0
 
     def update(self, identified: IdentifiedModel | None) -> bool:
-        """Move the design model to `identified` when it left the dead band.
+        """Move the design model to `identified` (projected onto the options' ranges) when it
+        left the dead band.
 
         Parameters
         ----------
@@ -126,6 +150,8 @@ class ModelAdapter:
         if not (math.isfinite(length) and math.isfinite(mass)):
             raise ValueError(f"estimate.identified is not finite: cable_length_m = {length!r}, "
                              f"load_mass_kg = {mass!r}")
+        length = min(max(length, self.options.cable_length_range_m[0]), self.options.cable_length_range_m[1])
+        mass = min(max(mass, self.options.load_mass_range_kg[0]), self.options.load_mass_range_kg[1])
         if (abs(length - self.model.cable_length_m) <= self.options.adapt_tolerance_m
                 and abs(mass - self.model.load_mass_kg) <= self.options.adapt_tolerance_kg):
             return False
