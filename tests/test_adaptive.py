@@ -169,7 +169,8 @@ def test_an_identification_outside_the_known_ranges_is_projected_onto_them_befor
 
 
 def test_a_range_whose_ends_are_out_of_order_is_refused():
-    with pytest.raises(ValueError, match=r"load_mass_range_kg must be \(low, high\) with low < high, got \[0\.5, 0\.1\]"):
+    message = r"load_mass_range_kg must be \(low, high\) with low < high, got \[0\.5, 0\.1\]"
+    with pytest.raises(ValueError, match=message):
         AdaptationOptions(load_mass_range_kg=(0.5, 0.1))
 
 
