@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 
 from slungload.controllers import CONTROLLERS, Controller, ControllerContext
+from slungload.controllers.adaptation import CertaintyEquivalence
 from slungload.estimate import Estimate
 from slungload.estimation import PassThroughEstimator
 from slungload.reference import Reference
@@ -219,10 +220,12 @@ def redesign_times_us(entry: Entry, repeats: int) -> np.ndarray:
     """
     scenario, controller = identified_flight(entry, QUICK_SECONDS)
     models = (scenario.model.replace(cable_length_m=IDENTIFIED_CABLE_M), scenario.model)
+    if not isinstance(controller, CertaintyEquivalence):
+        raise TypeError(f"{entry!r} is not an adaptive kind: it has no design to time")
     times = []
     for k in range(repeats):
         started = time.perf_counter_ns()
-        controller.design(models[k % 2])  # type: ignore[attr-defined]
+        controller.design(models[k % 2])
         times.append(time.perf_counter_ns() - started)
     return np.asarray(times, dtype=float) / 1e3
 

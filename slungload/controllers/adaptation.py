@@ -257,7 +257,7 @@ class CertaintyEquivalence:
             Passed on.
         """
         self.restart_design()
-        super().reset(rng)  # type: ignore[misc]
+        super().reset(rng)  # type: ignore[misc]  # a mixin: the kind's Controller base, next in its MRO, has reset
 
     def adapt(self, estimate: Estimate) -> None:
         """Re-design when ``estimate.identified`` left the dead band of the design.
