@@ -397,9 +397,9 @@ class EKFEstimator(RecursiveFilterEstimator):
         if z.size == 0:
             return
         position_rows = z.size - (2 if present(observation.swing_rad) is not None else 0)
+        # A restart widens P only; the readings, h(x) and H stand as they are.
         if position_rows and self._jumped(z[:position_rows] - h[:position_rows], H[:position_rows], R[:position_rows]):
             self._restart()
-            z, h, H, R = self._readings(observation, ekf.x)
         ekf.update(z.reshape(-1, 1), lambda _x: H, lambda _x: h.reshape(-1, 1), R=np.diag(R))
         # The Joseph form keeps P symmetric only to rounding; the next products assume symmetry.
         ekf.P = 0.5 * (ekf.P + ekf.P.T)
