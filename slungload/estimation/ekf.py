@@ -1,16 +1,23 @@
 """`kind = "ekf"`: a load-aware extended Kalman filter (filterpy) that identifies the cable
 length and the load mass online.
 
-State (14, `STATE_LAYOUT`): the vehicle's position ``p_Q`` (3, m) and velocity ``v_Q``
+State (18, `STATE_LAYOUT`): the vehicle's position ``p_Q`` (3, m) and velocity ``v_Q``
 (3, m/s), both swing angles ``s`` (2, rad) and their rates (2, rad/s), the cable length
-``L`` (m), a vertical force bias ``b_z`` (N) on vehicle and load together and horizontal
-force biases ``b_x, b_y`` (N, wind) on the vehicle.
+``L`` (m), a vertical force bias ``b_z`` (N) on vehicle and load together, horizontal
+force biases ``b_x, b_y`` (N, wind) on the vehicle, and the horizontal part ``b3_h`` of
+the thrust axis with its rate (2, 2; 1/s).
 
 Process model: the vehicle and point-mass load of docs/conventions.md, "Plant dynamics",
-in swing angles: the flight controller's thrust ``F = m_v (a_cmd + g e3)`` after its tilt
-and collective limits (attitude taken to follow at
-once, as kind "ukf" does), plus ``(b_x, b_y, 0)``; the nominal quadratic drag of vehicle
-and load in still air; the model's masses; ``L`` from the state. The flight controller is
+in swing angles. The flight controller asks for the thrust ``F = m_v (a_cmd + g e3)``
+after its tilt and collective limits (`slungload.plant.flight_control_terms`, steps
+1-2); its attitude loop turns the thrust axis towards ``F / |F|`` as the second-order
+lag its gains are designed for (the model's ``attitude_bandwidth_radps`` ``w`` and
+``attitude_damping`` ``zeta``): ``b3_h'' = w^2 (F_h / |F| - b3_h) - 2 zeta w b3_h'``;
+the rotors give the collective ``F . b3`` along ``b3`` (step 3). Without that lag (about
+``2 zeta / w``, 60 ms) the estimate trails the agile figure eight (docs/conventions.md,
+"The load-aware estimator"). To the thrust add ``(b_x, b_y, 0)`` and the nominal
+quadratic drag of vehicle and load in still air; the model's masses; ``L`` from the
+state. The flight controller is
 calibrated with the take-off mass, so a load heavier than the model's ``m_L0`` is a
 vertical force deficit: in hover ``b_z = -(m_L - m_L0) g``, and the filter reports the
 load mass ``m_L0 - b_z / g`` (variance ``var(b_z) / g^2``); a thrust error looks the same.
@@ -18,8 +25,8 @@ load mass ``m_L0 - b_z / g`` (variance ``var(b_z) / g^2``); a thrust error looks
 mass does: the swing equation has no gravity in it, so neither feels it, and the swing
 readings do not argue against the bias (a force on the vehicle alone would change the
 pendulum, and on the figure eight the swing would pin the bias near zero). The bias
-enters no horizontal equation, so errors of the horizontal model (the attitude loop's
-lag, which the model leaves out) do not leak into the mass. One RK4 step over the
+enters no horizontal equation, so errors of the horizontal model do not leak into the
+mass. One RK4 step over the
 time since the last observation; its Jacobian (the EKF's ``F``) comes from CasADi's
 automatic differentiation of the same expression, exact to round-off. ``L`` and the
 biases are random walks.
@@ -33,7 +40,7 @@ floored at ``min_measurement_std``. The vehicle velocity reading is not used.
 Why an extended rather than an unscented filter: over one 20 ms step the model is close
 to linear, and the measurement is bilinear in ``L`` and the swing, so linearising at the
 estimate loses nothing measurable, while the exact Jacobian costs one compiled call per
-step; the unscented filter would need 29 sigma points through RK4 for 14 states.
+step; the unscented filter would need 37 sigma points through RK4 for 18 states.
 
 A cable-length event (`slungload.plant.apply_event`) moves the vehicle by the length
 change at once, which no random walk explains. When the normalised innovation squared of
@@ -67,12 +74,17 @@ STATE_LAYOUT = (
     "quad_x_m", "quad_y_m", "quad_z_m", "quad_vx_mps", "quad_vy_mps", "quad_vz_mps",
     "swing_x_rad", "swing_y_rad", "swing_rate_x_radps", "swing_rate_y_radps",
     "cable_length_m", "force_bias_z_N", "force_bias_x_N", "force_bias_y_N",
+    "thrust_axis_x", "thrust_axis_y", "thrust_axis_rate_x_ps", "thrust_axis_rate_y_ps",
 )
 """The EKF's state entries, in order (units in the suffix)."""
 
 _N = len(STATE_LAYOUT)
 _POS, _VEL, _SWING, _RATE = slice(0, 3), slice(3, 6), slice(6, 8), slice(8, 10)
 _L, _BZ, _BIAS = 10, 11, slice(12, 14)
+_AXIS, _AXIS_RATE = slice(14, 16), slice(16, 18)
+_INITIAL_AXIS_STD, _INITIAL_AXIS_RATE_STD_PS = 0.01, 0.1
+"""Std of the level, still thrust axis the filter starts from (about 0.6 deg and 6 deg/s):
+a flight starts in hover."""
 _SPEED_FLOOR = 1e-6
 """m/s added in quadrature to a speed inside the drag, so that its derivative at rest is finite."""
 
@@ -120,9 +132,14 @@ class EKFOptions(Checked):
     within 2.5-5.5 % of the truth from 10 to 14 s, ``1e-3`` within 1.2-5.8 % (wider on
     the light load). The cable's ``1e-6 m^2/s`` is not tuned but set: with 2 mm position
     noise it gives the length a time constant of about 0.4 s and a steady std well under
-    a millimetre. The vehicle's acceleration PSD is ten times kind "kalman"'s, since the
-    attitude loop's lag, which the model leaves out, is an acceleration error; the
-    swing's is kind "kalman"'s. ``restart_nis = 200`` for up to 6 readings is beyond any
+    a millimetre. The vehicle's acceleration PSD is ten times kind "kalman"'s and the
+    swing's is kind "kalman"'s. With the attitude loop in the model they were checked
+    again (adaptive LQR, rms error after settle, the two cables on seeds 100-102): on
+    the figure eight 10.3-16.6 mm, against 10.2-17.4 mm at an acceleration PSD of 0.03
+    and 9.9-16.3 mm at 0.3 (with a swing PSD of 0.03), and 10.0-16.6 mm for the LQR
+    told the true model on finite-difference rates; on the line 1.2-1.8 mm, 1.1-1.4 and
+    1.5-2.0 mm, and 1.4-1.6 mm. Neither neighbour wins on both, so they stand.
+    ``restart_nis = 200`` for up to 6 readings is beyond any
     chance reading (the 1e-9 quantile of chi-square with 6 degrees of freedom is about
     53) and far below what a 0.1 m jump of the vehicle gives under millimetre noise; on
     those seeds a cable change from 0.62 to 0.45 or 0.8 m was re-identified (within 2 %)
@@ -193,7 +210,13 @@ def _derivative(x: ca.SX, a_cmd: ca.SX, model: PlantParams) -> ca.SX:
     v, s, w, length = x[_VEL], x[_SWING], x[_RATE], x[_L]
     m_q, m_l, g = model.quad_mass_kg, model.load_mass_kg, model.gravity_mps2
     q, dq = _cable(s, w)
-    u = _thrust(a_cmd, model) + ca.vertcat(x[12], x[13], 0) + _drag(model.quad_drag_coeff_kgpm, v)
+    asked = _thrust(a_cmd, model)
+    axis_h = x[_AXIS]
+    # The floor keeps the root differentiable should an estimate stray to a horizontal axis.
+    axis = ca.vertcat(axis_h, ca.sqrt(ca.fmax(1 - ca.dot(axis_h, axis_h), 1e-6)))
+    u = ca.dot(asked, axis) * axis + ca.vertcat(x[12], x[13], 0) + _drag(model.quad_drag_coeff_kgpm, v)
+    w_a, zeta = model.attitude_bandwidth_radps, model.attitude_damping
+    axis_accel = w_a * w_a * (asked[:2] / ca.norm_2(asked) - axis_h) - 2 * zeta * w_a * x[_AXIS_RATE]
     f_load = _drag(model.load_drag_coeff_kgpm, v + length * dq)
     speed2 = ca.dot(dq, dq)
     q_f_load = ca.dot(q, f_load)
@@ -208,7 +231,7 @@ def _derivative(x: ca.SX, a_cmd: ca.SX, model: PlantParams) -> ca.SX:
         d = q[i] * q[i] + q[2] * q[2]
         rates.append((q[i] * qdd[2] - q[2] * qdd[i]) / d
                      - (q[i] * dq[2] - q[2] * dq[i]) * 2 * (q[i] * dq[i] + q[2] * dq[2]) / (d * d))
-    return ca.vertcat(v, a_quad, w, ca.vertcat(*rates), ca.SX.zeros(4))
+    return ca.vertcat(v, a_quad, w, ca.vertcat(*rates), ca.SX.zeros(4), x[_AXIS_RATE], axis_accel)
 
 
 @functools.lru_cache(maxsize=16)
@@ -331,6 +354,7 @@ class EKFEstimator(RecursiveFilterEstimator):
         std[_RATE] = o.initial_swing_rate_std_radps
         std[_L], std[_BZ], std[_BIAS] = (o.initial_cable_length_std_m, o.initial_vertical_force_bias_std_N,
                                          o.initial_force_bias_std_N)
+        std[_AXIS], std[_AXIS_RATE] = _INITIAL_AXIS_STD, _INITIAL_AXIS_RATE_STD_PS
         return np.diag(np.where(self._estimated(), std, 0.0) ** 2)
 
     def process_noise(self, dt_s: float) -> np.ndarray:
