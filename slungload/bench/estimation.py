@@ -3,7 +3,7 @@
 Each kind filters the same 1,000 seeded noisy observations of a load swinging on a 0.62 m
 cable (the load position consistent with the swing); the figures are the median and the
 mean over them. Kind "kalman" runs three filterpy KalmanFilters (x, y, z); kind "ukf" one
-8-state filterpy UnscentedKalmanFilter (17 sigma points) plus z; kind "ekf" one 14-state
+8-state filterpy UnscentedKalmanFilter (17 sigma points) plus z; kind "ekf" one 18-state
 filterpy ExtendedKalmanFilter whose step and Jacobians are CasADi Functions.
 """
 
