@@ -17,7 +17,7 @@ import warnings
 from collections.abc import Callable, Iterable, Mapping
 from typing import Annotated, Any, TypeVar
 
-from slungload.constraints import FieldError, at_least, check_value, declared_fields
+from slungload.constraints import FieldError, OptionsTable, at_least, check_value, constraint_of, declared_fields
 from slungload.errors import ConfigError
 
 __all__ = [
@@ -157,6 +157,18 @@ def _nested(hint: Any) -> type | None:
     return hint if isinstance(hint, type) and dataclasses.is_dataclass(hint) else None
 
 
+def _subtable(hint: Any) -> type | None:
+    """The dataclass a field given as a sub-table holds (`slungload.constraints.options_table`), or None."""
+    constraint = constraint_of(hint)
+    return constraint.options if isinstance(constraint, OptionsTable) else None
+
+
+def _hint_at(cls: type, path: tuple[str, ...]) -> Any:
+    for name in path[:-1]:
+        cls = typing.cast(type, _nested(declared_fields(cls)[name]))
+    return declared_fields(cls)[path[-1]]
+
+
 def table_keys(cls: type) -> dict[str, tuple[str, ...]]:
     """The keys a table of the dataclass `cls` takes, each with the field path it sets.
 
@@ -214,7 +226,9 @@ def from_mapping(cls: type[T], options: Mapping[str, Any], table: str) -> T:
     """An instance of the dataclass `cls` from `options`, checked against its fields.
 
     Nested options take their keys flat (`table_keys`) and start from the nesting
-    field's default (``MPCOptions.lqr`` keeps its 6 m/s^2 bound unless given). Unknown
+    field's default (``MPCOptions.lqr`` keeps its 6 m/s^2 bound unless given); a field
+    declared with `slungload.constraints.options_table` takes a sub-table, built here,
+    whose errors name ``[table.key] ...``. Unknown
     keys (`unknown_key`), values a field's declared type or constraint refuses and
     relations the dataclass refuses all raise a one-line `ConfigError` naming
     ``[table] key`` (`table_error`).
@@ -235,11 +249,15 @@ def from_mapping(cls: type[T], options: Mapping[str, Any], table: str) -> T:
         The options, with every key not given at its default.
     """
     keys = table_keys(cls)
-    for key in options:
+    values: dict[tuple[str, ...], Any] = {}
+    for key, value in options.items():
         if key not in keys:
             raise unknown_key(table, key, keys)
+        inner = _subtable(_hint_at(cls, keys[key]))
+        values[keys[key]] = (from_mapping(inner, value, f"{table}.{key}")
+                             if inner is not None and isinstance(value, Mapping) else value)
     try:
-        return _build(cls, {keys[key]: value for key, value in options.items()}, None)
+        return _build(cls, values, None)
     except ValueError as exc:
         raise table_error(table, exc) from None
 
@@ -259,13 +277,16 @@ def to_table(options: Any, kind_of: Callable[[Any], str] | None = None) -> dict[
     Returns
     -------
     dict
-        Every key `table_keys` gives, at its value (lists for tuples; None left out).
+        Every key `table_keys` gives, at its value (lists for tuples; None left out; a
+        sub-table field as the table of its options).
     """
     out: dict[str, Any] = {}
     for name, hint in declared_fields(type(options)).items():
         value = getattr(options, name)
         if _nested(hint) is not None:
             out.update(to_table(value, kind_of))
+        elif _subtable(hint) is not None:
+            out[name] = to_table(value, kind_of)
         elif dataclasses.is_dataclass(value) and not isinstance(value, type):
             if kind_of is None:
                 raise TypeError(f"{type(options).__name__}.{name} holds options of a kind; give kind_of")

@@ -8,7 +8,7 @@ stays in the class's own ``__post_init__``, after ``super().__post_init__()``.
 
 Types: ``bool`` (true or false), ``int`` (an integer, not a bool), ``float`` (a finite
 real number, stored as float), ``str``, ``tuple[float, float, float]`` (a list of that many numbers,
-stored as a tuple), ``tuple[float, ...]`` / ``tuple[int, ...]`` (a list of any length),
+stored as a tuple), ``tuple[float, ...]`` / ``tuple[int, ...]`` / ``tuple[str, ...]`` (a list of any length),
 ``X | None`` (None, or an ``X``), a dataclass type (an instance of it) and ``Any`` (only
 the constraint is checked). The constraint of a list applies to every entry.
 """
@@ -28,6 +28,7 @@ __all__ = [
     "Constraint",
     "Checked",
     "FieldError",
+    "OptionsTable",
     "at_least",
     "between",
     "check_value",
@@ -35,6 +36,7 @@ __all__ = [
     "declared_fields",
     "nonnegative",
     "one_of",
+    "options_table",
     "positive",
     "requirement_of_type",
     "within",
@@ -55,6 +57,27 @@ class Constraint:
 
     requirement: str
     test: Callable[[Any], bool]
+
+
+@dataclass(frozen=True)
+class OptionsTable(Constraint):
+    """The constraint of an ``Any`` field holding options of one dataclass that a table
+    gives as a sub-table of its own (``observation = {preview = true}``), not flat beside
+    the table's other keys (`options_table`).
+
+    Parameters
+    ----------
+    options : type
+        The dataclass the sub-table builds.
+    """
+
+    options: type = object
+
+
+def options_table(cls: type) -> OptionsTable:
+    """The field holds a `cls` instance, given in a table as a sub-table of `cls`'s keys
+    (`slungload.config.from_mapping` builds it, `slungload.config.to_table` writes it)."""
+    return OptionsTable(f"be a table of {cls.__name__} keys", lambda v: isinstance(v, cls), cls)
 
 
 def _number_text(x: float) -> str:
@@ -158,7 +181,7 @@ def requirement_of_type(hint: Any) -> str:
         return "be a string"
     if typing.get_origin(hint) is tuple:
         args = typing.get_args(hint)
-        noun = "integers" if args and args[0] is int else "numbers"
+        noun = {int: "integers", str: "strings"}.get(args[0] if args else float, "numbers")
         if len(args) == 2 and args[1] is Ellipsis:
             return f"be a list of {noun}"
         return f"be a list of {len(args)} {noun}"

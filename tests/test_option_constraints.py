@@ -14,7 +14,7 @@ import warnings
 import pytest
 
 from slungload.config import table_keys
-from slungload.constraints import FieldError, check_value, constraint_of, declared_fields
+from slungload.constraints import FieldError, OptionsTable, check_value, constraint_of, declared_fields
 from slungload.controllers import CONTROLLERS, ControllerKind
 from slungload.errors import ConfigError
 from slungload.estimation import ESTIMATORS, EstimatorKind
@@ -47,6 +47,9 @@ def _scenario_with(table, key, value):
         data["trajectory"] = {"kind": table.split(":")[1], key: value}
     elif table == "events #1":
         data["events"] = [{"t_s": 1.0, "cable_length_m": 0.5, key: value}]
+    elif table.startswith("controller:") and "." in table:  # a sub-table, e.g. controller:policy.observation
+        kind, sub = table.split(":")[1].split(".")
+        data["controller"] = {"kind": kind, sub: {key: value}}
     elif table.startswith(("controller:", "estimator:")):
         part, kind = table.split(":")
         data[part] = {"kind": kind, key: value}
@@ -62,6 +65,10 @@ def _cases():
         factory = CONTROLLERS.factory(kind)
         if isinstance(factory, ControllerKind):
             cases += [("controller", f"controller:{kind}", k, h) for k, h in _leaf_fields(factory.options)]
+            for key, hint in _leaf_fields(factory.options):
+                sub = constraint_of(hint)
+                if isinstance(sub, OptionsTable):  # a sub-table's keys, named [controller.key] in messages
+                    cases += [(f"controller.{key}", f"controller:{kind}.{key}", k, h) for k, h in _leaf_fields(sub.options)]
     for kind in ESTIMATORS.kinds():
         factory = ESTIMATORS.factory(kind)
         if isinstance(factory, EstimatorKind):
@@ -106,13 +113,14 @@ def test_every_options_type_and_scenario_table_is_enumerated():
     tables = {c[0] for c in CASES}
     assert {"controller", "estimator", "trajectory", "plant", "model", "noise", "wind", "events #1"} <= tables
     shipped = {"controller:" + k for k in ("pd", "pid", "lqr", "lqi", "mpc", "geometric", "lspi", "policy")}
-    assert shipped | {"estimator:kalman", "estimator:ukf"} <= {c[1] for c in CASES}
+    assert shipped | {"estimator:kalman", "estimator:ukf", "controller:policy.observation"} <= {c[1] for c in CASES}
     assert sum(constraint_of(c[3]) is not None for c in CASES) > 100
 
 
 # A base controller's options are given as a kind and its own table, which the tracker and
-# policy parsers read before any field sees them (tests/test_lspi_options.py, tests/test_policy.py).
-TYPED = [c for c in CASES if c[2] != "base"]
+# policy parsers read before any field sees them (tests/test_lspi_options.py, tests/test_policy.py);
+# a sub-table's keys are cases of their own, and a table given for it is read as one.
+TYPED = [c for c in CASES if c[2] != "base" and not isinstance(constraint_of(c[3]), OptionsTable)]
 
 
 @pytest.mark.parametrize("where, spec, key, hint", TYPED, ids=[f"{c[1]}.{c[2]}" for c in TYPED])
@@ -141,7 +149,15 @@ def test_a_value_out_of_its_declared_range_is_one_line_naming_table_key_and_valu
 def test_every_declared_range_is_fed_a_value_it_refuses():
     # base options take a whole options object, which a scenario table cannot misspell as a number
     untested = [f"{c[1]}.{c[2]}" for c in CASES if constraint_of(c[3]) is not None and _out_of_range(c[3]) is None]
-    assert untested == ["controller:lspi.base", "controller:policy.base"]
+    assert untested == ["controller:lspi.base", "controller:policy.base", "controller:policy.observation"]
+
+
+def test_a_sub_table_given_as_a_value_is_one_line():
+    with pytest.raises(ConfigError) as info:
+        scenario_from_dict(_scenario_with("controller:policy", "observation", 3))
+    assert str(info.value) == "[controller] observation must be a table of ObservationOptions keys, got 3"
+    with pytest.raises(ConfigError, match=r"^\[controller.observation\] unknown key 'previw' .*did you mean 'preview'\?$"):
+        scenario_from_dict(_scenario_with("controller:policy", "observation", {"previw": True}))
 
 
 def test_the_top_level_keys_are_checked_by_their_declarations():

@@ -1,13 +1,17 @@
 """`kind = "policy"`: a controller from a Python callable, such as a policy trained elsewhere.
 
-The callable maps an observation vector (`observation_vector`, the layout of
-`OBSERVATION_NAMES`) to an action, as an agent does in the Gymnasium environment
+The callable maps an observation vector (`slungload.controllers.observation`: by default
+the layout of `OBSERVATION_NAMES`, with ``observation = {...}`` a reference preview, the
+load-error integral and the identified model beside it) to an action, as an agent does in
+the Gymnasium environment
 `slungload.envs.SlungLoadEnv`, which flies this same controller with the agent's action in
 place of the callable: a policy trained there runs in a study with the same observation
 and the same action mapping. The action is either the world-frame acceleration command
 (no base) or a bounded residual added to a base controller's command (``base = "pd"``
 or any other kind); `PolicyOptions` holds both mappings and their bounds
-(docs/conventions.md, "Policies and the Gymnasium environment").
+(docs/conventions.md, "Policies and the Gymnasium environment"). The callable is a Python
+function (``function = ...``) or a trained network's weights file (``weights = "file.npz"``,
+`slungload.controllers.mlp`), which needs NumPy alone.
 """
 
 from __future__ import annotations
@@ -16,7 +20,6 @@ import dataclasses
 import hashlib
 import importlib
 import importlib.util
-import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -25,7 +28,7 @@ from typing import Annotated, Any
 import numpy as np
 
 from slungload.config import from_mapping
-from slungload.constraints import Checked, Constraint, positive
+from slungload.constraints import Checked, Constraint, options_table, positive
 from slungload.controllers.base import Controller, ControllerBase
 from slungload.controllers.registry import (
     ControllerKind,
@@ -36,59 +39,28 @@ from slungload.controllers.registry import (
     controller_kinds,
     register_controller,
 )
+from slungload.controllers.mlp import MLPPolicy, load_mlp_policy
+from slungload.controllers.observation import (
+    OBSERVATION_BOUNDS,
+    OBSERVATION_NAMES,
+    ObservationOptions,
+    PolicyObservation,
+    observation_vector,
+)
 from slungload.errors import ConfigError
 from slungload.estimate import Estimate
 from slungload.plant.params import PlantParams
 from slungload.reference import Reference, ReferenceSample
+from slungload.trajectories import Hover
 
 __all__ = ["OBSERVATION_BOUNDS", "OBSERVATION_NAMES", "Policy", "PolicyController", "PolicyOptions", "load_policy",
-           "observation_vector", "policy_options", "probe_observation", "resolve_function_path", "zero_policy"]
+           "observation_vector", "policy_options", "probe_observation", "resolve_function_path",
+           "resolve_weights_path", "zero_policy"]
 
 Policy = Callable[[np.ndarray], Any]
-"""``act(observation) -> action``: an observation vector (`OBSERVATION_NAMES`) to an action (3,)."""
-
-OBSERVATION_NAMES = (
-    "quad_x_m", "quad_y_m", "quad_z_m", "quad_vx_mps", "quad_vy_mps", "quad_vz_mps",
-    "load_x_m", "load_y_m", "load_z_m", "load_vx_mps", "load_vy_mps", "load_vz_mps",
-    "swing_x_rad", "swing_y_rad", "swing_rate_x_radps", "swing_rate_y_radps",
-    "ref_x_m", "ref_y_m", "ref_z_m", "ref_vx_mps", "ref_vy_mps", "ref_vz_mps",
-    "ref_ax_mps2", "ref_ay_mps2", "ref_az_mps2",
-)
-"""The observation's entries in order: the estimate's vehicle and load positions and
-velocities, swing angles and rates (world frame, SI; docs/conventions.md "Frames and
-units"), then the load reference's position, velocity and acceleration at the same time."""
-
-_POSITION_M, _VELOCITY_MPS, _SWING_RAD, _SWING_RATE_RADPS, _ACCEL_MPS2 = 1000.0, 1000.0, math.pi, 1000.0, 1000.0
-OBSERVATION_BOUNDS = np.array(
-    [_POSITION_M] * 3 + [_VELOCITY_MPS] * 3 + [_POSITION_M] * 3 + [_VELOCITY_MPS] * 3 + [_SWING_RAD] * 2
-    + [_SWING_RATE_RADPS] * 2 + [_POSITION_M] * 3 + [_VELOCITY_MPS] * 3 + [_ACCEL_MPS2] * 3
-)
-"""Each observation entry lies in ``[-b, b]`` (its unit that of its name): far beyond
-anything a flight reaches before it diverges (the load leaves a 100 m box, the swing
-exceeds 80 deg), so that the bounds are finite, as Gymnasium's checker asks; an entry
-beyond its bound (a diverging flight, a wild filter) is clipped to it."""
-
-
-def observation_vector(estimate: Estimate, sample: ReferenceSample) -> np.ndarray:
-    """The observation a policy acts on.
-
-    Parameters
-    ----------
-    estimate : Estimate
-        The estimator's output.
-    sample : ReferenceSample
-        The load reference at the estimate's time.
-
-    Returns
-    -------
-    numpy.ndarray
-        The (25,) entries of `OBSERVATION_NAMES` (SI), clipped to `OBSERVATION_BOUNDS`.
-    """
-    values = np.concatenate((estimate.quad_position_m, estimate.quad_velocity_mps, estimate.load_position_m,
-                             estimate.load_velocity_mps, estimate.swing_rad, estimate.swing_rate_radps,
-                             sample.pos, sample.vel, sample.acc)).astype(float)
-    return np.clip(values, -OBSERVATION_BOUNDS, OBSERVATION_BOUNDS)
-
+"""``act(observation) -> action``: an observation vector (`PolicyObservation.names`) to an
+action (3,), a function of the observation alone (a trained network is): the controller's
+state is its base's and its observation's."""
 
 def zero_policy(observation: np.ndarray) -> np.ndarray:
     """The action zero whatever the observation: the base's command alone, or (without a
@@ -109,6 +81,7 @@ def zero_policy(observation: np.ndarray) -> np.ndarray:
 
 _ZERO_POLICY = f"{__name__}:zero_policy"
 _FUNCTION_SPEC = Constraint("be 'module:function' or 'path/to/file.py:function'", lambda v: ":" in v)
+_WEIGHTS_SPEC = Constraint("name a .npz file", lambda v: v.endswith(".npz"))
 
 
 @dataclass(frozen=True)
@@ -120,6 +93,14 @@ class PolicyOptions(Checked):
     ``"path/to/file.py:function"`` (a file, relative to the working directory; in a
     study, to the study file's folder when it is there); ``function`` may be a dotted
     attribute path (``"module:agent.act"``). Default: `zero_policy`.
+
+    ``weights``: None, or a trained MLP's ``.npz`` file (`slungload.controllers.mlp`; a
+    relative path found as ``function``'s file is) to act with in place of ``function``.
+    Its observation layout and action box must be this controller's.
+
+    ``observation``: what the policy observes (`ObservationOptions`; in a scenario a
+    sub-table ``observation = {preview = true, ...}``); default the 25 entries of
+    `OBSERVATION_NAMES`.
 
     ``base``: None (the action is the world-frame acceleration command, bounded by
     ``max_accel_mps2`` per axis) or another kind's options, e.g. ``PDOptions()`` (the
@@ -145,6 +126,15 @@ class PolicyOptions(Checked):
     max_accel_mps2: Annotated[float, positive()] = 15.0
     residual_limit_mps2: Annotated[float, positive()] = 1.0
     normalize_action: bool = True
+    weights: Annotated[str | None, _WEIGHTS_SPEC] = None
+    observation: Annotated[Any, options_table(ObservationOptions)] = ObservationOptions()
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        # Relation: one source of actions.
+        if self.weights is not None and self.function != _ZERO_POLICY:
+            raise ValueError(f"give function or weights, not both (function = {self.function!r}, "
+                             f"weights = {self.weights!r})")
 
     @property
     def command_limit_mps2(self) -> float:
@@ -200,6 +190,28 @@ def resolve_function_path(spec: str, folder: str | Path) -> str:
     return spec
 
 
+def resolve_weights_path(path: str, folder: str | Path) -> str:
+    """A relative weights file that exists in `folder` named by its full path (as
+    `resolve_function_path` does for a policy file).
+
+    Parameters
+    ----------
+    path : str
+        The ``weights`` option.
+    folder : str or pathlib.Path
+        Where a relative file is looked for.
+
+    Returns
+    -------
+    str
+        The full path, or `path` unchanged (absolute, or not in `folder`).
+    """
+    candidate = Path(folder) / path
+    if not Path(path).expanduser().is_absolute() and candidate.is_file():
+        return str(candidate.resolve())
+    return path
+
+
 def load_policy(spec: str) -> Policy:
     """The callable a policy spec names.
 
@@ -253,9 +265,15 @@ class PolicyController(ControllerBase):
     model : the nominal plant (``[model]``), for a model-based base.
     control_dt_s : the control step (s), for the base.
     options : a `PolicyOptions`.
-    policy : the callable to act with; default: the one ``options.function`` names, checked
-        once on a hover observation (`probe_observation`) so that a wrong output fails
-        when the controller is built.
+    policy : the callable to act with; default: the network ``options.weights`` holds, or the
+        function ``options.function`` names, checked once on a hover observation
+        (`probe_observation`) so that a wrong output fails when the controller is built.
+
+    Attributes
+    ----------
+    observation : PolicyObservation
+        What the policy observes (``options.observation``); the Gymnasium environment reads
+        its observation from it.
     """
 
     name = "policy"
@@ -266,15 +284,20 @@ class PolicyController(ControllerBase):
         self.base: Controller | None = None
         if options.base is not None:
             self.base = controller_kind_of(options.base)[1].controller(model, control_dt_s, options.base)
+        self.observation = PolicyObservation(options.observation, model, self.control_dt_s)
         self._scale = options.action_bound_mps2 if options.normalize_action else 1.0
         self.action_limit = 1.0 if options.normalize_action else options.action_bound_mps2
         """Each axis of the action lies in ``[-action_limit, action_limit]`` (1, or m/s^2)."""
         self.action_mps2 = np.zeros(3)
         """The last action in m/s^2 (the residual with a base, else the command), after clipping."""
         if policy is None:
-            self._source = f"policy {options.function!r}"
-            self.policy = load_policy(options.function)
-            observation = probe_observation(model)
+            if options.weights is not None:
+                self._source = f"weights file {options.weights!r}"
+                self.policy: Policy = self._network(options.weights)
+            else:
+                self._source = f"policy {options.function!r}"
+                self.policy = load_policy(options.function)
+            observation = probe_observation(model, self.observation)
             try:
                 action = self.policy(observation)
             except Exception as exc:  # noqa: BLE001 -- the user's code failing is a one-line bad input
@@ -288,9 +311,68 @@ class PolicyController(ControllerBase):
             self._source = "the action"
             self.policy = policy
 
+    def _network(self, path: str) -> MLPPolicy:
+        """The MLP of weights file `path`, refused in one line unless it takes this
+        controller's observation and acts in its action box."""
+        try:
+            network = load_mlp_policy(path)
+        except ValueError as exc:
+            raise ConfigError(f"[controller] weights: {exc}") from None
+        where = f"[controller] weights file {path!r}"
+        names, trained = self.observation.names, network.observation_names
+        if len(trained) != len(names):
+            raise ConfigError(f"{where} takes {len(trained)} observation entries (weight_0 has shape "
+                              f"{network.layers[0][0].shape}), the observation options give {len(names)}")
+        for i, (mine, theirs) in enumerate(zip(names, trained, strict=True)):
+            if mine != theirs:
+                raise ConfigError(f"{where} was trained on observation entry {i} {theirs!r}, this "
+                                  f"observation's is {mine!r}")
+        box = np.full(3, self.action_limit)
+        if network.action_low.shape != (3,) or not (np.array_equal(network.action_low, -box)
+                                                   and np.array_equal(network.action_high, box)):
+            raise ConfigError(f"{where} acts in the box {network.action_low.tolist()} to "
+                              f"{network.action_high.tolist()}, this controller's is {(-box).tolist()} to "
+                              f"{box.tolist()} (normalize_action, residual_limit_mps2, max_accel_mps2)")
+        return network
+
+    @property
+    def state_names(self) -> tuple[str, ...] | None:
+        """The base's state names (none without a base) then the observation's
+        (`PolicyObservation.state_names`); None when the base declares none."""
+        base = () if self.base is None else self.base.state_names
+        return None if base is None else tuple(base) + self.observation.state_names
+
+    def get_state(self) -> np.ndarray:
+        """The base's state then the observation's (`state_names`)."""
+        if self.state_names is None:
+            raise self._undeclared_state()
+        base = np.zeros(0) if self.base is None else np.asarray(self.base.get_state(), dtype=float)
+        return np.concatenate((base, self.observation.get_state()))
+
+    def set_state(self, state: np.ndarray) -> None:
+        """Replace the base's state and the observation's by `state` (laid out as `get_state`).
+
+        Raises
+        ------
+        ValueError
+            When `state` has another number of entries than `state_names`.
+        """
+        names = self.state_names
+        if names is None:
+            raise self._undeclared_state()
+        values = np.asarray(state, dtype=float).reshape(-1)
+        if values.shape != (len(names),):
+            raise ValueError(f"{self._part_label()} has {len(names)} state entries, got {values.size} numbers")
+        split = len(names) - len(self.observation.state_names)
+        if self.base is not None:
+            self.base.set_state(values[:split])
+        self.observation.set_state(values[split:])
+
     def reset(self, rng: np.random.Generator) -> None:
-        """New episode: the base (if any) draws from `rng`; the policy is the caller's."""
+        """New episode: the observation's integral empties, the base (if any) draws from
+        `rng`; the policy is the caller's."""
         self.action_mps2 = np.zeros(3)
+        self.observation.reset()
         if self.base is not None:
             self.base.reset(rng)
 
@@ -306,16 +388,19 @@ class PolicyController(ControllerBase):
         return a
 
     def unclipped_command(self, t: float, estimate: Estimate, reference: Reference) -> np.ndarray:
-        """The policy's action on the observation of `estimate`, clipped to its box and mapped
-        to m/s^2, plus the base's command if there is one (`ControllerBase.unclipped_command`).
+        """The policy's action on the observation of `estimate` at `t`, clipped to its box and
+        mapped to m/s^2, plus the base's command if there is one
+        (`ControllerBase.unclipped_command`); then the observation integrates this step's
+        load error (`PolicyObservation.advance`).
 
         Raises
         ------
         ValueError
             For an action that is not 3 finite numbers.
         """
-        action = self.policy(observation_vector(estimate, reference.sample(t)))
+        action = self.policy(self.observation.vector(t, estimate, reference))
         self.action_mps2 = np.clip(self._checked(action), -self.action_limit, self.action_limit) * self._scale
+        self.observation.advance(t, estimate, reference)
         if self.base is None:
             return self.action_mps2
         return np.asarray(self.base.act(t, estimate, reference), dtype=float) + self.action_mps2
@@ -325,7 +410,7 @@ class PolicyController(ControllerBase):
         return self.base.stats() if self.base is not None else {}
 
 
-def probe_observation(model: PlantParams) -> np.ndarray:
+def probe_observation(model: PlantParams, observation: PolicyObservation | None = None) -> np.ndarray:
     """The observation of a hover at rest: load at (0, 0, 1) m on its reference, the
     vehicle a cable length above, nothing moving.
 
@@ -333,16 +418,20 @@ def probe_observation(model: PlantParams) -> np.ndarray:
     ----------
     model : PlantParams
         Gives the cable length.
+    observation : PolicyObservation, optional
+        The layout (and state) to observe with; default the 25 entries of `OBSERVATION_NAMES`.
 
     Returns
     -------
     numpy.ndarray
-        The observation (25,).
+        The observation (``observation.names``; (25,) by default).
     """
     load = np.array([0.0, 0.0, 1.0])
     estimate = Estimate(0.0, load + [0.0, 0.0, model.cable_length_m], np.zeros(3), load, np.zeros(3), np.zeros(2),
                         np.zeros(2), np.full((2, 2), np.nan))
-    return observation_vector(estimate, ReferenceSample(load, np.zeros(3), np.zeros(3)))
+    if observation is None:
+        return observation_vector(estimate, ReferenceSample(load, np.zeros(3), np.zeros(3)))
+    return observation.vector(0.0, estimate, Hover(position=(0.0, 0.0, 1.0)))
 
 
 def policy_options(table: Mapping[str, Any], where: str = "controller") -> PolicyOptions:

@@ -24,7 +24,8 @@ from slungload.closed_loop import ClosedLoop
 from slungload.config import from_mapping
 from slungload.constraints import Checked, nonnegative
 from slungload.controllers.lspi import LSPITrackerOptions, tracking_reward
-from slungload.controllers.policy import OBSERVATION_BOUNDS, PolicyController, observation_vector, policy_options
+from slungload.controllers.observation import ObservationOptions, check_identification
+from slungload.controllers.policy import PolicyController, policy_options
 from slungload.errors import ConfigError
 from slungload.estimate import Estimate
 from slungload.studies.scenario import Scenario, load_scenario, scenario_from_dict
@@ -80,13 +81,17 @@ class SlungLoadEnv(gym.Env[np.ndarray, np.ndarray]):
         True: draw the ``[plant]`` values of the scenario's ``[randomize]`` table (if any)
         per episode; false: fly ``[plant]`` as given; a table ``{key: [low, high]}`` in
         place of the scenario's.
+    observation : dict or ObservationOptions, optional
+        What the agent observes (`slungload.controllers.observation.ObservationOptions`,
+        the keys of a policy's ``observation`` table); default the 25 entries.
 
     Notes
     -----
-    Observation: the (25,) vector of `slungload.controllers.policy.OBSERVATION_NAMES`
-    (the estimate and the reference at the same time) in a float64 Box of
-    `slungload.controllers.policy.OBSERVATION_BOUNDS`. ``terminated`` when the plant
-    diverges (the observation then repeats the last one), ``truncated`` after
+    Observation: the vector of the controller's `PolicyObservation` (``names``; by default
+    the (25,) `slungload.controllers.observation.OBSERVATION_NAMES`, the estimate and the
+    reference at the same time), in a float64 Box of its ``bounds``: the one a
+    ``kind = "policy"`` controller with the same observation options builds in a study.
+    ``terminated`` when the plant diverges (the observation then repeats the last one), ``truncated`` after
     ``duration_s``. ``info`` at `reset`: ``seed`` (the episode's) and ``plant`` (the values
     drawn); at `step`: ``trace`` (the step's trace row, `slungload.closed_loop.TRACE_COLUMNS`)
     and ``reward_axes`` (x, y, z), and on the last step ``metrics`` (``metrics.json``).
@@ -105,7 +110,8 @@ class SlungLoadEnv(gym.Env[np.ndarray, np.ndarray]):
                  error_weight: float = RewardOptions.error_weight, swing_weight: float = RewardOptions.swing_weight,
                  action_weight: float = RewardOptions.action_weight,
                  divergence_penalty: float = RewardOptions.divergence_penalty,
-                 randomize: bool | Mapping[str, Any] = True) -> None:
+                 randomize: bool | Mapping[str, Any] = True,
+                 observation: Mapping[str, Any] | ObservationOptions | None = None) -> None:
         if render_mode is not None:
             raise ConfigError(f"[env] render_mode: SlungLoadEnv does not render, got {render_mode!r}")
         self.render_mode = render_mode
@@ -120,29 +126,33 @@ class SlungLoadEnv(gym.Env[np.ndarray, np.ndarray]):
             base_options = self.scenario.controller_table() if base == self.scenario.controller_kind else {}
         self.options = policy_options({"base": base, "base_options": dict(base_options) if base != "none" else {},
                                        "max_accel_mps2": max_accel_mps2, "residual_limit_mps2": residual_limit_mps2,
-                                       "normalize_action": normalize_action}, "env")
+                                       "normalize_action": normalize_action,
+                                       "observation": ObservationOptions() if observation is None else observation},
+                                      "env")
         self.reward_options = from_mapping(RewardOptions, {
             "error_weight": error_weight, "swing_weight": swing_weight, "action_weight": action_weight,
             "divergence_penalty": divergence_penalty}, "env")
         s = self.scenario
         self.reference = s.reference()
         self.estimator = s.build_estimator()
+        check_identification(self.options.observation, tuple(self.estimator.identifies), "env", s.estimator_kind)
         self.controller = PolicyController(s.model, s.control_dt_s, self.options, policy=self._agent_action)
         limit = self.controller.action_limit
         self.action_space = spaces.Box(-limit, limit, shape=(3,), dtype=np.float64)
-        self.observation_space = spaces.Box(-OBSERVATION_BOUNDS, OBSERVATION_BOUNDS, dtype=np.float64)
+        bounds = self.controller.observation.bounds
+        self.observation_space = spaces.Box(-bounds, bounds, dtype=np.float64)
         self.loop: ClosedLoop | None = None
         """The episode's closed loop (None before the first `reset`)."""
         self._action = np.zeros(3)
         self._estimate: Estimate | None = None
-        self._observation = np.zeros(len(OBSERVATION_BOUNDS))
+        self._observation = np.zeros(len(bounds))
 
     def _agent_action(self, observation: np.ndarray) -> np.ndarray:
         return self._action
 
     def _observe(self) -> np.ndarray:
         assert self.loop is not None and self._estimate is not None
-        self._observation = observation_vector(self._estimate, self.reference.sample(self.loop.plant.t))
+        self._observation = self.controller.observation.vector(self.loop.plant.t, self._estimate, self.reference)
         return self._observation.copy()
 
     def reset(self, *, seed: int | None = None,
@@ -159,7 +169,7 @@ class SlungLoadEnv(gym.Env[np.ndarray, np.ndarray]):
         Returns
         -------
         tuple
-            The first observation (25,) and ``info`` (``seed``, ``plant``).
+            The first observation and ``info`` (``seed``, ``plant``).
         """
         super().reset(seed=seed)
         episode_seed = int(seed) if seed is not None else int(self.np_random.integers(2**31))

@@ -20,6 +20,8 @@ from slungload.config import SCHEMA, check_schema, did_you_mean, from_mapping, t
 from slungload.constraints import Checked, FieldError, at_least, check_value, nonnegative, positive, within
 from slungload.controllers import CONTROLLERS, Controller, ControllerContext, controller_kind_of
 from slungload.controllers.adaptation import wants_identification
+from slungload.controllers.observation import check_identification
+from slungload.controllers.policy import PolicyOptions
 from slungload.errors import ConfigError
 from slungload.estimation import ESTIMATORS, Estimator, EstimatorContext, EstimatorKind
 from slungload.plant import PRESETS, DivergenceLimits, Plant, PlantEvent, PlantParams, SensorNoise, WindParams
@@ -150,6 +152,9 @@ class Scenario:
         if wants_identification(self.controller_options) and not self._estimator_identifies():
             raise ConfigError(f"[controller] adaptive = true needs an estimator that identifies the model, but "
                               f"[estimator] kind {self.estimator_kind!r} identifies nothing (Estimator.identifies)")
+        if isinstance(self.controller_options, PolicyOptions) and self.controller_options.observation.identified:
+            check_identification(self.controller_options.observation, self._estimator_identifies(), "controller",
+                                 self.estimator_kind)
 
     def _estimator_identifies(self) -> tuple[str, ...]:
         """What ``[estimator]``'s kind identifies, read from its class when it is a

@@ -31,7 +31,7 @@ import numpy as np
 
 from slungload.config import check_schema, unknown_key
 from slungload.controllers import controller_kinds
-from slungload.controllers.policy import resolve_function_path
+from slungload.controllers.policy import resolve_function_path, resolve_weights_path
 from slungload.errors import ConfigError
 from slungload.studies.results_store import run_folder
 from slungload.studies.scenario import Scenario, scenario_from_dict, scenario_path, set_dotted
@@ -724,6 +724,8 @@ def _parse_controllers(raw: Any, base_dir: Path) -> list[tuple[ControllerSpec, b
             raise ConfigError(f"controllers #{i + 1}: label {label!r} is used twice (give a table a distinct label)")
         if kind == "policy" and isinstance(options.get("function"), str):
             options["function"] = resolve_function_path(options["function"], base_dir)
+        if kind == "policy" and isinstance(options.get("weights"), str):
+            options["weights"] = resolve_weights_path(options["weights"], base_dir)
         specs.append((ControllerSpec(label=label, kind=kind, options=options, oracle=flags["oracle"],
                                      estimator=estimator), flags["off_row"]))
     return specs
