@@ -68,7 +68,8 @@ def _cases():
             for key, hint in _leaf_fields(factory.options):
                 sub = constraint_of(hint)
                 if isinstance(sub, OptionsTable):  # a sub-table's keys, named [controller.key] in messages
-                    cases += [(f"controller.{key}", f"controller:{kind}.{key}", k, h) for k, h in _leaf_fields(sub.options)]
+                    cases += [(f"controller.{key}", f"controller:{kind}.{key}", k, h)
+                              for k, h in _leaf_fields(sub.options)]
     for kind in ESTIMATORS.kinds():
         factory = ESTIMATORS.factory(kind)
         if isinstance(factory, EstimatorKind):
@@ -156,7 +157,8 @@ def test_a_sub_table_given_as_a_value_is_one_line():
     with pytest.raises(ConfigError) as info:
         scenario_from_dict(_scenario_with("controller:policy", "observation", 3))
     assert str(info.value) == "[controller] observation must be a table of ObservationOptions keys, got 3"
-    with pytest.raises(ConfigError, match=r"^\[controller.observation\] unknown key 'previw' .*did you mean 'preview'\?$"):
+    with pytest.raises(ConfigError,
+                       match=r"^\[controller.observation\] unknown key 'previw' .*did you mean 'preview'\?$"):
         scenario_from_dict(_scenario_with("controller:policy", "observation", {"previw": True}))
 
 

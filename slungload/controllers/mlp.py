@@ -28,8 +28,9 @@ Keys: ``format`` (``"slungload-mlp-policy"``), ``version`` (1), ``layers`` (L),
 from __future__ import annotations
 
 import zipfile
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -39,7 +40,7 @@ FORMAT = "slungload-mlp-policy"
 """The ``format`` entry of a weights file."""
 _VERSION = 1
 
-ACTIVATIONS = {"tanh": np.tanh, "relu": lambda x: np.maximum(x, 0.0)}
+ACTIVATIONS: dict[str, Callable[[np.ndarray], np.ndarray]] = {"tanh": np.tanh, "relu": lambda x: np.maximum(x, 0.0)}
 """The hidden layers' activations a file may name."""
 OUTPUTS = ("clip", "tanh")
 """How the last layer's output becomes the action (module docstring)."""
@@ -116,7 +117,8 @@ class MLPPolicy:
                 if value.shape != (n,):
                     raise ValueError(f"{name} has shape {value.shape}, expected ({n},) for the observation")
             if np.any(self.obs_var < 0):
-                raise ValueError(f"obs_var must be >= 0, got {self.obs_var.min()!r} at entry {int(self.obs_var.argmin())}")
+                raise ValueError(f"obs_var must be >= 0, got {float(self.obs_var.min())!r} at entry "
+                                 f"{int(self.obs_var.argmin())}")
         if not (np.isfinite(obs_epsilon) and obs_epsilon >= 0):
             raise ValueError(f"obs_epsilon must be a finite number >= 0, got {obs_epsilon!r}")
         if obs_clip is not None and not (np.isfinite(obs_clip) and obs_clip > 0):
@@ -162,7 +164,7 @@ def _finite(name: str, value: object) -> np.ndarray:
         raise ValueError(f"{name} must be an array of numbers, got {type(value).__name__}") from None
     if not np.all(np.isfinite(a)):
         where = np.argwhere(~np.isfinite(a))[0].tolist()
-        raise ValueError(f"{name} holds a non-finite value {a[tuple(where)]!r} at index {where}")
+        raise ValueError(f"{name} holds a non-finite value {float(a[tuple(where)])!r} at index {where}")
     return a
 
 
@@ -192,7 +194,7 @@ def save_mlp_policy(path: str | Path, layers: Sequence[tuple[np.ndarray, np.ndar
     policy = MLPPolicy(layers, activation=activation, observation_names=observation_names, action_low=action_low,
                        action_high=action_high, output=output, obs_mean=obs_mean, obs_var=obs_var,
                        obs_epsilon=obs_epsilon, obs_clip=obs_clip)
-    arrays: dict[str, np.ndarray] = {
+    arrays: dict[str, Any] = {
         "format": np.array(FORMAT), "version": np.array(_VERSION), "layers": np.array(len(policy.layers)),
         "activation": np.array(activation), "output": np.array(output), "action_low": policy.action_low,
         "action_high": policy.action_high, "observation_names": np.array(policy.observation_names, dtype=str)}
@@ -230,12 +232,12 @@ def load_mlp_policy(path: str | Path) -> MLPPolicy:
     where = f"weights file {str(path)!r}"
     if not Path(path).is_file():
         raise ValueError(f"{where}: no such file")
+    if not zipfile.is_zipfile(path):
+        raise ValueError(f"{where} is not a .npz archive (not a zip file)")
     try:
         data = np.load(path, allow_pickle=False)
     except (OSError, ValueError, zipfile.BadZipFile, EOFError) as exc:
         raise ValueError(f"{where} is not a .npz of plain arrays: {type(exc).__name__}: {exc}") from None
-    if not isinstance(data, np.lib.npyio.NpzFile):
-        raise ValueError(f"{where} is not a .npz archive (it holds one array)")
     try:
         with data:
             arrays = {key: data[key] for key in data.files}

@@ -226,7 +226,8 @@ class PolicyObservation:
         """The load-error integral ``xi`` (3,) m s (zeros without it)."""
         picks = [i for i, q in enumerate(PREVIEW_QUANTITIES) if q in self._quantities]
         self._columns = np.array([3 * i + j for i in picks for j in range(3)], dtype=int)
-        self._preview_slice = slice(len(OBSERVATION_NAMES), len(OBSERVATION_NAMES) + 3 * len(picks) * len(self._offsets))
+        head = len(OBSERVATION_NAMES)
+        self._preview_slice = slice(head, head + 3 * len(picks) * len(self._offsets))
         self._preview_memo: dict[int, np.ndarray] = {}
         self._preview_reference: Reference | None = None
 

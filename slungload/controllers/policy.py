@@ -30,6 +30,14 @@ import numpy as np
 from slungload.config import from_mapping
 from slungload.constraints import Checked, Constraint, options_table, positive
 from slungload.controllers.base import Controller, ControllerBase
+from slungload.controllers.mlp import MLPPolicy, load_mlp_policy
+from slungload.controllers.observation import (
+    OBSERVATION_BOUNDS,
+    OBSERVATION_NAMES,
+    ObservationOptions,
+    PolicyObservation,
+    observation_vector,
+)
 from slungload.controllers.registry import (
     ControllerKind,
     base_from_table,
@@ -38,14 +46,6 @@ from slungload.controllers.registry import (
     controller_kind_of,
     controller_kinds,
     register_controller,
-)
-from slungload.controllers.mlp import MLPPolicy, load_mlp_policy
-from slungload.controllers.observation import (
-    OBSERVATION_BOUNDS,
-    OBSERVATION_NAMES,
-    ObservationOptions,
-    PolicyObservation,
-    observation_vector,
 )
 from slungload.errors import ConfigError
 from slungload.estimate import Estimate
@@ -82,6 +82,7 @@ def zero_policy(observation: np.ndarray) -> np.ndarray:
 _ZERO_POLICY = f"{__name__}:zero_policy"
 _FUNCTION_SPEC = Constraint("be 'module:function' or 'path/to/file.py:function'", lambda v: ":" in v)
 _WEIGHTS_SPEC = Constraint("name a .npz file", lambda v: v.endswith(".npz"))
+_DEFAULT_OBSERVATION = ObservationOptions()
 
 
 @dataclass(frozen=True)
@@ -127,7 +128,7 @@ class PolicyOptions(Checked):
     residual_limit_mps2: Annotated[float, positive()] = 1.0
     normalize_action: bool = True
     weights: Annotated[str | None, _WEIGHTS_SPEC] = None
-    observation: Annotated[Any, options_table(ObservationOptions)] = ObservationOptions()
+    observation: Annotated[Any, options_table(ObservationOptions)] = _DEFAULT_OBSERVATION
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -317,7 +318,7 @@ class PolicyController(ControllerBase):
         try:
             network = load_mlp_policy(path)
         except ValueError as exc:
-            raise ConfigError(f"[controller] weights: {exc}") from None
+            raise ConfigError(f"[controller] {exc}") from None
         where = f"[controller] weights file {path!r}"
         names, trained = self.observation.names, network.observation_names
         if len(trained) != len(names):
