@@ -23,6 +23,7 @@ from slungload.studies import load_scenario, run_episode
 from slungload.studies.executor import run_study
 from slungload.studies.results_store import read_rows
 from slungload.studies.study import load_study
+from slungload.testing import check_controller
 
 BOX = (-np.ones(3), np.ones(3))
 PD_BOX = (np.full(3, -15.0), np.full(3, 15.0))
@@ -279,6 +280,16 @@ def test_a_network_on_the_levelled_observation_flies(tmp_path):
                                             "observation": {"preview": True, "load_error_integral": True}})
     result = run_episode(scenario, seed=2, controller=controller)
     assert not result.metrics["diverged"] and np.any(controller.action_mps2 != 0.0)
+
+
+def test_a_weights_policy_keeps_the_controller_contract(tmp_path):
+    options = {"preview": True, "preview_steps": 3, "load_error_integral": True}
+    names = PolicyObservation(ObservationOptions(**options), HUMMINGBIRD, 0.02).names
+    layers = _random_layers(np.random.default_rng(6), [len(names), 8, 3])
+    path = save_mlp_policy(tmp_path / "p.npz", layers, activation="relu", observation_names=names,
+                           action_low=BOX[0], action_high=BOX[1], output="tanh")
+    check_controller(lambda: make_controller("policy", {"weights": str(path), "base": "lqi",
+                                                        "residual_limit_mps2": 0.2, "observation": options}))
 
 
 def test_function_and_weights_are_one_or_the_other():

@@ -132,6 +132,8 @@ def test_the_identified_entries_are_the_estimates_else_the_nominal_models():
     assert nominal.tolist() == [HUMMINGBIRD.cable_length_m, HUMMINGBIRD.load_mass_kg]
     seen = observation.vector(0.0, _estimate(identified=IdentifiedModel(0.71, 1e-4, 0.09, 1e-4)), FIGURE8)
     assert seen[-2:].tolist() == [0.71, 0.09]
+    with pytest.raises(ValueError, match=r"^estimate.identified is not finite: cable_length_m = nan"):
+        observation.vector(0.0, _estimate(identified=IdentifiedModel(float("nan"), 1e-4, 0.09, 1e-4)), FIGURE8)
 
 
 def test_identified_entries_need_an_estimator_that_identifies():
@@ -173,3 +175,21 @@ def test_the_env_observes_what_the_study_policy_observes():
     assert len(seen) == len(trained) == scenario.steps
     for a, b in zip(trained, seen, strict=True):
         np.testing.assert_array_equal(a, b)
+
+
+def test_in_flight_the_identified_entries_are_the_ekfs_identification():
+    scenario = load_scenario("line", {"duration_s": 1.0, "settle_s": 0.5, "estimator.kind": "ekf",
+                                      "plant.cable_length_m": 0.8})
+    seen = []
+
+    def recorded(observation):
+        seen.append(observation[-2:].copy())
+        return np.zeros(3)
+
+    options = make_controller("policy", {"base": "pd", "observation": {"identified": True}}).options
+    result = run_episode(scenario, seed=0, controller=PolicyController(scenario.model, scenario.control_dt_s,
+                                                                       options, policy=recorded))
+    seen = np.array(seen)
+    np.testing.assert_array_equal(seen[:, 0], result.trace["est_cable_length_m"])
+    np.testing.assert_array_equal(seen[:, 1], result.trace["est_load_mass_kg"])
+    assert abs(seen[-1, 0] - 0.8) < abs(seen[0, 0] - 0.8)  # it moves towards the true cable

@@ -1,6 +1,7 @@
 """Controllers behind one interface: PD baseline, online LSPI tracker, LQR and MPC, and the
 baselines PID and LQI (integral action) and geometric (Sreenath, Lee, Kumar, CDC 2013), and
-policies from Python callables (kind "policy").
+policies from Python callables or trained networks' weights files (kind "policy", its
+observation `ObservationOptions`, its network `MLPPolicy`).
 
 Every kind is built one way, ``Controller(model, control_dt_s, options)`` with the nominal
 `PlantParams`, the control period (s) and a frozen ``<Kind>Options``; a kind that builds
@@ -14,7 +15,9 @@ from slungload.controllers.geometric import GeometricController, GeometricOption
 from slungload.controllers.lqi import LQIController, LQIOptions
 from slungload.controllers.lqr import LQRController, LQROptions
 from slungload.controllers.lspi import LSPIAgent, LSPIAgentOptions, LSPITracker, LSPITrackerOptions
+from slungload.controllers.mlp import MLPPolicy, load_mlp_policy, save_mlp_policy
 from slungload.controllers.mpc import MPCController, MPCOptions
+from slungload.controllers.observation import ObservationOptions, PolicyObservation
 from slungload.controllers.pd import PDController, PDOptions
 from slungload.controllers.pid import PIDController, PIDOptions
 from slungload.controllers.policy import PolicyController, PolicyOptions
@@ -34,8 +37,8 @@ __all__ = [
     "Controller", "ControllerBase", "ControllerContext", "ControllerKind", "GeometricController", "GeometricOptions",
     "LQIController",
     "LQIOptions", "LQRController", "LQROptions", "LSPIAgent", "LSPIAgentOptions",
-    "LSPITracker", "LSPITrackerOptions", "MPCController", "MPCOptions",
-    "PDController", "PDOptions", "PIDController", "PIDOptions", "PolicyController", "PolicyOptions",
-    "check_controller_kind", "check_estimate", "controller_kind_of", "controller_kinds",
-    "make_controller", "register_controller",
+    "LSPITracker", "LSPITrackerOptions", "MLPPolicy", "MPCController", "MPCOptions", "ObservationOptions",
+    "PDController", "PDOptions", "PIDController", "PIDOptions", "PolicyController", "PolicyObservation",
+    "PolicyOptions", "check_controller_kind", "check_estimate", "controller_kind_of", "controller_kinds",
+    "load_mlp_policy", "make_controller", "register_controller", "save_mlp_policy",
 ]

@@ -31,7 +31,7 @@ from slungload.estimate import Estimate
 from slungload.plant.params import PlantParams
 from slungload.reference import Reference, ReferenceSample
 
-__all__ = ["INTEGRAL_NAMES", "OBSERVATION_BOUNDS", "OBSERVATION_NAMES", "ObservationOptions", "PolicyObservation",
+__all__ = ["IDENTIFIED_NAMES", "INTEGRAL_NAMES", "OBSERVATION_BOUNDS", "OBSERVATION_NAMES", "ObservationOptions", "PolicyObservation",
            "PREVIEW_QUANTITIES", "check_identification", "observation_vector"]
 
 OBSERVATION_NAMES = (
@@ -68,7 +68,8 @@ INTEGRAL_NAMES = ("load_error_integral_x_ms", "load_error_integral_y_ms", "load_
 _INTEGRAL_MS = 1000.0  # 10 m of error held for 100 s: beyond any flight that has not diverged
 
 IDENTIFIED_NAMES = ("identified_cable_length_m", "identified_load_mass_kg")
-_IDENTIFIED_BOUNDS = (1000.0, 1000.0)
+"""The identified model's entries: cable length (m), load mass (kg)."""
+_IDENTIFIED_BOUNDS = (1000.0, 1000.0)  # a finite Box for Gymnasium; no identification comes near it
 
 
 @dataclass(frozen=True)
@@ -255,7 +256,8 @@ class PolicyObservation:
             self.integral_ms = np.clip(values, -_INTEGRAL_MS, _INTEGRAL_MS)
 
     def vector(self, t: float, estimate: Estimate, reference: Reference) -> np.ndarray:
-        """The observation at `t` (`names`), clipped to `bounds`; changes no state.
+        """The observation at `t` (`names`), clipped to `bounds`; changes no state (the
+        preview's samples are kept for the next step, a function of their time alone).
 
         Parameters
         ----------
@@ -270,6 +272,11 @@ class PolicyObservation:
         -------
         numpy.ndarray
             ``(len(names),)``.
+
+        Raises
+        ------
+        ValueError
+            For identified entries that are not finite.
         """
         head = observation_vector(estimate, reference.sample(t))
         if len(self.names) == len(OBSERVATION_NAMES):
@@ -284,6 +291,9 @@ class PolicyObservation:
             identified = estimate.identified
             values = (self._nominal if identified is None
                       else (identified.cable_length_m, identified.load_mass_kg))
+            if not all(math.isfinite(v) for v in values):
+                raise ValueError(f"estimate.identified is not finite: cable_length_m = {values[0]!r}, "
+                                 f"load_mass_kg = {values[1]!r}")
             bound = self.bounds[-2:]
             parts.append(np.clip(np.array(values, dtype=float), -bound, bound))
         return np.concatenate(parts)

@@ -691,7 +691,8 @@ def _parse_base(data: Mapping[str, Any], base_dir: Path) -> dict[str, Any]:
 
 def _parse_controllers(raw: Any, base_dir: Path) -> list[tuple[ControllerSpec, bool]]:
     """The entries, each with its ``off_row`` flag (add the learning-off companion); a
-    policy's file found in the study file's folder `base_dir` is named by its full path."""
+    policy's file (``function``, ``weights``) found in the study file's folder `base_dir`
+    is named by its full path."""
     if not isinstance(raw, list) or not raw:
         raise ConfigError(f"controllers must be a non-empty list of kinds or tables, got {raw!r}")
     known = controller_kinds()
