@@ -31,8 +31,8 @@ from slungload.estimate import Estimate
 from slungload.plant.params import PlantParams
 from slungload.reference import Reference, ReferenceSample
 
-__all__ = ["IDENTIFIED_NAMES", "INTEGRAL_NAMES", "OBSERVATION_BOUNDS", "OBSERVATION_NAMES", "ObservationOptions", "PolicyObservation",
-           "PREVIEW_QUANTITIES", "check_identification", "observation_vector"]
+__all__ = ["IDENTIFIED_NAMES", "INTEGRAL_NAMES", "OBSERVATION_BOUNDS", "OBSERVATION_NAMES", "PREVIEW_QUANTITIES",
+           "ObservationOptions", "PolicyObservation", "check_identification", "observation_vector"]
 
 OBSERVATION_NAMES = (
     "quad_x_m", "quad_y_m", "quad_z_m", "quad_vx_mps", "quad_vy_mps", "quad_vz_mps",
