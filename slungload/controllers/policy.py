@@ -3,10 +3,9 @@
 The callable maps an observation vector (`slungload.controllers.observation`: by default
 the layout of `OBSERVATION_NAMES`, with ``observation = {...}`` a reference preview, the
 load-error integral and the identified model beside it) to an action, as an agent does in
-the Gymnasium environment
-`slungload.envs.SlungLoadEnv`, which flies this same controller with the agent's action in
-place of the callable: a policy trained there runs in a study with the same observation
-and the same action mapping. The action is either the world-frame acceleration command
+the Gymnasium environment `slungload.envs.SlungLoadEnv`, which flies this same controller
+with the agent's action in place of the callable: a policy trained there runs in a study
+with the same observation and the same action mapping. The action is either the world-frame acceleration command
 (no base) or a bounded residual added to a base controller's command (``base = "pd"``
 or any other kind); `PolicyOptions` holds both mappings and their bounds
 (docs/conventions.md, "Policies and the Gymnasium environment"). The callable is a Python
@@ -61,6 +60,7 @@ Policy = Callable[[np.ndarray], Any]
 """``act(observation) -> action``: an observation vector (`PolicyObservation.names`) to an
 action (3,), a function of the observation alone (a trained network is): the controller's
 state is its base's and its observation's."""
+
 
 def zero_policy(observation: np.ndarray) -> np.ndarray:
     """The action zero whatever the observation: the base's command alone, or (without a
