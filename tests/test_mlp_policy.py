@@ -300,14 +300,16 @@ def test_function_and_weights_are_one_or_the_other():
 
 
 def test_the_forward_pass_equals_stable_baselines3s_to_1e_6(tmp_path):
+    # PPO's deterministic action is action_net on mlp_extractor.policy_net, clipped to the box;
+    # SAC's is tanh of mu on latent_pi, mapped onto the box. The arrays alone are copied.
     sb3 = pytest.importorskip("stable_baselines3")
     torch = pytest.importorskip("torch")
     pytest.importorskip("gymnasium")
     from slungload.envs import SlungLoadEnv
 
     env = SlungLoadEnv(load_scenario("line", {"duration_s": 1.0}), base="pd")
-    for algorithm, activation in ((sb3.PPO, "tanh"), (sb3.SAC, "relu")):
-        model = algorithm("MlpPolicy", env, seed=0, device="cpu")
+    for algorithm, activation, extra in ((sb3.PPO, "tanh", {}), (sb3.SAC, "relu", {"buffer_size": 1000})):
+        model = algorithm("MlpPolicy", env, seed=0, device="cpu", **extra)
         policy = model.policy
         if algorithm is sb3.PPO:
             modules = list(policy.mlp_extractor.policy_net) + [policy.action_net]
