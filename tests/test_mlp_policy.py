@@ -105,7 +105,11 @@ def test_a_zero_residual_network_flies_its_base_exactly(tmp_path):
 STUDY = """
 name = "weights"
 seed = 3
-controllers = ["pd", {kind = "policy", label = "mlp-pd", weights = "pd.npz", normalize_action = false}]
+controllers = [
+    "pd",
+    {kind = "policy", label = "mlp-pd", weights = "pd.npz", normalize_action = false},
+    {kind = "policy", label = "levelled", base = "pd", observation = {preview = true, load_error_integral = true}},
+]
 seeds = 2
 
 [base]
@@ -137,19 +141,21 @@ def _weights_study(tmp_path):
 def _check_rows(out):
     rows = read_rows(out / "runs.csv")
     by = {(r["controller"], r["plant.cable_length_m"], r["seed"]): r for r in rows}
-    assert len(rows) == 8 and all(r["status"] == "ok" for r in rows)
+    assert len(rows) == 12 and all(r["status"] == "ok" for r in rows)
+    metric = "rms_error_after_settle_m"
     for (controller, cable, seed), row in by.items():
+        pd_row = by["pd", cable, seed]
         if controller == "mlp-pd":  # pd's law as a network: pd's numbers to rounding
-            pd_row = by["pd", cable, seed]
-            assert float(row["rms_error_after_settle_m"]) == pytest.approx(float(pd_row["rms_error_after_settle_m"]),
-                                                                           rel=1e-9)
+            assert float(row[metric]) == pytest.approx(float(pd_row[metric]), rel=1e-9)
+        if controller == "levelled":  # the zero residual on the levelled observation: pd exactly
+            assert row[metric] == pd_row[metric]
 
 
 def test_a_study_row_flies_a_weights_file_named_relative_to_the_study(tmp_path, monkeypatch):
     study = _weights_study(tmp_path)
     monkeypatch.chdir(tmp_path)  # not the study's folder: the file is found beside the study
     status = run_study(study, tmp_path / "out", progress=False)
-    assert status.ran == 8 and status.failed == 0
+    assert status.ran == 12 and status.failed == 0
     _check_rows(tmp_path / "out")
 
 
