@@ -229,8 +229,12 @@ class PolicyObservation:
         self._columns = np.array([3 * i + j for i in picks for j in range(3)], dtype=int)
         head = len(OBSERVATION_NAMES)
         self._preview_slice = slice(head, head + 3 * len(picks) * len(self._offsets))
-        self._preview_memo: dict[int, np.ndarray] = {}
-        self._preview_reference: Reference | None = None
+        span = self._offsets[-1] if self._offsets else 0
+        self._window = np.zeros((span, 9))  # row i: the reference at control step n + 1 + i
+        self._window_start: int | None = None
+        self._window_reference: Reference | None = None
+        self._picks = np.array(self._offsets, dtype=int) - 1
+        self._last: tuple[float, Reference, np.ndarray] | None = None  # (t, reference, p_ref(t)) of `vector`
 
     def reset(self) -> None:
         """A new episode: the integral starts at zero."""
@@ -278,7 +282,8 @@ class PolicyObservation:
         ValueError
             For identified entries that are not finite.
         """
-        head = observation_vector(estimate, reference.sample(t))
+        now = reference.sample(t)
+        head = observation_vector(estimate, now)
         if len(self.names) == len(OBSERVATION_NAMES):
             return head
         parts = [head]
@@ -287,6 +292,7 @@ class PolicyObservation:
             parts.append(np.clip(self._preview(t, reference), -bound, bound))
         if self.options.load_error_integral:
             parts.append(self.integral_ms.copy())
+            self._last = (t, reference, np.array(now.pos, dtype=float))
         if self.options.identified:
             identified = estimate.identified
             values = (self._nominal if identified is None
@@ -311,31 +317,36 @@ class PolicyObservation:
             The load trajectory.
         """
         if self.options.load_error_integral:
-            error = reference.sample(t).pos - estimate.load_position_m
+            last = self._last
+            # The reference at t is a function of t alone: the one `vector` sampled serves.
+            same = last is not None and last[0] == t and last[1] is reference
+            position = last[2] if last is not None and same else reference.sample(t).pos
+            error = position - estimate.load_position_m
             self.integral_ms = np.clip(self.integral_ms + self.control_dt_s * error, -_INTEGRAL_MS, _INTEGRAL_MS)
 
     def _preview(self, t: float, reference: Reference) -> np.ndarray:
         """The preview samples, each at ``(n + offset) dt`` when ``t = n dt`` is a control time,
         else at ``t + offset dt``. On the control-time grid a sample's time is a function of its
-        step index alone, so the samples an earlier step took are reused exactly and a step
-        samples the reference once (as `slungload.controllers.mpc.preview.PreviewWindow`
+        step index alone, so the window of the previous step, shifted, holds the same numbers
+        and a step samples the reference once (as `slungload.controllers.mpc.preview.PreviewWindow`
         does), whatever state was restored in between."""
         dt = self.control_dt_s
         n = round(t / dt)
-        on_grid = n * dt == t
-        if reference is not self._preview_reference or not on_grid:
-            self._preview_memo = {}
-            self._preview_reference = reference if on_grid else None
-        rows = []
-        for offset in self._offsets:
-            row = self._preview_memo.get(n + offset) if on_grid else None
-            if row is None:
-                sample = reference.sample((n + offset) * dt if on_grid else t + offset * dt)
-                row = np.concatenate((sample.pos, sample.vel, sample.acc))
-                if on_grid:
-                    self._preview_memo[n + offset] = row
-            rows.append(row)
-        if on_grid:
-            for step in [k for k in self._preview_memo if k <= n]:
-                del self._preview_memo[step]
-        return np.stack(rows)[:, self._columns].reshape(-1)
+        if n * dt != t:
+            rows = [reference.sample(t + offset * dt) for offset in self._offsets]
+            data = np.array([np.concatenate((r.pos, r.vel, r.acc)) for r in rows])
+            return data[:, self._columns].reshape(-1)
+        span = len(self._window)
+        start = self._window_start
+        shift = None if start is None or reference is not self._window_reference else n - start
+        if shift is None or not 0 <= shift < span:
+            fresh = range(span)
+        else:
+            self._window[:span - shift] = self._window[shift:]
+            fresh = range(span - shift, span)
+        for i in fresh:
+            sample = reference.sample((n + 1 + i) * dt)
+            row = self._window[i]
+            row[0:3], row[3:6], row[6:9] = sample.pos, sample.vel, sample.acc
+        self._window_start, self._window_reference = n, reference
+        return self._window[self._picks][:, self._columns].reshape(-1)
