@@ -5,6 +5,8 @@ policy see the same vector."""
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import pytest
 
@@ -193,3 +195,15 @@ def test_in_flight_the_identified_entries_are_the_ekfs_identification():
     np.testing.assert_array_equal(seen[:, 0], result.trace["est_cable_length_m"])
     np.testing.assert_array_equal(seen[:, 1], result.trace["est_load_mass_kg"])
     assert abs(seen[-1, 0] - 0.8) < abs(seen[0, 0] - 0.8)  # it moves towards the true cable
+
+
+def test_gymnasiums_checker_passes_on_the_levelled_observation():
+    gym = pytest.importorskip("gymnasium")
+    from gymnasium.utils.env_checker import check_env
+
+    from slungload.envs import ENV_ID
+    env = gym.make(ENV_ID, scenario=load_scenario("noise", {"duration_s": 1.0, "settle_s": 0.5}), base="pd",
+                   observation={"preview": True, "preview_steps": 5, "load_error_integral": True})
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        check_env(env.unwrapped)
