@@ -252,6 +252,19 @@ def test_a_bad_weights_file_is_one_line_and_exit_2_at_the_command_line(tmp_path,
         assert err.count("\n") == 1
 
 
+def test_a_study_with_a_bad_weights_file_is_one_line_and_exit_2_before_any_run(tmp_path, capsys):
+    _weights_study(tmp_path)
+    weights = tmp_path / "study" / "pd.npz"
+    layers = [(np.zeros((3, 25)), np.full(3, np.inf))]
+    np.savez(weights, **{**dict(np.load(weights, allow_pickle=False)), "weight_0": layers[0][0],
+                         "bias_0": layers[0][1]})
+    code = main(["study", str(tmp_path / "study" / "weights.toml"), "--out", str(tmp_path / "out")])
+    err = capsys.readouterr().err
+    assert code == 2 and err == (f"slungload: error: weights.toml: controller 'mlp-pd': [controller] weights file "
+                                 f"{str(weights.resolve())!r}: bias_0 holds a non-finite value inf at index [0]\n")
+    assert not (tmp_path / "out" / "runs.csv").exists()
+
+
 def test_a_weights_file_for_another_observation_or_action_box_is_refused(tmp_path, capsys):
     layers = [(np.zeros((3, 25)), np.zeros(3))]
     path = save_mlp_policy(tmp_path / "p.npz", layers, activation="tanh", observation_names=OBSERVATION_NAMES,
