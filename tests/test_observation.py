@@ -207,3 +207,13 @@ def test_gymnasiums_checker_passes_on_the_levelled_observation():
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         check_env(env.unwrapped)
+
+
+def test_a_resolved_scenario_writes_the_observation_as_a_table_and_loads_back(tmp_path):
+    scenario = load_scenario("line", {"controller.kind": "policy", "controller.base": "lqi",
+                                      "controller.observation": {"preview": True, "preview_quantities": ["position"]}})
+    table = scenario.controller_table()["observation"]
+    assert table == {"preview": True, "preview_steps": 20, "preview_stride_steps": 1,
+                     "preview_quantities": ["position"], "load_error_integral": False, "identified": False}
+    scenario.write(tmp_path / "scenario.toml")
+    assert load_scenario(tmp_path / "scenario.toml") == scenario
