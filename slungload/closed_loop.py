@@ -25,7 +25,7 @@ from slungload.plant.simulator import Plant
 from slungload.reference import Reference
 from slungload.trace import TRACE_COLUMNS, trace_columns
 
-__all__ = ["TRACE_COLUMNS", "ClosedLoop", "Observer", "Simulation", "episode_seeds", "simulate"]
+__all__ = ["TRACE_COLUMNS", "ClosedLoop", "Observer", "Simulation", "episode_seeds", "loop_metrics", "simulate"]
 
 Observer = Callable[[int, Observation, Estimate, np.ndarray, Plant], None]
 """Called at every control step ``k`` with the observation, the estimate made from it,
@@ -175,8 +175,8 @@ class ClosedLoop:
         steps, plant = self.steps, self.plant
         data = self._data[:steps]
         trace = {name: data[:, i].copy() for i, name in enumerate(self.columns)}
-        metrics = _metrics(trace, self._step_ns[:steps] / 1e3, plant, self.estimator, self.controller,
-                           settle_s=self.settle_s, seed=self.seed)
+        metrics = loop_metrics(trace, self._step_ns[:steps] / 1e3, plant, self.estimator, self.controller,
+                               settle_s=self.settle_s, seed=self.seed)
         return Simulation(trace, self._swing_cov[:steps].copy(), metrics)
 
 
@@ -224,8 +224,8 @@ def simulate(plant: Plant, estimator: Estimator, controller: Controller, referen
     if n > 0 and compiled_loop.applies(plant, estimator, observers):
         data, swing_cov, step_ns = compiled_loop.fly(plant, estimator, controller, reference, n, *episode_seeds(seed))
         trace = {name: data[:, i].copy() for i, name in enumerate(TRACE_COLUMNS)}
-        return Simulation(trace, swing_cov, _metrics(trace, step_ns / 1e3, plant, estimator, controller,
-                                                     settle_s=settle_s, seed=seed))
+        return Simulation(trace, swing_cov, loop_metrics(trace, step_ns / 1e3, plant, estimator, controller,
+                                                         settle_s=settle_s, seed=seed))
     loop = ClosedLoop(plant, estimator, controller, reference, duration_s=duration_s, seed=seed, settle_s=settle_s,
                       observers=observers)
     loop.reset()
@@ -253,9 +253,29 @@ def _fill_row(row: np.ndarray, t: float, ref_pos: np.ndarray, plant: Plant, esti
             found.cable_length_m, found.cable_length_var_m2, found.load_mass_kg, found.load_mass_var_kg2)
 
 
-def _metrics(trace: dict[str, np.ndarray], step_us: np.ndarray, plant: Plant, estimator: Estimator,
-             controller: Controller, *, settle_s: float, seed: int) -> dict[str, Any]:
-    """`episode_metrics`, the estimator's name, the divergence reason and the controller's stats."""
+def loop_metrics(trace: dict[str, np.ndarray], step_us: np.ndarray, plant: Plant, estimator: Estimator,
+                 controller: Controller, *, settle_s: float, seed: int) -> dict[str, Any]:
+    """The ``metrics.json`` of an episode flown: `episode_metrics`, the estimator's name, the
+    divergence reason and the controller's stats.
+
+    Parameters
+    ----------
+    trace : dict
+        The episode's trace (`TRACE_COLUMNS`, arrays of one entry per step).
+    step_us : numpy.ndarray
+        Each step's controller time, us.
+    plant, estimator, controller
+        The parts after the episode.
+    settle_s : float
+        Metrics "after settle" count the steps from this time on, s.
+    seed : int
+        The episode seed.
+
+    Returns
+    -------
+    dict
+        What `Simulation.metrics` holds.
+    """
     metrics = episode_metrics(
         trace, settle_s=settle_s, step_us=step_us, slack_fraction=plant.slack_fraction,
         diverged=plant.diverged, controller=controller.name, seed=seed,

@@ -50,7 +50,7 @@ from slungload.plant.simulator import Plant
 from slungload.reference import Reference
 from slungload.trace import TRACE_COLUMNS
 
-__all__ = ["applies", "draw_inputs", "fly"]
+__all__ = ["LoopBatch", "applies", "draw_inputs", "fly"]
 
 _TRUTH = 11          # quad position (3), quad velocity (3), load position (3), swing (2)
 _ESTIMATE = 16       # quad position, quad velocity, load position, load velocity (3 each), swing, swing rate (2 each)
@@ -202,7 +202,8 @@ def fly(plant: Plant, estimator: Estimator, controller: Controller, reference: R
     loop = _bind_loop_step(plant, first)
     flown = _run_steps(plant, controller, reference, loop, inputs, n)
     latency = plant.sensors.noise.latency_steps
-    _leave_as_per_step_loop(plant, estimator, flown.carries, flown.screens, inputs, loop.tension, flown.steps, latency)
+    _leave_as_per_step_loop(plant, estimator, flown.carries[flown.steps], flown.carries[flown.steps - 1],
+                            flown.screens, inputs, loop.tension, flown.steps, latency)
     trace = _trace(reference, flown.carries, flown.screens, flown.commands, flown.steps, plant.control_dt_s,
                    plant.stepper.state_size)
     return trace, flown.swing_cov[:flown.steps], flown.step_ns[:flown.steps]
@@ -289,7 +290,7 @@ def _run_steps(plant: Plant, controller: Controller, reference: Reference, loop:
         loop.accel[:] = commands[k]
         steps = k + 1
         if pending and pending[0].t_s <= t + 1e-9:
-            _apply_plant_events(plant, loop, k)
+            _apply_plant_events(plant, loop.carry, loop.const, k)
             pending = plant.pending_events
         step[:_TRUTH + 8] = inputs[k]
         if latency:
@@ -318,18 +319,19 @@ def _act(controller: Controller, t: float, estimate: Estimate, reference: Refere
     return command, elapsed_ns
 
 
-def _apply_plant_events(plant: Plant, loop: _LoopStep, k: int) -> None:
+def _apply_plant_events(plant: Plant, carry: np.ndarray, const: np.ndarray, k: int) -> None:
     n_x = plant.stepper.state_size
-    plant.set_state(loop.carry[:n_x], k)
+    plant.set_state(carry[:n_x], k)
     plant.apply_due_events()
-    loop.carry[:n_x] = plant.get_state()
-    loop.const[:len(PARAM_NAMES)] = param_vector(plant.params)
+    carry[:n_x] = plant.get_state()
+    const[:len(PARAM_NAMES)] = param_vector(plant.params)
 
 
-def _leave_as_per_step_loop(plant: Plant, estimator: PassThroughEstimator, carries: np.ndarray, screens: np.ndarray,
-                            inputs: np.ndarray, tension: np.ndarray, steps: int, latency: int) -> None:
+def _leave_as_per_step_loop(plant: Plant, estimator: PassThroughEstimator, last: np.ndarray, previous: np.ndarray,
+                            screens: np.ndarray, inputs: np.ndarray, tension: np.ndarray, steps: int,
+                            latency: int) -> None:
+    """`last`: the carry after `steps` steps; `previous`: the one before (`steps` >= 1)."""
     n_x = plant.stepper.state_size
-    last = carries[steps]
     wind = plant.wind_model
     wind.set_state(last[n_x + _ESTIMATE + 2:])
     plant.set_flown_state(last[:n_x], steps, tension, round(float(np.sum(screens[1:steps + 1, 4]))),
@@ -342,13 +344,13 @@ def _leave_as_per_step_loop(plant: Plant, estimator: PassThroughEstimator, carri
     # The estimator last saw the observation of the last step flown (index steps - 1);
     # a channel's reading time is that of its last observation not dropped (the first
     # one never is).
-    est = carries[steps - 1, n_x:n_x + _ESTIMATE]
+    est = previous[n_x:n_x + _ESTIMATE]
     valid = np.ones((steps, 4), dtype=bool)
     valid[1:] = inputs[:steps - 1, _TRUTH:_TRUTH + 4] == 0.0
     t_valid = [float(np.flatnonzero(valid[:, c])[-1]) * plant.control_dt_s for c in range(4)]
-    last = [est[0:3], est[3:6], est[6:9], est[12:14]]
+    held = [est[0:3], est[3:6], est[6:9], est[12:14]]
     estimator.set_state(np.concatenate(
-        [np.concatenate([[1.0], value, [t]]) for value, t in zip(last, t_valid, strict=True)]
+        [np.concatenate([[1.0], value, [t]]) for value, t in zip(held, t_valid, strict=True)]
         + [est[9:12], est[14:16]]))
 
 
@@ -368,3 +370,331 @@ def _trace(reference: Reference, carries: np.ndarray, screens: np.ndarray, comma
     # As the per-step loop computes it (a dot product), so the two agree to the last bit.
     data[:, 17] = [math.sqrt(d.dot(d)) for d in ref - state[:, 0:3]]
     return data
+
+
+
+class LoopBatch:
+    """Episodes of the compiled closed loop in `n` slots, stepped together by one call a
+    control step of the loop-step Function mapped over the slots (CasADi's serial map of the
+    compiled step: each slot runs the compiled code `fly` runs, so a slot flies the numbers
+    `fly` flies for the same parts, seed and commands).
+
+    The caller owns the controllers: `estimates` gives each slot's estimate as `fly` builds
+    it, the caller computes the commands, `step` flies them (`step_one` flies one slot of a
+    batch of one, with less NumPy per step). A slot is started by `start` (its plant and
+    estimator reset as in `slungload.simulate`); `plant` leaves its parts as the per-step
+    loop leaves them. Every plant must have the step structure given here (inner steps,
+    rotor lag, control period) and the stock parts `applies` asks for.
+
+    Parameters
+    ----------
+    n : int
+        Slots, >= 1.
+    n_inner : int
+        Inner RK4 steps a control step.
+    with_lag : bool
+        The plants model the rotor lag (their state has `LAG_SIZE` more entries).
+    max_steps : int
+        Control steps an episode may fly, >= 1.
+    dt_s : float
+        The control period, s.
+    reference_pos_m : numpy.ndarray
+        The load reference's position at ``k dt_s`` for ``k = 0 .. max_steps`` (max_steps + 1, 3)
+        m, for the trace.
+    """
+
+    def __init__(self, n: int, n_inner: int, with_lag: bool, max_steps: int, dt_s: float,
+                 reference_pos_m: np.ndarray) -> None:
+        if n < 1 or max_steps < 1:
+            raise ValueError(f"a LoopBatch needs n >= 1 and max_steps >= 1, got n = {n}, max_steps = {max_steps}")
+        function = _compiled_loop_step_function(n_inner, with_lag)
+        self.n, self.n_inner, self.max_steps, self.dt_s = n, n_inner, max_steps, float(dt_s)
+        self.state_size = STATE_SIZE + (LAG_SIZE if with_lag else 0)
+        self.reference_pos_m = np.asarray(reference_pos_m, dtype=float)
+        n_x = self.state_size
+        # Row i of each array is slot i's argument or result: (n, size) in C order is the
+        # (size, n) column-major matrix the mapped Function reads and writes.
+        self.carry = np.zeros((n, n_x + _ESTIMATE + 5))
+        self._accel = np.zeros((n, 3))
+        self._step = np.zeros((n, _STEP))
+        self._const = np.zeros((n, len(PARAM_NAMES) + 7))
+        self._carry_next = np.zeros_like(self.carry)
+        self._tension = np.zeros((n, n_inner))
+        self._screens_truth = np.zeros((n, _SCREENS + _TRUTH))
+        self._buffer, self._evaluate = bind_buffer(
+            function.map(n) if n > 1 else function, (self.carry, self._accel, self._step, self._const),
+            (self._carry_next, self._tension, self._screens_truth))
+        self.steps = np.zeros(n, dtype=np.int64)
+        """Control steps each slot has flown since its `start`."""
+        # What each slot's episode has flown, step by step, as `fly` keeps it.
+        self._inputs = np.zeros((n, max_steps, _TRUTH + 8))
+        self._carries = np.zeros((n, max_steps + 1, self.carry.shape[1]))
+        self._screens = np.zeros((n, max_steps + 1, _SCREENS + _TRUTH))
+        self._commands = np.zeros((n, max_steps, 3))
+        self._step_ns = np.zeros((n, max_steps), dtype=np.int64)
+        self._last_tension = np.zeros((n, n_inner))
+        self._event_step = np.full(n, max_steps + 1, dtype=np.int64)
+        self._screen_limits = np.zeros((n, 2))
+        self._latency = 0
+        self._plants: list[Plant | None] = [None] * n
+        self._estimators: list[PassThroughEstimator | None] = [None] * n
+        self._index = np.arange(n)
+
+    def start(self, slot: int, plant: Plant, estimator: Estimator, controller: Controller,
+              plant_rng: np.random.Generator, controller_rng: np.random.Generator,
+              estimator_rng: np.random.Generator) -> None:
+        """Start an episode in `slot`: the parts are reset as in `slungload.simulate`, and the
+        random inputs of `max_steps` steps are drawn (`draw_inputs`).
+
+        Parameters
+        ----------
+        slot : int
+            The slot, ``0 <= slot < n``.
+        plant, estimator, controller
+            The slot's parts, for which `applies` holds (the controller is only reset).
+        plant_rng, controller_rng, estimator_rng : numpy.random.Generator
+            The streams of `slungload.closed_loop.episode_seeds`.
+        """
+        if not isinstance(estimator, PassThroughEstimator) or not applies(plant, estimator, ()):
+            raise ValueError("LoopBatch.start needs parts for which compiled_loop.applies() holds")
+        latency = plant.sensors.noise.latency_steps
+        if (plant.stepper.n_inner, plant.stepper.state_size, plant.control_dt_s) != \
+                (self.n_inner, self.state_size, self.dt_s) or (any(self._plants) and latency != self._latency):
+            raise ValueError(f"the plant of slot {slot} steps with {plant.stepper.n_inner} inner steps, state size "
+                             f"{plant.stepper.state_size}, dt {plant.control_dt_s} s and latency {latency}; this "
+                             f"batch with {self.n_inner}, {self.state_size}, {self.dt_s} s and {self._latency}")
+        first = _reset(plant, estimator, controller, plant_rng, controller_rng, estimator_rng)
+        self._inputs[slot] = draw_inputs(plant, self.max_steps)
+        bound = _bind_loop_step(plant, first)
+        self.carry[slot] = bound.carry
+        self._carries[slot, 0] = bound.carry
+        self._const[slot] = bound.const
+        self._screens[slot, 0, _SCREENS:] = np.concatenate(plant.true_readings())
+        self.steps[slot] = 0
+        self._latency = latency
+        self._screen_limits[slot] = (math.radians(plant.limits.max_swing_deg) * (1.0 - 1e-9),
+                                     plant.limits.box_half_width_m * (1.0 - 1e-9))
+        self._plants[slot] = plant
+        self._estimators[slot] = estimator
+        self._schedule_events(slot)
+
+    def _schedule_events(self, slot: int) -> None:
+        # The first step whose start is at or after the next event (as `fly` tests it).
+        plant = self._plants[slot]
+        assert plant is not None
+        pending = plant.pending_events
+        step = self.max_steps + 1
+        if pending:
+            step = int(self.steps[slot])
+            while step <= self.max_steps and not pending[0].t_s <= step * self.dt_s + 1e-9:
+                step += 1
+        self._event_step[slot] = step
+
+    def _apply_events(self, slot: int, k: int) -> None:
+        plant = self._plants[slot]
+        assert plant is not None
+        _apply_plant_events(plant, self.carry[slot], self._const[slot], k)
+        self._schedule_events(slot)
+
+    def estimates(self, slots: int | np.ndarray | slice) -> np.ndarray:
+        """The estimates the slots' controllers act on at their current step.
+
+        Parameters
+        ----------
+        slots : int, numpy.ndarray or slice
+            A slot, or slot indices.
+
+        Returns
+        -------
+        numpy.ndarray
+            (16,) for a slot, (len(slots), 16) for indices; copies: vehicle position, vehicle velocity, load position,
+            load velocity (3 each), swing angles, swing rates (2 each), as `Estimate`'s fields
+            (SI, rad); the swing covariance is NaN.
+        """
+        e = self.state_size
+        return self.carry[slots, e:e + _ESTIMATE].copy()
+
+    def step(self, slots: np.ndarray | slice, commands: np.ndarray, command_ns: int = 0) -> np.ndarray:
+        """Fly one control step in each of `slots` with its command.
+
+        Slots not in `slots` keep their state. A slot's plant is consulted (and its state
+        set) only when one of its events is due or a divergence screen fires, as in `fly`.
+
+        Parameters
+        ----------
+        slots : numpy.ndarray or slice
+            Distinct slots, each started, not diverged and with fewer than `max_steps` steps.
+        commands : numpy.ndarray
+            (len(slots), 3) acceleration commands (m/s^2), finite.
+        command_ns : int
+            Wall time of computing the commands (ns), recorded for each slot's metrics.
+
+        Returns
+        -------
+        numpy.ndarray
+            (len(slots),) bool: the slot's plant diverged on this step.
+        """
+        index = self._index[slots]
+        k = self.steps[index]
+        self._commands[index, k] = commands
+        self._step_ns[index, k] = command_ns
+        for j in np.flatnonzero(k >= self._event_step[index]).tolist():
+            self._apply_events(int(index[j]), int(k[j]))
+        self._accel[index] = commands
+        self._step[index, :_TRUTH + 8] = self._inputs[index, k]
+        if self._latency:
+            self._step[index, _TRUTH + 8:] = self._screens[index, np.maximum(0, k + 1 - self._latency), _SCREENS:]
+        self._evaluate()
+        carry, screens = self._carry_next[index], self._screens_truth[index]
+        self.carry[index] = carry
+        self._carries[index, k + 1] = carry
+        self._screens[index, k + 1] = screens
+        self._last_tension[index] = self._tension[index]
+        self.steps[index] = k + 1
+        fired = (~np.isfinite(screens[:, 0]) | (screens[:, 1:3] > self._screen_limits[index]).any(axis=1)
+                 | (screens[:, 3] >= 0.0))
+        diverged = np.zeros(len(index), dtype=bool)
+        for j in np.flatnonzero(fired).tolist():
+            diverged[j] = self._diverged(int(index[j]), int(k[j]) + 1)
+        return diverged
+
+    def step_one(self, slot: int, command: np.ndarray, command_ns: int = 0) -> bool:
+        """`step` for one slot, for a batch of one (`n` = 1; a larger batch would evaluate
+        every slot for it): the same numbers with scalar indexing.
+
+        Parameters
+        ----------
+        slot : int
+            A started slot, not diverged, with fewer than `max_steps` steps.
+        command : numpy.ndarray
+            (3,) acceleration command (m/s^2), finite.
+        command_ns : int
+            Wall time of computing it (ns).
+
+        Returns
+        -------
+        bool
+            The slot's plant diverged on this step.
+        """
+        k = int(self.steps[slot])
+        self._commands[slot, k] = command
+        self._step_ns[slot, k] = command_ns
+        if k >= self._event_step[slot]:
+            self._apply_events(slot, k)
+        self._accel[slot] = command
+        self._step[slot, :_TRUTH + 8] = self._inputs[slot, k]
+        if self._latency:
+            self._step[slot, _TRUTH + 8:] = self._screens[slot, max(0, k + 1 - self._latency), _SCREENS:]
+        self._evaluate()
+        carry = self._carry_next[slot]
+        self.carry[slot] = carry
+        self._carries[slot, k + 1] = carry
+        self._screens[slot, k + 1] = self._screens_truth[slot]
+        if self.n > 1:  # with one slot, no other evaluation overwrites its tension
+            self._last_tension[slot] = self._tension[slot]
+        self.steps[slot] = k + 1
+        total, swing_abs, box, q_z, _ = self._screens_truth[slot, :_SCREENS].tolist()
+        swing_limit, box_limit = self._screen_limits[slot].tolist()
+        if not math.isfinite(total) or swing_abs > swing_limit or box > box_limit or q_z >= 0.0:
+            return self._diverged(slot, k + 1)
+        return False
+
+    def _diverged(self, slot: int, steps: int) -> bool:
+        plant = self._plants[slot]
+        assert plant is not None
+        plant.set_state(self.carry[slot, :self.state_size], steps)
+        plant.check_divergence()
+        return bool(plant.diverged)
+
+    def trace(self, slot: int) -> tuple[np.ndarray, np.ndarray]:
+        """The trace rows of the steps `slot` has flown, as `fly` returns them, and each
+        step's command time.
+
+        Parameters
+        ----------
+        slot : int
+            A started slot.
+
+        Returns
+        -------
+        tuple of numpy.ndarray
+            The rows (steps, len(`TRACE_COLUMNS`)) (SI, rad; the state at each step's start,
+            the command held over it) and the commands' wall time (steps,) ns.
+        """
+        steps = int(self.steps[slot])
+        carries, screens = self._carries[slot, :steps], self._screens[slot, :steps, _SCREENS:]
+        n_x = self.state_size
+        data = np.empty((steps, len(TRACE_COLUMNS)))
+        data[:, 0] = np.arange(steps) * self.dt_s
+        data[:, 1:4] = self.reference_pos_m[:steps]
+        data[:, 4:7] = carries[:, 0:3]
+        data[:, 7:10] = screens[:, 0:3]
+        data[:, 10:12] = screens[:, 9:11]
+        data[:, 12:14] = carries[:, n_x + 12:n_x + 14]
+        data[:, 14:17] = self._commands[slot, :steps]
+        data[:, 17] = [_distance(d) for d in data[:, 1:4] - data[:, 4:7]]
+        return data, self._step_ns[slot, :steps].copy()
+
+    def last_row(self, slot: int) -> list[float]:
+        """The row of `trace` of the last step `slot` flew.
+
+        Parameters
+        ----------
+        slot : int
+            A slot that has flown a step.
+
+        Returns
+        -------
+        list of float
+            The row's values, in the order of `TRACE_COLUMNS`.
+        """
+        k = int(self.steps[slot]) - 1
+        carry, ref = self._carries[slot, k], self.reference_pos_m[k]
+        c, truth = carry.tolist(), self._screens[slot, k].tolist()
+        e, q = self.state_size, _SCREENS
+        return [k * self.dt_s, *ref.tolist(), c[0], c[1], c[2], truth[q], truth[q + 1], truth[q + 2], truth[q + 9],
+                truth[q + 10], c[e + 12], c[e + 13], *self._commands[slot, k].tolist(), _distance(ref - carry[0:3])]
+
+    def true_readings(self, slot: int) -> np.ndarray:
+        """What ideal sensors read on `slot`'s plant now (`Plant.true_readings`, concatenated).
+
+        Parameters
+        ----------
+        slot : int
+            A started slot.
+
+        Returns
+        -------
+        numpy.ndarray
+            (11,): vehicle position (m), velocity (m/s), load position (m), swing angles (rad); a copy.
+        """
+        return self._screens[slot, self.steps[slot], _SCREENS:].copy()
+
+    def plant(self, slot: int) -> Plant:
+        """`slot`'s plant and estimator, left as the per-step loop would leave them after the
+        steps flown so far (`Plant.set_flown_state`, `PassThroughEstimator.set_state`).
+
+        Parameters
+        ----------
+        slot : int
+            A started slot.
+
+        Returns
+        -------
+        Plant
+            The slot's plant (its estimator is brought up to date too).
+        """
+        plant, estimator = self._plants[slot], self._estimators[slot]
+        assert plant is not None and estimator is not None
+        steps = int(self.steps[slot])
+        if steps:
+            _leave_as_per_step_loop(plant, estimator, self._carries[slot, steps], self._carries[slot, steps - 1],
+                                    self._screens[slot], self._inputs[slot],
+                                    self._tension[slot] if self.n == 1 else self._last_tension[slot], steps,
+                                    self._latency)
+        return plant
+
+
+def _distance(d: np.ndarray) -> float:
+    # As the per-step loop computes it (a dot product), so the two agree to the last bit.
+    return math.sqrt(d.dot(d))

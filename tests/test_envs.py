@@ -57,9 +57,12 @@ def _same(a, b):
             assert np.array_equal(x, y), (x, y)
 
 
-@pytest.mark.parametrize("base", ["none", "pd"])
-def test_gymnasiums_env_checker_passes_without_a_warning(base):
-    env = gym.make(ENV_ID, scenario=_short(), base=base)
+@pytest.mark.parametrize("scenario, base, render_mode", [
+    ("noise", "none", None), ("noise", "pd", None), ("noise", "pd", "rgb_array"), ("line", "pd", None),
+    ("line", "lqr", None)])
+def test_gymnasiums_env_checker_passes_without_a_warning(scenario, base, render_mode):
+    scenario = _short() if scenario == "noise" else load_scenario("line", {"duration_s": 2.0, "settle_s": 1.0})
+    env = gym.make(ENV_ID, scenario=scenario, base=base, render_mode=render_mode)
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         check_env(env.unwrapped)
@@ -67,8 +70,19 @@ def test_gymnasiums_env_checker_passes_without_a_warning(base):
 
 def test_the_action_space_is_physical_when_not_normalized():
     env = SlungLoadEnv(_short(), base="pd", residual_limit_mps2=0.3, normalize_action=False)
-    assert np.array_equal(env.action_space.high, [0.3, 0.3, 0.3])
+    assert np.array_equal(env.action_space.high, np.full(3, 0.3, dtype=np.float32))
     assert np.array_equal(SlungLoadEnv(_short()).action_space.high, [1.0, 1.0, 1.0])
+
+
+@pytest.mark.parametrize("name", ["line", "noise"])
+def test_the_spaces_are_float32_and_each_observation_lies_in_its_space(name):
+    env = SlungLoadEnv(load_scenario(name, {"duration_s": 1.0, "settle_s": 0.5}), base="pd")
+    assert env.observation_space.dtype == np.float32 and env.action_space.dtype == np.float32
+    obs, _ = env.reset(seed=0)
+    observations = [obs] + [step[0] for step in _fly(env, 0, np.random.default_rng(1).uniform(-1, 1, (50, 3)))[1:]]
+    for obs in observations:
+        assert obs.dtype == np.float32 and obs.shape == (25,)
+        assert env.observation_space.contains(obs)
 
 
 def test_reset_with_a_seed_twice_flies_the_same_episode_bit_for_bit():
@@ -101,6 +115,7 @@ def test_the_episode_metrics_equal_slungload_run_on_the_same_scenario_and_seed(n
     assert main(["run", name, "--out", str(tmp_path), "--seed", str(seed)]) == 0
     expected = json.loads((tmp_path / "metrics.json").read_text())
     env = SlungLoadEnv(name, base="pd")
+    assert env.episodes.compiled is (name == "line")  # the compiled loop flies the pass-through estimator only
     env.reset(seed=seed)
     done = False
     while not done:
@@ -152,8 +167,10 @@ def test_the_reward_is_the_lspi_reward_summed_over_the_axes():
     env.reset(seed=1)
     action = np.array([0.2, -0.1, 0.3])
     obs, reward, _, _, info = env.step(action)
-    error = obs[16:19] - obs[6:9]
-    swing = np.append(obs[12:14], 0.0)
+    estimate = env.episodes.estimate(0)
+    np.testing.assert_array_equal(obs[6:9], estimate.load_position_m.astype(np.float32))
+    error = env.reference.sample(env.scenario.control_dt_s).pos - estimate.load_position_m
+    swing = np.append(estimate.swing_rad, 0.0)
     axes = -(2.0 * error ** 2 + 0.5 * swing ** 2 + 0.1 * action ** 2)
     np.testing.assert_allclose(info["reward_axes"], axes, rtol=1e-12)
     assert reward == pytest.approx(float(np.sum(axes)), rel=1e-12)
@@ -163,7 +180,7 @@ def test_observations_come_from_the_estimator_not_the_truth():
     env = SlungLoadEnv(_short(randomize={}), base="pd")
     obs, _ = env.reset(seed=1)
     obs, *_ = env.step(np.zeros(3))
-    truth = env.loop.plant.quad_position_m
+    truth = env.plant.quad_position_m
     assert not np.array_equal(obs[0:3], truth)
     assert np.max(np.abs(obs[0:3] - truth)) < 0.05
 
@@ -175,7 +192,7 @@ def test_randomized_plant_values_are_drawn_per_episode_within_their_ranges():
     _, other = env.reset(seed=2)
     assert first["plant"] == again["plant"] != other["plant"]
     assert 0.5 <= other["plant"]["cable_length_m"] <= 0.8 and 0.03 <= other["plant"]["load_mass_kg"] <= 0.06
-    assert env.loop.plant.params.cable_length_m == other["plant"]["cable_length_m"]
+    assert env.plant.params.cable_length_m == other["plant"]["cable_length_m"]
     assert env.scenario.model.cable_length_m == 0.62  # controllers are still told the nominal model
 
 
@@ -211,9 +228,34 @@ def test_a_bad_option_is_a_one_line_error(options, message):
         gym.make(ENV_ID, scenario=_short(), **options)
 
 
-def test_there_is_no_render_mode():
-    with pytest.raises(ConfigError, match=r"^\[env\] render_mode: SlungLoadEnv does not render, got 'human'$"):
-        SlungLoadEnv(_short(), render_mode="human")
+def test_an_rgb_array_frame_shows_the_flight_and_moves_with_it():
+    env = SlungLoadEnv(_short(randomize={}), base="pd", render_mode="rgb_array")
+    env.reset(seed=1)
+    first = env.render()
+    assert first.shape == (320, 640, 3) and first.dtype == np.uint8
+    assert len(np.unique(first.reshape(-1, 3), axis=0)) > 10  # drawn, not a blank canvas
+    for _ in range(40):
+        env.step(np.array([1.0, -1.0, 0.5]))
+    later = env.render()
+    assert later.shape == first.shape and not np.array_equal(later, first)
+    assert env.metadata["render_fps"] > 0 and set(env.metadata["render_modes"]) == {"rgb_array", "human"}
+
+
+def test_the_human_mode_shows_each_step_and_returns_no_frame(monkeypatch):
+    from slungload.envs import slung_load
+
+    shown = []
+    monkeypatch.setattr(slung_load, "show_frame", lambda window, frame, fps: shown.append((frame.shape, fps)) or "w")
+    env = SlungLoadEnv(_short(randomize={}), base="pd", render_mode="human")
+    env.reset(seed=1)
+    env.step(np.zeros(3))
+    assert env.render() is None
+    assert shown == [((320, 640, 3), env.metadata["render_fps"])] * 3
+
+
+def test_an_unknown_render_mode_is_a_one_line_error():
+    with pytest.raises(ConfigError, match=r"^\[env\] render_mode must be None, 'rgb_array' or 'human', got 'video'$"):
+        SlungLoadEnv(_short(), render_mode="video")
 
 
 def test_a_scenario_file_with_randomize_round_trips(tmp_path):

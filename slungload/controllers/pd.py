@@ -133,5 +133,27 @@ class PDController(ControllerBase):
         """The PD law at `t` (module docstring; `ControllerBase.unclipped_command`)."""
         return self._law.command(reference.sample(t), estimate)
 
+    def command(self, sample: ReferenceSample, estimate: Estimate) -> np.ndarray:
+        """The bounded command on a reference sample: `act` without sampling the reference
+        or checking the estimate (the batched Gymnasium environment's fast path,
+        `slungload.envs.EpisodeBatch`).
+
+        The law and the bound are elementwise, so the fields of `sample` and `estimate` may
+        hold a batch, (n, 3) each: row i is then the command `act` gives on row i, to the bit.
+
+        Parameters
+        ----------
+        sample : ReferenceSample
+            The load reference at the estimate's time.
+        estimate : Estimate
+            The estimator's output, finite.
+
+        Returns
+        -------
+        numpy.ndarray
+            The command (3,) or (n, 3), m/s^2.
+        """
+        return self.bounded(self._law.command(sample, estimate))
+
 
 register_controller("pd", ControllerKind(PDController, PDOptions))

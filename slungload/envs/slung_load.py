@@ -1,57 +1,69 @@
 """`SlungLoadEnv`: a scenario as a Gymnasium environment (docs/conventions.md, "Policies and
 the Gymnasium environment").
 
-Each step is one control step of the scenario's closed loop (`slungload.closed_loop.ClosedLoop`,
-the loop `slungload.simulate` and `slungload run` fly): the agent's action goes through a
+Each step is one control step of the scenario's closed loop (the loop `slungload.simulate`
+and `slungload run` fly): the agent's action is mapped as by a
 `slungload.controllers.PolicyController` (the acceleration command, or a residual on a base
 controller), the plant holds the command for ``control_dt_s``, and the scenario's estimator
 turns the sensors' reading into the next observation, so sensor noise, latency, dropouts
-and filters all apply.
+and filters all apply. The episode runs in an `slungload.envs.EpisodeBatch` of one slot:
+through the compiled closed loop where it applies, else the per-step
+`slungload.closed_loop.ClosedLoop`.
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass
 from pathlib import Path
-from typing import Annotated, Any
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from slungload.closed_loop import ClosedLoop
 from slungload.config import from_mapping
-from slungload.constraints import Checked, nonnegative
-from slungload.controllers.lspi import LSPITrackerOptions, tracking_reward
-from slungload.controllers.policy import OBSERVATION_BOUNDS, PolicyController, observation_vector, policy_options
+from slungload.controllers.policy import OBSERVATION_BOUNDS, policy_options
+from slungload.envs.episodes import EpisodeBatch, RewardOptions
+from slungload.envs.render import SceneRenderer, show_frame
 from slungload.errors import ConfigError
-from slungload.estimate import Estimate
+from slungload.plant.simulator import Plant
 from slungload.studies.scenario import Scenario, load_scenario, scenario_from_dict
 
-__all__ = ["RewardOptions", "SlungLoadEnv"]
+__all__ = ["RENDER_FPS", "RewardOptions", "SlungLoadEnv", "env_setup", "spaces_of"]
+
+RENDER_FPS = 50
+"""Frames a second of ``render_mode = "human"``: one frame a control step of the shipped
+scenarios (50 Hz), so the window plays the flight in real time."""
 
 
-@dataclass(frozen=True)
-class RewardOptions(Checked):
-    """Weights of the reward, the LSPI tracker's per axis summed over x, y and z
-    (`slungload.controllers.lspi.tracking_reward`, defaults those of `LSPITrackerOptions`)::
+def env_setup(scenario: str | Path | Scenario, *, base: str, base_options: Mapping[str, Any] | None,
+              max_accel_mps2: float, residual_limit_mps2: float, normalize_action: bool, error_weight: float,
+              swing_weight: float, action_weight: float, divergence_penalty: float,
+              randomize: bool | Mapping[str, Any]) -> tuple[Scenario, Any, RewardOptions]:
+    """The scenario, `PolicyOptions` and `RewardOptions` of the environment's keywords
+    (`SlungLoadEnv`'s parameters; `ConfigError` naming ``[env] key`` for a bad one).
 
-        r = -sum_i (c_e e_i^2 + c_a swing_i^2 + c_u u_i^2)
-
-    with ``e = p_ref - p_L`` and the swing from the estimate after the action was held, and
-    ``u`` the action in m/s^2 (the residual with a base, else the command).
-    ``error_weight`` c_e (1/m^2), ``swing_weight`` c_a (1/rad^2), ``action_weight`` c_u
-    (s^4/m^2). ``divergence_penalty`` is subtracted on the step the plant diverges:
-    every reward is at most zero, so without it ending the episode early would pay; 100
-    is above what a whole episode of tracking 10 cm off costs (c_e 0.01 per step, 2,000
-    steps in 40 s at 50 Hz: 20).
+    Returns
+    -------
+    tuple
+        ``(scenario, policy_options, reward_options)``.
     """
-
-    error_weight: Annotated[float, nonnegative()] = LSPITrackerOptions.error_weight
-    swing_weight: Annotated[float, nonnegative()] = LSPITrackerOptions.swing_weight
-    action_weight: Annotated[float, nonnegative()] = LSPITrackerOptions.action_weight
-    divergence_penalty: Annotated[float, nonnegative()] = 100.0
+    resolved = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
+    if isinstance(randomize, Mapping):
+        resolved = scenario_from_dict({**resolved.to_dict(), "randomize": dict(randomize)})
+    elif not isinstance(randomize, bool):
+        raise ConfigError(f"[env] randomize must be true, false or a table of [low, high], got {randomize!r}")
+    elif not randomize:
+        resolved = resolved.replace(randomize={})
+    if base_options is None:
+        base_options = resolved.controller_table() if base == resolved.controller_kind else {}
+    options = policy_options({"base": base, "base_options": dict(base_options) if base != "none" else {},
+                              "max_accel_mps2": max_accel_mps2, "residual_limit_mps2": residual_limit_mps2,
+                              "normalize_action": normalize_action}, "env")
+    reward = from_mapping(RewardOptions, {
+        "error_weight": error_weight, "swing_weight": swing_weight, "action_weight": action_weight,
+        "divergence_penalty": divergence_penalty}, "env")
+    return resolved, options, reward
 
 
 class SlungLoadEnv(gym.Env[np.ndarray, np.ndarray]):
@@ -61,8 +73,11 @@ class SlungLoadEnv(gym.Env[np.ndarray, np.ndarray]):
     ----------
     scenario : str, pathlib.Path or Scenario
         A shipped scenario's name, a scenario file, or a `Scenario`.
-    render_mode : None
-        No rendering (the trace row in ``info`` holds every step).
+    render_mode : None, "rgb_array" or "human"
+        ``"rgb_array"``: `render` returns a frame (`slungload.envs.render.SceneRenderer`: the
+        vehicle, cable, load, load reference and the load's trail, side and top views);
+        ``"human"``: every `reset` and `step` shows it in a window at `RENDER_FPS`. None:
+        no frames (the trace row in ``info`` holds every step).
     base : str
         ``"none"``: the action is the world-frame acceleration command. A controller kind
         (``"pd"``, ``"lqr"``, ...): the action is a residual added to that controller's
@@ -80,24 +95,34 @@ class SlungLoadEnv(gym.Env[np.ndarray, np.ndarray]):
         True: draw the ``[plant]`` values of the scenario's ``[randomize]`` table (if any)
         per episode; false: fly ``[plant]`` as given; a table ``{key: [low, high]}`` in
         place of the scenario's.
+    compiled_loop : bool
+        True (default): step through the compiled closed loop where it applies (the
+        pass-through estimator and the stock sensors and wind, `slungload.compiled_loop.applies`;
+        with no base or a ``pd`` base the command is computed without a Python controller
+        call); elsewhere, and with false, the per-step `slungload.closed_loop.ClosedLoop`.
+        Both fly the same numbers to rounding (tests/test_compiled_loop.py).
 
     Notes
     -----
     Observation: the (25,) vector of `slungload.controllers.policy.OBSERVATION_NAMES`
-    (the estimate and the reference at the same time) in a float64 Box of
-    `slungload.controllers.policy.OBSERVATION_BOUNDS`. ``terminated`` when the plant
-    diverges (the observation then repeats the last one), ``truncated`` after
-    ``duration_s``. ``info`` at `reset`: ``seed`` (the episode's) and ``plant`` (the values
-    drawn); at `step`: ``trace`` (the step's trace row, `slungload.closed_loop.TRACE_COLUMNS`)
-    and ``reward_axes`` (x, y, z), and on the last step ``metrics`` (``metrics.json``).
+    (the estimate and the reference at the same time) as float32, in a float32 Box of
+    `slungload.controllers.policy.OBSERVATION_BOUNDS`; the action space is a float32 Box.
+    ``terminated`` when the plant diverges (the observation then repeats the last one),
+    ``truncated`` after ``duration_s``. ``info`` at `reset`: ``seed`` (the episode's) and
+    ``plant`` (the values drawn); at `step`: ``trace`` (the step's trace row,
+    `slungload.closed_loop.TRACE_COLUMNS`) and ``reward_axes`` (x, y, z), and on the last
+    step ``metrics`` (``metrics.json``).
 
     ``reset(seed=s)`` flies the episode `slungload run` flies with ``--seed s`` (the same
     streams of `slungload.closed_loop.episode_seeds`); the ``[randomize]`` draws come from
     the environment's generator ``np_random``, seeded by it. ``reset()`` without a seed
     draws the episode's seed from ``np_random``.
+
+    For many environments at once, `slungload.envs.SlungLoadVectorEnv` steps them in one
+    call (``gymnasium.make_vec("slungload/SlungLoad-v0", num_envs=n)``).
     """
 
-    metadata: dict[str, Any] = {"render_modes": []}  # noqa: RUF012  # typed as in gymnasium.Env, so not a ClassVar
+    metadata: dict[str, Any] = {"render_modes": ["rgb_array", "human"], "render_fps": RENDER_FPS}  # noqa: RUF012  # typed as in gymnasium.Env, so not a ClassVar
 
     def __init__(self, scenario: str | Path | Scenario = "line", *, render_mode: str | None = None,
                  base: str = "none", base_options: Mapping[str, Any] | None = None, max_accel_mps2: float = 15.0,
@@ -105,45 +130,30 @@ class SlungLoadEnv(gym.Env[np.ndarray, np.ndarray]):
                  error_weight: float = RewardOptions.error_weight, swing_weight: float = RewardOptions.swing_weight,
                  action_weight: float = RewardOptions.action_weight,
                  divergence_penalty: float = RewardOptions.divergence_penalty,
-                 randomize: bool | Mapping[str, Any] = True) -> None:
-        if render_mode is not None:
-            raise ConfigError(f"[env] render_mode: SlungLoadEnv does not render, got {render_mode!r}")
+                 randomize: bool | Mapping[str, Any] = True, compiled_loop: bool = True) -> None:
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ConfigError(f"[env] render_mode must be None, 'rgb_array' or 'human', got {render_mode!r}")
         self.render_mode = render_mode
-        self.scenario = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
-        if isinstance(randomize, Mapping):
-            self.scenario = scenario_from_dict({**self.scenario.to_dict(), "randomize": dict(randomize)})
-        elif not isinstance(randomize, bool):
-            raise ConfigError(f"[env] randomize must be true, false or a table of [low, high], got {randomize!r}")
-        elif not randomize:
-            self.scenario = self.scenario.replace(randomize={})
-        if base_options is None:
-            base_options = self.scenario.controller_table() if base == self.scenario.controller_kind else {}
-        self.options = policy_options({"base": base, "base_options": dict(base_options) if base != "none" else {},
-                                       "max_accel_mps2": max_accel_mps2, "residual_limit_mps2": residual_limit_mps2,
-                                       "normalize_action": normalize_action}, "env")
-        self.reward_options = from_mapping(RewardOptions, {
-            "error_weight": error_weight, "swing_weight": swing_weight, "action_weight": action_weight,
-            "divergence_penalty": divergence_penalty}, "env")
-        s = self.scenario
-        self.reference = s.reference()
-        self.estimator = s.build_estimator()
-        self.controller = PolicyController(s.model, s.control_dt_s, self.options, policy=self._agent_action)
-        limit = self.controller.action_limit
-        self.action_space = spaces.Box(-limit, limit, shape=(3,), dtype=np.float64)
-        self.observation_space = spaces.Box(-OBSERVATION_BOUNDS, OBSERVATION_BOUNDS, dtype=np.float64)
-        self.loop: ClosedLoop | None = None
-        """The episode's closed loop (None before the first `reset`)."""
-        self._action = np.zeros(3)
-        self._estimate: Estimate | None = None
-        self._observation = np.zeros(len(OBSERVATION_BOUNDS))
+        self.scenario, self.options, self.reward_options = env_setup(
+            scenario, base=base, base_options=base_options, max_accel_mps2=max_accel_mps2,
+            residual_limit_mps2=residual_limit_mps2, normalize_action=normalize_action, error_weight=error_weight,
+            swing_weight=swing_weight, action_weight=action_weight, divergence_penalty=divergence_penalty,
+            randomize=randomize)
+        self.episodes = EpisodeBatch(self.scenario, self.options, self.reward_options, 1, compiled=compiled_loop)
+        """The episode's slot (`EpisodeBatch`)."""
+        self.reference = self.episodes.reference
+        self.controller = self.episodes.controllers[0]
+        self.estimator = self.episodes.estimators[0]
+        self.action_space, self.observation_space = spaces_of(self.controller.action_limit)
+        self._renderer: SceneRenderer | None = None
+        self._window: Any = None
 
-    def _agent_action(self, observation: np.ndarray) -> np.ndarray:
-        return self._action
-
-    def _observe(self) -> np.ndarray:
-        assert self.loop is not None and self._estimate is not None
-        self._observation = observation_vector(self._estimate, self.reference.sample(self.loop.plant.t))
-        return self._observation.copy()
+    @property
+    def plant(self) -> Plant:
+        """The episode's plant, up to date (`EpisodeBatch.plant`)."""
+        if not self.episodes.started[0]:
+            raise RuntimeError("SlungLoadEnv.plant read before reset")
+        return self.episodes.plant(0)
 
     def reset(self, *, seed: int | None = None,
               options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
@@ -159,19 +169,13 @@ class SlungLoadEnv(gym.Env[np.ndarray, np.ndarray]):
         Returns
         -------
         tuple
-            The first observation (25,) and ``info`` (``seed``, ``plant``).
+            The first observation (25,) float32 and ``info`` (``seed``, ``plant``).
         """
         super().reset(seed=seed)
-        episode_seed = int(seed) if seed is not None else int(self.np_random.integers(2**31))
-        s = self.scenario
-        params = s.draw_plant(self.np_random)
-        plant = s.replace(plant=params).build_plant()
-        self.loop = ClosedLoop(plant, self.estimator, self.controller, self.reference, duration_s=s.duration_s,
-                               seed=episode_seed, settle_s=s.settle_s)
-        self.loop.reset()
-        self._estimate = self.loop.estimate()
-        drawn = {key: getattr(params, key) for key in sorted(s.randomize)}
-        return self._observe(), {"seed": episode_seed, "plant": drawn}
+        observation, info = self.episodes.reset(0, self.np_random, seed)
+        if self.render_mode == "human":
+            self.render()
+        return observation, info
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         """Hold an action for one control step.
@@ -186,28 +190,66 @@ class SlungLoadEnv(gym.Env[np.ndarray, np.ndarray]):
         tuple
             ``(observation, reward, terminated, truncated, info)`` (class docstring).
         """
-        loop = self.loop
-        if loop is None or self._estimate is None:
+        episodes = self.episodes
+        if not episodes.started[0]:
             raise RuntimeError("SlungLoadEnv.step called before reset")
-        if loop.done:
+        if episodes.over[0]:
             raise RuntimeError("SlungLoadEnv.step called after the episode ended; call reset")
-        self._action = action
-        loop.advance(self._estimate)
-        info: dict[str, Any] = {"trace": loop.last_row()}
-        terminated = bool(loop.plant.diverged)
-        truncated = not terminated and loop.done
-        if terminated:
-            observation = self._observation.copy()
-        else:
-            self._estimate = loop.estimate()
-            observation = self._observe()
-        estimate = self._estimate
-        w = self.reward_options
-        error = self.reference.sample(loop.plant.t).pos - estimate.load_position_m
-        axes = tracking_reward(error, estimate.swing_rad, self.controller.action_mps2, error_weight=w.error_weight,
-                               swing_weight=w.swing_weight, action_weight=w.action_weight)
-        reward = float(np.sum(axes)) - (w.divergence_penalty if terminated else 0.0)
-        info["reward_axes"] = axes
-        if loop.done:
-            info["metrics"] = loop.result().metrics
+        observation, reward, terminated, truncated, axes = episodes.step_one(0, action)
+        info: dict[str, Any] = {"trace": episodes.row(0), "reward_axes": axes}
+        if terminated or truncated:
+            info["metrics"] = episodes.metrics(0)
+        if self.render_mode == "human":
+            self.render()
         return observation, reward, terminated, truncated, info
+
+    def render(self) -> np.ndarray | None:
+        """The current frame (``render_mode = "rgb_array"``), or show it (``"human"``).
+
+        Returns
+        -------
+        numpy.ndarray or None
+            (320, 640, 3) uint8 RGB with ``"rgb_array"``; None otherwise.
+        """
+        if self.render_mode is None:
+            gym.logger.warn("SlungLoadEnv.render called without a render_mode (None); pass render_mode='rgb_array'")
+            return None
+        if not self.episodes.started[0]:
+            raise RuntimeError("SlungLoadEnv.render called before reset")
+        episodes = self.episodes
+        if self._renderer is None:
+            self._renderer = SceneRenderer(episodes.reference_pos_m)
+        k = int(episodes.steps[0])
+        vehicle, load = episodes.true_positions(0)
+        trail = episodes.trace(0)
+        path = np.column_stack([trail["load_x"], trail["load_y"], trail["load_z"]]) if k else np.zeros((0, 3))
+        frame = self._renderer.frame(k * episodes.dt_s, vehicle, load, episodes.reference_pos_m[k],
+                                     np.vstack([path, load]))
+        if self.render_mode == "human":
+            self._window = show_frame(self._window, frame, self.metadata["render_fps"])
+            return None
+        return frame
+
+    def close(self) -> None:
+        """Close the window of ``render_mode = "human"``, if one is open."""
+        if self._window is not None:
+            self._window.close()
+            self._window = None
+
+
+def spaces_of(action_limit: float) -> tuple[spaces.Box, spaces.Box]:
+    """The environment's float32 action and observation spaces.
+
+    Parameters
+    ----------
+    action_limit : float
+        Each action entry lies in ``[-action_limit, action_limit]`` (`PolicyController.action_limit`).
+
+    Returns
+    -------
+    tuple of gymnasium.spaces.Box
+        The action space (3,) and the observation space (`OBSERVATION_BOUNDS`), float32.
+    """
+    bounds = OBSERVATION_BOUNDS.astype(np.float32)
+    return (spaces.Box(-action_limit, action_limit, shape=(3,), dtype=np.float32),
+            spaces.Box(-bounds, bounds, dtype=np.float32))

@@ -21,11 +21,12 @@ def tracking_reward(error_m: np.ndarray, swing_rad: np.ndarray, action_mps2: np.
     Parameters
     ----------
     error_m : numpy.ndarray
-        The load's tracking error ``p_ref - p_L`` (3,) m.
+        The load's tracking error ``p_ref - p_L`` (3,) m, or a batch (n, 3) (the batched
+        Gymnasium environment, `slungload.envs.SlungLoadVectorEnv`).
     swing_rad : numpy.ndarray
-        The swing angles (2,) rad.
+        The swing angles (2,) rad, or (n, 2).
     action_mps2 : numpy.ndarray
-        The action held over the step (3,) m/s^2.
+        The action held over the step (3,) m/s^2, or (n, 3).
     error_weight, swing_weight, action_weight : float
         ``c_e`` (1/m^2), ``c_a`` (1/rad^2), ``c_u`` (s^4/m^2).
     action_weight_z : float, optional
@@ -34,10 +35,15 @@ def tracking_reward(error_m: np.ndarray, swing_rad: np.ndarray, action_mps2: np.
     Returns
     -------
     numpy.ndarray
-        The three rewards (dimensionless, <= 0).
+        The three rewards (dimensionless, <= 0): (3,), or (n, 3) for a batch.
     """
     e = np.asarray(error_m, dtype=float)
     u = np.asarray(action_mps2, dtype=float)
-    swing = np.append(np.asarray(swing_rad, dtype=float), 0.0)
-    c_u = np.array([action_weight, action_weight, action_weight if action_weight_z is None else action_weight_z])
-    return -(error_weight * (e * e) + swing_weight * (swing * swing) + c_u * (u * u))
+    swing = np.asarray(swing_rad, dtype=float)
+    # The terms added as -(c_e e^2 + c_a swing^2 + c_u u^2) with swing_z = 0, in that order;
+    # without the zero's array (c_e e_z^2 + 0 is c_e e_z^2).
+    total = error_weight * (e * e)
+    total[..., :2] += swing_weight * (swing * swing)
+    c_u = action_weight if action_weight_z is None else np.array([action_weight, action_weight, action_weight_z])
+    total += c_u * (u * u)
+    return -total
