@@ -29,21 +29,24 @@ basis = ChebyshevBasis(-scale, scale, -bound, bound, (config.state_order, config
 agent = LSPIAgent(basis, config.agent_options(env.unwrapped.scenario.control_dt_s))
 
 
-def features(observation: np.ndarray) -> np.ndarray:
-    """Each axis agent's inputs (3, 2): the load's error ``p_ref - p_L`` (m) and swing (rad)."""
-    error = observation[16:19] - observation[6:9]
-    swing = np.append(observation[12:14], 0.0)
+def features() -> np.ndarray:
+    """Each axis agent's inputs (3, 2): the load's error ``p_ref - p_L`` (m) and swing (rad),
+    from the float64 estimate the observation was made from (the observation is float32:
+    its rounding would move the agent off the tracker's numbers)."""
+    estimate = env.unwrapped.estimate
+    error = env.unwrapped.reference.sample(estimate.t_s).pos - estimate.load_position_m
+    swing = np.append(estimate.swing_rad, 0.0)
     return np.stack([error, swing], axis=1)
 
 
 observation, info = env.reset(seed=SEED)
 agent.reset(episode_seeds(SEED)[1])
-action = agent.step(features(observation), None)  # no reward before the first action
+action = agent.step(features(), None)  # no reward before the first action
 while True:
     observation, reward, terminated, truncated, info = env.step(action)
     if terminated or truncated:
         break
-    action = agent.step(features(observation), info["reward_axes"])
+    action = agent.step(features(), info["reward_axes"])
 metrics = info["metrics"]
 print(f"LSPI through the environment: rms error after settle {metrics['rms_error_after_settle_m']:.6f} m, "
       f"rms swing {metrics['rms_swing_deg']:.4f} deg, {agent.stats()['lspi_solves']} solves")

@@ -26,6 +26,7 @@ from slungload.controllers.policy import OBSERVATION_BOUNDS, policy_options
 from slungload.envs.episodes import EpisodeBatch, RewardOptions
 from slungload.envs.render import SceneRenderer, show_frame
 from slungload.errors import ConfigError
+from slungload.estimate import Estimate
 from slungload.plant.simulator import Plant
 from slungload.studies.scenario import Scenario, load_scenario, scenario_from_dict
 
@@ -154,6 +155,13 @@ class SlungLoadEnv(gym.Env[np.ndarray, np.ndarray]):
         if not self.episodes.started[0]:
             raise RuntimeError("SlungLoadEnv.plant read before reset")
         return self.episodes.plant(0)
+
+    @property
+    def estimate(self) -> Estimate:
+        """The float64 estimate the last observation was made from (`EpisodeBatch.estimate`)."""
+        if not self.episodes.started[0]:
+            raise RuntimeError("SlungLoadEnv.estimate read before reset")
+        return self.episodes.estimate(0)
 
     def reset(self, *, seed: int | None = None,
               options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
