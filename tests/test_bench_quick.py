@@ -31,6 +31,9 @@ EXPECTED = {
               "mpc_nonlinear_rti_p99_over_ipopt_median", "mpc_nonlinear_cpu_rti_p99_over_ipopt_median"],
     "controllers": [f"controller_{entry.label}_step_us_{stat}" for entry in ENTRIES
                     for stat in ("median", "mean", "p99")],
+    "env": [f"env_steps_per_s_{name}" for name in ("single_per_step", "single", "sync_vector_64", "batched_64")]
+           + ["env_single_over_single_per_step", "env_batched_64_over_sync_vector_64",
+              "env_batched_64_over_single_per_step"],
 }
 
 
@@ -58,6 +61,28 @@ def test_bench_help_offers_the_quick_mode(capsys):
     with pytest.raises(SystemExit):
         main(["bench", "--help"])
     assert "--quick" in capsys.readouterr().out
+
+
+def test_the_env_group_times_each_way_of_stepping_and_their_ratios():
+    from slungload.bench import env
+
+    figures = env.run(quick=True)
+    for key in EXPECTED["env"]:
+        assert math.isfinite(figures[key]) and figures[key] > 0.0, key
+    assert figures["env_single_over_single_per_step"] == pytest.approx(
+        figures["env_steps_per_s_single"] / figures["env_steps_per_s_single_per_step"])
+    assert "cores" in figures["env_load_average"]
+
+
+@pytest.mark.slow
+def test_the_env_group_times_a_baseline_checkout_beside_this_one(monkeypatch):
+    from slungload.bench import env
+
+    root = Path(slungload.__file__).resolve().parent.parent
+    monkeypatch.setenv(env.BASELINE_ENV, str(root))
+    figures = env.run(quick=True)
+    assert figures["env_steps_per_s_single_baseline"] > 0.0 and figures["env_single_over_single_baseline"] > 0.0
+    assert f"imported {root / 'slungload'}" in figures["env_baseline"]
 
 
 @pytest.mark.slow

@@ -242,10 +242,10 @@ def test_an_rgb_array_frame_shows_the_flight_and_moves_with_it():
 
 
 def test_the_human_mode_shows_each_step_and_returns_no_frame(monkeypatch):
-    from slungload.envs import slung_load
+    from slungload.envs import render
 
     shown = []
-    monkeypatch.setattr(slung_load, "show_frame", lambda window, frame, fps: shown.append((frame.shape, fps)) or "w")
+    monkeypatch.setattr(render, "show_frame", lambda window, frame, fps: shown.append((frame.shape, fps)) or "w")
     env = SlungLoadEnv(_short(randomize={}), base="pd", render_mode="human")
     env.reset(seed=1)
     env.step(np.zeros(3))

@@ -24,7 +24,6 @@ from gymnasium import spaces
 from slungload.config import from_mapping
 from slungload.controllers.policy import OBSERVATION_BOUNDS, policy_options
 from slungload.envs.episodes import EpisodeBatch, RewardOptions
-from slungload.envs.render import SceneRenderer, show_frame
 from slungload.errors import ConfigError
 from slungload.estimate import Estimate
 from slungload.plant.simulator import Plant
@@ -146,7 +145,7 @@ class SlungLoadEnv(gym.Env[np.ndarray, np.ndarray]):
         self.controller = self.episodes.controllers[0]
         self.estimator = self.episodes.estimators[0]
         self.action_space, self.observation_space = spaces_of(self.controller.action_limit)
-        self._renderer: SceneRenderer | None = None
+        self._renderer: Any = None
         self._window: Any = None
 
     @property
@@ -224,9 +223,11 @@ class SlungLoadEnv(gym.Env[np.ndarray, np.ndarray]):
             return None
         if not self.episodes.started[0]:
             raise RuntimeError("SlungLoadEnv.render called before reset")
+        from slungload.envs import render  # matplotlib loads when a frame is first drawn
+
         episodes = self.episodes
         if self._renderer is None:
-            self._renderer = SceneRenderer(episodes.reference_pos_m)
+            self._renderer = render.SceneRenderer(episodes.reference_pos_m)
         k = int(episodes.steps[0])
         vehicle, load = episodes.true_positions(0)
         trail = episodes.trace(0)
@@ -234,7 +235,7 @@ class SlungLoadEnv(gym.Env[np.ndarray, np.ndarray]):
         frame = self._renderer.frame(k * episodes.dt_s, vehicle, load, episodes.reference_pos_m[k],
                                      np.vstack([path, load]))
         if self.render_mode == "human":
-            self._window = show_frame(self._window, frame, self.metadata["render_fps"])
+            self._window = render.show_frame(self._window, frame, self.metadata["render_fps"])
             return None
         return frame
 
