@@ -439,6 +439,10 @@ class LoopBatch:
         self._plants: list[Plant | None] = [None] * n
         self._estimators: list[PassThroughEstimator | None] = [None] * n
         self._index = np.arange(n)
+        # Each slot's rows of the bound arrays, made once (`step_one` writes and reads them).
+        self._rows = [(self.carry[i], self._accel[i], self._step[i, :_TRUTH + 8], self._step[i, _TRUTH + 8:],
+                       self._carry_next[i], self._screens_truth[i]) for i in range(n)]
+        self._limits: list[tuple[float, float]] = [(0.0, 0.0)] * n
 
     def start(self, slot: int, plant: Plant, estimator: Estimator, controller: Controller,
               plant_rng: np.random.Generator, controller_rng: np.random.Generator,
@@ -472,8 +476,9 @@ class LoopBatch:
         self._screens[slot, 0, _SCREENS:] = np.concatenate(plant.true_readings())
         self.steps[slot] = 0
         self._latency = latency
-        self._screen_limits[slot] = (math.radians(plant.limits.max_swing_deg) * (1.0 - 1e-9),
-                                     plant.limits.box_half_width_m * (1.0 - 1e-9))
+        limits = (math.radians(plant.limits.max_swing_deg) * (1.0 - 1e-9), plant.limits.box_half_width_m * (1.0 - 1e-9))
+        self._screen_limits[slot] = limits
+        self._limits[slot] = limits
         self._plants[slot] = plant
         self._estimators[slot] = estimator
         self._schedule_events(slot)
@@ -577,24 +582,24 @@ class LoopBatch:
             The slot's plant diverged on this step.
         """
         k = int(self.steps[slot])
+        carry, accel, now, delayed, carry_next, screens = self._rows[slot]
         self._commands[slot, k] = command
         self._step_ns[slot, k] = command_ns
         if k >= self._event_step[slot]:
             self._apply_events(slot, k)
-        self._accel[slot] = command
-        self._step[slot, :_TRUTH + 8] = self._inputs[slot, k]
+        accel[:] = command
+        now[:] = self._inputs[slot, k]
         if self._latency:
-            self._step[slot, _TRUTH + 8:] = self._screens[slot, max(0, k + 1 - self._latency), _SCREENS:]
+            delayed[:] = self._screens[slot, max(0, k + 1 - self._latency), _SCREENS:]
         self._evaluate()
-        carry = self._carry_next[slot]
-        self.carry[slot] = carry
-        self._carries[slot, k + 1] = carry
-        self._screens[slot, k + 1] = self._screens_truth[slot]
+        carry[:] = carry_next
+        self._carries[slot, k + 1] = carry_next
+        self._screens[slot, k + 1] = screens
         if self.n > 1:  # with one slot, no other evaluation overwrites its tension
             self._last_tension[slot] = self._tension[slot]
         self.steps[slot] = k + 1
-        total, swing_abs, box, q_z, _ = self._screens_truth[slot, :_SCREENS].tolist()
-        swing_limit, box_limit = self._screen_limits[slot].tolist()
+        total, swing_abs, box, q_z = screens[:4].tolist()
+        swing_limit, box_limit = self._limits[slot]
         if not math.isfinite(total) or swing_abs > swing_limit or box > box_limit or q_z >= 0.0:
             return self._diverged(slot, k + 1)
         return False

@@ -336,10 +336,18 @@ class EpisodeBatch:
         tuple
             ``(observation, reward, terminated, truncated, reward_axes)`` as `StepResult`'s rows.
         """
-        a = self._checked(action, (3,))
+        a = np.asarray(action, dtype=float)
+        if a.shape != (3,):
+            raise ValueError(f"the action must have shape (3,), got {a.shape}")
+        values = a.tolist()
+        if not all(map(math.isfinite, values)):
+            raise ValueError(f"the action is not finite: {values}")
         if not self.started[slot] or self.over[slot]:
             raise RuntimeError("step called on a slot whose episode is not running; reset it first")
-        action_mps2 = self._action_mps2(a)
+        # `_action_mps2` on Python floats (min and max of finite floats are np.minimum's and
+        # np.maximum's, the product the same IEEE product): a third of the NumPy calls.
+        limit, scale = self._action_limit, self._action_scale
+        action_mps2 = np.array([min(max(v, -limit), limit) * scale for v in values])
         k = int(self.steps[slot])
         if self._batch is not None:
             estimate = self._next[slot]
@@ -363,7 +371,7 @@ class EpisodeBatch:
         self.over[slot] = terminated or truncated
         x, y, z = axes.tolist()
         reward = x + y + z - (self.reward_options.divergence_penalty if terminated else 0.0)
-        return observation.copy(), reward, terminated, truncated, axes
+        return (observation.copy() if terminated else observation), reward, terminated, truncated, axes
 
     def _step_loop(self, slot: int, action: np.ndarray, action_mps2: np.ndarray) -> tuple[bool, np.ndarray, np.ndarray]:
         """One step of `slot`'s per-step `ClosedLoop`: (terminated, observation, reward axes)."""
