@@ -203,7 +203,7 @@ def fly(plant: Plant, estimator: Estimator, controller: Controller, reference: R
     flown = _run_steps(plant, controller, reference, loop, inputs, n)
     latency = plant.sensors.noise.latency_steps
     _leave_as_per_step_loop(plant, estimator, flown.carries[flown.steps], flown.carries[flown.steps - 1],
-                            flown.screens, inputs, loop.tension, flown.steps, latency)
+                            flown.screens, inputs, loop.tension, flown.steps, latency, flown.steps - 1)
     trace = _trace(reference, flown.carries, flown.screens, flown.commands, flown.steps, plant.control_dt_s,
                    plant.stepper.state_size)
     return trace, flown.swing_cov[:flown.steps], flown.step_ns[:flown.steps]
@@ -327,10 +327,12 @@ def _apply_plant_events(plant: Plant, carry: np.ndarray, const: np.ndarray, k: i
     const[:len(PARAM_NAMES)] = param_vector(plant.params)
 
 
-def _leave_as_per_step_loop(plant: Plant, estimator: PassThroughEstimator, last: np.ndarray, previous: np.ndarray,
+def _leave_as_per_step_loop(plant: Plant, estimator: PassThroughEstimator, last: np.ndarray, seen_carry: np.ndarray,
                             screens: np.ndarray, inputs: np.ndarray, tension: np.ndarray, steps: int,
-                            latency: int) -> None:
-    """`last`: the carry after `steps` steps; `previous`: the one before (`steps` >= 1)."""
+                            latency: int, seen: int) -> None:
+    """`last`: the carry after `steps` steps (>= 1); `seen_carry`: the carry holding the estimate
+    of observation `seen`, the last the estimator saw (`steps - 1` after `simulate`: the
+    loop ends on a step; `steps` for a caller that estimated after the last step)."""
     n_x = plant.stepper.state_size
     wind = plant.wind_model
     wind.set_state(last[n_x + _ESTIMATE + 2:])
@@ -341,12 +343,11 @@ def _leave_as_per_step_loop(plant: Plant, estimator: PassThroughEstimator, last:
         truth = screens[max(0, j), _SCREENS:]
         history.append(tuple(truth[offset:offset + size].copy() for offset, size in _CHANNELS))
     plant.sensors.set_history(history)
-    # The estimator last saw the observation of the last step flown (index steps - 1);
-    # a channel's reading time is that of its last observation not dropped (the first
-    # one never is).
-    est = previous[n_x:n_x + _ESTIMATE]
-    valid = np.ones((steps, 4), dtype=bool)
-    valid[1:] = inputs[:steps - 1, _TRUTH:_TRUTH + 4] == 0.0
+    # A channel's reading time is that of its last observation not dropped (the first one
+    # never is); observation j >= 1 is made at the end of step j - 1.
+    est = seen_carry[n_x:n_x + _ESTIMATE]
+    valid = np.ones((seen + 1, 4), dtype=bool)
+    valid[1:] = inputs[:seen, _TRUTH:_TRUTH + 4] == 0.0
     t_valid = [float(np.flatnonzero(valid[:, c])[-1]) * plant.control_dt_s for c in range(4)]
     held = [est[0:3], est[3:6], est[6:9], est[12:14]]
     estimator.set_state(np.concatenate(
@@ -411,6 +412,7 @@ class LoopBatch:
         self.n, self.n_inner, self.max_steps, self.dt_s = n, n_inner, max_steps, float(dt_s)
         self.state_size = STATE_SIZE + (LAG_SIZE if with_lag else 0)
         self.reference_pos_m = np.asarray(reference_pos_m, dtype=float)
+        self._reference_lists = self.reference_pos_m.tolist()
         n_x = self.state_size
         # Row i of each array is slot i's argument or result: (n, size) in C order is the
         # (size, n) column-major matrix the mapped Function reads and writes.
@@ -654,11 +656,12 @@ class LoopBatch:
             The row's values, in the order of `TRACE_COLUMNS`.
         """
         k = int(self.steps[slot]) - 1
-        carry, ref = self._carries[slot, k], self.reference_pos_m[k]
+        carry = self._carries[slot, k]
         c, truth = carry.tolist(), self._screens[slot, k].tolist()
         e, q = self.state_size, _SCREENS
-        return [k * self.dt_s, *ref.tolist(), c[0], c[1], c[2], truth[q], truth[q + 1], truth[q + 2], truth[q + 9],
-                truth[q + 10], c[e + 12], c[e + 13], *self._commands[slot, k].tolist(), _distance(ref - carry[0:3])]
+        return [k * self.dt_s, *self._reference_lists[k], c[0], c[1], c[2], truth[q], truth[q + 1], truth[q + 2],
+                truth[q + 9], truth[q + 10], c[e + 12], c[e + 13], *self._commands[slot, k].tolist(),
+                _distance(self.reference_pos_m[k] - carry[0:3])]
 
     def true_readings(self, slot: int) -> np.ndarray:
         """What ideal sensors read on `slot`'s plant now (`Plant.true_readings`, concatenated).
@@ -676,8 +679,10 @@ class LoopBatch:
         return self._screens[slot, self.steps[slot], _SCREENS:].copy()
 
     def plant(self, slot: int) -> Plant:
-        """`slot`'s plant and estimator, left as the per-step loop would leave them after the
-        steps flown so far (`Plant.set_flown_state`, `PassThroughEstimator.set_state`).
+        """`slot`'s plant and estimator, left as a per-step loop that estimated after each step
+        leaves them (the estimator has made the estimate of the latest observation, `estimates`,
+        unless the plant diverged on the last step), after the steps flown so far
+        (`Plant.set_flown_state`, `PassThroughEstimator.set_state`).
 
         Parameters
         ----------
@@ -693,10 +698,11 @@ class LoopBatch:
         assert plant is not None and estimator is not None
         steps = int(self.steps[slot])
         if steps:
-            _leave_as_per_step_loop(plant, estimator, self._carries[slot, steps], self._carries[slot, steps - 1],
+            seen = steps - 1 if plant.diverged else steps
+            _leave_as_per_step_loop(plant, estimator, self._carries[slot, steps], self._carries[slot, seen],
                                     self._screens[slot], self._inputs[slot],
                                     self._tension[slot] if self.n == 1 else self._last_tension[slot], steps,
-                                    self._latency)
+                                    self._latency, seen)
         return plant
 
 

@@ -127,15 +127,26 @@ def test_the_episode_metrics_equal_slungload_run_on_the_same_scenario_and_seed(n
         {k: v for k, v in expected.items() if not _timing(k) and k not in ("controller", "wall_s")}
 
 
-def test_the_trace_row_of_each_step_is_the_run_episode_trace():
+# The compiled loop with every random stream and an event in play, and the per-step loop.
+COMPILED = {"duration_s": 2.0, "settle_s": 1.0, "noise.load_position_std_m": 0.01, "noise.swing_angle_std_rad": 0.01,
+            "noise.dropout_prob": 0.1, "noise.latency_steps": 1, "wind.gust_std_mps": 0.5,
+            "events": [{"t_s": 1.0, "cable_length_m": 0.5}]}
+
+
+@pytest.mark.parametrize("scenario", ["compiled", "per_step"])
+def test_the_trace_row_of_each_step_and_the_metrics_are_the_run_episodes(scenario):
     from slungload.studies import run_episode
 
-    scenario = _short(randomize={})
-    trace = run_episode(scenario, seed=2).trace
+    scenario = load_scenario("line", COMPILED) if scenario == "compiled" else _short(randomize={})
+    expected = run_episode(scenario, seed=2)
     env = SlungLoadEnv(scenario, base="pd")
-    rows = [step[4]["trace"] for step in _fly(env, 2, np.zeros((scenario.steps, 3)))[1:]]
-    for column, values in trace.items():
-        assert np.array_equal([row[column] for row in rows], values)
+    assert env.episodes.compiled is (scenario.name == "line")
+    steps = _fly(env, 2, np.zeros((scenario.steps, 3)))[1:]
+    rows = [step[4]["trace"] for step in steps]
+    for column, values in expected.trace.items():
+        assert np.array_equal([row[column] for row in rows], values), column
+    kept = {k: v for k, v in expected.metrics.items() if not _timing(k) and k not in ("controller", "wall_s")}
+    assert {k: v for k, v in steps[-1][4]["metrics"].items() if k in kept} == kept
 
 
 def test_truncated_after_the_duration_with_the_metrics():
@@ -228,8 +239,10 @@ def test_a_bad_option_is_a_one_line_error(options, message):
         gym.make(ENV_ID, scenario=_short(), **options)
 
 
-def test_an_rgb_array_frame_shows_the_flight_and_moves_with_it():
-    env = SlungLoadEnv(_short(randomize={}), base="pd", render_mode="rgb_array")
+@pytest.mark.parametrize("scenario", ["compiled", "per_step"])
+def test_an_rgb_array_frame_shows_the_flight_and_moves_with_it(scenario):
+    scenario = load_scenario("line", COMPILED) if scenario == "compiled" else _short(randomize={})
+    env = SlungLoadEnv(scenario, base="pd", render_mode="rgb_array")
     env.reset(seed=1)
     first = env.render()
     assert first.shape == (320, 640, 3) and first.dtype == np.uint8
@@ -283,3 +296,17 @@ def test_vector_environments_take_the_first_steps_of_single_ones_with_the_same_s
         for i in range(2):
             assert np.array_equal(obs[i], single[i][k][0])
             assert reward[i] == single[i][k][1]
+
+
+def test_the_plant_read_mid_episode_is_the_per_step_loops_plant():
+    scenario = load_scenario("line", COMPILED)
+    fast, slow = SlungLoadEnv(scenario, base="pd"), SlungLoadEnv(scenario, base="pd", compiled_loop=False)
+    assert fast.episodes.compiled and not slow.episodes.compiled
+    actions = np.random.default_rng(6).uniform(-1, 1, (60, 3))
+    _fly(fast, 4, actions), _fly(slow, 4, actions)
+    assert fast.plant.t == slow.plant.t == pytest.approx(60 * scenario.control_dt_s)
+    np.testing.assert_allclose(fast.plant.true_state, slow.plant.true_state, rtol=1e-12, atol=1e-15)
+    assert fast.plant.params == slow.plant.params and fast.plant.params.cable_length_m == 0.5  # the event
+    np.testing.assert_allclose(fast.estimator.get_state(), slow.estimator.get_state(), rtol=1e-12, atol=1e-15)
+    fast.step(actions[0]), slow.step(actions[0])  # reading the plant does not disturb the episode
+    np.testing.assert_allclose(fast.estimate.load_position_m, slow.estimate.load_position_m, rtol=1e-12)

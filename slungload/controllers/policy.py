@@ -86,8 +86,9 @@ def observation_vector(estimate: Estimate, sample: ReferenceSample) -> np.ndarra
     """
     values = np.concatenate((estimate.quad_position_m, estimate.quad_velocity_mps, estimate.load_position_m,
                              estimate.load_velocity_mps, estimate.swing_rad, estimate.swing_rate_radps,
-                             sample.pos, sample.vel, sample.acc), axis=-1).astype(float)
-    return np.clip(values, -OBSERVATION_BOUNDS, OBSERVATION_BOUNDS)
+                             sample.pos, sample.vel, sample.acc), axis=-1).astype(float, copy=False)
+    # np.clip's arithmetic without its dispatch (as `Controller.bounded`); fields (n, k) give (n, 25).
+    return np.minimum(np.maximum(values, -OBSERVATION_BOUNDS), OBSERVATION_BOUNDS)
 
 
 def zero_policy(observation: np.ndarray) -> np.ndarray:

@@ -336,10 +336,10 @@ class EpisodeBatch:
         tuple
             ``(observation, reward, terminated, truncated, reward_axes)`` as `StepResult`'s rows.
         """
-        a = np.asarray(action, dtype=float)
+        a = np.asarray(action)
         if a.shape != (3,):
             raise ValueError(f"the action must have shape (3,), got {a.shape}")
-        values = a.tolist()
+        values = [float(v) for v in a.tolist()]
         if not all(map(math.isfinite, values)):
             raise ValueError(f"the action is not finite: {values}")
         if not self.started[slot] or self.over[slot]:
