@@ -521,6 +521,25 @@ class LoopBatch:
         e = self.state_size
         return self.carry[slots, e:e + _ESTIMATE].copy()
 
+    def estimate_view(self, slot: int) -> np.ndarray:
+        """A read-only view of `slot`'s current estimate, laid out as `estimates` (it changes
+        as the slot steps; copy what must be kept).
+
+        Parameters
+        ----------
+        slot : int
+            A slot.
+
+        Returns
+        -------
+        numpy.ndarray
+            (16,) view.
+        """
+        e = self.state_size
+        view = self.carry[slot, e:e + _ESTIMATE]
+        view.flags.writeable = False
+        return view
+
     def step(self, slots: np.ndarray | slice, commands: np.ndarray, command_ns: int = 0) -> np.ndarray:
         """Fly one control step in each of `slots` with its command.
 

@@ -146,9 +146,15 @@ class EpisodeBatch:
                        if self.compiled else None)
         self._loops: list[ClosedLoop | None] = [None] * n
         self._estimates: list[Estimate | None] = [None] * n
-        # The compiled path's estimate of each slot's current step, for `step_one`.
-        self._next: list[Estimate | None] = [None] * n
+        # Each slot's current estimate on the compiled path, (16,) rows laid out as
+        # `LoopBatch.estimates`; `step_one` reads them through views made once, and keeps
+        # the `Estimate` of its step (step, Estimate) for the next.
         self._estimate_rows = np.zeros((n, 16))
+        self._row_views = [(r[0:3], r[3:6], r[6:9], r[9:12], r[12:14], r[14:16]) for r in self._estimate_rows]
+        self._row_views_whole = list(self._estimate_rows)
+        self._carry_estimates = ([self._batch.estimate_view(i) for i in range(n)] if self._batch is not None
+                                 else [])
+        self._next: list[tuple[int, Estimate] | None] = [None] * n
         self.steps = np.zeros(n, dtype=np.int64)
         """Control steps each slot has flown in its episode."""
         self.started = np.zeros(n, dtype=bool)
@@ -194,9 +200,8 @@ class EpisodeBatch:
         streams = episode_seeds(episode_seed)
         if self._batch is not None:
             self._batch.start(slot, plant, self.estimators[slot], self.controllers[slot], *streams)
-            rows = self._batch.estimates(slot)
-            self._estimate_rows[slot] = rows
-            estimate = self._next[slot] = self._estimate(rows, 0)
+            self._estimate_rows[slot] = self._carry_estimates[slot]
+            estimate = self._view_estimate(slot, 0)
         else:
             loop = ClosedLoop(plant, self.estimators[slot], self.controllers[slot], self.reference,
                               duration_s=s.duration_s, seed=episode_seed, settle_s=s.settle_s)
@@ -210,6 +215,13 @@ class EpisodeBatch:
         self._observations[slot] = observation
         drawn = {key: getattr(params, key) for key in sorted(s.randomize)}
         return observation.copy(), {"seed": episode_seed, "plant": drawn}
+
+    def _view_estimate(self, slot: int, k: int) -> Estimate:
+        """`slot`'s current `Estimate` at step `k`, its fields views of its estimate row
+        (valid until the row changes; kept for the next `step_one`)."""
+        estimate = Estimate(k * self.dt_s, *self._row_views[slot], self._nan_cov[0])
+        self._next[slot] = (k, estimate)
+        return estimate
 
     def _estimate(self, rows: np.ndarray, k: Any) -> Estimate:
         """The `Estimate` of estimate rows (`LoopBatch.estimates`: (16,), or a batch (m, 16)) at step(s) `k`."""
@@ -244,8 +256,11 @@ class EpisodeBatch:
             command = action_mps2 if base is None else base.command(self._sample(k), estimate) + action_mps2
             return np.minimum(np.maximum(command, -self._command_limit), self._command_limit)
         self._actions[slots] = actions
-        if actions.ndim == 1:
-            return self.controllers[slots[0]].act(float(estimate.t_s), estimate, self.reference)
+        if actions.ndim == 1:  # a controller may keep what it is given: copies, not the row's views
+            own = Estimate(float(estimate.t_s), estimate.quad_position_m.copy(), estimate.quad_velocity_mps.copy(),
+                           estimate.load_position_m.copy(), estimate.load_velocity_mps.copy(),
+                           estimate.swing_rad.copy(), estimate.swing_rate_radps.copy(), estimate.swing_cov.copy())
+            return self.controllers[slots[0]].act(own.t_s, own, self.reference)
         commands = np.zeros((len(slots), 3))
         times = np.asarray(estimate.t_s).tolist()
         for j, i in enumerate(slots):
@@ -350,15 +365,15 @@ class EpisodeBatch:
         action_mps2 = np.array([min(max(v, -limit), limit) * scale for v in values])
         k = int(self.steps[slot])
         if self._batch is not None:
-            estimate = self._next[slot]
-            assert estimate is not None
+            kept = self._next[slot]
+            estimate = kept[1] if kept is not None and kept[0] == k else self._view_estimate(slot, k)
             started = time.perf_counter_ns()
             command = self._commands([slot], estimate, k, a, action_mps2)
             terminated = self._batch.step_one(slot, command, time.perf_counter_ns() - started)
             if not terminated:
-                rows = self._batch.estimates(slot)
-                self._estimate_rows[slot] = rows
-                estimate = self._next[slot] = self._estimate(rows, k + 1)
+                # The row changes under the step's estimate, which nothing holds any more.
+                np.copyto(self._row_views_whole[slot], self._carry_estimates[slot])
+                estimate = self._view_estimate(slot, k + 1)
             observation = self._observations[slot] if terminated else self._observe(estimate, k + 1)
             axes = self._reward_axes(estimate, k + 1, action_mps2)
         else:

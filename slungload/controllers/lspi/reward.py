@@ -40,10 +40,11 @@ def tracking_reward(error_m: np.ndarray, swing_rad: np.ndarray, action_mps2: np.
     e = np.asarray(error_m, dtype=float)
     u = np.asarray(action_mps2, dtype=float)
     swing = np.asarray(swing_rad, dtype=float)
-    # The terms added as -(c_e e^2 + c_a swing^2 + c_u u^2) with swing_z = 0, in that order;
-    # without the zero's array (c_e e_z^2 + 0 is c_e e_z^2).
-    total = error_weight * (e * e)
-    total[..., :2] += swing_weight * (swing * swing)
+    # -(c_e e^2 + c_a swing^2 + c_u u^2) with swing_z = 0, added in that order: negating each
+    # term instead of the sum gives the same numbers (rounding is symmetric), and
+    # c_e e_z^2 + 0 is c_e e_z^2, so the zero needs no array.
+    total = -error_weight * (e * e)
+    total[..., :2] -= swing_weight * (swing * swing)
     c_u = action_weight if action_weight_z is None else np.array([action_weight, action_weight, action_weight_z])
-    total += c_u * (u * u)
-    return -total
+    total -= c_u * (u * u)
+    return total
