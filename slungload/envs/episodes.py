@@ -38,6 +38,7 @@ from slungload.controllers.lspi import LSPITrackerOptions, tracking_reward
 from slungload.controllers.pd import PDController
 from slungload.controllers.policy import OBSERVATION_BOUNDS, PolicyController, PolicyOptions, observation_vector
 from slungload.estimate import Estimate
+from slungload.plant.dynamics import STATE_SIZE
 from slungload.plant.simulator import Plant
 from slungload.reference import ReferenceSample
 from slungload.studies.scenario import Scenario
@@ -141,7 +142,7 @@ class EpisodeBatch:
         nominal = scenario.build_plant()
         self.compiled = bool(compiled) and self.max_steps > 0 and compiled_loop.applies(nominal, self.estimators[0], ())
         """The slots fly the compiled closed loop (else each its per-step `ClosedLoop`)."""
-        self._batch = (compiled_loop.LoopBatch(n, nominal.stepper.n_inner, nominal.stepper.state_size > 19,
+        self._batch = (compiled_loop.LoopBatch(n, nominal.stepper.n_inner, nominal.stepper.state_size > STATE_SIZE,
                                                self.max_steps, self.dt_s, self.reference_pos_m)
                        if self.compiled else None)
         self._loops: list[ClosedLoop | None] = [None] * n

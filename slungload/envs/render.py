@@ -47,7 +47,7 @@ class SceneRenderer:
         for axes, (a, b), title in ((side, (0, 2), "side (x, z)"), (top, (0, 1), "top (x, y)")):
             axes.set_xlim(low[a], high[a])
             axes.set_ylim(low[b], high[b])
-            axes.set_aspect("equal", adjustable="datalim")
+            axes.set_aspect("equal", adjustable="box")
             axes.set_title(title, fontsize=9)
             axes.tick_params(labelsize=7)
             axes.plot(path[:, a], path[:, b], color="0.8", lw=1.0)
@@ -56,7 +56,7 @@ class SceneRenderer:
                 "cable": axes.plot([], [], color="0.2", lw=1.2)[0],
                 "reference": axes.plot([], [], "x", color="tab:red", ms=7)[0],
                 "load": axes.plot([], [], "o", color="tab:blue", ms=6)[0],
-                "vehicle": axes.plot([], [], "s", color="0.1", ms=8)[0],
+                "vehicle": axes.plot([], [], "s", color="0.1", ms=9, mfc="none", mew=1.5)[0],
             }
             self._views.append((axes, (a, b), artists))
         self._time = self.figure.text(0.01, 0.01, "", fontsize=8)
