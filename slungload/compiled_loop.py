@@ -658,7 +658,7 @@ class LoopBatch:
         data[:, 10:12] = screens[:, 9:11]
         data[:, 12:14] = carries[:, n_x + 12:n_x + 14]
         data[:, 14:17] = self._commands[slot, :steps]
-        data[:, 17] = [_distance(d) for d in data[:, 1:4] - data[:, 4:7]]
+        data[:, 17] = [_distance(x, y, z) for x, y, z in (data[:, 1:4] - data[:, 4:7]).tolist()]
         return data, self._step_ns[slot, :steps].copy()
 
     def last_row(self, slot: int) -> list[float]:
@@ -675,12 +675,12 @@ class LoopBatch:
             The row's values, in the order of `TRACE_COLUMNS`.
         """
         k = int(self.steps[slot]) - 1
-        carry = self._carries[slot, k]
-        c, truth = carry.tolist(), self._screens[slot, k].tolist()
+        c, truth = self._carries[slot, k].tolist(), self._screens[slot, k].tolist()
+        ref = self._reference_lists[k]
         e, q = self.state_size, _SCREENS
-        return [k * self.dt_s, *self._reference_lists[k], c[0], c[1], c[2], truth[q], truth[q + 1], truth[q + 2],
-                truth[q + 9], truth[q + 10], c[e + 12], c[e + 13], *self._commands[slot, k].tolist(),
-                _distance(self.reference_pos_m[k] - carry[0:3])]
+        return [k * self.dt_s, *ref, c[0], c[1], c[2], truth[q], truth[q + 1], truth[q + 2], truth[q + 9],
+                truth[q + 10], c[e + 12], c[e + 13], *self._commands[slot, k].tolist(),
+                _distance(ref[0] - c[0], ref[1] - c[1], ref[2] - c[2])]
 
     def true_readings(self, slot: int) -> np.ndarray:
         """What ideal sensors read on `slot`'s plant now (`Plant.true_readings`, concatenated).
@@ -725,6 +725,7 @@ class LoopBatch:
         return plant
 
 
-def _distance(d: np.ndarray) -> float:
-    # As the per-step loop computes it (a dot product), so the two agree to the last bit.
-    return math.sqrt(d.dot(d))
+def _distance(x: float, y: float, z: float) -> float:
+    # The per-step loop's norm (a dot product of three, summed left to right: the same
+    # IEEE operations; tests/test_envs.py compares the traces) on Python floats.
+    return math.sqrt(x * x + y * y + z * z)

@@ -245,7 +245,8 @@ class EpisodeBatch:
 
     def _reward_axes(self, estimate: Estimate, k: Any, action_mps2: np.ndarray) -> np.ndarray:
         w = self.reward_options
-        return tracking_reward(self.reference_pos_m[k] - estimate.load_position_m, estimate.swing_rad, action_mps2,
+        ref = self._samples[k].pos if isinstance(k, int) else self.reference_pos_m[k]
+        return tracking_reward(ref - estimate.load_position_m, estimate.swing_rad, action_mps2,
                                error_weight=w.error_weight, swing_weight=w.swing_weight,
                                action_weight=w.action_weight)
 
@@ -355,7 +356,7 @@ class EpisodeBatch:
         a = np.asarray(action)
         if a.shape != (3,):
             raise ValueError(f"the action must have shape (3,), got {a.shape}")
-        values = [float(v) for v in a.tolist()]
+        values = a.tolist()
         if not all(map(math.isfinite, values)):
             raise ValueError(f"the action is not finite: {values}")
         if not self.started[slot] or self.over[slot]:
