@@ -23,6 +23,9 @@ order, as the per-step loop draws them (`draw_inputs`), so both give the same nu
 the trace is assembled with NumPy after the episode, and the plant and the estimator
 are left as the per-step loop leaves them. The arithmetic is the same IEEE operations
 in the same order, so the two paths agree to rounding (tests/test_compiled_loop.py).
+
+`LoopBatch` flies the same compiled step for a caller that acts between steps (the
+Gymnasium environments), in slots stepped together by one call.
 """
 
 from __future__ import annotations

@@ -8,7 +8,9 @@ import numpy as np
 import pytest
 
 from slungload import compiled_loop, simulate
+from slungload.closed_loop import episode_seeds
 from slungload.controllers import PDController
+from slungload.estimate import Estimate
 from slungload.estimation import KalmanEstimator, PassThroughEstimator
 from slungload.plant import (
     HUMMINGBIRD,
@@ -20,6 +22,7 @@ from slungload.plant import (
     WindModel,
     WindParams,
 )
+from slungload.trace import TRACE_COLUMNS
 from slungload.trajectories import Figure8, Line, Step
 
 DT_S = 0.02
@@ -160,3 +163,41 @@ def test_an_episode_of_no_steps_leaves_the_estimator_unused():
     plant, estimator, controller = build()
     flown = simulate(plant, estimator, controller, Line(), duration_s=0.0, seed=1)
     assert flown.metrics["steps"] == 0 and not estimator.get_state().any()
+
+
+def test_a_loop_batch_flies_each_slot_as_fly_flies_its_episode():
+    reference = Line((0.0, 0.0, 1.0), (1.0, 1.0, 1.0), 8.0)
+    n_steps = 100
+    expected = []
+    for seed in (3, 4):
+        plant, estimator, controller = build(noise=NOISE, wind=WindParams(gust_std_mps=0.5))
+        expected.append(simulate(plant, estimator, controller, reference, duration_s=n_steps * DT_S, seed=seed))
+    positions = np.array([reference.sample(k * DT_S).pos for k in range(n_steps + 1)])
+    batch = compiled_loop.LoopBatch(2, 10, False, n_steps, DT_S, positions)
+    controllers = []
+    for slot, seed in enumerate((3, 4)):
+        plant, estimator, controller = build(noise=NOISE, wind=WindParams(gust_std_mps=0.5))
+        batch.start(slot, plant, estimator, controller, *episode_seeds(seed))
+        controllers.append(controller)
+    for k in range(n_steps):
+        rows = batch.estimates(np.arange(2))
+        commands = np.array([c.act(k * DT_S, Estimate(k * DT_S, r[0:3], r[3:6], r[6:9], r[9:12], r[12:14], r[14:16],
+                                                      np.full((2, 2), np.nan)), reference)
+                             for c, r in zip(controllers, rows, strict=True)])
+        assert not batch.step(np.arange(2), commands).any()
+    for slot in range(2):
+        data, _ = batch.trace(slot)
+        for i, name in enumerate(TRACE_COLUMNS):
+            np.testing.assert_array_equal(data[:, i], expected[slot].trace[name], err_msg=name)
+
+
+def test_a_loop_batch_refuses_parts_the_compiled_loop_cannot_fly():
+    batch = compiled_loop.LoopBatch(1, 10, False, 10, DT_S, np.zeros((11, 3)))
+    plant, _, controller = build(noise=NOISE)
+    with pytest.raises(ValueError, match=r"compiled_loop\.applies\(\) holds"):
+        batch.start(0, plant, KalmanEstimator(HUMMINGBIRD, DT_S, NOISE), controller, *episode_seeds(0))
+    lagged, estimator, controller = build(params=HUMMINGBIRD.replace(rotor_lag_s=0.03))
+    with pytest.raises(ValueError, match="state size 23"):
+        batch.start(0, lagged, estimator, controller, *episode_seeds(0))
+    with pytest.raises(ValueError, match="n >= 1 and max_steps >= 1"):
+        compiled_loop.LoopBatch(0, 10, False, 10, DT_S, np.zeros((11, 3)))
