@@ -94,9 +94,17 @@ class PDLaw:
         numpy.ndarray
             Command (3,) m/s^2 before the bound.
         """
-        cmd = (self.kp * (ref.pos + self._lift - estimate.quad_position_m)
-               + self.kd * (ref.vel - estimate.quad_velocity_mps))
-        return cmd + ref.acc if self._feedforward else cmd
+        # kp (p_ref + L e3 - p_Q) + kd (v_ref - v_Q) [+ a_ref], in place: the same operations
+        # in the same order (a product commutes exactly), without a temporary array each.
+        cmd = ref.pos + self._lift
+        cmd -= estimate.quad_position_m
+        cmd *= self.kp
+        rate = ref.vel - estimate.quad_velocity_mps
+        rate *= self.kd
+        cmd += rate
+        if self._feedforward:
+            cmd += ref.acc
+        return cmd
 
     @property
     def gains(self) -> dict[str, np.ndarray]:
@@ -153,7 +161,9 @@ class PDController(ControllerBase):
         numpy.ndarray
             The command (3,) or (n, 3), m/s^2.
         """
-        return self.bounded(self._law.command(sample, estimate))
+        command = self._law.command(sample, estimate)  # a new array: bounded in place
+        limit = self.command_limit_mps2
+        return np.minimum(np.maximum(command, -limit, out=command), limit, out=command)
 
 
 register_controller("pd", ControllerKind(PDController, PDOptions))

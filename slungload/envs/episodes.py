@@ -255,8 +255,11 @@ class EpisodeBatch:
         """Each slot's command (one slot: 1-d arrays), as its `PolicyController` computes it."""
         if self._vectorized:
             base = self._pd_base
-            command = action_mps2 if base is None else base.command(self._sample(k), estimate) + action_mps2
-            return np.minimum(np.maximum(command, -self._command_limit), self._command_limit)
+            if base is None:
+                return np.minimum(np.maximum(action_mps2, -self._command_limit), self._command_limit)
+            command = base.command(self._sample(k), estimate)  # a new array: summed and bounded in place
+            command += action_mps2
+            return np.minimum(np.maximum(command, -self._command_limit, out=command), self._command_limit, out=command)
         self._actions[slots] = actions
         if actions.ndim == 1:  # a controller may keep what it is given: copies, not the row's views
             own = Estimate(float(estimate.t_s), estimate.quad_position_m.copy(), estimate.quad_velocity_mps.copy(),
