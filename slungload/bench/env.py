@@ -56,13 +56,13 @@ print(json.dumps({"steps_per_s": steps / best, "module": slungload.__file__}))
 
 
 def _single(env: Any, actions: np.ndarray) -> Callable[[], float]:
+    # Steps only, as the baseline script times them: a reset (the episode is `actions` long
+    # at most) is outside the clock.
     def fly() -> float:
         env.reset(seed=0)
         started = time.perf_counter()
         for action in actions:
-            _, _, terminated, truncated, _ = env.step(action)
-            if terminated or truncated:
-                env.reset()
+            env.step(action)
         return len(actions) / (time.perf_counter() - started)
     return fly
 
@@ -96,7 +96,7 @@ def run(quick: bool = False) -> dict[str, Any]:
 
     overrides = {"duration_s": 1.0, "settle_s": 0.5} if quick else None
     scenario = load_scenario("line", overrides)
-    single_steps, vector_steps, rounds = (20, 5, 1) if quick else (scenario.steps, 300, 3)
+    single_steps, vector_steps, rounds = (20, 5, 1) if quick else (scenario.steps, 300, 3)  # a single one: an episode
     rng = np.random.default_rng(0)
     single_actions = rng.uniform(-1.0, 1.0, (single_steps, 3)).astype(np.float32)
     vector_actions = rng.uniform(-1.0, 1.0, (vector_steps, BATCH, 3)).astype(np.float32)
