@@ -448,6 +448,8 @@ class LoopBatch:
         self._rows = [(self.carry[i], self._accel[i], self._step[i, :_TRUTH + 8], self._step[i, _TRUTH + 8:],
                        self._carry_next[i], self._screens_truth[i]) for i in range(n)]
         self._limits: list[tuple[float, float]] = [(0.0, 0.0)] * n
+        self._flown = [(self._inputs[i], self._carries[i], self._screens[i], self._commands[i], self._step_ns[i])
+                       for i in range(n)]
 
     def start(self, slot: int, plant: Plant, estimator: Estimator, controller: Controller,
               plant_rng: np.random.Generator, controller_rng: np.random.Generator,
@@ -607,18 +609,19 @@ class LoopBatch:
         """
         k = int(self.steps[slot])
         carry, accel, now, delayed, carry_next, screens = self._rows[slot]
-        self._commands[slot, k] = command
-        self._step_ns[slot, k] = command_ns
+        inputs, carries, screens_flown, commands, step_ns = self._flown[slot]
+        commands[k] = command
+        step_ns[k] = command_ns
         if k >= self._event_step[slot]:
             self._apply_events(slot, k)
         accel[:] = command
-        now[:] = self._inputs[slot, k]
+        now[:] = inputs[k]
         if self._latency:
-            delayed[:] = self._screens[slot, max(0, k + 1 - self._latency), _SCREENS:]
+            delayed[:] = screens_flown[max(0, k + 1 - self._latency), _SCREENS:]
         self._evaluate()
         carry[:] = carry_next
-        self._carries[slot, k + 1] = carry_next
-        self._screens[slot, k + 1] = screens
+        carries[k + 1] = carry_next
+        screens_flown[k + 1] = screens
         if self.n > 1:  # with one slot, no other evaluation overwrites its tension
             self._last_tension[slot] = self._tension[slot]
         self.steps[slot] = k + 1
@@ -678,11 +681,12 @@ class LoopBatch:
             The row's values, in the order of `TRACE_COLUMNS`.
         """
         k = int(self.steps[slot]) - 1
-        c, truth = self._carries[slot, k].tolist(), self._screens[slot, k].tolist()
+        _, carries, screens, commands, _ = self._flown[slot]
+        c, truth = carries[k].tolist(), screens[k].tolist()
         ref = self._reference_lists[k]
         e, q = self.state_size, _SCREENS
         return [k * self.dt_s, *ref, c[0], c[1], c[2], truth[q], truth[q + 1], truth[q + 2], truth[q + 9],
-                truth[q + 10], c[e + 12], c[e + 13], *self._commands[slot, k].tolist(),
+                truth[q + 10], c[e + 12], c[e + 13], *commands[k].tolist(),
                 _distance(ref[0] - c[0], ref[1] - c[1], ref[2] - c[2])]
 
     def true_readings(self, slot: int) -> np.ndarray:

@@ -67,6 +67,7 @@ OBSERVATION_BOUNDS = np.array(
 anything a flight reaches before it diverges (the load leaves a 100 m box, the swing
 exceeds 80 deg), so that the bounds are finite, as Gymnasium's checker asks; an entry
 beyond its bound (a diverging flight, a wild filter) is clipped to it."""
+_OBSERVATION_LOW = -OBSERVATION_BOUNDS
 
 
 def observation_vector(estimate: Estimate, sample: ReferenceSample) -> np.ndarray:
@@ -88,7 +89,7 @@ def observation_vector(estimate: Estimate, sample: ReferenceSample) -> np.ndarra
                              estimate.load_velocity_mps, estimate.swing_rad, estimate.swing_rate_radps,
                              sample.pos, sample.vel, sample.acc), axis=-1).astype(float, copy=False)
     # np.clip's arithmetic without its dispatch (as `Controller.bounded`); fields (n, k) give (n, 25).
-    return np.minimum(np.maximum(values, -OBSERVATION_BOUNDS), OBSERVATION_BOUNDS)
+    return np.minimum(np.maximum(values, _OBSERVATION_LOW), OBSERVATION_BOUNDS)
 
 
 def zero_policy(observation: np.ndarray) -> np.ndarray:

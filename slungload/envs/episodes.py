@@ -169,6 +169,7 @@ class EpisodeBatch:
         self._observations = np.zeros((n, self.observation_size), dtype=np.float32)
         self._index = np.arange(n)
         self._nan_cov = np.full((n, 2, 2), np.nan)
+        self._no_cov = self._nan_cov[0]
 
     def _action_of(self, slot: int) -> Any:
         def action(observation: np.ndarray) -> np.ndarray:
@@ -220,7 +221,7 @@ class EpisodeBatch:
     def _view_estimate(self, slot: int, k: int) -> Estimate:
         """`slot`'s current `Estimate` at step `k`, its fields views of its estimate row
         (valid until the row changes; kept for the next `step_one`)."""
-        estimate = Estimate(k * self.dt_s, *self._row_views[slot], self._nan_cov[0])
+        estimate = Estimate(k * self.dt_s, *self._row_views[slot], self._no_cov)
         self._next[slot] = (k, estimate)
         return estimate
 
@@ -228,7 +229,7 @@ class EpisodeBatch:
         """The `Estimate` of estimate rows (`LoopBatch.estimates`: (16,), or a batch (m, 16)) at step(s) `k`."""
         if rows.ndim == 1:
             return Estimate(k * self.dt_s, rows[0:3], rows[3:6], rows[6:9], rows[9:12], rows[12:14], rows[14:16],
-                            self._nan_cov[0])
+                            self._no_cov)
         return Estimate(k * self.dt_s, rows[:, 0:3], rows[:, 3:6], rows[:, 6:9], rows[:, 9:12], rows[:, 12:14],
                         rows[:, 14:16], self._nan_cov[:len(rows)])
 
