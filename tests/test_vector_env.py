@@ -174,3 +174,13 @@ def test_bad_actions_and_seeds_are_refused():
         envs.step(np.array([[0.0, np.nan, 0.0], [0.0, 0.0, 0.0]]))
     with pytest.raises(ValueError, match=r"^reset needs 2 seeds \(one a sub-environment\), got 3$"):
         envs.reset(seed=[1, 2, 3])
+
+
+@pytest.mark.parametrize("kind", ["compiled", "per_step"])
+def test_a_levelled_observation_is_each_sub_environments_own(kind):
+    options = {"preview": True, "preview_steps": 4, "preview_stride_steps": 2, "load_error_integral": True}
+    batched, synced = _both(_scenario(kind), 2, base="pd", observation=options)
+    assert batched.single_observation_space.shape == (25 + 4 * 9 + 3,)
+    _assert_same(batched.reset(seed=1), synced.reset(seed=1))
+    for action in np.random.default_rng(7).uniform(-1, 1, (2 * _scenario(kind).steps, 2, 3)).astype(np.float32):
+        _assert_same(batched.step(action), synced.step(action))

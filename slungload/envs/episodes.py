@@ -5,7 +5,8 @@ step through the same code, so a sub-environment of the vector environment flies
 numbers a single environment flies with the same seed, to the bit. A step maps each
 slot's action as `slungload.controllers.PolicyController` does (clipped to its box,
 scaled to m/s^2, added to the base's command, the sum bounded), flies it, and returns
-the observation (`slungload.controllers.policy.observation_vector`, as float32) and the
+the observation (the controller's `slungload.controllers.observation.PolicyObservation`; the
+default one for all slots at once by `observation_vector`; as float32) and the
 reward (`slungload.controllers.lspi.tracking_reward` summed over the axes).
 
 Two ways to fly (docs/conventions.md, "Policies and the Gymnasium environment"):
@@ -35,8 +36,9 @@ from slungload import compiled_loop
 from slungload.closed_loop import ClosedLoop, episode_seeds, loop_metrics
 from slungload.constraints import Checked, nonnegative
 from slungload.controllers.lspi import LSPITrackerOptions, tracking_reward
+from slungload.controllers.observation import ObservationOptions, check_identification, observation_vector
 from slungload.controllers.pd import PDController
-from slungload.controllers.policy import OBSERVATION_BOUNDS, PolicyController, PolicyOptions, observation_vector
+from slungload.controllers.policy import PolicyController, PolicyOptions
 from slungload.estimate import Estimate
 from slungload.plant.dynamics import STATE_SIZE
 from slungload.plant.simulator import Plant
@@ -132,13 +134,19 @@ class EpisodeBatch:
         """Each slot's controller (its base flies there; the agent's action is its policy)."""
         self.estimators = [scenario.build_estimator() for _ in range(n)]
         """Each slot's estimator."""
+        check_identification(options.observation, tuple(self.estimators[0].identifies), "env",
+                             scenario.estimator_kind)
+        # The default observation has no state and is elementwise in the estimate: one call
+        # observes every slot; another (a preview, the integral, the identified model) is each
+        # slot's controller's, advanced by its `act`.
+        self._default_observation = options.observation == ObservationOptions()
         self._action_limit = self.controllers[0].action_limit
         self._action_scale = options.action_bound_mps2 if options.normalize_action else 1.0
         self._command_limit = options.command_limit_mps2
         base = self.controllers[0].base
         # PD is stateless and elementwise: one base computes every slot's command at once.
         self._pd_base = base if type(base) is PDController else None
-        self._vectorized = base is None or self._pd_base is not None
+        self._vectorized = (base is None or self._pd_base is not None) and self._default_observation
         nominal = scenario.build_plant()
         self.compiled = bool(compiled) and self.max_steps > 0 and compiled_loop.applies(nominal, self.estimators[0], ())
         """The slots fly the compiled closed loop (else each its per-step `ClosedLoop`)."""
@@ -164,7 +172,7 @@ class EpisodeBatch:
         """Each slot's episode has ended (diverged or flown to its duration)."""
         self.seeds = np.zeros(n, dtype=np.int64)
         """Each slot's episode seed."""
-        self.observation_size = len(OBSERVATION_BOUNDS)
+        self.observation_size = len(self.controllers[0].observation.bounds)
         """Entries of an observation."""
         self._observations = np.zeros((n, self.observation_size), dtype=np.float32)
         self._index = np.arange(n)
@@ -213,7 +221,7 @@ class EpisodeBatch:
         self.steps[slot] = 0
         self.started[slot], self.over[slot] = True, False
         self.seeds[slot] = episode_seed
-        observation = self._observe(estimate, 0)
+        observation = self._observe(slot, estimate, 0)
         self._observations[slot] = observation
         drawn = {key: getattr(params, key) for key in sorted(s.randomize)}
         return observation.copy(), {"seed": episode_seed, "plant": drawn}
@@ -233,10 +241,19 @@ class EpisodeBatch:
         return Estimate(k * self.dt_s, rows[:, 0:3], rows[:, 3:6], rows[:, 6:9], rows[:, 9:12], rows[:, 12:14],
                         rows[:, 14:16], self._nan_cov[:len(rows)])
 
-    def _observe(self, estimate: Estimate, k: Any) -> np.ndarray:
-        """The observation of an estimate at step `k` (or of a batch at steps `k`): the
-        policy's vector (`observation_vector`) as float32."""
-        return observation_vector(estimate, self._sample(k)).astype(np.float32)
+    def _observe(self, slots: Any, estimate: Estimate, k: Any) -> np.ndarray:
+        """The observation of a slot's estimate at step `k` (or of a batch of slots at steps
+        `k`) as float32: the default one in one call (`observation_vector`), another through
+        each slot's controller's `PolicyObservation`, as the environment reads it."""
+        if self._default_observation:
+            return observation_vector(estimate, self._sample(k)).astype(np.float32)
+        if isinstance(slots, int):
+            vector = self.controllers[slots].observation.vector(k * self.dt_s, estimate, self.reference)
+            return vector.astype(np.float32)
+        times = np.asarray(estimate.t_s).tolist()
+        rows = [self.controllers[i].observation.vector(times[j], _row_of(estimate, j), self.reference)
+                for j, i in enumerate(slots)]
+        return np.array(rows, dtype=np.float32).reshape(len(slots), self.observation_size)
 
     def _sample(self, k: Any) -> ReferenceSample:
         """The reference at step `k` (an int: made once per step; an array: a batch)."""
@@ -268,11 +285,8 @@ class EpisodeBatch:
                            estimate.swing_rad.copy(), estimate.swing_rate_radps.copy(), estimate.swing_cov.copy())
             return self.controllers[slots[0]].act(own.t_s, own, self.reference)
         commands = np.zeros((len(slots), 3))
-        times = np.asarray(estimate.t_s).tolist()
         for j, i in enumerate(slots):
-            single = Estimate(times[j], estimate.quad_position_m[j], estimate.quad_velocity_mps[j],
-                              estimate.load_position_m[j], estimate.load_velocity_mps[j], estimate.swing_rad[j],
-                              estimate.swing_rate_radps[j], estimate.swing_cov[j])
+            single = _row_of(estimate, j)
             commands[j] = self.controllers[i].act(single.t_s, single, self.reference)
         return commands
 
@@ -323,7 +337,7 @@ class EpisodeBatch:
             self._estimate_rows[index] = rows
             k = k + 1
             after = self._estimate(rows, k)
-            observation = self._observe(after, k)
+            observation = self._observe(index.tolist(), after, k)
             axes = self._reward_axes(after, k, action_mps2)
         else:
             terminated = np.zeros(len(index), dtype=bool)
@@ -380,7 +394,7 @@ class EpisodeBatch:
                 # The row changes under the step's estimate, which nothing holds any more.
                 np.copyto(self._row_views_whole[slot], self._carry_estimates[slot])
                 estimate = self._view_estimate(slot, k + 1)
-            observation = self._observations[slot] if terminated else self._observe(estimate, k + 1)
+            observation = self._observations[slot] if terminated else self._observe(slot, estimate, k + 1)
             axes = self._reward_axes(estimate, k + 1, action_mps2)
         else:
             terminated, observation, axes = self._step_loop(slot, a, action_mps2)
@@ -405,7 +419,7 @@ class EpisodeBatch:
         observation = np.zeros(self.observation_size, dtype=np.float32)
         if not terminated:
             estimate = self._estimates[slot] = loop.estimate()
-            observation = self._observe(estimate, k)
+            observation = self._observe(slot, estimate, k)
         return terminated, observation, self._reward_axes(estimate, k, action_mps2)
 
     # -- what a slot has flown ----------------------------------------------------
@@ -528,3 +542,10 @@ class EpisodeBatch:
             return truth[0:3], truth[6:9]
         plant = self.plant(slot)
         return plant.quad_position_m, plant.load_position_m
+
+
+def _row_of(estimate: Estimate, j: int) -> Estimate:
+    """Row `j` of a batched `Estimate` (fields (m, ...)), as an `Estimate` of its own."""
+    return Estimate(float(np.asarray(estimate.t_s)[j]), estimate.quad_position_m[j], estimate.quad_velocity_mps[j],
+                    estimate.load_position_m[j], estimate.load_velocity_mps[j], estimate.swing_rad[j],
+                    estimate.swing_rate_radps[j], estimate.swing_cov[j])

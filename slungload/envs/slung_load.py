@@ -22,7 +22,8 @@ import numpy as np
 from gymnasium import spaces
 
 from slungload.config import from_mapping
-from slungload.controllers.policy import OBSERVATION_BOUNDS, policy_options
+from slungload.controllers.observation import ObservationOptions
+from slungload.controllers.policy import policy_options
 from slungload.envs.episodes import EpisodeBatch, RewardOptions
 from slungload.errors import ConfigError
 from slungload.estimate import Estimate
@@ -39,7 +40,8 @@ scenarios (50 Hz), so the window plays the flight in real time."""
 def env_setup(scenario: str | Path | Scenario, *, base: str, base_options: Mapping[str, Any] | None,
               max_accel_mps2: float, residual_limit_mps2: float, normalize_action: bool, error_weight: float,
               swing_weight: float, action_weight: float, divergence_penalty: float,
-              randomize: bool | Mapping[str, Any]) -> tuple[Scenario, Any, RewardOptions]:
+              randomize: bool | Mapping[str, Any],
+              observation: Mapping[str, Any] | ObservationOptions | None = None) -> tuple[Scenario, Any, RewardOptions]:
     """The scenario, `PolicyOptions` and `RewardOptions` of the environment's keywords
     (`SlungLoadEnv`'s parameters; `ConfigError` naming ``[env] key`` for a bad one).
 
@@ -59,7 +61,8 @@ def env_setup(scenario: str | Path | Scenario, *, base: str, base_options: Mappi
         base_options = resolved.controller_table() if base == resolved.controller_kind else {}
     options = policy_options({"base": base, "base_options": dict(base_options) if base != "none" else {},
                               "max_accel_mps2": max_accel_mps2, "residual_limit_mps2": residual_limit_mps2,
-                              "normalize_action": normalize_action}, "env")
+                              "normalize_action": normalize_action,
+                              "observation": ObservationOptions() if observation is None else observation}, "env")
     reward = from_mapping(RewardOptions, {
         "error_weight": error_weight, "swing_weight": swing_weight, "action_weight": action_weight,
         "divergence_penalty": divergence_penalty}, "env")
@@ -95,6 +98,9 @@ class SlungLoadEnv(gym.Env[np.ndarray, np.ndarray]):
         True: draw the ``[plant]`` values of the scenario's ``[randomize]`` table (if any)
         per episode; false: fly ``[plant]`` as given; a table ``{key: [low, high]}`` in
         place of the scenario's.
+    observation : dict or ObservationOptions, optional
+        What the agent observes (`slungload.controllers.observation.ObservationOptions`,
+        the keys of a policy's ``observation`` table); default the 25 entries.
     compiled_loop : bool
         True (default): step through the compiled closed loop where it applies (the
         pass-through estimator and the stock sensors and wind, `slungload.compiled_loop.applies`;
@@ -104,9 +110,11 @@ class SlungLoadEnv(gym.Env[np.ndarray, np.ndarray]):
 
     Notes
     -----
-    Observation: the (25,) vector of `slungload.controllers.policy.OBSERVATION_NAMES`
-    (the estimate and the reference at the same time) as float32, in a float32 Box of
-    `slungload.controllers.policy.OBSERVATION_BOUNDS`; the action space is a float32 Box.
+    Observation: the vector of the controller's `PolicyObservation` (``names``; by default
+    the (25,) `slungload.controllers.observation.OBSERVATION_NAMES`, the estimate and the
+    reference at the same time), as float32 in a float32 Box of its ``bounds``: the one a
+    ``kind = "policy"`` controller with the same observation options builds in a study.
+    The action space is a float32 Box.
     ``terminated`` when the plant diverges (the observation then repeats the last one),
     ``truncated`` after ``duration_s``. ``info`` at `reset`: ``seed`` (the episode's) and
     ``plant`` (the values drawn); at `step`: ``trace`` (the step's trace row,
@@ -130,7 +138,8 @@ class SlungLoadEnv(gym.Env[np.ndarray, np.ndarray]):
                  error_weight: float = RewardOptions.error_weight, swing_weight: float = RewardOptions.swing_weight,
                  action_weight: float = RewardOptions.action_weight,
                  divergence_penalty: float = RewardOptions.divergence_penalty,
-                 randomize: bool | Mapping[str, Any] = True, compiled_loop: bool = True) -> None:
+                 randomize: bool | Mapping[str, Any] = True, compiled_loop: bool = True,
+                 observation: Mapping[str, Any] | ObservationOptions | None = None) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ConfigError(f"[env] render_mode must be None, 'rgb_array' or 'human', got {render_mode!r}")
         self.render_mode = render_mode
@@ -138,13 +147,14 @@ class SlungLoadEnv(gym.Env[np.ndarray, np.ndarray]):
             scenario, base=base, base_options=base_options, max_accel_mps2=max_accel_mps2,
             residual_limit_mps2=residual_limit_mps2, normalize_action=normalize_action, error_weight=error_weight,
             swing_weight=swing_weight, action_weight=action_weight, divergence_penalty=divergence_penalty,
-            randomize=randomize)
+            randomize=randomize, observation=observation)
         self.episodes = EpisodeBatch(self.scenario, self.options, self.reward_options, 1, compiled=compiled_loop)
         """The episode's slot (`EpisodeBatch`)."""
         self.reference = self.episodes.reference
         self.controller = self.episodes.controllers[0]
         self.estimator = self.episodes.estimators[0]
-        self.action_space, self.observation_space = spaces_of(self.controller.action_limit)
+        self.action_space, self.observation_space = spaces_of(self.controller.action_limit,
+                                                              self.controller.observation.bounds)
         self._renderer: Any = None
         self._window: Any = None
 
@@ -246,19 +256,21 @@ class SlungLoadEnv(gym.Env[np.ndarray, np.ndarray]):
             self._window = None
 
 
-def spaces_of(action_limit: float) -> tuple[spaces.Box, spaces.Box]:
+def spaces_of(action_limit: float, observation_bounds: np.ndarray) -> tuple[spaces.Box, spaces.Box]:
     """The environment's float32 action and observation spaces.
 
     Parameters
     ----------
     action_limit : float
         Each action entry lies in ``[-action_limit, action_limit]`` (`PolicyController.action_limit`).
+    observation_bounds : numpy.ndarray
+        Each observation entry lies in ``[-b, b]`` (`PolicyObservation.bounds`).
 
     Returns
     -------
     tuple of gymnasium.spaces.Box
-        The action space (3,) and the observation space (`OBSERVATION_BOUNDS`), float32.
+        The action space (3,) and the observation space, float32.
     """
-    bounds = OBSERVATION_BOUNDS.astype(np.float32)
+    bounds = np.asarray(observation_bounds, dtype=np.float32)
     return (spaces.Box(-action_limit, action_limit, shape=(3,), dtype=np.float32),
             spaces.Box(-bounds, bounds, dtype=np.float32))

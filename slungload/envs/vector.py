@@ -21,6 +21,7 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
+from slungload.controllers.observation import ObservationOptions
 from slungload.envs.episodes import EpisodeBatch, RewardOptions
 from slungload.envs.slung_load import env_setup, spaces_of
 from slungload.errors import ConfigError
@@ -37,7 +38,7 @@ class SlungLoadVectorEnv(VectorEnv):
     num_envs : int
         Sub-environments, >= 1.
     scenario, base, base_options, max_accel_mps2, residual_limit_mps2, normalize_action,
-    error_weight, swing_weight, action_weight, divergence_penalty, randomize, compiled_loop
+    error_weight, swing_weight, action_weight, divergence_penalty, randomize, compiled_loop, observation
         As for `SlungLoadEnv`, the same for every sub-environment.
     autoreset_mode : str or gymnasium.vector.AutoresetMode
         Gymnasium's autoreset modes (``metadata["autoreset_mode"]``): ``"NextStep"``
@@ -68,6 +69,7 @@ class SlungLoadVectorEnv(VectorEnv):
                  action_weight: float = RewardOptions.action_weight,
                  divergence_penalty: float = RewardOptions.divergence_penalty,
                  randomize: bool | Mapping[str, Any] = True, compiled_loop: bool = True,
+                 observation: Mapping[str, Any] | ObservationOptions | None = None,
                  autoreset_mode: str | AutoresetMode = AutoresetMode.NEXT_STEP,
                  render_mode: str | None = None) -> None:
         if not isinstance(num_envs, int) or isinstance(num_envs, bool) or num_envs < 1:
@@ -87,11 +89,13 @@ class SlungLoadVectorEnv(VectorEnv):
             scenario, base=base, base_options=base_options, max_accel_mps2=max_accel_mps2,
             residual_limit_mps2=residual_limit_mps2, normalize_action=normalize_action, error_weight=error_weight,
             swing_weight=swing_weight, action_weight=action_weight, divergence_penalty=divergence_penalty,
-            randomize=randomize)
+            randomize=randomize, observation=observation)
         self.episodes = EpisodeBatch(self.scenario, self.options, self.reward_options, num_envs,
                                      compiled=compiled_loop)
         """The sub-environments' slots (`EpisodeBatch`)."""
-        self.single_action_space, self.single_observation_space = spaces_of(self.episodes.controllers[0].action_limit)
+        controller = self.episodes.controllers[0]
+        self.single_action_space, self.single_observation_space = spaces_of(controller.action_limit,
+                                                                            controller.observation.bounds)
         self.action_space = batch_space(self.single_action_space, num_envs)
         self.observation_space = batch_space(self.single_observation_space, num_envs)
         self._generators: list[np.random.Generator | None] = [None] * num_envs
