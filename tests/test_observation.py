@@ -176,7 +176,8 @@ def test_the_env_observes_what_the_study_policy_observes():
                                                               policy=recorded))
     assert len(seen) == len(trained) == scenario.steps
     for a, b in zip(trained, seen, strict=True):
-        np.testing.assert_array_equal(a, b)
+        assert a.dtype == np.float32  # the environment's observation is the study's, rounded to float32
+        np.testing.assert_array_equal(a, b.astype(np.float32))
 
 
 def test_in_flight_the_identified_entries_are_the_ekfs_identification():

@@ -54,6 +54,7 @@ OBSERVATION_BOUNDS = np.array(
 beyond anything a flight reaches before it diverges (the load leaves a 100 m box, the swing
 exceeds 80 deg), so that the bounds are finite, as Gymnasium's checker asks; an entry
 beyond its bound (a diverging flight, a wild filter) is clipped to it."""
+_OBSERVATION_LOW = -OBSERVATION_BOUNDS
 
 PREVIEW_QUANTITIES = {
     "position": (("ref_x_m", "ref_y_m", "ref_z_m"), _POSITION_M),
@@ -171,8 +172,9 @@ def observation_vector(estimate: Estimate, sample: ReferenceSample) -> np.ndarra
     """
     values = np.concatenate((estimate.quad_position_m, estimate.quad_velocity_mps, estimate.load_position_m,
                              estimate.load_velocity_mps, estimate.swing_rad, estimate.swing_rate_radps,
-                             sample.pos, sample.vel, sample.acc)).astype(float)
-    return np.clip(values, -OBSERVATION_BOUNDS, OBSERVATION_BOUNDS)
+                             sample.pos, sample.vel, sample.acc), axis=-1).astype(float, copy=False)
+    # np.clip's arithmetic without its dispatch (as `Controller.bounded`); fields (n, k) give (n, 25).
+    return np.minimum(np.maximum(values, _OBSERVATION_LOW), OBSERVATION_BOUNDS)
 
 
 class PolicyObservation:

@@ -94,9 +94,17 @@ class PDLaw:
         numpy.ndarray
             Command (3,) m/s^2 before the bound.
         """
-        cmd = (self.kp * (ref.pos + self._lift - estimate.quad_position_m)
-               + self.kd * (ref.vel - estimate.quad_velocity_mps))
-        return cmd + ref.acc if self._feedforward else cmd
+        # kp (p_ref + L e3 - p_Q) + kd (v_ref - v_Q) [+ a_ref], in place: the same operations
+        # in the same order (a product commutes exactly), without a temporary array each.
+        cmd = ref.pos + self._lift
+        cmd -= estimate.quad_position_m
+        cmd *= self.kp
+        rate = ref.vel - estimate.quad_velocity_mps
+        rate *= self.kd
+        cmd += rate
+        if self._feedforward:
+            cmd += ref.acc
+        return cmd
 
     @property
     def gains(self) -> dict[str, np.ndarray]:
@@ -132,6 +140,30 @@ class PDController(ControllerBase):
     def unclipped_command(self, t: float, estimate: Estimate, reference: Reference) -> np.ndarray:
         """The PD law at `t` (module docstring; `ControllerBase.unclipped_command`)."""
         return self._law.command(reference.sample(t), estimate)
+
+    def command(self, sample: ReferenceSample, estimate: Estimate) -> np.ndarray:
+        """The bounded command on a reference sample: `act` without sampling the reference
+        or checking the estimate (the batched Gymnasium environment's fast path,
+        `slungload.envs.EpisodeBatch`).
+
+        The law and the bound are elementwise, so the fields of `sample` and `estimate` may
+        hold a batch, (n, 3) each: row i is then the command `act` gives on row i, to the bit.
+
+        Parameters
+        ----------
+        sample : ReferenceSample
+            The load reference at the estimate's time.
+        estimate : Estimate
+            The estimator's output, finite.
+
+        Returns
+        -------
+        numpy.ndarray
+            The command (3,) or (n, 3), m/s^2.
+        """
+        command = self._law.command(sample, estimate)  # a new array: bounded in place
+        limit = self.command_limit_mps2
+        return np.minimum(np.maximum(command, -limit, out=command), limit, out=command)
 
 
 register_controller("pd", ControllerKind(PDController, PDOptions))
