@@ -181,10 +181,38 @@ def _add_reproduce(sub: Subcommands) -> None:
     p.set_defaults(func=_cmd_reproduce)
 
 
+def _cmd_train(args: argparse.Namespace) -> int:
+    from slungload.training import train
+
+    try:
+        result = train(args.train_file, args.out, resume=args.resume,
+                       progress=sys.stderr.isatty() and not args.no_progress)
+    except KeyboardInterrupt:
+        print(f"slungload: interrupted: run the same command with --resume to continue from {args.out}'s last "
+              "checkpoint", file=sys.stderr)
+        return 130
+    final = result.final
+    print(f"trained {result.steps} steps in {result.wall_s:.1f} s: rms error after settle "
+          f"{1000.0 * final['rms_error_after_settle_m']:.2f} mm on the held-out seeds, "
+          f"{final['ratio_to_base']:.3f} of the base's -> {result.policy}")
+    return 0
+
+
+def _add_train(sub: Subcommands) -> None:
+    p = sub.add_parser("train", help="train a residual policy with stable-baselines3 (the optional extra rl)",
+                       description="Train a residual policy (docs/conventions.md, 'Training a residual policy'): "
+                                   "checkpoints, a learning curve, manifest.json and the exported policy.npz in OUT.")
+    p.add_argument("train_file", type=Path, help="train file (TOML)")
+    p.add_argument("--out", required=True, type=Path, help="output folder")
+    p.add_argument("--resume", action="store_true", help="continue from the folder's last checkpoint")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar (it is off anyway without a TTY)")
+    p.set_defaults(func=_cmd_train)
+
+
 PARSER_BUILDERS: list[Callable[[Subcommands], None]] = [_add_run, _add_demo, _add_bench, _add_study,
-                                                                       _add_report, _add_reproduce]
+                                                                       _add_report, _add_reproduce, _add_train]
 """One function per subcommand (``run``, ``demo``, ``bench``, ``study``, ``report``,
-``reproduce``), each adding its parser to the subparsers."""
+``reproduce``, ``train``), each adding its parser to the subparsers."""
 
 
 class _Parser(argparse.ArgumentParser):

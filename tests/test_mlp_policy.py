@@ -320,29 +320,37 @@ def test_function_and_weights_are_one_or_the_other():
 
 def test_the_forward_pass_equals_stable_baselines3s_to_1e_6(tmp_path):
     # PPO's deterministic action is action_net on mlp_extractor.policy_net, clipped to the box;
-    # SAC's is tanh of mu on latent_pi, mapped onto the box. The arrays alone are copied.
+    # SAC's is tanh of mu on latent_pi, mapped onto the box; VecNormalize's statistics come
+    # along. The exporter copies the arrays alone; the weights are perturbed so that PPO's
+    # actions reach past the box (the clip is exercised) and SAC's spread over it. The
+    # library computes in float32, the file in float64: the difference is float32's rounding,
+    # which grows with the weights (measured: PPO 3.7e-7 at a perturbation of 0.15 per
+    # weight; SAC's wider default network, 256 x 256, 3.5e-7 at 0.05 and 4.2e-6 at 0.15).
     sb3 = pytest.importorskip("stable_baselines3")
     torch = pytest.importorskip("torch")
     pytest.importorskip("gymnasium")
-    from slungload.envs import SlungLoadEnv
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
-    env = SlungLoadEnv(load_scenario("line", {"duration_s": 1.0}), base="pd")
-    for algorithm, activation, extra in ((sb3.PPO, "tanh", {}), (sb3.SAC, "relu", {"buffer_size": 1000})):
+    from slungload.envs import SlungLoadEnv
+    from slungload.training.export import export_policy
+
+    scenario = load_scenario("line", {"duration_s": 1.0, "settle_s": 0.5})
+    rng = np.random.default_rng(0)
+    for algorithm, activation, scale, extra in ((sb3.PPO, "tanh", 0.15, {}),
+                                                (sb3.SAC, "relu", 0.05, {"buffer_size": 1000})):
+        env = VecNormalize(DummyVecEnv([lambda: SlungLoadEnv(scenario, base="pd")]))
+        n = env.observation_space.shape[0]
+        env.obs_rms.mean, env.obs_rms.var = rng.normal(0, 0.5, n), rng.uniform(0.2, 3.0, n)
         model = algorithm("MlpPolicy", env, seed=0, device="cpu", **extra)
-        policy = model.policy
-        if algorithm is sb3.PPO:
-            modules = list(policy.mlp_extractor.policy_net) + [policy.action_net]
-            output = "clip"
-        else:
-            modules = list(policy.actor.latent_pi) + [policy.actor.mu]
-            output = "tanh"
-        linear = [m for m in modules if isinstance(m, torch.nn.Linear)]
-        layers = [(m.weight.detach().numpy().astype(float), m.bias.detach().numpy().astype(float)) for m in linear]
-        path = save_mlp_policy(tmp_path / f"{activation}.npz", layers, activation=activation,
-                               observation_names=env.controller.observation.names,
-                               action_low=env.action_space.low, action_high=env.action_space.high, output=output)
-        ours = load_mlp_policy(path)
-        observations = np.random.default_rng(0).normal(0, 1, (50, env.observation_space.shape[0]))
-        for x in observations:
-            theirs, _ = model.predict(x, deterministic=True)
-            np.testing.assert_allclose(ours(x), theirs, rtol=0, atol=1e-6)
+        with torch.no_grad():
+            for parameter in model.policy.parameters():
+                parameter.add_(torch.randn_like(parameter) * scale)
+        names = env.get_attr("controller")[0].observation.names
+        ours = load_mlp_policy(export_policy(model, tmp_path / f"{activation}.npz", names, env))
+        assert ours.activation == activation and ours.obs_mean is not None
+        observations = rng.normal(0, 2, (200, n))
+        theirs, _ = model.predict(env.normalize_obs(observations), deterministic=True)
+        actions = np.array([ours(x) for x in observations])
+        spread = np.mean(np.abs(actions) == 1.0) if ours.output == "clip" else np.mean(np.abs(actions) > 0.2)
+        assert spread > 0.05
+        np.testing.assert_allclose(actions, theirs, rtol=0, atol=1e-6)
