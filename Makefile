@@ -5,8 +5,9 @@ STAMP := $(VENV)/.installed
 DOCS_STAMP := $(VENV)/.docs-installed
 LINT_STAMP := $(VENV)/.lint-installed
 MIN_VENV := .venv-min
+RL_VENV := .venv-rl
 
-.PHONY: demo test test-min bench docs lint clean
+.PHONY: demo test test-min test-rl bench docs lint clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -36,6 +37,20 @@ $(MIN_VENV)/.installed: pyproject.toml
 # on the newest releases are left out, and the Dask tests skip (no dask extra).
 test-min: $(MIN_VENV)/.installed
 	OPENBLAS_NUM_THREADS=1 $(MIN_VENV)/bin/python -m pytest -n auto -q -m "not slow and not bitwise"
+
+# The extra rl (stable-baselines3 on torch) in a venv of its own, so that .venv stays light.
+# torch==2.13.0 goes first: it is the CPU build (a plain `pip install torch` fetches the
+# multi-GB CUDA one), and the extra's lower bounds keep it.
+$(RL_VENV)/.installed: pyproject.toml
+	test -x $(RL_VENV)/bin/python || $(PYTHON) -m venv $(RL_VENV)
+	$(RL_VENV)/bin/python -m pip install --quiet "torch==2.13.0"
+	$(RL_VENV)/bin/python -m pip install --quiet -e ".[test,rl]"
+	touch $@
+
+# Train -> export -> a study row on a short training, its reproduction and its resumption,
+# and the NumPy forward against stable-baselines3's (the tests marked rl; `make test` skips them).
+test-rl: $(RL_VENV)/.installed
+	OPENBLAS_NUM_THREADS=1 $(RL_VENV)/bin/python -m pytest -n auto -q -m rl
 
 $(DOCS_STAMP): pyproject.toml | $(BIN)/python
 	$(BIN)/python -m pip install --quiet -e ".[test,dask,docs]"
@@ -68,4 +83,4 @@ bench: $(STAMP)
 	OPENBLAS_NUM_THREADS=1 $(BIN)/slungload bench --json results/bench.json
 
 clean:
-	rm -rf $(VENV) $(MIN_VENV) results docs/_build docs/api/generated .mypy_cache .ruff_cache
+	rm -rf $(VENV) $(MIN_VENV) $(RL_VENV) results docs/_build docs/api/generated .mypy_cache .ruff_cache
