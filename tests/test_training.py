@@ -284,8 +284,22 @@ def test_sac_trains_and_exports_a_squashed_policy(tmp_path):
     text = SHORT.replace('algorithm = "ppo"', 'algorithm = "sac"').replace("total_steps = 6144", "total_steps = 600")
     text = text.replace("checkpoint_every_steps = 2048", "checkpoint_every_steps = 300")
     text = text.replace("eval_every_steps = 2048", "eval_every_steps = 300")
-    text = text.replace("n_steps = 256\nbatch_size = 256\nn_epochs = 4\n", "learning_starts = 100\nbuffer_size = 5000\n")
+    text = text.replace("n_steps = 256\nbatch_size = 256\nn_epochs = 4\n",
+                        "learning_starts = 100\nbuffer_size = 5000\n")
     result = train(_write(tmp_path, text), tmp_path / "out", progress=False)
     policy = load_mlp_policy(result.policy)
     assert policy.output == "tanh" and policy.activation == "relu" and result.steps == 600
     assert (tmp_path / "out" / "checkpoint" / "replay_buffer.pkl").is_file()
+
+
+def test_the_example_train_file_flies_the_headlines_model_ranges():
+    from pathlib import Path
+
+    from slungload.studies import load_scenario
+
+    tf = load_train_file(Path(__file__).resolve().parents[1] / "examples" / "train_ppo_pd.toml")
+    scenario = load_scenario(tf.scenario_source, tf.overrides)
+    assert (scenario.model.cable_length_m, scenario.model.load_mass_kg) == (0.62, 0.045)
+    assert scenario.plant.takeoff_mass_kg == 0.545 and scenario.noise.quad_position_std_m == 0.002
+    assert tf.randomize == {"cable_length_m": [0.4, 0.9], "load_mass_kg": [0.0225, 0.09]}
+    assert tf.options.seed >= 1 and tf.base == "pd" and tf.options.algorithm == "ppo"

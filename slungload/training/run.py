@@ -214,7 +214,8 @@ class _Session:
             n = self.normalize
             np.savez(tmp / "normalize.npz", obs_mean=n.obs_rms.mean, obs_var=n.obs_rms.var, obs_count=n.obs_rms.count,
                      ret_mean=n.ret_rms.mean, ret_var=n.ret_rms.var, ret_count=n.ret_rms.count, returns=n.returns)
-        _, key, pos, has_gauss, cached = np.random.get_state()
+        # stable-baselines3 draws PPO's minibatches from NumPy's global generator: its state is kept too.
+        _, key, pos, has_gauss, cached = np.random.get_state()  # noqa: NPY002  # that global generator
         np.savez(tmp / "rng.npz", torch=torch.get_rng_state().numpy(), numpy_key=key, numpy_pos=pos,
                  numpy_has_gauss=has_gauss, numpy_cached=cached)
         write_curve(self.out / "learning_curve.csv", self.curve)
@@ -240,14 +241,15 @@ class _Session:
                 n.returns = saved["returns"]
         with np.load(checkpoint / "rng.npz") as rng:
             torch.set_rng_state(torch.from_numpy(rng["torch"]))
-            np.random.set_state(("MT19937", rng["numpy_key"], int(rng["numpy_pos"]), int(rng["numpy_has_gauss"]),
-                                 float(rng["numpy_cached"])))
+            numpy_state = ("MT19937", rng["numpy_key"], int(rng["numpy_pos"]), int(rng["numpy_has_gauss"]),
+                           float(rng["numpy_cached"]))
+            np.random.set_state(numpy_state)  # noqa: NPY002  # the global generator `save` kept
 
 
 def _progress_callback(bar: Any) -> Any:
     from stable_baselines3.common.callbacks import BaseCallback
 
-    class Progress(BaseCallback):  # type: ignore[misc]  # BaseCallback is untyped without the extra
+    class Progress(BaseCallback):
         """Steps, the last episodes' mean return and rms error after settle on the bar."""
 
         def __init__(self) -> None:
@@ -337,7 +339,8 @@ def train(train_file: str | Path, out: str | Path, *, resume: bool = False, prog
         "train_file": str(tf.path), "train_file_sha256": tf.sha256, "train_file_text": tf.text,
         "algorithm": o.algorithm, "steps": session.steps, "total_steps": o.total_steps, "num_envs": o.num_envs,
         "seed": o.seed, "torch_threads": o.torch_threads, "sessions": session.sessions,
-        "training_episode_seeds": {"first": SEED_OFFSET * o.seed, "last": SEED_OFFSET * o.seed + session.next_episode - 1,
+        "training_episode_seeds": {"first": SEED_OFFSET * o.seed,
+                                   "last": SEED_OFFSET * o.seed + session.next_episode - 1,
                                    "episodes": session.next_episode},
         "evaluation_seeds": session.eval_seeds, "judging_seeds": list(JUDGING_SEEDS),
         "observation_names": list(session.names), "controller": tf.controller_table,

@@ -46,7 +46,7 @@ def require_library() -> None:
         raise ValueError(INSTALL_HINT) from None
 
 
-def algorithm_class(algorithm: str) -> type:
+def algorithm_class(algorithm: str) -> Any:
     """stable-baselines3's class of `algorithm` (``"ppo"``, ``"sac"``)."""
     import stable_baselines3
 
@@ -82,7 +82,7 @@ def algorithm_keywords(algorithm: str, hyperparameters: Mapping[str, Any], where
         One line naming the keyword and the value.
     """
     cls = algorithm_class(algorithm)
-    parameters = {name: p for name, p in inspect.signature(cls.__init__).parameters.items() if name not in NOT_SETTABLE}
+    parameters = {name: p for name, p in inspect.signature(cls).parameters.items() if name not in NOT_SETTABLE}
     out: dict[str, Any] = {}
     for name, value in hyperparameters.items():
         if name not in parameters:
@@ -135,7 +135,7 @@ def sb3_vec_env(env: Any, next_seed: Callable[[], int]) -> Any:
     """
     from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
-    class SlungLoadSB3VecEnv(VecEnv):  # type: ignore[misc]  # VecEnv is untyped without the extra
+    class SlungLoadSB3VecEnv(VecEnv):
         def __init__(self) -> None:
             super().__init__(env.num_envs, env.single_observation_space, env.single_action_space)
             self.returns = np.zeros(env.num_envs)
@@ -145,7 +145,7 @@ def sb3_vec_env(env: Any, next_seed: Callable[[], int]) -> Any:
         def reset(self) -> np.ndarray:
             observations, _ = env.reset(seed=[next_seed() for _ in range(env.num_envs)])
             self.returns[:], self.lengths[:] = 0.0, 0
-            self.reset_infos = [{} for _ in range(env.num_envs)]
+            self.reset_infos: list[dict[str, Any]] = [{} for _ in range(env.num_envs)]
             return observations
 
         def step_async(self, actions: np.ndarray) -> None:
