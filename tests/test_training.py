@@ -272,7 +272,7 @@ def test_an_unknown_or_mistyped_hyperparameter_is_one_line(tmp_path, capsys, tab
     code = main(["train", str(_write(tmp_path, text)), "--out", str(tmp_path / "out")])
     err = capsys.readouterr().err
     assert code == 2 and err.startswith("slungload: error: short.toml: [hyperparameters") and message in err, err
-    assert err.count("\n") == 1
+    assert err.count("\n") == 1 and not (tmp_path / "out").exists()
 
 
 @pytest.mark.rl

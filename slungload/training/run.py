@@ -138,17 +138,16 @@ def _checkpoint_dir(out: Path) -> Path | None:
 class _Session:
     """One call of `train`: the environments, the model and the counters it checkpoints."""
 
-    def __init__(self, tf: TrainFile, out: Path, resume: bool) -> None:
+    def __init__(self, tf: TrainFile, out: Path, resume: bool, keywords: dict[str, Any]) -> None:
         import torch
         from stable_baselines3.common.vec_env import VecNormalize
 
         from slungload.envs import SlungLoadVectorEnv
         from slungload.studies import load_scenario
-        from slungload.training.sb3 import algorithm_class, algorithm_keywords, sb3_vec_env
+        from slungload.training.sb3 import algorithm_class, sb3_vec_env
 
         self.started_s = time.perf_counter()
         self.tf, self.out, o = tf, out, tf.options
-        keywords = algorithm_keywords(o.algorithm, tf.hyperparameters, f"{tf.path.name}:")
         torch.set_num_threads(o.torch_threads)
         scenario = load_scenario(tf.scenario_source, tf.overrides)
         self.env_keywords: dict[str, Any] = {
@@ -300,13 +299,14 @@ def train(train_file: str | Path, out: str | Path, *, resume: bool = False, prog
     from tqdm import tqdm
 
     from slungload.training.export import export_policy
-    from slungload.training.sb3 import require_library
+    from slungload.training.sb3 import algorithm_keywords, require_library
 
     tf, out = load_train_file(train_file), Path(out)
     _check_folder(tf, out, resume)
     require_library()
+    keywords = algorithm_keywords(tf.options.algorithm, tf.hyperparameters, f"{tf.path.name}:")
     out.mkdir(parents=True, exist_ok=True)
-    session = _Session(tf, out, resume)
+    session = _Session(tf, out, resume, keywords)
     (out / "train.toml").write_text(tf.text)
     o = tf.options
     if not session.curve:
