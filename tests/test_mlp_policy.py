@@ -318,6 +318,7 @@ def test_function_and_weights_are_one_or_the_other():
         make_controller("policy", {"weights": "p.pt"})
 
 
+@pytest.mark.rl
 def test_the_forward_pass_equals_stable_baselines3s_to_1e_6(tmp_path):
     # PPO's deterministic action is action_net on mlp_extractor.policy_net, clipped to the box;
     # SAC's is tanh of mu on latent_pi, mapped onto the box; VecNormalize's statistics come
