@@ -303,3 +303,10 @@ def test_the_example_train_file_flies_the_headlines_model_ranges():
     assert scenario.plant.takeoff_mass_kg == 0.545 and scenario.noise.quad_position_std_m == 0.002
     assert tf.randomize == {"cable_length_m": [0.4, 0.9], "load_mass_kg": [0.0225, 0.09]}
     assert tf.options.seed >= 1 and tf.base == "pd" and tf.options.algorithm == "ppo"
+
+
+def test_importing_the_training_code_loads_no_learning_library():
+    code = ("import sys, slungload.training, slungload.training.sb3, slungload.training.export, slungload.cli\n"
+            "print([m for m in ('torch', 'stable_baselines3') if m in sys.modules])")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert done.stdout.strip() == "[]"
