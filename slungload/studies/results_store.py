@@ -285,18 +285,23 @@ MANIFEST_PACKAGES = ("slungload", "numpy", "scipy", "casadi", "control", "filter
                      "distributed")
 
 
-def package_versions() -> dict[str, str]:
+def package_versions(names: Sequence[str] = MANIFEST_PACKAGES) -> dict[str, str]:
     """Installed versions of slungload and the packages its numbers depend on.
+
+    Parameters
+    ----------
+    names : sequence of str
+        The distributions to look up (default `MANIFEST_PACKAGES`).
 
     Returns
     -------
     dict of str to str
-        ``python`` and each of `MANIFEST_PACKAGES` to its version (``"not installed"`` if absent).
+        ``python`` and each of `names` to its version (``"not installed"`` if absent).
     """
     from importlib import metadata
 
     versions = {"python": platform.python_version()}
-    for name in MANIFEST_PACKAGES:
+    for name in names:
         try:
             versions[name] = metadata.version(name)
         except metadata.PackageNotFoundError:

@@ -19,12 +19,10 @@ from __future__ import annotations
 
 import json
 import math
-import platform
 import shutil
 import time
 from collections import deque
 from dataclasses import dataclass
-from importlib import metadata
 from pathlib import Path
 from typing import Any
 
@@ -103,16 +101,6 @@ def _summary(steps: int, wall_s: float, episodes: list[dict[str, Any]], base: li
     return {"steps": float(steps), "wall_s": wall_s, "mean_return": float(np.mean([e["return"] for e in episodes])),
             "rms_error_after_settle_m": float(np.exp(np.mean(np.log(rms)))),
             "ratio_to_base": float(np.exp(np.mean(np.log(rms / base_rms))))}
-
-
-def _versions() -> dict[str, str]:
-    out = {"python": platform.python_version()}
-    for name in _PACKAGES:
-        try:
-            out[name] = metadata.version(name)
-        except metadata.PackageNotFoundError:
-            out[name] = "not installed"
-    return out
 
 
 def _check_folder(tf: TrainFile, out: Path, resume: bool) -> None:
@@ -298,6 +286,7 @@ def train(train_file: str | Path, out: str | Path, *, resume: bool = False, prog
     """
     from tqdm import tqdm
 
+    from slungload.studies.results_store import package_versions
     from slungload.training.export import export_policy
     from slungload.training.sb3 import algorithm_keywords, require_library
 
@@ -344,7 +333,7 @@ def train(train_file: str | Path, out: str | Path, *, resume: bool = False, prog
                                    "episodes": session.next_episode},
         "evaluation_seeds": session.eval_seeds, "judging_seeds": list(JUDGING_SEEDS),
         "observation_names": list(session.names), "controller": tf.controller_table,
-        "packages": _versions(), "wall_s": session.wall_s,
+        "packages": package_versions(_PACKAGES), "wall_s": session.wall_s,
         "final_evaluation": {**final, "episodes": [
             {k: e[k] for k in ("seed", "return", "rms_error_after_settle_m", "diverged")} for e in episodes]},
         "base_evaluation": {"rms_error_after_settle_m": base_rms, "episodes": [
