@@ -207,8 +207,8 @@ def fly(plant: Plant, estimator: Estimator, controller: Controller, reference: R
     latency = plant.sensors.noise.latency_steps
     _leave_as_per_step_loop(plant, estimator, flown.carries[flown.steps], flown.carries[flown.steps - 1],
                             flown.screens, inputs, loop.tension, flown.steps, latency, flown.steps - 1)
-    trace = _trace(reference, flown.carries, flown.screens, flown.commands, flown.steps, plant.control_dt_s,
-                   plant.stepper.state_size)
+    trace = _trace(_reference_positions(reference, flown.steps, plant.control_dt_s), flown.carries, flown.screens,
+                   flown.commands, flown.steps, plant.control_dt_s, plant.stepper.state_size)
     return trace, flown.swing_cov[:flown.steps], flown.step_ns[:flown.steps]
 
 
@@ -358,11 +358,16 @@ def _leave_as_per_step_loop(plant: Plant, estimator: PassThroughEstimator, last:
         + [est[9:12], est[14:16]]))
 
 
-def _trace(reference: Reference, carries: np.ndarray, screens: np.ndarray, commands: np.ndarray, steps: int,
+def _reference_positions(reference: Reference, steps: int, dt: float) -> np.ndarray:
+    """The load reference's position at each step's start (steps, 3) m."""
+    return np.array([reference.sample(t).pos for t in (np.arange(steps) * dt).tolist()]).reshape(steps, 3)
+
+
+def _trace(ref: np.ndarray, carries: np.ndarray, screens: np.ndarray, commands: np.ndarray, steps: int,
            dt: float, n_x: int) -> np.ndarray:
+    """The trace rows (`TRACE_COLUMNS`) of `steps` flown steps, `ref` the reference positions."""
     data = np.empty((steps, len(TRACE_COLUMNS)))
     data[:, 0] = np.arange(steps) * dt
-    ref = np.array([reference.sample(t).pos for t in data[:, 0].tolist()]).reshape(steps, 3)
     state = carries[:steps]
     truth = screens[:steps, _SCREENS:]
     data[:, 1:4] = ref
@@ -654,17 +659,8 @@ class LoopBatch:
             the command held over it) and the commands' wall time (steps,) ns.
         """
         steps = int(self.steps[slot])
-        carries, screens = self._carries[slot, :steps], self._screens[slot, :steps, _SCREENS:]
-        n_x = self.state_size
-        data = np.empty((steps, len(TRACE_COLUMNS)))
-        data[:, 0] = np.arange(steps) * self.dt_s
-        data[:, 1:4] = self.reference_pos_m[:steps]
-        data[:, 4:7] = carries[:, 0:3]
-        data[:, 7:10] = screens[:, 0:3]
-        data[:, 10:12] = screens[:, 9:11]
-        data[:, 12:14] = carries[:, n_x + 12:n_x + 14]
-        data[:, 14:17] = self._commands[slot, :steps]
-        data[:, 17] = [_distance(x, y, z) for x, y, z in (data[:, 1:4] - data[:, 4:7]).tolist()]
+        data = _trace(self.reference_pos_m[:steps], self._carries[slot], self._screens[slot], self._commands[slot],
+                      steps, self.dt_s, self.state_size)
         return data, self._step_ns[slot, :steps].copy()
 
     def last_row(self, slot: int) -> list[float]:

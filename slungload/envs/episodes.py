@@ -476,11 +476,16 @@ class EpisodeBatch:
             Each trace column as an array of one entry per step.
         """
         if self._batch is not None:
-            data, _ = self._batch.trace(slot)
-            return {name: data[:, i].copy() for i, name in enumerate(TRACE_COLUMNS)}
+            return self._batch_trace(slot)[0]
         loop = self._loops[slot]
         assert loop is not None
         return loop.result().trace
+
+    def _batch_trace(self, slot: int) -> tuple[dict[str, np.ndarray], np.ndarray]:
+        """The compiled loop's trace of `slot` by column, and each step's command time (ns)."""
+        assert self._batch is not None
+        data, step_ns = self._batch.trace(slot)
+        return {name: data[:, i].copy() for i, name in enumerate(TRACE_COLUMNS)}, step_ns
 
     def metrics(self, slot: int) -> dict[str, Any]:
         """The ``metrics.json`` of `slot`'s episode so far (`slungload.closed_loop.loop_metrics`).
@@ -496,8 +501,7 @@ class EpisodeBatch:
             What ``slungload run`` writes for the episode.
         """
         if self._batch is not None:
-            data, step_ns = self._batch.trace(slot)
-            trace = {name: data[:, i].copy() for i, name in enumerate(TRACE_COLUMNS)}
+            trace, step_ns = self._batch_trace(slot)
             return loop_metrics(trace, step_ns / 1e3, self._batch.plant(slot), self.estimators[slot],
                                 self.controllers[slot], settle_s=self.scenario.settle_s, seed=int(self.seeds[slot]))
         loop = self._loops[slot]
