@@ -368,8 +368,9 @@ class EKFEstimator(RecursiveFilterEstimator):
         Returns
         -------
         numpy.ndarray
-            Q (14, 14): white accelerations on the vehicle and the swing (exact for a
-            double integrator), random walks on the identified parameters.
+            Q (18, 18): white accelerations on the vehicle and the swing (exact for a
+            double integrator), random walks on the identified parameters, none on the
+            thrust axis (its lag is the model's).
         """
         key = round(dt_s, 12)
         if key not in self._Q:
