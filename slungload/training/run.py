@@ -95,12 +95,15 @@ def _settled_rms_m(metrics: dict[str, Any]) -> float:
     return math.inf if value is None or metrics.get("diverged") else float(value)
 
 
+def _geometric_mean(values: Any) -> float:
+    return float(np.exp(np.mean(np.log(values))))
+
+
 def _summary(steps: int, wall_s: float, episodes: list[dict[str, Any]], base: list[dict[str, Any]]) -> dict[str, float]:
     rms = np.array([_settled_rms_m(e) for e in episodes])
     base_rms = np.array([_settled_rms_m(e) for e in base])
     return {"steps": float(steps), "wall_s": wall_s, "mean_return": float(np.mean([e["return"] for e in episodes])),
-            "rms_error_after_settle_m": float(np.exp(np.mean(np.log(rms)))),
-            "ratio_to_base": float(np.exp(np.mean(np.log(rms / base_rms))))}
+            "rms_error_after_settle_m": _geometric_mean(rms), "ratio_to_base": _geometric_mean(rms / base_rms)}
 
 
 def _check_folder(tf: TrainFile, out: Path, resume: bool) -> None:
@@ -252,7 +255,7 @@ def _progress_callback(bar: Any) -> Any:
             bar.update(self.model.num_timesteps - bar.n)
             if self.returns and self.n_calls % 50 == 0:
                 bar.set_postfix_str(f"return {np.mean(self.returns):.1f}, rms after settle "
-                                    f"{1000.0 * np.exp(np.mean(np.log(self.errors))):.2f} mm", refresh=False)
+                                    f"{1000.0 * _geometric_mean(self.errors):.2f} mm", refresh=False)
             return True
 
     return Progress()
@@ -318,7 +321,7 @@ def train(train_file: str | Path, out: str | Path, *, resume: bool = False, prog
     if session.curve[-1]["steps"] != session.steps:
         session.evaluate()
     write_curve(out / "learning_curve.csv", session.curve)
-    base_rms = float(np.exp(np.mean(np.log([_settled_rms_m(e) for e in session.base_episodes]))))
+    base_rms = _geometric_mean([_settled_rms_m(e) for e in session.base_episodes])
     write_curve_figure(out / "learning_curve.png", session.curve, base_rms,
                        f"{o.algorithm.upper()} residual on {tf.base}, {o.scenario} (seed {o.seed})")
     policy = export_policy(session.model, out / "policy.npz", session.names, session.normalize)
