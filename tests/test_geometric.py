@@ -159,3 +159,56 @@ def test_with_a_kalman_filter_under_the_headline_noise_tracks_the_figure_eight_w
         "noise": {"quad_position_std_m": 0.002, "load_position_std_m": 0.002, "swing_angle_std_rad": 0.005}}))
     assert not result.metrics["diverged"]
     assert result.metrics["rms_error_after_settle_m"] < 0.003
+
+
+# -- integral action in the load loop --------------------------------------------------------
+@pytest.mark.parametrize("key", ["ki_load_xy", "ki_load_z"])
+def test_an_integral_gain_that_breaks_the_routh_condition_is_one_line_naming_it(key):
+    with pytest.raises(ValueError, match=f"{key} = 14.4 makes the load loop unstable") as error:
+        GeometricOptions(**{key: 14.4})  # kp_load kd_load = 4 x 3.6
+    assert "\n" not in str(error.value)
+    GeometricOptions(**{key: 14.0})
+
+
+def test_without_integral_action_it_declares_no_state_and_with_it_the_integral():
+    assert GeometricController(HUMMINGBIRD, DT).state_names == ()
+    assert GeometricController(HUMMINGBIRD, DT, GeometricOptions(ki_load_z=1.0)).state_names == (
+        "integral_x_ms", "integral_y_ms", "integral_z_ms")
+
+
+def test_with_integral_action_it_passes_the_controller_checks():
+    from slungload.testing import check_controller
+    check_controller(lambda: GeometricController(HUMMINGBIRD, DT, GeometricOptions(ki_load_z=1.0)))
+
+
+def test_a_held_height_error_builds_up_lift():
+    controller = GeometricController(HUMMINGBIRD, DT, GeometricOptions(ki_load_z=1.0))
+    low = estimate(load_position_m=(0.0, 0.0, 0.99))
+    first = controller.act(0.0, low, HOVER)[2]
+    for k in range(1, 50):
+        later = controller.act(k * DT, low, HOVER)[2]
+    assert later - first == pytest.approx(1.0 * 0.01 * 49 * DT * HUMMINGBIRD.total_mass_kg
+                                          / HUMMINGBIRD.vehicle_mass_kg, rel=0.05)
+
+
+@pytest.mark.slow
+def test_integral_action_removes_the_height_the_filtered_noise_costs_on_the_line():
+    """The headline's line, 0.8 m cable told, the ekf under the headline noise (a held-out
+    cell, seed 100): the cable loop's noise costs thrust, the load hangs low, the integral
+    lifts it back."""
+    import copy
+    import tomllib
+    from importlib import resources
+
+    headline = tomllib.loads((resources.files("slungload.studies") / "catalog" / "headline.toml").read_text())
+    data = copy.deepcopy(headline["base"])
+    data["plant"] = dict(data["plant"], cable_length_m=0.8)
+    data["model"] = dict(data["model"], cable_length_m=0.8)
+    data["estimator"] = {"kind": "ekf"}
+    data["seed"] = 100
+    z_error = {}
+    for ki in (0.0, 1.0):
+        data["controller"] = {"kind": "geometric", "ki_load_z": ki}
+        z_error[ki] = run_episode(scenario_from_dict(data), seed=100).metrics["rms_z_error_after_settle_m"]
+    assert z_error[0.0] > 3e-3
+    assert z_error[1.0] < 0.3 * z_error[0.0]

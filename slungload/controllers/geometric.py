@@ -58,9 +58,10 @@ from typing import Annotated
 
 import numpy as np
 
-from slungload.constraints import Checked, positive
+from slungload.constraints import Checked, nonnegative, positive
 from slungload.controllers.adaptation import AdaptationOptions, CertaintyEquivalence
 from slungload.controllers.base import ControllerBase
+from slungload.controllers.integral import STATE_NAMES, ClampedIntegral
 from slungload.controllers.registry import ControllerKind, register_controller
 from slungload.estimate import Estimate
 from slungload.plant.params import PlantParams
@@ -100,6 +101,14 @@ class GeometricOptions(Checked):
         (`slungload.controllers.adaptation`).
     max_accel_mps2 : float
         Bound on each command entry (m/s^2), > 0.
+    ki_load_xy, ki_load_z : float
+        Integral action in the load position loop (1/s^3), >= 0 (default 0: none):
+        ``A`` gains ``(m_Q + m_L) ki xi`` with ``xi`` the clamped integral of the load
+        error (`slungload.controllers.integral.ClampedIntegral`). Near hover the load
+        error obeys ``s^3 + kd_load s^2 + kp_load s + ki``, stable (Routh) for
+        ``ki < kp_load kd_load``, which is checked.
+    max_integral_mps2 : float
+        Bound on the integral's part of ``A / (m_Q + m_L)`` per axis (m/s^2), > 0.
     """
 
     kp_load: Annotated[float, positive()] = 4.0
@@ -109,6 +118,17 @@ class GeometricOptions(Checked):
     cable_feedforward: bool = True
     adaptation: AdaptationOptions = AdaptationOptions()
     max_accel_mps2: Annotated[float, positive()] = 15.0
+    ki_load_xy: Annotated[float, nonnegative()] = 0.0
+    ki_load_z: Annotated[float, nonnegative()] = 0.0
+    max_integral_mps2: Annotated[float, positive()] = 2.0
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        limit = self.kp_load * self.kd_load
+        for name in ("ki_load_xy", "ki_load_z"):
+            if getattr(self, name) >= limit:
+                raise ValueError(f"{name} = {getattr(self, name)!r} makes the load loop unstable: it must stay "
+                                 f"below kp_load * kd_load = {limit!r}")
 
     @property
     def command_limit_mps2(self) -> float:
@@ -188,6 +208,10 @@ class GeometricController(CertaintyEquivalence, ControllerBase):
 
     def __init__(self, model: PlantParams, control_dt_s: float, options: GeometricOptions = GeometricOptions()) -> None:
         super().__init__(model, control_dt_s, options)
+        gains = np.array([options.ki_load_xy, options.ki_load_xy, options.ki_load_z])
+        self.integral = ClampedIntegral(gains, options.max_integral_mps2, control_dt_s)
+        self._integrates = bool(np.any(gains > 0.0))
+        self.nominal_state_names = STATE_NAMES if self._integrates else ()
         self.start_design(options.adaptation)
         # The cable feedforward differentiates the reference acceleration at t, t + h, t + 2h.
         self.reference_preview_steps = 2 if options.cable_feedforward else 0
@@ -218,6 +242,40 @@ class GeometricController(CertaintyEquivalence, ControllerBase):
         return {name: np.array(value) for name, value in
                 (("k_x", self._k_x), ("k_v", self._k_v), ("k_q", self._k_q), ("k_w", self._k_w))}
 
+    def reset(self, rng: np.random.Generator) -> None:
+        """The nominal design again and an empty integral; nothing is drawn.
+
+        Parameters
+        ----------
+        rng : numpy.random.Generator
+            Unused.
+        """
+        super().reset(rng)
+        self.integral.reset()
+
+    def get_state(self) -> np.ndarray:
+        """The load-error integral ``xi`` (3,) m s with integral action, else empty (`state_names`)."""
+        return self.integral.state_ms.copy() if self._integrates else np.zeros(0)
+
+    def set_state(self, state: np.ndarray) -> None:
+        """Replace the integral by `state` (3,) m s (`ClampedIntegral.set`); without
+        integral action only an empty `state` is accepted.
+
+        Parameters
+        ----------
+        state : numpy.ndarray
+            As `get_state` gives it.
+
+        Raises
+        ------
+        ValueError
+            When `state` does not fit `state_names`.
+        """
+        if self._integrates:
+            self.integral.set(state)
+        elif np.size(state):
+            raise ValueError(f"geometric without integral action has no state, got {np.size(state)} numbers")
+
     def reference_cable(self, reference: Reference, t: float) -> tuple[np.ndarray, np.ndarray]:
         """Derivatives of the reference part of ``q_c`` by one-sided second-order
         differences over one control step (module docstring).
@@ -241,7 +299,8 @@ class GeometricController(CertaintyEquivalence, ControllerBase):
 
     def unclipped_command(self, t: float, estimate: Estimate, reference: Reference) -> np.ndarray:
         """``a_cmd = F / m_v - g e3`` (module docstring; `ControllerBase.unclipped_command`);
-        adaptive: after `adapt`."""
+        adaptive: after `adapt`; with integral action, then this step's load error is
+        integrated (clamped against the axes the command saturates)."""
         self.adapt(estimate)
         ref = reference.sample(t)
         qx, qy, qz, dqx, dqy, dqz = cable_and_rate(float(estimate.swing_rad[0]), float(estimate.swing_rad[1]),
@@ -255,9 +314,14 @@ class GeometricController(CertaintyEquivalence, ControllerBase):
             q_c_dot, q_c_ddot = self.reference_cable(reference, t)
         else:
             q_c_dot = q_c_ddot = np.zeros(3)
+        if self._integrates:
+            load_force = load_force + self._total_mass_kg * self.integral.contribution_mps2()
         force = cable_force(q, q_dot, desired_cable(load_force), q_c_dot, q_c_ddot, load_force, self._k_q, self._k_w,
                             self._quad_cable_mass_m)
-        return force / self._vehicle_mass_kg - self._gravity
+        command = force / self._vehicle_mass_kg - self._gravity
+        if self._integrates:
+            self.integral.update(ref.pos - estimate.load_position_m, command, self.options.max_accel_mps2)
+        return command
 
 
 register_controller("geometric", ControllerKind(GeometricController, GeometricOptions))

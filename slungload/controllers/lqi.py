@@ -49,7 +49,7 @@ from slungload.controllers.lqr import (
     design_axes,
     discrete_lqr,
     estimate_states,
-    sample_with_jerk,
+    reference_derivatives,
     state_feedback,
 )
 from slungload.controllers.registry import ControllerKind, register_controller
@@ -200,9 +200,9 @@ class LQIController(CertaintyEquivalence, IntegralState, ControllerBase):
         (`IntegralState.with_integral`; `ControllerBase.unclipped_command`); adaptive: after
         `adapt`, compensated for the identified mass."""
         self.adapt(estimate)
-        now, jerk = sample_with_jerk(reference, t, self.control_dt_s)
+        now, jerk, snap = reference_derivatives(reference, t, self.control_dt_s, self.options.lqr.feedforward)
         cmd = state_feedback(now.pos, now.vel, now.acc, jerk, *estimate_states(estimate), self._k_xy, self._k_z,
-                             self.design_model)
+                             self.design_model, snap)
         return self.thrust_compensated(self.with_integral(cmd, now.pos - estimate.load_position_m))
 
 

@@ -24,7 +24,10 @@ model the load obeys ``x_L_ddot = -g swing`` exactly)::
 
     swing_ref = -a / g,  swing_dot_ref = -j / g,  x_Q,ref = p - L swing_ref,  v_Q,ref = v - L swing_dot_ref
 
-and ``u = a - K (x - x_ref)`` feeds the reference acceleration forward. The swing rate
+and ``u = a - K (x - x_ref)`` feeds the reference acceleration forward. With
+``feedforward = "flat"`` the reference input gains the pendulum's inertia ``(L / g) s``
+(``s`` the snap, second forward difference) and the vehicle reference the steady cable's
+height instead of ``L`` (`slungload.controllers.feedforward`). The swing rate
 comes from ``estimate.swing_rate_radps``: the pass-through estimator finite-differences
 it, a Kalman filter estimates it (``[estimator] kind`` swaps one for the other).
 
@@ -40,9 +43,10 @@ from typing import Annotated, Any
 
 import numpy as np
 
-from slungload.constraints import Checked, nonnegative, positive
+from slungload.constraints import Checked, nonnegative, one_of, positive
 from slungload.controllers.adaptation import AdaptationOptions, CertaintyEquivalence
 from slungload.controllers.base import ControllerBase
+from slungload.controllers.feedforward import FEEDFORWARDS, cable_height_offset, horizontal_input_offset
 from slungload.controllers.registry import ControllerKind, register_controller
 from slungload.estimate import Estimate
 from slungload.plant.linear_model import LinearModel, horizontal_axis_model, vertical_axis_model
@@ -61,6 +65,7 @@ __all__ = [
     "estimate_states",
     "state_feedback",
     "sample_with_jerk",
+    "reference_derivatives",
     "LQRController",
 ]
 
@@ -82,6 +87,11 @@ class LQROptions(Checked):
         command (s^4/m^2, > 0).
     max_accel_mps2 : float
         Bound on each command entry (m/s^2), > 0.
+    feedforward : str
+        ``"acceleration"`` (default: the load's acceleration as reference input, the
+        vehicle ``L`` above the load) or ``"flat"`` (the reference input and vehicle
+        height that make the reference a trajectory of the design model;
+        `slungload.controllers.feedforward`).
     adaptation : AdaptationOptions
         ``adaptive`` (design from the identified model, default false),
         ``adapt_tolerance_m``, ``adapt_tolerance_kg`` (its dead band); in a scenario the
@@ -96,6 +106,7 @@ class LQROptions(Checked):
     q_z_rate: Annotated[float, nonnegative()] = 4.0
     r_z: Annotated[float, positive()] = 0.25
     max_accel_mps2: Annotated[float, positive()] = 15.0
+    feedforward: Annotated[str, one_of(*FEEDFORWARDS)] = "acceleration"
     adaptation: AdaptationOptions = AdaptationOptions()
 
     @property
@@ -281,8 +292,8 @@ def estimate_states(estimate: Estimate) -> tuple[np.ndarray, np.ndarray]:
 
 def state_feedback(ref_pos: np.ndarray, ref_vel: np.ndarray, ref_acc: np.ndarray, ref_jerk: np.ndarray,
                    x_xy: np.ndarray, x_z: np.ndarray, k_xy: np.ndarray, k_z: np.ndarray,
-                   model: PlantParams) -> np.ndarray:
-    """``a_ref - K (x - x_ref)`` with reference states from `reference_states`.
+                   model: PlantParams, ref_snap: np.ndarray | None = None) -> np.ndarray:
+    """``u_ref - K (x - x_ref)`` with reference states from `reference_states`.
 
     Parameters
     ----------
@@ -294,14 +305,25 @@ def state_feedback(ref_pos: np.ndarray, ref_vel: np.ndarray, ref_acc: np.ndarray
         Gain rows: horizontal (4,) shared by x and y, vertical (2,).
     model : PlantParams
         The nominal parameters (cable length, gravity).
+    ref_snap : numpy.ndarray, optional
+        The load reference's snap (3,) m/s^4: given, the ``"flat"`` feedforward
+        (`slungload.controllers.feedforward`); None, ``u_ref = a`` and the vehicle ``L``
+        above the load.
 
     Returns
     -------
     numpy.ndarray
         Command (3,) m/s^2 before the command bound.
     """
-    ref_xy, ref_z = reference_states(ref_pos, ref_vel, ref_acc, ref_jerk, model.cable_length_m, model.gravity_mps2)
+    length, gravity = model.cable_length_m, model.gravity_mps2
+    ref_xy, ref_z = reference_states(ref_pos, ref_vel, ref_acc, ref_jerk, length, gravity)
     cmd = np.array(ref_acc, dtype=float)
+    if ref_snap is not None:
+        cmd[:2] += horizontal_input_offset(ref_snap[:2], length, gravity)
+        height, height_rate, height_accel = cable_height_offset(
+            (ref_acc[0], ref_acc[1]), (ref_jerk[0], ref_jerk[1]), (ref_snap[0], ref_snap[1]), length, gravity)
+        ref_z = ref_z + (height, height_rate)
+        cmd[2] += height_accel
     cmd[:2] -= (x_xy - ref_xy) @ k_xy
     cmd[2] -= (x_z - ref_z) @ k_z
     return cmd
@@ -326,6 +348,34 @@ def sample_with_jerk(reference: Reference, t: float, dt_s: float) -> tuple[Refer
     """
     now = reference.sample(t)
     return now, (reference.sample(t + dt_s).acc - now.acc) / dt_s
+
+
+def reference_derivatives(reference: Reference, t: float, dt_s: float,
+                          feedforward: str) -> tuple[ReferenceSample, np.ndarray, np.ndarray | None]:
+    """The reference sample at `t`, its jerk by forward difference and, for the ``"flat"``
+    feedforward, its snap by the second forward difference (None otherwise).
+
+    Parameters
+    ----------
+    reference : Reference
+        The load trajectory.
+    t : float
+        Time (s).
+    dt_s : float
+        The difference step (s).
+    feedforward : str
+        The kind's ``feedforward`` option.
+
+    Returns
+    -------
+    tuple
+        The `ReferenceSample` at `t`, the jerk (3,) m/s^3 and the snap (3,) m/s^4 or None.
+    """
+    now, jerk = sample_with_jerk(reference, t, dt_s)
+    if feedforward != "flat":
+        return now, jerk, None
+    next_jerk = (reference.sample(t + 2.0 * dt_s).acc - reference.sample(t + dt_s).acc) / dt_s
+    return now, jerk, (next_jerk - jerk) / dt_s
 
 
 class LQRController(CertaintyEquivalence, ControllerBase):
@@ -377,8 +427,8 @@ class LQRController(CertaintyEquivalence, ControllerBase):
         return {"k_xy": self._k_xy.copy(), "k_z": self._k_z.copy()}
 
     def feedback_action(self, ref_pos: np.ndarray, ref_vel: np.ndarray, ref_acc: np.ndarray, ref_jerk: np.ndarray,
-                        x_xy: np.ndarray, x_z: np.ndarray) -> np.ndarray:
-        """``a_ref - K (x - x_ref)`` per axis, before the command bound.
+                        x_xy: np.ndarray, x_z: np.ndarray, ref_snap: np.ndarray | None = None) -> np.ndarray:
+        """``u_ref - K (x - x_ref)`` per axis, before the command bound (`state_feedback`).
 
         Parameters
         ----------
@@ -386,6 +436,8 @@ class LQRController(CertaintyEquivalence, ControllerBase):
             The load reference (3,) each: m, m/s, m/s^2, m/s^3.
         x_xy, x_z : numpy.ndarray
             Per-axis states (2, 4) and (2,) (`estimate_states`).
+        ref_snap : numpy.ndarray, optional
+            The reference's snap (3,) m/s^4, for the ``"flat"`` feedforward.
 
         Returns
         -------
@@ -393,16 +445,16 @@ class LQRController(CertaintyEquivalence, ControllerBase):
             Command (3,) m/s^2.
         """
         return state_feedback(ref_pos, ref_vel, ref_acc, ref_jerk, x_xy, x_z, self._k_xy, self._k_z,
-                              self.design_model)
+                              self.design_model, ref_snap)
 
     def unclipped_command(self, t: float, estimate: Estimate, reference: Reference) -> np.ndarray:
-        """`feedback_action` for the reference at `t`, its jerk by forward difference over
-        one step (`ControllerBase.unclipped_command`); adaptive: after `adapt`, compensated
-        for the identified mass."""
+        """`feedback_action` for the reference at `t`, its derivatives by forward differences
+        over one step (`reference_derivatives`; `ControllerBase.unclipped_command`);
+        adaptive: after `adapt`, compensated for the identified mass."""
         self.adapt(estimate)
-        now, jerk = sample_with_jerk(reference, t, self.control_dt_s)
+        now, jerk, snap = reference_derivatives(reference, t, self.control_dt_s, self.options.feedforward)
         return self.thrust_compensated(self.feedback_action(now.pos, now.vel, now.acc, jerk,
-                                                            *estimate_states(estimate)))
+                                                            *estimate_states(estimate), snap))
 
 
 register_controller("lqr", ControllerKind(LQRController, LQROptions))

@@ -138,6 +138,9 @@ class MPCOptions(Checked):
         if self.lqr.adaptation.adaptive and self.model == "nonlinear":
             raise ValueError("adaptive = true is supported by model 'linear' only (the nonlinear NLP holds the "
                              "cable length as a constant, not a parameter)")
+        if self.lqr.feedforward == "flat" and (self.model == "nonlinear" or self.actuator_model != "none"):
+            raise ValueError("feedforward 'flat' is supported by model 'linear' with actuator_model 'none' only (the "
+                             "actuator's reference would need the snap's derivative)")
         if self.lqr.adaptation.adaptive and self.offset_free:
             raise ValueError("adaptive = true and offset_free = true do not combine (the disturbance observer's "
                              "pendulum keeps the nominal cable)")

@@ -110,7 +110,8 @@ class MPCController(CertaintyEquivalence, ControllerBase):
         n_h = self.horizontal.states
         # Where the four (two) plant states of each axis sit in the backend's state.
         self._plant_index = (np.arange(4), n_h + np.arange(4), 2 * n_h + np.arange(2))
-        self._preview = PreviewWindow(options.horizon + 2, self.control_dt_s)
+        flat = options.lqr.feedforward == "flat"
+        self._preview = PreviewWindow(options.horizon + (3 if flat else 2), self.control_dt_s)
         self._state = np.zeros(2 * n_h + self.vertical.states)
         self.disturbance = np.zeros(8)
         self.reset(np.random.default_rng(0))
@@ -138,7 +139,7 @@ class MPCController(CertaintyEquivalence, ControllerBase):
                                           model.gravity_mps2, self.control_dt_s, options.horizon,
                                           options.lqr.max_accel_mps2, math.radians(options.max_swing_deg),
                                           self._step_change, options.qp_solver, options.offset_free,
-                                          options.swing_constraint == "soft")
+                                          options.swing_constraint == "soft", options.lqr.feedforward == "flat")
         elif options.nlp_scheme == "rti":
             from slungload.controllers.mpc.rti import RealTimeIterationMPC
             self.backend = RealTimeIterationMPC(model, self.horizontal, self.vertical, options, self.control_dt_s)
@@ -224,11 +225,12 @@ class MPCController(CertaintyEquivalence, ControllerBase):
         numpy.ndarray
             Command (3,) m/s^2, clipped to the rate bound (if any) and to ``max_accel_mps2``.
         """
-        now = self._preview
-        jerk = (now.acc[1] - now.acc[0]) / self.control_dt_s
+        now, dt = self._preview, self.control_dt_s
+        jerk = (now.acc[1] - now.acc[0]) / dt
+        snap = None if self.options.lqr.feedforward != "flat" else ((now.acc[2] - now.acc[1]) / dt - jerk) / dt
         x, y, z = self._plant_index
         cmd = self.lqr.feedback_action(now.pos[0], now.vel[0], now.acc[0], jerk, np.stack([state[x], state[y]]),
-                                       state[z])
+                                       state[z], snap)
         if self._step_change is not None:
             cmd = np.clip(cmd, self._u_prev - self._step_change, self._u_prev + self._step_change)
         return self.bounded(cmd)

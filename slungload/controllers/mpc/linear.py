@@ -33,6 +33,7 @@ import casadi as ca
 import numpy as np
 import scipy.linalg
 
+from slungload.controllers.feedforward import cable_height_offset
 from slungload.controllers.mpc.condensed import CondensedAxis, condense, difference_matrix, disturbance_response
 from slungload.controllers.mpc.prediction import (
     DISTURBANCE_SIZE,
@@ -106,6 +107,9 @@ class LinearMPC:
         carry ``Phi_d d`` and the reference states move to the offset-free target.
     soft_swing : bool
         Relax the swing bound by a penalised slack.
+    flat_feedforward : bool
+        The ``"flat"`` feedforward (`slungload.controllers.feedforward`): the preview has
+        one more sample, for the snap.
 
     Attributes
     ----------
@@ -116,9 +120,11 @@ class LinearMPC:
     def __init__(self, horizontal: AxisPrediction, vertical: AxisPrediction, cable_length_m: float,
                  gravity_mps2: float, dt_s: float, horizon: int, max_accel_mps2: float, max_swing_rad: float,
                  max_step_change_mps2: float | None, qp_solver: str, offset_free: bool = False,
-                 soft_swing: bool = False) -> None:
+                 soft_swing: bool = False, flat_feedforward: bool = False) -> None:
         self.horizon = N = horizon
         self.soft_swing = soft_swing
+        self.flat_feedforward = flat_feedforward
+        self.preview_samples = N + 3 if flat_feedforward else N + 2
         self.horizontal, self.vertical = horizontal, vertical
         self.offset_free = offset_free
         self.xy: CondensedAxis = condense(horizontal.Ad, horizontal.Bd, horizontal.Q, horizontal.R, horizontal.P, N)
@@ -127,7 +133,7 @@ class LinearMPC:
                                             max_step_change_mps2, qp_solver)
         self.state_size = 2 * horizontal.states + vertical.states
         self._state = np.zeros(self.state_size)
-        self._preview = np.zeros((N + 2, 9))
+        self._preview = np.zeros((self.preview_samples, 9))
         self._u_prev = np.zeros(3)
         self._disturbance = np.zeros(DISTURBANCE_SIZE)
         self.plan = np.zeros((3, N), order="F")
@@ -143,11 +149,16 @@ class LinearMPC:
         N = self.horizon
         n_h, n_v = self.horizontal.states, self.vertical.states
         state = ca.MX.sym("state", 2 * n_h + n_v)   # [x-axis n_h, y-axis n_h, z-axis n_v]
-        preview = ca.MX.sym("preview", 9, N + 2)    # column k: reference pos, vel, acc at t + k dt
+        preview = ca.MX.sym("preview", 9, self.preview_samples)    # column k: reference pos, vel, acc at t + k dt
         u_prev = ca.MX.sym("u_prev", 3)
         disturbance = ca.MX.sym("disturbance", DISTURBANCE_SIZE) if self.offset_free else None
         pos, vel, acc = preview[0:3, :N + 1], preview[3:6, :N + 1], preview[6:9, :N + 1]
-        jerk = (preview[6:9, 1:] - preview[6:9, :N + 1]) / dt
+        jerk = (preview[6:9, 1:N + 2] - preview[6:9, :N + 1]) / dt
+        snap = height = None
+        if self.flat_feedforward:
+            snap = ((preview[6:9, 2:N + 3] - preview[6:9, 1:N + 2]) / dt - jerk) / dt
+            height = cable_height_offset((acc[0, :], acc[1, :]), (jerk[0, :], jerk[1, :]), (snap[0, :], snap[1, :]),
+                                         length, gravity)
         plans, violations, slacks = [], [], []
         for axis in range(3):
             model = self.horizontal if axis < 2 else self.vertical
@@ -155,11 +166,12 @@ class LinearMPC:
             if axis < 2:
                 cond, x0 = self.xy, state[n_h * axis:n_h * axis + n_h]
                 rows, u_ref = horizontal_reference_rows(pos[axis, :], vel[axis, :], acc[axis, :], jerk[axis, :],
-                                                        length, gravity, model.actuator, d)
+                                                        length, gravity, model.actuator, d,
+                                                        None if snap is None else snap[axis, :])
             else:
                 cond, x0 = self.z, state[2 * n_h:]
                 rows, u_ref = vertical_reference_rows(pos[2, :], vel[2, :], acc[2, :], jerk[2, :], length,
-                                                      model.actuator, d)
+                                                      model.actuator, d, height)
             g, phi_d = self._axis_gradient(cond, model, x0, ca.vertcat(*rows), u_ref, d)
             A, lba, uba, slack_column = self._axis_constraints(axis, cond, x0, phi_d, d, u_prev, max_swing,
                                                                step_change)

@@ -45,6 +45,7 @@ from typing import Any
 
 import numpy as np
 
+from slungload.controllers.feedforward import horizontal_input_offset
 from slungload.controllers.lqr import (
     AxisLQR,
     LQROptions,
@@ -266,7 +267,8 @@ DISTURBANCE_SLICES = (slice(0, 3), slice(3, 6), slice(6, 8))
 
 
 def horizontal_reference_rows(pos: Any, vel: Any, acc: Any, jerk: Any, cable_length_m: float, gravity_mps2: float,
-                              actuator: ActuatorModel | None, d: Any = None) -> tuple[list, Any]:
+                              actuator: ActuatorModel | None, d: Any = None,
+                              snap: Any = None) -> tuple[list, Any]:
     """Reference state rows ``[x_Q, x_Q_dot, swing, swing_dot, xi]`` and the input
     reference of a horizontal axis for load reference samples (m, m/s, m/s^2, m/s^3).
 
@@ -288,6 +290,10 @@ def horizontal_reference_rows(pos: Any, vel: Any, acc: Any, jerk: Any, cable_len
         The axis' actuator model.
     d : array or CasADi expression, optional
         The axis' disturbance estimate ``[d_v, d_s, d_o]``.
+    snap : array or CasADi expression, optional
+        The axis' reference snap (m/s^4): given, the ``"flat"`` feedforward adds the
+        pendulum's inertia to the delivered acceleration
+        (`slungload.controllers.feedforward.horizontal_input_offset`).
 
     Returns
     -------
@@ -301,12 +307,15 @@ def horizontal_reference_rows(pos: Any, vel: Any, acc: Any, jerk: Any, cable_len
         x_q, v_q, swing, swing_rate = horizontal_reference(pos, vel, acc - d[1], jerk, cable_length_m, gravity_mps2)
         rows = [x_q - d[2], v_q, swing, swing_rate]
         delivered = acc - d[0]
+    if snap is not None:
+        delivered = delivered + horizontal_input_offset(snap, cable_length_m, gravity_mps2)
     actuator_rows, u_ref = actuator_reference(delivered, jerk, actuator)
     return rows + actuator_rows, u_ref
 
 
 def vertical_reference_rows(pos: Any, vel: Any, acc: Any, jerk: Any, cable_length_m: float,
-                            actuator: ActuatorModel | None, d: Any = None) -> tuple[list, Any]:
+                            actuator: ActuatorModel | None, d: Any = None,
+                            height: tuple[Any, Any, Any] | None = None) -> tuple[list, Any]:
     """Reference rows ``[z_Q, z_Q_dot, xi]`` and input reference of the vertical axis: the
     vehicle ``L`` above the load; with `d` ``[d_z, d_o]`` ``L - d_o`` above it, and a
     delivered acceleration ``a - d_z``.
@@ -321,6 +330,10 @@ def vertical_reference_rows(pos: Any, vel: Any, acc: Any, jerk: Any, cable_lengt
         The axis' actuator model.
     d : array or CasADi expression, optional
         The axis' disturbance estimate ``[d_z, d_o]``.
+    height : tuple, optional
+        The ``"flat"`` feedforward's steady-cable height offset, its rate and its
+        acceleration (`slungload.controllers.feedforward.cable_height_offset`), added to
+        the vehicle reference and the delivered acceleration.
 
     Returns
     -------
@@ -331,5 +344,8 @@ def vertical_reference_rows(pos: Any, vel: Any, acc: Any, jerk: Any, cable_lengt
         rows, delivered = [pos + cable_length_m, vel], acc
     else:
         rows, delivered = [pos + cable_length_m - d[1], vel], acc - d[0]
+    if height is not None:
+        rows = [rows[0] + height[0], rows[1] + height[1]]
+        delivered = delivered + height[2]
     actuator_rows, u_ref = actuator_reference(delivered, jerk, actuator)
     return rows + actuator_rows, u_ref
