@@ -75,7 +75,8 @@ def test_with_the_flat_input_the_reference_is_a_trajectory_of_the_design_model()
 def test_the_default_feedforward_takes_no_snap():
     now, jerk, snap = reference_derivatives(FIGURE8, 1.0, 0.02, "acceleration")
     assert snap is None
-    _, _, snap = reference_derivatives(FIGURE8, 1.0, 0.02, "flat")
+    flat_now, flat_jerk, snap = reference_derivatives(FIGURE8, 1.0, 0.02, "flat")
+    assert np.array_equal(flat_now.pos, now.pos) and np.array_equal(flat_jerk, jerk)
     assert np.allclose(snap, _derivatives(1.02)[2], rtol=0.02, atol=0.02)
 
 

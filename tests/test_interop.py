@@ -152,6 +152,23 @@ def test_integral_controller_system_carries_the_integral_act_accumulates(kind):
     np.testing.assert_allclose(response.states.T, integrals, rtol=0, atol=1e-12)
 
 
+@pytest.mark.parametrize("kind, options", [("lqr", {"feedforward": "flat"}), ("lqi", {"feedforward": "flat"}),
+                                           ("geometric", {"ki_load_z": 1.0})])
+def test_the_flat_feedforward_and_the_geometric_integral_have_systems_that_act_as_the_controller(kind, options):
+    reference = Circle(center=(0.0, 0.0, 0.4), radius_m=0.5, period_s=3.0)
+    controller = make_controller(kind, options, CONTEXT)
+    controller.reset(np.random.default_rng(0))
+    steps = 200
+    times = np.arange(steps) * DT
+    estimates = estimate_inputs(steps, np.random.default_rng(3))
+    U = np.vstack([estimates, interop.reference_signals(reference, times, DT, controller.reference_preview_steps)])
+    response = control.input_output_response(interop.as_iosystem(controller), times, U,
+                                             interop.initial_state(controller))
+    commands = [controller.act(t, interop.estimate_from_signals(t, estimates[:, k]), reference)
+                for k, t in enumerate(times)]
+    np.testing.assert_allclose(response.outputs.T, commands, rtol=0, atol=1e-12)
+
+
 def test_stateless_controller_system_has_no_states_and_the_named_signals():
     system = interop.as_iosystem(make_controller("pd", {}, CONTEXT), control_dt_s=DT)
     assert system.nstates == 0

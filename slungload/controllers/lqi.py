@@ -167,6 +167,7 @@ class LQIController(CertaintyEquivalence, IntegralState, ControllerBase):
 
     def __init__(self, model: PlantParams, control_dt_s: float, options: LQIOptions = LQIOptions()) -> None:
         super().__init__(model, control_dt_s, options)
+        self.reference_preview_steps = 2 if options.lqr.feedforward == "flat" else 1
         self.start_design(options.lqr.adaptation)
 
     def design(self, model: PlantParams) -> None:

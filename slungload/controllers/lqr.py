@@ -405,6 +405,8 @@ class LQRController(CertaintyEquivalence, ControllerBase):
 
     def __init__(self, model: PlantParams, control_dt_s: float, options: LQROptions = LQROptions()) -> None:
         super().__init__(model, control_dt_s, options)
+        # The jerk differences the reference at t, t + h; the flat feedforward's snap also at t + 2h.
+        self.reference_preview_steps = 2 if options.feedforward == "flat" else 1
         self.start_design(options.adaptation)
 
     def design(self, model: PlantParams) -> None:
