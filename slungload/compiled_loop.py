@@ -69,8 +69,9 @@ def applies(plant: Plant, estimator: Estimator, observers: Sequence[Any]) -> boo
     ----------
     plant : Plant
         The plant; its sensors and wind model must be the stock `Sensors` (with the
-        load-position sensor) and `WindModel`, and it must step with the stock
-        `ControlStepper.step` (not one patched in).
+        load-position sensor) and `WindModel`, it must step with the stock
+        `ControlStepper.step` (not one patched in) and have no command delay
+        (`Plant.command_delay_steps`): a delay flies the per-step loop.
     estimator : Estimator
         Must be a `PassThroughEstimator` (exactly that class).
     observers : sequence
@@ -84,6 +85,7 @@ def applies(plant: Plant, estimator: Estimator, observers: Sequence[Any]) -> boo
     return (not observers and type(estimator) is PassThroughEstimator
             and type(plant.sensors) is Sensors and plant.sensors.noise.load_position_sensor
             and type(plant.wind_model) is WindModel
+            and plant.command_delay_steps == 0
             and getattr(plant.stepper.step, "__func__", None) is ControlStepper.step)
 
 

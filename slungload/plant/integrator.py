@@ -113,7 +113,7 @@ def rk4_step(
 
 
 @functools.lru_cache(maxsize=8)
-def control_step_function(n_inner: int, with_lag: bool) -> ca.Function:
+def control_step_function(n_inner: int, with_lag: bool, command_per_inner_step: bool = False) -> ca.Function:
     """The SX Function of one control step: `n_inner` inner steps, as `ControlStepper` runs them.
 
     Parameters
@@ -122,14 +122,18 @@ def control_step_function(n_inner: int, with_lag: bool) -> ca.Function:
         Inner RK4 steps per control step.
     with_lag : bool
         Whether the state carries the rotor-lag states.
+    command_per_inner_step : bool
+        Whether each inner step takes its own command (a delayed command changes inside a
+        control step; `slungload.plant.simulator.Plant`) instead of one held over all.
 
     Returns
     -------
     casadi.Function
         ``control_step(x, accel_cmd, wind, p, dt) -> (x_next, tension)``: the state
-        (19 or 23), the command (3,) m/s^2, the wind (3,) m/s, the parameters laid out as
-        `PARAM_NAMES`, the inner step (s); the next state and the tension (N) at the start
-        of each inner step (n_inner,). Cached per arguments.
+        (19 or 23), the command (3,) m/s^2 (or (3, n_inner), column ``i`` for inner step
+        ``i``), the wind (3,) m/s, the parameters laid out as `PARAM_NAMES`, the inner step
+        (s); the next state and the tension (N) at the start of each inner step (n_inner,).
+        Cached per arguments.
     """
     n_x = STATE_SIZE + (LAG_SIZE if with_lag else 0)
     xs = ca.SX.sym("x", n_x)
@@ -147,20 +151,22 @@ def control_step_function(n_inner: int, with_lag: bool) -> ca.Function:
     # inputs are repeated, so one call covers a whole control step.
     chain = inner.mapaccum("control_step", n_inner, [0], [0])
     x0 = ca.SX.sym("x0", n_x)
-    x_end, tensions = chain(x0, ca.repmat(accel, 1, n_inner), ca.repmat(wind, 1, n_inner),
-                            ca.repmat(pv, 1, n_inner), ca.repmat(dt, 1, n_inner))
-    return ca.Function("control_step", [x0, accel, wind, pv, dt],
+    commands = ca.SX.sym("accel_cmd", 3, n_inner) if command_per_inner_step else accel
+    x_end, tensions = chain(x0, commands if command_per_inner_step else ca.repmat(accel, 1, n_inner),
+                            ca.repmat(wind, 1, n_inner), ca.repmat(pv, 1, n_inner), ca.repmat(dt, 1, n_inner))
+    name = "control_step_per_inner_command" if command_per_inner_step else "control_step"
+    return ca.Function(name, [x0, commands, wind, pv, dt],
                        [x_end[:, -1], tensions.T], ["x", "accel_cmd", "wind", "p", "dt"],
                        ["x_next", "tension"])
 
 
 @functools.lru_cache(maxsize=8)
-def _compiled_control_step_function(n_inner: int, with_lag: bool) -> ca.Function | None:
+def _compiled_control_step_function(n_inner: int, with_lag: bool, command_per_inner_step: bool) -> ca.Function | None:
     """The control-step Function compiled to a shared library, or None without a compiler."""
     compiler = find_compiler() if compilation_enabled() else None
     if compiler is None:
         return None
-    return compile_function(control_step_function(n_inner, with_lag), "simulator", compiler)
+    return compile_function(control_step_function(n_inner, with_lag, command_per_inner_step), "simulator", compiler)
 
 
 class ControlStepper:
@@ -177,16 +183,22 @@ class ControlStepper:
         Whether the state carries the rotor-lag states.
     compiled : bool
         Use the compiled shared library when a C compiler is there.
+    command_per_inner_step : bool
+        `step` takes one command per inner step, (n_inner, 3), instead of one held over all.
     """
 
-    def __init__(self, n_inner: int, with_lag: bool, compiled: bool = True) -> None:
+    def __init__(self, n_inner: int, with_lag: bool, compiled: bool = True,
+                 command_per_inner_step: bool = False) -> None:
         self.n_inner = n_inner
         self.state_size = STATE_SIZE + (LAG_SIZE if with_lag else 0)
-        native = _compiled_control_step_function(n_inner, with_lag) if compiled else None
+        self.command_per_inner_step = command_per_inner_step
+        native = _compiled_control_step_function(n_inner, with_lag, command_per_inner_step) if compiled else None
         self.compiled = native is not None
-        self._function = native if native is not None else control_step_function(n_inner, with_lag)
+        self._function = (native if native is not None
+                          else control_step_function(n_inner, with_lag, command_per_inner_step))
         self._x = np.zeros(self.state_size)
-        self._accel = np.zeros(3)
+        # (n_inner, 3) in C order is the (3, n_inner) column-major matrix the Function reads.
+        self._accel = np.zeros((n_inner, 3) if command_per_inner_step else 3)
         self._wind = np.zeros(3)
         self._p = np.zeros(len(PARAM_NAMES))
         self._dt = np.zeros(1)
@@ -217,7 +229,8 @@ class ControlStepper:
         x : numpy.ndarray
             State.
         accel_cmd_mps2 : numpy.ndarray
-            The acceleration command (3,) m/s^2.
+            The acceleration command (3,) m/s^2; with ``command_per_inner_step``, one
+            per inner step (n_inner, 3).
         wind_mps : numpy.ndarray
             World-frame wind (3,) m/s.
 

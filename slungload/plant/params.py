@@ -67,6 +67,11 @@ class PlantParams(Checked):
         ``v_rel`` the air velocity relative to the body.
     load_drag_coeff_kgpm : float
         The same for the load (kg/m).
+    command_delay_s : float
+        Transport delay of the acceleration command on its way to the flight controller
+        (s), >= 0: the command it acts on is the one asked this long before (sensor-to-
+        rotor latency of the radio link and autopilot). The simulator needs a whole number
+        of inner steps (`slungload.plant.simulator.command_delay_steps`); 0 is no delay.
 
     Sources: mass, inertia and arm of the AscTec Hummingbird as in RotorPy's
     ``hummingbird_params`` (which cite a UNM thesis); load 0.045 kg and cable 0.62 m as
@@ -95,6 +100,7 @@ class PlantParams(Checked):
     rotor_lag_s: Annotated[float, nonnegative()] = 0.0
     quad_drag_coeff_kgpm: Annotated[float, nonnegative()] = 0.0184
     load_drag_coeff_kgpm: Annotated[float, nonnegative()] = 3.6e-4
+    command_delay_s: Annotated[float, nonnegative()] = 0.0
 
     def __post_init__(self) -> None:
         super().__post_init__()

@@ -29,6 +29,7 @@ from slungload.plant.sensors import Observation, SensorNoise, Sensors
 
 __all__ = [
     "DivergenceLimits",
+    "command_delay_steps",
     "inner_steps_per_control_step",
     "Plant",
 ]
@@ -76,6 +77,29 @@ def inner_steps_per_control_step(control_dt_s: float, inner_dt_s: float) -> int:
     return n
 
 
+def command_delay_steps(command_delay_s: float, inner_dt_s: float) -> int:
+    """Inner steps the acceleration command takes to reach the flight controller.
+
+    Parameters
+    ----------
+    command_delay_s : float
+        The transport delay (s), >= 0 (`PlantParams.command_delay_s`).
+    inner_dt_s : float
+        The RK4 step (s).
+
+    Returns
+    -------
+    int
+        ``command_delay_s / inner_dt_s``; `ValueError` when it is negative or not a whole number.
+    """
+    ratio = command_delay_s / inner_dt_s
+    n = round(ratio)
+    if not math.isfinite(ratio) or n < 0 or abs(ratio - n) > 1e-9 * max(1.0, ratio):
+        raise ValueError(f"command_delay_s ({command_delay_s}) must be a whole number (>= 0) of inner steps "
+                         f"of inner_dt_s ({inner_dt_s})")
+    return n
+
+
 class Plant:
     """Nonlinear quadrotor with a cable-suspended load, as seen through its sensors.
 
@@ -98,6 +122,12 @@ class Plant:
     wind_model : the wind, for one of a user's own; it must offer ``reset(rng)`` and
         ``advance()``, each returning the world-frame wind velocity (3,) m/s held over
         the next control step, like `WindModel`. Default: ``WindModel(wind, control_dt_s)``.
+
+    With ``params.command_delay_s = d > 0`` the flight controller acts at each inner step on
+    the command asked ``D = d / inner_dt_s`` inner steps before (`command_delay_steps`): the
+    plant keeps the last ``D`` inner steps' commands in a first-in first-out queue
+    (`commands_in_flight_mps2`), filled at `reset` with the hover command (zero
+    acceleration, what the vehicle at rest was flying on).
     """
 
     def __init__(
@@ -135,8 +165,11 @@ class Plant:
         if np.max(np.abs(self.initial_swing_rad)) >= math.radians(limits.max_swing_deg):
             raise ValueError(f"initial_swing_deg {list(initial_swing_deg)} exceeds the divergence limit")
         self.limits = limits
-        self._stepper = ControlStepper(n_inner, params.rotor_lag_s > 0.0)
+        self.command_delay_steps = command_delay_steps(params.command_delay_s, self.inner_dt_s)
+        self._stepper = ControlStepper(n_inner, params.rotor_lag_s > 0.0,
+                                       command_per_inner_step=self.command_delay_steps > 0)
         self._state: np.ndarray | None = None
+        self._in_flight = np.zeros((self.command_delay_steps, 3))
 
     # -- the parts -----------------------------------------------------------------
     @property
@@ -179,6 +212,7 @@ class Plant:
         self._state = hover_state(self.initial_load_position_m, self.params, self.initial_swing_rad)
         self._step_index = 0
         self._pending_events = list(self.events)
+        self._in_flight = np.zeros((self.command_delay_steps, 3))
         self.wind_mps = self._wind_model.reset(wind_rng)
         self._stepper.set_params(self.params, self.inner_dt_s)
         self.tension_N = np.full(self._stepper.n_inner, np.nan)
@@ -214,7 +248,7 @@ class Plant:
         if not np.all(np.isfinite(cmd)):
             raise ValueError(f"command must be finite, got {cmd.tolist()}")
         self.apply_due_events()
-        self._state = self._stepper.step(self._state, cmd, self.wind_mps)
+        self._state = self._stepper.step(self._state, self._delayed(cmd), self.wind_mps)
         self.tension_N = self._stepper.tension_N.copy()
         self.slack_steps += int(np.count_nonzero(self.tension_N < 0.0))
         self.inner_steps += self._stepper.n_inner
@@ -222,6 +256,21 @@ class Plant:
         self.wind_mps = self._wind_model.advance()
         self.check_divergence()
         return self._sensors.measure(self.t, self.true_readings())
+
+    def _delayed(self, cmd: np.ndarray) -> np.ndarray:
+        """The command of each inner step of this control step as the flight controller gets
+        it (the queue's oldest first), the queue keeping the last `command_delay_steps` asked."""
+        if not self.command_delay_steps:
+            return cmd
+        asked = np.concatenate([self._in_flight, np.broadcast_to(cmd, (self._stepper.n_inner, 3))])
+        self._in_flight = asked[self._stepper.n_inner:]
+        return asked[:self._stepper.n_inner]
+
+    @property
+    def commands_in_flight_mps2(self) -> np.ndarray:
+        """The commands asked but not yet at the flight controller, oldest first: one row per
+        inner step of the delay (`command_delay_steps`, 3) m/s^2; a copy."""
+        return self._in_flight.copy()
 
     # -- state -------------------------------------------------------------------
     @property

@@ -26,7 +26,7 @@ from slungload.errors import ConfigError
 from slungload.estimation import ESTIMATORS, Estimator, EstimatorContext, EstimatorKind
 from slungload.plant import PRESETS, DivergenceLimits, Plant, PlantEvent, PlantParams, SensorNoise, WindParams
 from slungload.plant.params import field_names
-from slungload.plant.simulator import inner_steps_per_control_step
+from slungload.plant.simulator import command_delay_steps, inner_steps_per_control_step
 from slungload.reference import Reference
 from slungload.registry import PartKind
 from slungload.studies.shipped_files import resolve_toml, shipped_names
@@ -442,7 +442,8 @@ def _params(table_name: str, table: dict[str, Any]) -> tuple[PlantParams, str]:
 def _randomize(data: Mapping[str, Any], plant: PlantParams) -> dict[str, tuple[float, float]]:
     """The ``[randomize]`` table: ``key = [low, high]`` for scalar ``[plant]`` fields, each
     end a valid plant with the other values as given."""
-    scalar = [name for name in field_names() if name not in ("inertia_kgm2", "takeoff_mass_kg")]
+    # A delay must stay a whole number of inner steps, which a uniform draw is not.
+    scalar = [name for name in field_names() if name not in ("inertia_kgm2", "takeoff_mass_kg", "command_delay_s")]
     out: dict[str, tuple[float, float]] = {}
     for key, value in _table(data, "randomize").items():
         if key not in scalar:
@@ -549,6 +550,10 @@ def scenario_from_dict(data: Mapping[str, Any], overrides: Mapping[str, Any] | N
     plant_table = _table(tables, "plant")
     initial = _initial_conditions(plant_table)
     plant, plant_preset = _params("plant", plant_table)
+    try:
+        command_delay_steps(plant.command_delay_s, episode.inner_dt_s)
+    except ValueError as exc:
+        raise ConfigError(f"[plant] {exc}") from None
     model, model_preset = _params("model", _table(tables, "model"))
     randomize = _randomize(tables, plant)
     noise = from_mapping(SensorNoise, _table(tables, "noise"), "noise")
