@@ -69,9 +69,9 @@ def applies(plant: Plant, estimator: Estimator, observers: Sequence[Any]) -> boo
     ----------
     plant : Plant
         The plant; its sensors and wind model must be the stock `Sensors` (with the
-        load-position sensor) and `WindModel`, it must step with the stock
-        `ControlStepper.step` (not one patched in) and have no command delay
-        (`Plant.command_delay_steps`): a delay flies the per-step loop.
+        load-position sensor) and `WindModel` (with the Gauss-Markov gust), it must step with
+        the stock `ControlStepper.step` (not one patched in) and have no command delay
+        (`Plant.command_delay_steps`): a Dryden wind or a delay flies the per-step loop.
     estimator : Estimator
         Must be a `PassThroughEstimator` (exactly that class).
     observers : sequence
@@ -84,7 +84,7 @@ def applies(plant: Plant, estimator: Estimator, observers: Sequence[Any]) -> boo
     """
     return (not observers and type(estimator) is PassThroughEstimator
             and type(plant.sensors) is Sensors and plant.sensors.noise.load_position_sensor
-            and type(plant.wind_model) is WindModel
+            and type(plant.wind_model) is WindModel and plant.wind_model.dryden is None
             and plant.command_delay_steps == 0
             and getattr(plant.stepper.step, "__func__", None) is ControlStepper.step)
 

@@ -2,7 +2,7 @@
 sensors, disturbances, the simulator and the per-axis linear model (also as one three-axis
 linear plant, a python-control `StateSpace` and a pure simulation)."""
 
-from slungload.plant.disturbances import PlantEvent, WindModel, WindParams, apply_event
+from slungload.plant.disturbances import DRYDEN_LIGHT, DRYDEN_MODERATE, PlantEvent, WindModel, WindParams, apply_event
 from slungload.plant.dynamics import (
     STATE_SIZE,
     cable_from_swing,
@@ -34,7 +34,8 @@ from slungload.plant.sensors import Observation, SensorNoise, Sensors
 from slungload.plant.simulator import DivergenceLimits, Plant, inner_steps_per_control_step
 
 __all__ = [
-    "COMMAND_SIGNALS", "HUMMINGBIRD", "LINEAR_STATES", "MOTION_SIGNALS", "PRESETS", "STATE_SIZE", "ControlStepper",
+    "COMMAND_SIGNALS", "DRYDEN_LIGHT", "DRYDEN_MODERATE",
+    "HUMMINGBIRD", "LINEAR_STATES", "MOTION_SIGNALS", "PRESETS", "STATE_SIZE", "ControlStepper",
     "DivergenceLimits", "LinearModel", "LinearPlant",
     "Observation", "Plant", "PlantEvent", "PlantParams", "SensorNoise", "Sensors", "WindModel",
     "WindParams", "apply_event", "cable_from_swing", "cable_tension", "flight_controller",
