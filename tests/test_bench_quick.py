@@ -11,6 +11,7 @@ import pytest
 import slungload
 from slungload.bench import GROUPS, plant
 from slungload.bench.controllers import ENTRIES
+from slungload.bench.fidelity import OPTIONS
 from slungload.bench.lspi import OPTION_VARIANTS
 from slungload.bench.studies import QUICK, headline
 from slungload.cli import main
@@ -34,6 +35,9 @@ EXPECTED = {
     "env": [f"env_steps_per_s_{name}" for name in ("single_per_step", "single", "sync_vector_64", "batched_64")]
            + ["env_single_over_single_per_step", "env_batched_64_over_sync_vector_64",
               "env_batched_64_over_single_per_step"],
+    "fidelity": ["fidelity_plant_step_us_default", "fidelity_episode_s_default",
+                 *(f"fidelity_{figure}_{label}" for label in OPTIONS
+                   for figure in ("plant_step_us", "plant_step_ratio", "episode_ratio"))],
 }
 
 

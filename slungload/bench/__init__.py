@@ -19,7 +19,7 @@ from typing import Any
 
 __all__ = ["GROUPS", "machine", "run_benchmarks"]
 
-GROUPS: tuple[str, ...] = ("plant", "estimation", "studies", "lspi", "mpc", "controllers", "env")
+GROUPS: tuple[str, ...] = ("plant", "estimation", "studies", "lspi", "mpc", "controllers", "env", "fidelity")
 
 
 def machine() -> dict[str, Any]:
