@@ -8,7 +8,8 @@ A small, strict contract in the style of Gymnasium's ``Env``::
 
 All state that changes during an episode lives here; `get_state`, `set_state` and
 `set_flown_state` read and write it for a flight stepped outside `step` (the compiled
-closed loop, `slungload.compiled_loop`).
+closed loop, `slungload.compiled_loop`), which never flies a command delay: its queue
+(`Plant.commands_in_flight_mps2`) changes only in `step`.
 """
 
 from __future__ import annotations
