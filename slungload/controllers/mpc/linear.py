@@ -5,10 +5,10 @@ bounds ``|u_k| <= max_accel``, for x and y the swing rows ``|swing_k| <= max_swi
 (k = 1..N; the swing at k = 0 is measured, not decided), and with a rate bound the rows
 ``|u_k - u_{k-1}| <= max_jerk dt`` (u_{-1} = the previous command). With a soft swing
 bound (``swing_constraint = "soft"``) each horizontal QP has one more variable, a slack
-``e >= 0`` over its horizon: ``|swing_k| <= max_swing + e``, cost
-``SOFT_SWING_WEIGHT_LINEAR e + SOFT_SWING_WEIGHT_QUADRATIC e^2``, so a swing the model did
-not predict (beyond the bound now, or unavoidably soon) gives the plan that exceeds the
-bound least instead of an infeasible QP.
+``e >= 0`` over its horizon: ``|swing_k| <= max_swing + e``, with the exact penalty of
+`slungload.controllers.mpc.soft_swing`, so a swing the model did not predict (beyond the
+bound now, or unavoidably soon) gives the plan that exceeds the bound least instead of an
+infeasible QP.
 
 One CasADi Function does a whole control step: it forms the three QPs' gradients and
 row bounds from the state and the previewed reference, calls the three ``conic``
@@ -41,25 +41,17 @@ from slungload.controllers.mpc.prediction import (
     horizontal_reference_rows,
     vertical_reference_rows,
 )
+from slungload.controllers.mpc.soft_swing import slack_penalty
 from slungload.plant.codegen import bind_buffer
 
 __all__ = [
     "FEASIBILITY_TOL",
-    "SOFT_SWING_WEIGHT_LINEAR",
-    "SOFT_SWING_WEIGHT_QUADRATIC",
     "PLUGIN_OPTIONS",
     "LinearMPC",
 ]
 
 FEASIBILITY_TOL = 1e-6
 """Largest accepted constraint violation of a QP solution (m/s^2 or rad)."""
-
-SOFT_SWING_WEIGHT_LINEAR = 1e5
-"""Weight of the swing bound's slack (per rad) with ``swing_constraint = "soft"``: an exact
-penalty (the plan keeps the hard bound whenever it can; Kerrigan and Maciejowski,
-"Soft constraints and exact penalty functions in model predictive control", UKACC 2000)."""
-SOFT_SWING_WEIGHT_QUADRATIC = 1e5
-"""Quadratic weight of the slack (per rad^2), which keeps the QP strictly convex."""
 
 PLUGIN_OPTIONS: dict[str, dict[str, Any]] = {
     "daqp": {},
@@ -244,9 +236,10 @@ class LinearMPC:
         bound = max_accel * ca.DM.ones(N, 1)
         if self.soft_swing and axis < 2:
             A = np.hstack([A, np.concatenate(slack_column)[:, None]])
-            H = scipy.linalg.block_diag(cond.H, [[2.0 * SOFT_SWING_WEIGHT_QUADRATIC]])
+            slack_hessian, slack_gradient = slack_penalty(1)
+            H = scipy.linalg.block_diag(cond.H, slack_hessian)
             solution = _conic(plugin, N + 1, A.shape[0])(
-                h=ca.DM(H), g=ca.vertcat(g, SOFT_SWING_WEIGHT_LINEAR), a=ca.DM(A), lba=lba, uba=uba,
+                h=ca.DM(H), g=ca.vertcat(g, ca.DM(slack_gradient)), a=ca.DM(A), lba=lba, uba=uba,
                 lbx=ca.vertcat(-bound, 0.0), ubx=ca.vertcat(bound, ca.inf))["x"]
             return A, solution, solution[:N], solution[N]
         solution = _conic(plugin, N, A.shape[0])(h=ca.DM(cond.H), g=g, a=ca.DM(A), lba=lba, uba=uba,
