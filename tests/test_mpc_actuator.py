@@ -91,7 +91,8 @@ def test_swing_bound_holds_on_the_nonlinear_plant_within_half_a_degree(trajector
 @pytest.mark.parametrize("options, message", [
     ({"actuator_model": "lag"}, r"\[controller\] actuator_model must be one of none, first_order, second_order"),
     ({"swing_constraint": "elastic"}, r"\[controller\] swing_constraint must be one of hard, soft"),
-    ({"model": "nonlinear", "swing_constraint": "soft"}, r"\[controller\] swing_constraint 'soft' is supported by"),
+    ({"model": "nonlinear", "nlp_scheme": "sqp", "swing_constraint": "soft"},
+     r"\[controller\] swing_constraint 'soft' is supported by"),
 ])
 def test_bad_actuator_and_swing_options_are_config_errors(options, message):
     with pytest.raises(ConfigError, match=message):

@@ -74,7 +74,8 @@ class MPCOptions(Checked):
     pendulum NLP). Constraints: ``lqr.max_accel_mps2`` bounds every command entry,
     ``max_swing_deg`` each swing angle over the predicted horizon, ``max_jerk_mps3``
     (optional, None = off) the change of each command entry per second.
-    All bounds are hard; a state that leaves no feasible plan is a solver failure.
+    The bounds are hard (the swing bound unless ``swing_constraint = "soft"``); a state
+    that leaves no feasible plan is a solver failure.
     ``qp_solver`` is the CasADi conic plugin of the linear MPC. ``nlp_scheme`` is how
     the nonlinear one meets its NLP each step: ``"sqp"`` solves it to convergence with
     the nlpsol plugin ``nlp_solver`` in at most ``nlp_max_iter`` iterations, its QPs by
@@ -90,9 +91,12 @@ class MPCOptions(Checked):
     (`slungload.controllers.mpc.actuator`): ``"none"`` (the command is the vehicle's
     acceleration), ``"first_order"`` or ``"second_order"``.
 
-    ``swing_constraint`` ``"hard"`` makes a plan that cannot keep ``max_swing_deg`` a
-    solver failure (LQR fallback); ``"soft"`` relaxes the bound by an exact-penalty slack
-    instead (`slungload.controllers.mpc.linear`), so the plan exceeds it least.
+    ``swing_constraint`` ``"hard"`` makes a plan that cannot keep ``max_swing_deg``, and a
+    measured swing beyond it, a solver failure (LQR fallback); ``"soft"`` relaxes the
+    bound by an exact-penalty slack per horizontal axis instead
+    (`slungload.controllers.mpc.soft_swing`), so the plan keeps the bound whenever it can
+    and otherwise exceeds it least: in the linear MPC's QPs and in the real-time
+    iteration's (``nlp_scheme = "rti"``); the converged ``"sqp"`` keeps the hard bound.
 
     ``offset_free`` adds constant disturbances per axis, estimated by Kalman filters on
     the augmented model, and moves the steady-state target by the estimate
@@ -131,8 +135,9 @@ class MPCOptions(Checked):
     def __post_init__(self) -> None:
         super().__post_init__()
         # Relations: what the nonlinear model does not offer.
-        if self.model == "nonlinear" and self.swing_constraint == "soft":
-            raise ValueError("swing_constraint 'soft' is supported by model 'linear' only")
+        if self.model == "nonlinear" and self.nlp_scheme == "sqp" and self.swing_constraint == "soft":
+            raise ValueError("swing_constraint 'soft' is supported by model 'linear' and by nlp_scheme 'rti' only "
+                             "(the converged sqp keeps the hard bound)")
         if self.model == "nonlinear" and self.max_jerk_mps3 is not None:
             raise ValueError("max_jerk_mps3 is supported by model 'linear' only")
         if self.lqr.adaptation.adaptive and self.model == "nonlinear":

@@ -37,10 +37,12 @@ Rawlings 2003, Thm. 1).
 Solver failure (infeasible, iteration limit, a result violating a constraint) never
 raises: the command falls back to the LQR action of the same weights clipped to the
 rate bound and ``max_accel_mps2`` (a stabilising action within the input bounds that
-needs no plan), and the step is counted in ``stats()["solver_failures"]``. The swing
-bound is hard, so a measured swing beyond it (an infeasible start, or the unmodelled
-lag of the flight controller carrying the load past a planned bound) is such a
-failure: the fallback acts until a feasible plan exists again.
+needs no plan), and the step is counted in ``stats()["solver_failures"]``. A hard
+swing bound makes a measured swing beyond it (an infeasible start, or the unmodelled
+lag of the flight controller carrying the load past a planned bound) such a failure:
+the fallback acts until a feasible plan exists again. A soft one (``swing_constraint =
+"soft"``: the linear model, and the nonlinear one's real-time iteration) plans such a
+state back within the bound instead, counted in ``stats()["swing_relaxed_steps"]``.
 """
 
 from __future__ import annotations

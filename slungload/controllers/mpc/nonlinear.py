@@ -18,6 +18,8 @@ solution ``P``; z ``[z_Q, z_Q_dot]`` likewise; input ``R (a - a_ref)^2``. Near h
 is the linear MPC. Constraints: ``|a_i| <= max_accel``, ``|swing| <= max_swing`` on both
 axes as ``|q_x| <= tan(max_swing) (-q_z)`` (the swing angle's definition,
 docs/conventions.md, "Frames and units"). The rate bound is the linear MPC's only (`MPCOptions` refuses it here).
+The NLP's swing rows are hard; with ``swing_constraint = "soft"`` the real-time
+iteration relaxes them in its QPs (`slungload.controllers.mpc.rti`).
 
 With an actuator model (`MPCOptions.actuator_model`) the state carries the actuator
 states of each axis that has one (x, y, then z) and the pendulum is driven by the
@@ -317,12 +319,13 @@ def build_problem(model: PlantParams, horizontal: AxisPrediction, vertical: Axis
         max_swing_rad=math.radians(options.max_swing_deg), dt_s=dt_s, cable_length_m=L, gravity_mps2=g)
 
 
-def initial_state(problem: ShootingProblem, state: np.ndarray) -> np.ndarray | None:
-    """The NLP's x_0 from the per-axis `state` of `LinearMPC.solve`, or None when a swing
-    angle is beyond its bound (then the plan is infeasible from its first step)."""
+def initial_state(problem: ShootingProblem, state: np.ndarray, within_bound: bool = True) -> np.ndarray | None:
+    """The NLP's x_0 from the per-axis `state` of `LinearMPC.solve`; with `within_bound`
+    (a hard swing bound), None when a swing angle is beyond its bound (then the plan is
+    infeasible from its first step)."""
     n_h = problem.horizontal_states
     swing_index = [2, n_h + 2]
-    if np.abs(state[swing_index]).max() > problem.max_swing_rad:
+    if within_bound and np.abs(state[swing_index]).max() > problem.max_swing_rad:
         return None
     q, q_dot = cable_state(state[swing_index], state[[3, n_h + 3]])
     return np.concatenate([state[[0, n_h, 2 * n_h]], state[[1, n_h + 1, 2 * n_h + 1]], q, q_dot,

@@ -32,9 +32,24 @@ it runs in CasADi's interpreter with a RuntimeWarning. With ``offset_free`` the
 disturbance estimate is a parameter of the preparation, which therefore runs after
 the disturbance observer's update; the state still enters in the feedback only.
 
-A step fails (LQR fallback, warm start dropped) when the measured swing is beyond its
-bound, or the QP's solution is not finite or violates its rows or bounds by more than
-`slungload.controllers.mpc.nonlinear.FEASIBILITY_TOL`. Without a previous iterate
+With ``swing_constraint = "soft"`` the QP has two more variables, the slacks ``e_x``,
+``e_y`` of `slungload.controllers.mpc.soft_swing`: every swing row of an axis becomes
+``row <= e`` of that axis, with the exact penalty, so the step keeps the hard bound's
+solution whenever the linearised bound can be kept. That matters because the swing of
+the first stages is out of the input's reach: with the second-order actuator model a
+command moves the swing of x_1 by about 1e-5 rad per m/s^2, of x_2 by 1e-4 and of x_3 by
+3e-4 (it passes the actuator's two states and the pendulum's two: relative degree
+four), while the model's error over one step is a few hundredths of a degree. A plan
+riding a hard bound then meets a next state whose first stages are predicted past it:
+an infeasible QP, after which the measured swing is beyond the bound too and the LQR
+fallback, which knows no bound, flies until it is back within (on a figure eight of
+0.8 m and 12 s with a 2 deg bound: 11.7 deg, 384 fallbacks in 1,500 steps; soft: 2.01
+deg, none; tests/test_mpc_nonlinear_soft_swing.py). The iterate stays the NLP's
+(x, u): the slacks live in the QP only.
+
+A step fails (LQR fallback, warm start dropped) when the measured swing is beyond a
+hard bound, or the QP's solution is not finite or violates its rows or bounds by more
+than `slungload.controllers.mpc.nonlinear.FEASIBILITY_TOL`. Without a previous iterate
 (first step, after a failure) the preparation runs on the measured state held over
 the horizon with zero inputs, after the measurement.
 """
@@ -59,20 +74,31 @@ from slungload.controllers.mpc.nonlinear import (
     shifted,
 )
 from slungload.controllers.mpc.prediction import DISTURBANCE_SIZE, AxisPrediction
+from slungload.controllers.mpc.soft_swing import slack_penalty
 from slungload.plant.codegen import bind_buffer, compilation_enabled, compile_function, find_compiler
 from slungload.plant.params import PlantParams
 
-__all__ = ["RealTimeIterationMPC", "preparation_function"]
+__all__ = ["RealTimeIterationMPC", "preparation_function", "slack_columns"]
 
 
-def preparation_function(problem: ShootingProblem, Hx: np.ndarray, Hu: np.ndarray, C: np.ndarray) -> ca.Function:
+def slack_columns(horizon: int) -> np.ndarray:
+    """(4 N, 2): the columns of the slacks ``e_x``, ``e_y`` of the soft swing bound in the
+    swing rows of x_1..x_N (per stage ``q_x``, ``-q_x``, ``q_y``, ``-q_y``, as
+    `nonlinear.build_problem` orders them): row ``<= e`` of its axis."""
+    return -np.kron(np.ones((horizon, 1)), np.kron(np.eye(2), np.ones((2, 1))))
+
+
+def preparation_function(problem: ShootingProblem, Hx: np.ndarray, Hu: np.ndarray, C: np.ndarray,
+                         soft_swing: bool = False) -> ca.Function:
     """``(w, p) -> (h, g0, g_x0, a, uba0, uba_x0, m)``: the condensed QP of one iteration
     from the iterate `w` of a `nonlinear.ShootingProblem` with parameters `p`.
 
-    In the variables ``du`` (N*3,): Hessian ``h``, gradient ``g0 + g_x0 dx_0``, rows
-    ``a du <= uba0 - uba_x0 dx_0`` (the swing rows of x_1..x_N); ``m`` (N*nx, N*3+nx+1)
-    maps ``[du, dx_0, 1]`` to ``dx_1..dx_N``. `Hx` (N, nx, nx) and `Hu` (N, 3, 3) are the
-    cost Hessian's blocks, `C` (4, nx) the swing rows of one state (`_constant_blocks`).
+    In the variables ``z = du`` (N*3,), with `soft_swing` ``z = (du, e_x, e_y)`` (the
+    slacks of `slungload.controllers.mpc.soft_swing`, columns `slack_columns`): Hessian
+    ``h``, gradient ``g0 + g_x0 dx_0``, rows ``a z <= uba0 - uba_x0 dx_0`` (the swing rows
+    of x_1..x_N); ``m`` (N*nx, N*3+nx+1) maps ``[du, dx_0, 1]`` to ``dx_1..dx_N``. `Hx`
+    (N, nx, nx) and `Hu` (N, 3, 3) are the cost Hessian's blocks, `C` (4, nx) the swing
+    rows of one state (`_constant_blocks`).
 
     The state map is propagated forward, ``m_{k+1} = A_k m_k + [B_k at du_k, gap_k]``; the
     Hessian and gradient come from the backward recursions ``P_k = Hx_k + A_k' P_{k+1} A_k``
@@ -128,8 +154,14 @@ def preparation_function(problem: ShootingProblem, Hx: np.ndarray, Hu: np.ndarra
     h = lower + lower.T - diagonal + ca.DM(scipy.linalg.block_diag(*Hu))
     rows = ca.vertcat(*[ca.mtimes(ca.DM(C), m[k]) for k in range(1, N + 1)])
     swing_now = ca.vec(ca.mtimes(ca.DM(C), X_next))
-    outputs = [h, ca.vertcat(*g0), ca.vertcat(*g_x0), rows[:, :n_u], -swing_now - rows[:, -1],
-               rows[:, n_u:n_u + nx], ca.vertcat(*m[1:])]
+    gradient0, gradient_x0, a = ca.vertcat(*g0), ca.vertcat(*g_x0), rows[:, :n_u]
+    if soft_swing:
+        slack_hessian, slack_gradient = slack_penalty(2)
+        h = ca.diagcat(h, ca.DM(slack_hessian))
+        gradient0 = ca.vertcat(gradient0, ca.DM(slack_gradient))
+        gradient_x0 = ca.vertcat(gradient_x0, ca.MX(2, nx))
+        a = ca.horzcat(a, ca.DM(slack_columns(N)))
+    outputs = [h, gradient0, gradient_x0, a, -swing_now - rows[:, -1], rows[:, n_u:n_u + nx], ca.vertcat(*m[1:])]
     # Dense outputs: the arrays bound to the buffers take every entry, structural zeros too.
     return ca.Function("rti_prepare", [w, p], [ca.densify(o) for o in outputs], ["w", "p"],
                        ["h", "g0", "g_x0", "a", "uba0", "uba_x0", "m"])
@@ -168,7 +200,9 @@ class RealTimeIterationMPC:
     `model` the nominal model; `horizontal`, `vertical` the `prediction.AxisPrediction`;
     `options` the `MPCOptions`; `dt_s` the prediction step (s); `compiled` False keeps the
     preparation in CasADi's interpreter. Attributes: `compiled` (whether the generated
-    C code runs), `solve_ns`, `prepare_ns`, `feedback_ns` (per step, ns).
+    C code runs), `soft_swing` (``swing_constraint = "soft"``), `relaxed_steps` (steps
+    whose plan exceeds the soft bound), `solve_ns`, `prepare_ns`, `feedback_ns` (per
+    step, ns).
     """
 
     def __init__(self, model: PlantParams, horizontal: AxisPrediction, vertical: AxisPrediction, options: MPCOptions,
@@ -179,11 +213,13 @@ class RealTimeIterationMPC:
         self.length = problem.cable_length_m
         self.max_accel = problem.max_accel_mps2
         self.max_swing_rad = problem.max_swing_rad
+        self.soft_swing = options.swing_constraint == "soft"
         self._n_u = n_u = N * NU
+        n_z = n_u + (2 if self.soft_swing else 0)   # the QP's variables: du, then the slacks
         rows = 4 * N
         self._cols = cols = n_u + nx + 1
         Hx, Hu, C = _constant_blocks(problem)
-        function = preparation_function(problem, Hx, Hu, C)
+        function = preparation_function(problem, Hx, Hu, C, self.soft_swing)
         native = None
         if compiled and compilation_enabled():
             compiler = find_compiler()
@@ -194,43 +230,44 @@ class RealTimeIterationMPC:
                 native = compile_function(function, "real-time iteration MPC", compiler)
         self.compiled = native is not None
         self._prepare_function = native if native is not None else function
-        self._qp = ca.conic("rti_qp", "daqp", {"h": ca.Sparsity.dense(n_u, n_u), "a": ca.Sparsity.dense(rows, n_u)},
+        self._qp = ca.conic("rti_qp", "daqp", {"h": ca.Sparsity.dense(n_z, n_z), "a": ca.Sparsity.dense(rows, n_z)},
                             {"error_on_fail": False})
-        # Arrays bound once to CasADi buffers, column-major: `_a` (n_u, rows) holds the QP's
+        # Arrays bound once to CasADi buffers, column-major: `_a` (n_z, rows) holds the QP's
         # rows transposed, `_m` (cols, N*nx) the state map transposed. The preparation
         # writes the QP's Hessian and rows straight into the arrays the QP reads. A buffer
         # must not outlive its Function or arrays, so this object keeps all of them.
         self._w_in = np.zeros(problem.w.numel())
         self._p_in = np.zeros(problem.p.numel())
-        self._h = np.zeros((n_u, n_u))
-        self._g0 = np.zeros(n_u)
-        self._g_x0 = np.zeros((nx, n_u))
-        self._a = np.zeros((n_u, rows))
+        self._h = np.zeros((n_z, n_z))
+        self._g0 = np.zeros(n_z)
+        self._g_x0 = np.zeros((nx, n_z))
+        self._a = np.zeros((n_z, rows))
         self._uba0 = np.zeros(rows)
         self._uba_x0 = np.zeros((nx, rows))
         self._m = np.zeros((cols, N * nx))
         self._prep_buffer, self._prep_eval = bind_buffer(
             self._prepare_function, [self._w_in, self._p_in],
             [a.reshape(-1) for a in (self._h, self._g0, self._g_x0, self._a, self._uba0, self._uba_x0, self._m)])
-        self._g = np.zeros(n_u)
+        self._g = np.zeros(n_z)
         self._lba = np.full(rows, -np.inf)
         self._uba = np.zeros(rows)
-        self._lbx = np.zeros(n_u)
-        self._ubx = np.zeros(n_u)
-        self._du = np.zeros(n_u)
-        self._qp_out = [np.zeros(1), np.zeros(rows), np.zeros(n_u)]
-        self._qp_zero = [np.zeros(n_u), np.zeros(n_u), np.zeros(rows), np.zeros(0), np.zeros(0)]
+        self._lbx = np.zeros(n_z)
+        self._ubx = np.full(n_z, np.inf)   # `prepare` sets du's bounds; the slacks' stay [0, inf)
+        self._z = np.zeros(n_z)
+        self._qp_out = [np.zeros(1), np.zeros(rows), np.zeros(n_z)]
+        self._qp_zero = [np.zeros(n_z), np.zeros(n_z), np.zeros(rows), np.zeros(0), np.zeros(0)]
         self._qp_buffer, self._qp_eval = bind_buffer(
             self._qp, [a.reshape(-1) for a in (self._h, self._g, self._a, self._lba, self._uba, self._lbx, self._ubx,
-                                               *self._qp_zero)], [self._du] + self._qp_out)
+                                               *self._qp_zero)], [self._z] + self._qp_out)
         self._step = np.zeros(cols)
         self._step[-1] = 1.0
         self.reset()
 
     def reset(self) -> None:
-        """Forget the iterate and the solve times."""
+        """Forget the iterate, the solve times and the relaxed steps."""
         self._w: np.ndarray | None = None
         self._prepared: np.ndarray | None = None
+        self.relaxed_steps = 0
         self.solve_ns: list[int] = []
         self.prepare_ns: list[int] = []
         self.feedback_ns: list[int] = []
@@ -271,8 +308,8 @@ class RealTimeIterationMPC:
             self._p_in[9 * (N + 2):] = disturbance
         self._prep_eval()
         u_bar = w_bar[self.problem.u_index.ravel()]
-        np.subtract(-self.max_accel, u_bar, out=self._lbx)
-        np.subtract(self.max_accel, u_bar, out=self._ubx)
+        np.subtract(-self.max_accel, u_bar, out=self._lbx[:self._n_u])
+        np.subtract(self.max_accel, u_bar, out=self._ubx[:self._n_u])
         self._prepared = w_bar
 
     def feedback(self, x0: np.ndarray) -> tuple[np.ndarray, bool]:
@@ -297,11 +334,14 @@ class RealTimeIterationMPC:
         np.add(self._g0, dx0 @ self._g_x0, out=self._g)
         np.subtract(self._uba0, dx0 @ self._uba_x0, out=self._uba)
         self._qp_eval()
-        du = self._du
-        violation = max(np.max(du @ self._a - self._uba), np.max(du - self._ubx), np.max(self._lbx - du))
-        if not (np.isfinite(du).all() and violation <= FEASIBILITY_TOL):
+        z = self._z
+        violation = max(np.max(z @ self._a - self._uba), np.max(z - self._ubx), np.max(self._lbx - z))
+        if not (np.isfinite(z).all() and violation <= FEASIBILITY_TOL):
             self._w = None
             return np.zeros(NU), False
+        if self.soft_swing and z[self._n_u:].max() > FEASIBILITY_TOL:
+            self.relaxed_steps += 1
+        du = z[:self._n_u]
         self._step[:self._n_u] = du
         self._step[self._n_u:-1] = dx0
         w = w_bar.copy()
@@ -354,10 +394,10 @@ class RealTimeIterationMPC:
         -------
         tuple of (numpy.ndarray, bool)
             The first action (3,) m/s^2, and whether the step was feasible (a swing
-            beyond its bound is not).
+            beyond a hard bound is not).
         """
         started = time.perf_counter_ns()
-        x0 = initial_state(self.problem, state)
+        x0 = initial_state(self.problem, state, within_bound=not self.soft_swing)
         if x0 is None:
             self._w = None
             self.iterations.append(0)
