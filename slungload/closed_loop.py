@@ -23,7 +23,7 @@ from slungload.metrics import episode_metrics
 from slungload.plant.sensors import Observation
 from slungload.plant.simulator import Plant
 from slungload.reference import Reference
-from slungload.trace import TRACE_COLUMNS, trace_columns
+from slungload.trace import IDENTIFICATION_COLUMNS, TRACE_COLUMNS, trace_columns
 
 __all__ = ["TRACE_COLUMNS", "ClosedLoop", "Observer", "Simulation", "episode_seeds", "loop_metrics", "simulate"]
 
@@ -41,7 +41,8 @@ class Simulation:
     trace : dict
         Each of `TRACE_COLUMNS` as an array with one entry per control step (the state
         at ``t`` and the command held over ``[t, t + dt)``), then the
-        `slungload.trace.IDENTIFICATION_COLUMNS` when the estimator identifies the model.
+        `slungload.trace.IDENTIFICATION_COLUMNS` when the estimator identifies the model and
+        the `slungload.trace.CABLE_COLUMNS` on the elastic cable.
     swing_cov : numpy.ndarray
         The estimate's (2, 2) swing covariance per step (rad^2).
     metrics : dict
@@ -95,7 +96,8 @@ class ClosedLoop:
                  duration_s: float, seed: int, settle_s: float = 0.0, observers: Sequence[Observer] = ()) -> None:
         self.plant, self.estimator, self.controller, self.reference = plant, estimator, controller, reference
         self.seed, self.settle_s, self.observers = seed, settle_s, tuple(observers)
-        self.columns = trace_columns(bool(estimator.identifies))
+        self._identifies = bool(estimator.identifies)
+        self.columns = trace_columns(self._identifies, plant.elastic_cable)
         """The trace's columns (`slungload.trace.trace_columns`)."""
         self.total_steps = round(duration_s / plant.control_dt_s)
         """Control steps in a full episode."""
@@ -145,7 +147,7 @@ class ClosedLoop:
         started = time.perf_counter_ns()
         command = np.asarray(self.controller.act(t, estimate, reference), dtype=float)
         self._step_ns[k] = time.perf_counter_ns() - started
-        _fill_row(self._data[k], t, reference.sample(t).pos, plant, estimate, command)
+        _fill_row(self._data[k], t, reference.sample(t).pos, plant, estimate, command, self._identifies)
         self._swing_cov[k] = estimate.swing_cov
         for observer in self.observers:
             observer(k, self._observation, estimate, command, plant)
@@ -235,9 +237,10 @@ def simulate(plant: Plant, estimator: Estimator, controller: Controller, referen
 
 
 def _fill_row(row: np.ndarray, t: float, ref_pos: np.ndarray, plant: Plant, estimate: Estimate,
-              command: np.ndarray) -> None:
+              command: np.ndarray, identifies: bool) -> None:
     """One trace row: the state at ``t`` and the command held over the step, then what the
-    estimate identified when the row has the identification columns."""
+    estimate identified when the estimator `identifies`, then the elastic cable's stretch and
+    tension."""
     state = plant.true_state
     row[0] = t
     row[1:4] = ref_pos
@@ -247,10 +250,12 @@ def _fill_row(row: np.ndarray, t: float, ref_pos: np.ndarray, plant: Plant, esti
     row[12:14] = estimate.swing_rad
     row[14:17] = command
     row[17] = float(np.linalg.norm(ref_pos - state[0:3]))
-    if row.size > len(TRACE_COLUMNS):
+    if identifies:
         found = estimate.identified
-        row[len(TRACE_COLUMNS):] = np.nan if found is None else (
+        row[len(TRACE_COLUMNS):len(TRACE_COLUMNS) + len(IDENTIFICATION_COLUMNS)] = np.nan if found is None else (
             found.cable_length_m, found.cable_length_var_m2, found.load_mass_kg, found.load_mass_var_kg2)
+    if plant.elastic_cable:
+        row[-2:] = plant.cable_state()
 
 
 def loop_metrics(trace: dict[str, np.ndarray], step_us: np.ndarray, plant: Plant, estimator: Estimator,
@@ -281,6 +286,9 @@ def loop_metrics(trace: dict[str, np.ndarray], step_us: np.ndarray, plant: Plant
         diverged=plant.diverged, controller=controller.name, seed=seed,
     )
     metrics["estimator"] = estimator.name
+    if plant.elastic_cable:
+        metrics["slack_time_s"] = plant.slack_time_s
+        metrics["cable_switches"] = plant.cable_switches
     if plant.diverged:
         metrics["divergence_reason"] = plant.divergence_reason
     metrics.update(controller.stats())

@@ -70,7 +70,9 @@ def applies(plant: Plant, estimator: Estimator, observers: Sequence[Any]) -> boo
     plant : Plant
         The plant; its sensors and wind model must be the stock `Sensors` (with the
         load-position sensor) and `WindModel`, and it must step with the stock
-        `ControlStepper.step` (not one patched in).
+        `ControlStepper.step` (not one patched in): the rigid cable. The elastic cable's
+        plant steps compiled too (`slungload.plant.elastic_cable.ElasticStepper`), but its
+        loop runs in Python (`slungload.closed_loop.ClosedLoop`).
     estimator : Estimator
         Must be a `PassThroughEstimator` (exactly that class).
     observers : sequence
@@ -81,7 +83,7 @@ def applies(plant: Plant, estimator: Estimator, observers: Sequence[Any]) -> boo
     bool
         True when nothing but the controller needs Python at each step.
     """
-    return (not observers and type(estimator) is PassThroughEstimator
+    return (not observers and not plant.elastic_cable and type(estimator) is PassThroughEstimator
             and type(plant.sensors) is Sensors and plant.sensors.noise.load_position_sensor
             and type(plant.wind_model) is WindModel
             and getattr(plant.stepper.step, "__func__", None) is ControlStepper.step)

@@ -130,26 +130,29 @@ def vehicle_path_gap_m(a: Mapping[str, np.ndarray], b: Mapping[str, np.ndarray])
     return np.linalg.norm(np.stack([a[f"quad_{c}"][:n] - b[f"quad_{c}"][:n] for c in "xyz"], axis=1), axis=1)
 
 
-def failure(diverged: bool, slack_fraction: float) -> bool:
+def failure(diverged: bool, slack_fraction: float, *, slack_modelled: bool = False) -> bool:
     """Whether a run failed.
 
-    A run fails when the plant diverged, or the cable went slack on some inner step
+    A run fails when the plant diverged, or the rigid cable went slack on some inner step
     (``slack_fraction > 0``: the rigid-cable model is then outside its validity, so the
-    run's numbers describe a model, not the system).
+    run's numbers describe a model, not the system). The elastic cable models its slack
+    phases (`slack_modelled`), so there slack is no failure.
 
     Parameters
     ----------
     diverged : bool
         Whether the plant diverged.
     slack_fraction : float
-        Fraction of inner steps with a slack cable.
+        Fraction of inner steps (rigid) or of the time (elastic) with a slack cable.
+    slack_modelled : bool
+        Whether the plant models a slack cable (``cable_model = "elastic"``).
 
     Returns
     -------
     bool
         True for a failed run.
     """
-    return bool(diverged) or slack_fraction > 0.0
+    return bool(diverged) or (slack_fraction > 0.0 and not slack_modelled)
 
 
 def swing_violation(trace: Mapping[str, np.ndarray], bound_deg: float, dt_s: float) -> tuple[float, float]:

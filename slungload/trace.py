@@ -5,7 +5,7 @@ does not import the closed loop."""
 
 from __future__ import annotations
 
-__all__ = ["IDENTIFICATION_COLUMNS", "TRACE_COLUMNS", "trace_columns"]
+__all__ = ["CABLE_COLUMNS", "IDENTIFICATION_COLUMNS", "TRACE_COLUMNS", "trace_columns"]
 
 TRACE_COLUMNS = (
     "t", "ref_x", "ref_y", "ref_z", "load_x", "load_y", "load_z", "quad_x", "quad_y", "quad_z",
@@ -18,19 +18,27 @@ IDENTIFICATION_COLUMNS = ("est_cable_length_m", "est_cable_length_var_m2", "est_
 (`slungload.estimate.IdentifiedModel`: the figures and their variances, m, m^2, kg, kg^2;
 NaN where a step's estimate carries none)."""
 
+CABLE_COLUMNS = ("cable_stretch_m", "cable_tension_N")
+"""Columns that follow (after `IDENTIFICATION_COLUMNS`, when there) on a plant with the elastic
+cable: its stretch ``|x_L - x_Q| - L`` (m) and tension (N, 0 while slack) at the row's time."""
 
-def trace_columns(identifies: bool) -> tuple[str, ...]:
+
+def trace_columns(identifies: bool, elastic_cable: bool = False) -> tuple[str, ...]:
     """The columns of a trace.
 
     Parameters
     ----------
     identifies : bool
         Whether the estimator identifies anything (a non-empty `Estimator.identifies`).
+    elastic_cable : bool
+        Whether the plant's cable is the elastic one (`slungload.plant.Plant.elastic_cable`).
 
     Returns
     -------
     tuple of str
-        `TRACE_COLUMNS`, then `IDENTIFICATION_COLUMNS` when `identifies`: a trace of an
-        estimator that identifies nothing keeps the columns it always had.
+        `TRACE_COLUMNS`, then `IDENTIFICATION_COLUMNS` when `identifies`, then `CABLE_COLUMNS`
+        when `elastic_cable`: a trace of an estimator that identifies nothing, on the rigid
+        cable, keeps the columns it always had.
     """
-    return TRACE_COLUMNS + (IDENTIFICATION_COLUMNS if identifies else ())
+    return (TRACE_COLUMNS + (IDENTIFICATION_COLUMNS if identifies else ())
+            + (CABLE_COLUMNS if elastic_cable else ()))

@@ -1,5 +1,5 @@
-"""Real-time factor of a PD closed-loop episode (inner loop 500 Hz, control 50 Hz), and
-where its time goes.
+"""Real-time factor of a PD closed-loop episode (inner loop 500 Hz, control 50 Hz), where
+its time goes, and the cost of a plant step with each cable model.
 
 The same episode is timed three ways in one run, interleaved round by round so that a
 change of the machine's load hits each alike: as `slungload.simulate` flies it (the
@@ -7,7 +7,9 @@ compiled loop, `slungload.compiled_loop`), step by step in Python (the loop an o
 gets, here one that does nothing), and, when ``SLUNGLOAD_BENCH_BASELINE`` names another
 checkout of slungload (say a worktree of an earlier commit), with that checkout's code in
 a subprocess. Each figure is the best episode of all rounds; the load average is printed
-beside them.
+beside them. The plant step (`Plant.step`: stepper, readings, divergence check, sensors) is
+timed on the rigid and on the elastic cable (`slungload.plant.elastic_cable`), interleaved
+the same way, and given as a ratio.
 """
 
 from __future__ import annotations
@@ -20,11 +22,14 @@ import time
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from slungload.bench.baseline import BASELINE_ENV, commit_of, run_in_checkout
+from slungload.plant import HUMMINGBIRD, Plant
 from slungload.plant.integrator import ControlStepper
 from slungload.studies import load_scenario, run_episode
 
-__all__ = ["BASELINE_ENV", "run"]
+__all__ = ["BASELINE_ENV", "plant_step_figures", "run"]
 
 
 _PARTS = {"controller": ("pd.py", "act"), "reference": ("trajectories.py", "sample")}
@@ -57,6 +62,56 @@ def _best(repeats: int, fly: Any) -> float:
         fly()
         best = min(best, time.perf_counter() - started)
     return best
+
+
+def _plant_steps_s(plant: Plant, steps: int) -> tuple[float, float]:
+    """Seconds per `Plant.step`, and per call of its stepper alone from the same states, over
+    `steps` steps of hover from a fresh reset."""
+    plant.reset(np.random.default_rng(0))
+    command, wind = np.zeros(3), np.zeros(3)
+    started = time.perf_counter()
+    for _ in range(steps):
+        plant.step(command)
+    whole = (time.perf_counter() - started) / steps
+    x = plant.get_state()
+    stepper = plant.stepper
+    started = time.perf_counter()
+    for _ in range(steps):
+        stepper.step(x, command, wind)
+    return whole, (time.perf_counter() - started) / steps
+
+
+def plant_step_figures(quick: bool = False) -> dict[str, Any]:
+    """The plant step's cost with the rigid and the elastic cable, and their ratio.
+
+    Parameters
+    ----------
+    quick : bool
+        Far fewer steps and rounds: checks that it runs, measures nothing.
+
+    Returns
+    -------
+    dict
+        ``plant_step_us_rigid``, ``plant_step_us_elastic`` (us per `Plant.step`, a control step
+        of 10 inner steps with the readings, the divergence check and the sensors, best of the
+        rounds), ``plant_step_elastic_over_rigid``, and the same for the compiled stepper alone
+        (``plant_stepper_us_*``, ``plant_stepper_elastic_over_rigid``): the physics without
+        the Python around it.
+    """
+    plants = {"rigid": Plant(HUMMINGBIRD), "elastic": Plant(HUMMINGBIRD.replace(cable_model="elastic"))}
+    steps, rounds = (20, 1) if quick else (500, 5)
+    whole = {name: float("inf") for name in plants}
+    alone = dict(whole)
+    for plant in plants.values():
+        _plant_steps_s(plant, 5)
+    for _ in range(rounds):
+        for name, plant in plants.items():
+            step_s, stepper_s = _plant_steps_s(plant, steps)
+            whole[name], alone[name] = min(whole[name], step_s), min(alone[name], stepper_s)
+    return {"plant_step_us_rigid": whole["rigid"] * 1e6, "plant_step_us_elastic": whole["elastic"] * 1e6,
+            "plant_step_elastic_over_rigid": whole["elastic"] / whole["rigid"],
+            "plant_stepper_us_rigid": alone["rigid"] * 1e6, "plant_stepper_us_elastic": alone["elastic"] * 1e6,
+            "plant_stepper_elastic_over_rigid": alone["elastic"] / alone["rigid"]}
 
 
 def run(quick: bool = False) -> dict[str, Any]:
@@ -120,4 +175,5 @@ def run(quick: bool = False) -> dict[str, Any]:
                                    f"(1 min, {os.cpu_count()} cores)")
     figures["sim_compiled"] = str(ControlStepper(10, False).compiled)
     figures["sim_time_share_cprofile"] = shares + " (rest: the compiled step, the loop, the trace)"
+    figures.update(plant_step_figures(quick))
     return figures

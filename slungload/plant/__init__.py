@@ -1,5 +1,5 @@
 """Nonlinear quadrotor with a cable-suspended load: parameters, dynamics, flight controller,
-sensors, disturbances, the simulator and the per-axis linear model (also as one three-axis
+sensors, disturbances, the elastic cable, the simulator and the per-axis linear model (also as one three-axis
 linear plant, a python-control `StateSpace` and a pure simulation)."""
 
 from slungload.plant.disturbances import PlantEvent, WindModel, WindParams, apply_event
@@ -14,6 +14,7 @@ from slungload.plant.dynamics import (
     state_derivative,
     swing_angles,
 )
+from slungload.plant.elastic_cable import ELASTIC_STATE_NAMES, ElasticStepper
 from slungload.plant.flight_controller import flight_controller
 from slungload.plant.integrator import ControlStepper, rk4_step
 from slungload.plant.linear_model import LinearModel, horizontal_axis_model, vertical_axis_model, zero_order_hold
@@ -34,8 +35,9 @@ from slungload.plant.sensors import Observation, SensorNoise, Sensors
 from slungload.plant.simulator import DivergenceLimits, Plant, inner_steps_per_control_step
 
 __all__ = [
-    "COMMAND_SIGNALS", "HUMMINGBIRD", "LINEAR_STATES", "MOTION_SIGNALS", "PRESETS", "STATE_SIZE", "ControlStepper",
-    "DivergenceLimits", "LinearModel", "LinearPlant",
+    "COMMAND_SIGNALS", "ELASTIC_STATE_NAMES",
+    "HUMMINGBIRD", "LINEAR_STATES", "MOTION_SIGNALS", "PRESETS", "STATE_SIZE", "ControlStepper",
+    "DivergenceLimits", "ElasticStepper", "LinearModel", "LinearPlant",
     "Observation", "Plant", "PlantEvent", "PlantParams", "SensorNoise", "Sensors", "WindModel",
     "WindParams", "apply_event", "cable_from_swing", "cable_tension", "flight_controller",
     "horizontal_axis_model", "horizontal_axis_statespace", "hover_state", "linear_outputs", "linear_plant",

@@ -10,6 +10,7 @@ import numpy as np
 
 from slungload.constraints import Checked, nonnegative, positive
 from slungload.plant.dynamics import CABLE_RATE, quad_velocity
+from slungload.plant.elastic_cable import elastic_event_state
 from slungload.plant.params import PlantParams
 
 __all__ = [
@@ -177,7 +178,9 @@ def apply_event(x: np.ndarray, params: PlantParams, event: PlantEvent) -> tuple[
     rotor forces cannot change it in an instant). Then ``L q_dot = v_L - v_Q`` gives
     ``q_dot_new = q_dot L_old / L_new``; the vehicle's position ``x_L - L q`` moves by
     ``-(L_new - L_old) q``, which is what a winch that reels the cable in or out between
-    two control steps does to the vehicle-load distance.
+    two control steps does to the vehicle-load distance. On the elastic cable
+    (`slungload.plant.elastic_cable.elastic_event_state`) the same: the vehicle moves along
+    the cable by the change, its velocity and the stretch stay.
 
     Load mass: positions and velocities stay (a part of the load leaves, or is added,
     at the load's own velocity, so no impulse acts on what remains). The flight
@@ -201,7 +204,10 @@ def apply_event(x: np.ndarray, params: PlantParams, event: PlantEvent) -> tuple[
     changes: dict[str, float] = {}
     if params.takeoff_mass_kg is None:
         changes["takeoff_mass_kg"] = params.vehicle_mass_kg
-    if event.cable_length_m is not None:
+    if event.cable_length_m is not None and params.cable_model == "elastic":
+        x = elastic_event_state(x, params.cable_length_m, event.cable_length_m)
+        changes["cable_length_m"] = event.cable_length_m
+    elif event.cable_length_m is not None:
         v_quad = quad_velocity(x, params.cable_length_m)
         x[CABLE_RATE] = (x[3:6] - v_quad) / event.cable_length_m
         changes["cable_length_m"] = event.cable_length_m

@@ -11,7 +11,7 @@ import dataclasses
 from dataclasses import dataclass
 from typing import Annotated, Any
 
-from slungload.constraints import Checked, between, nonnegative, positive
+from slungload.constraints import Checked, between, nonnegative, one_of, positive
 
 __all__ = [
     "PlantParams",
@@ -67,6 +67,15 @@ class PlantParams(Checked):
         ``v_rel`` the air velocity relative to the body.
     load_drag_coeff_kgpm : float
         The same for the load (kg/m).
+    cable_model : str
+        ``"rigid"`` (the default and the reference: the inextensible cable of
+        `slungload.plant.dynamics`) or ``"elastic"``: a spring-damper that pulls only when
+        stretched, the load flying free while it is slack (`slungload.plant.elastic_cable`).
+    cable_stiffness_Npm : float
+        Spring constant ``k`` of the elastic cable (N/m), > 0; the default 1e4 N/m is about a
+        1 mm nylon line of the preset's length (E about 3 GPa). Unused with the rigid cable.
+    cable_damping_Nspm : float
+        Damping ``c`` of the elastic cable's stretch rate (N s/m), >= 0. Unused with the rigid cable.
 
     Sources: mass, inertia and arm of the AscTec Hummingbird as in RotorPy's
     ``hummingbird_params`` (which cite a UNM thesis); load 0.045 kg and cable 0.62 m as
@@ -95,6 +104,9 @@ class PlantParams(Checked):
     rotor_lag_s: Annotated[float, nonnegative()] = 0.0
     quad_drag_coeff_kgpm: Annotated[float, nonnegative()] = 0.0184
     load_drag_coeff_kgpm: Annotated[float, nonnegative()] = 3.6e-4
+    cable_model: Annotated[str, one_of("rigid", "elastic")] = "rigid"
+    cable_stiffness_Npm: Annotated[float, positive()] = 1.0e4
+    cable_damping_Nspm: Annotated[float, nonnegative()] = 2.0
 
     def __post_init__(self) -> None:
         super().__post_init__()

@@ -23,6 +23,14 @@ import numpy as np
 from slungload.constraints import Checked, between, positive
 from slungload.plant.disturbances import PlantEvent, WindModel, WindParams, apply_event
 from slungload.plant.dynamics import LAG_NAMES, STATE_NAMES, hover_state, quad_position, quad_velocity, swing_angles
+from slungload.plant.elastic_cable import (
+    ELASTIC_STATE_NAMES,
+    ElasticStepper,
+    cable_stretch_m,
+    cable_tension_N,
+    elastic_hover_state,
+    elastic_readings,
+)
 from slungload.plant.integrator import ControlStepper
 from slungload.plant.params import HUMMINGBIRD, PlantParams
 from slungload.plant.sensors import Observation, SensorNoise, Sensors
@@ -135,7 +143,9 @@ class Plant:
         if np.max(np.abs(self.initial_swing_rad)) >= math.radians(limits.max_swing_deg):
             raise ValueError(f"initial_swing_deg {list(initial_swing_deg)} exceeds the divergence limit")
         self.limits = limits
-        self._stepper = ControlStepper(n_inner, params.rotor_lag_s > 0.0)
+        with_lag = params.rotor_lag_s > 0.0
+        self._stepper: ControlStepper | ElasticStepper = (
+            ElasticStepper(n_inner, with_lag) if params.cable_model == "elastic" else ControlStepper(n_inner, with_lag))
         self._state: np.ndarray | None = None
 
     # -- the parts -----------------------------------------------------------------
@@ -150,9 +160,16 @@ class Plant:
         return self._wind_model
 
     @property
-    def stepper(self) -> ControlStepper:
-        """The compiled RK4 stepper of one control step, set to the current true parameters."""
+    def stepper(self) -> ControlStepper | ElasticStepper:
+        """The compiled stepper of one control step, set to the current true parameters
+        (`ElasticStepper` with the elastic cable)."""
         return self._stepper
+
+    @property
+    def elastic_cable(self) -> bool:
+        """Whether the cable is the elastic one (``cable_model = "elastic"``), whose state is
+        laid out as `slungload.plant.elastic_cable.ELASTIC_STATE_NAMES`."""
+        return isinstance(self._stepper, ElasticStepper)
 
     # -- episode -----------------------------------------------------------------
     def reset(self, rng: np.random.Generator) -> Observation:
@@ -176,7 +193,8 @@ class Plant:
                             "(numpy.random.default_rng(seed) makes one)")
         sensor_rng, wind_rng = rng.spawn(2)
         self.params = self.initial_params
-        self._state = hover_state(self.initial_load_position_m, self.params, self.initial_swing_rad)
+        start = elastic_hover_state if self.elastic_cable else hover_state
+        self._state = start(self.initial_load_position_m, self.params, self.initial_swing_rad)
         self._step_index = 0
         self._pending_events = list(self.events)
         self.wind_mps = self._wind_model.reset(wind_rng)
@@ -184,6 +202,8 @@ class Plant:
         self.tension_N = np.full(self._stepper.n_inner, np.nan)
         self.slack_steps = 0
         self.inner_steps = 0
+        self.elastic_slack_s = 0.0
+        self.cable_switches = 0
         self.diverged = False
         self.divergence_reason = ""
         return self._sensors.reset(sensor_rng, self.true_readings())
@@ -216,7 +236,12 @@ class Plant:
         self.apply_due_events()
         self._state = self._stepper.step(self._state, cmd, self.wind_mps)
         self.tension_N = self._stepper.tension_N.copy()
-        self.slack_steps += int(np.count_nonzero(self.tension_N < 0.0))
+        if isinstance(self._stepper, ElasticStepper):
+            self.slack_steps += int(np.count_nonzero(self.tension_N <= 0.0))
+            self.elastic_slack_s += self._stepper.slack_s
+            self.cable_switches += self._stepper.switches
+        else:
+            self.slack_steps += int(np.count_nonzero(self.tension_N < 0.0))
         self.inner_steps += self._stepper.n_inner
         self._step_index += 1
         self.wind_mps = self._wind_model.advance()
@@ -227,8 +252,10 @@ class Plant:
     @property
     def state_names(self) -> tuple[str, ...]:
         """Names of the true state's entries, as `get_state` lays them out (`STATE_NAMES`,
-        then `LAG_NAMES` with rotor lag; docs/conventions.md, "Plant state")."""
-        return STATE_NAMES + (LAG_NAMES if self._stepper.state_size > len(STATE_NAMES) else ())
+        then `LAG_NAMES` with rotor lag; docs/conventions.md, "Plant state"; with the elastic
+        cable `ELASTIC_STATE_NAMES` instead of `STATE_NAMES`)."""
+        names = ELASTIC_STATE_NAMES if self.elastic_cable else STATE_NAMES
+        return names + (LAG_NAMES if self._stepper.state_size > len(STATE_NAMES) else ())
 
     def get_state(self) -> np.ndarray:
         """A copy of the true state, laid out as `state_names`.
@@ -309,6 +336,8 @@ class Plant:
         x = self._state
         if x is None:
             raise RuntimeError("Plant.true_readings called before Plant.reset")
+        if self.elastic_cable:
+            return elastic_readings(x)
         length = self.params.cable_length_m
         return (quad_position(x, length), quad_velocity(x, length), x[0:3].copy(), swing_angles(x[6:9]))
 
@@ -332,8 +361,9 @@ class Plant:
         if not np.all(np.isfinite(x)):
             self.diverged, self.divergence_reason = True, f"non-finite state at t = {self.t:.3f} s"
             return
-        swing_deg = np.degrees(np.abs(swing_angles(x[6:9])))
-        if np.max(swing_deg) > self.limits.max_swing_deg or x[8] >= 0.0:
+        cable = self._cable_vector(x)
+        swing_deg = np.degrees(np.abs(swing_angles(cable)))
+        if np.max(swing_deg) > self.limits.max_swing_deg or cable[2] >= 0.0:
             self.diverged = True
             self.divergence_reason = (f"swing {np.max(swing_deg):.1f} deg beyond {self.limits.max_swing_deg} deg "
                                       f"at t = {self.t:.3f} s")
@@ -361,13 +391,44 @@ class Plant:
 
     @property
     def quad_position_m(self) -> np.ndarray:
+        if self.elastic_cable:
+            return self.true_state[6:9]
         return quad_position(self.true_state, self.params.cable_length_m)
 
     @property
     def swing_rad(self) -> np.ndarray:
-        return swing_angles(self.true_state[6:9])
+        return swing_angles(self._cable_vector(self.true_state))
+
+    def _cable_vector(self, x: np.ndarray) -> np.ndarray:
+        # From vehicle to load: q (unit) on the rigid plant, x_L - x_Q on the elastic one.
+        return x[0:3] - x[6:9] if self.elastic_cable else x[6:9]
+
+    def cable_state(self) -> tuple[float, float]:
+        """The elastic cable's stretch and tension now.
+
+        Returns
+        -------
+        tuple of float
+            Stretch ``|x_L - x_Q| - L`` (m, negative when slack and shorter than its length) and
+            the tension (N, 0 while slack; `slungload.plant.elastic_cable.cable_tension_N`).
+            `ValueError` on the rigid cable, which has no stretch.
+        """
+        if not self.elastic_cable:
+            raise ValueError("the rigid cable has no stretch: cable_state needs cable_model = 'elastic'")
+        x = self.true_state
+        return cable_stretch_m(x, self.params), cable_tension_N(x, self.params)
+
+    @property
+    def slack_time_s(self) -> float:
+        """Time the cable has been slack so far (s): on the elastic cable the time between located
+        switches, on the rigid one the inner steps whose start had a negative tension times the step."""
+        return self.elastic_slack_s if self.elastic_cable else self.slack_steps * self.inner_dt_s
 
     @property
     def slack_fraction(self) -> float:
-        """Fraction of inner steps so far whose start had a negative cable tension."""
+        """Fraction of the time flown that the cable was slack: `slack_time_s` over it on the
+        elastic cable; on the rigid one the fraction of inner steps whose start had a negative
+        tension (the rigid model cannot go slack, so this flags where it is invalid)."""
+        if self.elastic_cable:
+            return self.elastic_slack_s / (self.inner_steps * self.inner_dt_s) if self.inner_steps else 0.0
         return self.slack_steps / self.inner_steps if self.inner_steps else 0.0

@@ -123,7 +123,7 @@ def add_study_metrics(result: EpisodeResult, swing_bound_deg: float) -> None:
     """Add a study run's safety metrics to `result.metrics`.
 
     So ``metrics.json`` and the ``runs.csv`` row both hold them: ``failure`` (0 or 1:
-    diverged, or the cable went slack), ``swing_excess_max_deg`` and ``swing_over_bound_s``
+    diverged, or the rigid cable went slack), ``swing_excess_max_deg`` and ``swing_over_bound_s``
     (the swing magnitude above `swing_bound_deg`: largest excess, deg, and time above, s),
     and the bound.
 
@@ -135,7 +135,8 @@ def add_study_metrics(result: EpisodeResult, swing_bound_deg: float) -> None:
         The study's swing bound, deg.
     """
     m = result.metrics
-    m["failure"] = int(failure(m["diverged"], m["slack_fraction"]))
+    m["failure"] = int(failure(m["diverged"], m["slack_fraction"],
+                               slack_modelled=result.scenario.plant.cable_model == "elastic"))
     m["swing_bound_deg"] = float(swing_bound_deg)
     m["swing_excess_max_deg"], m["swing_over_bound_s"] = swing_violation(result.trace, swing_bound_deg,
                                                                           result.scenario.control_dt_s)

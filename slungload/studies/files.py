@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from slungload.trace import IDENTIFICATION_COLUMNS, trace_columns
+from slungload.trace import CABLE_COLUMNS, IDENTIFICATION_COLUMNS, trace_columns
 
 __all__ = ["atomic_write", "read_trace", "trace_text", "write_trace"]
 
@@ -48,7 +48,7 @@ def trace_text(trace: Mapping[str, np.ndarray], significant_digits: int = 9) -> 
     str
         The header (`slungload.trace.trace_columns`), then one row per control step.
     """
-    columns = trace_columns(IDENTIFICATION_COLUMNS[0] in trace)
+    columns = trace_columns(IDENTIFICATION_COLUMNS[0] in trace, CABLE_COLUMNS[0] in trace)
     row = ",".join([f"%.{significant_digits}g"] * len(columns)) + "\n"
     data = np.column_stack([trace[c] for c in columns]) if len(trace["t"]) else np.empty((0, len(columns)))
     return ",".join(columns) + "\n" + "".join(row % tuple(values) for values in data.tolist())

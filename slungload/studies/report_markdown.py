@@ -120,9 +120,10 @@ def _slack_lines(results: StudyResults) -> list[str]:
     if not slack:
         return []
     lines = ["## Runs with a slack cable", "",
-             f"{len(slack)} runs had slack_fraction > 0 (marked † with their count in the matrices): the "
-             "rigid-cable model is outside its validity there, so their numbers describe the model, not a "
-             "real slung load.", ""]
+             f"{len(slack)} runs had slack_fraction > 0 (marked † with their count in the matrices). On the "
+             "rigid cable the model is outside its validity there, so their numbers describe the model, not a "
+             "real slung load (failure 1). On the elastic cable (cable_model = \"elastic\") slack is modelled: "
+             "slack_fraction is the fraction of the flight the cable was slack, and the run is no failure.", ""]
     lines += _md_table(["run", "status", "slack_fraction"],
                        ([r["run_key"], r["status"], r["slack_fraction"]] for r in slack[:50]))
     if len(slack) > 50:

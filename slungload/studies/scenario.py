@@ -442,7 +442,7 @@ def _params(table_name: str, table: dict[str, Any]) -> tuple[PlantParams, str]:
 def _randomize(data: Mapping[str, Any], plant: PlantParams) -> dict[str, tuple[float, float]]:
     """The ``[randomize]`` table: ``key = [low, high]`` for scalar ``[plant]`` fields, each
     end a valid plant with the other values as given."""
-    scalar = [name for name in field_names() if name not in ("inertia_kgm2", "takeoff_mass_kg")]
+    scalar = [name for name in field_names() if name not in ("inertia_kgm2", "takeoff_mass_kg", "cable_model")]
     out: dict[str, tuple[float, float]] = {}
     for key, value in _table(data, "randomize").items():
         if key not in scalar:
