@@ -29,6 +29,7 @@ from slungload.plant.elastic_cable import (
     cable_stretch_m,
     cable_tension_N,
     cable_vector,
+    elastic_derivative,
     elastic_energy_J,
     elastic_event_state,
     elastic_hover_state,
@@ -109,7 +110,17 @@ def test_the_shipped_step_gets_substeps_that_resolve_the_axial_mode():
     assert substeps(ELASTIC.replace(cable_stiffness_Npm=10.0, cable_damping_Nspm=0.0), 0.002) == 1
 
 
+def test_a_hanging_load_at_its_static_stretch_is_in_equilibrium_under_the_hover_thrust():
+    x = elastic_hover_state((0.0, 0.0, 1.0), ELASTIC)
+    xdot = elastic_derivative(x, HUMMINGBIRD.total_mass_kg * 9.81, (0.0, 0.0, 0.0), ELASTIC)
+    np.testing.assert_allclose(xdot, np.zeros(19), atol=1e-9)  # the stretch is L + s0 - L in floats
+    # Half the thrust: the vehicle sinks at once; the load feels it only as the stretch changes.
+    xdot = elastic_derivative(x, 0.5 * HUMMINGBIRD.total_mass_kg * 9.81, (0.0, 0.0, 0.0), ELASTIC)
+    assert xdot[11] < -4.0 and xdot[5] == pytest.approx(0.0, abs=1e-9)
+
+
 # -- energy and events ------------------------------------------------------------------------------
+@pytest.mark.slow
 def test_a_free_system_conserves_kinetic_plus_spring_energy_within_1_percent_over_10_s_of_slack_and_taut():
     params, p, cable = free_system()
     # The load leaves the vehicle along the cable and sideways: it bounces on the cable's end,
@@ -169,11 +180,12 @@ def test_the_tension_pulls_only_and_the_damper_never_pushes():
     assert cable_guard_N(retracting_fast, params) < 0.0 and cable_tension_N(retracting_fast, params) == 0.0
 
 
-def test_the_compiled_step_gives_the_float_reference_numbers_through_slack_phases():
-    params = ELASTIC.replace(cable_stiffness_Npm=200.0, cable_damping_Nspm=0.05)
+@pytest.mark.parametrize("rotor_lag_s", [0.0, 0.02])
+def test_the_compiled_step_gives_the_float_reference_numbers_through_slack_phases(rotor_lag_s):
+    params = ELASTIC.replace(cable_stiffness_Npm=200.0, cable_damping_Nspm=0.05, rotor_lag_s=rotor_lag_s)
     x0 = elastic_hover_state((0.0, 0.0, 1.0), params, (0.3, -0.2))
     x0[3:6] = (0.8, 0.0, 1.5)  # thrown up and sideways: the cable goes slack and taut again
-    stepper = ElasticStepper(10, False)
+    stepper = ElasticStepper(10, rotor_lag_s > 0.0)
     stepper.set_params(params, 0.002)
     command = np.array([1.0, -0.5, -3.0])
     fast, slow, switches = x0.copy(), x0.copy(), 0
@@ -205,6 +217,19 @@ def test_the_sensors_read_the_same_quantities_as_on_the_rigid_plant():
     assert np.linalg.norm(qe - qr) == pytest.approx(HUMMINGBIRD.load_mass_kg * 9.81 / 1.0e4, rel=1e-9)
     stretch, tension = elastic.cable_state()
     assert tension == pytest.approx(HUMMINGBIRD.load_mass_kg * 9.81, rel=1e-9) and stretch > 0.0
+
+
+def test_the_true_swing_rate_is_the_rate_of_the_swing_angles():
+    plant = Plant(ELASTIC, control_dt_s=0.002, initial_load_position_m=(0.0, 0.0, 1.0), initial_swing_deg=(20.0, -10.0))
+    plant.reset(np.random.default_rng(0))
+    swings, rates = [], []
+    for _ in range(50):
+        plant.step(np.zeros(3))
+        swings.append(plant.swing_rad)
+        rates.append(plant.swing_rate_radps)
+    central = (np.array(swings[2:]) - np.array(swings[:-2])) / (2 * 0.002)
+    assert np.max(np.abs(np.array(rates)[1:-1])) > 0.1
+    np.testing.assert_allclose(np.array(rates)[1:-1], central, atol=2e-3)
 
 
 def test_a_cable_length_event_keeps_the_stretch_and_the_velocities():

@@ -20,7 +20,6 @@ import numpy as np
 from slungload.estimation.base import Estimate, Estimator
 from slungload.plant.sensors import Observation
 from slungload.plant.simulator import Plant
-from slungload.plant.swing_geometry import swing_rates_from_cable
 
 __all__ = ["ShadowRecorder", "ShadowRun", "SwingErrors", "TimedEstimator"]
 
@@ -198,8 +197,7 @@ class ShadowRecorder:
         """
         if k == 0:
             self._start()
-        state = plant.true_state
-        self._truth.append(np.concatenate([plant.swing_rad, swing_rates_from_cable(state[6:9], state[9:12])]))
+        self._truth.append(np.concatenate([plant.swing_rad, plant.swing_rate_radps]))
         estimates = [estimate, *(s.update(observation, self._previous_command) for s in self.shadows)]
         for record, made in zip(self._estimates, estimates, strict=True):
             record.append(np.concatenate([made.swing_rad, made.swing_rate_radps]))

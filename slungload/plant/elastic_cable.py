@@ -86,8 +86,9 @@ ELASTIC_STATE_NAMES: tuple[str, ...] = (
 """Names of the elastic plant's 19 state entries (`LAG_NAMES` follow with rotor lag)."""
 
 LOCATE_ITERATIONS = 8
-"""Illinois iterations that locate a switch within a substep (a fixed count, so the compiled
-step has no branches); the guard at the located time is below 1e-9 N (tests/test_plant_elastic_cable.py)."""
+"""Illinois iterations that locate a switch within a substep (a fixed count, the same on floats
+and in the compiled step); they put a free flight's switch to taut within 1e-12 s of the
+analytic time (tests/test_plant_elastic_cable.py)."""
 
 SUBSTEP_RATE_BOUND = 0.25
 """Largest ``h (sqrt(k / mu) + c / mu)`` of a substep ``h``: RK4's amplitude error per step of

@@ -34,6 +34,7 @@ from slungload.plant.elastic_cable import (
 from slungload.plant.integrator import ControlStepper
 from slungload.plant.params import HUMMINGBIRD, PlantParams
 from slungload.plant.sensors import Observation, SensorNoise, Sensors
+from slungload.plant.swing_geometry import swing_rates_from_cable
 
 __all__ = [
     "DivergenceLimits",
@@ -398,6 +399,14 @@ class Plant:
     @property
     def swing_rad(self) -> np.ndarray:
         return swing_angles(self._cable_vector(self.true_state))
+
+    @property
+    def swing_rate_radps(self) -> np.ndarray:
+        """The true swing angles' rates (2,) rad/s (`swing_rates_from_cable` of the cable vector and its rate)."""
+        x = self.true_state
+        if self.elastic_cable:
+            return swing_rates_from_cable(x[0:3] - x[6:9], x[3:6] - x[9:12])
+        return swing_rates_from_cable(x[6:9], x[9:12])
 
     def _cable_vector(self, x: np.ndarray) -> np.ndarray:
         # From vehicle to load: q (unit) on the rigid plant, x_L - x_Q on the elastic one.

@@ -45,7 +45,7 @@ RUN_METRICS = (
 ``metrics.json`` only, so that rows are identical whatever the worker count). The
 ``xy``/``z`` split of the error after settle separates horizontal tracking from a height
 offset (a wrong cable length in the model puts the load that far too high or low).
-``failure`` is 1 for a run that diverged or whose cable went slack, else 0;
+``failure`` is 1 for a run that diverged or whose rigid cable went slack, else 0;
 ``swing_excess_max_deg`` and ``swing_over_bound_s`` measure the swing above the study's
 ``swing_bound_deg`` (`slungload.studies.executor.add_study_metrics`)."""
 
