@@ -49,6 +49,7 @@ __all__ = [
     "rotation_columns",
     "drag_force",
     "rigid_body_terms",
+    "attitude_terms",
     "full_derivative",
     "state_derivative",
     "cable_tension",
@@ -201,6 +202,13 @@ def rigid_body_terms(
     mql = p.m_q * p.length
     qdd = [(perp_u[i] - (p.m_q / p.m_l) * perp_fl[i]) / mql - qdqd * q[i] for i in range(3)]
     tension = -p.m_l * dot(q, acc_plus_g) + q_f_load
+    xdot = list(v_l) + a_l + list(qd) + qdd + attitude_terms(quat, w_b, moment, p)
+    return xdot, tension
+
+
+def attitude_terms(quat: Sequence[Any], w_b: Sequence[Any], moment: Sequence[Any], p: ParamVector) -> list[Any]:
+    """``(quat_dot, Omega_dot)`` (7,) over scalars: ``q_dot = q * (0, Omega) / 2`` and Euler's
+    ``J Omega_dot = M - Omega x J Omega``, the same for either cable model."""
     qw, qx, qy, qz = quat
     wx, wy, wz = w_b
     quat_dot = [
@@ -212,8 +220,7 @@ def rigid_body_terms(
     jw = [p.jx * wx, p.jy * wy, p.jz * wz]
     gyro = cross(w_b, jw)
     w_dot = [(moment[0] - gyro[0]) / p.jx, (moment[1] - gyro[1]) / p.jy, (moment[2] - gyro[2]) / p.jz]
-    xdot = list(v_l) + a_l + list(qd) + qdd + quat_dot + w_dot
-    return xdot, tension
+    return quat_dot + w_dot
 
 
 def full_derivative(

@@ -45,8 +45,8 @@ from slungload.plant.dynamics import (
     STATE_SIZE,
     Ops,
     ParamVector,
+    attitude_terms,
     cable_from_swing,
-    cross,
     dot,
     drag_force,
     param_vector,
@@ -179,17 +179,7 @@ def _derivative(x: Sequence[Any], thrust: Any, moment: Sequence[Any], p: ParamVe
     a_q = [(thrust * b3[i] + f_quad[i] + tension * n[i]) / p.m_q for i in range(3)]
     a_l[2] = a_l[2] - p.g
     a_q[2] = a_q[2] - p.g
-    qw, qx, qy, qz = quat
-    wx, wy, wz = w_b
-    quat_dot = [
-        -0.5 * (qx * wx + qy * wy + qz * wz),
-        0.5 * (qw * wx + qy * wz - qz * wy),
-        0.5 * (qw * wy + qz * wx - qx * wz),
-        0.5 * (qw * wz + qx * wy - qy * wx),
-    ]
-    gyro = cross(w_b, [p.jx * wx, p.jy * wy, p.jz * wz])
-    w_dot = [(moment[0] - gyro[0]) / p.jx, (moment[1] - gyro[1]) / p.jy, (moment[2] - gyro[2]) / p.jz]
-    return list(v_l) + a_l + list(v_q) + a_q + quat_dot + w_dot
+    return list(v_l) + a_l + list(v_q) + a_q + attitude_terms(quat, w_b, moment, p)
 
 
 def _with_lag_terms(x: Sequence[Any], xdot: list[Any], thrust_cmd: Any, moment_cmd: Sequence[Any],
