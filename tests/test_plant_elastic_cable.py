@@ -38,6 +38,7 @@ from slungload.plant.elastic_cable import (
     substeps,
 )
 from slungload.studies import run_episode, scenario_from_dict
+from slungload.studies.executor import add_study_metrics
 from slungload.studies.files import trace_text
 from slungload.trace import CABLE_COLUMNS, TRACE_COLUMNS
 from slungload.trajectories import Figure8, Line
@@ -261,6 +262,8 @@ def test_a_run_with_slack_phases_completes_and_its_metrics_give_the_time_slack()
     assert m["cable_switches"] >= 2 and 0.0 < m["slack_time_s"] < 6.0
     assert m["slack_fraction"] == pytest.approx(m["slack_time_s"] / 6.0, rel=1e-12)
     assert not failure(m["diverged"], m["slack_fraction"], slack_modelled=True)
+    add_study_metrics(result, swing_bound_deg=10.0)
+    assert m["failure"] == 0  # slack is modelled here, not a sign of an invalid model
     assert tuple(trace) == TRACE_COLUMNS + CABLE_COLUMNS
     tension, stretch = trace["cable_tension_N"], trace["cable_stretch_m"]
     assert np.all(tension >= 0.0) and np.all(tension[stretch <= 0.0] == 0.0) and np.any(stretch <= 0.0)

@@ -32,7 +32,7 @@ class PlantParams(Checked):
     load_mass_kg : float
         Mass of the point load (kg), > 0.
     cable_length_m : float
-        Length ``L`` of the rigid, massless cable (m), > 0.
+        Length ``L`` of the massless cable (m), > 0: rigid, or the unstretched length of the elastic one.
     inertia_kgm2 : tuple of 3 floats
         Diagonal of the vehicle's body-frame inertia ``J`` (kg m^2).
     arm_length_m : float
@@ -72,10 +72,15 @@ class PlantParams(Checked):
         `slungload.plant.dynamics`) or ``"elastic"``: a spring-damper that pulls only when
         stretched, the load flying free while it is slack (`slungload.plant.elastic_cable`).
     cable_stiffness_Npm : float
-        Spring constant ``k`` of the elastic cable (N/m), > 0; the default 1e4 N/m is about a
-        1 mm nylon line of the preset's length (E about 3 GPa). Unused with the rigid cable.
+        Spring constant ``k = EA / L`` of the elastic cable (N/m), > 0. The default 1e4 N/m is
+        ``EA = 6.2 kN`` at the preset's 0.62 m, a 1 mm line of a stiff polymer (nylon, E about
+        3 GPa, gives 3.8e3 N/m). Unused with the rigid cable.
     cable_damping_Nspm : float
-        Damping ``c`` of the elastic cable's stretch rate (N s/m), >= 0. Unused with the rigid cable.
+        Damping ``c`` of the elastic cable's stretch rate (N s/m), >= 0. The default 2 N s/m is
+        a damping ratio ``c / (2 sqrt(k mu))`` of about 0.05 for the default stiffness and the
+        preset (``mu`` the reduced mass; an assumption, no source): undamped, each jump of the
+        flight controller's thrust rings the cable's axial mode on and on. Unused with the
+        rigid cable.
 
     Sources: mass, inertia and arm of the AscTec Hummingbird as in RotorPy's
     ``hummingbird_params`` (which cite a UNM thesis); load 0.045 kg and cable 0.62 m as
