@@ -70,8 +70,11 @@ def applies(plant: Plant, estimator: Estimator, observers: Sequence[Any]) -> boo
     plant : Plant
         The plant; its sensors and wind model must be the stock `Sensors` (with the
         load-position sensor) and `WindModel` (with the Gauss-Markov gust), it must step with
-        the stock `ControlStepper.step` (not one patched in) and have no command delay
-        (`Plant.command_delay_steps`): a Dryden wind or a delay flies the per-step loop.
+        the stock `ControlStepper.step` (not one patched in): the rigid cable, with no command
+        delay (`Plant.command_delay_steps`). A Dryden wind or a delay flies the per-step loop;
+        so does the elastic cable, whose plant steps compiled too
+        (`slungload.plant.elastic_cable.ElasticStepper`) but whose loop runs in Python
+        (`slungload.closed_loop.ClosedLoop`).
     estimator : Estimator
         Must be a `PassThroughEstimator` (exactly that class).
     observers : sequence
@@ -82,7 +85,7 @@ def applies(plant: Plant, estimator: Estimator, observers: Sequence[Any]) -> boo
     bool
         True when nothing but the controller needs Python at each step.
     """
-    return (not observers and type(estimator) is PassThroughEstimator
+    return (not observers and not plant.elastic_cable and type(estimator) is PassThroughEstimator
             and type(plant.sensors) is Sensors and plant.sensors.noise.load_position_sensor
             and type(plant.wind_model) is WindModel and plant.wind_model.dryden is None
             and plant.command_delay_steps == 0

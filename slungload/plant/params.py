@@ -11,7 +11,7 @@ import dataclasses
 from dataclasses import dataclass
 from typing import Annotated, Any
 
-from slungload.constraints import Checked, between, nonnegative, positive
+from slungload.constraints import Checked, between, nonnegative, one_of, positive
 
 __all__ = [
     "PlantParams",
@@ -32,7 +32,7 @@ class PlantParams(Checked):
     load_mass_kg : float
         Mass of the point load (kg), > 0.
     cable_length_m : float
-        Length ``L`` of the rigid, massless cable (m), > 0.
+        Length ``L`` of the massless cable (m), > 0: rigid, or the unstretched length of the elastic one.
     inertia_kgm2 : tuple of 3 floats
         Diagonal of the vehicle's body-frame inertia ``J`` (kg m^2).
     arm_length_m : float
@@ -72,6 +72,20 @@ class PlantParams(Checked):
         (s), >= 0: the command it acts on is the one asked this long before (sensor-to-
         rotor latency of the radio link and autopilot). The simulator needs a whole number
         of inner steps (`slungload.plant.simulator.command_delay_steps`); 0 is no delay.
+    cable_model : str
+        ``"rigid"`` (the default and the reference: the inextensible cable of
+        `slungload.plant.dynamics`) or ``"elastic"``: a spring-damper that pulls only when
+        stretched, the load flying free while it is slack (`slungload.plant.elastic_cable`).
+    cable_stiffness_Npm : float
+        Spring constant ``k = EA / L`` of the elastic cable (N/m), > 0. The default 1e4 N/m is
+        ``EA = 6.2 kN`` at the preset's 0.62 m, a 1 mm line of a stiff polymer (nylon, E about
+        3 GPa, gives 3.8e3 N/m). Unused with the rigid cable.
+    cable_damping_Nspm : float
+        Damping ``c`` of the elastic cable's stretch rate (N s/m), >= 0. The default 2 N s/m is
+        a damping ratio ``c / (2 sqrt(k mu))`` of about 0.05 for the default stiffness and the
+        preset (``mu`` the reduced mass; an assumption, no source): undamped, each jump of the
+        flight controller's thrust rings the cable's axial mode on and on. Unused with the
+        rigid cable.
 
     Sources: mass, inertia and arm of the AscTec Hummingbird as in RotorPy's
     ``hummingbird_params`` (which cite a UNM thesis); load 0.045 kg and cable 0.62 m as
@@ -101,6 +115,9 @@ class PlantParams(Checked):
     quad_drag_coeff_kgpm: Annotated[float, nonnegative()] = 0.0184
     load_drag_coeff_kgpm: Annotated[float, nonnegative()] = 3.6e-4
     command_delay_s: Annotated[float, nonnegative()] = 0.0
+    cable_model: Annotated[str, one_of("rigid", "elastic")] = "rigid"
+    cable_stiffness_Npm: Annotated[float, positive()] = 1.0e4
+    cable_damping_Nspm: Annotated[float, nonnegative()] = 2.0
 
     def __post_init__(self) -> None:
         super().__post_init__()

@@ -442,8 +442,9 @@ def _params(table_name: str, table: dict[str, Any]) -> tuple[PlantParams, str]:
 def _randomize(data: Mapping[str, Any], plant: PlantParams) -> dict[str, tuple[float, float]]:
     """The ``[randomize]`` table: ``key = [low, high]`` for scalar ``[plant]`` fields, each
     end a valid plant with the other values as given."""
-    # A delay must stay a whole number of inner steps, which a uniform draw is not.
-    scalar = [name for name in field_names() if name not in ("inertia_kgm2", "takeoff_mass_kg", "command_delay_s")]
+    # A delay must stay a whole number of inner steps, which a uniform draw is not; the cable model is a word.
+    scalar = [name for name in field_names()
+              if name not in ("inertia_kgm2", "takeoff_mass_kg", "command_delay_s", "cable_model")]
     out: dict[str, tuple[float, float]] = {}
     for key, value in _table(data, "randomize").items():
         if key not in scalar:
