@@ -323,6 +323,7 @@ def test_the_plant_bench_gives_the_elastic_step_as_a_ratio_to_the_rigid_one():
 
 
 def test_the_elastic_cable_with_a_command_delay_is_refused_in_one_line():
-    with pytest.raises(ValueError, match=r"command_delay_s \(0.02\) is not supported with cable_model 'elastic'") as error:
+    refusal = r"command_delay_s \(0.02\) is not supported with cable_model 'elastic'"
+    with pytest.raises(ValueError, match=refusal) as error:
         Plant(HUMMINGBIRD.replace(cable_model="elastic", command_delay_s=0.02), control_dt_s=0.02)
     assert "\n" not in str(error.value)

@@ -350,7 +350,9 @@ def write_manifest(study: Any, out_dir: str | Path) -> dict[str, Any]:
                          **({} if c.estimator is None else {"estimator": dict(c.estimator)})}
                         for c in study.controllers],
         "swing_bound_deg": study.swing_bound_deg,
-        "sweeps": [{"key": a.key, "values": list(a.values)} for a in study.sweeps],
+        "sweeps": [{"key": a.key, "values": list(a.values)} if a.cases is None
+                   else {"key": a.key, "cases": [{"name": n, "set": dict(v)} for n, v in a.cases.items()]}
+                   for a in study.sweeps],
         "nominal": dict(study.nominal),
         "protocol": study.protocol,
         "runs": study.n_runs,

@@ -62,7 +62,8 @@ LQR and MPC stop holding (``sin(15 deg)`` is 1.2 % below 15 deg in rad)."""
 
 OFF_SUFFIX = ".off"
 """Label suffix of the learning-off companion of a learning controller entry."""
-_SWEEP_KEYS = {"key", "values"}
+_SWEEP_KEYS = {"key", "values", "cases"}
+_CASE_KEYS = {"name", "set"}
 _SCENARIO_ROOTS = {"duration_s", "control_dt_s", "inner_dt_s", "settle_s", "trajectory", "plant", "model", "noise",
                    "wind", "events", "estimator"}
 
@@ -112,18 +113,45 @@ class ControllerSpec:
 
 @dataclass(frozen=True)
 class SweepAxis:
-    """One ``[[sweep]]`` axis: a dotted scenario key and the values it takes.
+    """One ``[[sweep]]`` axis: a dotted scenario key and the values it takes, or a named
+    axis of cases, each setting several scenario keys at once.
 
     Attributes
     ----------
     key : str
-        The dotted scenario key (``"plant.cable_length_m"``).
+        The dotted scenario key (``"plant.cable_length_m"``), or the axis's name when it
+        has `cases`.
     values : tuple
-        The values it takes, in file order.
+        The values it takes, in file order (the case names for an axis of cases).
+    cases : mapping or None
+        Case name -> ``{dotted scenario key: value}`` it sets; None for a key's axis.
     """
 
     key: str
     values: tuple[Any, ...]
+    cases: Mapping[str, Mapping[str, Any]] | None = None
+
+    def overrides(self, value: Any) -> dict[str, Any]:
+        """The scenario keys this axis sets when it takes `value`.
+
+        Parameters
+        ----------
+        value : object
+            One of `values`.
+
+        Returns
+        -------
+        dict
+            ``{dotted key: value}``: the case's settings, or ``{key: value}``.
+        """
+        return dict(self.cases[value]) if self.cases is not None else {self.key: value}
+
+    @property
+    def scenario_keys(self) -> tuple[str, ...]:
+        """The dotted scenario keys the axis sets: `key`, or those of all its cases."""
+        if self.cases is None:
+            return (self.key,)
+        return tuple(dict.fromkeys(k for settings in self.cases.values() for k in settings))
 
 
 @dataclass(frozen=True)
@@ -294,12 +322,14 @@ class Study:
             The run's key and its scenario tables (and replay under sim-to-real).
         """
         with_controller = _with_controller(self.base, controller)
+        axes = {axis.key: axis for axis in self.sweeps}
+        overrides = {k: v for key, value in condition for k, v in axes[key].overrides(value).items()}
         replay = None
         if self.protocol == "sim-to-real":
             scenario = with_controller
-            replay = _apply(_apply(with_controller, self.replay or {}), dict(condition))
+            replay = _apply(_apply(with_controller, self.replay or {}), overrides)
         else:
-            scenario = _apply(with_controller, dict(condition))
+            scenario = _apply(with_controller, overrides)
         if controller.oracle:
             # The true plant of this run: the real plant's under sim-to-real, else the condition's.
             truth = oracle_model(replay if replay is not None else scenario)
@@ -745,7 +775,7 @@ def _entry_estimator(i: int, raw: Any) -> dict[str, Any]:
 
 def _check_own_estimators(controllers: list[tuple[ControllerSpec, bool]], sweeps: tuple[SweepAxis, ...]) -> None:
     """A sweep of the ``[estimator]`` table would override an entry's own estimator: refused."""
-    swept = [axis.key for axis in sweeps if axis.key.split(".", 1)[0] == "estimator"]
+    swept = [key for axis in sweeps for key in axis.scenario_keys if key.split(".", 1)[0] == "estimator"]
     own = [spec.label for spec, _ in controllers if spec.estimator is not None]
     if swept and own:
         raise ConfigError(f"controller {own[0]!r} names its own estimator, which the sweep of {swept[0]!r} "
@@ -784,17 +814,51 @@ def _parse_sweeps(raw: Any) -> tuple[SweepAxis, ...]:
             raise ConfigError(f"[[sweep]] #{i + 1} must be a table")
         for key in entry:
             if key not in _SWEEP_KEYS:
-                raise ConfigError(f"[[sweep]] #{i + 1} unknown key {key!r} (known: key, values)")
+                raise ConfigError(f"[[sweep]] #{i + 1} unknown key {key!r} (known: key, values, cases)")
         key, values = entry.get("key"), entry.get("values")
         if not isinstance(key, str) or not key:
             raise ConfigError(f"[[sweep]] #{i + 1} needs key = \"table.name\", got {key!r}")
+        if key in {a.key for a in axes}:
+            raise ConfigError(f"[[sweep]] {key} is swept twice")
+        if "cases" in entry:
+            axes.append(_parse_cases(key, entry))
+            continue
         _check_scenario_key(f"[[sweep]] #{i + 1}", key)
         if not isinstance(values, list) or not values:
             raise ConfigError(f"[[sweep]] {key} values must be a non-empty list, got {values!r}")
         texts = [format_value(v) for v in values]
         if len(set(texts)) != len(texts):
             raise ConfigError(f"[[sweep]] {key} lists a value twice: {values!r}")
-        if key in {a.key for a in axes}:
-            raise ConfigError(f"[[sweep]] {key} is swept twice")
         axes.append(SweepAxis(key=key, values=tuple(values)))
     return tuple(axes)
+
+
+def _parse_cases(key: str, entry: Mapping[str, Any]) -> SweepAxis:
+    """An axis of named cases: ``key`` names it (not a scenario key), each case is a table
+    ``{name = "...", set = {"plant.command_delay_s" = 0.02, ...}}``."""
+    if "values" in entry:
+        raise ConfigError(f"[[sweep]] {key} has both values and cases: give one")
+    if "." in key or key in _SCENARIO_ROOTS:
+        raise ConfigError(f"[[sweep]] {key!r} names an axis of cases, so it must be a plain name, not a scenario key")
+    raw = entry["cases"]
+    if not isinstance(raw, list) or not raw:
+        raise ConfigError(f"[[sweep]] {key} cases must be a non-empty list of tables, got {raw!r}")
+    cases: dict[str, dict[str, Any]] = {}
+    for j, case in enumerate(raw):
+        where = f"[[sweep]] {key} case #{j + 1}"
+        if not isinstance(case, dict):
+            raise ConfigError(f"{where} must be a table {{name = \"...\", set = {{...}}}}, got {case!r}")
+        for name in case:
+            if name not in _CASE_KEYS:
+                raise ConfigError(f"{where} unknown key {name!r} (known: name, set)")
+        label, settings = case.get("name"), case.get("set", {})
+        if not isinstance(label, str) or not label:
+            raise ConfigError(f"{where} needs name = \"...\", got {label!r}")
+        if label in cases:
+            raise ConfigError(f"[[sweep]] {key} names case {label!r} twice")
+        if not isinstance(settings, dict):
+            raise ConfigError(f"{where} set must be a table of dotted scenario keys, got {settings!r}")
+        for dotted in settings:
+            _check_scenario_key(where, dotted)
+        cases[label] = dict(settings)
+    return SweepAxis(key=key, values=tuple(cases), cases=cases)
