@@ -35,6 +35,10 @@ class Controller(DeclaredState, abc.ABC):
     _PART = "controller"
     command_limit_mps2: float = 15.0
     """The bound (m/s^2) on each command entry."""
+    learns_across_episodes: bool = False
+    """Whether what the controller learns survives `reset`, so that flying it again goes on
+    learning (LSPI's statistics, ILC's feedforward): the study protocol ``repeat = N``
+    keeps such a controller across the N flights of a run (when its ``learning`` is on)."""
     reference_preview_steps: int = 0
     """How many control steps ahead of ``t`` `act` samples the reference: 0 when it reads
     the reference at ``t`` only, 1 when also at ``t + control_dt_s`` (a jerk by forward

@@ -392,6 +392,7 @@ class LSPITracker(ControllerBase):
     """
 
     name = "lspi"
+    learns_across_episodes = True
 
     def __init__(self, model: PlantParams, control_dt_s: float,
                  options: LSPITrackerOptions = LSPITrackerOptions()) -> None:
