@@ -113,7 +113,7 @@ def _out_of_range(hint):
 def test_every_options_type_and_scenario_table_is_enumerated():
     tables = {c[0] for c in CASES}
     assert {"controller", "estimator", "trajectory", "plant", "model", "noise", "wind", "events #1"} <= tables
-    shipped = {"controller:" + k for k in ("pd", "pid", "lqr", "lqi", "mpc", "geometric", "lspi", "policy")}
+    shipped = {"controller:" + k for k in ("pd", "pid", "lqr", "lqi", "mpc", "geometric", "lspi", "policy", "ilc")}
     assert shipped | {"estimator:kalman", "estimator:ukf", "controller:policy.observation"} <= {c[1] for c in CASES}
     assert sum(constraint_of(c[3]) is not None for c in CASES) > 100
 

@@ -82,8 +82,12 @@ class ILCOptions(Checked):
         steps, the poorly observable directions learned slower.
     q_filter_hz : float or None
         The Q-filter's -3 dB frequency (Hz; a zero-phase Gaussian, `q_filter_kernel`); None:
-        no filter (Q = I). The default 0.3 Hz lies below the pendulum mode of cables up to
-        2.7 m and passes the figure eight of period 12 s to its third harmonic.
+        no filter (Q = I). The default 0.15 Hz passes a figure eight of period 12 s (0.08 and
+        0.17 Hz) and removes all but 5e-4 of the pendulum mode of a 0.5 m cable (0.70 Hz).
+        Measured there (PD base, model 0.62 m, true 0.5 m, 20 noise-free flights): 0.15 Hz
+        converges monotonically to 6.0 mm from 122 mm; at 0.25 and 0.3 Hz the error first
+        grows for several flights (to 25 and 150 mm), the PD base leaving the true
+        pendulum mode nearly undamped where the lifted model puts it elsewhere.
     trial_duration_s : float
         The length of the learned feedforward (s): a flight learns over its first so many
         seconds and flies the base alone after them.
@@ -100,7 +104,7 @@ class ILCOptions(Checked):
 
     learning_gain: Annotated[float, positive()] = 1.0
     input_weight_s4: Annotated[float, nonnegative()] = 1e-4
-    q_filter_hz: Annotated[float | None, positive()] = 0.3
+    q_filter_hz: Annotated[float | None, positive()] = 0.15
     trial_duration_s: Annotated[float, positive()] = 40.0
     max_feedforward_mps2: Annotated[float, positive()] = 3.0
     learning: bool = True
