@@ -4,6 +4,8 @@ what it does over repeated flights of one trajectory."""
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pytest
 
@@ -13,15 +15,15 @@ from slungload.controllers.ilc import (
     LiftedAxis,
     closed_loop_markov,
     gain_limit,
-    gaussian_q_filter,
     lifted_matrix,
-    q_filter_kernel,
+    q_filter,
+    q_filter_gains,
 )
 from slungload.errors import ConfigError
 from slungload.plant import HUMMINGBIRD
 from slungload.studies import load_scenario, run_episode
 from slungload.studies.reproduce.experiments import learned_trials, run_trial
-from slungload.studies.reproduce.protocol import LEARNING_EPISODES, JUDGING_SEEDS, learning_seeds, with_judging_noise
+from slungload.studies.reproduce.protocol import JUDGING_SEEDS, LEARNING_EPISODES, learning_seeds, with_judging_noise
 from slungload.testing import check_controller
 
 DT_S = 0.02
@@ -74,15 +76,26 @@ def test_a_bad_gain_in_a_scenario_exits_2_with_one_line_and_writes_nothing(tmp_p
     assert err.count("\n") == 1 and not (tmp_path / "out").exists()
 
 
+def test_the_q_filter_is_symmetric_of_norm_one_passes_a_constant_and_halves_the_power_at_its_cutoff():
+    n, cutoff_hz = 200, 0.5
+    gains = q_filter_gains(cutoff_hz, n, DT_S)
+    Q = np.column_stack([q_filter(gains, column) for column in np.eye(n)])
+    assert np.allclose(Q, Q.T, atol=1e-12) and np.linalg.norm(Q, 2) == pytest.approx(1.0, abs=1e-12)
+    assert np.allclose(q_filter(gains, np.full(n, 0.7)), 0.7, atol=1e-12)
+    mode = 2 * n * DT_S * cutoff_hz  # the cosine mode at the cutoff: f_k = k / (2 N dt)
+    cosine = np.cos(np.pi * mode * (np.arange(n) + 0.5) / n)
+    assert np.linalg.norm(q_filter(gains, cosine)) == pytest.approx(np.linalg.norm(cosine) / np.sqrt(2), rel=1e-9)
+    assert np.array_equal(q_filter(q_filter_gains(None, n, DT_S), cosine), cosine)
+
+
 def _lifted_iterations(gain: float, cutoff_hz: float | None, trials: int = 30) -> tuple[list[np.ndarray], np.ndarray]:
     """The feedforwards u_j of trials of the update on the model itself (e_j = d - T u_j), and its
     fixed point ``(I - Q (I - gamma L T)) u* = gamma Q L d``."""
     h = closed_loop_markov(PDController(HUMMINGBIRD, DT_S), HUMMINGBIRD, DT_S, 120)[0]
-    kernel = q_filter_kernel(cutoff_hz, DT_S)
-    axis = LiftedAxis(h, 1e-4, gain, kernel)
+    axis = LiftedAxis(h, 1e-4, gain, cutoff_hz, DT_S)
     T = lifted_matrix(h)
     n = h.size
-    Q = np.column_stack([gaussian_q_filter(kernel, column) for column in np.eye(n)])
+    Q = np.column_stack([q_filter(q_filter_gains(cutoff_hz, n, DT_S), column) for column in np.eye(n)])
     L = np.linalg.solve(T.T @ T + 1e-4 * np.eye(n), T.T)
     d = np.sin(np.linspace(0.0, 3.0, n)) * 0.05
     fixed = np.linalg.solve(np.eye(n) - Q @ (np.eye(n) - gain * L @ T), gain * Q @ L @ d)
@@ -98,7 +111,7 @@ def test_on_the_model_a_gain_inside_the_condition_converges_monotonically():
     feedforwards, fixed = _lifted_iterations(1.0, 0.15)
     distances = [float(np.linalg.norm(u - fixed)) for u in feedforwards]
     # Non-increasing to round-off (the distance ends near 1e-16 m/s^2).
-    assert all(b <= a + 1e-14 for a, b in zip(distances, distances[1:], strict=False)), distances
+    assert all(b <= a + 1e-14 for a, b in itertools.pairwise(distances)), distances
     assert distances[-1] < 1e-9 * distances[0]
 
 
@@ -144,7 +157,7 @@ def test_on_a_figure_eight_with_a_wrong_cable_flight_10_has_a_fifth_of_flight_1s
               for j in range(20)]
     assert errors[9] <= errors[0] / 5, errors
     # Noise-free flights: the sequence is deterministic, and once converged it repeats to round-off.
-    assert all(b <= a * (1 + 1e-9) for a, b in zip(errors, errors[1:], strict=False)), errors
+    assert all(b <= a * (1 + 1e-9) for a, b in itertools.pairwise(errors)), errors
 
 
 @pytest.mark.slow

@@ -150,7 +150,8 @@ def test_a_value_out_of_its_declared_range_is_one_line_naming_table_key_and_valu
 def test_every_declared_range_is_fed_a_value_it_refuses():
     # base options take a whole options object, which a scenario table cannot misspell as a number
     untested = [f"{c[1]}.{c[2]}" for c in CASES if constraint_of(c[3]) is not None and _out_of_range(c[3]) is None]
-    assert untested == ["controller:lspi.base", "controller:policy.base", "controller:policy.observation"]
+    assert untested == ["controller:ilc.base", "controller:lspi.base", "controller:policy.base",
+                        "controller:policy.observation"]
 
 
 def test_a_sub_table_given_as_a_value_is_one_line():

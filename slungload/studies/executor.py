@@ -31,6 +31,7 @@ from slungload.metrics import failure, swing_violation, vehicle_path_gap_m
 from slungload.studies.files import trace_text
 from slungload.studies.results_store import (
     EXTRA_COLUMN,
+    REPEAT_METRICS,
     RUN_METRICS,
     SIM_TO_REAL_METRICS,
     ResultsStore,
@@ -39,9 +40,10 @@ from slungload.studies.results_store import (
 )
 from slungload.studies.runner import EpisodeResult, run_episode
 from slungload.studies.scenario import scenario_from_dict
-from slungload.studies.study import RunSpec, Study, format_value
+from slungload.studies.study import RunSpec, Study, derive_seed, format_value
 
-__all__ = ["RunOutcome", "StudyProgress", "add_study_metrics", "execute_run", "freeze", "run_study"]
+__all__ = ["RunOutcome", "StudyProgress", "add_study_metrics", "carries_learning", "execute_run", "flight_seeds",
+           "freeze", "run_study"]
 
 @dataclass
 class RunOutcome:
@@ -109,6 +111,43 @@ def freeze(controller: Any) -> None:
     """
     if hasattr(controller, "learning"):
         controller.learning = False
+
+
+def carries_learning(controller: Any) -> bool:
+    """Whether flying `controller` again goes on from what it learned: it declares that its
+    learning survives `reset` (`Controller.learns_across_episodes`) and its learning is on.
+
+    Parameters
+    ----------
+    controller : Controller
+        The built controller.
+
+    Returns
+    -------
+    bool
+        True for a learner the ``repeat`` protocol flies N times.
+    """
+    return bool(getattr(controller, "learns_across_episodes", False)) and getattr(controller, "learning", False) is True
+
+
+def flight_seeds(seed: int, flights: int) -> tuple[int, ...]:
+    """The episode seeds of a run's `flights` under ``repeat``: flight k < N draws
+    `derive_seed` of the run's seed and ``flight=k``, flight N the run's own seed (so the
+    judged flight meets the sensor noise and gusts every controller of the cell meets).
+
+    Parameters
+    ----------
+    seed : int
+        The run's episode seed (`RunSpec.seed`).
+    flights : int
+        N, >= 1.
+
+    Returns
+    -------
+    tuple of int
+        N seeds, the run's last.
+    """
+    return (*(derive_seed(seed, f"flight={k}") for k in range(1, flights)), seed)
 
 
 def _base_row(spec: RunSpec) -> dict[str, Any]:
@@ -190,6 +229,8 @@ def execute_run(spec: RunSpec) -> RunOutcome:
         scenario = scenario_from_dict(spec.scenario)
         if spec.protocol == "sim-to-real":
             files, metrics_row = _sim_to_real(spec, scenario, started)
+        elif spec.repeat is not None:
+            files, metrics_row = _repeated(spec, scenario, started)
         else:
             result = run_episode(scenario, seed=spec.seed)
             add_study_metrics(result, spec.swing_bound_deg)
@@ -226,6 +267,34 @@ def _sim_to_real(spec: RunSpec, scenario: Any, started: float) -> tuple[dict[str
     files = _episode_files(real, wall_s)
     files.update(_episode_files(learn, wall_s, "learn_"))
     files.update(_episode_files(sim, wall_s, "sim_"))
+    return files, row
+
+
+def _repeated(spec: RunSpec, scenario: Any, started: float) -> tuple[dict[str, str], dict[str, Any]]:
+    """``repeat = N``: a learner (`carries_learning`) flies N flights of the run with one
+    controller and is judged on the last; any other controller flies the last alone (its
+    earlier flights would leave nothing behind). Each earlier flight's metrics are kept."""
+    assert spec.repeat is not None
+    controller = scenario.build_controller()
+    seeds = flight_seeds(spec.seed, spec.repeat) if carries_learning(controller) else (spec.seed,)
+    results = []
+    for seed in seeds:
+        result = run_episode(scenario, controller=controller, seed=seed)
+        add_study_metrics(result, spec.swing_bound_deg)
+        results.append(result)
+        if result.metrics["diverged"]:
+            break
+    last = results[-1]
+    wall_s = time.perf_counter() - started
+    row = _metrics_row(last)
+    errors = [r.metrics["rms_error_after_settle_m"] for r in results]
+    row.update(dict(zip(REPEAT_METRICS, (len(results), json.dumps(errors)), strict=True)))
+    row["failure"] = max(r.metrics["failure"] for r in results)
+    if last.metrics["diverged"] and len(results) < len(seeds):
+        row["message"] = f"flight {len(results)} of {len(seeds)}: {row['message']}"
+    files = _episode_files(last, wall_s)
+    for k, result in enumerate(results[:-1], start=1):
+        files[f"flight{k}_metrics.json"] = json.dumps(result.metrics, indent=2, sort_keys=True, default=str) + "\n"
     return files, row
 
 
@@ -380,7 +449,7 @@ def _open_store(study: Study, out: Path) -> ResultsStore:
     """The study folder's store, refusing one whose recorded seeds this version would not derive."""
     out.mkdir(parents=True, exist_ok=True)
     write_manifest(study, out)
-    store = ResultsStore(out, run_columns(study.sweep_keys, study.protocol))
+    store = ResultsStore(out, run_columns(study.sweep_keys, study.protocol, study.repeat))
     for spec in study.runs():
         recorded = store.recorded_seed(spec.key)
         if recorded is not None and recorded != str(spec.seed):

@@ -25,7 +25,8 @@ from slungload.errors import ConfigError
 from slungload.studies.files import atomic_write
 
 __all__ = [
-    "EXTRA_COLUMN", "MANIFEST_PACKAGES", "RUN_COLUMNS", "RUN_METRICS", "SIM_TO_REAL_METRICS", "ResultsStore",
+    "EXTRA_COLUMN", "MANIFEST_PACKAGES", "REPEAT_METRICS", "RUN_COLUMNS", "RUN_METRICS", "SIM_TO_REAL_METRICS",
+    "ResultsStore",
     "format_cell", "package_versions", "read_manifest", "read_rows", "run_columns", "run_folder", "write_manifest",
 ]
 
@@ -53,11 +54,16 @@ SIM_TO_REAL_METRICS = ("learn_rms_error_after_settle_m", "sim_rms_error_after_se
                        "sim_real_quad_path_diff_max_m", "sim_real_quad_path_diff_rms_m")
 """Extra columns of the ``sim-to-real`` protocol (see `slungload.studies.executor`)."""
 
+REPEAT_METRICS = ("flights", "flight_rms_errors_after_settle_m")
+"""Extra columns of a study with ``repeat``: the flights the run flew (N for a learner, 1
+for a controller that carries nothing across episodes) and the rms error after settle of
+each, in order (a JSON list, m); the row's other metrics are the last flight's."""
+
 EXTRA_COLUMN = "extra"
 """A JSON object of whatever else a controller reports (`Controller.stats()`)."""
 
 
-def run_columns(sweep_keys: Sequence[str], protocol: str) -> tuple[str, ...]:
+def run_columns(sweep_keys: Sequence[str], protocol: str, repeat: int | None = None) -> tuple[str, ...]:
     """The header of ``runs.csv``.
 
     Parameters
@@ -66,6 +72,8 @@ def run_columns(sweep_keys: Sequence[str], protocol: str) -> tuple[str, ...]:
         The study's sweep keys.
     protocol : str
         ``"episode"`` or ``"sim-to-real"`` (which adds `SIM_TO_REAL_METRICS`).
+    repeat : int, optional
+        The study's ``repeat`` (given: adds `REPEAT_METRICS`).
 
     Returns
     -------
@@ -73,7 +81,7 @@ def run_columns(sweep_keys: Sequence[str], protocol: str) -> tuple[str, ...]:
         `RUN_COLUMNS`, the sweep keys, `RUN_METRICS`, the protocol's extras, ``estimator``
         and `EXTRA_COLUMN`.
     """
-    extra = SIM_TO_REAL_METRICS if protocol == "sim-to-real" else ()
+    extra = SIM_TO_REAL_METRICS if protocol == "sim-to-real" else REPEAT_METRICS if repeat is not None else ()
     return (*RUN_COLUMNS, *sweep_keys, *RUN_METRICS, *extra, "estimator", EXTRA_COLUMN)
 
 
@@ -353,6 +361,7 @@ def write_manifest(study: Any, out_dir: str | Path) -> dict[str, Any]:
         "sweeps": [{"key": a.key, "values": list(a.values)} for a in study.sweeps],
         "nominal": dict(study.nominal),
         "protocol": study.protocol,
+        **({} if study.repeat is None else {"repeat": study.repeat}),
         "runs": study.n_runs,
         "seed_derivation": ("numpy.random.SeedSequence([study_seed, *sha256(condition|seed=value) as uint32 words]); "
                             "sim-to-real: sha256(seed=value), the condition being the real plant's only"),

@@ -47,10 +47,15 @@ PROTOCOLS = ("episode", "sim-to-real")
 """``episode``: one episode per run. ``sim-to-real``: the controller learns one episode
 on the base scenario (the simulation), is frozen, and is replayed on the base scenario
 (what simulation predicts) and on the base plus ``[replay]`` plus the run's condition
-(the "real", higher-fidelity plant); the run's metrics are those of the real replay."""
+(the "real", higher-fidelity plant); the run's metrics are those of the real replay.
+
+Either protocol ``episode`` may be repeated: ``repeat = N`` flies each run of a controller
+that learns across episodes (`Controller.learns_across_episodes`, with its learning on)
+N times in a row, the same controller keeping what it learned, and judges flight N
+(`slungload.studies.executor`)."""
 
 _TOP_LEVEL = {"schema", "name", "description", "seed", "base", "controllers", "seeds", "sweep", "protocol", "replay",
-              "nominal", "swing_bound_deg"}
+              "nominal", "swing_bound_deg", "repeat"}
 _ENTRY_FLAGS = ("oracle", "off_row")  # study-level keys of a controller entry, not controller options
 _ENTRY_ESTIMATOR = "estimator"  # a controller entry's own [estimator] table, not a controller option
 
@@ -162,6 +167,8 @@ class RunSpec:
         The controller entry's roles.
     off_of : str or None
         The learner a learning-off companion mirrors.
+    repeat : int or None
+        Flights of a learner in this run (the study's ``repeat``); None: one episode.
     """
 
     key: str
@@ -177,6 +184,7 @@ class RunSpec:
     oracle: bool = False
     learns: bool = False
     off_of: str | None = None
+    repeat: int | None = None
 
     @property
     def folder(self) -> str:
@@ -216,6 +224,9 @@ class Study:
         The study file's text.
     swing_bound_deg : float
         The swing bound of the safety metrics, deg.
+    repeat : int or None
+        Flights per run of a controller that learns across episodes (``repeat``, >= 1; None:
+        not given, one episode per run).
     """
 
     name: str
@@ -231,6 +242,7 @@ class Study:
     source: str = ""
     source_text: str = ""
     swing_bound_deg: float = SWING_BOUND_DEG
+    repeat: int | None = None
 
     @property
     def sweep_keys(self) -> tuple[str, ...]:
@@ -310,7 +322,7 @@ class Study:
         return RunSpec(key=key, controller=controller.label, condition=condition, seed_value=seed_value, seed=seed,
                        nominal=nominal, protocol=self.protocol, scenario=scenario, replay=replay,
                        swing_bound_deg=self.swing_bound_deg, oracle=controller.oracle, learns=controller.learns,
-                       off_of=controller.off_of)
+                       off_of=controller.off_of, repeat=self.repeat)
 
 
 def oracle_model(tables: Mapping[str, Any]) -> dict[str, Any]:
@@ -581,6 +593,18 @@ def _parse_replay(data: Mapping[str, Any], protocol: str) -> dict[str, Any] | No
     return replay
 
 
+def _parse_repeat(data: Mapping[str, Any], protocol: str) -> int | None:
+    """``repeat``: flights per run of a learner, an integer >= 1 (None when not given)."""
+    if "repeat" not in data:
+        return None
+    repeat = data["repeat"]
+    if isinstance(repeat, bool) or not isinstance(repeat, int) or repeat < 1:
+        raise ConfigError(f"repeat must be an integer >= 1 (flights per run of a learner), got {repeat!r}")
+    if protocol != "episode":
+        raise ConfigError(f"repeat applies to protocol 'episode' only, not {protocol!r}")
+    return repeat
+
+
 def _parse_nominal(data: Mapping[str, Any], base: Mapping[str, Any], replay: Mapping[str, Any] | None,
                    sweeps: tuple[SweepAxis, ...]) -> dict[str, Any]:
     """The nominal value of every sweep axis: as ``[nominal]`` gives it, else the value the
@@ -627,10 +651,11 @@ def _parse(data: Mapping[str, Any], base_dir: Path, source: str, source_text: st
     sweeps = _parse_sweeps(data.get("sweep", []))
     _check_own_estimators(controllers, sweeps)
     replay = _parse_replay(data, protocol)
+    repeat = _parse_repeat(data, protocol)
     nominal = _parse_nominal(data, base, replay, sweeps)
     study = Study(name=name, seed=seed, base=base, controllers=_with_off_rows(base, controllers), seeds=seeds,
                   sweeps=sweeps, nominal=nominal, protocol=protocol, replay=replay, description=description,
-                  source=source, source_text=source_text, swing_bound_deg=swing_bound_deg)
+                  source=source, source_text=source_text, swing_bound_deg=swing_bound_deg, repeat=repeat)
     _check_every_condition_builds(study)
     return study
 

@@ -44,7 +44,7 @@ import numpy as np
 from slungload.config import from_mapping, table_error
 from slungload.constraints import Checked, nonnegative, positive
 from slungload.controllers.base import Controller, ControllerBase
-from slungload.controllers.ilc.lifted import LiftedAxis, gain_limit, q_filter_kernel
+from slungload.controllers.ilc.lifted import LiftedAxis, gain_limit
 from slungload.controllers.pd import PDOptions
 from slungload.controllers.registry import (
     ControllerKind,
@@ -81,13 +81,15 @@ class ILCOptions(Checked):
         flights against the next flight's squared error, >= 0. Larger: smaller, smoother
         steps, the poorly observable directions learned slower.
     q_filter_hz : float or None
-        The Q-filter's -3 dB frequency (Hz; a zero-phase Gaussian, `q_filter_kernel`); None:
-        no filter (Q = I). The default 0.15 Hz passes a figure eight of period 12 s (0.08 and
-        0.17 Hz) and removes all but 5e-4 of the pendulum mode of a 0.5 m cable (0.70 Hz).
-        Measured there (PD base, model 0.62 m, true 0.5 m, 20 noise-free flights): 0.15 Hz
-        converges monotonically to 6.0 mm from 122 mm; at 0.25 and 0.3 Hz the error first
-        grows for several flights (to 25 and 150 mm), the PD base leaving the true
-        pendulum mode nearly undamped where the lifted model puts it elsewhere.
+        The Q-filter's -3 dB frequency (Hz; a zero-phase Gaussian, `q_filter_gains`); None:
+        no filter (Q = I). The default 0.2 Hz passes a figure eight of period 12 s (0.08 and
+        0.17 Hz, gains 0.94 and 0.76) and leaves 1.4 % of the pendulum mode of a 0.5 m cable
+        (0.70 Hz). Measured there (PD base, model 0.62 m, true 0.5 m, 30 s flights, 20
+        noise-free flights, rms error after 15 s): 0.2 Hz falls from 122 mm to 5.4 mm and
+        never grows; 0.15 Hz ends at 7.7 mm and grows by a relative 3e-6 once converged;
+        0.3 Hz grows from 7.0 to 8.1 mm at flight 3 before it settles at 4.6 mm: the PD
+        base leaves the true pendulum mode nearly undamped, where the lifted model puts it
+        at another frequency.
     trial_duration_s : float
         The length of the learned feedforward (s): a flight learns over its first so many
         seconds and flies the base alone after them.
@@ -104,7 +106,7 @@ class ILCOptions(Checked):
 
     learning_gain: Annotated[float, positive()] = 1.0
     input_weight_s4: Annotated[float, nonnegative()] = 1e-4
-    q_filter_hz: Annotated[float | None, positive()] = 0.15
+    q_filter_hz: Annotated[float | None, positive()] = 0.2
     trial_duration_s: Annotated[float, positive()] = 40.0
     max_feedforward_mps2: Annotated[float, positive()] = 3.0
     learning: bool = True
@@ -251,9 +253,8 @@ class ILCController(ControllerBase):
             raise ValueError(f"learning_gain {options.learning_gain!r} breaks the monotone-convergence condition "
                              f"0 < gain < 2 (1 + rho / s_max^2) = {limit:.6g} on the model (cable "
                              f"{model.cable_length_m!r} m, rho {options.input_weight_s4!r} s^4)")
-        kernel = q_filter_kernel(options.q_filter_hz, self.control_dt_s)
-        self._axes = (LiftedAxis(h_xy, options.input_weight_s4, options.learning_gain, kernel),
-                      LiftedAxis(h_z, options.input_weight_s4, options.learning_gain, kernel))
+        self._axes = tuple(LiftedAxis(h, options.input_weight_s4, options.learning_gain, options.q_filter_hz,
+                                      self.control_dt_s) for h in (h_xy, h_z))
         self._learning = bool(options.learning)
         self._feedforward = np.zeros((self.steps, 3))
         self._errors = np.zeros((self.steps, 3))

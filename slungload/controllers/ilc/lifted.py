@@ -22,8 +22,8 @@ Robustness (monotone) condition on the model (Bristow et al. 2006, "Monotonic
 convergence": ``||Q (I - L T)||_2 < 1``): ``L T`` is symmetric with eigenvalues
 ``s_i^2 / (s_i^2 + rho)`` (``s_i`` the singular values of ``T``), so
 ``||I - gamma L T||_2 < 1`` holds exactly when ``0 < gamma < 2 (1 + rho / s_max^2)``
-(and T is nonsingular); the Q-filter here is a symmetric Toeplitz matrix with
-``||Q||_2 <= 1``, so ``||Q (I - gamma L T)||_2 <= ||Q||_2 ||I - gamma L T||_2 < 1``:
+(and T is nonsingular); the Q-filter here is symmetric with ``||Q||_2 = 1``
+(`q_filter_gains`), so ``||Q (I - gamma L T)||_2 <= ||Q||_2 ||I - gamma L T||_2 < 1``:
 the feedforward's distance to its fixed point shrinks every trial on the model.
 A principal block of ``T`` (a shorter trial) has singular values no larger than
 ``T``'s, so the condition at N holds for every shorter trial too.
@@ -36,15 +36,16 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.fft
 import scipy.linalg
 import scipy.sparse.linalg
 
 __all__ = [
     "LiftedAxis",
     "gain_limit",
-    "gaussian_q_filter",
     "lifted_matrix",
-    "q_filter_kernel",
+    "q_filter",
+    "q_filter_gains",
 ]
 
 
@@ -65,43 +66,43 @@ def lifted_matrix(markov: np.ndarray) -> np.ndarray:
     return np.tril(scipy.linalg.toeplitz(h, np.zeros_like(h)))
 
 
-def q_filter_kernel(cutoff_hz: float | None, dt_s: float) -> np.ndarray:
-    """The Q-filter's zero-phase kernel: a sampled Gaussian with unit sum, whose -3 dB
-    frequency is `cutoff_hz` (standard deviation ``sqrt(ln 2 / 2) / (2 pi f_c)`` s), cut
-    at four standard deviations; ``[1.0]`` (no filter) for None.
+def q_filter_gains(cutoff_hz: float | None, steps: int, dt_s: float) -> np.ndarray:
+    """The Q-filter's gains on the cosine modes of a trial of `steps` steps: a zero-phase
+    Gaussian low-pass ``2^(-(f / f_c)^2 / 2)`` (-3 dB at `cutoff_hz`) at the mode
+    frequencies ``f_k = k / (2 N dt)``, ``k = 0 .. N-1``; all ones for None (no filter).
 
-    Its frequency response is real (the kernel is symmetric) and at most its sum, 1, in
-    magnitude (every entry is positive), so the lifted filter has ``||Q||_2 <= 1``.
+    Filtering on the orthonormal DCT-II (`q_filter`) is the symmetric convolution of the
+    trial's mirror extension (Martucci, IEEE Trans. Signal Process. 42(5), 1994), so the
+    trial's ends are filtered like its middle and a constant passes unchanged; the lifted
+    filter ``Q = C^T diag(g) C`` is symmetric with ``||Q||_2 = max g = 1``.
 
     Parameters
     ----------
     cutoff_hz : float or None
         The -3 dB frequency (Hz), > 0.
+    steps : int
+        N, the trial's length in steps.
     dt_s : float
         The control step (s).
 
     Returns
     -------
     numpy.ndarray
-        The kernel, odd length, symmetric.
+        (N,) gains in (0, 1], the first 1.
     """
     if cutoff_hz is None:
-        return np.ones(1)
-    sigma_steps = math.sqrt(math.log(2.0) / 2.0) / (2.0 * math.pi * cutoff_hz * dt_s)
-    half = max(1, math.ceil(4.0 * sigma_steps))
-    k = np.arange(-half, half + 1, dtype=float)
-    kernel = np.exp(-0.5 * (k / sigma_steps) ** 2)
-    return kernel / kernel.sum()
+        return np.ones(steps)
+    frequency_hz = np.arange(steps) / (2.0 * steps * dt_s)
+    return np.exp2(-0.5 * (frequency_hz / cutoff_hz) ** 2)
 
 
-def gaussian_q_filter(kernel: np.ndarray, signal: np.ndarray) -> np.ndarray:
-    """``Q u``: `signal` convolved with the symmetric `kernel`, zero outside the trial (the
-    lifted symmetric Toeplitz matrix of the kernel, so ``||Q||_2 <= 1``).
+def q_filter(gains: np.ndarray, signal: np.ndarray) -> np.ndarray:
+    """``Q u``: `signal`'s orthonormal DCT-II scaled by `gains` and transformed back.
 
     Parameters
     ----------
-    kernel : numpy.ndarray
-        From `q_filter_kernel`.
+    gains : numpy.ndarray
+        (N,) from `q_filter_gains`.
     signal : numpy.ndarray
         (N,) one axis' feedforward.
 
@@ -110,11 +111,9 @@ def gaussian_q_filter(kernel: np.ndarray, signal: np.ndarray) -> np.ndarray:
     numpy.ndarray
         (N,) filtered.
     """
-    if kernel.size == 1:
+    if np.all(gains == 1.0):
         return np.array(signal, dtype=float)
-    half = kernel.size // 2
-    full = np.convolve(signal, kernel)
-    return full[half:half + signal.size]
+    return scipy.fft.idct(gains * scipy.fft.dct(signal, type=2, norm="ortho"), type=2, norm="ortho")
 
 
 def gain_limit(markov: np.ndarray, input_weight: float) -> float:
@@ -158,24 +157,29 @@ class LiftedAxis:
         ``rho`` (s^4), >= 0.
     learning_gain : float
         ``gamma``.
-    kernel : numpy.ndarray
-        The Q-filter kernel (`q_filter_kernel`).
+    cutoff_hz : float or None
+        The Q-filter's -3 dB frequency (`q_filter_gains`); None: no filter.
+    dt_s : float
+        The control step (s).
     """
 
     markov: np.ndarray
     input_weight: float
     learning_gain: float
-    kernel: np.ndarray
+    cutoff_hz: float | None
+    dt_s: float
 
     def __post_init__(self) -> None:
-        self._factors: dict[int, tuple[np.ndarray, Callable[[np.ndarray], np.ndarray]]] = {}
+        self._factors: dict[int, tuple[np.ndarray, Callable[[np.ndarray], np.ndarray], np.ndarray]] = {}
 
-    def _factor(self, n: int) -> tuple[np.ndarray, Callable[[np.ndarray], np.ndarray]]:
+    def _factor(self, n: int) -> tuple[np.ndarray, Callable[[np.ndarray], np.ndarray], np.ndarray]:
+        """T's n x n block, the solve with ``T^T T + rho I`` and the Q-filter's gains of n steps."""
         if n not in self._factors:
             T = lifted_matrix(self.markov[:n])
             normal = T.T @ T + self.input_weight * np.eye(n)
             factor = scipy.linalg.cho_factor(normal)
-            self._factors[n] = (T, lambda rhs: scipy.linalg.cho_solve(factor, rhs))
+            self._factors[n] = (T, lambda rhs: scipy.linalg.cho_solve(factor, rhs),
+                                q_filter_gains(self.cutoff_hz, n, self.dt_s))
         return self._factors[n]
 
     def update(self, feedforward: np.ndarray, error: np.ndarray) -> np.ndarray:
@@ -198,7 +202,7 @@ class LiftedAxis:
         out = np.array(feedforward, dtype=float)
         if n == 0:
             return out
-        T, solve = self._factor(n)
+        T, solve, gains = self._factor(n)
         step = solve(T.T @ error)
-        out[:n] = gaussian_q_filter(self.kernel, out[:n] + self.learning_gain * step)
+        out[:n] = q_filter(gains, out[:n] + self.learning_gain * step)
         return out
