@@ -31,7 +31,7 @@ from slungload.registry import Registry
 from slungload.testing import check_estimator
 from slungload.trajectories import Hover
 
-SHIPPED_CONTROLLERS = ("pd", "pid", "lqr", "lqi", "geometric", "mpc", "policy", "lspi")
+SHIPPED_CONTROLLERS = ("pd", "pid", "lqr", "lqi", "geometric", "mpc", "policy", "lspi", "ilc")
 
 
 def _at_rest() -> Estimate:

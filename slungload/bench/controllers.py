@@ -63,6 +63,8 @@ ENTRIES: tuple[Entry, ...] = (
     Entry("lqi", "lqi"),
     Entry("geometric", "geometric"),
     Entry("lspi", "lspi"),
+    # The first flight's step (the feedforward is read per step; the update runs between flights).
+    Entry("ilc", "ilc"),
     Entry("mpc", "mpc"),
     Entry("mpc_nonlinear", "mpc", {"model": "nonlinear"}),
     Entry("mpc_offset_free", "mpc", {"offset_free": True}),
