@@ -22,11 +22,13 @@ Robustness (monotone) condition on the model (Bristow et al. 2006, "Monotonic
 convergence": ``||Q (I - L T)||_2 < 1``): ``L T`` is symmetric with eigenvalues
 ``s_i^2 / (s_i^2 + rho)`` (``s_i`` the singular values of ``T``), so
 ``||I - gamma L T||_2 < 1`` holds exactly when ``0 < gamma < 2 (1 + rho / s_max^2)``
-(and T is nonsingular); the Q-filter here is symmetric with ``||Q||_2 = 1``
-(`q_filter_gains`), so ``||Q (I - gamma L T)||_2 <= ||Q||_2 ||I - gamma L T||_2 < 1``:
-the feedforward's distance to its fixed point shrinks every trial on the model.
-A principal block of ``T`` (a shorter trial) has singular values no larger than
-``T``'s, so the condition at N holds for every shorter trial too.
+(T is nonsingular when ``h_0 != 0``: 1.05e-7 m per m/s^2 for the Hummingbird at 50 Hz,
+so its smallest singular values, the directions learned slowest, are tiny); the
+Q-filter here is symmetric with ``||Q||_2 = 1`` (`q_filter_gains`), so
+``||Q (I - gamma L T)||_2 <= ||Q||_2 ||I - gamma L T||_2 < 1``: the feedforward's
+distance to its fixed point shrinks every trial on the model. The leading block of
+``T`` (a shorter trial) has a largest singular value no larger than ``T``'s, so the
+condition at N holds for every shorter trial too.
 """
 
 from __future__ import annotations
