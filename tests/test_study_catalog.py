@@ -6,7 +6,7 @@ import pytest
 
 from slungload.studies.study import load_study, shipped_studies
 
-CATALOG = ("cable-change", "headline", "load-mass", "noise", "sim-to-real", "wind")
+CATALOG = ("cable-change", "headline", "load-mass", "noise", "sim-to-real", "structural", "wind")
 
 
 def test_catalog_ships_every_study():
@@ -110,3 +110,30 @@ def test_catalog_study_runs_every_controller_in_its_last_condition(name):
         short = dataclasses.replace(spec, scenario=_shortened(spec.scenario), replay=_shortened(spec.replay))
         outcome = execute_run(short)
         assert outcome.row["status"] == "ok", (spec.key, outcome.row["message"])
+
+
+def test_structural_puts_each_effect_at_two_strengths_beside_the_nominal_flight():
+    study = load_study("structural")
+    (axis,) = study.sweeps
+    assert axis.values[0] == "nominal" and study.nominal == {"effect": "nominal"}
+    for effect in ("elastic cable", "command delay", "Dryden", "sensor latency", "load drag"):
+        assert sum(name.startswith(effect) for name in axis.values) == 2, effect
+    assert len(study.seeds) >= 10 and study.repeat >= 2
+    assert not any(c.oracle for c in study.controllers)
+
+
+@pytest.mark.slow
+def test_every_structural_controller_flies_the_slackening_elastic_cable_to_an_outcome():
+    """Each run ends ok or diverged (the fast figure eight is beyond some baselines, pid's
+    swing passes 80 deg), never in an error."""
+    import dataclasses
+
+    from slungload.studies.executor import execute_run
+
+    study = load_study("structural")
+    for spec in study.runs():
+        if dict(spec.condition)["effect"] != "elastic cable 1e3 N/m" or spec.seed_value != study.seeds[0]:
+            continue
+        short = dataclasses.replace(spec, scenario=_shortened(spec.scenario), repeat=2 if spec.repeat else None)
+        outcome = execute_run(short)
+        assert outcome.row["status"] in ("ok", "diverged"), (spec.key, outcome.row["message"])
