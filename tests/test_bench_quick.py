@@ -19,7 +19,6 @@ from slungload.cli import main
 EXPECTED = {
     "plant": ["sim_realtime_factor_pd", "sim_episode_s_pd", "sim_control_steps_per_s_pd",
               "sim_realtime_factor_pd_per_step", "sim_speedup_compiled_loop",
-              "plant_step_us_rigid", "plant_step_us_elastic", "plant_step_elastic_over_rigid",
               "plant_stepper_us_rigid", "plant_stepper_us_elastic", "plant_stepper_elastic_over_rigid"],
     "estimation": [f"estimator_{kind}_update_us_{stat}" for kind in ("none", "kalman", "ukf", "ekf")
                    for stat in ("median", "mean")],

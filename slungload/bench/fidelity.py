@@ -1,12 +1,15 @@
 """Cost of the plant's fidelity options: `Plant.step` with each option as a ratio to the default
 plant (rigid cable, no delay, no wind), and a closed-loop episode's as a ratio to the default's.
+The elastic cable's stepper alone against the rigid one is group ``plant``'s
+``plant_stepper_elastic_over_rigid``.
 
 Every option of `OPTIONS` and the default are timed in one run, interleaved round by round so
 that a change of the machine's load hits each alike; each figure is the best of all rounds.
 The plant is stepped from hover with the hover command (zero acceleration), so every step
 does the same work. The episode is the ``line`` scenario's PD flight as `run_episode` flies
-it: the default in the compiled closed loop (`slungload.compiled_loop`), which a command
-delay or Dryden wind declines, so their episode ratio includes the per-step loop's cost.
+it: the default in the compiled closed loop (`slungload.compiled_loop`), which the elastic
+cable, a command delay or Dryden wind declines, so their episode ratio includes the
+per-step loop's cost.
 """
 
 from __future__ import annotations
@@ -23,6 +26,7 @@ from slungload.studies import load_scenario, run_episode
 __all__ = ["OPTIONS", "run"]
 
 OPTIONS: dict[str, dict[str, Any]] = {
+    "elastic_cable": {"plant": {"cable_model": "elastic"}},
     "delay_20ms": {"plant": {"command_delay_s": 0.02}},
     "delay_60ms": {"plant": {"command_delay_s": 0.06}},
     "gauss_markov": {"wind": WindParams(gust_std_mps=0.5)},

@@ -7,9 +7,9 @@ compiled loop, `slungload.compiled_loop`), step by step in Python (the loop an o
 gets, here one that does nothing), and, when ``SLUNGLOAD_BENCH_BASELINE`` names another
 checkout of slungload (say a worktree of an earlier commit), with that checkout's code in
 a subprocess. Each figure is the best episode of all rounds; the load average is printed
-beside them. The plant step (`Plant.step`: stepper, readings, divergence check, sensors) is
-timed on the rigid and on the elastic cable (`slungload.plant.elastic_cable`), interleaved
-the same way, and given as a ratio.
+beside them. The compiled stepper alone is timed on the rigid and on the elastic cable
+(`slungload.plant.elastic_cable`), interleaved the same way, and given as a ratio (the whole
+`Plant.step` with each fidelity option is group ``fidelity``'s).
 """
 
 from __future__ import annotations
@@ -64,25 +64,21 @@ def _best(repeats: int, fly: Any) -> float:
     return best
 
 
-def _plant_steps_s(plant: Plant, steps: int) -> tuple[float, float]:
-    """Seconds per `Plant.step`, and per call of its stepper alone from the same states, over
-    `steps` steps of hover from a fresh reset."""
+def _stepper_s(plant: Plant, steps: int) -> float:
+    """Seconds per call of the plant's stepper alone, over `steps` steps of hover from a
+    fresh reset."""
     plant.reset(np.random.default_rng(0))
     command, wind = np.zeros(3), np.zeros(3)
-    started = time.perf_counter()
-    for _ in range(steps):
-        plant.step(command)
-    whole = (time.perf_counter() - started) / steps
     x = plant.get_state()
     stepper = plant.stepper
     started = time.perf_counter()
     for _ in range(steps):
         stepper.step(x, command, wind)
-    return whole, (time.perf_counter() - started) / steps
+    return (time.perf_counter() - started) / steps
 
 
 def plant_step_figures(quick: bool = False) -> dict[str, Any]:
-    """The plant step's cost with the rigid and the elastic cable, and their ratio.
+    """The compiled stepper's cost with the rigid and the elastic cable, and their ratio.
 
     Parameters
     ----------
@@ -92,25 +88,19 @@ def plant_step_figures(quick: bool = False) -> dict[str, Any]:
     Returns
     -------
     dict
-        ``plant_step_us_rigid``, ``plant_step_us_elastic`` (us per `Plant.step`, a control step
-        of 10 inner steps with the readings, the divergence check and the sensors, best of the
-        rounds), ``plant_step_elastic_over_rigid``, and the same for the compiled stepper alone
-        (``plant_stepper_us_*``, ``plant_stepper_elastic_over_rigid``): the physics without
-        the Python around it.
+        ``plant_stepper_us_rigid``, ``plant_stepper_us_elastic`` (us per call, a control step
+        of 10 inner steps, best of the rounds) and ``plant_stepper_elastic_over_rigid``: the
+        physics without the Python around it.
     """
     plants = {"rigid": Plant(HUMMINGBIRD), "elastic": Plant(HUMMINGBIRD.replace(cable_model="elastic"))}
     steps, rounds = (20, 1) if quick else (500, 5)
-    whole = {name: float("inf") for name in plants}
-    alone = dict(whole)
+    alone = {name: float("inf") for name in plants}
     for plant in plants.values():
-        _plant_steps_s(plant, 5)
+        _stepper_s(plant, 5)
     for _ in range(rounds):
         for name, plant in plants.items():
-            step_s, stepper_s = _plant_steps_s(plant, steps)
-            whole[name], alone[name] = min(whole[name], step_s), min(alone[name], stepper_s)
-    return {"plant_step_us_rigid": whole["rigid"] * 1e6, "plant_step_us_elastic": whole["elastic"] * 1e6,
-            "plant_step_elastic_over_rigid": whole["elastic"] / whole["rigid"],
-            "plant_stepper_us_rigid": alone["rigid"] * 1e6, "plant_stepper_us_elastic": alone["elastic"] * 1e6,
+            alone[name] = min(alone[name], _stepper_s(plant, steps))
+    return {"plant_stepper_us_rigid": alone["rigid"] * 1e6, "plant_stepper_us_elastic": alone["elastic"] * 1e6,
             "plant_stepper_elastic_over_rigid": alone["elastic"] / alone["rigid"]}
 
 
