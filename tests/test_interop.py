@@ -131,22 +131,27 @@ def estimate_inputs(steps, rng):
     return signals
 
 
-@pytest.mark.parametrize("kind", ["pid", "lqi"])
-def test_integral_controller_system_carries_the_integral_act_accumulates(kind):
-    reference = Circle(center=(0.0, 0.0, 0.4), radius_m=0.5, period_s=8.0)
-    controller = make_controller(kind, {}, CONTEXT)
+def system_and_controller(controller, reference, steps):
+    """The system's response to random estimates and `reference` over `steps` steps, and
+    the commands and states `act` gives the same inputs (from a reset)."""
     controller.reset(np.random.default_rng(0))
-    steps = 300
     times = np.arange(steps) * DT
     estimates = estimate_inputs(steps, np.random.default_rng(3))
     U = np.vstack([estimates, interop.reference_signals(reference, times, DT, controller.reference_preview_steps)])
     response = control.input_output_response(interop.as_iosystem(controller), times, U,
                                              interop.initial_state(controller))
-
-    commands, integrals = [], []
+    commands, states = [], []
     for k, t in enumerate(times):
-        integrals.append(controller.get_state())
+        states.append(controller.get_state())
         commands.append(controller.act(t, interop.estimate_from_signals(t, estimates[:, k]), reference))
+    return response, np.array(commands), np.array(states)
+
+
+@pytest.mark.parametrize("kind", ["pid", "lqi"])
+def test_integral_controller_system_carries_the_integral_act_accumulates(kind):
+    controller = make_controller(kind, {}, CONTEXT)
+    response, commands, integrals = system_and_controller(
+        controller, Circle(center=(0.0, 0.0, 0.4), radius_m=0.5, period_s=8.0), 300)
     assert np.max(np.abs(commands)) >= controller.command_limit_mps2   # anti-windup was exercised
     np.testing.assert_allclose(response.outputs.T, commands, rtol=0, atol=1e-12)
     np.testing.assert_allclose(response.states.T, integrals, rtol=0, atol=1e-12)
@@ -155,18 +160,12 @@ def test_integral_controller_system_carries_the_integral_act_accumulates(kind):
 @pytest.mark.parametrize("kind, options", [("lqr", {"feedforward": "flat"}), ("lqi", {"feedforward": "flat"}),
                                            ("geometric", {"ki_load_z": 1.0})])
 def test_the_flat_feedforward_and_the_geometric_integral_have_systems_that_act_as_the_controller(kind, options):
-    reference = Circle(center=(0.0, 0.0, 0.4), radius_m=0.5, period_s=3.0)
     controller = make_controller(kind, options, CONTEXT)
-    controller.reset(np.random.default_rng(0))
-    steps = 200
-    times = np.arange(steps) * DT
-    estimates = estimate_inputs(steps, np.random.default_rng(3))
-    U = np.vstack([estimates, interop.reference_signals(reference, times, DT, controller.reference_preview_steps)])
-    response = control.input_output_response(interop.as_iosystem(controller), times, U,
-                                             interop.initial_state(controller))
-    commands = [controller.act(t, interop.estimate_from_signals(t, estimates[:, k]), reference)
-                for k, t in enumerate(times)]
+    response, commands, states = system_and_controller(
+        controller, Circle(center=(0.0, 0.0, 0.4), radius_m=0.5, period_s=3.0), 200)
     np.testing.assert_allclose(response.outputs.T, commands, rtol=0, atol=1e-12)
+    if states.size:
+        np.testing.assert_allclose(response.states.T, states, rtol=0, atol=1e-12)
 
 
 def test_stateless_controller_system_has_no_states_and_the_named_signals():
