@@ -1,20 +1,37 @@
-"""Figures of a study report (PNG, Agg): the metrics that vary against each sweep axis
-with 95% CI bands (oracles dashed, learning-off companions dotted), box plots per
-condition, the nominal condition's time histories, and the LSPI learning curve across
-seeds. Each reads only ``runs.csv`` (via `StudyResults`) and the runs' traces."""
+"""Figures of a study report (PNG), each keeping the rules of
+`slungload.studies.figure_rules` (docs/conventions.md "Figures"): the summary figure first
+(`slungload.studies.summary_figure`), then the metrics that vary against each sweep axis
+with 95% CI bands, box plots over seeds at the nominal condition, the nominal condition's
+time histories, the LSPI learning curve across seeds, and the sim-to-real paths. Each
+reads only ``runs.csv`` (via `StudyResults`) and the runs' traces."""
 
 from __future__ import annotations
 
+import json
 import math
 from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
 from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
 from scipy import stats
 
 from slungload.metrics import vehicle_path_gap_m
+from slungload.studies.figure_rules import (
+    DPI,
+    FONT_PT,
+    MAX_WIDTH_IN,
+    TITLE_PT,
+    is_counter,
+    legend_outside,
+    legend_panel,
+    new_figure,
+    set_value_scale,
+)
 from slungload.studies.files import read_trace
+from slungload.studies.report_markdown import SUMMARY_FIGURE
+from slungload.studies.results_store import EXTRA_COLUMN
 from slungload.studies.study_results import (
     HEADLINE_METRIC,
     HORIZONTAL_METRIC,
@@ -23,18 +40,21 @@ from slungload.studies.study_results import (
     row_value,
     value_names,
 )
+from slungload.studies.summary_figure import column_order, study_row_styles, summary_figure
 
 __all__ = [
+    "boxes_figure", "metric_vs_axis_figure", "nominal_histories_figure", "panel_metrics",
     "plot_boxes", "plot_learning_curve", "plot_metric_vs_axis", "plot_nominal_histories", "plot_sim_to_real_paths",
     "rolling_rms", "varying_metrics", "write_figures",
 ]
 
-_DPI = 100
 _LEARNING_WINDOW_S = 1.0
+_PANEL_COLUMNS = 3
+_LEGEND_COLUMNS = 4
 
 
 def _save(fig: Figure, path: Path) -> None:
-    fig.savefig(path, dpi=_DPI)
+    fig.savefig(path, dpi=DPI)
 
 
 def _numeric(values: Sequence[str]) -> list[float] | None:
@@ -52,9 +72,6 @@ def _axis_slice(results: StudyResults, axis: int) -> list[Condition]:
 
 def varying_metrics(results: StudyResults) -> tuple[str, ...]:
     """The metrics whose ok-run values are not all the same.
-
-    Bookkeeping counters such as a solver's failure count that stays 0, or the step
-    count, are left out.
 
     Parameters
     ----------
@@ -75,16 +92,98 @@ def varying_metrics(results: StudyResults) -> tuple[str, ...]:
     return tuple(out)
 
 
-def _style(results: StudyResults, controller: str) -> str:
-    if results.is_oracle(controller):
-        return "--"
-    return ":" if controller.endswith(".off") and not results.learns(controller) else "-"
+def panel_metrics(results: StudyResults) -> tuple[str, ...]:
+    """The metrics a figure draws a panel for: those that vary (`varying_metrics`) and
+    are not counters (`slungload.studies.figure_rules.is_counter`, judged on the raw
+    ``extra`` values a controller's ``stats()`` reported).
+
+    Parameters
+    ----------
+    results : StudyResults
+        The study's rows.
+
+    Returns
+    -------
+    tuple of str
+        The metrics, in `StudyResults.metrics` order.
+    """
+    raw: dict[str, list[object]] = {}
+    for row in results.rows:
+        for key, value in json.loads(row.get(EXTRA_COLUMN) or "{}").items():
+            raw.setdefault(key, []).append(value)
+    return tuple(m for m in varying_metrics(results) if not is_counter(m, raw.get(m, ())))
+
+
+def _legend_entries(results: StudyResults, controllers: Sequence[str]) -> tuple[list[Line2D], list[str]]:
+    styles = study_row_styles(results)
+    handles = [Line2D([], [], lw=1.4, ms=4, **styles[c].line()) for c in controllers]
+    return handles, [results.header(c) for c in controllers]
+
+
+def metric_vs_axis_figure(results: StudyResults, axis: int) -> Figure | None:
+    """Every metric with a panel (`panel_metrics`) against one sweep axis, the other axes nominal.
+
+    One line (mean over the ok seeds) and 95% CI band per controller in its family's
+    style; a log value axis where a panel's values span more than a decade; one legend
+    below the panels.
+
+    Parameters
+    ----------
+    results : StudyResults
+        The study's rows (`slungload.studies.study_results.load_results`).
+    axis : int
+        Index of the sweep axis.
+
+    Returns
+    -------
+    matplotlib.figure.Figure or None
+        None when no metric has a panel.
+    """
+    metrics = panel_metrics(results)
+    if not metrics:
+        return None
+    conditions = _axis_slice(results, axis)
+    names = value_names(results.conditions)
+    labels = [names.get(c[axis][1], c[axis][1]) for c in conditions]
+    x = _numeric(labels)
+    positions = x if x is not None else list(range(len(labels)))
+    controllers = column_order(results)
+    styles = study_row_styles(results)
+    rows = math.ceil(len(metrics) / _PANEL_COLUMNS)
+    legend_rows = math.ceil(len(controllers) / _LEGEND_COLUMNS)
+    fig = new_figure(MAX_WIDTH_IN, 2.3 * rows + 0.9 + 0.17 * legend_rows)
+    key = results.sweep_keys[axis]
+    for i, metric in enumerate(metrics):
+        ax = fig.add_subplot(rows, _PANEL_COLUMNS, i + 1)
+        drawn: list[float] = []
+        for controller in controllers:
+            cells = [results.interval(controller, c, metric) for c in conditions]
+            mean = np.array([c.mean for c in cells])
+            lo = np.array([c.lo if c.known else c.mean for c in cells])
+            hi = np.array([c.hi if c.known else c.mean for c in cells])
+            style = styles[controller]
+            ax.plot(positions, mean, ms=3, lw=1.1, **style.line())
+            ax.fill_between(positions, lo, hi, color=style.colour, alpha=0.12, lw=0)
+            # A band reaching zero or below must not keep a positive metric off its log axis.
+            drawn += [*mean, *hi, *lo[lo > 0]]
+        set_value_scale(ax, drawn)
+        if x is not None:
+            set_value_scale(ax, x, "x")
+        else:
+            ax.set_xticks(positions, labels)
+        ax.set_title(metric, fontsize=FONT_PT + 1)
+        ax.grid(alpha=0.3, which="both" if ax.get_yscale() == "log" else "major")
+        ax.tick_params(labelsize=FONT_PT)
+        if i >= len(metrics) - _PANEL_COLUMNS:
+            ax.set_xlabel(key, fontsize=FONT_PT)
+    legend_panel(fig, *_legend_entries(results, controllers), ncols=_LEGEND_COLUMNS)
+    fig.suptitle(f"{results.name}: metrics vs {key} (mean, 95% CI over seeds; other axes nominal)",
+                 fontsize=TITLE_PT)
+    return fig
 
 
 def plot_metric_vs_axis(results: StudyResults, axis: int, path: Path) -> bool:
-    """Draw every metric that varies (`varying_metrics`) against one sweep axis.
-
-    One line and 95% CI band per controller.
+    """Write `metric_vs_axis_figure` as a PNG.
 
     Parameters
     ----------
@@ -98,46 +197,64 @@ def plot_metric_vs_axis(results: StudyResults, axis: int, path: Path) -> bool:
     Returns
     -------
     bool
-        False (no file) when no metric varies.
+        False (no file) when no metric has a panel.
     """
-    conditions = _axis_slice(results, axis)
-    names = value_names(results.conditions)
-    labels = [names.get(c[axis][1], c[axis][1]) for c in conditions]
-    x = _numeric(labels)
-    positions = x if x is not None else list(range(len(labels)))
-    metrics = varying_metrics(results)
-    if not metrics:
+    fig = metric_vs_axis_figure(results, axis)
+    if fig is None:
         return False
-    cols = 3
-    rows = math.ceil(len(metrics) / cols)
-    fig = Figure(figsize=(4.2 * cols, 3.0 * rows))
-    key = results.sweep_keys[axis]
-    for i, metric in enumerate(metrics):
-        ax = fig.add_subplot(rows, cols, i + 1)
-        for n, controller in enumerate(results.controllers):
-            cells = [results.interval(controller, c, metric) for c in conditions]
-            mean = np.array([c.mean for c in cells])
-            lo = np.array([c.lo if c.known else c.mean for c in cells])
-            hi = np.array([c.hi if c.known else c.mean for c in cells])
-            ax.plot(positions, mean, _style(results, controller), marker="o", ms=3, lw=1.2, color=f"C{n % 10}",
-                    label=results.header(controller))
-            ax.fill_between(positions, lo, hi, color=f"C{n % 10}", alpha=0.2, lw=0)
-        ax.set_title(metric, fontsize=9)
-        ax.grid(alpha=0.3)
-        if x is None:
-            ax.set_xticks(positions, labels, fontsize=7)
-        ax.tick_params(labelsize=7)
-        if i >= len(metrics) - cols:
-            ax.set_xlabel(key, fontsize=8)
-    fig.axes[0].legend(fontsize=6, loc="upper left")
-    fig.suptitle(f"{results.name}: metrics vs {key} (mean, 95% CI over seeds; other axes nominal)", fontsize=10)
-    fig.tight_layout()
     _save(fig, path)
     return True
 
 
+def boxes_figure(results: StudyResults, metric: str) -> Figure:
+    """Box plots of a metric over the ok seeds at the nominal condition, one box per controller.
+
+    Boxes in their controller's family colour, a log axis where the values span more
+    than a decade (the other conditions are in the summary figure and the report's tables).
+
+    Parameters
+    ----------
+    results : StudyResults
+        The study's rows (`slungload.studies.study_results.load_results`).
+    metric : str
+        The metric.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure.
+    """
+    condition = results.nominal or results.conditions[0]
+    controllers = column_order(results)
+    styles = study_row_styles(results)
+    fig = new_figure(MAX_WIDTH_IN, 1.3 + 0.24 * len(controllers))
+    ax = fig.add_subplot(1, 1, 1)
+    drawn: list[float] = []
+    for n, controller in enumerate(controllers):
+        values = [v for v in (row_value(r, metric) for r in results.cell(controller, condition)) if v is not None]
+        if not values:
+            continue
+        parts = ax.boxplot([values], positions=[n], widths=0.6, orientation="horizontal", patch_artist=True,
+                           manage_ticks=False, medianprops={"color": "black"})
+        for box in parts["boxes"]:
+            box.set_facecolor(styles[controller].colour)
+            box.set_alpha(0.6)
+        drawn += values
+    set_value_scale(ax, drawn, "x")
+    ax.set_yticks(range(len(controllers)), [results.header(c) for c in controllers], fontsize=FONT_PT)
+    for tick, controller in zip(ax.get_yticklabels(), controllers, strict=True):
+        tick.set_color(styles[controller].colour)
+    ax.set_ylim(len(controllers) - 0.5, -0.5)
+    ax.set_xlabel(metric, fontsize=FONT_PT)
+    ax.tick_params(labelsize=FONT_PT)
+    ax.grid(alpha=0.3, axis="x", which="both")
+    ax.set_title(f"{results.name}: {metric} over seeds (status ok)\nat {results.label(condition)}",
+                 fontsize=TITLE_PT)
+    return fig
+
+
 def plot_boxes(results: StudyResults, metric: str, path: Path) -> None:
-    """Draw box plots of a metric over seeds: one group per condition, one box per controller.
+    """Write `boxes_figure` as a PNG.
 
     Parameters
     ----------
@@ -148,31 +265,7 @@ def plot_boxes(results: StudyResults, metric: str, path: Path) -> None:
     path : pathlib.Path
         The PNG to write.
     """
-    n_ctrl = len(results.controllers)
-    width = 0.8 / n_ctrl
-    fig = Figure(figsize=(max(6.0, 0.35 * n_ctrl * len(results.conditions) + 2), 4.0))
-    ax = fig.add_subplot(1, 1, 1)
-    for n, controller in enumerate(results.controllers):
-        data, pos = [], []
-        for g, condition in enumerate(results.conditions):
-            values = [v for v in (row_value(r, metric) for r in results.cell(controller, condition)) if v is not None]
-            if values:
-                data.append(values)
-                pos.append(g - 0.4 + width * (n + 0.5))
-        if data:
-            parts = ax.boxplot(data, positions=pos, widths=width * 0.9, patch_artist=True, manage_ticks=False)
-            for box in parts["boxes"]:
-                box.set_facecolor(f"C{n % 10}")
-                box.set_alpha(0.6)
-            ax.plot([], [], color=f"C{n % 10}", lw=6, alpha=0.6, label=controller)
-    ax.set_xticks(range(len(results.conditions)), [results.label(c) for c in results.conditions], fontsize=7,
-                  rotation=30, ha="right")
-    ax.set_ylabel(metric)
-    ax.grid(alpha=0.3, axis="y")
-    ax.legend(fontsize=8, loc="upper left")
-    ax.set_title(f"{results.name}: {metric} per condition (box over seeds, status ok)", fontsize=10)
-    fig.tight_layout()
-    _save(fig, path)
+    _save(boxes_figure(results, metric), path)
 
 
 def _first_ok(results: StudyResults, controller: str, condition: Condition) -> tuple[dict[str, str], Path] | None:
@@ -184,10 +277,66 @@ def _first_ok(results: StudyResults, controller: str, condition: Condition) -> t
     return None
 
 
-def plot_nominal_histories(results: StudyResults, path: Path) -> bool:
-    """Draw the load's x against its reference, tracking error and swing over time.
+def nominal_histories_figure(results: StudyResults) -> Figure | None:
+    """The load's x and y against their reference, the tracking error and the swing over time.
 
-    Every controller at the nominal condition (first ok seed).
+    Every controller at the nominal condition (its first ok seed with a trace), in its
+    family's style; the error on a log axis where it spans more than a decade.
+
+    Parameters
+    ----------
+    results : StudyResults
+        The study's rows (`slungload.studies.study_results.load_results`).
+
+    Returns
+    -------
+    matplotlib.figure.Figure or None
+        None when no trace is there.
+    """
+    condition = results.nominal or results.conditions[0]
+    controllers = column_order(results)
+    styles = study_row_styles(results)
+    drawn = []
+    traces = []
+    for controller in controllers:
+        first = _first_ok(results, controller, condition)
+        if first is not None:
+            drawn.append(controller)
+            traces.append(read_trace(first[1]))
+    if not drawn:
+        return None
+    legend_rows = math.ceil((len(drawn) + 1) / _LEGEND_COLUMNS)
+    fig = new_figure(MAX_WIDTH_IN, 8.0 + 0.17 * legend_rows)
+    axes = fig.subplots(4, 1, sharex=True)
+    axes[0].plot(traces[0]["t"], traces[0]["ref_x"], color="k", ls=":", lw=1.2)
+    axes[1].plot(traces[0]["t"], traces[0]["ref_y"], color="k", ls=":", lw=1.2)
+    errors: list[float] = []
+    for controller, tr in zip(drawn, traces, strict=True):
+        style = {"color": styles[controller].colour, "ls": styles[controller].linestyle, "lw": 0.9}
+        axes[0].plot(tr["t"], tr["load_x"], **style)
+        axes[1].plot(tr["t"], tr["load_y"], **style)
+        axes[2].plot(tr["t"], tr["err"], **style)
+        axes[3].plot(tr["t"], np.degrees(np.hypot(tr["swing_x"], tr["swing_y"])), **style)
+        errors += list(tr["err"][np.isfinite(tr["err"])])
+    set_value_scale(axes[2], errors)
+    for ax, label in zip(axes, ("load x (m)", "load y (m)", "|p_ref - p_L| (m)", "swing (deg)"), strict=True):
+        ax.set_ylabel(label, fontsize=FONT_PT)
+        ax.grid(alpha=0.3)
+        ax.tick_params(labelsize=FONT_PT)
+    axes[-1].set_xlabel("t (s)", fontsize=FONT_PT)
+    handles, labels = _legend_entries(results, drawn)
+    for handle in handles:
+        handle.set_marker("")
+    handles.append(Line2D([], [], color="k", ls=":", lw=1.2))
+    labels.append("reference")
+    legend_panel(fig, handles, labels, ncols=_LEGEND_COLUMNS)
+    fig.suptitle(f"{results.name}: time histories at the nominal condition ({results.label(condition)}), "
+                 "first ok seed", fontsize=TITLE_PT)
+    return fig
+
+
+def plot_nominal_histories(results: StudyResults, path: Path) -> bool:
+    """Write `nominal_histories_figure` as a PNG.
 
     Parameters
     ----------
@@ -201,36 +350,9 @@ def plot_nominal_histories(results: StudyResults, path: Path) -> bool:
     bool
         False (no file) when no trace is there.
     """
-    condition = results.nominal or results.conditions[0]
-    fig = Figure(figsize=(9, 8))
-    axes = [fig.add_subplot(4, 1, i + 1) for i in range(4)]
-    drawn = False
-    for n, controller in enumerate(results.controllers):
-        first = _first_ok(results, controller, condition)
-        if first is None:
-            continue
-        row, trace_path = first
-        tr = read_trace(trace_path)
-        if not drawn:
-            axes[0].plot(tr["t"], tr["ref_x"], "k--", lw=1.0, label="reference")
-            axes[1].plot(tr["t"], tr["ref_y"], "k--", lw=1.0)
-        axes[0].plot(tr["t"], tr["load_x"], color=f"C{n % 10}", lw=1.0,
-                     label=f"{controller} (seed {row['seed_value']})")
-        axes[1].plot(tr["t"], tr["load_y"], color=f"C{n % 10}", lw=1.0)
-        axes[2].plot(tr["t"], tr["err"], color=f"C{n % 10}", lw=1.0)
-        axes[3].plot(tr["t"], np.degrees(np.hypot(tr["swing_x"], tr["swing_y"])), color=f"C{n % 10}", lw=1.0)
-        drawn = True
-    if not drawn:
+    fig = nominal_histories_figure(results)
+    if fig is None:
         return False
-    for ax, label in zip(axes, ("load x (m)", "load y (m)", "|p_ref - p_L| (m)", "swing (deg)"), strict=True):
-        ax.set_ylabel(label, fontsize=8)
-        ax.grid(alpha=0.3)
-        ax.tick_params(labelsize=7)
-    axes[0].legend(fontsize=7, ncol=3, loc="upper left")
-    axes[-1].set_xlabel("t (s)")
-    axes[0].set_title(f"{results.name}: time histories at the nominal condition ({results.label(condition)})",
-                      fontsize=10)
-    fig.tight_layout()
     _save(fig, path)
     return True
 
@@ -285,7 +407,8 @@ def _learning_curves(results: StudyResults, controller: str,
 def plot_learning_curve(results: StudyResults, path: Path) -> bool:
     """Draw LSPI's tracking error over time across seeds, at the nominal condition.
 
-    The trailing 1 s RMS (mean and 95% CI over seeds) of the learning episode.
+    The trailing 1 s RMS (mean and 95% CI over seeds) of the learning episode, each
+    learner in its family colour; a log axis where it spans more than a decade.
 
     Parameters
     ----------
@@ -300,16 +423,17 @@ def plot_learning_curve(results: StudyResults, path: Path) -> bool:
         False (no file) when the study has no learner.
     """
     condition = results.nominal or results.conditions[0]
-    learners = [c for c in results.controllers if results.learns(c)]
-    fig = Figure(figsize=(8, 4))
+    learners = [c for c in column_order(results) if results.learns(c)]
+    styles = study_row_styles(results)
+    fig = new_figure(MAX_WIDTH_IN, 4.2)
     ax = fig.add_subplot(1, 1, 1)
-    drawn = False
+    drawn: list[float] = []
     for controller in learners:
         curves = _learning_curves(results, controller, condition)
         if curves is None:
             continue
         t, data = curves
-        colour = f"C{results.controllers.index(controller) % 10}"
+        colour = styles[controller].colour
         for curve in data:
             ax.plot(t, curve, color=colour, lw=0.4, alpha=0.35)
         mean = data.mean(axis=0)
@@ -317,16 +441,17 @@ def plot_learning_curve(results: StudyResults, path: Path) -> bool:
         if len(data) >= 2:
             half = stats.t.ppf(0.975, len(data) - 1) * data.std(axis=0, ddof=1) / math.sqrt(len(data))
             ax.fill_between(t, mean - half, mean + half, color=colour, alpha=0.25, lw=0, label="95% CI")
-        drawn = True
+        drawn += list(data.ravel())
     if not drawn:
         return False
-    ax.set_xlabel("t (s)")
-    ax.set_ylabel(f"trailing {_LEARNING_WINDOW_S:g} s RMS error (m)")
-    ax.set_ylim(bottom=0.0)
+    if not set_value_scale(ax, drawn):
+        ax.set_ylim(bottom=0.0)
+    ax.set_xlabel("t (s)", fontsize=FONT_PT)
+    ax.set_ylabel(f"trailing {_LEARNING_WINDOW_S:g} s RMS error (m)", fontsize=FONT_PT)
+    ax.tick_params(labelsize=FONT_PT)
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8, loc="upper right")
-    ax.set_title(f"{results.name}: LSPI learning curve at {results.label(condition)}", fontsize=10)
-    fig.tight_layout()
+    legend_outside(ax)
+    ax.set_title(f"{results.name}: LSPI learning curve at {results.label(condition)}", fontsize=TITLE_PT)
     _save(fig, path)
     return True
 
@@ -349,8 +474,9 @@ def plot_sim_to_real_paths(results: StudyResults, path: Path) -> bool:
         False (no file) when the runs have no ``sim_trace.csv``.
     """
     condition = results.nominal or results.conditions[0]
+    styles = study_row_styles(results)
     pairs = []
-    for controller in results.controllers:
+    for controller in column_order(results):
         first = _first_ok(results, controller, condition)
         if first is None:
             continue
@@ -359,27 +485,30 @@ def plot_sim_to_real_paths(results: StudyResults, path: Path) -> bool:
             pairs.append((controller, read_trace(trace_path), read_trace(trace_path.parent / "sim_trace.csv")))
     if not pairs:
         return False
-    fig = Figure(figsize=(4.0 * len(pairs), 4.2))
+    columns = min(len(pairs), _PANEL_COLUMNS)
+    rows = math.ceil(len(pairs) / columns)
+    fig = new_figure(MAX_WIDTH_IN, 3.2 * rows + 1.0)
     for i, (controller, real, sim) in enumerate(pairs):
-        ax = fig.add_subplot(1, len(pairs), i + 1)
-        ax.plot(sim["quad_x"], sim["quad_y"], "k--", lw=1.0, label="simulation (predicted)")
-        ax.plot(real["quad_x"], real["quad_y"], color=f"C{results.controllers.index(controller) % 10}", lw=1.0,
-                label="real plant")
+        ax = fig.add_subplot(rows, columns, i + 1)
+        ax.plot(sim["quad_x"], sim["quad_y"], "k:", lw=1.2)
+        ax.plot(real["quad_x"], real["quad_y"], color=styles[controller].colour, lw=1.0)
         gap = vehicle_path_gap_m(real, sim)
-        ax.set_title(f"{controller}: max gap {gap.max() * 100:.1f} cm", fontsize=9)
-        ax.set_xlabel("quad x (m)")
-        ax.set_ylabel("quad y (m)")
+        ax.set_title(f"{controller}: max gap {gap.max() * 100:.1f} cm", fontsize=FONT_PT + 1)
+        ax.set_xlabel("quad x (m)", fontsize=FONT_PT)
+        ax.set_ylabel("quad y (m)", fontsize=FONT_PT)
+        ax.tick_params(labelsize=FONT_PT)
         ax.set_aspect("equal", adjustable="datalim")
         ax.grid(alpha=0.3)
-        ax.legend(fontsize=7)
-    fig.suptitle(f"{results.name}: vehicle path, real plant vs simulation ({results.label(condition)})", fontsize=10)
-    fig.tight_layout()
+    legend_panel(fig, [Line2D([], [], color="k", ls=":", lw=1.2), Line2D([], [], color="0.4", lw=1.0)],
+                 ["simulation (predicted)", "real plant (each controller's colour)"], ncols=2)
+    fig.suptitle(f"{results.name}: vehicle path, real plant vs simulation ({results.label(condition)})",
+                 fontsize=TITLE_PT)
     _save(fig, path)
     return True
 
 
 def write_figures(results: StudyResults) -> list[str]:
-    """Write every figure into the study folder's ``figures/``.
+    """Write every figure into the study folder's ``figures/``, the summary first.
 
     Parameters
     ----------
@@ -389,11 +518,16 @@ def write_figures(results: StudyResults) -> list[str]:
     Returns
     -------
     list of str
-        The figures' paths relative to the study folder.
+        The figures' paths relative to the study folder, `SUMMARY_FIGURE` first when
+        the study has a baseline to compare against.
     """
     folder = results.out_dir / "figures"
     folder.mkdir(exist_ok=True)
     written = []
+    summary = summary_figure(results)
+    if summary is not None:
+        _save(summary, results.out_dir / SUMMARY_FIGURE)
+        written.append(Path(SUMMARY_FIGURE).name)
     for axis, key in enumerate(results.sweep_keys):
         name = f"metrics_vs_{key.replace('.', '_')}.png"
         if plot_metric_vs_axis(results, axis, folder / name):

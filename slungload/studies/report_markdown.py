@@ -1,11 +1,14 @@
-"""The ``report.md`` text of a study (`render_markdown`): the advantage matrices, the
-gain of learning, failures and worst case, the slack flag, one table per metric, the
-controller step times, the runs that did not finish ok, the figures and the package
-versions, each section rendered from `slungload.studies.study_results`."""
+"""The ``report.md`` text of a study (`render_markdown`): the answer first (the summary
+figure and the verdict table: each condition's best baseline and each learner's verdict
+against it), then the setup, the advantage matrices, the gain of learning, failures and
+worst case, the slack flag, one table per metric, the controller step times, the runs that
+did not finish ok, the other figures and the package versions, each section rendered from
+`slungload.studies.study_results`."""
 
 from __future__ import annotations
 
 import math
+from collections import Counter
 from collections.abc import Iterable, Sequence
 from pathlib import Path
 
@@ -13,6 +16,7 @@ from slungload.studies.study_results import (
     CVAR_ALPHA,
     HEADLINE_METRIC,
     MATRIX_METRICS,
+    Condition,
     Interval,
     StudyResults,
     advantage_matrix,
@@ -26,7 +30,10 @@ from slungload.studies.study_results import (
     verdict,
 )
 
-__all__ = ["ratio_text", "render_markdown"]
+__all__ = ["SUMMARY_FIGURE", "ratio_text", "render_markdown"]
+
+SUMMARY_FIGURE = "figures/summary.png"
+"""The summary figure's path in the study folder; the report opens with it when it is among the figures."""
 
 
 def _md_table(header: Sequence[str], rows: Iterable[Sequence[str]]) -> list[str]:
@@ -50,12 +57,12 @@ def ratio_text(ratio: Interval) -> str:
     Returns
     -------
     str
-        Three decimals (so 1.004 does not print as 1), or three significant digits below
-        0.1; ``Interval.text`` without an interval.
+        Three decimals from 0.1 to 10 (so 1.004 does not print as 1), else three
+        significant digits; ``Interval.text`` without an interval.
     """
     if not ratio.known:
         return ratio.text()
-    fmt = ".3g" if abs(ratio.mean) < 0.1 else ".3f"
+    fmt = ".3f" if 0.1 <= abs(ratio.mean) < 10.0 else ".3g"
     return f"{ratio.mean:{fmt}} [{ratio.lo:{fmt}}, {ratio.hi:{fmt}}]"
 
 
@@ -130,15 +137,60 @@ def _slack_lines(results: StudyResults) -> list[str]:
     return lines + [""]
 
 
-def _summary_lines(results: StudyResults) -> list[str]:
+def _title_lines(results: StudyResults) -> list[str]:
+    lines = [f"# Study: {results.name}", ""]
+    description = results.manifest.get("description")
+    return lines + [description, ""] if description else lines
+
+
+def _verdict_cell(results: StudyResults, learner: str, condition: Condition, ratio: Interval | None) -> str:
+    if ratio is None:
+        return "-"
+    bad = len(results.cell(learner, condition, None)) - len(results.cell(learner, condition))
+    text = verdict(ratio) + (f" {ratio_text(ratio)}" if ratio.n else "")
+    return text + (f" ({bad} not ok)" if bad else "")
+
+
+def _answer_lines(results: StudyResults, figures: Sequence[str]) -> list[str]:
+    rows = advantage_matrix(results, HEADLINE_METRIC)
+    if not any(r.best for r in rows):
+        return []
+    learners = [c for c in results.controllers if results.learns(c)]
+    lines = ["## Summary", ""]
+    if SUMMARY_FIGURE in figures:
+        lines += [f"![summary]({SUMMARY_FIGURE})", "",
+                  f"Each cell: {HEADLINE_METRIC} of the column's controller over that of the row's best baseline "
+                  "(lowest mean among the entries that neither learn nor are oracles), paired by seed, on a log "
+                  "colour scale (blue: lower error, red: higher). ▼ / ▲: the 95% interval lies below / above 1; "
+                  "●: the best baseline; dark ✕: a run of the cell diverged or failed.", ""]
+    for learner in learners:
+        tally = Counter(verdict(r.ratios[learner]) for r in rows if r.best is not None and learner in r.ratios)
+        lines.append(f"- {learner} against the best baseline: " + ", ".join(
+            f"{word} in {tally[word]}" for word in ("better", "no significant difference", "worse",
+                                                  "not enough seeds") if tally[word])
+                     + f" of {len(rows)} conditions.")
+    if learners:
+        lines.append("")
+    lines.append(f"Best baseline per condition (its {HEADLINE_METRIC} in mm) and each learner's verdict against it: "
+                 "better / no significant difference / worse by the paired ratio's 95% interval, with the ratio.")
+    lines.append("")
+    body = []
+    for row in rows:
+        best = results.interval(row.best, row.condition, HEADLINE_METRIC).text(1000.0) if row.best else "-"
+        body.append([results.label(row.condition), row.best or "-", best,
+                     *(_verdict_cell(results, c, row.condition, row.ratios.get(c)) for c in learners)])
+    lines += _md_table(["condition", "best baseline", f"{HEADLINE_METRIC} (mm)", *learners], body)
+    return lines + [""]
+
+
+def _setup_lines(results: StudyResults) -> list[str]:
     m = results.manifest
     counts = status_counts(results)
     oracles = [c for c in results.controllers if results.is_oracle(c)]
     learners = [c for c in results.controllers if results.learns(c)]
-    lines = [f"# Study: {results.name}", ""]
-    if m.get("description"):
-        lines += [m["description"], ""]
-    return lines + [
+    return [
+        "## Setup",
+        "",
         f"- Runs recorded: {len(results.rows)} of {m.get('runs', '?')} "
         f"(ok {counts['ok']}, diverged {counts['diverged']}, failed {counts['failed']}).",
         f"- Controllers: {', '.join(results.controllers)}; protocol: {m.get('protocol', 'episode')}.",
@@ -205,9 +257,10 @@ def _problem_lines(results: StudyResults) -> list[str]:
 
 
 def _figure_lines(figures: Sequence[str]) -> list[str]:
-    if not figures:
+    rest = [f for f in figures if f != SUMMARY_FIGURE]
+    if not rest:
         return []
-    return ["## Figures", "", *(f"![{Path(f).stem}]({f})" for f in figures), ""]
+    return ["## Figures", "", *(f"![{Path(f).stem}]({f})" for f in rest), ""]
 
 
 def _version_lines(results: StudyResults) -> list[str]:
@@ -225,16 +278,19 @@ def render_markdown(results: StudyResults, figures: Sequence[str]) -> str:
     results : StudyResults
         The study's rows (`slungload.studies.study_results.load_results`).
     figures : sequence of str
-        Figure paths relative to the study folder, linked in the order given.
+        Figure paths relative to the study folder: `SUMMARY_FIGURE` opens the report, the
+        others are linked under "Figures" in the order given.
 
     Returns
     -------
     str
-        The Markdown text: summary, advantage matrices, gain of learning, failures and
-        worst case, slack runs, one table per metric, step times, runs not ok, figures
-        and package versions.
+        The Markdown text: title, the summary (figure, each learner's tally, the best
+        baseline per condition and each learner's verdict), setup, advantage matrices,
+        gain of learning, failures and worst case, slack runs, one table per metric, step
+        times, runs not ok, figures and package versions.
     """
-    lines = _summary_lines(results) + _advantage_lines(results)
+    lines = _title_lines(results) + _answer_lines(results, figures) + _setup_lines(results)
+    lines += _advantage_lines(results)
     lines += _gain_lines(results)
     lines += _safety_lines(results)
     lines += _slack_lines(results)

@@ -396,6 +396,27 @@ class StudyResults:
         """
         return next((c for c in self.controllers if self._first(c, "off_of") == learner), None)
 
+    def role(self, controller: str) -> str:
+        """A controller's role in the report and its figures.
+
+        Parameters
+        ----------
+        controller : str
+            A controller label.
+
+        Returns
+        -------
+        str
+            ``"oracle"`` (built from the true plant), ``"learner"``, ``"off"`` (a learner's
+            learning-off companion, the ``off_of`` column; it counts among `baselines`,
+            as it neither learns nor is an oracle) or ``"baseline"``.
+        """
+        if self.is_oracle(controller):
+            return "oracle"
+        if self.learns(controller):
+            return "learner"
+        return "off" if self._first(controller, "off_of") else "baseline"
+
     @property
     def baselines(self) -> tuple[str, ...]:
         """The controllers that are neither oracles nor learners."""
