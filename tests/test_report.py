@@ -227,10 +227,11 @@ def test_report_rebuilds_from_runs_csv_and_traces_alone(folder, tmp_path):
     text = report.read_text()
     assert "## Advantage over the best baseline" in text and "### rms_error_after_settle_m" in text
     assert "## Gain of learning" in text and "## Failures and worst case" in text
-    for name in ("metrics_vs_plant_cable_length_m.png", "box_rms_error_after_settle_m.png",
+    for name in ("summary.png", "metrics_vs_plant_cable_length_m.png", "box_rms_error_after_settle_m.png",
                  "nominal_time_histories.png", "lspi_learning_curve.png"):
         assert (copy / "figures" / name).stat().st_size > 1000
         assert f"figures/{name}" in text
+    assert text.split("![", 1)[1].startswith("summary](figures/summary.png)")
     assert build_report(folder).read_text().split("## Figures")[0].split("## Advantage")[1] == \
         text.split("## Figures")[0].split("## Advantage")[1]
 

@@ -154,7 +154,7 @@ def is_counter(metric: str, values: Iterable[object] = ()) -> bool:
     return bool(seen) and all(isinstance(v, int) and not isinstance(v, bool) for v in seen)
 
 
-def spans_decades(values: Iterable[float], decades: float = 1.0) -> bool:
+def spans_decades(values: Iterable[float], decades: float = 1.0, *, ignore_zeros: bool = False) -> bool:
     """Whether the finite positive values span more than `decades` decades.
 
     Parameters
@@ -163,19 +163,26 @@ def spans_decades(values: Iterable[float], decades: float = 1.0) -> bool:
         The values drawn on one axis (non-finite ones are skipped).
     decades : float
         The span that calls for a log axis.
+    ignore_zeros : bool
+        Skip exact zeros: for a time history whose zeros are an instant (a flight
+        starting on its reference) that a log axis may leave out. Otherwise a zero, as
+        any value at or below 0, keeps the axis linear (a log axis would hide it).
 
     Returns
     -------
     bool
-        True when every finite value is positive and ``max / min > 10 ** decades``.
+        True when every finite value considered is positive and ``max / min > 10 ** decades``.
     """
     x = np.asarray([v for v in values if v is not None and math.isfinite(v)], dtype=float)
+    if ignore_zeros:
+        x = x[x != 0.0]
     if x.size < 2 or np.any(x <= 0):
         return False
     return float(x.max()) > 10.0 ** decades * float(x.min())
 
 
-def set_value_scale(ax: Axes, values: Iterable[float], axis: Literal["x", "y"] = "y") -> bool:
+def set_value_scale(ax: Axes, values: Iterable[float], axis: Literal["x", "y"] = "y", *,
+                    ignore_zeros: bool = False) -> bool:
     """Make an axis logarithmic where its values span more than a decade (`spans_decades`).
 
     Parameters
@@ -186,13 +193,15 @@ def set_value_scale(ax: Axes, values: Iterable[float], axis: Literal["x", "y"] =
         Every value drawn on that axis (bands included).
     axis : {"x", "y"}
         Which axis.
+    ignore_zeros : bool
+        As in `spans_decades`.
 
     Returns
     -------
     bool
         True when the axis was made logarithmic.
     """
-    log = spans_decades(values)
+    log = spans_decades(values, ignore_zeros=ignore_zeros)
     if log:
         (ax.set_yscale if axis == "y" else ax.set_xscale)("log")
     return log
@@ -224,12 +233,13 @@ def legend_outside(ax: Axes, *, ncols: int = 1, where: Literal["right", "below"]
     ncols : int
         Legend columns.
     where : {"right", "below"}
-        Its side.
+        Its side: "below" puts it under the figure's panels (for a figure of one row
+        of panels; constrained layout makes room for it).
     """
     if where == "right":
         ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0, fontsize=FONT_PT, ncols=ncols)
     else:
-        ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.18), borderaxespad=0.0, fontsize=FONT_PT, ncols=ncols)
+        ax.figure.legend(*ax.get_legend_handles_labels(), loc="outside lower center", fontsize=FONT_PT, ncols=ncols)
 
 
 def legend_panel(fig: Figure, handles: Sequence[Any], labels: Sequence[str], *, ncols: int) -> None:

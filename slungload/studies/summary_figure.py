@@ -40,6 +40,7 @@ NO_DATA_COLOUR = "#e0e0e0"
 """A cell without a ratio and without a failure (no run recorded, or fewer than two seeds)."""
 
 _ROW_IN = 0.24
+_NUMBERED_COLUMNS = 12  # up to this many columns a cell is wide enough to print its ratio
 _SPAN_LIMITS = (1.5, 100.0)
 
 
@@ -106,7 +107,7 @@ def summary_figure(results: StudyResults, metric: str = HEADLINE_METRIC) -> Figu
     mean paired ratio ``metric(controller) / metric(best baseline)`` over the seeds on a
     log scale diverging at 1 (blue: lower error than the best baseline; red: higher);
     ▼ / ▲ mark a 95% interval wholly below / above 1 (`verdict`), ● the best baseline
-    itself, named again at the row's right. A cell where any run diverged or failed is
+    itself, named again at the row's right; up to 12 columns each cell prints its ratio. A cell where any run diverged or failed is
     drawn dark, hatched and crossed, with no ratio (its ok seeds would be a biased
     sample); a cell with no ratio otherwise (no runs, or one seed) is light grey.
 
@@ -155,12 +156,19 @@ def summary_figure(results: StudyResults, metric: str = HEADLINE_METRIC) -> Figu
         ax.add_patch(Rectangle((j - 0.5, i - 0.5), 1.0, 1.0, facecolor=FAILED_COLOUR, hatch="////",
                                edgecolor="white", lw=0.0))
         ax.text(j, i, "✕", ha="center", va="center", color="white", fontsize=FONT_PT)
+    numbers = len(columns) <= _NUMBERED_COLUMNS
     for i, j, mark in marks:
         shade = norm(ratio[i, j])
-        ax.text(j, i, mark, ha="center", va="center", fontsize=FONT_PT - 1,
+        text = mark if mark == MARKS["best"] or not numbers else f"{ratio[i, j]:.3g} {mark}"
+        ax.text(j, i, text, ha="center", va="center", fontsize=FONT_PT,
                 color="white" if abs(float(shade) - 0.5) > 0.3 else "black")
+    if numbers:
+        for i, j in zip(*np.nonzero(np.isfinite(ratio)), strict=True):
+            if not any(m[:2] == (i, j) for m in marks):
+                ax.text(j, i, f"{ratio[i, j]:.3g}", ha="center", va="center", fontsize=FONT_PT)
     for i in range(1, len(rows)):
-        if rows[i].condition[:1] != rows[i - 1].condition[:1]:
+        # A line where the first sweep axis changes value groups the rows (with more than one axis).
+        if len(results.sweep_keys) > 1 and rows[i].condition[:1] != rows[i - 1].condition[:1]:
             ax.axhline(i - 0.5, color="black", lw=1.2)
     ax.set_xticks(np.arange(len(columns)), columns, rotation=55, ha="right", rotation_mode="anchor",
                   fontsize=FONT_PT)

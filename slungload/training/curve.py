@@ -52,22 +52,21 @@ def write_curve_figure(path: Path, rows: Sequence[dict[str, float]], base_rms_m:
     title : str
         The figure's title.
     """
-    from matplotlib.figure import Figure
+    from slungload.studies.figure_rules import DPI, legend_outside, new_figure, row_styles, set_value_scale
+
+    styles = row_styles([("policy", "learner"), ("base", "off")], {"base": "policy"})
 
     steps = np.array([r["steps"] for r in rows])
     rms_mm = 1000.0 * np.array([r["rms_error_after_settle_m"] for r in rows])
-    fig = Figure(figsize=(6.4, 4.0))
+    fig = new_figure(7.5, 4.0)
     ax = fig.add_subplot()
-    ax.plot(steps, rms_mm, "o-", label="policy (held-out seeds)")
-    ax.axhline(1000.0 * base_rms_m, color="0.4", linestyle="--", label="base alone")
-    values = np.append(rms_mm, 1000.0 * base_rms_m)
-    values = values[np.isfinite(values) & (values > 0)]
-    if values.size and values.max() > 10.0 * values.min():
-        ax.set_yscale("log")
+    ax.plot(steps, rms_mm, label="policy (held-out seeds)", **styles["policy"].line())
+    ax.axhline(1000.0 * base_rms_m, color=styles["base"].colour, linestyle=styles["base"].linestyle,
+               label="base alone (learning off)")
+    set_value_scale(ax, np.append(rms_mm, 1000.0 * base_rms_m))
     ax.set_xlabel("training steps")
     ax.set_ylabel("rms error after settle (mm), geometric mean")
     ax.set_title(title)
-    ax.legend()
+    legend_outside(ax)
     ax.grid(True, alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(path, dpi=100)
+    fig.savefig(path, dpi=DPI)
