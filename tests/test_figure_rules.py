@@ -235,3 +235,37 @@ def test_a_study_without_a_baseline_has_no_summary_figure(tmp_path):
                             "rms_error_after_settle_m": 1.0 + 0.1 * s, "learns": "true"} for s in range(3)])
     assert summary_figure(load_results(tmp_path)) is None
     assert "## Summary" not in build_report(tmp_path).read_text()
+
+
+def synthetic_trace(scale: float) -> dict[str, np.ndarray]:
+    t = np.linspace(0.0, 10.0, 501)
+    trace = {"t": t, "err": scale * np.concatenate([[0.0], np.exp(-t[1:]) + 1e-3])}
+    for i, axis in enumerate("xyz"):
+        trace[f"ref_{axis}"] = np.sin(t + i)
+        trace[f"load_{axis}"] = np.sin(t + i) + scale * 0.01
+        trace[f"quad_{axis}"] = np.sin(t + i) + scale * 0.02
+    for axis in "xy":
+        trace[f"swing_{axis}"] = 0.01 * np.cos(t)
+        trace[f"est_swing_{axis}"] = 0.011 * np.cos(t)
+    return trace
+
+
+def test_the_episode_and_reproduce_figures_fit_900_px(tmp_path):
+    from slungload.studies.figures import plot_error_swing, plot_path
+    from slungload.studies.reproduce.figures import (
+        flight_figure,
+        noise_cable_figure,
+        sim_to_real_figure,
+        trials_figure,
+    )
+
+    a, b = synthetic_trace(1.0), synthetic_trace(2.0)
+    plot_path(a, tmp_path / "path.png")
+    plot_error_swing(a, tmp_path / "error.png")
+    flight_figure(a, b, "flight", 2.0, tmp_path / "flight.png")
+    trials_figure([a, b], [b, a], [0, 1], "trials", 2.0, tmp_path / "trials.png")
+    noise_cable_figure(a, b, 5.0, "cable", tmp_path / "cable.png")
+    sim_to_real_figure(a, b, b, a, "sim to real", tmp_path / "s2r.png")
+    sizes = {p.name: png_size(p) for p in tmp_path.glob("*.png")}
+    assert len(sizes) == 6
+    assert all(width <= MAX_WIDTH_IN * DPI for width, _ in sizes.values())

@@ -107,9 +107,10 @@ def summary_figure(results: StudyResults, metric: str = HEADLINE_METRIC) -> Figu
     mean paired ratio ``metric(controller) / metric(best baseline)`` over the seeds on a
     log scale diverging at 1 (blue: lower error than the best baseline; red: higher);
     ▼ / ▲ mark a 95% interval wholly below / above 1 (`verdict`), ● the best baseline
-    itself, named again at the row's right; up to 12 columns each cell prints its ratio. A cell where any run diverged or failed is
-    drawn dark, hatched and crossed, with no ratio (its ok seeds would be a biased
-    sample); a cell with no ratio otherwise (no runs, or one seed) is light grey.
+    itself, named again at the row's right; up to 12 columns each cell prints its ratio.
+    A cell where any run diverged or failed is drawn dark, hatched and crossed, with no
+    ratio (its ok seeds would be a biased sample); a cell with no ratio otherwise (no
+    runs, or no paired seed) is light grey.
 
     Parameters
     ----------
@@ -153,9 +154,10 @@ def summary_figure(results: StudyResults, metric: str = HEADLINE_METRIC) -> Figu
     ax = fig.add_subplot(1, 1, 1)
     image = ax.imshow(np.ma.masked_invalid(ratio), cmap=cmap, norm=norm, aspect="auto", interpolation="nearest")
     for i, j in failed:
-        ax.add_patch(Rectangle((j - 0.5, i - 0.5), 1.0, 1.0, facecolor=FAILED_COLOUR, hatch="////",
-                               edgecolor="white", lw=0.0))
-        ax.text(j, i, "✕", ha="center", va="center", color="white", fontsize=FONT_PT)
+        # Faint hatch lines (the edge colour) so that the cross on top stays legible.
+        ax.add_patch(Rectangle((j - 0.5, i - 0.5), 1.0, 1.0, facecolor=FAILED_COLOUR, hatch="///",
+                               edgecolor="#6e6e6e", lw=0.0))
+        ax.text(j, i, "✕", ha="center", va="center", color="white", fontsize=FONT_PT + 2, fontweight="bold")
     numbers = len(columns) <= _NUMBERED_COLUMNS
     for i, j, mark in marks:
         shade = norm(ratio[i, j])
