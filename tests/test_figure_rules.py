@@ -61,13 +61,13 @@ def mixed_study(folder: Path) -> None:
     """Errors from 0.2 mm to 30 mm (more than two decades), a constant rms swing, counters."""
     rows = []
     for controller, scale in SCALE.items():
-        for cable in CABLES:
+        for k, cable in enumerate(CABLES):
             for seed in range(4):
                 wobble = 1.0 + 0.03 * seed + 0.1 * float(cable)
                 rows.append({"controller": controller, "seed_value": seed, "plant.cable_length_m": cable,
-                             "rms_error_after_settle_m": 1e-3 * scale * wobble, "max_swing_deg": 2.0 + 0.1 * seed,
-                             "swing_over_bound_s": 0.02 * seed, "failure": seed % 2,
-                             "extra": f'{{"lspi_solves": {100 + seed}, "updates": {seed}, "gain": {0.1 * seed}}}',
+                             "rms_error_after_settle_m": 1e-3 * scale * wobble, "max_swing_deg": 2.0 * wobble,
+                             "swing_over_bound_s": 0.02 * (seed + k), "failure": int(seed < k),
+                             "extra": f'{{"lspi_solves": {100 + seed + k}, "updates": {seed * k}, "gain": {wobble}}}',
                              **ROLES.get(controller, {})})
     write_study(folder, rows)
 
@@ -88,6 +88,7 @@ def test_counters_draw_no_panel_even_when_they_vary(tmp_path):
     results = load_results(tmp_path)
     panels = titles(metric_vs_axis_figure(results, 0))
     for counter in ("swing_over_bound_s", "failure", "lspi_solves", "updates"):
+        assert len({results.interval("pd", c, counter).mean for c in results.conditions}) == 3  # it varies
         assert counter not in panels and counter not in panel_metrics(results)
     assert "gain" in panels  # a float statistic a controller reports is a measurement
 
@@ -106,10 +107,13 @@ def test_a_metric_spanning_more_than_a_decade_gets_a_log_axis(tmp_path):
     assert panels["max_swing_deg"].get_yscale() == "linear"
 
 
-def test_the_log_rule_needs_positive_values_spanning_more_than_ten_times():
+def test_the_log_rule_needs_positive_values_spanning_more_than_ten_times_a_time_history_its_peak_over_its_median():
     assert spans_decades([0.001, 0.0101]) and not spans_decades([0.001, 0.01])
     assert not spans_decades([0.0, 0.001, 0.5]) and not spans_decades([-0.1, 0.001, 0.5])
-    assert spans_decades([0.0, 0.001, 0.5], ignore_zeros=True)
+    transient = [0.0, 0.1, *([0.002] * 50)]  # starts on the reference, one peak, then millimetres
+    assert spans_decades(transient, time_history=True) and not spans_decades(transient)
+    oscillation = np.abs(np.sin(np.linspace(0.01, 20.0, 1000)))  # dips through zero at instants
+    assert spans_decades(oscillation) and not spans_decades(oscillation, time_history=True)
     assert spans_decades([np.nan, 0.001, 0.5])
     ax = new_figure(4, 3).add_subplot()
     assert set_value_scale(ax, [1.0, 200.0], "x") and ax.get_xscale() == "log" and ax.get_yscale() == "linear"
@@ -269,3 +273,15 @@ def test_the_episode_and_reproduce_figures_fit_900_px(tmp_path):
     sizes = {p.name: png_size(p) for p in tmp_path.glob("*.png")}
     assert len(sizes) == 6
     assert all(width <= MAX_WIDTH_IN * DPI for width, _ in sizes.values())
+
+
+def test_a_time_historys_log_axis_shows_three_decades_below_its_peak_and_a_signed_one_stays_linear():
+    ax = new_figure(4, 3).add_subplot()
+    t = np.linspace(0.0, 10.0, 1001)
+    error = np.concatenate([[0.0, 1e-7], 0.1 * np.exp(-t[2:]) + 1e-3])
+    assert set_value_scale(ax, error, time_history=True) and ax.get_yscale() == "log"
+    peak = float(error.max())
+    assert ax.get_ylim() == pytest.approx((1.5e-3 * peak, 1.5 * peak))  # the 1e-7 dip leaves the axis
+    signed = new_figure(4, 3).add_subplot()
+    assert not set_value_scale(signed, np.concatenate([error, [-1e-3]]), time_history=True)
+    assert signed.get_yscale() == "linear"

@@ -3,13 +3,13 @@
 - Size: at most `MAX_WIDTH_IN` x `DPI` = 900 px wide, about the width GitHub shows an
   image at in a Markdown page, so a figure is seen at 1:1; text at least `FONT_PT`.
 - Scale: a value axis is logarithmic where its positive values span more than a decade
-  (`spans_decades`, `set_value_scale`): errors from 1 mm to 300 mm stay apart instead of
-  collapsing onto the axis.
+  (`spans_decades`, `set_value_scale`; for a time history the peak against the median):
+  errors from 1 mm to 300 mm stay apart instead of collapsing onto the axis.
 - Panels: none for a metric that is constant over the figure's rows, nor for a counter
   (`is_counter`: bookkeeping such as a solver's failure count or the steps learnt from).
 - Colour families (`row_styles`): baselines in cool colours, solid; learners in warm
   colours, solid, each learner's learning-off companion (``.off``) in its learner's
-  colour, dashed; oracles in greys, dash-dotted. Markers tell members of a family apart.
+  colour, dashed, hollow markers; oracles in greys, dash-dotted. Markers tell members of a family apart.
 - Legends never cover data: they sit outside the axes (`legend_outside`) or in a panel of
   their own (`legend_panel`).
 
@@ -28,7 +28,8 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
 __all__ = [
-    "COUNTER_METRICS", "DPI", "FONT_PT", "MAX_WIDTH_IN", "RowKind", "RowStyle", "TITLE_PT", "is_counter",
+    "COUNTER_METRICS", "DPI", "FONT_PT", "MAX_WIDTH_IN", "RowKind", "RowStyle", "TIME_HISTORY_DECADES", "TITLE_PT",
+    "is_counter",
     "legend_outside", "legend_panel", "new_figure", "row_styles", "set_value_scale", "spans_decades",
 ]
 
@@ -43,6 +44,9 @@ FONT_PT = 8.0
 
 TITLE_PT = 10.0
 """Titles, pt."""
+
+TIME_HISTORY_DECADES = 3.0
+"""How many decades below its peak a time history's log axis shows."""
 
 COUNTER_METRICS = frozenset({
     "steps", "failure", "swing_over_bound_s", "solver_failures", "swing_relaxed_steps",
@@ -86,8 +90,10 @@ class RowStyle:
     marker: str
 
     def line(self) -> dict[str, Any]:
-        """Keyword arguments of `matplotlib.axes.Axes.plot` for this row."""
-        return {"color": self.colour, "linestyle": self.linestyle, "marker": self.marker}
+        """Keyword arguments of `matplotlib.axes.Axes.plot` for this row (an ``.off``
+        row's markers hollow: they share their learner's shape)."""
+        face = "white" if self.kind == "off" else self.colour
+        return {"color": self.colour, "linestyle": self.linestyle, "marker": self.marker, "markerfacecolor": face}
 
 
 def row_styles(rows: Sequence[tuple[str, RowKind]], off_of: Mapping[str, str] | None = None) -> dict[str, RowStyle]:
@@ -154,7 +160,7 @@ def is_counter(metric: str, values: Iterable[object] = ()) -> bool:
     return bool(seen) and all(isinstance(v, int) and not isinstance(v, bool) for v in seen)
 
 
-def spans_decades(values: Iterable[float], decades: float = 1.0, *, ignore_zeros: bool = False) -> bool:
+def spans_decades(values: Iterable[float], decades: float = 1.0, *, time_history: bool = False) -> bool:
     """Whether the finite positive values span more than `decades` decades.
 
     Parameters
@@ -163,26 +169,31 @@ def spans_decades(values: Iterable[float], decades: float = 1.0, *, ignore_zeros
         The values drawn on one axis (non-finite ones are skipped).
     decades : float
         The span that calls for a log axis.
-    ignore_zeros : bool
-        Skip exact zeros: for a time history whose zeros are an instant (a flight
-        starting on its reference) that a log axis may leave out. Otherwise a zero, as
-        any value at or below 0, keeps the axis linear (a log axis would hide it).
+    time_history : bool
+        The values are samples over time: exact zeros are skipped (an instant, such as a
+        flight starting on its reference) and the largest value is compared with the
+        median rather than the least (an oscillation dips through near zero at instants,
+        which says nothing of its spread; a transient far above the rest does).
+        Otherwise a zero, as any value at or below 0, keeps the axis linear (a log axis
+        would hide it).
 
     Returns
     -------
     bool
-        True when every finite value considered is positive and ``max / min > 10 ** decades``.
+        True when every finite value considered is positive and
+        ``max / min > 10 ** decades`` (``max / median`` for a time history).
     """
     x = np.asarray([v for v in values if v is not None and math.isfinite(v)], dtype=float)
-    if ignore_zeros:
+    if time_history:
         x = x[x != 0.0]
     if x.size < 2 or np.any(x <= 0):
         return False
-    return float(x.max()) > 10.0 ** decades * float(x.min())
+    low = float(np.median(x)) if time_history else float(x.min())
+    return float(x.max()) > 10.0 ** decades * low
 
 
 def set_value_scale(ax: Axes, values: Iterable[float], axis: Literal["x", "y"] = "y", *,
-                    ignore_zeros: bool = False) -> bool:
+                    time_history: bool = False) -> bool:
     """Make an axis logarithmic where its values span more than a decade (`spans_decades`).
 
     Parameters
@@ -193,17 +204,25 @@ def set_value_scale(ax: Axes, values: Iterable[float], axis: Literal["x", "y"] =
         Every value drawn on that axis (bands included).
     axis : {"x", "y"}
         Which axis.
-    ignore_zeros : bool
-        As in `spans_decades`.
+    time_history : bool
+        As in `spans_decades`; a log axis then shows at most `TIME_HISTORY_DECADES`
+        below the peak (dips beyond leave the axis).
 
     Returns
     -------
     bool
         True when the axis was made logarithmic.
     """
-    log = spans_decades(values, ignore_zeros=ignore_zeros)
+    seen = np.asarray([v for v in values if v is not None and math.isfinite(v)], dtype=float)
+    log = spans_decades(seen, time_history=time_history)
+    x = seen[seen > 0]
     if log:
         (ax.set_yscale if axis == "y" else ax.set_xscale)("log")
+        if time_history:
+            # Dips far below the rest would spend most of the axis on instants.
+            top = float(x.max()) * 1.5
+            (ax.set_ylim if axis == "y" else ax.set_xlim)(max(float(x.min()), top / 10.0 ** TIME_HISTORY_DECADES),
+                                                          top)
     return log
 
 

@@ -60,7 +60,7 @@ def plot_error_swing(trace: Mapping[str, np.ndarray], path: Path, title: str = "
     fig = new_figure(9.0, 5.5)
     ax_e, ax_s = fig.subplots(2, 1, sharex=True)
     ax_e.plot(trace["t"], trace["err"], lw=1.0, label="|p_ref - p_L|")
-    set_value_scale(ax_e, trace["err"], ignore_zeros=True)
+    set_value_scale(ax_e, trace["err"], time_history=True)
     ax_e.set_ylabel("|p_ref - p_L| (m)", fontsize=FONT_PT)
     ax_e.grid(alpha=0.3)
     ax_e.set_title(title or "tracking error and swing", fontsize=TITLE_PT)

@@ -124,8 +124,10 @@ def metric_vs_axis_figure(results: StudyResults, axis: int) -> Figure | None:
     """Every metric with a panel (`panel_metrics`) against one sweep axis, the other axes nominal.
 
     One line (mean over the ok seeds) and 95% CI band per controller in its family's
-    style; a log value axis where a panel's values span more than a decade; one legend
-    below the panels.
+    style (along an axis of categories, such as trajectories, a marker and error bar per
+    controller and category); no panel for a metric whose means are all equal along this axis; a log value
+    axis where a panel's means span more than a decade (limits a factor 3 beyond them);
+    one legend below the panels.
 
     Parameters
     ----------
@@ -139,15 +141,19 @@ def metric_vs_axis_figure(results: StudyResults, axis: int) -> Figure | None:
     matplotlib.figure.Figure or None
         None when no metric has a panel.
     """
-    metrics = panel_metrics(results)
+    conditions = _axis_slice(results, axis)
+    controllers = column_order(results)
+    means = {m: np.array([[results.interval(c, k, m).mean for k in conditions] for c in controllers])
+             for m in panel_metrics(results)}
+    # A metric that varies over the study may still be constant along this slice.
+    metrics = [m for m, v in means.items() if np.isfinite(v).any() and np.nanmax(v) - np.nanmin(v) > 1e-12 *
+               max(1.0, float(np.nanmax(np.abs(v))))]
     if not metrics:
         return None
-    conditions = _axis_slice(results, axis)
     names = value_names(results.conditions)
     labels = [names.get(c[axis][1], c[axis][1]) for c in conditions]
     x = _numeric(labels)
     positions = x if x is not None else list(range(len(labels)))
-    controllers = column_order(results)
     styles = study_row_styles(results)
     rows = math.ceil(len(metrics) / _PANEL_COLUMNS)
     legend_rows = math.ceil(len(controllers) / _LEGEND_COLUMNS)
@@ -155,18 +161,26 @@ def metric_vs_axis_figure(results: StudyResults, axis: int) -> Figure | None:
     key = results.sweep_keys[axis]
     for i, metric in enumerate(metrics):
         ax = fig.add_subplot(rows, _PANEL_COLUMNS, i + 1)
-        drawn: list[float] = []
-        for controller in controllers:
+        for n, controller in enumerate(controllers):
             cells = [results.interval(controller, c, metric) for c in conditions]
             mean = np.array([c.mean for c in cells])
             lo = np.array([c.lo if c.known else c.mean for c in cells])
             hi = np.array([c.hi if c.known else c.mean for c in cells])
             style = styles[controller]
-            ax.plot(positions, mean, ms=3, lw=1.1, **style.line())
-            ax.fill_between(positions, lo, hi, color=style.colour, alpha=0.12, lw=0)
-            # A band reaching zero or below must not keep a positive metric off its log axis.
-            drawn += [*mean, *hi, *lo[lo > 0]]
-        set_value_scale(ax, drawn)
+            if x is None:
+                # Categories (e.g. trajectories): no line between them, each controller a
+                # little apart with its interval as an error bar.
+                at = np.array(positions) + 0.5 * (n + 0.5 - len(controllers) / 2) / len(controllers)
+                ax.errorbar(at, mean, yerr=[mean - lo, hi - mean], ms=3, elinewidth=0.8,
+                            **{**style.line(), "linestyle": "none"})
+            else:
+                ax.plot(positions, mean, ms=3, lw=1.1, **style.line())
+                ax.fill_between(positions, lo, hi, color=style.colour, alpha=0.08, lw=0)
+        # The means decide the scale and, on a log axis, the limits: a wide band of few
+        # seeds (reaching zero or below) is clipped at the edge rather than setting them.
+        drawn = means[metric][np.isfinite(means[metric])]
+        if set_value_scale(ax, drawn):
+            ax.set_ylim(float(drawn.min()) / 3.0, float(drawn.max()) * 3.0)
         if x is not None:
             set_value_scale(ax, x, "x")
         else:
@@ -278,10 +292,11 @@ def _first_ok(results: StudyResults, controller: str, condition: Condition) -> t
 
 
 def nominal_histories_figure(results: StudyResults) -> Figure | None:
-    """The load's x and y against their reference, the tracking error and the swing over time.
+    """The load's tracking error (whole, horizontal, height) and the swing over time.
 
     Every controller at the nominal condition (its first ok seed with a trace), in its
-    family's style; the error on a log axis where it spans more than a decade.
+    family's style; each panel on a log axis where it spans more than a decade (the
+    errors' exact zeros at the start left out).
 
     Parameters
     ----------
@@ -305,33 +320,31 @@ def nominal_histories_figure(results: StudyResults) -> Figure | None:
             traces.append(read_trace(first[1]))
     if not drawn:
         return None
-    legend_rows = math.ceil((len(drawn) + 1) / _LEGEND_COLUMNS)
+    legend_rows = math.ceil(len(drawn) / _LEGEND_COLUMNS)
     fig = new_figure(MAX_WIDTH_IN, 8.0 + 0.17 * legend_rows)
     axes = fig.subplots(4, 1, sharex=True)
-    axes[0].plot(traces[0]["t"], traces[0]["ref_x"], color="k", ls=":", lw=1.2)
-    axes[1].plot(traces[0]["t"], traces[0]["ref_y"], color="k", ls=":", lw=1.2)
-    errors: list[float] = []
+    drawn_values: list[list[float]] = [[], [], [], []]
     for controller, tr in zip(drawn, traces, strict=True):
         style = {"color": styles[controller].colour, "ls": styles[controller].linestyle, "lw": 0.9}
-        axes[0].plot(tr["t"], tr["load_x"], **style)
-        axes[1].plot(tr["t"], tr["load_y"], **style)
-        axes[2].plot(tr["t"], tr["err"], **style)
-        axes[3].plot(tr["t"], np.degrees(np.hypot(tr["swing_x"], tr["swing_y"])), **style)
-        errors += list(tr["err"][np.isfinite(tr["err"])])
-    set_value_scale(axes[2], errors)
-    for ax, label in zip(axes, ("load x (m)", "load y (m)", "|p_ref - p_L| (m)", "swing (deg)"), strict=True):
+        panels = (tr["err"], np.hypot(tr["ref_x"] - tr["load_x"], tr["ref_y"] - tr["load_y"]),
+                  tr["ref_z"] - tr["load_z"], np.degrees(np.hypot(tr["swing_x"], tr["swing_y"])))
+        for ax, values, seen in zip(axes, panels, drawn_values, strict=True):
+            ax.plot(tr["t"], values, **style)
+            seen += list(values[np.isfinite(values)])
+    for ax, values in zip(axes, drawn_values, strict=True):
+        set_value_scale(ax, values, time_history=True)
+    labels = ("|p_ref - p_L| (m)", "horizontal |p_ref - p_L| (m)", "z_ref - z_L (m)", "swing (deg)")
+    for ax, label in zip(axes, labels, strict=True):
         ax.set_ylabel(label, fontsize=FONT_PT)
         ax.grid(alpha=0.3)
         ax.tick_params(labelsize=FONT_PT)
     axes[-1].set_xlabel("t (s)", fontsize=FONT_PT)
-    handles, labels = _legend_entries(results, drawn)
+    handles, names = _legend_entries(results, drawn)
     for handle in handles:
         handle.set_marker("")
-    handles.append(Line2D([], [], color="k", ls=":", lw=1.2))
-    labels.append("reference")
-    legend_panel(fig, handles, labels, ncols=_LEGEND_COLUMNS)
-    fig.suptitle(f"{results.name}: time histories at the nominal condition ({results.label(condition)}), "
-                 "first ok seed", fontsize=TITLE_PT)
+    legend_panel(fig, handles, names, ncols=_LEGEND_COLUMNS)
+    fig.suptitle(f"{results.name}: time histories at the nominal condition, first ok seed\n"
+                 f"({results.label(condition)})", fontsize=TITLE_PT)
     return fig
 
 

@@ -90,7 +90,7 @@ def flight_figure(learner: Trace, base: Trace, title: str, settle_s: float, path
     _finish(ax_p, "x (m)", "y (m)", title)
     ax_e.plot(learner["t"], learner["err"], **_LEARNER)
     ax_e.plot(base["t"], base["err"], **_BASE)
-    set_value_scale(ax_e, np.concatenate([learner["err"], base["err"]]), ignore_zeros=True)
+    set_value_scale(ax_e, np.concatenate([learner["err"], base["err"]]), time_history=True)
     ax_e.axvline(settle_s, color="grey", ls=":", lw=1)
     _finish(ax_e, "t (s)", "|p_ref - p_L| (m)", f"load tracking error (settle at {settle_s:g} s)")
     legend_outside(ax_p, ncols=4, where="below")
@@ -127,7 +127,7 @@ def trials_figure(learner: Sequence[Trace], base: Sequence[Trace], seeds: Sequen
         ax.plot(b["t"], b["err"], color=styles[f"{seed}.off"].colour, ls=styles[f"{seed}.off"].linestyle, lw=0.8,
                 alpha=0.7, label=f"seed {seed}: base")
         errors += [a["err"], b["err"]]
-    set_value_scale(ax, np.concatenate(errors), ignore_zeros=True)
+    set_value_scale(ax, np.concatenate(errors), time_history=True)
     ax.axvline(settle_s, color="grey", ls=":", lw=1)
     _finish(ax, "t (s)", "|p_ref - p_L| (m)", title)
     legend_outside(ax)
@@ -156,7 +156,7 @@ def noise_cable_figure(learner: Trace, base: Trace, event_t_s: float, title: str
     ax_e.plot(base["t"], xy_error_m(base), color=styles["base"].colour, ls=styles["base"].linestyle, lw=1.0,
               label="|e| in xy, base (learning off)")
     set_value_scale(ax_e, np.concatenate([learner["err"], xy_error_m(learner), xy_error_m(base)]),
-                    ignore_zeros=True)
+                    time_history=True)
     ax_e.axvline(event_t_s, color="k", ls=":", lw=1, label="cable length change")
     _finish(ax_e, "", "error (m)", title)
     legend_outside(ax_e)
@@ -193,7 +193,7 @@ def sim_to_real_figure(sim: Trace, real: Trace, base_sim: Trace, base_real: Trac
     _finish(ax_p, "x (m)", "y (m)", title)
     ax_d.plot(sim["t"][:gap.size], gap, **_LEARNER, label="gap, learner (frozen)")
     ax_d.plot(base_sim["t"][:base_gap.size], base_gap, **_BASE, label="gap, base (learning off)")
-    set_value_scale(ax_d, np.concatenate([gap, base_gap]), ignore_zeros=True)
+    set_value_scale(ax_d, np.concatenate([gap, base_gap]), time_history=True)
     _finish(ax_d, "t (s)", "|p_Q,real - p_Q,sim| (m)", "difference of the vehicle paths")
     handles, labels = ax_p.get_legend_handles_labels()
     more = ax_d.get_legend_handles_labels()
