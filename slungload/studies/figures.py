@@ -59,12 +59,11 @@ def plot_error_swing(trace: Mapping[str, np.ndarray], path: Path, title: str = "
     """
     fig = new_figure(9.0, 5.5)
     ax_e, ax_s = fig.subplots(2, 1, sharex=True)
-    ax_e.plot(trace["t"], trace["err"], lw=1.0, label="|p_ref - p_L|")
+    ax_e.plot(trace["t"], trace["err"], lw=1.0)
     set_value_scale(ax_e, trace["err"], time_history=True)
     ax_e.set_ylabel("|p_ref - p_L| (m)", fontsize=FONT_PT)
     ax_e.grid(alpha=0.3)
     ax_e.set_title(title or "tracking error and swing", fontsize=TITLE_PT)
-    legend_outside(ax_e)
     for axis, colour in (("x", "C0"), ("y", "C1")):
         ax_s.plot(trace["t"], np.degrees(trace[f"swing_{axis}"]), colour, lw=1.0, label=f"swing_{axis}")
         ax_s.plot(trace["t"], np.degrees(trace[f"est_swing_{axis}"]), colour, lw=0.6, ls=":",
