@@ -159,15 +159,18 @@ def summary_figure(results: StudyResults, metric: str = HEADLINE_METRIC) -> Figu
                                edgecolor="#6e6e6e", lw=0.0))
         ax.text(j, i, "✕", ha="center", va="center", color="white", fontsize=FONT_PT + 2, fontweight="bold")
     numbers = len(columns) <= _NUMBERED_COLUMNS
-    for i, j, mark in marks:
-        shade = norm(ratio[i, j])
-        text = mark if mark == MARKS["best"] or not numbers else f"{ratio[i, j]:.3g} {mark}"
-        ax.text(j, i, text, ha="center", va="center", fontsize=FONT_PT,
-                color="white" if abs(float(shade) - 0.5) > 0.3 else "black")
-    if numbers:
-        for i, j in zip(*np.nonzero(np.isfinite(ratio)), strict=True):
-            if not any(m[:2] == (i, j) for m in marks):
-                ax.text(j, i, f"{ratio[i, j]:.3g}", ha="center", va="center", fontsize=FONT_PT)
+    marked = {(i, j): mark for i, j, mark in marks}
+    for i, j in zip(*np.nonzero(np.isfinite(ratio)), strict=True):
+        mark = marked.get((i, j), "")
+        if mark == MARKS["best"] or not numbers:
+            text = mark
+        else:
+            # Near 1 three decimals, so that a significant 1.004 does not print as 1.
+            value = f"{ratio[i, j]:.3f}" if 0.9 <= ratio[i, j] < 1.1 else f"{ratio[i, j]:.3g}"
+            text = f"{value} {mark}".strip()
+        if text:
+            ax.text(j, i, text, ha="center", va="center", fontsize=FONT_PT,
+                    color="white" if abs(float(norm(ratio[i, j])) - 0.5) > 0.3 else "black")
     for i in range(1, len(rows)):
         # A line where the first sweep axis changes value groups the rows (with more than one axis).
         if len(results.sweep_keys) > 1 and rows[i].condition[:1] != rows[i - 1].condition[:1]:
