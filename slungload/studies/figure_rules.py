@@ -9,7 +9,8 @@
   (`is_counter`: bookkeeping such as a solver's failure count or the steps learnt from).
 - Colour families (`row_styles`): baselines in cool colours, solid; learners in warm
   colours, solid, each learner's learning-off companion (``.off``) in its learner's
-  colour, dashed, hollow markers; oracles in greys, dash-dotted. Markers tell members of a family apart.
+  colour, dashed, hollow markers; oracles in greys, dash-dotted. Markers tell members
+  of a family apart.
 - Legends never cover data: they sit outside the axes (`legend_outside`) or in a panel of
   their own (`legend_panel`).
 
@@ -29,8 +30,7 @@ from matplotlib.figure import Figure
 
 __all__ = [
     "COUNTER_METRICS", "DPI", "FONT_PT", "MAX_WIDTH_IN", "RowKind", "RowStyle", "TIME_HISTORY_DECADES", "TITLE_PT",
-    "is_counter",
-    "legend_outside", "legend_panel", "new_figure", "row_styles", "set_value_scale", "spans_decades",
+    "is_counter", "legend_outside", "legend_panel", "new_figure", "row_styles", "set_value_scale", "spans_decades",
 ]
 
 DPI = 100
@@ -110,11 +110,11 @@ def row_styles(rows: Sequence[tuple[str, RowKind]], off_of: Mapping[str, str] | 
     Returns
     -------
     dict of str to RowStyle
-        Per label. Within a family the colours and markers cycle (a marker's cycle is
-        coprime to the colours', so pairs repeat only after many rows).
+        Per label. Within a family the colours and the markers cycle with different
+        periods, so a (colour, marker) pair repeats only after 20 (oracles) to 60
+        (baselines) rows.
     """
-    palettes = {"baseline": _BASELINE_COLOURS, "learner": _LEARNER_COLOURS, "off": _LEARNER_COLOURS,
-                "oracle": _ORACLE_COLOURS}
+    palettes = {"baseline": _BASELINE_COLOURS, "learner": _LEARNER_COLOURS, "oracle": _ORACLE_COLOURS}
     count = {"baseline": 0, "learner": 0, "oracle": 0}
     out: dict[str, RowStyle] = {}
     pending_off = []
