@@ -11,6 +11,7 @@ Traces are `run_episode` traces (SI units, world frame, angles in rad); errors a
 
 from __future__ import annotations
 
+import textwrap
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
@@ -63,7 +64,8 @@ def _finish(ax: Axes, xlabel: str, ylabel: str, title: str) -> None:
     ax.set_ylabel(ylabel, fontsize=FONT_PT)
     ax.tick_params(labelsize=FONT_PT)
     ax.grid(alpha=0.3, which="both" if ax.get_yscale() == "log" else "major")
-    ax.set_title(title, fontsize=TITLE_PT)
+    # Wrapped: a panel is half the figure or less, and a claim's title is long.
+    ax.set_title(textwrap.fill(title, 60), fontsize=TITLE_PT)
 
 
 def flight_figure(learner: Trace, base: Trace, title: str, settle_s: float, path: Path) -> None:
@@ -129,8 +131,9 @@ def trials_figure(learner: Sequence[Trace], base: Sequence[Trace], seeds: Sequen
         errors += [a["err"], b["err"]]
     set_value_scale(ax, np.concatenate(errors), time_history=True)
     ax.axvline(settle_s, color="grey", ls=":", lw=1)
-    _finish(ax, "t (s)", "|p_ref - p_L| (m)", title)
+    _finish(ax, "t (s)", "|p_ref - p_L| (m)", "")
     legend_outside(ax)
+    fig.suptitle(title, fontsize=TITLE_PT)  # over the legend too: the axes alone are too narrow for it
     _save(fig, path)
 
 
