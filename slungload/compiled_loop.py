@@ -53,7 +53,7 @@ from slungload.plant.simulator import Plant
 from slungload.reference import Reference
 from slungload.trace import TRACE_COLUMNS
 
-__all__ = ["LoopBatch", "applies", "draw_inputs", "fly"]
+__all__ = ["LoopBatch", "applies", "draw_inputs", "fly", "fly_chunked"]
 
 _TRUTH = 11          # quad position (3), quad velocity (3), load position (3), swing (2)
 _ESTIMATE = 16       # quad position, quad velocity, load position, load velocity (3 each), swing, swing rate (2 each)
@@ -134,7 +134,7 @@ def _compiled_loop_step_function(n_inner: int, with_lag: bool) -> ca.Function:
     return compiled if compiled is not None else function
 
 
-def draw_inputs(plant: Plant, n: int) -> np.ndarray:
+def draw_inputs(plant: Plant, n: int, first_step: int = 0) -> np.ndarray:
     """The random inputs of `n` control steps, drawn as the per-step loop draws them.
 
     Call right after `Plant.reset`. Row ``k`` holds what step ``k`` draws: the noise of
@@ -150,6 +150,10 @@ def draw_inputs(plant: Plant, n: int) -> np.ndarray:
         A plant with the stock `Sensors` and `WindModel`, just reset.
     n : int
         Control steps.
+    first_step : int
+        The first of them (a flight drawn in chunks, `fly_chunked`: the Generators fill
+        rows in order, so chunks drawn in turn hold the numbers one draw of them all
+        would); it sets the observation times.
 
     Returns
     -------
@@ -177,7 +181,7 @@ def draw_inputs(plant: Plant, n: int) -> np.ndarray:
             column += size
     if wind.params.gust_std_mps > 0:
         rows[:, _TRUTH + 4:_TRUTH + 7] = wind.rng.standard_normal((n, 3))
-    rows[:, _TRUTH + 7] = np.arange(1, n + 1) * plant.control_dt_s
+    rows[:, _TRUTH + 7] = np.arange(first_step + 1, first_step + n + 1) * plant.control_dt_s
     return rows
 
 
@@ -212,6 +216,75 @@ def fly(plant: Plant, estimator: Estimator, controller: Controller, reference: R
     trace = _trace(_reference_positions(reference, flown.steps, plant.control_dt_s), flown.carries, flown.screens,
                    flown.commands, flown.steps, plant.control_dt_s, plant.stepper.state_size)
     return trace, flown.swing_cov[:flown.steps], flown.step_ns[:flown.steps]
+
+
+Emit = Callable[[np.ndarray, np.ndarray, np.ndarray], None]
+"""Takes a chunk of a flight: its trace rows, swing covariances and controller times (as `fly` returns them)."""
+
+
+def fly_chunked(plant: Plant, estimator: Estimator, controller: Controller, reference: Reference,
+                n: int, plant_rng: np.random.Generator, controller_rng: np.random.Generator,
+                estimator_rng: np.random.Generator, chunk_steps: int, emit: Emit) -> int:
+    """`fly`, `chunk_steps` control steps at a time, each chunk handed to `emit` as it is
+    flown: memory is that of one chunk, however long the flight.
+
+    The chunks hold the rows `fly` returns, bit for bit (the random inputs are drawn a
+    chunk at a time from the same Generators, `draw_inputs`; the delayed readings of the
+    sensor latency carry over from one chunk to the next), and the parts are left as
+    `fly` leaves them.
+
+    Parameters
+    ----------
+    plant, estimator, controller, reference
+        The parts, for which `applies` holds.
+    n : int
+        Control steps, >= 1.
+    plant_rng, controller_rng, estimator_rng : numpy.random.Generator
+        The streams of `slungload.closed_loop.episode_seeds`.
+    chunk_steps : int
+        Control steps per chunk, >= 1.
+    emit : callable
+        ``emit(rows, swing_cov, step_ns)`` per chunk: the trace rows (steps,
+        len(`TRACE_COLUMNS`)), the swing covariances (steps, 2, 2; NaN) and each
+        ``Controller.act``'s wall time (steps,) ns.
+
+    Returns
+    -------
+    int
+        Control steps flown (fewer than `n` when the plant diverged).
+    """
+    assert isinstance(estimator, PassThroughEstimator), "fly_chunked needs parts for which applies() holds"
+    first = _reset(plant, estimator, controller, plant_rng, controller_rng, estimator_rng)
+    loop = _bind_loop_step(plant, first)
+    latency, dt, n_x = plant.sensors.noise.latency_steps, plant.control_dt_s, plant.stepper.state_size
+    # Screens rows of the `latency` steps before a chunk and of its start (row 0 repeated before the flight).
+    history = np.zeros((latency + 1, _SCREENS + _TRUTH))
+    history[:, _SCREENS:] = np.concatenate(plant.true_readings())
+    slack_steps, done = 0, 0
+    last_valid = [0, 0, 0, 0]  # each channel's last observation not dropped that the estimator saw
+    deferred: tuple[int, list[bool]] | None = None  # the last step's observation: seen once a later step flies
+    flown: _Flown | None = None
+    while done < n and not plant.diverged:
+        inputs = draw_inputs(plant, min(chunk_steps, n - done), done)
+        flown = _run_steps(plant, controller, reference, loop, inputs, len(inputs), done, history)
+        steps, screens = flown.steps, flown.screens
+        slack_steps += round(float(np.sum(screens[latency + 1:latency + steps + 1, 4])))
+        if deferred is not None:
+            last_valid = [deferred[0] if valid else j for j, valid in zip(last_valid, deferred[1], strict=True)]
+        kept = inputs[:steps, _TRUTH:_TRUTH + 4] == 0.0  # row i: observation done + i + 1 not dropped
+        for c in range(4):
+            valid = np.flatnonzero(kept[:steps - 1, c])
+            if valid.size:
+                last_valid[c] = done + int(valid[-1]) + 1
+        deferred = (done + steps, kept[steps - 1].tolist())
+        emit(_trace(_reference_positions(reference, steps, dt, done), flown.carries, screens[latency:], flown.commands,
+                    steps, dt, n_x, done), flown.swing_cov[:steps], flown.step_ns[:steps])
+        history = screens[steps:steps + latency + 1].copy()
+        done += steps
+    assert flown is not None, "fly_chunked needs n >= 1"
+    _leave(plant, estimator, flown.carries[flown.steps], flown.carries[flown.steps - 1], loop.tension, done,
+           slack_steps, list(history), [float(j) * dt for j in last_valid])
+    return done
 
 
 @dataclass(frozen=True)
@@ -269,15 +342,22 @@ def _bind_loop_step(plant: Plant, first: Estimate) -> _LoopStep:
 
 
 def _run_steps(plant: Plant, controller: Controller, reference: Reference, loop: _LoopStep,
-               inputs: np.ndarray, n: int) -> _Flown:
+               inputs: np.ndarray, n: int, first_step: int = 0, history: np.ndarray | None = None) -> _Flown:
+    """Fly steps ``first_step ..`` (at most `n`); `history`: the screens rows of the steps
+    before (`fly_chunked`: sensor latency + 1 rows, the last the chunk's start), which
+    `_Flown.screens` then begins with; None: a flight's start."""
     n_x = plant.stepper.state_size
     latency = plant.sensors.noise.latency_steps
     dt = plant.control_dt_s
     carry, step, screens_truth = loop.carry, loop.step, loop.screens_truth
     carries = np.zeros((n + 1, carry.size))
     carries[0] = carry
-    screens = np.zeros((n + 1, _SCREENS + _TRUTH))
-    screens[0, _SCREENS:] = np.concatenate(plant.true_readings())
+    prefix = 0 if history is None else len(history) - 1
+    screens = np.zeros((prefix + n + 1, _SCREENS + _TRUTH))
+    if history is None:
+        screens[0, _SCREENS:] = np.concatenate(plant.true_readings())
+    else:
+        screens[:prefix + 1] = history
     commands = np.zeros((n, 3))
     swing_cov = np.full((n, 2, 2), np.nan)
     step_ns = np.zeros(n, dtype=np.int64)
@@ -287,7 +367,7 @@ def _run_steps(plant: Plant, controller: Controller, reference: Reference, loop:
     steps = 0
     pending = plant.pending_events
     for k in range(n):
-        t = k * dt
+        t = (first_step + k) * dt
         row = carries[k]
         estimate = Estimate(t, row[e:e + 3], row[e + 3:e + 6], row[e + 6:e + 9], row[e + 9:e + 12],
                             row[e + 12:e + 14], row[e + 14:e + 16], swing_cov[k])
@@ -295,18 +375,18 @@ def _run_steps(plant: Plant, controller: Controller, reference: Reference, loop:
         loop.accel[:] = commands[k]
         steps = k + 1
         if pending and pending[0].t_s <= t + 1e-9:
-            _apply_plant_events(plant, loop.carry, loop.const, k)
+            _apply_plant_events(plant, loop.carry, loop.const, first_step + k)
             pending = plant.pending_events
         step[:_TRUTH + 8] = inputs[k]
         if latency:
-            step[_TRUTH + 8:] = screens[max(0, k + 1 - latency), _SCREENS:]
+            step[_TRUTH + 8:] = screens[max(0, prefix + k + 1 - latency), _SCREENS:]
         loop.evaluate()
         carries[k + 1] = loop.carry_next
-        screens[k + 1] = screens_truth
+        screens[prefix + k + 1] = screens_truth
         carry[:] = loop.carry_next
         total, swing_abs, box, q_z, _ = screens_truth[:_SCREENS].tolist()
         if not math.isfinite(total) or swing_abs > swing_screen_rad or box > box_screen_m or q_z >= 0.0:
-            plant.set_state(carry[:n_x], k + 1)
+            plant.set_state(carry[:n_x], first_step + k + 1)
             plant.check_divergence()
             if plant.diverged:
                 break
@@ -338,38 +418,43 @@ def _leave_as_per_step_loop(plant: Plant, estimator: PassThroughEstimator, last:
     """`last`: the carry after `steps` steps (>= 1); `seen_carry`: the carry holding the estimate
     of observation `seen`, the last the estimator saw (`steps - 1` after `simulate`: the
     loop ends on a step; `steps` for a caller that estimated after the last step)."""
-    n_x = plant.stepper.state_size
-    wind = plant.wind_model
-    wind.set_state(last[n_x + _ESTIMATE + 2:])
-    plant.set_flown_state(last[:n_x], steps, tension, round(float(np.sum(screens[1:steps + 1, 4]))),
-                          wind.wind_mps)
-    history = []
-    for j in range(steps - latency, steps + 1):
-        truth = screens[max(0, j), _SCREENS:]
-        history.append(tuple(truth[offset:offset + size].copy() for offset, size in _CHANNELS))
-    plant.sensors.set_history(history)
     # A channel's reading time is that of its last observation not dropped (the first one
     # never is); observation j >= 1 is made at the end of step j - 1.
-    est = seen_carry[n_x:n_x + _ESTIMATE]
     valid = np.ones((seen + 1, 4), dtype=bool)
     valid[1:] = inputs[:seen, _TRUTH:_TRUTH + 4] == 0.0
     t_valid = [float(np.flatnonzero(valid[:, c])[-1]) * plant.control_dt_s for c in range(4)]
+    _leave(plant, estimator, last, seen_carry, tension, steps, round(float(np.sum(screens[1:steps + 1, 4]))),
+           [screens[max(0, j)] for j in range(steps - latency, steps + 1)], t_valid)
+
+
+def _leave(plant: Plant, estimator: PassThroughEstimator, last: np.ndarray, seen_carry: np.ndarray,
+           tension: np.ndarray, steps: int, slack_steps: int, history: list[np.ndarray], t_valid: list[float]) -> None:
+    """`_leave_as_per_step_loop` given the count of slack inner steps, the screens rows of
+    the sensor history (steps ``steps - latency .. steps``) and each channel's reading time (s)."""
+    n_x = plant.stepper.state_size
+    wind = plant.wind_model
+    wind.set_state(last[n_x + _ESTIMATE + 2:])
+    plant.set_flown_state(last[:n_x], steps, tension, slack_steps, wind.wind_mps)
+    plant.sensors.set_history([tuple(row[_SCREENS + offset:_SCREENS + offset + size].copy()
+                                     for offset, size in _CHANNELS) for row in history])
+    est = seen_carry[n_x:n_x + _ESTIMATE]
     held = [est[0:3], est[3:6], est[6:9], est[12:14]]
     estimator.set_state(np.concatenate(
         [np.concatenate([[1.0], value, [t]]) for value, t in zip(held, t_valid, strict=True)]
         + [est[9:12], est[14:16]]))
 
 
-def _reference_positions(reference: Reference, steps: int, dt: float) -> np.ndarray:
+def _reference_positions(reference: Reference, steps: int, dt: float, first_step: int = 0) -> np.ndarray:
     """The load reference's position at each step's start (steps, 3) m."""
-    return np.array([reference.sample(t).pos for t in (np.arange(steps) * dt).tolist()]).reshape(steps, 3)
+    times = np.arange(first_step, first_step + steps) * dt
+    return np.array([reference.sample(t).pos for t in times.tolist()]).reshape(steps, 3)
 
 
 def _trace(ref: np.ndarray, carries: np.ndarray, screens: np.ndarray, commands: np.ndarray, steps: int,
-           dt: float, n_x: int) -> np.ndarray:
-    """The trace rows (`TRACE_COLUMNS`) of `steps` flown steps, `ref` the reference positions."""
+           dt: float, n_x: int, first_step: int = 0) -> np.ndarray:
+    """The trace rows (`TRACE_COLUMNS`) of `steps` flown steps from `first_step`, `ref` the reference positions."""
     data = np.empty((steps, len(TRACE_COLUMNS)))
-    data[:, 0] = np.arange(steps) * dt
+    data[:, 0] = np.arange(first_step, first_step + steps) * dt
     state = carries[:steps]
     truth = screens[:steps, _SCREENS:]
     data[:, 1:4] = ref

@@ -12,7 +12,8 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["METRIC_KEYS", "axis_errors", "episode_metrics", "failure", "swing_violation", "vehicle_path_gap_m"]
+__all__ = ["METRIC_KEYS", "StreamedMetrics", "axis_errors", "episode_metrics", "failure", "swing_violation",
+           "vehicle_path_gap_m"]
 
 METRIC_KEYS = (
     "rms_error_m", "max_error_m", "max_error_after_settle_m", "rms_error_after_settle_m",
@@ -175,3 +176,110 @@ def swing_violation(trace: Mapping[str, np.ndarray], bound_deg: float, dt_s: flo
     if not excess.size:
         return 0.0, 0.0
     return float(max(0.0, np.max(excess))), float(np.count_nonzero(excess > 0.0) * dt_s)
+
+
+class StreamedMetrics:
+    """`episode_metrics` of a trace seen a chunk at a time, in memory that does not grow with it.
+
+    Each sum, maximum and count is kept over the chunks `add` is given: the errors, swing
+    and effort metrics equal `episode_metrics` of the whole trace up to the rounding of
+    the sums (a few ulps; tests/test_trace_stream.py checks 1e-12 on a 60 s flight). The
+    controller's step times (wall time, not reproducible anyway) go into a histogram of
+    bins 1 % wide from 0.01 us to 1e9 us: their median and 95th percentile are the
+    geometric centres of the bins they fall in (within 0.5 %), their maximum exact.
+
+    Parameters
+    ----------
+    settle_s : float
+        Start of the "after settle" window, s.
+    """
+
+    _BIN_RATIO = 1.01
+    _LOWEST_US = 0.01
+    _BINS = 2546  # 0.01 us * 1.01**2546 > 1e9 us
+
+    def __init__(self, settle_s: float) -> None:
+        self.settle_s = settle_s
+        self.steps = 0
+        self._after = 0
+        self._sums = np.zeros(6)  # err^2, err^2 after, xy^2 after, z^2 after, swing^2, |cmd|^2
+        self._max = [-np.inf, -np.inf, -np.inf]  # err, err after, swing (deg)
+        self._step_us_counts = np.zeros(self._BINS + 1, dtype=np.int64)
+        self._step_us_max = -np.inf
+
+    def add(self, trace: Mapping[str, np.ndarray], step_us: np.ndarray) -> None:
+        """Take the next chunk of the trace.
+
+        Parameters
+        ----------
+        trace : mapping of str to numpy.ndarray
+            The chunk's columns (`slungload.trace.TRACE_COLUMNS`), one entry per control step.
+        step_us : numpy.ndarray
+            Wall time of each of its ``Controller.act`` calls, us.
+        """
+        err = np.asarray(trace["err"])
+        if not err.size:
+            return
+        after = np.asarray(trace["t"]) >= self.settle_s - 1e-9
+        swing_deg = np.degrees(np.hypot(trace["swing_x"], trace["swing_y"]))
+        xy = np.hypot(trace["ref_x"][after] - trace["load_x"][after], trace["ref_y"][after] - trace["load_y"][after])
+        z = trace["ref_z"][after] - trace["load_z"][after]
+        cmd = np.stack([trace["cmd_x"], trace["cmd_y"], trace["cmd_z"]], axis=1)
+        err_after = err[after]
+        self._sums += [np.sum(err * err), np.sum(err_after * err_after), np.sum(xy * xy), np.sum(z * z),
+                       np.sum(swing_deg * swing_deg), np.sum(np.sum(cmd * cmd, axis=1))]
+        self._max = [max(self._max[0], float(np.max(err))),
+                     max(self._max[1], float(np.max(err_after))) if err_after.size else self._max[1],
+                     max(self._max[2], float(np.max(swing_deg)))]
+        self.steps += err.size
+        self._after += int(np.count_nonzero(after))
+        if step_us.size:
+            ratio = np.log(np.maximum(step_us, self._LOWEST_US) / self._LOWEST_US) / np.log(self._BIN_RATIO)
+            self._step_us_counts += np.bincount(np.minimum(ratio.astype(np.int64), self._BINS),
+                                                minlength=self._BINS + 1)
+            self._step_us_max = max(self._step_us_max, float(np.max(step_us)))
+
+    def _step_us_quantile(self, q: float) -> float:
+        cumulative = np.cumsum(self._step_us_counts)
+        index = int(np.searchsorted(cumulative, q * (cumulative[-1] - 1) + 1))
+        return self._LOWEST_US * self._BIN_RATIO ** (index + 0.5)
+
+    def metrics(self, *, slack_fraction: float, diverged: bool, controller: str, seed: int) -> dict[str, Any]:
+        """What `episode_metrics` gives for the chunks added.
+
+        Parameters
+        ----------
+        slack_fraction, diverged, controller, seed
+            As for `episode_metrics`.
+
+        Returns
+        -------
+        dict
+            The keys of `episode_metrics`, None where it has no samples.
+        """
+        n, after = self.steps, self._after
+        sums = self._sums.tolist()
+        timed = bool(self._step_us_counts.sum())
+
+        def rms(total: float, count: int) -> float | None:
+            return float(np.sqrt(total / count)) if count else None
+
+        return {
+            "rms_error_m": rms(sums[0], n),
+            "max_error_m": self._max[0] if n else None,
+            "max_error_after_settle_m": self._max[1] if after else None,
+            "rms_error_after_settle_m": rms(sums[1], after),
+            "rms_xy_error_after_settle_m": rms(sums[2], after),
+            "rms_z_error_after_settle_m": rms(sums[3], after),
+            "rms_swing_deg": rms(sums[4], n),
+            "max_swing_deg": self._max[2] if n else None,
+            "control_effort": sums[5] / n if n else None,
+            "slack_fraction": float(slack_fraction),
+            "diverged": bool(diverged),
+            "controller": controller,
+            "seed": int(seed),
+            "steps": int(n),
+            "controller_step_us_median": self._step_us_quantile(0.5) if timed else None,
+            "controller_step_us_p95": self._step_us_quantile(0.95) if timed else None,
+            "controller_step_us_max": self._step_us_max if timed else None,
+        }

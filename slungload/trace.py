@@ -5,7 +5,8 @@ does not import the closed loop."""
 
 from __future__ import annotations
 
-__all__ = ["IDENTIFICATION_COLUMNS", "TRACE_COLUMNS", "trace_columns"]
+__all__ = ["IDENTIFICATION_COLUMNS", "MAX_TRACE_BYTES", "TRACE_COLUMNS", "check_in_memory", "in_memory_trace_bytes",
+           "trace_columns"]
 
 TRACE_COLUMNS = (
     "t", "ref_x", "ref_y", "ref_z", "load_x", "load_y", "load_z", "quad_x", "quad_y", "quad_z",
@@ -34,3 +35,54 @@ def trace_columns(identifies: bool) -> tuple[str, ...]:
         estimator that identifies nothing keeps the columns it always had.
     """
     return TRACE_COLUMNS + (IDENTIFICATION_COLUMNS if identifies else ())
+
+
+MAX_TRACE_BYTES = 2**28
+"""The largest trace (256 MiB) a flight keeps in memory (`in_memory_trace_bytes`): 1.5
+million control steps of `TRACE_COLUMNS`, 8.5 h at the default 50 Hz. A longer flight streams
+its trace to disk (``trace_sink`` of `slungload.closed_loop.simulate`,
+`slungload.trace_stream.TraceWriter`; ``slungload run --stream``)."""
+
+
+def in_memory_trace_bytes(steps: int, columns: int) -> int:
+    """The bytes of a trace held in memory: the columns and the (2, 2) swing covariance per step.
+
+    Parameters
+    ----------
+    steps : int
+        Control steps.
+    columns : int
+        Columns of the trace (`trace_columns`).
+
+    Returns
+    -------
+    int
+        ``8 steps (columns + 4)``: float64 (the flight's working arrays come on top, a few
+        times as much).
+    """
+    return 8 * steps * (columns + 4)
+
+
+def check_in_memory(steps: int, columns: int, duration_s: float) -> None:
+    """Refuse a flight whose in-memory trace would exceed `MAX_TRACE_BYTES`.
+
+    Parameters
+    ----------
+    steps : int
+        Control steps of the flight.
+    columns : int
+        Columns of its trace.
+    duration_s : float
+        Its flight time (s), for the message.
+
+    Raises
+    ------
+    ValueError
+        One line naming the size and how to stream the trace instead.
+    """
+    size = in_memory_trace_bytes(steps, columns)
+    if size > MAX_TRACE_BYTES:
+        raise ValueError(f"duration_s = {duration_s:g} s is {steps:,} control steps: its trace would take "
+                         f"{size / 2**30:.3g} GiB in memory, over the {MAX_TRACE_BYTES // 2**20} MiB limit; stream "
+                         "it to disk instead (slungload run --stream, or simulate(..., "
+                         "trace_sink=slungload.trace_stream.TraceWriter(path)))")

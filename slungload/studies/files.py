@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import io
 import os
 from collections.abc import Mapping
 from pathlib import Path
@@ -10,6 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from slungload.trace import IDENTIFICATION_COLUMNS, trace_columns
+from slungload.trace_stream import format_rows
 
 __all__ = ["atomic_write", "read_trace", "trace_text", "write_trace"]
 
@@ -49,9 +51,8 @@ def trace_text(trace: Mapping[str, np.ndarray], significant_digits: int = 9) -> 
         The header (`slungload.trace.trace_columns`), then one row per control step.
     """
     columns = trace_columns(IDENTIFICATION_COLUMNS[0] in trace)
-    row = ",".join([f"%.{significant_digits}g"] * len(columns)) + "\n"
     data = np.column_stack([trace[c] for c in columns]) if len(trace["t"]) else np.empty((0, len(columns)))
-    return ",".join(columns) + "\n" + "".join(row % tuple(values) for values in data.tolist())
+    return ",".join(columns) + "\n" + format_rows(data, significant_digits)
 
 
 def write_trace(trace: Mapping[str, np.ndarray], path: Path) -> None:
@@ -70,6 +71,9 @@ def write_trace(trace: Mapping[str, np.ndarray], path: Path) -> None:
 def read_trace(path: str | Path) -> dict[str, np.ndarray]:
     """Read a ``trace.csv`` back into column arrays.
 
+    Also reads the ``.trace.csv.partial`` of a flight still streaming its trace
+    (`slungload.trace_stream.TraceWriter`): a last line not yet ended is left out.
+
     Parameters
     ----------
     path : str or pathlib.Path
@@ -80,6 +84,9 @@ def read_trace(path: str | Path) -> dict[str, np.ndarray]:
     dict of str to numpy.ndarray
         One array per header column (SI, angles in rad).
     """
-    data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
-    header = Path(path).read_text().split("\n", 1)[0].split(",")
-    return {name: data[:, i] for i, name in enumerate(header)}
+    text = Path(path).read_text()
+    header, _, body = text.partition("\n")
+    columns = header.split(",")
+    body = body[: body.rfind("\n") + 1]
+    data = np.loadtxt(io.StringIO(body), delimiter=",", ndmin=2) if body else np.empty((0, len(columns)))
+    return {name: data[:, i] for i, name in enumerate(columns)}
