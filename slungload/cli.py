@@ -19,7 +19,10 @@ __all__ = ["DEMO_SEEDS", "PARSER_BUILDERS", "Subcommands", "build_parser", "main
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
     from slungload.studies import load_scenario, run_episode, write_episode
+    from slungload.trace_stream import TraceWriter
 
     overrides = {}
     if args.controller is not None:
@@ -28,8 +31,21 @@ def _cmd_run(args: argparse.Namespace) -> int:
         overrides["seed"] = args.seed
     scenario = load_scenario(args.scenario, overrides)
     controller, estimator = scenario.build_controller(), scenario.build_estimator()
-    result = run_episode(scenario, controller=controller, estimator=estimator)
-    out = write_episode(result, args.out)
+    sink = None
+    if args.stream:
+        args.out.mkdir(parents=True, exist_ok=True)
+        sink = TraceWriter(args.out / "trace.csv")
+    # Simulated time flown, on a terminal only (a test's captured stderr is not one).
+    shown = sys.stderr.isatty() and not args.no_progress
+    with tqdm(total=scenario.steps * scenario.control_dt_s, unit="s", file=sys.stderr, disable=not shown,
+              dynamic_ncols=True, bar_format="{l_bar}{bar}| {n:.0f}/{total:.0f} s flown [{elapsed}<{remaining}]",
+              desc=scenario.name) as bar:
+        def flown(steps: int, _total: int) -> None:
+            bar.update(steps * scenario.control_dt_s - bar.n)
+
+        result = run_episode(scenario, controller=controller, estimator=estimator, trace_sink=sink,
+                             progress=flown if shown else None)
+    out = write_episode(result, args.out, streamed=sink is not None)
     m = result.metrics
     status = "DIVERGED" if m["diverged"] else "ok"
     settle_error = m["max_error_after_settle_m"]
@@ -86,6 +102,10 @@ def _add_run(sub: Subcommands) -> None:
                    help="replace the scenario's controller (pd, pid, lspi, lqr, lqi, mpc, geometric) with that kind "
                         "on its default options")
     p.add_argument("--seed", type=int, help="replace the scenario's seed")
+    p.add_argument("--stream", action="store_true",
+                   help="write trace.csv as the flight runs, in bounded memory (for flights too long to hold in "
+                        "memory; no figures)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar (it is off anyway without a TTY)")
     p.set_defaults(func=_cmd_run)
 
 

@@ -28,7 +28,7 @@ def write_metrics(metrics: Mapping[str, Any], path: Path) -> None:
     atomic_write(path, json.dumps(dict(metrics), indent=2, sort_keys=True) + "\n")
 
 
-def write_episode(result: EpisodeResult, out_dir: str | Path, *, figures: bool = True) -> Path:
+def write_episode(result: EpisodeResult, out_dir: str | Path, *, figures: bool = True, streamed: bool = False) -> Path:
     """Write the episode folder for `result` (docs/conventions.md "Episode output folder").
 
     Parameters
@@ -39,6 +39,10 @@ def write_episode(result: EpisodeResult, out_dir: str | Path, *, figures: bool =
         The folder (created if needed).
     figures : bool
         Draw the figures (PNG) too.
+    streamed : bool
+        The episode streamed its trace to ``trace.csv`` in the folder as it flew
+        (`slungload.trace_stream.TraceWriter`): the other files are written, no figures
+        (they would need the whole trace in memory).
 
     Returns
     -------
@@ -47,9 +51,10 @@ def write_episode(result: EpisodeResult, out_dir: str | Path, *, figures: bool =
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    write_trace(result.trace, out / "trace.csv")
+    if not streamed:
+        write_trace(result.trace, out / "trace.csv")
     result.scenario.write(out / "scenario.toml")
-    if figures:
+    if figures and not streamed:
         fig_dir = out / "figures"
         fig_dir.mkdir(exist_ok=True)
         label = f"{result.scenario.name}: {result.metrics['controller']}, seed {result.metrics['seed']}"

@@ -9,12 +9,13 @@ from typing import Any
 
 import numpy as np
 
-from slungload.closed_loop import TRACE_COLUMNS, Observer, episode_seeds, simulate
+from slungload.closed_loop import TRACE_COLUMNS, Observer, Progress, episode_seeds, simulate
 from slungload.controllers import Controller
 from slungload.estimation import Estimator
 from slungload.estimation.evaluation import ShadowRecorder, ShadowRun
 from slungload.plant import Plant
 from slungload.studies.scenario import Scenario
+from slungload.trace_stream import TraceSink
 
 __all__ = ["TRACE_COLUMNS", "EpisodeResult", "episode_seeds", "run_episode", "shadow_episode"]
 
@@ -32,7 +33,8 @@ class EpisodeResult:
     scenario : Scenario
         The scenario flown.
     trace : dict of str to numpy.ndarray
-        Each of `TRACE_COLUMNS`, one entry per control step (SI, angles in rad).
+        Each of `TRACE_COLUMNS`, one entry per control step (SI, angles in rad); empty
+        arrays when the episode streamed its trace to a sink.
     swing_cov : numpy.ndarray
         (steps, 2, 2) swing covariance of the estimate, rad^2.
     metrics : dict
@@ -59,6 +61,8 @@ def run_episode(
     plant: Plant | None = None,
     seed: int | None = None,
     observers: Sequence[Observer] = (),
+    trace_sink: TraceSink | None = None,
+    progress: Progress | None = None,
 ) -> EpisodeResult:
     """Run `scenario` to its end, or until the plant diverges (then ``diverged = true``).
 
@@ -77,6 +81,10 @@ def run_episode(
         Overrides ``scenario.seed``.
     observers : sequence of Observer
         Called at every control step (`slungload.closed_loop.simulate`).
+    trace_sink : TraceSink, optional
+        Stream the trace to this sink as the episode flies (`slungload.closed_loop.simulate`).
+    progress : Progress, optional
+        Called with the steps flown and the episode's steps as it flies.
 
     Returns
     -------
@@ -88,7 +96,7 @@ def run_episode(
     controller = controller or scenario.build_controller()
     estimator = estimator or scenario.build_estimator()
     flown = simulate(plant, estimator, controller, scenario.reference(), duration_s=scenario.duration_s, seed=seed,
-                     settle_s=scenario.settle_s, observers=observers)
+                     settle_s=scenario.settle_s, observers=observers, trace_sink=trace_sink, progress=progress)
     return EpisodeResult(scenario, flown.trace, flown.swing_cov, flown.metrics, controller, estimator)
 
 
