@@ -201,7 +201,7 @@ class Registry(Generic[PartT, ContextT]):
         kind : str
             The kind to check.
         """
-        if kind not in self._factories and kind not in self._aliases:
+        if not isinstance(kind, str) or (kind not in self._factories and kind not in self._aliases):
             aliases = f"; aliases: {', '.join(sorted(self._aliases))}" if self._aliases else ""
             raise ConfigError(f"[{self.table}] unknown kind {kind!r} (known: {', '.join(self.kinds())}{aliases})")
 

@@ -79,6 +79,14 @@ MALFORMED = [
     ("unknown wind key", {"wind": {"speed": 1.0}}, "[wind] unknown key 'speed' (known: gust_std_mps,"),
     ("short wind vector", {"wind": {"mean_mps": [1.0, 2.0]}},
      "[wind] mean_mps must be a list of 3 numbers, got [1.0, 2.0]"),
+    # Found by the property-based tests (tests/test_fuzz.py): each crashed with a TypeError or
+    # in CasADi before it was refused.
+    ("preset not a string", {"model": {"preset": ["hummingbird"]}}, "[model] preset: unknown preset ['hummingbird']"),
+    ("kind not a string", {"trajectory": {"kind": ["hover"]}}, "[trajectory] unknown kind ['hover'] (known: circle,"),
+    ("inner steps beyond count", {"inner_dt_s": 1e-300},
+     "control_dt_s (0.02) is 2e+298 inner steps of inner_dt_s (1e-300), more than 10000"),
+    ("inner steps overflow", {"control_dt_s": 1e300, "inner_dt_s": 1e-300, "duration_s": 1e301},
+     "control_dt_s (1e+300) is inf inner steps of inner_dt_s (1e-300), more than 10000"),
 ]
 
 

@@ -30,6 +30,7 @@ from slungload.plant.sensors import Observation, SensorNoise, Sensors
 
 __all__ = [
     "DivergenceLimits",
+    "MAX_INNER_STEPS",
     "command_delay_steps",
     "inner_steps_per_control_step",
     "Plant",
@@ -53,6 +54,11 @@ class DivergenceLimits(Checked):
     box_half_width_m: Annotated[float, positive()] = 100.0
 
 
+MAX_INNER_STEPS = 10_000
+"""The most inner RK4 steps a control step takes (the default 0.02 s / 0.002 s takes 10):
+a control step of more is refused, as a mistyped ``inner_dt_s`` rather than a plant to fly."""
+
+
 def inner_steps_per_control_step(control_dt_s: float, inner_dt_s: float) -> int:
     """Inner steps in a control step.
 
@@ -66,12 +72,16 @@ def inner_steps_per_control_step(control_dt_s: float, inner_dt_s: float) -> int:
     Returns
     -------
     int
-        ``control_dt_s / inner_dt_s``; `ValueError` when it is not a whole number.
+        ``control_dt_s / inner_dt_s``; `ValueError` when it is not a whole number or is
+        more than `MAX_INNER_STEPS`.
     """
     for name, value in (("control_dt_s", control_dt_s), ("inner_dt_s", inner_dt_s)):
         if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
             raise ValueError(f"{name} must be a positive number, got {value!r}")
     ratio = control_dt_s / inner_dt_s
+    if not ratio <= MAX_INNER_STEPS + 0.5:
+        raise ValueError(f"control_dt_s ({control_dt_s}) is {ratio:.3g} inner steps of inner_dt_s ({inner_dt_s}), "
+                         f"more than {MAX_INNER_STEPS}")
     n = round(ratio)
     if n < 1 or abs(ratio - n) > 1e-9 * max(1.0, ratio):
         raise ValueError(f"control_dt_s ({control_dt_s}) must be a whole multiple of inner_dt_s ({inner_dt_s})")

@@ -427,7 +427,7 @@ def _table(data: Mapping[str, Any], name: str) -> dict[str, Any]:
 
 def _params(table_name: str, table: dict[str, Any]) -> tuple[PlantParams, str]:
     preset = table.pop("preset", "hummingbird")
-    if preset not in PRESETS:
+    if not isinstance(preset, str) or preset not in PRESETS:
         raise ConfigError(f"[{table_name}] preset: unknown preset {preset!r} (known: {', '.join(sorted(PRESETS))})")
     known = set(field_names())
     for key in table:
