@@ -11,6 +11,7 @@ durably through `ResultsStore` and skips runs already recorded.
 from __future__ import annotations
 
 import concurrent.futures as cf
+import dataclasses
 import json
 import re
 import signal
@@ -40,8 +41,10 @@ from slungload.studies.results_store import (
 from slungload.studies.runner import EpisodeResult, run_episode
 from slungload.studies.scenario import scenario_from_dict
 from slungload.studies.study import RunSpec, Study, format_value
+from slungload.trace import TRACE_COLUMNS
+from slungload.trace_stream import TraceSink, TraceWriter
 
-__all__ = ["RunOutcome", "StudyProgress", "add_study_metrics", "execute_run", "freeze", "run_study"]
+__all__ = ["RunOutcome", "StudyProgress", "SwingWatch", "add_study_metrics", "execute_run", "freeze", "run_study"]
 
 @dataclass
 class RunOutcome:
@@ -119,7 +122,8 @@ def _base_row(spec: RunSpec) -> dict[str, Any]:
     return row
 
 
-def add_study_metrics(result: EpisodeResult, swing_bound_deg: float) -> None:
+def add_study_metrics(result: EpisodeResult, swing_bound_deg: float,
+                      violation: tuple[float, float] | None = None) -> None:
     """Add a study run's safety metrics to `result.metrics`.
 
     So ``metrics.json`` and the ``runs.csv`` row both hold them: ``failure`` (0 or 1:
@@ -133,12 +137,58 @@ def add_study_metrics(result: EpisodeResult, swing_bound_deg: float) -> None:
         The run's episode; its metrics are changed in place.
     swing_bound_deg : float
         The study's swing bound, deg.
+    violation : tuple of (float, float), optional
+        The excess and the time above the bound of an episode that streamed its trace
+        (`SwingWatch`); None: from `result.trace`.
     """
     m = result.metrics
     m["failure"] = int(failure(m["diverged"], m["slack_fraction"]))
     m["swing_bound_deg"] = float(swing_bound_deg)
-    m["swing_excess_max_deg"], m["swing_over_bound_s"] = swing_violation(result.trace, swing_bound_deg,
-                                                                          result.scenario.control_dt_s)
+    if violation is None:
+        violation = swing_violation(result.trace, swing_bound_deg, result.scenario.control_dt_s)
+    m["swing_excess_max_deg"], m["swing_over_bound_s"] = violation
+
+
+class SwingWatch:
+    """A `TraceSink` that passes the trace on to another and measures the swing above a bound
+    as it goes (`slungload.metrics.swing_violation` of the whole trace, chunk by chunk).
+
+    Parameters
+    ----------
+    sink : TraceSink
+        Where the trace goes.
+    bound_deg : float
+        The swing bound, deg.
+    dt_s : float
+        The control period, s.
+    """
+
+    _SWING = (TRACE_COLUMNS.index("swing_x"), TRACE_COLUMNS.index("swing_y"))
+
+    def __init__(self, sink: TraceSink, bound_deg: float, dt_s: float) -> None:
+        self.sink, self.bound_deg, self.dt_s = sink, bound_deg, dt_s
+        self._excess, self._over = 0.0, 0.0
+
+    def open(self, columns: tuple[str, ...]) -> None:
+        """Open the sink."""
+        self.sink.open(columns)
+
+    def write(self, rows: np.ndarray) -> None:
+        """Pass a chunk on and measure its swing."""
+        self.sink.write(rows)
+        excess, over = swing_violation({"swing_x": rows[:, self._SWING[0]], "swing_y": rows[:, self._SWING[1]]},
+                                       self.bound_deg, self.dt_s)
+        self._excess = max(self._excess, excess)
+        self._over += over
+
+    def close(self) -> None:
+        """Close the sink."""
+        self.sink.close()
+
+    @property
+    def violation(self) -> tuple[float, float]:
+        """The largest excess over the bound (deg) and the time above it (s) so far."""
+        return self._excess, self._over
 
 
 def _metrics_row(result: EpisodeResult) -> dict[str, Any]:
@@ -164,11 +214,24 @@ def _path_difference(a: dict[str, np.ndarray], b: dict[str, np.ndarray]) -> tupl
     return float(np.max(gap)), float(np.sqrt(np.mean(gap * gap)))
 
 
-def _episode_files(result: EpisodeResult, wall_s: float, prefix: str = "") -> dict[str, str]:
+def _episode_files(result: EpisodeResult, wall_s: float, prefix: str = "", streamed: bool = False) -> dict[str, str]:
     metrics = {k: v for k, v in result.metrics.items()}
     metrics["wall_s"] = wall_s
-    return {f"{prefix}trace.csv": trace_text(result.trace, significant_digits=7),
-            f"{prefix}metrics.json": json.dumps(metrics, indent=2, sort_keys=True, default=str) + "\n"}
+    files = {} if streamed else {f"{prefix}trace.csv": trace_text(result.trace, significant_digits=7)}
+    files[f"{prefix}metrics.json"] = json.dumps(metrics, indent=2, sort_keys=True, default=str) + "\n"
+    return files
+
+
+def _streamed_episode(spec: RunSpec, scenario: Any, started: float) -> tuple[dict[str, str], dict[str, Any]]:
+    """The run's episode with its trace written into `spec.trace_folder` as it flies."""
+    assert spec.trace_folder is not None
+    folder = Path(spec.trace_folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    watch = SwingWatch(TraceWriter(folder / "trace.csv", significant_digits=7), spec.swing_bound_deg,
+                       scenario.control_dt_s)
+    result = run_episode(scenario, seed=spec.seed, trace_sink=watch)
+    add_study_metrics(result, spec.swing_bound_deg, watch.violation)
+    return _episode_files(result, time.perf_counter() - started, streamed=True), _metrics_row(result)
 
 
 def execute_run(spec: RunSpec) -> RunOutcome:
@@ -190,6 +253,8 @@ def execute_run(spec: RunSpec) -> RunOutcome:
         scenario = scenario_from_dict(spec.scenario)
         if spec.protocol == "sim-to-real":
             files, metrics_row = _sim_to_real(spec, scenario, started)
+        elif spec.trace_folder is not None:
+            files, metrics_row = _streamed_episode(spec, scenario, started)
         else:
             result = run_episode(scenario, seed=spec.seed)
             add_study_metrics(result, spec.swing_bound_deg)
@@ -433,6 +498,9 @@ def run_study(
     """Run every run of `study` not yet recorded in `out_dir`, recording each as it finishes.
 
     Ctrl-C stops cleanly: what is recorded stays, and running the same call again resumes.
+    A study with ``stream_traces`` has each run write its ``trace.csv`` into its folder as
+    it flies (`RunSpec.trace_folder`): a run cut short leaves only ``.trace.csv.partial``,
+    never a ``trace.csv``, and is run again on resuming.
 
     Parameters
     ----------
@@ -461,6 +529,9 @@ def run_study(
     done = store.done
     status = StudyProgress(total=study.n_runs, skipped=len(done))
     todo: Iterator[RunSpec] = (spec for spec in study.runs() if spec.key not in done)
+    if study.stream_traces:
+        runs_dir = store.runs_dir.resolve()
+        todo = (dataclasses.replace(spec, trace_folder=str(runs_dir / spec.folder)) for spec in todo)
     started = time.perf_counter()
     bar = _progress_bar(status.total, status.skipped, store.n_failed,
                         sys.stderr.isatty() if progress is None else progress)

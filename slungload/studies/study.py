@@ -38,7 +38,8 @@ from slungload.studies.scenario import Scenario, scenario_from_dict, scenario_pa
 from slungload.studies.shipped_files import resolve_toml, shipped_names
 
 __all__ = [
-    "OFF_SUFFIX", "PROTOCOLS", "SWING_BOUND_DEG", "ControllerSpec", "RunSpec", "Study", "SweepAxis",
+    "MAX_CONDITIONS", "MAX_RUNS", "OFF_SUFFIX", "PROTOCOLS", "SWING_BOUND_DEG", "ControllerSpec", "RunSpec", "Study",
+    "SweepAxis",
     "condition_key", "derive_seed", "format_value", "load_study", "oracle_model", "shipped_studies",
     "study_from_dict", "study_path",
 ]
@@ -50,7 +51,7 @@ on the base scenario (the simulation), is frozen, and is replayed on the base sc
 (the "real", higher-fidelity plant); the run's metrics are those of the real replay."""
 
 _TOP_LEVEL = {"schema", "name", "description", "seed", "base", "controllers", "seeds", "sweep", "protocol", "replay",
-              "nominal", "swing_bound_deg"}
+              "nominal", "swing_bound_deg", "stream_traces"}
 _ENTRY_FLAGS = ("oracle", "off_row")  # study-level keys of a controller entry, not controller options
 _ENTRY_ESTIMATOR = "estimator"  # a controller entry's own [estimator] table, not a controller option
 
@@ -59,6 +60,15 @@ SWING_BOUND_DEG = 15.0
 violating the swing constraint. 15 deg is the MPC's default ``max_swing_deg``
 (`slungload.controllers.mpc.MPCOptions`) and about where the small-angle models of the
 LQR and MPC stop holding (``sin(15 deg)`` is 1.2 % below 15 deg in rad)."""
+
+MAX_RUNS = 1_000_000
+"""The most runs (controllers x conditions x seeds) a study may have; counted from the
+sizes of its axes, never by expanding them."""
+
+MAX_CONDITIONS = 10_000
+"""The most sweep conditions (the product of the axes' lengths) a study may have: each
+is built for every controller before any run starts (the headline study's 30 x 19
+take 2 s)."""
 
 OFF_SUFFIX = ".off"
 """Label suffix of the learning-off companion of a learning controller entry."""
@@ -162,6 +172,9 @@ class RunSpec:
         The controller entry's roles.
     off_of : str or None
         The learner a learning-off companion mirrors.
+    trace_folder : str or None
+        The folder the run streams its ``trace.csv`` into as it flies (`run_study` sets it
+        for a study with ``stream_traces``); None: the trace comes back as text.
     """
 
     key: str
@@ -177,6 +190,7 @@ class RunSpec:
     oracle: bool = False
     learns: bool = False
     off_of: str | None = None
+    trace_folder: str | None = None
 
     @property
     def folder(self) -> str:
@@ -216,6 +230,9 @@ class Study:
         The study file's text.
     swing_bound_deg : float
         The swing bound of the safety metrics, deg.
+    stream_traces : bool
+        Each run writes its ``trace.csv`` into its folder as it flies, in bounded memory
+        (`slungload.trace_stream.TraceWriter`; the workers must see the study folder).
     """
 
     name: str
@@ -231,6 +248,7 @@ class Study:
     source: str = ""
     source_text: str = ""
     swing_bound_deg: float = SWING_BOUND_DEG
+    stream_traces: bool = False
 
     @property
     def sweep_keys(self) -> tuple[str, ...]:
@@ -621,18 +639,40 @@ def _check_every_condition_builds(study: Study) -> None:
 
 def _parse(data: Mapping[str, Any], base_dir: Path, source: str, source_text: str) -> Study:
     name, description, seed, protocol, swing_bound_deg = _parse_header(data, source)
+    stream_traces = data.get("stream_traces", False)
+    if not isinstance(stream_traces, bool):
+        raise ConfigError(f"stream_traces must be true or false, got {stream_traces!r}")
+    if stream_traces and protocol != "episode":
+        raise ConfigError(f"stream_traces is for protocol = 'episode' (the {protocol} protocol compares its "
+                          "flights' traces in memory)")
     base = _parse_base(data, base_dir)
     controllers = _parse_controllers(data.get("controllers"), base_dir)
     seeds = _parse_seeds(data.get("seeds"))
     sweeps = _parse_sweeps(data.get("sweep", []))
+    _check_size(len(controllers), sweeps, len(seeds))
     _check_own_estimators(controllers, sweeps)
     replay = _parse_replay(data, protocol)
     nominal = _parse_nominal(data, base, replay, sweeps)
     study = Study(name=name, seed=seed, base=base, controllers=_with_off_rows(base, controllers), seeds=seeds,
                   sweeps=sweeps, nominal=nominal, protocol=protocol, replay=replay, description=description,
-                  source=source, source_text=source_text, swing_bound_deg=swing_bound_deg)
+                  source=source, source_text=source_text, swing_bound_deg=swing_bound_deg,
+                  stream_traces=stream_traces)
+    _check_size(len(study.controllers), sweeps, len(seeds))
     _check_every_condition_builds(study)
     return study
+
+
+def _check_size(controllers: int, sweeps: tuple[SweepAxis, ...], seeds: int) -> None:
+    """Refuse more than `MAX_CONDITIONS` conditions or `MAX_RUNS` runs, counted, not expanded."""
+    conditions = math.prod(len(axis.values) for axis in sweeps)
+    if conditions > MAX_CONDITIONS:
+        sizes = " x ".join(str(len(axis.values)) for axis in sweeps)
+        raise ConfigError(f"the sweeps make {sizes} = {conditions:,} conditions, more than {MAX_CONDITIONS:,} "
+                          "(each is checked before any run starts): split the study")
+    runs = controllers * conditions * seeds
+    if runs > MAX_RUNS:
+        raise ConfigError(f"{controllers} controllers x {conditions:,} conditions x {seeds:,} seeds = {runs:,} runs, "
+                          f"more than {MAX_RUNS:,}: split the study")
 
 
 def _build(base: Mapping[str, Any], controller: ControllerSpec) -> Any:
@@ -758,6 +798,8 @@ def _parse_seeds(raw: Any) -> tuple[int, ...]:
     if isinstance(raw, int):
         if raw < 1:
             raise ConfigError(f"seeds must be a count >= 1 or a list of integers >= 0, got {raw!r}")
+        if raw > MAX_RUNS:
+            raise ConfigError(f"seeds = {raw:,} is more than a study may run ({MAX_RUNS:,} runs): split the study")
         return tuple(range(raw))
     if isinstance(raw, list) and raw and all(isinstance(s, int) and not isinstance(s, bool) and s >= 0 for s in raw):
         if len(set(raw)) != len(raw):
