@@ -60,7 +60,7 @@ import casadi as ca
 import numpy as np
 from filterpy.kalman import ExtendedKalmanFilter
 
-from slungload.constraints import Checked, nonnegative, positive
+from slungload.constraints import Checked, between, nonnegative, positive
 from slungload.estimate import Estimate, IdentifiedModel
 from slungload.estimation.filtering import RecursiveFilterEstimator, present
 from slungload.estimation.registry import EstimatorKind, register_estimator
@@ -122,7 +122,8 @@ class EKFOptions(Checked):
         Normalised innovation squared of the position readings above which the filter
         restarts its position and cable-length estimates (see the module docstring), > 0.
     min_measurement_std : float
-        Floor (m or rad) on the measurement stds that make ``R``, > 0.
+        Floor (m or rad) on the measurement stds that make ``R``. Every std of these
+        options lies in (0, 1e6]: its square stays finite.
 
     Notes
     -----
@@ -151,16 +152,16 @@ class EKFOptions(Checked):
     cable_length_psd_m2ps: Annotated[float, nonnegative()] = 1e-6
     vertical_force_bias_psd_N2ps: Annotated[float, nonnegative()] = 1e-4
     force_bias_psd_N2ps: Annotated[float, nonnegative()] = 1e-4
-    initial_velocity_std_mps: Annotated[float, positive()] = 0.5
-    initial_swing_rate_std_radps: Annotated[float, positive()] = 0.5
-    initial_cable_length_std_m: Annotated[float, positive()] = 0.3
-    initial_vertical_force_bias_std_N: Annotated[float, positive()] = 0.5
-    initial_force_bias_std_N: Annotated[float, positive()] = 0.1
+    initial_velocity_std_mps: Annotated[float, between(0.0, 1e6, high_open=False)] = 0.5
+    initial_swing_rate_std_radps: Annotated[float, between(0.0, 1e6, high_open=False)] = 0.5
+    initial_cable_length_std_m: Annotated[float, between(0.0, 1e6, high_open=False)] = 0.3
+    initial_vertical_force_bias_std_N: Annotated[float, between(0.0, 1e6, high_open=False)] = 0.5
+    initial_force_bias_std_N: Annotated[float, between(0.0, 1e6, high_open=False)] = 0.1
     estimate_cable_length: bool = True
     estimate_load_mass: bool = True
     estimate_force_bias: bool = False
     restart_nis: Annotated[float, positive()] = 200.0
-    min_measurement_std: Annotated[float, positive()] = 1e-4
+    min_measurement_std: Annotated[float, between(0.0, 1e6, high_open=False)] = 1e-4
 
 
 def check_sensors(options: EKFOptions, noise: SensorNoise) -> None:

@@ -31,7 +31,7 @@ from typing import Annotated
 import numpy as np
 from filterpy.kalman import KalmanFilter
 
-from slungload.constraints import Checked, positive
+from slungload.constraints import Checked, between, positive
 from slungload.estimate import Estimate
 from slungload.estimation.filtering import RecursiveFilterEstimator, present
 from slungload.estimation.registry import EstimatorKind, register_estimator
@@ -65,7 +65,8 @@ class KalmanOptions(Checked):
     initial_velocity_std_mps, initial_swing_rate_std_radps : float
         Std of the zero rates the filter starts from (m/s, rad/s).
     min_measurement_std : float
-        Floor (m or rad) on the measurement stds that make ``R``.
+        Floor (m or rad) on the measurement stds that make ``R``. Every std of these
+        options lies in (0, 1e6]: its square stays finite.
 
     Notes
     -----
@@ -78,9 +79,9 @@ class KalmanOptions(Checked):
 
     accel_psd_m2ps3: Annotated[float, positive()] = 0.01
     swing_psd_rad2ps3: Annotated[float, positive()] = 0.001
-    initial_velocity_std_mps: Annotated[float, positive()] = 0.5
-    initial_swing_rate_std_radps: Annotated[float, positive()] = 0.5
-    min_measurement_std: Annotated[float, positive()] = 1e-4
+    initial_velocity_std_mps: Annotated[float, between(0.0, 1e6, high_open=False)] = 0.5
+    initial_swing_rate_std_radps: Annotated[float, between(0.0, 1e6, high_open=False)] = 0.5
+    min_measurement_std: Annotated[float, between(0.0, 1e6, high_open=False)] = 1e-4
 
 
 _POS_ROW = np.array([[1.0, 0.0, 0.0, 0.0]])

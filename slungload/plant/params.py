@@ -38,7 +38,8 @@ class PlantParams(Checked):
     arm_length_m : float
         Rotor arm, centre to rotor axis (m).
     gravity_mps2 : float
-        ``g`` (m/s^2); gravity is ``-g e3`` (z up).
+        ``g`` (m/s^2, in [0.1, 100]: the Moon's 1.6 to Jupiter's 25 and some way beyond);
+        gravity is ``-g e3`` (z up).
     takeoff_mass_kg : float or None
         The mass ``m_v`` (kg) the flight controller is configured with
         (``F = m_v (a_cmd + g e3)``). ``None`` means ``quad_mass_kg + load_mass_kg``,
@@ -88,7 +89,7 @@ class PlantParams(Checked):
     cable_length_m: Annotated[float, positive()] = 0.62
     inertia_kgm2: Annotated[tuple[float, float, float], positive()] = (3.65e-3, 3.68e-3, 7.03e-3)
     arm_length_m: Annotated[float, positive()] = 0.17
-    gravity_mps2: Annotated[float, positive()] = 9.81
+    gravity_mps2: Annotated[float, between(0.1, 100.0, low_open=False, high_open=False)] = 9.81
     takeoff_mass_kg: Annotated[float | None, positive()] = None
     max_tilt_deg: Annotated[float, between(0.0, 90.0)] = 35.0
     thrust_min_N: Annotated[float, nonnegative()] = 0.5

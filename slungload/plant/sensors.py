@@ -9,6 +9,7 @@ plant seeds in `Plant.reset`.
 
 from __future__ import annotations
 
+import math
 from collections import deque
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -16,7 +17,7 @@ from typing import Annotated
 
 import numpy as np
 
-from slungload.constraints import Checked, at_least, between, nonnegative
+from slungload.constraints import Checked, at_least, between
 
 __all__ = [
     "SensorNoise",
@@ -32,11 +33,12 @@ class SensorNoise(Checked):
     Parameters
     ----------
     quad_position_std_m, load_position_std_m : float
-        Std of the vehicle and load position readings (m), >= 0.
+        Std of the vehicle and load position readings (m), in [0, 100] (the default
+        divergence box's half width: a noisier reading says nothing).
     quad_velocity_std_mps : float
-        Std of the vehicle velocity reading (m/s), >= 0.
+        Std of the vehicle velocity reading (m/s), in [0, 100].
     swing_angle_std_rad : float
-        Std of each swing angle reading (rad), >= 0.
+        Std of each swing angle reading (rad), in [0, pi].
     latency_steps : int
         Control steps by which every reading is late, >= 0.
     dropout_prob : float
@@ -47,10 +49,10 @@ class SensorNoise(Checked):
         draws stay those of the episode with the sensor).
     """
 
-    quad_position_std_m: Annotated[float, nonnegative()] = 0.0
-    quad_velocity_std_mps: Annotated[float, nonnegative()] = 0.0
-    load_position_std_m: Annotated[float, nonnegative()] = 0.0
-    swing_angle_std_rad: Annotated[float, nonnegative()] = 0.0
+    quad_position_std_m: Annotated[float, between(0.0, 100.0, low_open=False, high_open=False)] = 0.0
+    quad_velocity_std_mps: Annotated[float, between(0.0, 100.0, low_open=False, high_open=False)] = 0.0
+    load_position_std_m: Annotated[float, between(0.0, 100.0, low_open=False, high_open=False)] = 0.0
+    swing_angle_std_rad: Annotated[float, between(0.0, math.pi, low_open=False, high_open=False)] = 0.0
     latency_steps: Annotated[int, at_least(0)] = 0
     dropout_prob: Annotated[float, between(0.0, 1.0, low_open=False)] = 0.0
     load_position_sensor: bool = True
