@@ -6,6 +6,7 @@ its traces and is killed midway resumes with no half-written trace.csv."""
 
 from __future__ import annotations
 
+import json
 import math
 import os
 import signal
@@ -18,6 +19,7 @@ import numpy as np
 import pytest
 
 from slungload import compiled_loop
+from slungload.bench.soak import main as soak_main
 from slungload.cli import main
 from slungload.closed_loop import ClosedLoop, check_flight, simulate
 from slungload.metrics import StreamedMetrics, episode_metrics
@@ -325,3 +327,10 @@ def test_a_study_killed_while_streaming_a_trace_resumes_and_leaves_no_half_writt
         folder = out / "runs" / folders[row["run_key"]]
         assert not (folder / ".trace.csv.partial").exists()
         assert len(read_trace(folder / "trace.csv")["t"]) == int(row["steps"]) == 30_000
+
+
+def test_the_soak_flies_its_hours_streamed_and_reports_its_peak_memory(tmp_path, capsys):
+    assert soak_main(["--hours", "0.01", "--out", str(tmp_path)]) == 0
+    figures = json.loads(capsys.readouterr().out)
+    assert figures["steps"] == 1800 == len(read_trace(tmp_path / "trace.csv")["t"])
+    assert figures["peak_rss_mb"] > 0.0 and figures["rms_error_after_settle_m"] > 0.0
