@@ -74,5 +74,5 @@ def test_infinite_command_is_refused():
 
 
 def test_bad_sigma_point_option_is_a_config_error():
-    with pytest.raises(ConfigError, match=r"\[estimator\] alpha must lie in \(0, 1\]"):
+    with pytest.raises(ConfigError, match=r"\[estimator\] alpha must lie in \[0.0001, 1\], got 2.0"):
         make_estimator("ukf", {"alpha": 2.0})

@@ -5,7 +5,7 @@ line, never another exception.
 The strategies start from a valid table and change one to three things: a known key set to
 a value of the wrong type, out of range, non-finite or huge; an unknown key; a table that
 is not a table; empty and huge sweeps and seed counts. The cases are fixed (the hypothesis
-profile of tests/conftest.py: derandomized, no example database), about 2,100 in all.
+profile of tests/conftest.py: derandomized, no example database), 4,200 in all.
 The regressions the search found are tests of their own here and in
 tests/test_scenario_errors.py.
 """
@@ -35,7 +35,7 @@ from slungload.trajectories import TRAJECTORIES
 
 SLOW_IS_FINE = [HealthCheck.too_slow, HealthCheck.filter_too_much, HealthCheck.data_too_large]
 
-SCENARIO_CASES, STUDY_CASES, SIMULATE_CASES = 1300, 500, 300
+SCENARIO_CASES, STUDY_CASES, SIMULATE_CASES = 3000, 800, 400
 
 # Numbers at and beyond every edge, the wrong types, and the values a table may hold.
 EDGES = st.sampled_from([0, 1, -1, 3, 10**30, -(10**30), 0.0, -0.0, 1e-9, 1e-300, 1e300, 0.5, 2.0, 100.0, 1e6,

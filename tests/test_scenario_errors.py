@@ -97,6 +97,8 @@ MALFORMED = [
      "[estimator] initial_velocity_std_mps must lie in (0, 1e+06], got 1.34e+154"),
     ("ekf floor whose square overflows", {"estimator": {"kind": "ekf", "min_measurement_std": 1.34e154}},
      "[estimator] min_measurement_std must lie in (0, 1e+06], got 1.34e+154"),
+    ("ukf spread whose weights divide by zero", {"estimator": {"kind": "ukf", "alpha": 3.8859477857399927e-212}},
+     "[estimator] alpha must lie in [0.0001, 1], got 3.8859477857399927e-212"),
     ("inner steps overflow", {"control_dt_s": 1e300, "inner_dt_s": 1e-300, "duration_s": 1e301},
      "control_dt_s (1e+300) is inf inner steps of inner_dt_s (1e-300), more than 10000"),
 ]

@@ -55,7 +55,9 @@ class UKFOptions(Checked):
         The noise model and initial uncertainty, as kind "kalman" takes them (in a
         scenario its keys stand flat beside the sigma points').
     alpha : float
-        Spread of the scaled sigma points, in (0, 1].
+        Spread of the scaled sigma points, in [1e-4, 1] (Wan and van der Merwe's "small
+        positive value, e.g. 1e-3"): a smaller one makes ``alpha^2 (n + kappa)``, the sum the
+        weights divide by, round to nothing.
     beta : float
         Prior knowledge of the distribution (2 is optimal for Gaussians), >= 0.
     kappa : float
@@ -63,7 +65,7 @@ class UKFOptions(Checked):
     """
 
     kalman: KalmanOptions = KalmanOptions()
-    alpha: Annotated[float, between(0.0, 1.0, high_open=False)] = 0.5
+    alpha: Annotated[float, between(1e-4, 1.0, low_open=False, high_open=False)] = 0.5
     beta: Annotated[float, nonnegative()] = 2.0
     kappa: Annotated[float, nonnegative()] = 0.0
 
