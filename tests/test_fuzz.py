@@ -18,7 +18,7 @@ import warnings
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
 from slungload.closed_loop import simulate
@@ -44,6 +44,9 @@ SCALARS = st.one_of(EDGES, st.floats(-1e3, 1e3), st.floats(allow_nan=True, allow
                     st.integers(-5, 50), st.text(max_size=4))
 VALUES = st.one_of(SCALARS, st.lists(SCALARS, max_size=4),
                    st.dictionaries(st.sampled_from(["a", "kind", "x"]), SCALARS, max_size=2))
+# A key's value: as often a plausible one (so that more tables fly) as one from the edges.
+KEY_VALUES = st.one_of(VALUES, st.floats(0.05, 2.0), st.integers(1, 5),
+                       st.lists(st.floats(0.0, 2.0), min_size=2, max_size=3))
 
 PLANT_KEYS = list(field_names())
 TOP_LEVEL = ["duration_s", "control_dt_s", "inner_dt_s", "seed", "settle_s", "name", "schema", "durration_s"]
@@ -77,6 +80,8 @@ def scenario_tables(draw: st.DrawFn) -> dict:
         elif draw(st.integers(0, 9)) == 0:
             data[table] = draw(VALUES)  # the whole table of a wrong type
         elif table == "events":
+            if not isinstance(data.get("events", []), list):
+                continue
             event = {"t_s": draw(st.one_of(EDGES, st.floats(0.0, 0.1)))}
             event[draw(st.sampled_from(sorted(table_keys(PlantEvent)) + ["when"]))] = draw(VALUES)
             data.setdefault("events", []).append(event)
@@ -86,7 +91,7 @@ def scenario_tables(draw: st.DrawFn) -> dict:
                 continue
             kind = node.get("kind", "")
             known = _keys(table, kind) if isinstance(kind, str) else []
-            node[draw(st.sampled_from(known + ["kind", "unknown_key"]))] = draw(VALUES)
+            node[draw(st.sampled_from(known + ["kind", "unknown_key"]))] = draw(KEY_VALUES)
     return data
 
 
@@ -107,11 +112,16 @@ def test_every_scenario_table_runs_or_is_refused_in_one_line(data):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", FutureWarning)  # a legacy key the strategy may hit
         if _refused(lambda: outcome.append(scenario_from_dict(data))):
+            event("refused on parsing")
             return
     scenario = outcome[0]
     if scenario.steps > 10:  # a valid change of duration or period: parsed, but too long to fly here
+        event("parsed, too long to fly here")
         return
-    if not _refused(lambda: outcome.append(run_episode(scenario))):
+    if _refused(lambda: outcome.append(run_episode(scenario))):
+        event("refused in flight")
+    else:
+        event("flown")
         assert 1 <= outcome[1].metrics["steps"] <= scenario.steps
 
 
@@ -171,7 +181,9 @@ def study_tables(draw: st.DrawFn) -> dict:
 def test_every_study_table_is_counted_or_refused_in_one_line_without_expanding_a_huge_sweep(data):
     outcome: list = []
     if _refused(lambda: outcome.append(study_from_dict(data))):
+        event("refused")
         return
+    event("parsed")
     study = outcome[0]
     assert study.n_runs <= MAX_RUNS and math.prod(len(axis.values) for axis in study.sweeps) <= MAX_CONDITIONS
     if study.n_runs <= 200:
