@@ -235,3 +235,9 @@ def test_runs_beyond_the_limit_are_refused_naming_the_count():
     axes = [{"key": "plant.cable_length_m", "values": [0.5 + 0.001 * j for j in range(200)]}]
     with pytest.raises(ConfigError, match=r"1 controllers x 200 conditions x 10,000 seeds = 2,000,000 runs"):
         study_from_dict({"base": BASE, "controllers": ["pd"], "seeds": 10_000, "sweep": axes})
+
+
+def test_a_model_whose_lqr_has_no_gain_is_refused_in_one_line():
+    scenario = scenario_from_dict({**BASE, "controller": {"kind": "lqi"}, "model": {"cable_length_m": 1e300}})
+    with pytest.raises(ValueError, match=r"^no discrete LQR gain for this model and these weights: .*symmetric"):
+        scenario.build_controller()

@@ -186,13 +186,18 @@ def discrete_lqr(A: np.ndarray, B: np.ndarray, Q: np.ndarray, R: np.ndarray) -> 
     Returns
     -------
     tuple of numpy.ndarray
-        The gain ``K`` and the DARE solution ``P``.
+        The gain ``K`` and the DARE solution ``P``; a `ValueError` when the DARE has no
+        solution python-control accepts (a model far outside the physical, e.g. a 1e300 m
+        cable, leaves ``P`` unsymmetric by round-off).
     """
     # python-control is imported here, when a gain is designed, not with this module:
     # it imports matplotlib.pyplot, which `import slungload.controllers` must not load.
     import control
 
-    K, P, _ = control.dlqr(A, B, Q, R)
+    try:
+        K, P, _ = control.dlqr(A, B, Q, R)
+    except (np.linalg.LinAlgError, control.ControlArgument) as exc:
+        raise ValueError(f"no discrete LQR gain for this model and these weights: {exc}") from None
     return np.asarray(K), np.asarray(P)
 
 
