@@ -69,7 +69,7 @@ MALFORMED = [
      "[events #1] t_s = 5.0 is after the end of the episode (2.0 s)"),
     ("unknown noise key", {"noise": {"gps_std": 0.1}}, "[noise] unknown key 'gps_std' (known: dropout_prob,"),
     ("negative noise", {"noise": {"swing_angle_std_rad": -0.01}},
-     "[noise] swing_angle_std_rad must be >= 0, got -0.01"),
+     "[noise] swing_angle_std_rad must lie in [0, 3.14159], got -0.01"),
     ("certain dropout", {"noise": {"dropout_prob": 1.0}}, "[noise] dropout_prob must lie in [0, 1), got 1.0"),
     ("fractional latency", {"noise": {"latency_steps": 1.5}}, "[noise] latency_steps must be an integer >= 0, got 1.5"),
     ("noise as a word", {"noise": {"quad_position_std_m": "small"}},
@@ -79,6 +79,28 @@ MALFORMED = [
     ("unknown wind key", {"wind": {"speed": 1.0}}, "[wind] unknown key 'speed' (known: gust_std_mps,"),
     ("short wind vector", {"wind": {"mean_mps": [1.0, 2.0]}},
      "[wind] mean_mps must be a list of 3 numbers, got [1.0, 2.0]"),
+    # Found by the property-based tests (tests/test_fuzz.py): each crashed with a TypeError or
+    # in CasADi before it was refused.
+    ("preset not a string", {"model": {"preset": ["hummingbird"]}}, "[model] preset: unknown preset ['hummingbird']"),
+    ("kind not a string", {"trajectory": {"kind": ["hover"]}}, "[trajectory] unknown kind ['hover'] (known: circle,"),
+    ("inner steps beyond count", {"inner_dt_s": 1e-300},
+     "control_dt_s (0.02) is 2e+298 inner steps of inner_dt_s (1e-300), more than 10000"),
+    ("gravity too strong for the EKF", {"model": {"gravity_mps2": 1.3407807929942597e+154}},
+     "[model] gravity_mps2 must lie in [0.1, 100], got 1.3407807929942597e+154"),
+    ("gravity too weak for the EKF", {"plant": {"gravity_mps2": 2.1335185865396419e-165}},
+     "[plant] gravity_mps2 must lie in [0.1, 100], got 2.13"),
+    ("sensor std whose square overflows", {"noise": {"quad_position_std_m": 1.3407807929942597e+154}},
+     "[noise] quad_position_std_m must lie in [0, 100], got 1.3407807929942597e+154"),
+    ("swing std beyond a half turn", {"noise": {"swing_angle_std_rad": 4.0}},
+     "[noise] swing_angle_std_rad must lie in [0, 3.14"),
+    ("filter std whose square overflows", {"estimator": {"kind": "kalman", "initial_velocity_std_mps": 1.34e154}},
+     "[estimator] initial_velocity_std_mps must lie in (0, 1e+06], got 1.34e+154"),
+    ("ekf floor whose square overflows", {"estimator": {"kind": "ekf", "min_measurement_std": 1.34e154}},
+     "[estimator] min_measurement_std must lie in (0, 1e+06], got 1.34e+154"),
+    ("ukf spread whose weights divide by zero", {"estimator": {"kind": "ukf", "alpha": 3.8859477857399927e-212}},
+     "[estimator] alpha must lie in [0.0001, 1], got 3.8859477857399927e-212"),
+    ("inner steps overflow", {"control_dt_s": 1e300, "inner_dt_s": 1e-300, "duration_s": 1e301},
+     "control_dt_s (1e+300) is inf inner steps of inner_dt_s (1e-300), more than 10000"),
 ]
 
 
