@@ -312,14 +312,13 @@ def test_a_negative_stiffness_on_the_command_line_exits_2_with_one_line(tmp_path
 
 
 # -- bench --------------------------------------------------------------------------------------------
-def test_the_plant_bench_gives_the_elastic_step_as_a_ratio_to_the_rigid_one():
+def test_the_plant_bench_gives_the_elastic_stepper_as_a_ratio_to_the_rigid_one():
     from slungload.bench.plant import plant_step_figures
 
     figures = plant_step_figures(quick=True)
-    assert figures["plant_step_us_rigid"] > 0.0 and figures["plant_step_us_elastic"] > 0.0
-    for what in ("step", "stepper"):
-        assert figures[f"plant_{what}_elastic_over_rigid"] == pytest.approx(
-            figures[f"plant_{what}_us_elastic"] / figures[f"plant_{what}_us_rigid"])
+    assert figures["plant_stepper_us_rigid"] > 0.0 and figures["plant_stepper_us_elastic"] > 0.0
+    assert figures["plant_stepper_elastic_over_rigid"] == pytest.approx(
+        figures["plant_stepper_us_elastic"] / figures["plant_stepper_us_rigid"])
 
 
 def test_the_elastic_cable_with_a_command_delay_is_refused_in_one_line():

@@ -76,7 +76,8 @@ MALFORMED = [
      "[noise] quad_position_std_m must be a finite number, got 'small'"),
     ("infinite noise", {"noise": {"quad_position_std_m": float("inf")}},
      "[noise] quad_position_std_m must be a finite number, got inf"),
-    ("unknown wind key", {"wind": {"speed": 1.0}}, "[wind] unknown key 'speed' (known: gust_std_mps,"),
+    ("unknown wind key", {"wind": {"speed": 1.0}},
+     "[wind] unknown key 'speed' (known: dryden_airspeed_mps, dryden_scale_m,"),
     ("short wind vector", {"wind": {"mean_mps": [1.0, 2.0]}},
      "[wind] mean_mps must be a list of 3 numbers, got [1.0, 2.0]"),
     # Found by the property-based tests (tests/test_fuzz.py): each crashed with a TypeError or
