@@ -85,7 +85,7 @@ MALFORMED = [
     ("preset not a string", {"model": {"preset": ["hummingbird"]}}, "[model] preset: unknown preset ['hummingbird']"),
     ("kind not a string", {"trajectory": {"kind": ["hover"]}}, "[trajectory] unknown kind ['hover'] (known: circle,"),
     ("inner steps beyond count", {"inner_dt_s": 1e-300},
-     "control_dt_s (0.02) is 2e+298 inner steps of inner_dt_s (1e-300), more than 10000"),
+     "control_dt_s (0.02) is 2e+298 inner steps of inner_dt_s (1e-300), more than 1000"),
     ("gravity too strong for the EKF", {"model": {"gravity_mps2": 1.3407807929942597e+154}},
      "[model] gravity_mps2 must lie in [0.1, 100], got 1.3407807929942597e+154"),
     ("gravity too weak for the EKF", {"plant": {"gravity_mps2": 2.1335185865396419e-165}},
@@ -101,7 +101,7 @@ MALFORMED = [
     ("ukf spread whose weights divide by zero", {"estimator": {"kind": "ukf", "alpha": 3.8859477857399927e-212}},
      "[estimator] alpha must lie in [0.0001, 1], got 3.8859477857399927e-212"),
     ("inner steps overflow", {"control_dt_s": 1e300, "inner_dt_s": 1e-300, "duration_s": 1e301},
-     "control_dt_s (1e+300) is inf inner steps of inner_dt_s (1e-300), more than 10000"),
+     "control_dt_s (1e+300) is inf inner steps of inner_dt_s (1e-300), more than 1000"),
 ]
 
 

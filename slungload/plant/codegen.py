@@ -26,7 +26,13 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-__all__ = ["bind_buffer", "cache_dir", "compilation_enabled", "compile_function", "find_compiler"]
+__all__ = ["MAX_COMPILED_INSTRUCTIONS", "bind_buffer", "cache_dir", "compilation_enabled", "compile_function",
+           "find_compiler"]
+
+MAX_COMPILED_INSTRUCTIONS = 200_000
+"""The largest unrolled (SX) Function `compile_function` compiles: about 180 inner steps of
+the plant in one control step (the shipped scenarios take 10, about 11,000 instructions).
+The C compiler takes minutes on a much larger one; CasADi's interpreter runs it instead."""
 
 
 def cache_dir() -> Path:
@@ -78,8 +84,11 @@ def compile_function(function: ca.Function, what: str, compiler: str) -> ca.Func
     -------
     casadi.Function or None
         The compiled Function, or None (with a RuntimeWarning) when the build fails or
-        the cache folder is not writable.
+        the cache folder is not writable; None without a warning for an SX Function of more
+        than `MAX_COMPILED_INSTRUCTIONS` instructions.
     """
+    if function.is_a("SXFunction") and function.n_instructions() > MAX_COMPILED_INSTRUCTIONS:
+        return None
     name = function.name()
     generator = ca.CodeGenerator(f"{name}.c")
     generator.add(function)

@@ -63,7 +63,7 @@ class DivergenceLimits(Checked):
     box_half_width_m: Annotated[float, positive()] = 100.0
 
 
-MAX_INNER_STEPS = 10_000
+MAX_INNER_STEPS = 1_000
 """The most inner RK4 steps a control step takes (the default 0.02 s / 0.002 s takes 10):
 a control step of more is refused, as a mistyped ``inner_dt_s`` rather than a plant to fly."""
 
