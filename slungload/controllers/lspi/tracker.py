@@ -19,57 +19,20 @@ after the action was held:
 an assumption (the seed's formula did not survive) with the paper's stated intent:
 penalise tracking error, swing and action.
 
-Which base the correction has to improve decides whether learning pays (measured on
-``paper_line``, 20 Hz, seeds 0-2; `slungload.studies.reproduce`). The default base feeds
-the reference acceleration forward, as `PDController` does, and leaves about 6 mm of
-error; what is left to correct (about 0.01 m/s^2) is below the learned Q-function's
-approximation noise and online LSPI is worse than that base (about 11 mm). The shipped
-paper scenarios follow the paper's premise instead: only the load's reference is given
-and the vehicle's own flight controller is augmented, so their base does not feed
-forward (``feedforward = false``) and lags the load by ``a_ref (1 / kp + L / g)``, 43 mm;
-with ``use_rates`` (``rate_order = 1``), ``error_scale_m = 0.05`` and corrections of
-up to 0.1 m/s^2 (the line's reference acceleration per axis is 0.099 m/s^2), a policy
-learned over four episodes and then frozen cuts the rms error after 15 s by about a
-third against that base with learning off (without the rates: 6 %; 19 % with a slower
-exploration decay). Learning online in
-one episode from scratch does not reach it (2 %). The swing gets larger with the
-correction in every case.
-
-Online, one flight, from scratch (the options tuned on seeds 100-119 of ``paper_line``
-only; judged on seeds 0-9 with 2 mm / 0.005 rad sensor noise, as
-`slungload.studies.reproduce` judges, against the base with learning off):
-
-- The correction that would pay is the reference feedforward the base lacks, about
-  ``u = a_ref``. The paper's inputs cannot express it: no agent sees the reference
-  acceleration, and a correction changes the vehicle's velocity first, which only the
-  rates show. With ``use_rates`` and ``use_reference_acceleration`` the quadratic basis
-  can: LSPI on one noise-free 40 s flight of pure OU exploration (all 800 transitions,
-  eight evaluate-and-improve passes), frozen, leaves 5.1 mm against the base's 29.6
-  (swing 0.60 against 0.62 deg) and its greedy gain on ``a_ref`` is about 1. The
-  tensor Chebyshev basis on the same data gains nothing (30.9 mm).
-- Acting on the policy while it is still poor spoils the data: with the paper's
-  schedule (greedy from the first improvement, uniform one-step kicks) every extension
-  combination tried on the tuning seeds was worse than the base (quadratic + rates +
-  ``a_ref`` + OU + window 800: 40 mm vs 30, swing x3). ``exploration_phase_s`` (act on
-  a zero correction plus OU exploration for 10 s while learning, then greedily, with
-  ``exploration_half_life_s`` 0.5 and ``exploration_swing_limit_rad`` 0.01) gains 41 %
-  noise-free on tuning seeds 100-104 (17.4 vs 29.6 mm, every seed better) but only 14 %
-  on all of 100-119 (25.5 vs 29.6 mm; on some seeds twice the base's error), and the
-  swing over the flight is larger (+67 % and +144 %; the exploration phase and the
-  policies that follow a bad evaluation).
-- With the judging noise the finite-differenced rates are mostly noise (about 0.06 m/s
-  and 0.14 rad/s rms, above their scales) and the same learner is far worse than the
-  base (judging seeds: 47.0 vs 29.7 mm, swing 2.4 vs 0.6 deg; with Kalman-filtered
-  estimates, tuning seeds: 33 vs 30 mm; without the rates, on the error, the reference
-  acceleration and the error integral, which noise hardly touches: 44 vs 30 mm, so the
-  integral does not stand in for the rates). The paper-faithful options (``paper_line.toml``)
-  measure 32.0 vs 29.7 mm there (+2.3 +- 2.2 mm, 95 %) and 25.1 vs 20.9 mm on the
-  held-out ``paper_figure8``. Nothing tried reached the 20 % asked under noise.
-- On the default base (reference feedforward) the default correction bound 0.05 m/s^2
-  costs 5.1 +- 1.0 mm (11.4 vs 6.3 mm); a bound of 0.01 m/s^2 with
-  ``exploration_half_life_s`` 3 is within the interval of the base on ``paper_line``
-  (6.45 vs 6.27 mm, +0.18 +- 0.29 mm; swing +1.4 %) and 0.40 +- 0.13 mm worse on
-  ``paper_figure8`` (5.23 vs 4.83 mm): there is too little left to correct.
+Which base the correction has to improve decides whether learning can pay. A base that
+feeds the reference acceleration forward (`PDController`'s default) leaves a residual
+smaller than the learned Q-function's approximation noise, so there is little for the
+agents to correct. The shipped paper scenarios follow the paper's premise instead: only
+the load's reference is given and the vehicle's own flight controller is augmented, so
+their base does not feed forward (``feedforward = false``) and lags the load by
+``a_ref (1 / kp + L / g)``; the correction that would pay there is that missing
+feedforward, which the paper's inputs (error and swing, no rates, no reference
+acceleration) cannot express. The options ``use_rates``, ``use_reference_acceleration``,
+``basis = "quadratic"``, ``exploration = "ou"``, ``window`` and ``exploration_phase_s``
+are the extensions tried for it (Lagoudakis and Parr, JMLR 2003; Bradtke, Ydstie and
+Barto, ACC 1994). What each measured, online in one flight from scratch and frozen after
+learning, with the command that made each number: docs/findings/lspi.md; the paper's
+claims as `slungload.studies.reproduce` judges them: docs/findings/reproduce.md.
 """
 
 from __future__ import annotations
