@@ -148,13 +148,12 @@ def test_modules_register_on_import():
     assert slungload.estimation.make_estimator is make_estimator
 
 
-def test_the_readmes_controller_of_ones_own_passes_check_controller():
-    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
-    section = readme.split("\n## A controller of your own\n", 1)[1].split("\n## ", 1)[0]
-    (block,) = re.findall(r"^```python\n(.*?)^```", section, flags=re.S | re.M)
-    namespace: dict = {"__name__": "readme_example"}
+def test_the_guides_controller_of_ones_own_passes_check_controller():
+    page = Path(__file__).resolve().parents[1] / "docs" / "guide" / "your-controller.md"
+    (block,) = re.findall(r"^```python\n(.*?)^```", page.read_text(), flags=re.S | re.M)
+    namespace: dict = {"__name__": "guide_example"}
     # dont_inherit: the snippet runs as a reader runs it, without this module's __future__ import.
-    exec(compile(block, "README.md", "exec", dont_inherit=True), namespace)  # ends with check_controller(...)
+    exec(compile(block, str(page), "exec", dont_inherit=True), namespace)  # ends with check_controller(...)
     assert issubclass(namespace["HoldAbove"], ControllerBase)
 
 

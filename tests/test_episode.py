@@ -257,30 +257,36 @@ def test_taut_cable_has_no_slack(episode):
     assert episode.metrics["slack_fraction"] == 0.0
 
 
-# -- README examples ------------------------------------------------------------------------------
-README = Path(__file__).resolve().parent.parent / "README.md"
+# -- README and user-guide examples -----------------------------------------------------------------
+ROOT = Path(__file__).resolve().parent.parent
+README = ROOT / "README.md"
+SCENARIO_GUIDE = ROOT / "docs" / "guide" / "scenario.md"
 
 
-def readme_blocks(section: str, language: str) -> list[str]:
-    """The fenced `language` code blocks of the README section titled `section`."""
-    text = README.read_text()
-    body = text.split(f"\n## {section}\n", 1)[1].split("\n## ", 1)[0]
+def doc_blocks(path: Path, section: str, language: str) -> list[str]:
+    """The fenced `language` code blocks of the section titled `section` of the Markdown file `path`."""
+    body = path.read_text().split(f"\n## {section}\n", 1)[1].split("\n## ", 1)[0]
     return re.findall(rf"^```{language}\n(.*?)^```", body, flags=re.S | re.M)
 
 
-def test_readme_scenario_example_is_a_valid_scenario(tmp_path):
-    (block,) = readme_blocks("Run one scenario", "toml")
-    path = tmp_path / "readme.toml"
+def test_the_guides_scenario_example_is_a_valid_scenario(tmp_path):
+    (block,) = doc_blocks(SCENARIO_GUIDE, "From the command line", "toml")
+    path = tmp_path / "guide.toml"
     path.write_text(block)
     scenario = load_scenario(path)
     assert scenario.plant.cable_length_m == 0.5 and scenario.model.cable_length_m == 0.62
 
 
-def test_readme_python_examples_run(capsys):
-    blocks = readme_blocks("Use it from Python", "python")
+def test_the_readmes_python_example_and_the_guides_run(capsys):
+    (readme_block,) = doc_blocks(README, "Use it from Python", "python")
+    # The guide shows the README's example by inclusion, between these markers, then its own.
+    assert "<!-- python-example -->\n```python\n" + readme_block + "```\n<!-- /python-example -->" in README.read_text()
+    assert ":start-after: <!-- python-example -->" in SCENARIO_GUIDE.read_text()
+    guide_blocks = doc_blocks(SCENARIO_GUIDE, "From Python", "python")
+    blocks = [(README, readme_block)] + [(SCENARIO_GUIDE, b) for b in guide_blocks]
     assert len(blocks) >= 2
-    for block in blocks:
-        exec(compile(block, str(README), "exec"), {"__name__": "readme_example"})
+    for path, block in blocks:
+        exec(compile(block, str(path), "exec"), {"__name__": "doc_example"})
     printed = [float(line) for line in capsys.readouterr().out.split()]
     # Each example prints a tracking error of the load (m): LQR and PD keep it to centimetres.
     assert len(printed) == len(blocks) and all(0.0 <= e < 0.05 for e in printed)

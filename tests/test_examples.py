@@ -37,11 +37,11 @@ def test_the_lspi_agent_through_the_env_flies_the_lspi_controllers_episode(capsy
     assert "LSPI through the environment" in capsys.readouterr().out
 
 
-def test_the_readmes_environment_example_runs(capsys):
-    readme = (EXAMPLES.parent / "README.md").read_text()
-    section = readme.split("\n## Reinforcement learning: the Gymnasium environment\n", 1)[1].split("\n## ", 1)[0]
+def test_the_guides_environment_example_runs(capsys):
+    page = EXAMPLES.parent / "docs" / "guide" / "rl.md"
+    section = page.read_text().split("\n## The Gymnasium environment\n", 1)[1].split("\n## ", 1)[0]
     block = re.findall(r"^```python\n(.*?)^```", section, flags=re.S | re.M)[0]
-    namespace: dict = {"__name__": "readme_example"}
-    exec(compile(block, "README.md", "exec"), namespace)
+    namespace: dict = {"__name__": "guide_example"}
+    exec(compile(block, str(page), "exec"), namespace)
     assert namespace["info"]["metrics"]["steps"] == load_scenario("line").steps
     assert float(capsys.readouterr().out) > 0.0

@@ -152,7 +152,7 @@ def test_cable_feedforward_reduces_the_figure_eight_error():
 def test_with_a_kalman_filter_under_the_headline_noise_tracks_the_figure_eight_within_3_mm_rms():
     # Swing rates must be filtered: the law differentiates through q_dot. Measured 1.63 mm
     # rms (seeds 0-3: 1.63-1.94 mm); with the finite-difference rates of estimator "none"
-    # the height error on line is about 190 mm (README).
+    # the height error on line is about 190 mm (docs/guide/controllers.md).
     result = run_episode(scenario_from_dict({
         "name": "geometric-noise", "duration_s": 40.0, "settle_s": 15.0, "seed": 0, "trajectory": FIGURE8,
         "controller": {"kind": "geometric"}, "estimator": {"kind": "kalman"},

@@ -312,11 +312,10 @@ def test_kalman_and_lqr_close_the_loop_on_the_linear_plant_without_an_algebraic_
     assert np.max(np.abs(response.outputs[:, -50:])) < 1e-3
 
 
-def test_readme_python_control_example_runs(capsys):
-    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
-    body = readme.split("\n## python-control systems\n", 1)[1].split("\n## ", 1)[0]
-    (block,) = re.findall(r"^```python\n(.*?)^```", body, flags=re.S | re.M)
-    exec(compile(block, "README.md", "exec"), {"__name__": "readme_example"})
+def test_the_guides_python_control_example_runs(capsys):
+    page = Path(__file__).resolve().parents[1] / "docs" / "guide" / "python-control.md"
+    (block,) = re.findall(r"^```python\n(.*?)^```", page.read_text(), flags=re.S | re.M)
+    exec(compile(block, str(page), "exec"), {"__name__": "guide_example"})
     largest_pole = float(capsys.readouterr().out.split()[-1])
     assert 0.9 < largest_pole < 1.0
 
