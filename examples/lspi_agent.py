@@ -1,5 +1,9 @@
-"""An online LSPI agent (Palunko et al., ICRA 2013) learning through the Gymnasium environment
-(slungload's README, "Reinforcement learning: the Gymnasium environment").
+"""
+The Gymnasium environment: an online LSPI agent
+===============================================
+
+An online LSPI agent (Palunko et al., ICRA 2013) learning through the Gymnasium
+environment.
 
 The three per-axis agents of the ``lspi`` controller on its default options: each sees the
 load's tracking error and swing of its axis (z: no swing), computed from the environment's
