@@ -56,9 +56,12 @@ $(DOCS_STAMP): pyproject.toml | $(BIN)/python
 	$(BIN)/python -m pip install --quiet -e ".[test,dask,docs]"
 	touch $(DOCS_STAMP)
 
-# The HTML API reference (docs/_build/html); every Sphinx warning is an error.
+# The HTML documentation (docs/_build/html): the conventions, the API reference and the
+# example gallery (sphinx-gallery runs every script in examples/ and shows its output and
+# figures; a failing example fails the build). Every Sphinx warning is an error. The
+# generated pages go first, so every example runs anew.
 docs: $(DOCS_STAMP)
-	rm -rf docs/_build docs/api/generated
+	rm -rf docs/_build docs/api/generated docs/gallery docs/sg_execution_times.rst
 	$(BIN)/sphinx-build -W --keep-going -q -b html docs docs/_build/html
 
 $(LINT_STAMP): pyproject.toml | $(BIN)/python
@@ -83,4 +86,4 @@ bench: $(STAMP)
 	OPENBLAS_NUM_THREADS=1 $(BIN)/slungload bench --json results/bench.json
 
 clean:
-	rm -rf $(VENV) $(MIN_VENV) $(RL_VENV) results docs/_build docs/api/generated .mypy_cache .ruff_cache
+	rm -rf $(VENV) $(MIN_VENV) $(RL_VENV) results docs/_build docs/api/generated docs/gallery docs/sg_execution_times.rst .mypy_cache .ruff_cache
