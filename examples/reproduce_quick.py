@@ -8,7 +8,8 @@ on the same seeds, and writes ``claims.md``, ``numbers.json`` and the paper's fi
 ``slungload reproduce --quick --out results/reproduce-quick`` is the reduced check run
 here through the Python API (2 seeds, 1 learning episode, 30 s flights, 1,000 timed
 steps): it exercises the whole protocol in seconds, and its verdicts are not the paper's
-claims (the full protocol, ``slungload reproduce``, takes minutes).
+claims (the full protocol, ``slungload reproduce``: 10 seeds, 4 learning episodes, the
+scenarios' 40 s, 10,000 timed steps).
 """
 
 # %%

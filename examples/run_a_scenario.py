@@ -13,10 +13,9 @@ place of ``line``).
 # Fly
 # ---
 # `load_scenario` reads the scenario file and applies overrides, each replacing a whole
-# table;
-# `run_episode` wires the plant, estimator and controller it names and flies them. Its
-# ``trace`` has one entry per control step (``trace.csv`` in docs/conventions.md, "Episode output folder"), its
-# ``metrics`` are those ``metrics.json`` holds.
+# table; `run_episode` wires the plant, estimator and controller it names and flies them.
+# Its ``trace`` has one entry per control step (``trace.csv`` in docs/conventions.md,
+# "Episode output folder"), its ``metrics`` are those ``metrics.json`` holds.
 
 import numpy as np
 

@@ -3,12 +3,12 @@ A small study and its report
 ============================
 
 A study flies every controller on every condition of its sweep, on the same seeds, and
-its report compares them. This one is a small cousin of the catalog study
-``cable-change`` (``slungload study cable-change``): PD, PID, LQR and the online LSPI
-tracker (with its learning-off companion ``lspi.off``, added by the study) when the true
-cable is 0.4 to 0.9 m and every controller is told the nominal 0.62 m; 3 seeds, 20 s
-flights. A study file holds the same tables in TOML (docs/conventions.md, "Study
-files").
+its report compares them. This one is a small slice of the catalog study ``headline``
+(``slungload study headline``, which sweeps trajectories and load masses too): PD, PID,
+LQR and the online LSPI tracker (with its learning-off companion ``lspi.off``, added by
+the study) when the true cable is 0.4 to 0.9 m and every controller is told the nominal
+0.62 m; 3 seeds, 20 s flights. A study file holds the same tables in TOML
+(docs/conventions.md, "Study files (TOML)").
 """
 
 # %%
