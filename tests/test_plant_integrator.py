@@ -208,7 +208,7 @@ def test_a_control_step_too_large_to_compile_in_reasonable_time_runs_interpreted
     from slungload.plant.codegen import MAX_COMPILED_INSTRUCTIONS, compile_function
     from slungload.plant.integrator import control_step_function
 
-    large = control_step_function(200, False)
+    large = control_step_function(60, False)
     assert large.n_instructions() > MAX_COMPILED_INSTRUCTIONS
     assert compile_function(large, "simulator", "/nonexistent/cc") is None  # refused before any compiler call
     assert control_step_function(10, False).n_instructions() < MAX_COMPILED_INSTRUCTIONS

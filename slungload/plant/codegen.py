@@ -29,10 +29,12 @@ import numpy as np
 __all__ = ["MAX_COMPILED_INSTRUCTIONS", "bind_buffer", "cache_dir", "compilation_enabled", "compile_function",
            "find_compiler"]
 
-MAX_COMPILED_INSTRUCTIONS = 200_000
-"""The largest unrolled (SX) Function `compile_function` compiles: about 180 inner steps of
+MAX_COMPILED_INSTRUCTIONS = 60_000
+"""The largest unrolled (SX) Function `compile_function` compiles: about 50 inner steps of
 the plant in one control step (the shipped scenarios take 10, about 11,000 instructions).
-The C compiler takes minutes on a much larger one; CasADi's interpreter runs it instead."""
+The C compiler's time and memory grow faster than the function (minutes and gigabytes for
+one of a few hundred inner steps, enough to take down a test worker); CasADi's interpreter
+runs a larger one instead."""
 
 
 def cache_dir() -> Path:
