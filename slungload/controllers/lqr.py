@@ -376,11 +376,12 @@ def reference_derivatives(reference: Reference, t: float, dt_s: float,
     tuple
         The `ReferenceSample` at `t`, the jerk (3,) m/s^3 and the snap (3,) m/s^4 or None.
     """
-    now, jerk = sample_with_jerk(reference, t, dt_s)
     if feedforward != "flat":
+        now, jerk = sample_with_jerk(reference, t, dt_s)
         return now, jerk, None
-    next_jerk = (reference.sample(t + 2.0 * dt_s).acc - reference.sample(t + dt_s).acc) / dt_s
-    return now, jerk, (next_jerk - jerk) / dt_s
+    now, ahead, after = (reference.sample(t + k * dt_s) for k in (0.0, 1.0, 2.0))
+    jerk = (ahead.acc - now.acc) / dt_s
+    return now, jerk, ((after.acc - ahead.acc) / dt_s - jerk) / dt_s
 
 
 class LQRController(CertaintyEquivalence, ControllerBase):
