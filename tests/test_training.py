@@ -230,6 +230,21 @@ def test_the_same_train_file_and_seed_give_the_same_final_evaluation(trained, tm
 
 
 @pytest.mark.rl
+def test_training_leaves_no_logger_folders_in_the_temporary_directory(tmp_path, monkeypatch):
+    _sb3()
+    import tempfile
+
+    from slungload.training import train
+
+    scratch = tmp_path / "tmp"
+    scratch.mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(scratch))
+    train(_write(tmp_path), tmp_path / "out", progress=False)
+    # torch keeps its compiler cache there (torchinductor_<user>, reused by every run)
+    assert [p.name for p in scratch.iterdir() if p.name.startswith("SB3-")] == []
+
+
+@pytest.mark.rl
 def test_an_interrupted_training_resumes_from_its_last_checkpoint(tmp_path, monkeypatch):
     _sb3()
     from slungload.training import run

@@ -131,6 +131,7 @@ class _Session:
 
     def __init__(self, tf: TrainFile, out: Path, resume: bool, keywords: dict[str, Any]) -> None:
         import torch
+        from stable_baselines3.common.logger import Logger
         from stable_baselines3.common.vec_env import VecNormalize
 
         from slungload.envs import SlungLoadVectorEnv
@@ -165,6 +166,9 @@ class _Session:
         else:
             self.model = cls.load(checkpoint / "model.zip", env=env, device="cpu")
             self._restore(checkpoint)
+        # Without a logger of its own, every `learn` call would make an empty SB3-<date>
+        # folder in the system's temporary directory; the curve is written here instead.
+        self.model.set_logger(Logger(folder=None, output_formats=[]))
         self.eval_env = SlungLoadVectorEnv(o.eval_episodes, **self.env_keywords)
         self.eval_seeds = evaluation_seeds(o.seed, o.eval_episodes)
         self.base_episodes = evaluate(self.eval_env, lambda obs: np.zeros((len(obs), 3)), self.eval_seeds)
