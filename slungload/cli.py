@@ -1,7 +1,8 @@
 """The `slungload` command.
 
 Every subcommand reports bad input as one line ``slungload: error: ...`` on stderr and
-exits with code 2, without a traceback.
+exits with code 2, without a traceback; a file it cannot write (a full disk) the same way,
+with code 74 (``EX_IOERR`` of sysexits.h).
 """
 
 from __future__ import annotations
@@ -235,6 +236,9 @@ PARSER_BUILDERS: list[Callable[[Subcommands], None]] = [_add_run, _add_demo, _ad
 ``reproduce``, ``train``), each adding its parser to the subparsers."""
 
 
+_EX_IOERR = 74
+
+
 class _Parser(argparse.ArgumentParser):
     """argparse's usage errors in the one-line form every other error has (exit code 2)."""
 
@@ -268,8 +272,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     Returns
     -------
     int
-        The exit code: 0 on success, 2 for bad input (reported as one line on stderr),
-        130 after Ctrl-C.
+        The exit code: 0 on success, 2 for bad input and 74 for a file that cannot be
+        written (each reported as one line on stderr), 130 after Ctrl-C.
     """
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -278,6 +282,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (ConfigError, ValueError, FileNotFoundError) as exc:
         print(f"slungload: error: {exc}", file=sys.stderr)
         return 2
+    except OSError as exc:
+        print(f"slungload: error: {exc}", file=sys.stderr)
+        return _EX_IOERR
     except KeyboardInterrupt:
         print("slungload: interrupted", file=sys.stderr)
         return 130

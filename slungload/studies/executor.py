@@ -1,17 +1,18 @@
 """Run a study's runs serially, in local processes, or on a Dask cluster, into its folder.
 
-`execute_run` is the unit of work: a pure function of a `RunSpec` that never raises
-(an exception becomes ``status = failed`` and its message) and returns the run's
-``runs.csv`` row and files as text, so that a remote Dask worker needs no access to
-the study folder. `run_study` feeds runs lazily through a bounded window of in-flight
-futures (memory stays flat however many runs a study has), records each finished run
-durably through `ResultsStore` and skips runs already recorded.
+`execute_run` is the unit of work: a pure function of a `RunSpec` that never raises for
+the run's own faults (an exception becomes ``status = failed`` and its message) and
+returns the run's ``runs.csv`` row and files as text, so that a remote Dask worker needs
+no access to the study folder. `run_study` feeds runs lazily through a bounded window of
+in-flight futures (memory stays flat however many runs a study has), records each
+finished run durably through `ResultsStore` and skips runs already recorded.
 """
 
 from __future__ import annotations
 
 import concurrent.futures as cf
 import dataclasses
+import errno
 import json
 import re
 import signal
@@ -27,7 +28,7 @@ from typing import Any
 
 import numpy as np
 
-from slungload.errors import ConfigError
+from slungload.errors import ConfigError, StoreWriteError
 from slungload.metrics import failure, swing_violation, vehicle_path_gap_m
 from slungload.studies.files import trace_text
 from slungload.studies.results_store import (
@@ -286,6 +287,11 @@ def execute_run(spec: RunSpec) -> RunOutcome:
     -------
     RunOutcome
         The run's ``runs.csv`` row, its folder name and its files' text.
+
+    Raises
+    ------
+    StoreWriteError
+        When the disk is full (or the quota reached) as the run streams its trace.
     """
     row = _base_row(spec)
     started = time.perf_counter()
@@ -304,7 +310,12 @@ def execute_run(spec: RunSpec) -> RunOutcome:
             metrics_row = _metrics_row(result)
         row.update(metrics_row)
         return RunOutcome(spec.key, spec.folder, row, files)
-    except Exception as exc:  # noqa: BLE001 -- fault isolation: any failure of one run is recorded, never fatal
+    except Exception as exc:  # fault isolation: any failure of one run is recorded, never fatal
+        if spec.trace_folder is not None and isinstance(exc, OSError) and exc.errno in (errno.ENOSPC, errno.EDQUOT):
+            # The folder is full, not the run wrong: recorded as failed, it would never run again.
+            raise StoreWriteError(f"cannot write run {spec.key!r}'s trace into {spec.trace_folder}: {exc}; the "
+                                  "runs recorded before it are kept: free space and run the same command again to "
+                                  "resume") from exc
         message = " ".join(f"{type(exc).__name__}: {exc}".split())
         row.update(status="failed", message=message[:500])
         return RunOutcome(spec.key, spec.folder, row, {"error.txt": traceback.format_exc()})
@@ -481,6 +492,8 @@ def _lost(spec: RunSpec, exc: BaseException) -> RunOutcome:
 def _outcome(future: Any, spec: RunSpec, run: Callable[[RunSpec], RunOutcome]) -> RunOutcome:
     try:
         return future.result()
+    except StoreWriteError:
+        raise
     except BrokenProcessPool:
         # Every run in flight fails when one worker dies; rerun this one alone in a fresh
         # process, so only the run that kills its process is recorded failed.
@@ -525,8 +538,15 @@ def _open_store(study: Study, out: Path) -> ResultsStore:
 
 
 def _record(outcome: RunOutcome, store: ResultsStore, status: StudyProgress, bar: Any) -> None:
-    store.write_files(outcome.folder, outcome.files)
-    store.record(outcome.row)
+    try:
+        store.write_files(outcome.folder, outcome.files)
+        store.record(outcome.row)
+    except OSError as exc:
+        # A full disk fails every run after this one too: stop, keeping what is recorded (a
+        # row cut short is dropped on reopening), rather than record runs as failed.
+        raise StoreWriteError(f"cannot record run {outcome.key!r} in {store.out_dir}: {exc}; the {store.n_done} "
+                              "runs recorded before it are kept: free space and run the same command again to "
+                              "resume") from exc
     status.ran += 1
     status.failed += outcome.row["status"] == "failed"
     status.diverged += outcome.row["status"] == "diverged"
@@ -568,6 +588,7 @@ def run_study(
     """Run every run of `study` not yet recorded in `out_dir`, recording each as it finishes.
 
     Ctrl-C stops cleanly: what is recorded stays, and running the same call again resumes.
+    So does a run whose results cannot be written (a full disk): `StoreWriteError`.
     A study with ``stream_traces`` has each run write its ``trace.csv`` into its folder as
     it flies (`RunSpec.trace_folder`): a run cut short leaves only ``.trace.csv.partial``,
     never a ``trace.csv``, and is run again on resuming.
@@ -593,6 +614,12 @@ def run_study(
     -------
     StudyProgress
         Runs ran, skipped, failed and diverged, whether Ctrl-C stopped it, wall time (s).
+
+    Raises
+    ------
+    StoreWriteError
+        When a finished run's files or row cannot be written into `out_dir`, or the disk
+        fills up as a run streams its trace.
     """
     _check_backend_options(workers, scheduler, dask_local)
     store = _open_store(study, Path(out_dir))
@@ -615,6 +642,11 @@ def run_study(
             if backend is not None:
                 backend.close(cancel=True)
             backend = None
+        except StoreWriteError:
+            if backend is not None:  # the runs in flight could not be recorded either
+                backend.close(cancel=True)
+            backend = None
+            raise
         finally:
             bar.close()
             if backend is not None:
