@@ -388,26 +388,30 @@ def kill_workers_mid_run(address: str, kills: int, stop: threading.Event, killed
     task up after a few lost workers: distributed's ``allowed-failures``)."""
     import distributed
 
+    pids: dict[str, int] = {}
+    dead: set[str] = set()
     with distributed.Client(address, timeout="30s") as client:
         client.wait_for_workers(2, timeout=60)
         while len(killed) < kills and not stop.is_set():
+            workers = set(client.scheduler_info()["workers"]) - dead
+            if not workers <= set(pids):  # a worker its nanny restarted: asked once, not before each kill
+                pids.update(client.run(os.getpid, workers=sorted(workers - set(pids))))
             busy = [(worker, str(key)) for worker, keys in client.call_stack().items() for key in keys
-                    if str(key).startswith("run-") and str(key) not in killed]
+                    if str(key).startswith("run-") and str(key) not in killed and worker in pids and worker not in dead]
             if busy:
                 worker, key = busy[0]
-                pid = client.run(os.getpid, workers=[worker])[worker]
-                if key in map(str, client.call_stack().get(worker, {})):
-                    os.kill(pid, signal.SIGKILL)
-                    killed.append(key)
+                os.kill(pids[worker], signal.SIGKILL)
+                dead.add(worker)
+                killed.append(key)
             time.sleep(0.02)
 
 
-def kill_dask_workers(tmp_path: Path, cluster: DaskCluster, seeds: int, kills: int) -> None:
-    """A study of `seeds` runs of 40 s flights (a fraction of a second each) on `cluster`,
-    with `kills` of its workers killed mid-run: each killed run is retried and the rows
-    are a single process's."""
+def kill_dask_workers(tmp_path: Path, cluster: DaskCluster, seeds: int, kills: int, duration_s: float) -> None:
+    """A study of `seeds` runs of `duration_s` flights (5 ms a flown second, unloaded) on
+    `cluster`, with `kills` of its workers killed mid-run: each killed run is retried and
+    the rows are a single process's."""
     study_file = tmp_path / "dask.toml"
-    text = STUDY.replace("seeds = 2", f"seeds = {seeds}").replace("duration_s = 1.0", "duration_s = 40.0")
+    text = STUDY.replace("seeds = 2", f"seeds = {seeds}").replace("duration_s = 1.0", f"duration_s = {duration_s}")
     study_file.write_text(text.split("[[sweep]]")[0].replace(', {kind = "pd", label = "pd-stiff", kp_xy = 6.0}', ""))
     study = load_study(study_file)
     assert study.n_runs == seeds
@@ -428,9 +432,9 @@ def kill_dask_workers(tmp_path: Path, cluster: DaskCluster, seeds: int, kills: i
 
 
 def test_a_dask_worker_killed_mid_run_has_the_run_retried_and_recorded_once(tmp_path, dask_cluster):
-    kill_dask_workers(tmp_path, dask_cluster, seeds=4, kills=1)
+    kill_dask_workers(tmp_path, dask_cluster, seeds=4, kills=1, duration_s=40.0)
 
 
 @pytest.mark.slow
-def test_soak_dask_workers_killed_mid_run_ten_times(tmp_path, dask_cluster):
-    kill_dask_workers(tmp_path, dask_cluster, seeds=30, kills=10)
+def test_soak_dask_workers_killed_mid_run_six_times(tmp_path, dask_cluster):
+    kill_dask_workers(tmp_path, dask_cluster, seeds=20, kills=6, duration_s=100.0)

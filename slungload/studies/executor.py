@@ -310,7 +310,7 @@ def execute_run(spec: RunSpec) -> RunOutcome:
             metrics_row = _metrics_row(result)
         row.update(metrics_row)
         return RunOutcome(spec.key, spec.folder, row, files)
-    except Exception as exc:  # fault isolation: any failure of one run is recorded, never fatal
+    except Exception as exc:  # fault isolation: a run's own failure is recorded, never fatal
         if spec.trace_folder is not None and isinstance(exc, OSError) and exc.errno in (errno.ENOSPC, errno.EDQUOT):
             # The folder is full, not the run wrong: recorded as failed, it would never run again.
             raise StoreWriteError(f"cannot write run {spec.key!r}'s trace into {spec.trace_folder}: {exc}; the "
