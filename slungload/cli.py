@@ -1,8 +1,8 @@
 """The `slungload` command.
 
 Every subcommand reports bad input as one line ``slungload: error: ...`` on stderr and
-exits with code 2, without a traceback; a file it cannot write (a full disk) the same way,
-with code 74 (``EX_IOERR`` of sysexits.h).
+exits with code 2, without a traceback; any other `OSError` (a full disk, a folder it may
+not write) the same way, with code 74 (``EX_IOERR`` of sysexits.h).
 """
 
 from __future__ import annotations
@@ -272,8 +272,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     Returns
     -------
     int
-        The exit code: 0 on success, 2 for bad input and 74 for a file that cannot be
-        written (each reported as one line on stderr), 130 after Ctrl-C.
+        The exit code: 0 on success, 2 for bad input (a missing input file included) and
+        74 for any other `OSError`, e.g. a full disk (each reported as one line on
+        stderr), 130 after Ctrl-C.
     """
     parser = build_parser()
     args = parser.parse_args(argv)
