@@ -393,17 +393,21 @@ def kill_workers_mid_run(address: str, kills: int, stop: threading.Event, killed
     with distributed.Client(address, timeout="30s") as client:
         client.wait_for_workers(2, timeout=60)
         while len(killed) < kills and not stop.is_set():
-            workers = set(client.scheduler_info()["workers"]) - dead
-            if not workers <= set(pids):  # a worker its nanny restarted: asked once, not before each kill
-                pids.update(client.run(os.getpid, workers=sorted(workers - set(pids))))
-            busy = [(worker, str(key)) for worker, keys in client.call_stack().items() for key in keys
+            time.sleep(0.02)
+            try:
+                workers = set(client.scheduler_info()["workers"]) - dead
+                if not workers <= set(pids):  # a worker its nanny restarted: asked once, not before each kill
+                    pids.update(client.run(os.getpid, workers=sorted(workers - set(pids))))
+                stacks = client.call_stack()
+            except OSError:  # a worker went away while asked (distributed's CommClosedError): ask again
+                continue
+            busy = [(worker, str(key)) for worker, keys in stacks.items() for key in keys
                     if str(key).startswith("run-") and str(key) not in killed and worker in pids and worker not in dead]
             if busy:
                 worker, key = busy[0]
                 os.kill(pids[worker], signal.SIGKILL)
                 dead.add(worker)
                 killed.append(key)
-            time.sleep(0.02)
 
 
 def kill_dask_workers(tmp_path: Path, cluster: DaskCluster, seeds: int, kills: int, duration_s: float) -> None:
@@ -436,5 +440,5 @@ def test_a_dask_worker_killed_mid_run_has_the_run_retried_and_recorded_once(tmp_
 
 
 @pytest.mark.slow
-def test_soak_dask_workers_killed_mid_run_six_times(tmp_path, dask_cluster):
-    kill_dask_workers(tmp_path, dask_cluster, seeds=20, kills=6, duration_s=100.0)
+def test_soak_dask_workers_killed_mid_run_ten_times(tmp_path, dask_cluster):
+    kill_dask_workers(tmp_path, dask_cluster, seeds=30, kills=10, duration_s=100.0)
