@@ -7,7 +7,7 @@ LINT_STAMP := $(VENV)/.lint-installed
 MIN_VENV := .venv-min
 RL_VENV := .venv-rl
 
-.PHONY: demo test test-min test-rl bench docs lint clean
+.PHONY: demo test soak test-min test-rl bench docs lint clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -21,7 +21,11 @@ demo: $(STAMP)
 	$(BIN)/slungload demo --out results
 
 test: $(STAMP)
-	OPENBLAS_NUM_THREADS=1 $(BIN)/python -m pytest -n auto -q
+	OPENBLAS_NUM_THREADS=1 $(BIN)/python -m pytest -n auto -q -m "not soak"
+
+# The results store's fault soaks (50 SIGKILLs of a study, 10 Dask workers killed): minutes.
+soak: $(STAMP)
+	OPENBLAS_NUM_THREADS=1 $(BIN)/python -m pytest -n auto -q -m soak
 
 # The oldest releases pyproject.toml allows: uv's `--resolution lowest-direct` installs every
 # direct dependency at its lower bound (pip has no such mode). The venv is made anew whenever

@@ -2,7 +2,8 @@
 SIGKILL of the whole `slungload study` process group at random instants, a disk that fills
 up while a run is recorded, and a Dask worker killed in the middle of a run.
 
-The fast versions run in the suite; the soaks (`slow`) repeat the kills many times."""
+The fast versions run in the suite; the soaks (`slow` and `soak`: `make soak`, minutes each)
+repeat the kills many times."""
 
 from __future__ import annotations
 
@@ -230,6 +231,7 @@ def test_sigkill_at_random_instants_then_resume_gives_the_uninterrupted_rows(tmp
 
 
 @pytest.mark.slow
+@pytest.mark.soak
 def test_soak_fifty_sigkills_at_random_instants_lose_and_repeat_nothing(tmp_path):
     log = kill_and_resume(tmp_path, seeds=20, duration_s=10.0, kills=50, phase_s=0.6, seed=2)
     assert log.mid_study >= 50 and log.early > 0
@@ -440,5 +442,6 @@ def test_a_dask_worker_killed_mid_run_has_the_run_retried_and_recorded_once(tmp_
 
 
 @pytest.mark.slow
+@pytest.mark.soak
 def test_soak_dask_workers_killed_mid_run_ten_times(tmp_path, dask_cluster):
     kill_dask_workers(tmp_path, dask_cluster, seeds=30, kills=10, duration_s=100.0)
