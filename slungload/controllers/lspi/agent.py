@@ -16,12 +16,11 @@ cancelled), so the agent keeps ``G`` itself, updated by the single rank-1 term
 ``phi_k (phi_k - gamma phi_next)^T``: the same numbers with half the work.
 
 Because Lambda is accumulated with the policy of the moment and never recomputed,
-the statistics mix the evaluations of every policy so far. Measured on a double
-integrator with an exactly representable quadratic Q (tests/test_lspi_agent.py): with
-K_theta = 7 and no forgetting the greedy gain wanders tens of percent around the LQR
-gain and does not settle, while letting old samples fade (``forgetting < 1``) with
-longer evaluation phases (larger K_theta) converges to it. The default keeps the
-paper's algorithm.
+the statistics mix the evaluations of every policy so far. Letting old samples fade
+(``forgetting < 1``) with longer evaluation phases (larger K_theta) lets the greedy gain
+settle on a double integrator whose Q is exactly representable, where the paper's
+schedule keeps it wandering (tests/test_lspi_agent.py; measured: docs/findings/lspi.md,
+"The agent's schedule"). The default keeps the paper's algorithm.
 
 Guarded solve (every K_theta transitions, per agent): LU factorisation with partial
 pivoting (LAPACK getrf) and its reciprocal condition number (gecon). If the matrix is

@@ -151,38 +151,33 @@ class LSPITrackerOptions(Checked):
     once per process): for base "pd" they set the base's options, for another base they
     must keep their defaults (`tracker_options_from_table`).
 
-    Why these defaults (measured on ``paper_line``, 20 Hz, with PD's default gains):
+    Why these defaults (on ``paper_line``, 20 Hz, with PD's default gains):
     N = M = 2 is the lowest order that holds a quadratic Q(x, u), enough for a greedy
-    correction affine in the inputs; n = 27 per agent. PD alone leaves about 6 mm of
-    load error and 0.6 deg of swing there (the swing is almost all the quasi-static
-    lean ``a_ref / g`` needed to accelerate the load, the error the matching lag
-    ``L a_ref / g``), so the scaling bounds (2 cm, 0.03 rad, 5 cm/s, 0.1 rad/s) give
-    those signals most of ``[-1, 1]``; larger errors saturate the features (clip).
-    Hand-tuned fixed linear corrections that cut the error by 16-41 % (the reference
-    row of ``slungload reproduce``) give the same error clipped at 0.05 or 0.1 m/s^2,
-    so ``max_correction`` is 0.05 m/s^2: a bad policy can shift the vehicle
-    by at most ``0.05 / kp`` (about 1 cm) and an exploration kick (uniform in U, one
-    control step) moves it by under a millimetre. Weights: c_e = 1 and c_u = 0.005
-    price a full correction (1.25e-5) like 3.5 mm of error, the size of what it can
-    fix; c_a = 0.1 keeps a swing term (the paper penalises swing) without letting the
-    irreducible quasi-static lean dominate the reward. ``gamma`` 0.9 looks about 10
-    steps (0.5 s) ahead, a PD time constant. ``beta_gamma`` 1e-3 only regularises the
-    first solves. Exploration: LSTD-Q needs actions that vary independently of the
-    state to estimate the action terms, so ``eps0`` is 1 (all random at first) and
-    ``eps_decay`` 0.015 per step leaves 1 % exploration at the 15 s settle time.
-    ``solve_every`` 7 is the paper's K_theta.
+    correction affine in the inputs; n = 27 per agent. PD alone leaves a load error of a
+    few millimetres and a swing that is almost all the quasi-static lean ``a_ref / g``
+    needed to accelerate the load (the error the matching lag ``L a_ref / g``), so the
+    scaling bounds (2 cm, 0.03 rad, 5 cm/s, 0.1 rad/s) give those signals most of
+    ``[-1, 1]``; larger errors saturate the features (clip). Fixed linear corrections
+    that cut the error gave the same error clipped at 0.05 m/s^2, so ``max_correction``
+    is 0.05 m/s^2: a bad policy can shift the vehicle by at most ``0.05 / kp`` (about
+    1 cm) and an exploration kick (uniform in U, one control step) moves it by under a
+    millimetre. Weights: c_e = 1 and c_u = 0.005 price a full correction (1.25e-5) like
+    3.5 mm of error, the size of what it can fix; c_a = 0.1 keeps a swing term (the paper
+    penalises swing) without letting the irreducible quasi-static lean dominate the
+    reward. ``gamma`` 0.9 looks about 10 steps (0.5 s) ahead, a PD time constant.
+    ``beta_gamma`` 1e-3 only regularises the first solves. Exploration: LSTD-Q needs
+    actions that vary independently of the state to estimate the action terms, so
+    ``eps0`` is 1 (all random at first) and ``eps_decay`` 0.015 per step leaves 1 %
+    exploration at the 15 s settle time. ``solve_every`` 7 is the paper's K_theta.
+    Measured: docs/findings/lspi.md, "What the tracker's defaults rest on".
 
     The z options exist for a z agent that can remove the height offset a cable-length
     error leaves (the PD base lifts the vehicle by the nominal cable, so the load sits
     ``L_true - L_nominal`` off; removing 0.22 m against kp_z = 9 1/s^2 takes about
-    2 m/s^2). The headline study's "lspi-z" (``max_correction_z_mps2`` 2.5,
-    ``error_scale_z_m`` 0.4, ``action_weight_z`` 1e-4, ``eps_decay`` 0.005) cuts the z
-    error after settle online by about two thirds at 0.4 and 0.9 m (10 seeds; some seeds
-    do not learn it) and raises it from 0.3 to 6 mm at the nominal cable (numbers in
-    `slungload/studies/catalog/headline.toml`). Measured on seeds 0-2: with the shared
-    c_u = 0.005 the learned correction stays small (z error -15 % at 0.4 m, -2 % at
-    0.9 m), and with the default exploration decay the policy hardly changes once
-    exploration has died out (about 6 s), wherever it then is.
+    2 m/s^2): the headline study's "lspi-z" (``max_correction_z_mps2`` 2.5,
+    ``error_scale_z_m`` 0.4, ``action_weight_z`` 1e-4, ``eps_decay`` 0.005). Its own
+    action weight lets the learned correction grow to that size, which the shared
+    ``c_u`` prices out. Measured: docs/findings/lspi.md, "The z agent".
     """
 
     basis: Annotated[str, one_of("chebyshev", "quadratic")] = "chebyshev"
@@ -456,8 +451,8 @@ class LSPITracker(ControllerBase):
 
     def act(self, t: float, estimate: Estimate, reference: Reference) -> np.ndarray:
         """`ControllerBase.act`, but the compiled step with the PD base checks the estimate and
-        bounds the command inside its one C call: the template's NumPy check and bound would
-        add about a quarter to its time (4.6 of 16 us on ``paper_line``)."""
+        bounds the command inside its one C call, which saves the template's NumPy check and
+        bound (measured: docs/findings/design.md, "Speed")."""
         if self._native is not None and self.base is None:
             out = self._native_command(t, estimate, reference)
             return self.bounded(self._interpreted_command(t, estimate, reference)) if out is None else out
