@@ -522,9 +522,9 @@ class OracleIdentifier(Estimator):
     ``F = m_v (a_cmd + g e3)``, so the vehicle accelerates by ``(m_v / M)(a_cmd + g e3) -
     g e3``, and an adaptive controller sends the command that makes this its wanted
     acceleration. A filter that takes the command as the acceleration (`kalman`, `ukf`)
-    would otherwise read the mass compensation as a climb and bias its heights (50 mm
-    of height error for the adaptive geometric controller on `line` with a 2x load), as a
-    load-aware filter that identifies the mass does not.
+    would otherwise read the mass compensation as a climb and bias its heights, as a
+    load-aware filter that identifies the mass does not (measured:
+    docs/findings/design.md, "The oracle identifier").
 
     Parameters
     ----------

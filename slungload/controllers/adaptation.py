@@ -23,10 +23,10 @@ Re-solving: the design follows the identified values with a dead band. When the 
 length differs from the design's by more than ``adapt_tolerance_m`` or the load mass by
 more than ``adapt_tolerance_kg``, the kind re-designs at the identified values; between
 re-designs each step costs what the non-adaptive kind's does, plus the mass ratio. A
-re-design costs two DARE solutions for `lqr` (median 1.9 ms, `slungload.bench.controllers`
-on a loaded 2-core machine), four for `lqi` (6 ms), and for `mpc` the DAREs, the
-condensed QPs and a new CasADi step function with its three QP solvers (19 ms); for
-`geometric` five products (2 us). The dead band bounds what it leaves:
+re-design costs two DARE solutions for `lqr`, four for `lqi`, and for `mpc` the DAREs,
+the condensed QPs and a new CasADi step function with its three QP solvers; for
+`geometric` five products (timed by `slungload.bench.controllers`; measured:
+docs/findings/design.md, "Speed"). The dead band bounds what it leaves:
 a lift error of at most ``adapt_tolerance_m`` and a vertical force error of at most
 ``adapt_tolerance_kg g``; with the defaults (2 mm, 1 g) that is 2 mm and, against the
 LQR's vertical gain, under 1 mm of height. `reset` returns to the nominal design.

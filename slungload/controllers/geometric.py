@@ -47,8 +47,9 @@ controller's 30 rad/s attitude bandwidth, which the cable loop takes as instanta
 Noise: the cable loop acts on ``q_dot`` with ``k_w``, so it needs a filtered swing rate.
 With the finite-difference rates of ``[estimator] kind = "none"`` (0.35 rad/s of noise
 at 0.005 rad and 50 Hz) the commanded force direction jumps every step, the attitude
-loop cannot follow it, and the lost thrust leaves the load low: on ``line`` with the
-headline noise 190 mm of z error (29 mm xy), against 0.79 mm (1.57 mm) with ``kalman``.
+loop cannot follow it, and the lost thrust leaves the load low; with ``kalman`` (or the
+load-aware ``ekf``) it tracks. Measured: docs/findings/design.md, "The geometric
+controller's estimator".
 """
 
 from __future__ import annotations

@@ -27,8 +27,9 @@ the Hummingbird at 50 Hz this puts the integral pole at -1.0 rad/s on each axis 
 leaves the LQR's other poles within a few percent. The integral must cancel the state
 feedback's pull towards the wrong vehicle height, ``K_x[0] * (L_model - L_true)`` with
 ``K_x[0] = 25.3 1/s^2`` in z, so ``max_integral_mps2 = 8`` covers a cable 0.31 m off its
-nominal length (the headline study's 0.9 m against 0.62 m needs 7.1 m/s^2; with 3 m/s^2
-the z error measured at 0.4 m was 101 mm instead of 0.5 mm).
+nominal length (the headline study's 0.9 m against 0.62 m needs 7.1 m/s^2, its 0.4 m
+5.6 m/s^2: a bound of 3 m/s^2 saturates there and leaves the offset; measured:
+docs/findings/design.md, "Integral baselines").
 """
 
 from __future__ import annotations

@@ -20,9 +20,8 @@ the vehicle, ``s^3 + K_d s^2 + K_p s + K_i`` (Routh: stable for ``K_i < K_p K_d`
 - x, y: ``K_i = 0.2 1/s^3`` with ``K_p = 4, K_d = 3.6`` gives -1.77 +- 0.82j and -0.05
   rad/s: the PD poles barely move and the integral is slow (20 s), for steady offsets
   (wind, drag) only. The line's horizontal error is periodic, not an offset, and an
-  integrator lags it: on scenario ``line`` under cable mismatch (10 seeds) the xy error
-  after settle grew from PD's 4.0 / 9.1 mm (cable 0.4 / 0.9 m) to 4.2 / 9.6 mm with
-  ``K_i = 0.2`` and to 4.3 / 9.8 mm with 0.5.
+  integrator lags it: under cable mismatch on the line the xy error after settle grows
+  with ``K_i`` (measured: docs/findings/design.md, "Integral baselines").
 
 ``max_integral_mps2 = 3`` covers the z offset of a cable 0.33 m off its nominal length
 (``K_p_z * 0.33 = 3 m/s^2``), beyond the 0.4-0.9 m range of the headline study.

@@ -129,22 +129,17 @@ class EKFOptions(Checked):
     -----
     Tuned on seeds 100-102 of cells tests/test_estimation_ekf.py does not judge: the
     headline's line and figure eight with true cables 0.45 and 0.8 m and loads 0.03 and
-    0.07 kg, flown by LQR. The vertical bias intensity: ``1e-4 N^2/s`` left the load mass
-    within 2.5-5.5 % of the truth from 10 to 14 s, ``1e-3`` within 1.2-5.8 % (wider on
-    the light load). The cable's ``1e-6 m^2/s`` is not tuned but set: with 2 mm position
-    noise it gives the length a time constant of about 0.4 s and a steady std well under
-    a millimetre. The vehicle's acceleration PSD is ten times kind "kalman"'s and the
-    swing's is kind "kalman"'s. With the attitude loop in the model they were checked
-    again (adaptive LQR, rms error after settle, the two cables on seeds 100-102): on
-    the figure eight 10.3-16.6 mm, against 10.2-17.4 mm at an acceleration PSD of 0.03
-    and 9.9-16.3 mm at 0.3 (with a swing PSD of 0.03), and 10.0-16.6 mm for the LQR
-    told the true model on finite-difference rates; on the line 1.2-1.8 mm, 1.1-1.4 and
-    1.5-2.0 mm, and 1.4-1.6 mm. Neither neighbour wins on both, so they stand.
-    ``restart_nis = 200`` for up to 6 readings is beyond any
+    0.07 kg, flown by LQR. The vertical bias intensity ``1e-4 N^2/s`` keeps the identified
+    load mass in a narrower band around the truth than ``1e-3``. The cable's ``1e-6 m^2/s``
+    is not tuned but set: with 2 mm position noise it gives the length a time constant of
+    about 0.4 s and a steady std well under a millimetre. The vehicle's acceleration PSD
+    is ten times kind "kalman"'s and the swing's is kind "kalman"'s; against their
+    neighbours (adaptive LQR on the two cables) neither neighbour wins on both
+    trajectories, so they stand. ``restart_nis = 200`` for up to 6 readings is beyond any
     chance reading (the 1e-9 quantile of chi-square with 6 degrees of freedom is about
-    53) and far below what a 0.1 m jump of the vehicle gives under millimetre noise; on
-    those seeds a cable change from 0.62 to 0.45 or 0.8 m was re-identified (within 2 %)
-    in one step with it, in 0.96-1.16 s without it.
+    53) and far below what a 0.1 m jump of the vehicle gives under millimetre noise, so a
+    cable change is re-identified at once instead of over a second. Measured:
+    docs/findings/design.md, "The EKF's tuning".
     """
 
     accel_psd_m2ps3: Annotated[float, positive()] = 0.1

@@ -70,11 +70,11 @@ class KalmanOptions(Checked):
 
     Notes
     -----
-    Why the default PSDs: on the nonlinear plant (scenario ``noise``, PD, 3 seeds) they
-    leave the per-axis filter slightly conservative, mean NEES 2.5 for 4 states (swing
-    and rate alone: 1.2 for 2), so it is neither overconfident nor slow; ten times smaller
-    gave NEES 6.4 (overconfident), ten times larger a 76% larger swing-rate error
-    (0.074 against 0.042 rad/s) and a 24% larger swing error.
+    Why the default PSDs: on the nonlinear plant they leave the per-axis filter slightly
+    conservative (its NEES a little below its state count), so it is neither
+    overconfident nor slow; ten times smaller is overconfident, ten times larger has
+    larger swing and swing-rate errors. Measured: docs/findings/design.md, "The Kalman
+    filter's tuning".
     """
 
     accel_psd_m2ps3: Annotated[float, positive()] = 0.01

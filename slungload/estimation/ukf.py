@@ -78,7 +78,7 @@ def _picking(indices: list[int]) -> Callable[[np.ndarray], np.ndarray]:
 
 class _BatchedUKF(UnscentedKalmanFilter):
     """filterpy's UKF with the process model applied to all sigma points in one array call
-    (filterpy loops over them in Python; the batch is about 5x faster here)."""
+    (filterpy loops over them in Python; docs/findings/design.md, "Speed")."""
 
     def compute_process_sigmas(self, dt: float, fx: Callable[..., np.ndarray] | None = None, **fx_args: Any) -> None:
         sigmas = self.points_fn.sigma_points(self.x, self.P)

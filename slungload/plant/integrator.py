@@ -9,10 +9,10 @@ every inner step.
 `ControlStepper` runs all inner steps of one control step in one call of a CasADi SX
 Function with preallocated buffers; `rk4_step` is the readable reference it is tested
 against. Where a C compiler is present, the Function is generated to C and compiled
-once per machine (about 3 s, cached under ``$SLUNGLOAD_CACHE_DIR`` or
-``~/.cache/slungload`` by `slungload.plant.codegen`): one control step then costs about
-5 us instead of 67 us in CasADi's virtual machine. ``SLUNGLOAD_COMPILE=0`` turns
-compilation off.
+once per machine (cached under ``$SLUNGLOAD_CACHE_DIR`` or ``~/.cache/slungload`` by
+`slungload.plant.codegen`): a control step then runs as native code instead of in
+CasADi's virtual machine (docs/findings/design.md, "Speed"). ``SLUNGLOAD_COMPILE=0``
+turns compilation off.
 """
 
 from __future__ import annotations

@@ -84,12 +84,10 @@ class ILCOptions(Checked):
         The Q-filter's -3 dB frequency (Hz; a zero-phase Gaussian, `q_filter_gains`); None:
         no filter (Q = I). The default 0.2 Hz passes a figure eight of period 12 s (0.08 and
         0.17 Hz, gains 0.94 and 0.76) and leaves 1.4 % of the pendulum mode of a 0.5 m cable
-        (0.70 Hz). Measured there (PD base, model 0.62 m, true 0.5 m, 30 s flights, 20
-        noise-free flights, rms error after 15 s): 0.2 Hz falls from 122 mm to 5.4 mm and
-        never grows; 0.15 Hz ends at 7.7 mm and grows by a relative 3e-6 once converged;
-        0.3 Hz grows from 7.0 to 8.1 mm at flight 3 before it settles at 4.6 mm: the PD
-        base leaves the true pendulum mode nearly undamped, where the lifted model puts it
-        at another frequency.
+        (0.70 Hz). A lower cutoff converges to a larger error, a higher one passes the
+        pendulum mode, which the PD base leaves nearly undamped on the true plant and the
+        lifted model puts at another frequency, so the error can grow between flights
+        (measured: docs/findings/design.md, "Iterative learning control").
     trial_duration_s : float
         The length of the learned feedforward (s): a flight learns over its first so many
         seconds and flies the base alone after them.

@@ -13,11 +13,11 @@ second-order response ``a_ddot = w^2 (a_cmd - a) - 2 zeta w a_dot`` (Nelder-Mead
 ``w, zeta``) by least squares, keeping the fit's residual. Fits are cached per
 `PlantParams` (a frozen, hashable dataclass).
 
-Measured for the Hummingbird preset (`tests/test_mpc_actuator.py`): horizontally the
-second-order fit is the attitude loop itself, ``w`` = 29.96 rad/s and ``zeta`` = 0.899
-(rms residual 9e-5 of the step), since the horizontal acceleration is ``g tan(tilt)``
-and the tilt follows the roll/pitch loop; the best first-order lag is ``tau`` = 0.063 s
-with a residual of 4.9 % (it cannot reproduce the slow start). Vertically the collective
+For the Hummingbird preset (`tests/test_mpc_actuator.py`) horizontally the second-order
+fit is the attitude loop itself (its bandwidth and damping), since the horizontal
+acceleration is ``g tan(tilt)`` and the tilt follows the roll/pitch loop; the best
+first-order lag cannot reproduce the slow start and fits far worse. The fitted values:
+docs/findings/design.md, "The flight controller's response". Vertically the collective
 thrust acts at once (no state) unless the model has rotor lag, whose time constant the
 fit then returns.
 """

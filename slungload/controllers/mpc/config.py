@@ -106,10 +106,9 @@ class MPCOptions(Checked):
     on vehicle and load, m^2/s^3), ``observer_disturbance_psd_m2ps5`` (random walk of the
     acceleration disturbances, m^2/s^5) and ``observer_offset_psd_m2ps`` (of the load
     position offset, m^2/s). The defaults match the headline sensor noise (0.002 m,
-    0.005 rad); with them (tests/test_mpc_offset_free.py) a constant 4/-3 m/s wind and a
-    90 g load on a vehicle calibrated for 45 g are removed to 5 mm within 1.6 s and
-    0.8 s, and a 0.4 or 0.9 m cable (model 0.62 m) leaves 0.34 mm of height error on
-    `line` (10 seeds). The random walks set how fast the estimate follows a change: a
+    0.005 rad); with them a constant wind, a doubled load and a wrong cable are removed
+    (tests/test_mpc_offset_free.py asserts it; measured: docs/findings/design.md,
+    "Offset-free MPC"). The random walks set how fast the estimate follows a change: a
     disturbance std grows by ``sqrt(psd)`` per sqrt(s), 0.1 m/s^2 and 1 cm here.
     """
 

@@ -22,17 +22,15 @@ its states are simulated from the commands sent (the vehicle starts at rest).
 `slungload.controllers.mpc.disturbance`, which move the predictions and the target
 (`slungload.controllers.mpc.prediction`), and its swing rate replaces the estimate's.
 The vehicle position and velocity and the swing angle stay the estimate's: all of the
-observer's states follow its nominal pendulum, and under a 0.4 m cable (model 0.62 m)
-feeding them to the MPC made the loop oscillate (measured on `line` with the headline
-noise, 2 seeds: xy error 38.8 mm after settle and 2483 fallbacks, against 1.7 mm and
-none with the estimate's states). Its swing rate is needed: the pass-through
-estimator's finite difference of a 0.005 rad swing noise is about 0.35 rad/s of rate
-noise, which the nonlinear MPC rectifies into a mean downward command (it uses the
-vertical acceleration on the pendulum), a 24 mm height offset at the nominal cable that
-no disturbance explains; with the observer's rate, 0.3 mm (1 seed, cables 0.4 and
-0.9 m). At steady state the rates are zero and the estimate and the observer agree on
-the measured outputs, which is all the offset-free argument needs (Pannocchia and
-Rawlings 2003, Thm. 1).
+observer's states follow its nominal pendulum, and under a wrong cable feeding them to
+the MPC made the loop oscillate, with LQR fallbacks. Its swing rate is needed: the
+pass-through estimator's finite difference of a 0.005 rad swing noise is about
+0.35 rad/s of rate noise, which the nonlinear MPC rectifies into a mean downward
+command (it uses the vertical acceleration on the pendulum), a height offset at the
+nominal cable that no disturbance explains, which the observer's rate removes
+(measured: docs/findings/design.md, "Offset-free MPC"). At steady state the rates are
+zero and the estimate and the observer agree on the measured outputs, which is all the
+offset-free argument needs (Pannocchia and Rawlings 2003, Thm. 1).
 
 Solver failure (infeasible, iteration limit, a result violating a constraint) never
 raises: the command falls back to the LQR action of the same weights clipped to the

@@ -21,7 +21,7 @@ buffer outlives its Function or an array it points to, so this object keeps all 
 A step counts as failed when the result is not finite or violates a bound or row by
 more than `FEASIBILITY_TOL`: residuals are checked rather than the solver's flag
 (qrqp once reported success at an infeasible point; reading a flag through ``stats()``
-also costs about 11 us a QP).
+also costs time every QP: docs/findings/design.md, "Speed").
 """
 
 from __future__ import annotations

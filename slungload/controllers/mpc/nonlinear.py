@@ -34,7 +34,8 @@ Hessian, its QPs by qrqp or hpipm) or ipopt, warm-started from the previous solu
 shifted by one step; with ``"rti"`` (the default) by one SQP iteration a step
 (`slungload.controllers.mpc.rti`), on the same `ShootingProblem`. Variables and constraints
 are ordered stage by stage (x_0, u_0, x_1, ...), the structure hpipm needs, which also
-makes qrqp's sparse factorisation several times faster than a states-then-inputs order.
+makes qrqp's sparse factorisation faster than a states-then-inputs order
+(docs/findings/design.md, "Speed").
 A solve fails when the solver reports failure or its solution violates a constraint by
 more than `FEASIBILITY_TOL` (checked here); the warm start is then dropped.
 """

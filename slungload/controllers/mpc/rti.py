@@ -42,9 +42,9 @@ command moves the swing of x_1 by about 1e-5 rad per m/s^2, of x_2 by 1e-4 and o
 four), while the model's error over one step is a few hundredths of a degree. A plan
 riding a hard bound then meets a next state whose first stages are predicted past it:
 an infeasible QP, after which the measured swing is beyond the bound too and the LQR
-fallback, which knows no bound, flies until it is back within (on a figure eight of
-0.8 m and 12 s with a 2 deg bound: 11.7 deg, 384 fallbacks in 1,500 steps; soft: 2.01
-deg, none; tests/test_mpc_nonlinear_soft_swing.py). The iterate stays the NLP's
+fallback, which knows no bound, flies until it is back within
+(tests/test_mpc_nonlinear_soft_swing.py; measured: docs/findings/design.md, "The
+nonlinear MPC's soft swing bound"). The iterate stays the NLP's
 (x, u): the slacks live in the QP only.
 
 A step fails (LQR fallback, warm start dropped) when the measured swing is beyond a
