@@ -130,6 +130,7 @@ def _cmd_study(args: argparse.Namespace) -> int:
 
 def _run_study(study: Any, args: argparse.Namespace) -> int:
     from slungload.studies.executor import run_study
+    from slungload.studies.folder_lock import folder_lock
     from slungload.studies.report import build_report
 
     status = run_study(study, args.out, workers=args.workers, scheduler=args.scheduler, dask_local=args.dask_local,
@@ -139,8 +140,11 @@ def _run_study(study: Any, args: argparse.Namespace) -> int:
         print(f"slungload: interrupted: {recorded} of {status.total} runs recorded in {args.out}; "
               "run the same command again to resume", file=sys.stderr)
         return 130
-    report = build_report(args.out)
-    print(f"{study.name}: {status.ran} runs in {status.wall_s:.1f} s ({status.skipped} already recorded), "
+    # Processes sharing the folder write the report in turn, so the last one written read every row.
+    with folder_lock(args.out):
+        report = build_report(args.out)
+    elsewhere = f", {status.elsewhere} left to other processes on the folder" if status.elsewhere else ""
+    print(f"{study.name}: {status.ran} runs in {status.wall_s:.1f} s ({status.skipped} already recorded{elsewhere}), "
           f"{status.failed} failed, {status.diverged} diverged")
     print(f"report: {report}")
     return 0
@@ -161,16 +165,42 @@ def _add_study(sub: Subcommands) -> None:
 
 
 def _cmd_report(args: argparse.Namespace) -> int:
+    from slungload.studies.folder_lock import folder_lock
     from slungload.studies.report import build_report
+    from slungload.studies.store_check import check_store
 
-    print(f"report: {build_report(args.dir)}")
+    if not (args.dir / "runs.csv").is_file():
+        raise FileNotFoundError(f"{args.dir} has no runs.csv (not a study folder?)")
+    check_store(args.dir)
+    with folder_lock(args.dir):
+        print(f"report: {build_report(args.dir)}")
     return 0
 
 
 def _add_report(sub: Subcommands) -> None:
-    p = sub.add_parser("report", help="rebuild a study folder's report from its runs.csv and traces")
+    p = sub.add_parser("report", help="check a study folder's runs.csv and rebuild its report from it and the traces",
+                       description="Check the folder's runs.csv (no run recorded twice, every run one of the "
+                                   "study's, every ok run's files present; a failing folder is refused in one line: "
+                                   "see `slungload repair`), then rebuild report.md and figures/.")
     p.add_argument("dir", type=Path, help="study folder")
     p.set_defaults(func=_cmd_report)
+
+
+def _cmd_repair(args: argparse.Namespace) -> int:
+    from slungload.studies.store_check import repair_store
+
+    for line in repair_store(args.dir).lines(args.dir):
+        print(line)
+    return 0
+
+
+def _add_repair(sub: Subcommands) -> None:
+    p = sub.add_parser("repair", help="make a study folder's runs.csv pass the checks of `report`, losing no run",
+                       description="Drop exact repeats of a row (the first kept) and move rows of runs the study "
+                                   "does not have, later rows of a recorded run with other values and ok rows whose "
+                                   "files are missing to runs.rejected.csv, so that the study runs them again.")
+    p.add_argument("dir", type=Path, help="study folder")
+    p.set_defaults(func=_cmd_repair)
 
 
 def _cmd_reproduce(args: argparse.Namespace) -> int:
@@ -230,9 +260,10 @@ def _add_train(sub: Subcommands) -> None:
 
 
 PARSER_BUILDERS: list[Callable[[Subcommands], None]] = [_add_run, _add_demo, _add_bench, _add_study,
-                                                                       _add_report, _add_reproduce, _add_train]
+                                                                       _add_report, _add_repair, _add_reproduce,
+                                                                       _add_train]
 """One function per subcommand (``run``, ``demo``, ``bench``, ``study``, ``report``,
-``reproduce``, ``train``), each adding its parser to the subparsers."""
+``repair``, ``reproduce``, ``train``), each adding its parser to the subparsers."""
 
 
 class _Parser(argparse.ArgumentParser):

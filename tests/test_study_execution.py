@@ -161,7 +161,9 @@ def test_resume_skips_recorded_runs_and_repeats_none(tmp_path):
     specs = list(study.runs())
     store = ResultsStore(tmp_path, run_columns(study.sweep_keys, study.protocol))
     for spec in specs[:3]:
-        store.record(execute_run(spec).row)
+        outcome = execute_run(spec)
+        store.write_files(outcome.folder, outcome.files)
+        store.record(outcome.row)
     status = run_study(study, tmp_path, progress=False)
     assert (status.skipped, status.ran) == (3, 5)
     keys = [r["run_key"] for r in read_rows(tmp_path / "runs.csv")]
@@ -186,9 +188,12 @@ def read_rows_from_text(text: str) -> list[dict[str, str]]:
 
 
 def test_a_folder_of_another_study_is_refused(tmp_path):
+    # More seeds would grow the folder (tests/test_store_growth.py); a longer flight changes every run.
     run_study(tiny(seeds=1), tmp_path, progress=False)
     with pytest.raises(ValueError, match="holds a different study"):
-        run_study(tiny(seeds=2), tmp_path, progress=False)
+        run_study(tiny(seeds=1, base={"duration_s": 2.0, "settle_s": 0.4,
+                                      "trajectory": {"kind": "hover", "position": [0.0, 0.0, 1.0]}}),
+                  tmp_path, progress=False)
 
 
 def test_recording_a_run_twice_is_refused(tmp_path):

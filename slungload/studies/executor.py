@@ -5,7 +5,9 @@
 ``runs.csv`` row and files as text, so that a remote Dask worker needs no access to
 the study folder. `run_study` feeds runs lazily through a bounded window of in-flight
 futures (memory stays flat however many runs a study has), records each finished run
-durably through `ResultsStore` and skips runs already recorded.
+durably through `ResultsStore` and skips runs already recorded. Processes sharing one
+study folder split its runs: each run is claimed (`RunClaims`) by the process that
+submits it before it starts, and left alone by the others.
 """
 
 from __future__ import annotations
@@ -39,8 +41,10 @@ from slungload.studies.results_store import (
     run_columns,
     write_manifest,
 )
+from slungload.studies.run_claims import RunClaims
 from slungload.studies.runner import EpisodeResult, run_episode
 from slungload.studies.scenario import scenario_from_dict
+from slungload.studies.store_check import check_store
 from slungload.studies.study import RunSpec, Study, derive_seed, format_value
 from slungload.trace import TRACE_COLUMNS
 from slungload.trace_stream import TraceSink, TraceWriter
@@ -90,6 +94,9 @@ class StudyProgress:
         Whether Ctrl-C stopped the call.
     wall_s : float
         Wall time of the call, s.
+    elsewhere : int
+        Runs left to other processes sharing the folder: claimed or recorded by them
+        during the call.
     """
 
     total: int
@@ -99,6 +106,7 @@ class StudyProgress:
     diverged: int = 0
     interrupted: bool = False
     wall_s: float = 0.0
+    elsewhere: int = 0
 
 
 def freeze(controller: Any) -> None:
@@ -512,10 +520,12 @@ def _check_backend_options(workers: int, scheduler: str | None, dask_local: int 
 
 
 def _open_store(study: Study, out: Path) -> ResultsStore:
-    """The study folder's store, refusing one whose recorded seeds this version would not derive."""
+    """The study folder's store, refusing one that fails a check (`check_store`) or whose
+    recorded seeds this version would not derive."""
     out.mkdir(parents=True, exist_ok=True)
     write_manifest(study, out)
     store = ResultsStore(out, run_columns(study.sweep_keys, study.protocol, study.repeat))
+    check_store(out, frozenset(study.run_keys()))
     for spec in study.runs():
         recorded = store.recorded_seed(spec.key)
         if recorded is not None and recorded != str(spec.seed):
@@ -524,9 +534,31 @@ def _open_store(study: Study, out: Path) -> ResultsStore:
     return store
 
 
-def _record(outcome: RunOutcome, store: ResultsStore, status: StudyProgress, bar: Any) -> None:
+def _claimed(specs: Iterator[RunSpec], store: ResultsStore, claims: RunClaims,
+             status: StudyProgress) -> Iterator[RunSpec]:
+    """The runs of `specs` this process claims, lazily; those recorded when the store opened
+    are skipped, those another process claimed or recorded since are left to it."""
+    recorded_before = store.done
+    for spec in specs:
+        if spec.key in recorded_before:
+            continue
+        if store.recorded_seed(spec.key) is None and claims.claim(spec.folder):
+            # Its owner may have recorded it and let go of the claim just before this one.
+            store.refresh()
+            if store.recorded_seed(spec.key) is None:
+                yield spec
+                continue
+            claims.release(spec.folder)
+        status.elsewhere += 1
+
+
+def _record(outcome: RunOutcome, store: ResultsStore, claims: RunClaims, status: StudyProgress, bar: Any) -> None:
     store.write_files(outcome.folder, outcome.files)
-    store.record(outcome.row)
+    recorded = store.record(outcome.row)
+    claims.release(outcome.folder)
+    if not recorded:
+        status.elsewhere += 1
+        return
     status.ran += 1
     status.failed += outcome.row["status"] == "failed"
     status.diverged += outcome.row["status"] == "diverged"
@@ -568,6 +600,8 @@ def run_study(
     """Run every run of `study` not yet recorded in `out_dir`, recording each as it finishes.
 
     Ctrl-C stops cleanly: what is recorded stays, and running the same call again resumes.
+    Other processes may run the same study on the same folder at the same time: each run
+    goes to the process that claims it first (`RunClaims`), and is recorded once.
     A study with ``stream_traces`` has each run write its ``trace.csv`` into its folder as
     it flies (`RunSpec.trace_folder`): a run cut short leaves only ``.trace.csv.partial``,
     never a ``trace.csv``, and is run again on resuming.
@@ -596,20 +630,19 @@ def run_study(
     """
     _check_backend_options(workers, scheduler, dask_local)
     store = _open_store(study, Path(out_dir))
-    done = store.done
-    status = StudyProgress(total=study.n_runs, skipped=len(done))
-    todo: Iterator[RunSpec] = (spec for spec in study.runs() if spec.key not in done)
-    if study.stream_traces:
-        runs_dir = store.runs_dir.resolve()
-        todo = (dataclasses.replace(spec, trace_folder=str(runs_dir / spec.folder)) for spec in todo)
+    status = StudyProgress(total=study.n_runs, skipped=store.n_done)
     started = time.perf_counter()
     bar = _progress_bar(status.total, status.skipped, store.n_failed,
                         sys.stderr.isatty() if progress is None else progress)
     backend: _Backend | None = None
-    with _CtrlC() as ctrl_c:
+    with _CtrlC() as ctrl_c, RunClaims(store.out_dir) as claims:
+        todo = _claimed(study.runs(), store, claims, status)
+        if study.stream_traces:
+            runs_dir = store.runs_dir.resolve()
+            todo = (dataclasses.replace(spec, trace_folder=str(runs_dir / spec.folder)) for spec in todo)
         try:
             backend = _Backend(workers, scheduler, dask_local, run)
-            _drain(backend, todo, run, ctrl_c, lambda outcome: _record(outcome, store, status, bar))
+            _drain(backend, todo, run, ctrl_c, lambda outcome: _record(outcome, store, claims, status, bar))
         except KeyboardInterrupt:
             status.interrupted = True
             if backend is not None:

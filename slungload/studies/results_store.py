@@ -6,6 +6,11 @@ the commit point: a run counts as done only once its row is on disk, so a study 
 at any instant (SIGKILL included) loses at most the runs that were in flight, and a
 restart with the same folder skips exactly the recorded run keys. A row cut short by a
 kill (no trailing newline) is dropped on reopening.
+
+Several processes may share one folder (`slungload.studies.run_claims` splits the runs
+between them): every append happens under the folder lock (`folder_lock`) after reading
+the rows the others appended since, so a run key is never recorded twice and a row cut
+short by a process killed mid-append is dropped before the next is appended.
 """
 
 from __future__ import annotations
@@ -23,11 +28,13 @@ from typing import Any
 
 from slungload.errors import ConfigError
 from slungload.studies.files import atomic_write
+from slungload.studies.folder_lock import folder_lock
 
 __all__ = [
     "EXTRA_COLUMN", "MANIFEST_PACKAGES", "REPEAT_METRICS", "RUN_COLUMNS", "RUN_METRICS", "SIM_TO_REAL_METRICS",
     "ResultsStore",
-    "format_cell", "package_versions", "read_manifest", "read_rows", "run_columns", "run_folder", "write_manifest",
+    "format_cell", "format_value", "package_versions", "read_manifest", "read_rows", "run_columns", "run_folder",
+    "run_key", "write_manifest",
 ]
 
 RUN_COLUMNS = ("run_key", "controller", "oracle", "learns", "off_of", "seed_value", "seed", "nominal", "status",
@@ -102,6 +109,49 @@ def run_folder(key: str) -> str:
     return f"{safe}-{hashlib.sha256(key.encode()).hexdigest()[:8]}"
 
 
+def format_value(value: Any) -> str:
+    """A sweep value as text for run keys and ``runs.csv``.
+
+    Parameters
+    ----------
+    value : object
+        A number, list or table.
+
+    Returns
+    -------
+    str
+        Numbers by `repr`, lists in brackets, tables (e.g. an ``[[events]]`` entry) as
+        ``{key=value,...}``.
+    """
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, (list, tuple)):
+        return "[" + ",".join(format_value(v) for v in value) + "]"
+    if isinstance(value, dict):
+        return "{" + ",".join(f"{k}={format_value(v)}" for k, v in sorted(value.items())) + "}"
+    return repr(value) if isinstance(value, float) else str(value)
+
+
+def run_key(label: str, condition: Sequence[tuple[str, Any]], seed_value: int) -> str:
+    """A run's key: ``<controller label>|<sweep key>=<value>|...|seed=<seed value>``.
+
+    Parameters
+    ----------
+    label : str
+        The controller's label.
+    condition : sequence of (str, object) pairs
+        The sweep keys and values (`format_value` writes each value).
+    seed_value : int
+        The study's seed entry.
+
+    Returns
+    -------
+    str
+        The key ``runs.csv`` records the run under.
+    """
+    return "|".join([label, *(f"{k}={format_value(v)}" for k, v in condition), f"seed={seed_value}"])
+
+
 def _fsync_dir(path: Path) -> None:
     fd = os.open(path, os.O_RDONLY)
     try:
@@ -154,7 +204,7 @@ def read_rows(path: str | Path) -> list[dict[str, str]]:
 
 
 class ResultsStore:
-    """Append-only store of a study's runs in `out_dir`.
+    """Append-only store of a study's runs in `out_dir`, safe to share between processes.
 
     Opening an existing folder checks that its header matches `columns` (the same study)
     and repairs a last row cut short by a kill.
@@ -175,32 +225,50 @@ class ResultsStore:
         self.path = self.out_dir / "runs.csv"
         self._done: dict[str, str] = {}
         self._failures = 0
-        if self.path.exists() and self.path.stat().st_size:
-            self._reopen()
-        else:
-            atomic_write(self.path, self._line(self.columns))
-            _fsync_dir(self.out_dir)
+        self._read_to = 0
+        self._inode = -1
+        with folder_lock(self.out_dir):
+            if not (self.path.exists() and self.path.stat().st_size):
+                atomic_write(self.path, self._line(self.columns))
+                _fsync_dir(self.out_dir)
+            self._sync(locked=True)
 
     def _line(self, cells: Sequence[str]) -> str:
         buffer = io.StringIO()
         csv.writer(buffer, lineterminator="\n").writerow(cells)
         return buffer.getvalue()
 
-    def _reopen(self) -> None:
-        with open(self.path, "rb+") as handle:
+    def _sync(self, locked: bool) -> None:
+        """Read the rows appended since the last read (all of them the first time, or after
+        `repair_store` replaced the file). Holding the folder lock (`locked`), a row cut
+        short is a killed writer's and is cut off the file; without it, it may be a row
+        being written and is left for the next read."""
+        with open(self.path, "rb+" if locked else "rb") as handle:
+            inode = os.fstat(handle.fileno()).st_ino
+            if inode != self._inode or os.fstat(handle.fileno()).st_size < self._read_to:
+                self._done, self._failures, self._read_to, self._inode = {}, 0, 0, inode
+            handle.seek(self._read_to)
             data = handle.read()
             complete = data[: data.rfind(b"\n") + 1]
-            if len(complete) != len(data):
-                handle.truncate(len(complete))
+            if locked and len(complete) != len(data):
+                handle.truncate(self._read_to + len(complete))
                 handle.flush()
                 os.fsync(handle.fileno())
-        header = next(csv.reader(io.StringIO(complete.decode()))) if complete else []
-        if tuple(header) != self.columns:
-            raise ConfigError(f"{self.path} holds runs of a different study (or of another slungload version): "
-                              "its columns differ; choose another --out")
-        for row in read_rows(self.path):
-            self._done[row["run_key"]] = row["seed"]
+        text = complete.decode()
+        if self._read_to == 0:
+            header, _, text = text.partition("\n")
+            if tuple(next(csv.reader([header]), [])) != self.columns:
+                raise ConfigError(f"{self.path} holds runs of a different study (or of another slungload version): "
+                                  "its columns differ; choose another --out")
+        for cells in csv.reader(io.StringIO(text)):
+            row = dict(zip(self.columns, cells, strict=False))
+            self._done.setdefault(row["run_key"], row["seed"])
             self._failures += row["status"] == "failed"
+        self._read_to += len(complete)
+
+    def refresh(self) -> None:
+        """Take in the rows other processes recorded since this store last read ``runs.csv``."""
+        self._sync(locked=False)
 
     @property
     def done(self) -> frozenset[str]:
@@ -247,7 +315,7 @@ class ResultsStore:
         for name, text in files.items():
             atomic_write(target / name, text)
 
-    def record(self, row: Mapping[str, Any]) -> None:
+    def record(self, row: Mapping[str, Any]) -> bool:
         """Append one run's row and fsync it; the run then counts as done.
 
         Parameters
@@ -255,10 +323,16 @@ class ResultsStore:
         row : mapping
             Values for the columns (`format_cell` writes them).
 
+        Returns
+        -------
+        bool
+            True; False when another process sharing the folder recorded the run first
+            (the row is then not appended: a run is recorded once).
+
         Raises
         ------
         ValueError
-            On a run key that is already recorded (a run is never repeated).
+            On a run key this store already knew as recorded (a run is never repeated).
         """
         key = str(row["run_key"])
         if key in self._done:
@@ -267,16 +341,22 @@ class ResultsStore:
         if unknown:
             raise ValueError(f"row has columns runs.csv does not: {sorted(unknown)}")
         line = self._line([format_cell(row.get(c)) for c in self.columns]).encode()
-        fd = os.open(self.path, os.O_WRONLY | os.O_APPEND)
-        try:
-            written = os.write(fd, line)
-            while written < len(line):
-                written += os.write(fd, line[written:])
-            os.fsync(fd)
-        finally:
-            os.close(fd)
+        with folder_lock(self.out_dir):
+            self._sync(locked=True)
+            if key in self._done:
+                return False
+            fd = os.open(self.path, os.O_WRONLY | os.O_APPEND)
+            try:
+                written = os.write(fd, line)
+                while written < len(line):
+                    written += os.write(fd, line[written:])
+                os.fsync(fd)
+            finally:
+                os.close(fd)
+            self._read_to += len(line)
         self._done[key] = format_cell(row.get("seed"))
         self._failures += row.get("status") == "failed"
+        return True
 
     def rows(self) -> Iterator[dict[str, str]]:
         """The recorded rows.
@@ -320,8 +400,11 @@ def package_versions(names: Sequence[str] = MANIFEST_PACKAGES) -> dict[str, str]
 def write_manifest(study: Any, out_dir: str | Path) -> dict[str, Any]:
     """Write ``manifest.json`` (package versions, seeds, the study file) into `out_dir`.
 
-    A folder that already holds a different study (another study file's text) is refused,
-    so a resumed study never mixes runs of two studies.
+    A folder that already holds a different study is refused, so a resumed study never
+    mixes runs of two studies, unless `study` only grows the recorded one: it adds
+    controllers, seeds or sweep values (`slungload.studies.study_growth`). ``history``
+    lists the study files that built the folder, oldest first. Written under the folder
+    lock, so processes starting together on one folder see one another's manifest.
 
     Parameters
     ----------
@@ -335,16 +418,13 @@ def write_manifest(study: Any, out_dir: str | Path) -> dict[str, Any]:
     dict
         The manifest written.
     """
+    from slungload.studies.study_growth import growth_difference
+
     out = Path(out_dir)
     digest = hashlib.sha256(study.source_text.encode()).hexdigest()
     path = out / "manifest.json"
-    if path.exists():
-        try:
-            previous = json.loads(path.read_text())
-        except json.JSONDecodeError:
-            previous = {}
-        if previous.get("study_sha256") not in (None, digest):
-            raise ConfigError(f"{out} holds a different study ({previous.get('study', '?')!r}); choose another --out")
+    built = {"study_file": study.source, "study_sha256": digest, "study_text": study.source_text,
+             "runs": study.n_runs}
     manifest = {
         "study": study.name,
         "description": study.description,
@@ -364,13 +444,37 @@ def write_manifest(study: Any, out_dir: str | Path) -> dict[str, Any]:
         "nominal": dict(study.nominal),
         "protocol": study.protocol,
         **({} if study.repeat is None else {"repeat": study.repeat}),
+        "base": dict(study.base),
+        "replay": None if study.replay is None else dict(study.replay),
+        "stream_traces": study.stream_traces,
         "runs": study.n_runs,
         "seed_derivation": ("numpy.random.SeedSequence([study_seed, *sha256(condition|seed=value) as uint32 words]); "
                             "sim-to-real: sha256(seed=value), the condition being the real plant's only"),
         "packages": package_versions(),
         "platform": platform.platform(),
+        "history": [built],
     }
-    atomic_write(path, json.dumps(manifest, indent=2, default=str) + "\n")
+    manifest = json.loads(json.dumps(manifest, default=str))
+    with folder_lock(out):
+        if path.exists():
+            try:
+                previous = json.loads(path.read_text())
+            except json.JSONDecodeError:
+                previous = {}
+            history = previous.get("history") or ([{key: previous.get(key) for key in built}] if previous else [])
+            if previous.get("study_sha256") not in (None, digest):
+                # Manifests written before the growth rule lack the fields it compares: only the same file resumes.
+                difference = (growth_difference(previous, manifest) if "base" in previous
+                              else "its study file differs")
+                if difference is not None:
+                    raise ConfigError(f"{out} holds a different study ({previous.get('study', '?')!r}): {difference} "
+                                      "(a study may only add controllers, seeds or sweep values to the one that "
+                                      "built the folder); choose another --out")
+            if history and history[-1].get("study_sha256") == digest:
+                manifest["history"] = history
+            else:
+                manifest["history"] = [*history, built]
+        atomic_write(path, json.dumps(manifest, indent=2) + "\n")
     return manifest
 
 

@@ -33,7 +33,7 @@ from slungload.config import check_schema, unknown_key
 from slungload.controllers import controller_kinds
 from slungload.controllers.policy import resolve_function_path, resolve_weights_path
 from slungload.errors import ConfigError
-from slungload.studies.results_store import run_folder
+from slungload.studies.results_store import format_value, run_folder, run_key
 from slungload.studies.scenario import Scenario, scenario_from_dict, scenario_path, set_dotted
 from slungload.studies.shipped_files import resolve_toml, shipped_names
 
@@ -329,6 +329,19 @@ class Study:
                 for controller in self.controllers:
                     yield self.run_spec(controller, condition, seed_value, seed, nominal)
 
+    def run_keys(self) -> Iterator[str]:
+        """The run keys of `runs`, in its order, without building the runs' scenarios.
+
+        Yields
+        ------
+        str
+            One per controller x condition x seed (`run_key`).
+        """
+        for condition in self.conditions():
+            for seed_value in self.seeds:
+                for controller in self.controllers:
+                    yield run_key(controller.label, condition, seed_value)
+
     def run_spec(self, controller: ControllerSpec, condition: tuple[tuple[str, Any], ...], seed_value: int, seed: int,
                  nominal: bool) -> RunSpec:
         """The run of `controller` under `condition` with one seed, as `runs` yields it.
@@ -366,8 +379,8 @@ class Study:
             scenario["model"] = truth
             if replay is not None:
                 replay["model"] = copy.deepcopy(truth)
-        key = "|".join([controller.label, *(f"{k}={format_value(v)}" for k, v in condition), f"seed={seed_value}"])
-        return RunSpec(key=key, controller=controller.label, condition=condition, seed_value=seed_value, seed=seed,
+        return RunSpec(key=run_key(controller.label, condition, seed_value), controller=controller.label,
+                       condition=condition, seed_value=seed_value, seed=seed,
                        nominal=nominal, protocol=self.protocol, scenario=scenario, replay=replay,
                        swing_bound_deg=self.swing_bound_deg, oracle=controller.oracle, learns=controller.learns,
                        off_of=controller.off_of, repeat=self.repeat)
@@ -390,29 +403,6 @@ def oracle_model(tables: Mapping[str, Any]) -> dict[str, Any]:
     for key in ("initial_swing_deg", "initial_offset_m"):
         plant.pop(key, None)
     return plant
-
-
-def format_value(value: Any) -> str:
-    """A sweep value as text for run keys and ``runs.csv``.
-
-    Parameters
-    ----------
-    value : object
-        A number, list or table.
-
-    Returns
-    -------
-    str
-        Numbers by `repr`, lists in brackets, tables (e.g. an ``[[events]]`` entry) as
-        ``{key=value,...}``.
-    """
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, (list, tuple)):
-        return "[" + ",".join(format_value(v) for v in value) + "]"
-    if isinstance(value, dict):
-        return "{" + ",".join(f"{k}={format_value(v)}" for k, v in sorted(value.items())) + "}"
-    return repr(value) if isinstance(value, float) else str(value)
 
 
 def condition_key(condition: tuple[tuple[str, Any], ...], seed_value: int) -> str:
