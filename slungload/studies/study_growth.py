@@ -47,9 +47,6 @@ def growth_difference(recorded: Mapping[str, Any], study: Mapping[str, Any]) -> 
         None when `study` equals `recorded` or only adds controllers, seeds or sweep values;
         else the first difference, in words.
     """
-    for name in FIXED_FIELDS:
-        if _text(recorded.get(name)) != _text(study.get(name)):
-            return f"its {name} differs"
     controllers = {entry["label"]: _text(entry) for entry in study.get("controllers", [])}
     for entry in recorded.get("controllers", []):
         if entry["label"] not in controllers:
@@ -69,4 +66,7 @@ def growth_difference(recorded: Mapping[str, Any], study: Mapping[str, Any]) -> 
         for entry in _sweep_entries(old):
             if entry not in entries:
                 return f"sweep {old['key']} lost or changed {entry}"
+    for name in FIXED_FIELDS:
+        if _text(recorded.get(name)) != _text(study.get(name)):
+            return f"its {name} differs"
     return None
