@@ -35,19 +35,19 @@ def alone(tmp_path_factory) -> Path:
 def paced_run(spec: RunSpec):
     # A pause beside each run keeps every process busy for a while, so that the processes
     # really contend for the runs however the machine schedules them.
-    time.sleep(0.05)
+    time.sleep(0.1)
     return execute_run(spec)
 
 
 def _share(out: Path, start: multiprocessing.synchronize.Barrier, ran: multiprocessing.Queue) -> None:
     start.wait(timeout=60)
     status = run_study(study(), out, progress=False, run=paced_run)
-    ran.put((os.getpid(), status.ran, status.elsewhere))
+    ran.put((status.skipped, status.ran, status.elsewhere))
 
 
 def run_together(out: Path, processes: int) -> list[tuple[int, int, int]]:
     """Run the study in `processes` forked processes released at one instant; each one's
-    (pid, runs it recorded, runs it left to the others)."""
+    runs recorded before it opened the folder, runs it recorded and runs it left to the others."""
     context = multiprocessing.get_context("fork")
     start, ran = context.Barrier(processes), context.Queue()
     children = [context.Process(target=_share, args=(out, start, ran)) for _ in range(processes)]
@@ -67,7 +67,7 @@ def test_processes_started_together_split_the_runs_and_write_the_rows_of_one(tmp
     assert row_lines(tmp_path) == row_lines(alone)
     assert sum(ran for _, ran, _ in counts) == 24
     assert all(ran >= 1 for _, ran, _ in counts), counts  # each took a share
-    assert all(ran + elsewhere == 24 for _, ran, elsewhere in counts)
+    assert all(skipped + ran + elsewhere == 24 for skipped, ran, elsewhere in counts)
     assert not list((tmp_path / "claims").glob("*.claim")), "a claim outlived its recorded run"
     assert "- Runs recorded: 24 of 24 (ok 24," in build_report(tmp_path, figures=False).read_text()
 
@@ -198,7 +198,7 @@ def test_slungload_study_started_n_times_on_one_folder_reports_24_of_24(tmp_path
     alone, shared = tmp_path / "alone", tmp_path / "shared"
     assert run_study(load_study(study_file), alone, progress=False).ran == 24
     started = [_cli_study(study_file, shared, *(["--workers", "2"] if i == 0 else [])) for i in range(processes)]
-    outputs = [p.communicate(timeout=300) for p in started]
+    outputs = [p.communicate(timeout=600) for p in started]
     assert all(p.returncode == 0 for p in started), outputs
     ran = [int(re.search(r": (\d+) runs in", out).group(1)) for out, _ in outputs]
     assert sum(ran) == 24

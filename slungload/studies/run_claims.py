@@ -134,7 +134,18 @@ class RunClaims:
         self.close()
 
     def path(self, run: str) -> Path:
-        """The claim file of the run whose folder is `run` (`run_folder`)."""
+        """The claim file of a run.
+
+        Parameters
+        ----------
+        run : str
+            The run's folder name (`run_folder` of its key).
+
+        Returns
+        -------
+        pathlib.Path
+            ``claims/<run>.claim`` in the study folder.
+        """
         return self.folder / f"{run}.claim"
 
     @property
@@ -229,5 +240,6 @@ class RunClaims:
     def close(self) -> None:
         """Release every claim still held (runs in flight that were not recorded) and stop renewing."""
         self._stop.set()
+        self._renewer.join()
         for run in self.held:
             self.release(run)

@@ -160,7 +160,18 @@ class RepairReport:
     moved: dict[str, int] = field(default_factory=dict)
 
     def lines(self, out_dir: str | Path) -> list[str]:
-        """The report in a few lines of text."""
+        """The report in a few lines of text (what `slungload repair` prints).
+
+        Parameters
+        ----------
+        out_dir : str or pathlib.Path
+            The study folder repaired.
+
+        Returns
+        -------
+        list of str
+            What was dropped and moved, then how many runs ``runs.csv`` holds.
+        """
         lines = []
         if self.cut_short:
             lines.append("dropped a last row cut short by a kill")
