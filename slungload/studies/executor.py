@@ -5,7 +5,9 @@ the run's own faults (an exception becomes ``status = failed`` and its message) 
 returns the run's ``runs.csv`` row and files as text, so that a remote Dask worker needs
 no access to the study folder. `run_study` feeds runs lazily through a bounded window of
 in-flight futures (memory stays flat however many runs a study has), records each
-finished run durably through `ResultsStore` and skips runs already recorded.
+finished run durably through `ResultsStore` and skips runs already recorded. Processes
+sharing one study folder split its runs: each run is claimed (`RunClaims`) by the process
+that submits it before it starts, and left alone by the others.
 """
 
 from __future__ import annotations
@@ -40,8 +42,10 @@ from slungload.studies.results_store import (
     run_columns,
     write_manifest,
 )
+from slungload.studies.run_claims import RunClaims
 from slungload.studies.runner import EpisodeResult, run_episode
 from slungload.studies.scenario import scenario_from_dict
+from slungload.studies.store_check import check_store
 from slungload.studies.study import RunSpec, Study, derive_seed, format_value
 from slungload.trace import TRACE_COLUMNS
 from slungload.trace_stream import TraceSink, TraceWriter
@@ -91,6 +95,9 @@ class StudyProgress:
         Whether Ctrl-C stopped the call.
     wall_s : float
         Wall time of the call, s.
+    elsewhere : int
+        Runs left to other processes sharing the folder: claimed or recorded by them
+        during the call.
     """
 
     total: int
@@ -100,6 +107,7 @@ class StudyProgress:
     diverged: int = 0
     interrupted: bool = False
     wall_s: float = 0.0
+    elsewhere: int = 0
 
 
 def freeze(controller: Any) -> None:
@@ -525,10 +533,12 @@ def _check_backend_options(workers: int, scheduler: str | None, dask_local: int 
 
 
 def _open_store(study: Study, out: Path) -> ResultsStore:
-    """The study folder's store, refusing one whose recorded seeds this version would not derive."""
+    """The study folder's store, refusing one that fails a check (`check_store`) or whose
+    recorded seeds this version would not derive."""
     out.mkdir(parents=True, exist_ok=True)
     write_manifest(study, out)
     store = ResultsStore(out, run_columns(study.sweep_keys, study.protocol, study.repeat))
+    check_store(out, frozenset(study.run_keys()))
     for spec in study.runs():
         recorded = store.recorded_seed(spec.key)
         if recorded is not None and recorded != str(spec.seed):
@@ -537,16 +547,38 @@ def _open_store(study: Study, out: Path) -> ResultsStore:
     return store
 
 
-def _record(outcome: RunOutcome, store: ResultsStore, status: StudyProgress, bar: Any) -> None:
+def _claimed(specs: Iterator[RunSpec], store: ResultsStore, claims: RunClaims,
+             status: StudyProgress) -> Iterator[RunSpec]:
+    """The runs of `specs` this process claims, lazily; those recorded when the store opened
+    are skipped, those another process claimed or recorded since are left to it."""
+    recorded_before = store.done
+    for spec in specs:
+        if spec.key in recorded_before:
+            continue
+        if store.recorded_seed(spec.key) is None and claims.claim(spec.folder):
+            # Its owner may have recorded it and let go of the claim just before this one.
+            store.refresh()
+            if store.recorded_seed(spec.key) is None:
+                yield spec
+                continue
+            claims.release(spec.folder)
+        status.elsewhere += 1
+
+
+def _record(outcome: RunOutcome, store: ResultsStore, claims: RunClaims, status: StudyProgress, bar: Any) -> None:
     try:
         store.write_files(outcome.folder, outcome.files)
-        store.record(outcome.row)
+        recorded = store.record(outcome.row)
     except OSError as exc:
         # A full disk fails every run after this one too: stop, keeping what is recorded (a
         # row cut short is dropped on reopening), rather than record runs as failed.
         raise StoreWriteError(f"cannot record run {outcome.key!r} in {store.out_dir}: {exc}; the {store.n_done} "
                               "runs recorded before it are kept: free space and run the same command again to "
                               "resume") from exc
+    claims.release(outcome.folder)
+    if not recorded:
+        status.elsewhere += 1
+        return
     status.ran += 1
     status.failed += outcome.row["status"] == "failed"
     status.diverged += outcome.row["status"] == "diverged"
@@ -589,6 +621,8 @@ def run_study(
 
     Ctrl-C stops cleanly: what is recorded stays, and running the same call again resumes.
     So does a run whose results cannot be written (a full disk): `StoreWriteError`.
+    Other processes may run the same study on the same folder at the same time: each run
+    goes to the process that claims it first (`RunClaims`), and is recorded once.
     A study with ``stream_traces`` has each run write its ``trace.csv`` into its folder as
     it flies (`RunSpec.trace_folder`): a run cut short leaves only ``.trace.csv.partial``,
     never a ``trace.csv``, and is run again on resuming.
@@ -623,20 +657,19 @@ def run_study(
     """
     _check_backend_options(workers, scheduler, dask_local)
     store = _open_store(study, Path(out_dir))
-    done = store.done
-    status = StudyProgress(total=study.n_runs, skipped=len(done))
-    todo: Iterator[RunSpec] = (spec for spec in study.runs() if spec.key not in done)
-    if study.stream_traces:
-        runs_dir = store.runs_dir.resolve()
-        todo = (dataclasses.replace(spec, trace_folder=str(runs_dir / spec.folder)) for spec in todo)
+    status = StudyProgress(total=study.n_runs, skipped=store.n_done)
     started = time.perf_counter()
     bar = _progress_bar(status.total, status.skipped, store.n_failed,
                         sys.stderr.isatty() if progress is None else progress)
     backend: _Backend | None = None
-    with _CtrlC() as ctrl_c:
+    with _CtrlC() as ctrl_c, RunClaims(store.out_dir) as claims:
+        todo = _claimed(study.runs(), store, claims, status)
+        if study.stream_traces:
+            runs_dir = store.runs_dir.resolve()
+            todo = (dataclasses.replace(spec, trace_folder=str(runs_dir / spec.folder)) for spec in todo)
         try:
             backend = _Backend(workers, scheduler, dask_local, run)
-            _drain(backend, todo, run, ctrl_c, lambda outcome: _record(outcome, store, status, bar))
+            _drain(backend, todo, run, ctrl_c, lambda outcome: _record(outcome, store, claims, status, bar))
         except KeyboardInterrupt:
             status.interrupted = True
             if backend is not None:
