@@ -360,7 +360,11 @@ def dask_cluster(tmp_path: Path) -> Iterator[DaskCluster]:
     docs/guide/dask.md starts them (a free port instead of 8786, no dashboards)."""
     pytest.importorskip("distributed", reason="dask is an optional extra: pip install -e '.[dask]'")
     scheduler_file = tmp_path / "scheduler.json"
-    env = {**os.environ, "OPENBLAS_NUM_THREADS": "1"}
+    # A worker holds one run at a time, so that a kill strikes only the run it executes: at
+    # distributed's default saturation (1.1) a single-threaded worker also holds a queued
+    # run, which each kill strikes too, and a run struck three times is given up
+    # (allowed-failures) although no kill was aimed at it.
+    env = {**os.environ, "OPENBLAS_NUM_THREADS": "1", "DASK_DISTRIBUTED__SCHEDULER__WORKER_SATURATION": "1.0"}
     logs = open(tmp_path / "dask.log", "w")  # noqa: SIM115 -- open for the cluster's life, closed below
     scheduler = subprocess.Popen([sys.executable, "-m", "dask", "scheduler", "--host", "127.0.0.1", "--port", "0",
                                   "--no-dashboard", "--scheduler-file", str(scheduler_file)],
