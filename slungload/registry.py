@@ -3,15 +3,16 @@
 A registry maps a kind name (a scenario's ``kind = "..."``) to a factory
 ``factory(options, context)``; `Registry.make` checks the kind and builds the part, and
 every unknown kind is the same one-line `ConfigError` naming the scenario table. A kind
-is registered once (a second registration is an error unless it says ``replace=True``),
-and may have aliases: other names that build the same part (estimator ``"none"`` for
-``"finite-difference"``).
+is registered once (a second registration is an error unless it says ``replace=True``)
+or for one ``with`` block (`Registry.registered`), and may have aliases: other names that
+build the same part (estimator ``"none"`` for ``"finite-difference"``).
 """
 
 from __future__ import annotations
 
 import abc
-from collections.abc import Callable, Mapping
+import contextlib
+from collections.abc import Callable, Iterator, Mapping
 from typing import Any, ClassVar, Generic, TypeVar
 
 from slungload.config import from_mapping
@@ -141,6 +142,47 @@ class Registry(Generic[PartT, ContextT]):
             self._aliases.pop(name, None)
         self._factories[kind] = factory
         self._aliases.update(dict.fromkeys(aliases, kind))
+
+    @contextlib.contextmanager
+    def registered(self, kind: str, factory: Callable[[Mapping[str, Any], ContextT], PartT], *,
+                   replace: bool = False, aliases: tuple[str, ...] = ()) -> Iterator[None]:
+        """`register` for the duration of a ``with`` block, then what those names built before.
+
+        The registry is one per process, so a kind registered for some calls (a test's
+        controller that kills its process, say) is otherwise there for every later caller,
+        and for every study or table that lists the registry's kinds. Processes forked
+        inside the block (a study's worker pool) inherit the kind.
+
+        Parameters
+        ----------
+        kind, factory, replace, aliases
+            As `register`.
+
+        Yields
+        ------
+        None
+            Inside the block `kind` (and `aliases`) build with `factory`; on leaving it,
+            also by an exception, each of those names builds what it built before the block,
+            or nothing.
+
+        Raises
+        ------
+        ValueError
+            When a name is registered already and `replace` is false (nothing changes).
+        """
+        names = (kind, *aliases)
+        before = [(name, self._factories.get(name), self._aliases.get(name)) for name in names]
+        self.register(kind, factory, replace=replace, aliases=aliases)
+        try:
+            yield
+        finally:
+            for name, old_factory, old_alias in before:
+                self._factories.pop(name, None)
+                self._aliases.pop(name, None)
+                if old_factory is not None:
+                    self._factories[name] = old_factory
+                if old_alias is not None:
+                    self._aliases[name] = old_alias
 
     def kinds(self) -> tuple[str, ...]:
         """The registered kinds, without their aliases.

@@ -178,6 +178,23 @@ def test_registering_a_kind_twice_is_an_error_unless_it_says_replace():
     assert registry.make("a") == 2
 
 
+def test_a_kind_registered_for_a_with_block_is_gone_after_it_and_a_replaced_one_is_back():
+    registry: Registry = Registry("estimator", dict)
+    registry.register("kept", lambda options, context: "original", aliases=("k",))
+    with registry.registered("extra", lambda options, context: "extra", aliases=("e",)):
+        assert registry.kinds() == ("extra", "kept") and registry.make("e") == "extra"
+    assert registry.kinds() == ("kept",) and registry.aliases() == {"k": "kept"}
+    with pytest.raises(RuntimeError, match="inside"), \
+            registry.registered("kept", lambda options, context: "stand-in", replace=True):
+        assert registry.make("k") == registry.make("kept") == "stand-in"
+        raise RuntimeError("inside")
+    assert registry.make("kept") == "original" and registry.aliases() == {"k": "kept"}
+    with pytest.raises(ValueError, match="'kept' is registered already"), \
+            registry.registered("kept", lambda options, context: "other"):
+        pass
+    assert registry.make("kept") == "original"
+
+
 def test_a_shipped_kind_cannot_be_replaced_by_accident():
     with pytest.raises(ValueError, match="'pd' is registered already"):
         CONTROLLERS.register("pd", ControllerKind(PDController, type(PDController(HUMMINGBIRD, 0.02).options)))
