@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
 import signal
 import time
@@ -11,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from slungload.controllers import Controller, register_controller
+from slungload.controllers import CONTROLLERS, Controller
 from slungload.metrics import axis_errors
 from slungload.studies.executor import execute_run, freeze, run_study
 from slungload.studies.results_store import ResultsStore, read_rows, run_columns
@@ -88,9 +89,18 @@ class _SwallowsCtrlC(Controller):
         return np.zeros(3)
 
 
-register_controller("test-swallow", lambda options, context: _SwallowsCtrlC())
-register_controller("test-raise", lambda options, context: _Raises(context.model.cable_length_m))
-register_controller("test-push", lambda options, context: _Pushes())
+@pytest.fixture(autouse=True)
+def _test_kinds():
+    """This module's controllers, registered for its tests only: registered at import they
+    would be there for every test of the process, and the scenario fuzz test (which draws
+    from the registered kinds) would fly ``test-exit``, which ends the pytest process."""
+    with contextlib.ExitStack() as stack:
+        for kind, factory in [("test-swallow", lambda options, context: _SwallowsCtrlC()),
+                              ("test-raise", lambda options, context: _Raises(context.model.cable_length_m)),
+                              ("test-push", lambda options, context: _Pushes()),
+                              ("test-exit", lambda options, context: _Exits())]:
+            stack.enter_context(CONTROLLERS.registered(kind, factory))
+        yield
 
 
 def tiny(**changes):
@@ -244,9 +254,6 @@ class _Exits(Controller):
     def act(self, t, estimate, reference):
         import os
         os._exit(3)
-
-
-register_controller("test-exit", lambda options, context: _Exits())
 
 
 def test_a_worker_process_that_dies_fails_its_own_run_only_and_the_study_goes_on(tmp_path):

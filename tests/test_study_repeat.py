@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from slungload.cli import main
-from slungload.controllers import Controller, register_controller
+from slungload.controllers import CONTROLLERS, Controller
 from slungload.errors import ConfigError
 from slungload.studies import run_episode, scenario_from_dict
 from slungload.studies.executor import carries_learning, execute_run, flight_seeds, run_study
@@ -149,13 +149,13 @@ class _Counts(Controller):
 @pytest.mark.parametrize("declares, flights", [(True, 3), (False, 1)])
 def test_the_runner_asks_the_controller_whether_it_carries_learning_not_its_kind(declares, flights):
     kind = f"test-counts-{declares}"
-    register_controller(kind, lambda options, context: _Counts(declares), replace=True)
     counts = _Counts(declares)
     assert carries_learning(counts) is declares
     counts.learning = False
     assert not carries_learning(counts)
-    study = _study(controllers=[{"kind": kind, "off_row": False}])
-    spec = next(iter(study.runs()))
-    outcome = execute_run(spec)
+    with CONTROLLERS.registered(kind, lambda options, context: _Counts(declares)):
+        study = _study(controllers=[{"kind": kind, "off_row": False}])
+        spec = next(iter(study.runs()))
+        outcome = execute_run(spec)
     assert outcome.row["status"] == "ok" and outcome.row["flights"] == flights
     assert outcome.row["extra"]["episodes_flown"] == flights
