@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import copy
 import math
-import os
 import warnings
 
 import numpy as np
@@ -107,10 +106,6 @@ def _refused(call) -> bool:
 
 
 @pytest.mark.slow  # 10-15 s: 3,000 tables, some 230 of them flown
-@pytest.mark.skipif(os.environ.get("PYTEST_XDIST_WORKER") is not None,
-                    reason="known defect: in the whole suite under pytest-xdist (make test) this test's worker "
-                           "crashes; alone, with -n 2 beside the plant tests, and sequentially after every test "
-                           "before it, it passes. Run it with: pytest -p no:xdist tests/test_fuzz.py")
 @settings(max_examples=SCENARIO_CASES, suppress_health_check=SLOW_IS_FINE)
 @given(scenario_tables())
 def test_every_scenario_table_runs_or_is_refused_in_one_line(data):
