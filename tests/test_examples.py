@@ -13,6 +13,7 @@ import pytest
 
 pytest.importorskip("gymnasium")
 
+from slungload.controllers import CONTROLLERS
 from slungload.studies import load_scenario, run_episode
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
@@ -77,7 +78,10 @@ def test_the_scenario_example_flies_pd_and_lqr_and_draws_the_error_on_a_log_axis
 
 
 def test_the_own_controller_example_passes_the_checks_and_the_broken_one_is_caught(capsys):
-    namespace = runpy.run_path(str(EXAMPLES / "own_controller.py"))
+    # The example registers hold-above (replace=True) over this stand-in, as a reader's
+    # script would; leaving the block removes it, so later tests find the shipped kinds.
+    with CONTROLLERS.registered("hold-above", CONTROLLERS.factory("pd")):
+        namespace = runpy.run_path(str(EXAMPLES / "own_controller.py"))
     out = capsys.readouterr().out
     assert "hold-above keeps the contract" in out
     assert "with gravity: vertical command at rest in hover is 9.81 m/s^2" in out
