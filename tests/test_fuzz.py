@@ -105,7 +105,7 @@ def _refused(call) -> bool:
     return False
 
 
-@pytest.mark.slow  # 10-15 s: 3,000 tables, some 230 of them flown
+@pytest.mark.slow  # 10-15 s: 3,000 tables, some 170 of them flown
 @settings(max_examples=SCENARIO_CASES, suppress_health_check=SLOW_IS_FINE)
 @given(scenario_tables())
 def test_every_scenario_table_runs_or_is_refused_in_one_line(data):
