@@ -17,13 +17,15 @@ import subprocess
 import sys
 import threading
 import time
-import tomllib
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
+import tomli_w
+from store_study import tables
 
 from slungload.cli import main
 from slungload.errors import StoreWriteError
@@ -32,37 +34,18 @@ from slungload.studies.executor import run_study
 from slungload.studies.results_store import ResultsStore, format_cell, read_rows, run_folder
 from slungload.studies.study import load_study
 
-STUDY = """
-name = "faults"
-seed = 5
-controllers = ["pd", {kind = "pd", label = "pd-stiff", kp_xy = 6.0}]
-seeds = 2
-
-[base]
-duration_s = 1.0
-settle_s = 0.4
-[base.trajectory]
-kind = "line"
-start = [-1.0, -1.0, 1.0]
-end = [1.0, 1.0, 1.0]
-period_s = 20.0
-[base.noise]
-quad_position_std_m = 0.01
-
-[[sweep]]
-key = "plant.cable_length_m"
-values = [0.5, 0.62]
-"""
-"""2 controllers x 2 cable lengths x `seeds`; each test sets the seeds and the flight's length."""
-
 KILL_EXIT = -signal.SIGKILL
 
 
-def write_study(folder: Path, seeds: int, duration_s: float) -> Path:
-    text = STUDY.replace("seeds = 2", f"seeds = {seeds}").replace("duration_s = 1.0", f"duration_s = {duration_s}")
-    assert tomllib.loads(text)["seeds"] == seeds and tomllib.loads(text)["base"]["duration_s"] == duration_s
-    path = folder / "faults.toml"
-    path.write_text(text)
+def write_study(folder: Path, seeds: int, duration_s: float, name: str = "faults.toml", **changes: Any) -> Path:
+    """The store tests' study (tests/store_study.py) at 2 cable lengths (2 controllers x 2
+    cables x `seeds` runs) of `duration_s` flights, with top-level `changes`, as a file."""
+    data = tables(name="faults", seeds=seeds, **changes)
+    data["base"]["duration_s"] = duration_s
+    for sweep in data["sweep"]:
+        sweep["values"] = [0.5, 0.62]
+    path = folder / name
+    path.write_text(tomli_w.dumps(data))
     return path
 
 
@@ -420,9 +403,7 @@ def kill_dask_workers(tmp_path: Path, cluster: DaskCluster, seeds: int, kills: i
     """A study of `seeds` runs of `duration_s` flights (5 ms a flown second, unloaded) on
     `cluster`, with `kills` of its workers killed mid-run: each killed run is retried and
     the rows are a single process's."""
-    study_file = tmp_path / "dask.toml"
-    text = STUDY.replace("seeds = 2", f"seeds = {seeds}").replace("duration_s = 1.0", f"duration_s = {duration_s}")
-    study_file.write_text(text.split("[[sweep]]")[0].replace(', {kind = "pd", label = "pd-stiff", kp_xy = 6.0}', ""))
+    study_file = write_study(tmp_path, seeds, duration_s, name="dask.toml", controllers=["pd"], sweep=[])
     study = load_study(study_file)
     assert study.n_runs == seeds
     ref = reference(study_file, tmp_path / "reference")  # while the workers start
